@@ -1,0 +1,403 @@
+"""Tests of the event-magnitude statistics against synthetic samples with known answers.
+
+Samples come from inverse-CDF sampling written here, independently of the module under test.
+"""
+
+import inspect
+import math
+import re
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+import jaxslip._statistics as st
+
+
+def truncated_exponential(rng, b, lo, hi, size):
+    """Samples of the density b e^{-b mu} on [lo, hi] (uniform for b = 0) by inverting the CDF."""
+    if b < 0:  # mirror a falling sample: keeps e^{-b L} from overflowing
+        return lo + hi - truncated_exponential(rng, -b, lo, hi, size)
+    u = rng.random(size)
+    if b == 0:
+        return lo + u * (hi - lo)
+    return lo - np.log1p(-u * -np.expm1(-b * (hi - lo))) / b
+
+
+def two_regime(rng, size, *, lo=-4.0, mu_0=-1.0, hi=3.0, b=1.0, b_prime=1.5):
+    """Continuous piecewise-exponential density: slope -b below mu_0, -b_prime above it."""
+    mass_small = -np.expm1(-b * (mu_0 - lo)) / b
+    mass_large = np.exp(-b * (mu_0 - lo)) * -np.expm1(-b_prime * (hi - mu_0)) / b_prime
+    n_large = rng.binomial(size, mass_large / (mass_small + mass_large))
+    return np.concatenate([
+        truncated_exponential(rng, b, lo, mu_0, size - n_large),
+        truncated_exponential(rng, b_prime, mu_0, hi, n_large),
+    ])  # fmt: skip
+
+
+def negative_log_likelihood(b, x, length):
+    """-sum ln f for f(x) = b e^{-b x} / (1 - e^{-b L}) on [0, L], valid for either sign of b."""
+    return -np.sum(np.log(abs(b)) - b * x - np.log(abs(-np.expm1(-b * length))))
+
+
+# ------------------------------------------------------------------------------------------------
+# P(mu)
+
+
+def test_density_normalized_by_all_events():
+    rng = np.random.default_rng(1)
+    mu = rng.normal(-1.0, 1.0, 5000)
+    everything = st.magnitude_distribution(mu, bin_width=0.25)
+    assert everything.n_total == mu.size == everything.counts.sum()
+    assert np.sum(everything.density * everything.bin_width) == pytest.approx(1.0, abs=1e-12)
+
+    part = st.magnitude_distribution(mu, bin_width=0.25, mu_range=(-2.0, 0.0))
+    in_range = np.mean((mu >= -2.0) & (mu < 0.0))
+    assert part.n_total == mu.size
+    assert part.edges[0] == -2.0 and part.edges[-1] == 0.0
+    assert np.sum(part.density * part.bin_width) == pytest.approx(in_range, abs=1e-12)
+    assert in_range < 0.8
+    # Same bins as the full histogram, hence the same P there.
+    shared = np.isin(everything.centers, part.centers)
+    np.testing.assert_allclose(everything.density[shared], part.density)
+
+
+def test_bins_sit_on_multiples_of_the_width():
+    rng = np.random.default_rng(2)
+    a = st.magnitude_distribution(rng.normal(0.0, 1.0, 300), bin_width=0.1)
+    b = st.magnitude_distribution(rng.normal(0.3, 2.0, 300), bin_width=0.1)
+    for dist in (a, b):
+        np.testing.assert_allclose(dist.edges / 0.1, np.round(dist.edges / 0.1), atol=1e-9)
+    # A value on an edge goes to the bin above it, despite float noise in -1.1 / 0.1.
+    edge = st.magnitude_distribution(np.array([-1.1, -1.0, -0.75]), bin_width=0.1)
+    assert edge.edges[0] == pytest.approx(-1.1)
+    np.testing.assert_array_equal(edge.counts, [1, 1, 0, 1])
+    # mu_range edges off the grid widen outwards to it.
+    widened = st.magnitude_distribution(np.array([0.0]), bin_width=0.25, mu_range=(-0.3, 0.1))
+    np.testing.assert_allclose(widened.edges, [-0.5, -0.25, 0.0, 0.25])
+
+
+def test_log_density_is_minus_infinity_in_empty_bins():
+    dist = st.magnitude_distribution(np.array([0.1, 0.2, 1.1]), bin_width=0.5)
+    np.testing.assert_array_equal(dist.counts, [2, 0, 1])
+    assert dist.log_density[1] == -np.inf
+    np.testing.assert_allclose(dist.log_density[[0, 2]], np.log([2 / 1.5, 1 / 1.5]))
+
+
+# ------------------------------------------------------------------------------------------------
+# b: maximum likelihood and least squares on truncated exponentials
+
+
+@pytest.mark.parametrize("b_true", [0.65, 1.0, 1.5])
+def test_b_estimators_calibrated_on_truncated_exponentials(b_true):
+    lo, hi, n_events, repetitions = -3.0, -1.0, 2000, 200
+    rng = np.random.default_rng(int(100 * b_true))
+    ml, ml_stderr, ml_intercept, covered, ls = [], [], [], [], []
+    for _ in range(repetitions):
+        mu = truncated_exponential(rng, b_true, lo, hi, n_events)
+        fit = st.fit_b_maximum_likelihood(mu, (lo, hi), n_bootstrap=0)
+        low, high = fit.confidence_interval(0.95)
+        ml.append(fit.b)
+        ml_stderr.append(fit.stderr)
+        ml_intercept.append(fit.intercept)
+        covered.append(low <= b_true <= high)
+        ls.append(st.fit_b_least_squares(mu, (lo, hi), bin_width=0.1, n_bootstrap=0).b)
+    ml, ml_stderr, ls = np.array(ml), np.array(ml_stderr), np.array(ls)
+    spread = ml.std(ddof=1)
+
+    # Each estimate within 3 of its standard errors (allowing 1% of 200 beyond, 0.3% expected) ...
+    assert np.mean(np.abs(ml - b_true) > 3 * ml_stderr) <= 0.01
+    # ... no bias beyond the noise of the mean ...
+    assert abs(ml.mean() - b_true) < 3 * spread / math.sqrt(repetitions)
+    # ... the reported error matches the spread (its own noise is ~5% here) ...
+    assert np.median(ml_stderr) / spread == pytest.approx(1.0, abs=0.2)
+    # ... and the 95% interval covers 95% (binomial sd 1.5%: 3 sd either side).
+    assert 0.905 <= np.mean(covered) <= 0.995
+    # The intercept is that of the true ln P = a - b mu (all events lie in the window).
+    a_true = math.log(b_true / (math.exp(-b_true * lo) - math.exp(-b_true * hi)))
+    assert abs(np.mean(ml_intercept) - a_true) < 3 * np.std(ml_intercept) / math.sqrt(repetitions)
+    # The paper's least squares on 20 bins of 0.1: close, and not much noisier.
+    assert abs(ls.mean() - b_true) < 0.05
+    assert ls.std(ddof=1) < 1.5 * spread
+
+
+@pytest.mark.parametrize("b_true", [1.0, 0.0, -0.5, 8.0])
+def test_maximum_likelihood_matches_direct_minimization(b_true):
+    lo, hi = -2.5, -0.5
+    rng = np.random.default_rng(7)
+    mu = truncated_exponential(rng, b_true, lo, hi, 400)
+    # Events outside the window must be ignored.
+    mu_all = np.concatenate([mu, [-5.0, 0.0, 3.0]])
+    fit = st.fit_b_maximum_likelihood(mu_all, (lo, hi), n_bootstrap=0)
+    direct = scipy.optimize.minimize_scalar(
+        negative_log_likelihood, bounds=(-20, 20), args=(mu - lo, hi - lo), method="bounded",
+        options={"xatol": 1e-10},
+    )  # fmt: skip
+    assert fit.n_used == mu.size
+    assert fit.b == pytest.approx(direct.x, abs=1e-6)
+    # Observed information against a finite-difference second derivative of the same NLL.
+    h = 1e-3
+    curvature = (
+        negative_log_likelihood(fit.b + h, mu - lo, hi - lo)
+        - 2 * negative_log_likelihood(fit.b, mu - lo, hi - lo)
+        + negative_log_likelihood(fit.b - h, mu - lo, hi - lo)
+    ) / h**2
+    assert fit.stderr_analytic == pytest.approx(1 / math.sqrt(curvature), rel=1e-4)
+
+
+@pytest.mark.parametrize("b_true", [500.0, -500.0])
+def test_maximum_likelihood_survives_extreme_rates(b_true):
+    # t = b L = +-1000: e^t overflows a float, the fit must not.
+    rng = np.random.default_rng(8)
+    mu = truncated_exponential(rng, b_true, -3.0, -1.0, 200)
+    fit = st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), n_bootstrap=0)
+    assert abs(fit.b - b_true) < 4 * fit.stderr
+    assert math.isfinite(fit.intercept) and fit.stderr == pytest.approx(
+        abs(b_true) / 200**0.5, rel=0.1
+    )
+
+
+def test_maximum_likelihood_uniform_limit_is_analytic():
+    lo, hi = -3.0, -1.0
+    mu = lo + (hi - lo) * np.array([0.1, 0.9, 0.3, 0.7, 0.5])  # mean exactly mid-window
+    fit = st.fit_b_maximum_likelihood(mu, (lo, hi), n_bootstrap=0)
+    assert abs(fit.b) < 1e-12
+    # Var of the uniform is L^2 / 12, so the Fisher information is n L^2 / 12.
+    assert fit.stderr_analytic == pytest.approx(math.sqrt(12 / 5) / (hi - lo), rel=1e-9)
+    # Just off the limit the answer is continuous.
+    nudged = st.fit_b_maximum_likelihood(mu - 1e-4, (lo, hi), n_bootstrap=0)
+    assert 0 < nudged.b < 1e-2
+
+
+@pytest.mark.parametrize("shift", [1e-5, -3e-4, 1e-3, 3e-3])
+def test_maximum_likelihood_near_uniform_limit_solves_the_score_equation(shift):
+    # t = b L between 1e-4 and 4e-2 straddles the switch to series expansions at |t| = 1e-2.
+    lo, hi = -3.0, -1.0
+    length = hi - lo
+    mu = lo + length * (np.linspace(0.0, 1.0, 101) + shift).clip(0, 1)
+    fit = st.fit_b_maximum_likelihood(mu, (lo, hi), n_bootstrap=0)
+    t = fit.b * length
+    assert 1e-5 < abs(t) < 5e-2
+    # Direct float64 formulas: their cancellation error is ~1e-16 / t^2, far below the checks.
+    mean_of_fit = 1 / t - 1 / np.expm1(t)
+    assert mean_of_fit == pytest.approx(np.mean(mu - lo) / length, abs=1e-11)
+    variance = 1 / t**2 - 1 / (4 * np.sinh(t / 2) ** 2)
+    assert fit.stderr_analytic == pytest.approx(
+        1 / (length * np.sqrt(mu.size * variance)), rel=1e-7
+    )
+
+
+def test_maximum_likelihood_without_a_maximum_reports_instead_of_raising():
+    fit = st.fit_b_maximum_likelihood(np.array([-2.0, -2.0, -2.0, 0.5]), (-2.0, -1.0))
+    assert math.isnan(fit.b) and math.isnan(fit.stderr)
+    assert "edge" in fit.notes
+    few = st.fit_b_least_squares(np.array([-2.0, -1.9]), (-2.0, -1.0))
+    assert math.isnan(few.b) and ">= 3" in few.notes
+
+
+def test_bootstrap_over_events_matches_analytic_on_independent_events():
+    rng = np.random.default_rng(11)
+    mu = truncated_exponential(rng, 1.0, -3.0, -1.0, 3000)
+    fit = st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), n_bootstrap=300, seed=3)
+    assert fit.stderr == fit.stderr_analytic  # no groups: the analytic error is the one quoted
+    assert fit.stderr_bootstrap == pytest.approx(fit.stderr_analytic, rel=0.15)
+    assert "individual events" in fit.notes and "underestimates" in fit.notes
+    assert fit.n_groups is None and fit.n_bootstrap_ok == 300
+
+
+# ------------------------------------------------------------------------------------------------
+# Bootstrap over correlated groups
+
+
+def correlated_groups(rng, n_groups=40, per_group=150, b_mean=1.0, b_spread=0.3):
+    """Each group (a realization) has its own b: events share a random offset within a group."""
+    slopes = b_mean + b_spread * rng.standard_normal(n_groups)
+    mu = np.concatenate([truncated_exponential(rng, s, -3.0, -1.0, per_group) for s in slopes])
+    return mu, np.repeat(np.arange(n_groups), per_group)
+
+
+def test_bootstrap_over_groups_captures_correlation():
+    rng = np.random.default_rng(5)
+    replicates = [correlated_groups(rng) for _ in range(200)]
+    estimates = [
+        st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), n_bootstrap=0) for mu, _ in replicates
+    ]
+    spread = np.std([fit.b for fit in estimates], ddof=1)
+    naive = np.mean([fit.stderr_analytic for fit in estimates])
+    assert spread > 1.5 * naive  # the construction really is correlated
+
+    grouped = [
+        st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), groups=groups, n_bootstrap=200, seed=i)
+        for i, (mu, groups) in enumerate(replicates[:10])
+    ]
+    assert all(fit.stderr == fit.stderr_bootstrap and fit.n_groups == 40 for fit in grouped)
+    grouped_stderr = np.mean([fit.stderr for fit in grouped])
+    assert grouped_stderr > 1.5 * naive
+    assert grouped_stderr / spread == pytest.approx(1.0, abs=0.25)
+
+    per_event = st.fit_b_maximum_likelihood(replicates[0][0], (-3.0, -1.0), n_bootstrap=200)
+    assert per_event.stderr_bootstrap < 0.7 * grouped[0].stderr
+
+    # The least-squares fit bootstraps the same way.
+    ls_spread = np.std(
+        [st.fit_b_least_squares(mu, (-3.0, -1.0), n_bootstrap=0).b for mu, _ in replicates], ddof=1
+    )
+    ls_grouped = [
+        st.fit_b_least_squares(mu, (-3.0, -1.0), groups=groups, n_bootstrap=200, seed=i)
+        for i, (mu, groups) in enumerate(replicates[:10])
+    ]
+    assert all(fit.stderr == fit.stderr_bootstrap for fit in ls_grouped)
+    assert np.mean([fit.stderr for fit in ls_grouped]) / ls_spread == pytest.approx(1.0, abs=0.25)
+
+
+def test_failed_resamples_are_dropped_and_counted():
+    # Three groups, each in its own bin: only resamples holding all three can be fitted (2/9).
+    mu = np.repeat([-2.9, -2.4, -1.9], 10) + np.tile(np.linspace(0, 0.1, 10), 3)
+    groups = np.repeat([0, 1, 2], 10)
+    fit = st.fit_b_least_squares(mu, (-3.0, -1.0), bin_width=0.5, groups=groups, n_bootstrap=90)
+    assert fit.n_bins == 3 and math.isfinite(fit.b)
+    assert fit.n_bootstrap_ok + fit.n_bootstrap_failed == 90
+    assert 5 <= fit.n_bootstrap_ok <= 40
+    assert f"{fit.n_bootstrap_failed} of 90 resamples failed" in fit.notes
+
+
+def test_groups_from_time_blocks():
+    groups = st.bootstrap_groups_from_time(np.array([0, 4999, 5000, 12000]), 5000)
+    np.testing.assert_array_equal(groups, [0, 0, 1, 2])
+    assert groups.dtype.kind == "i"
+
+
+# ------------------------------------------------------------------------------------------------
+# Crossover
+
+
+@pytest.mark.parametrize("b_prime", [1.5, -1.5])
+def test_crossover_recovered_on_two_regime_sample(b_prime):
+    rng = np.random.default_rng(21)
+    hi = 3.0 if b_prime > 0 else 0.5  # a rising tail stays short, as up to the paper's peak
+    mu = two_regime(rng, 20000, mu_0=-1.0, b=1.0, b_prime=b_prime, hi=hi)
+    fit = st.fit_crossover(mu, n_bootstrap=100, seed=1)
+    for value, stderr, truth, bound in [
+        (fit.mu_0, fit.stderr_mu_0, -1.0, 0.4),
+        (fit.b, fit.stderr_b, 1.0, 0.1),
+        (fit.b_prime, fit.stderr_b_prime, b_prime, 0.4),
+    ]:
+        assert 0 < stderr < bound  # errors that are informative
+        assert abs(value - truth) < 3 * stderr
+    assert fit.n_bins_small >= 3 and fit.n_bins_large >= 3
+    assert fit.n_bootstrap_failed == 0
+    # The small-event line a - b mu against the true ln P = -(mu - lo) - ln Z (b = 1, lo = -4),
+    # compared mid-segment where the error of b hardly matters.
+    z = -np.expm1(-3.0) + np.exp(-3.0) * -np.expm1(-b_prime * (hi + 1.0)) / b_prime
+    assert fit.intercept - fit.b * -2.5 == pytest.approx(-1.5 - np.log(z), abs=0.05)
+
+
+def test_crossover_reports_too_few_bins():
+    fit = st.fit_crossover(np.array([-1.0, -0.9, 0.1, 0.2, 1.3]))
+    assert math.isnan(fit.mu_0) and "needs >= 6" in fit.notes
+
+
+# ------------------------------------------------------------------------------------------------
+# Summary
+
+
+def test_summary_with_threshold_incomplete_low_end():
+    rng = np.random.default_rng(31)
+    mu = two_regime(rng, 30000)
+    # A detection threshold: the smallest events are seen with a probability rising to 1 at -3.
+    mu = mu[rng.random(mu.size) < np.clip(mu + 4.0, 0.0, 1.0)]
+    groups = rng.integers(0, 30, mu.size)
+    summary = st.summarize(mu, groups=groups, n_bootstrap=50)
+
+    dist = st.magnitude_distribution(mu)
+    assert summary.window == (dist.centers[np.argmax(dist.counts)], summary.crossover.mu_0)
+    assert summary.window_is_automatic and summary.window[0] > -3.5
+    assert summary.n_events == mu.size and summary.n_groups == 30
+    assert summary.mu_max == mu.max()
+    assert summary.fraction_positive == pytest.approx(np.mean(mu > 0))
+    ml = summary.maximum_likelihood
+    assert abs(ml.b - 1.0) < 3 * ml.stderr and ml.n_groups == 30
+    assert abs(summary.least_squares.b - 1.0) < 3 * summary.least_squares.stderr
+    assert abs(summary.crossover.mu_0 + 1.0) < 3 * summary.crossover.stderr_mu_0
+    text = str(summary)
+    assert "b (natural-log magnitude; seismic log10 b = 1.5 x this)" in text
+    assert f"{ml.b:.3f} +/- {ml.stderr:.3f}" in text and "30 groups" in text
+    assert summary.notes == ""
+
+
+def test_summary_with_given_window_and_too_few_events():
+    rng = np.random.default_rng(32)
+    mu = truncated_exponential(rng, 1.0, -3.0, -1.0, 500)
+    given = st.summarize(mu, window=(-3.0, -1.5), n_bootstrap=10)
+    assert given.window == (-3.0, -1.5) and not given.window_is_automatic
+    assert given.maximum_likelihood.window == (-3.0, -1.5)
+
+    few = st.summarize(mu[:8], n_bootstrap=10)
+    assert math.isnan(few.maximum_likelihood.b) and math.isnan(few.crossover.mu_0)
+    assert "crossover" in few.notes and "notes:" in str(few)
+    empty = st.summarize(np.array([]))
+    assert empty.n_events == 0 and "no events" in empty.notes and math.isnan(empty.mu_max)
+
+
+# ------------------------------------------------------------------------------------------------
+# Malformed input
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: st.magnitude_distribution(np.array([0.0, np.nan])),
+        lambda: st.magnitude_distribution(np.zeros((2, 2))),
+        lambda: st.magnitude_distribution(np.zeros(3), bin_width=0.0),
+        lambda: st.magnitude_distribution(np.zeros(3), bin_width=-0.1),
+        lambda: st.magnitude_distribution(np.zeros(3), mu_range=(1.0, 0.0)),
+        lambda: st.fit_b_maximum_likelihood(np.array([0.0, np.inf]), (-1.0, 1.0)),
+        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (1.0, 1.0)),
+        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, np.inf)),
+        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, 1.0), groups=[0, 1]),
+        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, 1.0), n_bootstrap=-1),
+        lambda: st.fit_b_least_squares(np.zeros(3), (-1.0, 1.0), bin_width=0.0),
+        lambda: st.fit_b_least_squares(np.zeros(3), (2.0, 1.0)),
+        lambda: st.fit_crossover(np.zeros(3), groups=np.zeros(4)),
+        lambda: st.fit_crossover(np.zeros(3), min_count=0),
+        lambda: st.summarize(np.array([np.nan])),
+        lambda: st.summarize(np.zeros(3), window=(0.0, -1.0)),
+        lambda: st.summarize(np.zeros(3), bin_width=0),
+        lambda: st.summarize(np.zeros(3), groups=np.zeros(2)),
+        lambda: st.bootstrap_groups_from_time(np.arange(3), 0),
+        lambda: st.bootstrap_groups_from_time(np.array([0.0, np.nan]), 10),
+    ],
+)
+def test_malformed_input_raises(call):
+    with pytest.raises(ValueError):
+        call()
+
+
+def test_confidence_interval_level_checked_and_normal():
+    fit = st.fit_b_maximum_likelihood(np.linspace(-3, -1.2, 50), (-3.0, -1.0), n_bootstrap=0)
+    low, high = fit.confidence_interval(0.95)
+    assert (high - low) / 2 == pytest.approx(1.959964 * fit.stderr, rel=1e-6)
+    with pytest.raises(ValueError):
+        fit.confidence_interval(1.0)
+
+
+# ------------------------------------------------------------------------------------------------
+# Docstring examples run
+
+
+@pytest.mark.parametrize(
+    "function",
+    [
+        st.magnitude_distribution,
+        st.bootstrap_groups_from_time,
+        st.fit_b_least_squares,
+        st.fit_b_maximum_likelihood,
+        st.fit_crossover,
+        st.summarize,
+    ],
+)
+def test_docstring_example_runs(function, capsys):
+    examples = re.findall(r"```python\n(.*?)```", inspect.getdoc(function), flags=re.DOTALL)
+    assert len(examples) == 1
+    exec(examples[0], {})  # noqa: S102 (running our own docstring examples is the point)
+    assert capsys.readouterr().out.strip()
