@@ -1,0 +1,44 @@
+"""jaxslip: a differentiable, vectorized JAX simulator of stick-slip dynamics.
+
+A chain of blocks pulled over a random potential (the model of "Model of spatiotemporal dynamics
+of stick-slip motion"), integrated with diffrax, with streaming slip-event detection and the
+statistics P(mu), b and mu_0.
+"""
+
+from ._config import configure as _configure
+
+_configure()
+
+from importlib.metadata import PackageNotFoundError, version as _version  # noqa: E402
+
+from ._boundary import AbstractBoundary as AbstractBoundary, Free as Free  # noqa: E402
+from ._boundary import Periodic as Periodic  # noqa: E402
+from ._chain import Chain as Chain  # noqa: E402
+from ._events import EventDetector as EventDetector, Events as Events  # noqa: E402
+from ._events import detect_events as detect_events, label_points as label_points  # noqa: E402
+from ._initial import AbstractInitialCondition as AbstractInitialCondition  # noqa: E402
+from ._initial import Given as Given, RandomOffsets as RandomOffsets  # noqa: E402
+from ._initial import Uniform as Uniform  # noqa: E402
+from ._options import EventOptions as EventOptions, Integrator as Integrator  # noqa: E402
+from ._params import Params as Params  # noqa: E402
+from ._potential import Potential as Potential  # noqa: E402
+from ._potential import truncation_bound as truncation_bound  # noqa: E402
+from ._potential import wells_per_side as wells_per_side  # noqa: E402
+from ._simulate import Plan as Plan, Run as Run, SimulationError as SimulationError  # noqa: E402
+from ._simulate import make_plan as make_plan, simulate as simulate  # noqa: E402
+from ._solvers import RK4 as RK4, predict_stable_dt as predict_stable_dt  # noqa: E402
+from ._statistics import BFit as BFit, CrossoverFit as CrossoverFit  # noqa: E402
+from ._statistics import EventSummary as EventSummary  # noqa: E402
+from ._statistics import MagnitudeDistribution as MagnitudeDistribution  # noqa: E402
+from ._statistics import bootstrap_groups_from_time as bootstrap_groups_from_time  # noqa: E402
+from ._statistics import fit_b_least_squares as fit_b_least_squares  # noqa: E402
+from ._statistics import fit_b_maximum_likelihood as fit_b_maximum_likelihood  # noqa: E402
+from ._statistics import fit_crossover as fit_crossover  # noqa: E402
+from ._statistics import magnitude_distribution as magnitude_distribution  # noqa: E402
+from ._statistics import summarize as summarize  # noqa: E402
+from ._summary import bootstrap_groups as bootstrap_groups  # noqa: E402
+
+try:
+    __version__ = _version("jaxslip")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0+unknown"

@@ -1,0 +1,136 @@
+"""Integration of one chunk of a run: the compiled heart of jaxslip.
+
+`advance` integrates a batch of chains over `n_samples` sampling intervals of `sample_every`
+constant steps (or, with an adaptive controller, lets `diffrax.diffeqsolve` choose the steps
+between the sampling times) and returns the co-moving displacement `u` at every sampling time.
+The batch is `jax.vmap`ped and, when several devices are present (one CPU device per core, see
+`_config.py`), split over them with `jax.shard_map`.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
+from jaxtyping import Array, Float, Int
+
+from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
+from ._vector_field import ChainField, Frame
+
+
+class Carry(eqx.Module):
+    """State carried from chunk to chunk (co-moving coordinates, see `_vector_field.py`)."""
+
+    u: Float[Array, "*batch blocks"]
+    w: Float[Array, "*batch blocks"]
+
+
+class ChunkOutput(eqx.Module):
+    carry: Carry
+    u_samples: Float[Array, "*batch samples blocks"] | None
+    u_min: Float[Array, "*batch blocks"]
+    u_max: Float[Array, "*batch blocks"]
+    solver_ok: Int[Array, "*batch"]
+    n_steps: Int[Array, "*batch"]  # solver steps taken (work measure)
+
+
+class Stepping(eqx.Module):
+    """Static description of how to step: solver, controller, step, sampling."""
+
+    solver: diffrax.AbstractSolver
+    controller: diffrax.AbstractStepSizeController
+    dt: float = eqx.field(static=True)
+    sample_every: int = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+
+
+def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
+                    n_samples: int, collect: bool) -> ChunkOutput:
+    h = jnp.asarray(stepping.dt, carry.u.dtype)
+    m = stepping.sample_every
+    solver = stepping.solver
+    fast = has_tableau_fast_path(solver)
+    term = diffrax.ODETerm(field)
+    y0 = (carry.u, carry.w)
+    state0 = None if fast else solver.init(term, jnp.zeros((), h.dtype), h, y0, frame)
+    ok0 = jnp.asarray(True)
+
+    def one_step(s, y, state, ok):
+        tau = s.astype(h.dtype) * h
+        if fast:
+            return tableau_step(solver.tableau, field, tau, y, frame, h), state, ok
+        y1, _, _, state1, result = solver.step(term, tau, tau + h, y, frame, state, False)
+        return y1, state1, ok & (result == diffrax.RESULTS.successful)
+
+    def sample(c, n):
+        y, state, ok, lo, hi = c
+        if m == 1:
+            y, state, ok = one_step(n, y, state, ok)
+        else:
+            def inner(j, c2):
+                return one_step(n * m + j, *c2)
+            y, state, ok = jax.lax.fori_loop(0, m, inner, (y, state, ok))
+        lo = jnp.minimum(lo, y[0])
+        hi = jnp.maximum(hi, y[0])
+        return (y, state, ok, lo, hi), (y[0] if collect else None)
+
+    init = (y0, state0, ok0, carry.u, carry.u)
+    (y, _, ok, lo, hi), us = jax.lax.scan(sample, init, jnp.arange(n_samples))
+    return ChunkOutput(Carry(*y), us, lo, hi, ok.astype(jnp.int32),
+                       jnp.asarray(n_samples * m, jnp.int32))
+
+
+def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
+                    n_samples: int, collect: bool) -> ChunkOutput:
+    dtype = carry.u.dtype
+    interval = stepping.dt * stepping.sample_every
+    ts = (jnp.arange(1, n_samples + 1, dtype=dtype)) * interval
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field), stepping.solver, t0=jnp.zeros((), dtype), t1=ts[-1],
+        dt0=jnp.asarray(stepping.dt, dtype), y0=(carry.u, carry.w), args=frame,
+        saveat=diffrax.SaveAt(ts=ts), stepsize_controller=stepping.controller,
+        max_steps=stepping.max_steps, throw=False,
+    )
+    us, ws = sol.ys
+    ok = sol.result == diffrax.RESULTS.successful
+    lo = jnp.minimum(carry.u, jnp.min(us, axis=0))
+    hi = jnp.maximum(carry.u, jnp.max(us, axis=0))
+    return ChunkOutput(Carry(us[-1], ws[-1]), us if collect else None, lo, hi,
+                       ok.astype(jnp.int32), sol.stats["num_steps"].astype(jnp.int32))
+
+
+def _advance_one(field, stepping, carry, frame, n_samples, collect):
+    if uses_constant_step(stepping.controller):
+        return _constant_steps(field, stepping, carry, frame, n_samples, collect)
+    return _adaptive_steps(field, stepping, carry, frame, n_samples, collect)
+
+
+@functools.cache
+def _mesh(n_devices: int) -> Mesh:
+    return Mesh(np.asarray(jax.local_devices()[:n_devices]), ("batch",))
+
+
+@eqx.filter_jit
+def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
+            n_samples: int, collect: bool, n_devices: int) -> ChunkOutput:
+    """Integrate a batch (leading axis of `carry` and `frame`) over one chunk.
+
+    `n_samples`, `collect` and `n_devices` are static (Python ints/bools). The batch size must be
+    a multiple of `n_devices`.
+    """
+    def batch_fn(carry, frame):
+        return jax.vmap(lambda c, f: _advance_one(field, stepping, c, f, n_samples, collect))(
+            carry, frame
+        )
+
+    if n_devices == 1:
+        return batch_fn(carry, frame)
+    spec = PartitionSpec("batch")
+    sharded = jax.shard_map(batch_fn, mesh=_mesh(n_devices), in_specs=(spec, spec),
+                            out_specs=spec, check_vma=False)
+    return sharded(carry, frame)

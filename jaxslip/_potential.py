@@ -1,0 +1,156 @@
+r"""The random potential (paper Eq. 4) and its truncation to the wells near each block.
+
+$$G(x) = -\frac{k}{2d} \sum_l R_l e^{-d (x - l)^2}, \qquad
+  F(x) = -G'(x) = -k \sum_l R_l (x - l) e^{-d (x - l)^2}$$
+
+A realization is an array `R[l]` of depths for the integer sites l = 0 .. L-1.
+
+**Truncation.** A block at `x` with `r = x - floor(x)` in [0, 1) feels the wells
+`l = floor(x) + j` for `j = -(m-1) .. m` (2m wells, m "wells per side"). Every neglected well is
+at distance at least `m` from `x`, the n-th one on each side at least `m + n`, and `z e^{-d z^2}`
+decreases for `z > 1/sqrt(2d)`, so for `m >= 1/sqrt(2d)` the neglected force obeys
+
+$$|F - F_m| \le 2 k \max|R| \sum_{n \ge 0} (m + n) e^{-d (m + n)^2}.$$
+
+`wells_per_side` picks the smallest such m whose bound is below a tolerance. At the paper's d = 50
+one well per side (the two nearest) leaves an error below `2 k e^{-50}` (about 1e-19 for k = 250).
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float, Int, PRNGKeyArray
+
+DEFAULT_TOLERANCE = 1e-12
+
+
+def truncation_bound(k: float, d: float, max_depth: float, wells_per_side: int) -> float:
+    """Upper bound of the force neglected when keeping `wells_per_side` wells on each side.
+
+    **Arguments:**
+
+    - `k`, `d`: depth and width parameters; `max_depth`: max |R_l| (1 for a drawn realization).
+    - `wells_per_side`: m >= 1; must satisfy m >= 1/sqrt(2d) (else the bound does not apply).
+
+    **Returns:** the bound, in force units.
+    """
+    m = wells_per_side
+    if m < 1 / math.sqrt(2 * d):
+        return math.inf
+    total, n = 0.0, 0
+    while True:
+        term = (m + n) * math.exp(-d * (m + n) ** 2)
+        total += term
+        if term < 1e-30 * max(total, 1e-300) or term == 0.0:
+            break
+        n += 1
+    return 2.0 * k * max_depth * total
+
+
+def wells_per_side(k: float, d: float, max_depth: float = 1.0,
+                   tolerance: float = DEFAULT_TOLERANCE) -> int:
+    """Smallest number of wells per side whose truncation bound is at most `tolerance`.
+
+    **Example:** `wells_per_side(250.0, 50.0)` is 1 (the two nearest wells).
+    """
+    if not tolerance > 0:
+        raise ValueError(f"potential tolerance={tolerance} must be positive, e.g. 1e-12")
+    m = max(1, math.ceil(1 / math.sqrt(2 * d)))
+    while truncation_bound(k, d, max_depth, m) > tolerance:
+        m += 1
+        if m > 10_000:
+            raise ValueError(
+                f"d={d} is so small that more than 10000 wells per side are needed for a "
+                f"truncation tolerance of {tolerance}; use a larger d or tolerance"
+            )
+    return m
+
+
+def well_force(q: Float[Array, " blocks"], base: Int[Array, " blocks"],
+               depths: Float[Array, " sites"], k, d, m: int) -> Float[Array, " blocks"]:
+    """Force of the 2m wells nearest to each block.
+
+    The block sits at `x = base + q` with integer `base` (exact) and O(1) float `q`, so the
+    distance to a well is computed from floats that never grow with the run length.
+    """
+    floor_q = jnp.floor(q)
+    r = q - floor_q
+    site = base + floor_q.astype(base.dtype)
+    force = jnp.zeros_like(q)
+    for j in range(-(m - 1), m + 1):
+        z = r - j
+        force = force + depths[site + j] * z * jnp.exp(-d * z * z)
+    return -k * force
+
+
+class Potential(eqx.Module):
+    """One realization of the random potential, or a batch of them.
+
+    **Arguments:**
+
+    - `depths`: `R[l]` for sites l = 0..L-1, shape (L,) or (batch, L); finite.
+
+    Use `Potential.draw(key, n_sites)` for R uniform in (0, 1), as in the paper.
+    """
+
+    depths: Float[Array, "*batch sites"] = eqx.field(converter=lambda x: jnp.asarray(x, float))
+
+    def __check_init__(self):
+        if self.depths.ndim not in (1, 2):
+            raise ValueError(
+                f"potential depths have shape {self.depths.shape}; pass R[l] as a 1-D array of "
+                "L sites (or 2-D: one row per realization)"
+            )
+        if self.depths.shape[-1] < 4:
+            raise ValueError(f"a potential of {self.depths.shape[-1]} sites is too short")
+        if not isinstance(self.depths, jax.core.Tracer):
+            if not bool(jnp.all(jnp.isfinite(self.depths))):
+                raise ValueError(
+                    "potential depths contain NaN or inf; every R[l] must be a finite number"
+                )
+
+    @property
+    def n_sites(self) -> int:
+        return self.depths.shape[-1]
+
+    @property
+    def batch_size(self) -> int | None:
+        return self.depths.shape[0] if self.depths.ndim == 2 else None
+
+    def max_depth(self) -> float:
+        return float(jnp.max(jnp.abs(self.depths)))
+
+    @classmethod
+    def draw(cls, key: PRNGKeyArray, n_sites: int, realizations: int | None = None) -> "Potential":
+        """R[l] uniform in (0, 1) for l = 0..n_sites-1 (`realizations` rows if given)."""
+        shape = (n_sites,) if realizations is None else (realizations, n_sites)
+        return cls(jax.random.uniform(key, shape, minval=0.0, maxval=1.0))
+
+
+def sites_needed(n_blocks: int, total_drive: float, wells: int) -> int:
+    """Number of sites a run needs: the chain (N sites past site 0), the distance the driver
+    travels (`v * total_time`), the wells on each side, and a margin of 8 sites for the blocks'
+    excursions from the driver (checked during the run)."""
+    return int(n_blocks + 1 + math.ceil(total_drive) + 2 * wells + 8)
+
+
+def required_site_range(n_blocks: int, total_drive: float, wells: int) -> tuple[int, int]:
+    """Lowest and highest site index a run may touch if excursions stay below 4 sites."""
+    return 0, n_blocks + 1 + math.ceil(total_drive) + wells + 4
+
+
+def check_sites(depths: ArrayLike, n_blocks: int, total_drive: float, wells: int) -> None:
+    """Refuse an explicit realization too short for the run, before it starts."""
+    n_sites = np.shape(depths)[-1]
+    need = sites_needed(n_blocks, total_drive, wells)
+    if n_sites < need:
+        raise ValueError(
+            f"the potential has L={n_sites} sites but this run needs about {need} (N={n_blocks} "
+            f"blocks driven {total_drive:.1f} sites, {wells} well(s) per side, and a margin); "
+            f"pass at least {need} depths or run fewer steps"
+        )

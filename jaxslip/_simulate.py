@@ -1,0 +1,433 @@
+"""`simulate`: one entry point from parameters to events, streaming chunk by chunk.
+
+The run is resolved first into a `Plan` (plain arrays and static options: everything a results
+file must hold to repeat the run), then executed by `execute_plan`: a host loop over chunks that
+dispatches the compiled `advance` for chunk k+1 before it detects the events of chunk k, so event
+detection overlaps integration and memory does not grow with the number of steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._chain import Chain
+from ._events import EventDetector, Events
+from ._integrate import Carry, Stepping, advance
+from ._options import EventOptions, Integrator
+from ._params import Params
+from ._potential import Potential, check_sites, sites_needed, wells_per_side
+from ._progress import Progress
+from ._registry import solver_name
+from ._solvers import predict_stable_dt, uses_constant_step
+from ._vector_field import ChainField, Frame
+
+_CHUNK_BYTES = 32 * 2**20
+
+
+class SimulationError(RuntimeError):
+    """A run that could not be completed (numerical instability, potential too short, ...)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """A fully resolved run: arrays and static options (what a results file must hold)."""
+
+    params: Params  # batched over parameter sets (n_param_sets,) or scalar
+    chain: Chain
+    integrator: Integrator
+    event_options: EventOptions
+    dt: float
+    steps: int
+    burn_steps: int
+    depths: np.ndarray  # (realizations, L)
+    initial_offsets: np.ndarray  # (realizations, N): x_i(0) - i
+    wells_per_side: int
+    seed: int | None
+    n_param_sets: int
+    stable_dt: float
+
+    @property
+    def realizations(self) -> int:
+        return self.depths.shape[0]
+
+    @property
+    def batch(self) -> int:
+        return self.n_param_sets * self.realizations
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """The outcome of `simulate`.
+
+    **Fields:**
+
+    - `events`: `jaxslip.Events` of every member, ordered by member then time; `step_start` and
+      `duration` in integration steps counted from the end of burn-in.
+    - `member`, `realization`, `param_index`: per event, which batch member (member =
+      param_index * realizations + realization) produced it.
+    - `plan`: the resolved run (parameters, options, potential depths, initial offsets, seed).
+    - `final_positions`, `final_velocities`: absolute `x_i`, `x_i'` at the end, shape (batch, N).
+    - `positions`: with `save_positions=True`, shape (collected samples + 1, N), starting at the
+      end of burn-in.
+    - `status`: "ok", or why the run stopped ("unstable", "left_potential", "solver_failed");
+      `message` says more.
+    - `n_solver_steps`: solver steps per member (adaptive controllers vary), `wall_time` seconds.
+    """
+
+    events: Events
+    member: np.ndarray
+    plan: Plan
+    final_positions: np.ndarray
+    final_velocities: np.ndarray
+    positions: np.ndarray | None
+    status: str
+    message: str
+    n_solver_steps: np.ndarray
+    wall_time: float
+
+    @property
+    def realization(self) -> np.ndarray:
+        return self.member % self.plan.realizations
+
+    @property
+    def param_index(self) -> np.ndarray:
+        return self.member // self.plan.realizations
+
+    @property
+    def mu(self) -> np.ndarray:
+        return self.events.mu
+
+    def events_of(self, member: int) -> Events:
+        return self.events.select(self.member == member)
+
+    def summary(self, **kwargs):
+        """`jaxslip.summarize` of all events, bootstrapped over realizations (or time blocks)."""
+        from ._summary import summarize_run
+
+        return summarize_run(self, **kwargs)
+
+
+def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: float) -> int:
+    if steps is not None and cycles is not None:
+        raise ValueError(f"give either {name}_steps or {name}_cycles, not both")
+    if steps is None:
+        cycles = default_cycles if cycles is None else cycles
+        if not (np.isfinite(cycles) and cycles >= 0):
+            raise ValueError(f"{name}_cycles={cycles} must be a non-negative number of cycles")
+        return int(round(cycles * cycle_steps))
+    if isinstance(steps, bool) or int(steps) != steps or steps < 0:
+        raise ValueError(f"{name}_steps={steps!r} must be a non-negative integer")
+    return int(steps)
+
+
+def make_plan(params: Params | None = None, chain: Chain | None = None, *,
+              steps: int | None = None, cycles: float | None = None,
+              burn_steps: int | None = None, burn_cycles: float | None = None,
+              seed: int | None = 0, realizations: int | None = None,
+              potential: Potential | None = None,
+              integrator: Integrator | None = None,
+              events: EventOptions | None = None) -> Plan:
+    """Resolve the arguments of `simulate` into a `Plan` (validating everything up front)."""
+    params = Params.standard() if params is None else params
+    chain = Chain() if chain is None else chain
+    integrator = Integrator() if integrator is None else integrator
+    events = EventOptions() if events is None else events
+    for obj, kind, name in ((params, Params, "params"), (chain, Chain, "chain"),
+                            (integrator, Integrator, "integrator"),
+                            (events, EventOptions, "events")):
+        if not isinstance(obj, kind):
+            raise ValueError(f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
+    dt = integrator.dt if integrator.dt is not None else params.default_dt()
+    v_all = np.atleast_1d(np.asarray(params.v, float))
+    cycle_steps = 1.0 / (float(np.max(v_all)) * dt)
+    collect = _steps_from(steps, cycles, cycle_steps, "collect", 0.0)
+    if steps is None and cycles is None:
+        raise ValueError("give the run length: steps=... or cycles=... (a cycle is 1/v)")
+    if collect < 1:
+        raise ValueError("the run collects no steps; pass steps >= 1 (or cycles > 0)")
+    burn = _steps_from(burn_steps, burn_cycles, cycle_steps, "burn", 100.0)
+    n_param_sets = params.batch_size or 1
+
+    if potential is not None and not isinstance(potential, Potential):
+        raise ValueError("potential must be a jaxslip.Potential (e.g. jaxslip.Potential(R))")
+    if potential is not None and potential.batch_size is not None:
+        if realizations is not None and realizations != potential.batch_size:
+            raise ValueError(
+                f"realizations={realizations} but the potential holds {potential.batch_size} "
+                "realizations; drop one of the two"
+            )
+        realizations = potential.batch_size
+    realizations = 1 if realizations is None else realizations
+    if isinstance(realizations, bool) or int(realizations) != realizations or realizations < 1:
+        raise ValueError(f"realizations={realizations!r} must be a positive integer")
+    realizations = int(realizations)
+    if seed is None and (potential is None or not isinstance(chain.initial, _Deterministic)):
+        raise ValueError("seed=None needs an explicit potential and a deterministic initial state")
+
+    max_depth = 1.0 if potential is None else potential.max_depth()
+    k_max = float(np.max(np.asarray(params.k)))
+    d_min = float(np.min(np.asarray(params.d)))
+    wells = wells_per_side(k_max, d_min, max_depth, integrator.potential_tolerance)
+    total_drive = float(np.max(v_all)) * (burn + collect) * dt
+
+    key = jax.random.key(0 if seed is None else seed)
+    key_potential, key_initial = jax.random.split(key)
+    if potential is None:
+        n_sites = sites_needed(chain.n_blocks, total_drive, wells)
+        depths = np.asarray(Potential.draw(key_potential, n_sites, realizations).depths)
+    else:
+        check_sites(potential.depths, chain.n_blocks, total_drive, wells)
+        depths = np.asarray(potential.depths, float).reshape(-1, potential.n_sites)
+        depths = np.broadcast_to(depths, (realizations, potential.n_sites)).copy()
+    keys = jax.random.split(key_initial, realizations)
+    offsets = np.stack([np.asarray(chain.initial.offsets(chain.n_blocks, k)) for k in keys])
+
+    stable_dt = math.inf
+    if uses_constant_step(integrator.stepsize_controller):
+        omega_max = params.highest_frequency(max_depth)
+        gamma_min = float(np.min(np.asarray(params.gamma)))
+        stable_dt = predict_stable_dt(integrator.solver, omega_max, gamma_min)
+        if integrator.check_stability and dt > stable_dt:
+            raise ValueError(
+                f"dt={dt:.4g} is above the stability limit {stable_dt:.4g} of "
+                f"{solver_name(integrator.solver)} for these parameters (highest frequency "
+                f"{omega_max:.3g}, gamma={gamma_min:g}); use dt <= {0.9 * stable_dt:.3g}, another "
+                "solver, or Integrator(check_stability=False) to try anyway"
+            )
+    return Plan(params=params, chain=chain, integrator=integrator, event_options=events, dt=dt,
+                steps=collect, burn_steps=burn, depths=depths, initial_offsets=offsets,
+                wells_per_side=wells, seed=seed, n_param_sets=n_param_sets, stable_dt=stable_dt)
+
+
+from ._initial import Given, Uniform  # noqa: E402
+
+_Deterministic = (Given, Uniform)
+
+
+def simulate(params: Params | None = None, chain: Chain | None = None, *,
+             steps: int | None = None, cycles: float | None = None,
+             burn_steps: int | None = None, burn_cycles: float | None = None,
+             seed: int | None = 0, realizations: int | None = None,
+             potential: Potential | None = None, integrator: Integrator | None = None,
+             events: EventOptions | None = None, save_positions: bool = False,
+             progress: bool = False, throw: bool = True) -> Run:
+    """Integrate a chain (or a batch of chains) and detect its slip events, streaming.
+
+    **Arguments:**
+
+    - `params`: `jaxslip.Params` (default: the paper's standard set); batched fields run every
+      parameter set, each with the same `realizations` potentials (common random numbers).
+    - `chain`: `jaxslip.Chain` (N, boundary, initial configuration); default N=50, free, uniform.
+    - `steps` or `cycles`: length of the collected part (a cycle is 1/v, 5000 steps at the
+      default dt); `burn_steps` or `burn_cycles`: discarded before it (default 100 cycles).
+    - `seed`: draws the potential(s) R_l ~ U(0, 1) and random initial offsets.
+    - `realizations`: number of independent potentials (default 1, or the potential's rows).
+    - `potential`: an explicit `jaxslip.Potential` instead of drawing one.
+    - `integrator`: `jaxslip.Integrator` (solver, controller, dt, precision, ...).
+    - `events`: `jaxslip.EventOptions` (threshold factor c, connectivity).
+    - `save_positions`: keep x_i at every sample (one member only; memory grows with steps).
+    - `progress`: show a progress bar. `throw`: raise `SimulationError` on failure (else the
+      returned `Run` has a non-"ok" `status` and the events found before the failure).
+
+    **Returns:** a `jaxslip.Run`.
+
+    **Example:**
+
+    ```python
+    import jaxslip
+    run = jaxslip.simulate(steps=20_000, burn_steps=5_000, realizations=4, seed=1)
+    print(len(run.events), run.summary())
+    ```
+    """
+    plan = make_plan(params, chain, steps=steps, cycles=cycles, burn_steps=burn_steps,
+                     burn_cycles=burn_cycles, seed=seed, realizations=realizations,
+                     potential=potential, integrator=integrator, events=events)
+    return execute_plan(plan, save_positions=save_positions, progress=progress, throw=throw)
+
+
+# ---------------------------------------------------------------------------------------------
+# Execution
+
+
+def _member_arrays(plan: Plan, n_padded: int):
+    """Per-member parameters, depths and initial offsets (padded by repeating the last member)."""
+    members = np.minimum(np.arange(n_padded), plan.batch - 1)
+    p_index, r_index = members // plan.realizations, members % plan.realizations
+    params = plan.params.broadcast(plan.n_param_sets)
+    params = jax.tree.map(lambda a: np.asarray(a)[p_index], params)
+    return params, plan.depths[r_index], plan.initial_offsets[r_index]
+
+
+def _chunk_samples(plan: Plan, n_padded: int) -> int:
+    if plan.integrator.chunk_samples is not None:
+        return plan.integrator.chunk_samples
+    per_sample = n_padded * plan.chain.n_blocks * 8
+    return int(np.clip(_CHUNK_BYTES // per_sample, 256, 50_000))
+
+
+def _frame(plan, params, depths, step0: int, dtype) -> Frame:
+    v = np.asarray(params.v, float)
+    drive = v * (step0 * plan.dt)
+    shift = np.floor(drive)
+    base = np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)
+    cast = lambda a: jnp.asarray(a, dtype)  # noqa: E731
+    return Frame(params=jax.tree.map(cast, params), depths=cast(depths),
+                 base=jnp.asarray(base, jnp.int32), frac=cast(drive - shift))
+
+
+def _site_range(plan, params, u_lo, u_hi, step0, n_steps):
+    v = np.asarray(params.v, float)[:, None]
+    i = np.arange(1, plan.chain.n_blocks + 1)[None, :]
+    lo = i + np.floor(u_lo + v * step0 * plan.dt) - (plan.wells_per_side - 1)
+    hi = i + np.floor(u_hi + v * (step0 + n_steps) * plan.dt) + plan.wells_per_side
+    return lo.min(axis=1), hi.max(axis=1)
+
+
+def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = False,
+                 throw: bool = True) -> Run:
+    """Run a resolved `Plan` (see `simulate`)."""
+    start_time = time.perf_counter()
+    integ = plan.integrator
+    dtype = jnp.dtype(integ.dtype)
+    if save_positions and plan.batch != 1:
+        raise ValueError(
+            f"save_positions keeps every step of one chain, but this run has {plan.batch} "
+            "members; run a single realization and parameter set to save positions"
+        )
+    n_devices = min(jax.local_device_count(), plan.batch)
+    n_padded = -(-plan.batch // n_devices) * n_devices
+    params, depths, offsets = _member_arrays(plan, n_padded)
+    n_sites = depths.shape[1]
+    field = ChainField(plan.chain.boundary, plan.wells_per_side)
+    stepping = Stepping(integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every,
+                        integ.max_steps)
+    v = np.asarray(params.v, float)
+    carry = Carry(jnp.asarray(offsets, dtype), jnp.asarray(-v[:, None] * np.ones_like(offsets),
+                                                              dtype))
+    m = integ.sample_every
+    per_chunk = _chunk_samples(plan, n_padded)
+    total_samples = -(-plan.steps // m)
+    burn_samples = -(-plan.burn_steps // m)
+    chunks = []  # (collect?, first sample index from t = 0, n_samples)
+    for collect, first, count in ((False, 0, burn_samples),
+                                  (True, burn_samples, total_samples)):
+        for s in range(0, count, per_chunk):
+            chunks.append((collect, first + s, min(per_chunk, count - s)))
+
+    opts = plan.event_options
+    threshold = opts.threshold_factor * v * plan.dt * m
+    detectors = [EventDetector(plan.chain.n_blocks, connectivity=opts.connectivity,
+                               periodic=plan.chain.boundary.periodic) for _ in range(plan.batch)]
+    found: list[list[Events]] = [[] for _ in range(plan.batch)]
+    blocks = np.arange(1, plan.chain.n_blocks + 1)
+    positions = [] if save_positions else None
+    u_last = np.asarray(offsets, float)
+    n_solver_steps = np.zeros(n_padded, np.int64)
+    status, message = "ok", ""
+    bar = Progress(total=(burn_samples + total_samples) * m, enabled=progress)
+
+    def dispatch(chunk, carry):
+        collect, first, count = chunk
+        frame = _frame(plan, params, depths, first * m, dtype)
+        return advance(field, stepping, carry, frame, count, collect, n_devices)
+
+    def describe(member: int) -> str:
+        return f"member {member}" if plan.batch > 1 else "the run"
+
+    pending = dispatch(chunks[0], carry) if chunks else None
+    u_end = np.asarray(offsets, float)
+    for index, chunk in enumerate(chunks):
+        out = pending
+        pending = dispatch(chunks[index + 1], out.carry) if index + 1 < len(chunks) else None
+        collect, first, count = chunk
+        step0, step1 = first * m, (first + count) * m
+        u_end = np.asarray(out.carry.u, float)
+        w_end = np.asarray(out.carry.w, float)
+        n_solver_steps += np.asarray(out.n_steps, np.int64)
+        finite = np.isfinite(u_end).all(axis=1) & np.isfinite(w_end).all(axis=1)
+        if collect:
+            us = np.asarray(out.u_samples, float)
+            finite &= np.isfinite(us).all(axis=(1, 2))
+        if not finite[: plan.batch].all():
+            bad = int(np.flatnonzero(~finite)[0])
+            status = "unstable"
+            advice = (f"the predicted stable step is {plan.stable_dt:.3g}; use dt <= "
+                      f"{0.5 * min(plan.stable_dt, plan.dt):.3g}"
+                      if math.isfinite(plan.stable_dt)
+                      else f"use a smaller dt than {plan.dt:.3g} or tighter tolerances")
+            message = (f"the integration became numerically unstable (non-finite state) for "
+                       f"{describe(bad)} between steps {step0} and {step1} (counted from t = 0) "
+                       f"with solver {solver_name(integ.solver)} at dt={plan.dt:.4g}; {advice}")
+            break
+        ok = np.asarray(out.solver_ok).astype(bool)
+        if not ok[: plan.batch].all():
+            bad = int(np.flatnonzero(~ok)[0])
+            status = "solver_failed"
+            message = (f"the solver {solver_name(integ.solver)} reported failure for "
+                       f"{describe(bad)} between steps {step0} and {step1} (for adaptive "
+                       f"controllers: max_steps={integ.max_steps} per chunk may be too few)")
+            break
+        lo, hi = _site_range(plan, params, np.asarray(out.u_min, float),
+                             np.asarray(out.u_max, float), step0, step1 - step0)
+        outside = (lo < 0) | (hi > n_sites - 1)
+        if outside[: plan.batch].any():
+            bad = int(np.flatnonzero(outside)[0])
+            status = "left_potential"
+            message = (f"a block of {describe(bad)} reached site {int(hi[bad])} (or "
+                       f"{int(lo[bad])}) outside the potential's sites 0..{n_sites - 1} between "
+                       f"steps {step0} and {step1}; use a longer potential (more sites)")
+            break
+        if collect:
+            prev = u_last[:, None, :]
+            dx = np.diff(np.concatenate([prev, us], axis=1), axis=1) + (v * plan.dt * m)[:, None,
+                                                                                         None]
+            first_collected = first - burn_samples
+            for b in range(plan.batch):
+                new = detectors[b].push(dx[b], float(threshold[b]), first_collected)
+                if len(new):
+                    found[b].append(new)
+            if positions is not None:
+                if not positions:
+                    positions.append(u_last[0] + blocks + v[0] * step0 * plan.dt)
+                t = (step0 + m * np.arange(1, count + 1)) * plan.dt
+                positions.append(us[0] + blocks[None, :] + v[0] * t[:, None])
+            u_last = us[:, -1, :]
+        else:
+            u_last = u_end
+        bar.update(step1 - step0, events=sum(map(len, (e for f in found for e in f))))
+    bar.close()
+
+    if status == "ok":
+        for b in range(plan.batch):
+            tail = detectors[b].finish()
+            if len(tail):
+                found[b].append(tail)
+    per_member = [Events.concatenate(f) if f else Events.empty() for f in found]
+    member = np.concatenate([np.full(len(e), b, np.int64) for b, e in enumerate(per_member)])
+    events = Events.concatenate(per_member)
+    events = _steps_to_integration_steps(events, m)
+    t_end = (burn_samples + total_samples) * m * plan.dt
+    final_x = u_end[: plan.batch] + blocks[None, :] + v[: plan.batch, None] * t_end
+    final_w = np.asarray(carry.w if not chunks else out.carry.w, float)[: plan.batch]
+    run = Run(events=events, member=member, plan=plan, final_positions=final_x,
+              final_velocities=final_w + v[: plan.batch, None],
+              positions=np.concatenate([np.atleast_2d(p) for p in positions]) if positions
+              else None,
+              status=status, message=message, n_solver_steps=n_solver_steps[: plan.batch],
+              wall_time=time.perf_counter() - start_time)
+    if status != "ok" and throw:
+        raise SimulationError(message)
+    return run
+
+
+def _steps_to_integration_steps(events: Events, m: int) -> Events:
+    if m == 1:
+        return events
+    return dataclasses.replace(events, step_start=events.step_start * m,
+                               duration=events.duration * m)

@@ -1,0 +1,178 @@
+"""Solvers: classical RK4 on diffrax's Butcher-tableau machinery, the step functions the
+integrator scans, and the linear-stability prediction of the largest stable step.
+
+Any diffrax solver can be used. With a constant step an explicit Runge-Kutta solver (a
+`diffrax.AbstractERK`: Heun, Midpoint, Ralston, Bosh3, Tsit5, Dopri5, Dopri8, `jaxslip.RK4`) is
+stepped by `tableau_step`, which unrolls the solver's own tableau: the same arithmetic as
+`solver.step`, without the stage loop, error estimate and dense output that a constant step does not
+use (measured 1.5-2x faster, benchmarks/README.md). Every other solver (Euler, implicit Kvaerno,
+...) is stepped through `solver.step` itself.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import ClassVar
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+_rk4_tableau = diffrax.ButcherTableau(
+    c=np.array([0.5, 0.5, 1.0]),
+    b_sol=np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6]),
+    b_error=np.zeros(4),
+    a_lower=(np.array([0.5]), np.array([0.0, 0.5]), np.array([0.0, 0.0, 1.0])),
+)
+
+
+class RK4(diffrax.AbstractERK):
+    """The classical 4th-order Runge-Kutta method (the paper's "standard Runge-Kutta procedure").
+
+    It has no embedded error estimate (`b_error` is zero): use it with a constant step only.
+    """
+
+    tableau: ClassVar[diffrax.ButcherTableau] = _rk4_tableau
+    interpolation_cls: ClassVar[Callable] = diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
+
+    def order(self, terms):
+        del terms
+        return 4
+
+
+def has_tableau_fast_path(solver) -> bool:
+    """Whether a constant-step run can unroll this solver's explicit tableau."""
+    return isinstance(solver, diffrax.AbstractERK) and not solver.tableau.implicit
+
+
+def tableau_step(tableau: diffrax.ButcherTableau, field, tau, y, args, h):
+    """One explicit Runge-Kutta step with the stages unrolled (tableau coefficients are static)."""
+    stages = [field(tau, y, args)]
+    for c, a_row in zip(tableau.c, tableau.a_lower):
+        z = jax.tree.map(
+            lambda y0, *ks: y0 + h * sum(float(a) * k for a, k in zip(a_row, ks) if a != 0),
+            y, *stages,
+        )
+        stages.append(field(tau + float(c) * h, z, args))
+    return jax.tree.map(
+        lambda y0, *ks: y0 + h * sum(float(b) * k for b, k in zip(tableau.b_sol, ks) if b != 0),
+        y, *stages,
+    )
+
+
+def uses_constant_step(controller) -> bool:
+    return isinstance(controller, diffrax.ConstantStepSize)
+
+
+def check_controller(solver, controller) -> None:
+    """Refuse combinations that would silently misbehave."""
+    if not isinstance(solver, diffrax.AbstractSolver):
+        raise ValueError(
+            f"solver={solver!r} is not a diffrax solver; pass e.g. jaxslip.RK4() or diffrax.Tsit5()"
+        )
+    if not isinstance(controller, diffrax.AbstractStepSizeController):
+        raise ValueError(
+            f"stepsize_controller={controller!r} is not a diffrax step-size controller; pass "
+            "diffrax.ConstantStepSize() or diffrax.PIDController(rtol=..., atol=...)"
+        )
+    if uses_constant_step(controller):
+        return
+    tableau = getattr(solver, "tableau", None)
+    if tableau is None or not np.any(np.asarray(tableau.b_error) != 0):
+        raise ValueError(
+            f"{type(solver).__name__} has no embedded error estimate, so it cannot drive an "
+            f"adaptive controller; use diffrax.ConstantStepSize() or an adaptive solver such as "
+            "diffrax.Tsit5() or diffrax.Dopri5()"
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+# Linear stability: the step's amplification on the damped oscillator u'' = -omega^2 u - gamma u'.
+
+
+def _stability_function(tableau: diffrax.ButcherTableau) -> Callable[[np.ndarray], np.ndarray]:
+    s = tableau.num_stages
+    a = np.zeros((s, s))
+    for i, row in enumerate(tableau.a_lower, start=1):
+        a[i, : len(row)] = row
+    b = np.asarray(tableau.b_sol, float)
+
+    def r(z):
+        z = np.asarray(z, complex).ravel()
+        out = np.empty_like(z)
+        eye = np.eye(s)
+        for n, zn in enumerate(z):
+            out[n] = 1 + zn * b @ np.linalg.solve(eye - zn * a, np.ones(s))
+        return out
+
+    return r
+
+
+def _eigenvalues(omegas: np.ndarray, gamma: float) -> np.ndarray:
+    disc = np.sqrt((gamma / 2) ** 2 - omegas.astype(complex) ** 2)
+    return np.concatenate([-gamma / 2 + disc, -gamma / 2 - disc])
+
+
+def _generic_radius(solver) -> Callable[[float, np.ndarray, float], float]:
+    """Spectral radius of one `solver.step` on the 2x2 linear test system (any diffrax solver)."""
+
+    def one(h, omega, gamma, y0):
+        term = diffrax.ODETerm(lambda t, y, a: (y[1], -a[0] ** 2 * y[0] - a[1] * y[1]))
+        args = (omega, gamma)
+        state = solver.init(term, 0.0, h, y0, args)
+        y1, *_ = solver.step(term, 0.0, h, y0, args, state, made_jump=False)
+        return jnp.stack(y1)
+
+    @jax.jit
+    def matrices(h, omegas, gamma):
+        e1 = (jnp.ones(()), jnp.zeros(()))
+        e2 = (jnp.zeros(()), jnp.ones(()))
+        col1 = jax.vmap(lambda om: one(h, om, gamma, e1))(omegas)
+        col2 = jax.vmap(lambda om: one(h, om, gamma, e2))(omegas)
+        return jnp.stack([col1, col2], axis=-1)
+
+    def radius(h, omegas, gamma):
+        mats = np.asarray(matrices(jnp.asarray(h), jnp.asarray(omegas), jnp.asarray(gamma)))
+        if not np.all(np.isfinite(mats)):
+            return math.inf
+        return float(np.max(np.abs(np.linalg.eigvals(mats))))
+
+    return radius
+
+
+def amplification_radius(solver) -> Callable[[float, np.ndarray, float], float]:
+    """`radius(h, omegas, gamma)`: largest |eigenvalue| of the one-step map over the modes."""
+    if has_tableau_fast_path(solver):
+        r = _stability_function(solver.tableau)
+        return lambda h, om, g: float(np.max(np.abs(r(h * _eigenvalues(om, g)))))
+    if isinstance(solver, diffrax.Euler):
+        return lambda h, om, g: float(np.max(np.abs(1 + h * _eigenvalues(om, g))))
+    return _generic_radius(solver)
+
+
+def predict_stable_dt(solver, omega_max: float, gamma: float, *, n_modes: int = 65) -> float:
+    """Largest constant step for which every linear mode with angular frequency in
+    [0, omega_max] and damping gamma is stable, |amplification| <= 1 (bisection).
+
+    Returns `math.inf` if no instability is found up to `dt = 1e4 / omega_max` (A-stable methods).
+    """
+    radius = amplification_radius(solver)
+    omegas = np.linspace(0.0, omega_max, n_modes)
+    tol = 1e-9
+
+    def stable(h):
+        return radius(h, omegas, gamma) <= 1 + tol
+
+    lo, hi = 0.0, 0.01 / omega_max
+    while stable(hi):
+        lo, hi = hi, 2 * hi
+        if hi > 1e4 / omega_max:
+            return math.inf
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+        if hi - lo < 1e-10 * hi:
+            break
+    return lo

@@ -1,0 +1,49 @@
+r"""The equations of motion (paper Eq. 5) as a pure JAX vector field for ONE chain.
+
+The state is `y = (u, w)` in co-moving coordinates
+
+$$u_i = x_i - i - v t, \qquad w_i = u_i' = x_i' - v,$$
+
+so floats stay O(1) however far the chain has been pulled (DESIGN.md: absolute float32 positions
+cannot resolve creep after a few hundred cycles). Time inside a chunk is `tau = t - t_0`, and the
+frame carries the driver's offset at the chunk start, `v t_0 = shift + frac` with integer `shift`.
+A block then sits at `x_i = (i + shift) + (u_i + frac + v tau)`: an exact integer plus an O(1) float.
+In these coordinates Eq. 5 reads
+
+$$u_i'' = s_1 \Delta u_i - s_2 u_i + F(x_i) - \gamma (w_i + v).$$
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+from jaxtyping import Array, Float, Int
+
+from ._boundary import AbstractBoundary
+from ._params import Params
+from ._potential import well_force
+
+
+class Frame(eqx.Module):
+    """Everything the vector field needs besides time and state (a pytree: vmappable)."""
+
+    params: Params
+    depths: Float[Array, " sites"]
+    base: Int[Array, " blocks"]  # i + shift, the integer part of each block's position
+    frac: Float[Array, ""]  # fractional part of v t_0
+
+
+class ChainField(eqx.Module):
+    """`f(tau, (u, w), frame)` for one chain; boundary and number of wells are static."""
+
+    boundary: AbstractBoundary
+    wells_per_side: int = eqx.field(static=True)
+
+    def acceleration(self, tau, u, w, frame: Frame):
+        p = frame.params
+        q = u + frame.frac + p.v * tau
+        force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side)
+        return p.s1 * self.boundary.laplacian(u) - p.s2 * u + force - p.gamma * (w + p.v)
+
+    def __call__(self, tau, y, frame: Frame):
+        u, w = y
+        return w, self.acceleration(tau, u, w, frame)

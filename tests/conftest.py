@@ -1,0 +1,43 @@
+"""Test configuration: float64 and strict dtype promotion, once for the whole suite."""
+
+import os
+
+import jax
+import numpy as np
+import pytest
+
+import jaxslip  # noqa: F401  (configures float64 and the CPU devices before JAX starts)
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_numpy_dtype_promotion", "standard")
+
+
+@pytest.fixture
+def seed(request):
+    """A seed for one test, printed on failure (set JAXSLIP_TEST_SEED to reproduce)."""
+    value = int(os.environ.get("JAXSLIP_TEST_SEED", "1234"))
+    request.node.user_properties.append(("seed", value))
+    print(f"test seed = {value}")
+    return value
+
+
+@pytest.fixture
+def rng(seed):
+    return np.random.default_rng(seed)
+
+
+def tree_allclose(a, b, *, rtol=None, atol=None):
+    """Leaf-wise allclose with dtype-dependent default tolerances."""
+    leaves_a, leaves_b = jax.tree.leaves(a), jax.tree.leaves(b)
+    if len(leaves_a) != len(leaves_b):
+        return False
+    for x, y in zip(leaves_a, leaves_b):
+        x, y = np.asarray(x), np.asarray(y)
+        if x.shape != y.shape:
+            return False
+        eps = np.finfo(x.dtype).eps if np.issubdtype(x.dtype, np.floating) else 0.0
+        r = 1e3 * eps if rtol is None else rtol
+        t = 1e3 * eps if atol is None else atol
+        if not np.allclose(x, y, rtol=r, atol=t):
+            return False
+    return True
