@@ -19,8 +19,12 @@ from ._events import detect_events as detect_events, label_points as label_point
 from ._initial import AbstractInitialCondition as AbstractInitialCondition  # noqa: E402
 from ._initial import Given as Given, RandomOffsets as RandomOffsets  # noqa: E402
 from ._initial import Uniform as Uniform  # noqa: E402
+from ._io import SavedRun as SavedRun, load_run as load_run, replay as replay  # noqa: E402
+from ._io import save_run as save_run  # noqa: E402
 from ._options import EventOptions as EventOptions, Integrator as Integrator  # noqa: E402
 from ._params import Params as Params  # noqa: E402
+from ._plot import plot_event_times as plot_event_times  # noqa: E402
+from ._plot import plot_magnitude_distribution as plot_magnitude_distribution  # noqa: E402
 from ._potential import Potential as Potential  # noqa: E402
 from ._potential import truncation_bound as truncation_bound  # noqa: E402
 from ._potential import wells_per_side as wells_per_side  # noqa: E402

@@ -56,7 +56,7 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
     solver = stepping.solver
     fast = has_tableau_fast_path(solver)
     term = diffrax.ODETerm(field)
-    y0 = (carry.u, carry.w)
+    y0 = jnp.stack([carry.u, carry.w])
     state0 = None if fast else solver.init(term, jnp.zeros((), h.dtype), h, y0, frame)
     ok0 = jnp.asarray(True)
 
@@ -81,7 +81,7 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
 
     init = (y0, state0, ok0, carry.u, carry.u)
     (y, _, ok, lo, hi), us = jax.lax.scan(sample, init, jnp.arange(n_samples))
-    return ChunkOutput(Carry(*y), us, lo, hi, ok.astype(jnp.int32),
+    return ChunkOutput(Carry(y[0], y[1]), us, lo, hi, ok.astype(jnp.int32),
                        jnp.asarray(n_samples * m, jnp.int32))
 
 
@@ -92,11 +92,11 @@ def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
     ts = (jnp.arange(1, n_samples + 1, dtype=dtype)) * interval
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(field), stepping.solver, t0=jnp.zeros((), dtype), t1=ts[-1],
-        dt0=jnp.asarray(stepping.dt, dtype), y0=(carry.u, carry.w), args=frame,
+        dt0=jnp.asarray(stepping.dt, dtype), y0=jnp.stack([carry.u, carry.w]), args=frame,
         saveat=diffrax.SaveAt(ts=ts), stepsize_controller=stepping.controller,
         max_steps=stepping.max_steps, throw=False,
     )
-    us, ws = sol.ys
+    us, ws = sol.ys[:, 0], sol.ys[:, 1]
     ok = sol.result == diffrax.RESULTS.successful
     lo = jnp.minimum(carry.u, jnp.min(us, axis=0))
     hi = jnp.maximum(carry.u, jnp.max(us, axis=0))

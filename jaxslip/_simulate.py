@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
@@ -332,19 +333,26 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
     status, message = "ok", ""
     bar = Progress(total=(burn_samples + total_samples) * m, enabled=progress)
 
-    def dispatch(chunk, carry):
+    def integrate(chunk, carry):
+        # Runs on a worker thread: XLA releases the GIL, so the main thread detects the events of
+        # the previous chunk meanwhile (the CPU client executes synchronously, so a plain
+        # asynchronous dispatch would not overlap them).
         collect, first, count = chunk
         frame = _frame(plan, params, depths, first * m, dtype)
-        return advance(field, stepping, carry, frame, count, collect, n_devices)
+        out = advance(field, stepping, carry, frame, count, collect, n_devices)
+        return jax.tree.map(np.asarray, out), out.carry
 
     def describe(member: int) -> str:
         return f"member {member}" if plan.batch > 1 else "the run"
 
-    pending = dispatch(chunks[0], carry) if chunks else None
+    worker = ThreadPoolExecutor(max_workers=1)
+    pending = worker.submit(integrate, chunks[0], carry) if chunks else None
     u_end = np.asarray(offsets, float)
+    w_end = -v[:, None] * np.ones_like(u_end)
     for index, chunk in enumerate(chunks):
-        out = pending
-        pending = dispatch(chunks[index + 1], out.carry) if index + 1 < len(chunks) else None
+        out, device_carry = pending.result()
+        pending = (worker.submit(integrate, chunks[index + 1], device_carry)
+                   if index + 1 < len(chunks) else None)
         collect, first, count = chunk
         step0, step1 = first * m, (first + count) * m
         u_end = np.asarray(out.carry.u, float)
@@ -402,6 +410,9 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
             u_last = u_end
         bar.update(step1 - step0, events=sum(map(len, (e for f in found for e in f))))
     bar.close()
+    if pending is not None:
+        pending.cancel()
+    worker.shutdown(wait=True)
 
     if status == "ok":
         for b in range(plan.batch):
@@ -414,7 +425,7 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
     events = _steps_to_integration_steps(events, m)
     t_end = (burn_samples + total_samples) * m * plan.dt
     final_x = u_end[: plan.batch] + blocks[None, :] + v[: plan.batch, None] * t_end
-    final_w = np.asarray(carry.w if not chunks else out.carry.w, float)[: plan.batch]
+    final_w = w_end[: plan.batch]
     run = Run(events=events, member=member, plan=plan, final_positions=final_x,
               final_velocities=final_w + v[: plan.batch, None],
               positions=np.concatenate([np.atleast_2d(p) for p in positions]) if positions

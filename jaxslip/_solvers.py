@@ -93,21 +93,20 @@ def check_controller(solver, controller) -> None:
 
 
 def _stability_function(tableau: diffrax.ButcherTableau) -> Callable[[np.ndarray], np.ndarray]:
+    """R(z) = 1 + z b^T (I - z A)^{-1} 1, a polynomial for an explicit tableau (A nilpotent):
+    R(z) = 1 + sum_j (b^T A^{j-1} 1) z^j."""
     s = tableau.num_stages
     a = np.zeros((s, s))
     for i, row in enumerate(tableau.a_lower, start=1):
         a[i, : len(row)] = row
     b = np.asarray(tableau.b_sol, float)
-
-    def r(z):
-        z = np.asarray(z, complex).ravel()
-        out = np.empty_like(z)
-        eye = np.eye(s)
-        for n, zn in enumerate(z):
-            out[n] = 1 + zn * b @ np.linalg.solve(eye - zn * a, np.ones(s))
-        return out
-
-    return r
+    coefficients = [1.0]
+    power = np.ones(s)
+    for _ in range(s):
+        coefficients.append(float(b @ power))
+        power = a @ power
+    poly = np.polynomial.Polynomial(coefficients)
+    return lambda z: poly(np.asarray(z, complex))
 
 
 def _eigenvalues(omegas: np.ndarray, gamma: float) -> np.ndarray:

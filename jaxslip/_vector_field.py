@@ -1,6 +1,6 @@
 r"""The equations of motion (paper Eq. 5) as a pure JAX vector field for ONE chain.
 
-The state is `y = (u, w)` in co-moving coordinates
+The state is `y = [u, w]` (one (2, N) array) in co-moving coordinates
 
 $$u_i = x_i - i - v t, \qquad w_i = u_i' = x_i' - v,$$
 
@@ -16,6 +16,7 @@ $$u_i'' = s_1 \Delta u_i - s_2 u_i + F(x_i) - \gamma (w_i + v).$$
 from __future__ import annotations
 
 import equinox as eqx
+import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
 from ._boundary import AbstractBoundary
@@ -44,6 +45,8 @@ class ChainField(eqx.Module):
         force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side)
         return p.s1 * self.boundary.laplacian(u) - p.s2 * u + force - p.gamma * (w + p.v)
 
-    def __call__(self, tau, y, frame: Frame):
-        u, w = y
-        return w, self.acceleration(tau, u, w, frame)
+    def __call__(self, tau, y: Float[Array, "2 blocks"], frame: Frame):
+        # One stacked (2, N) state rather than a (u, w) tuple: XLA fuses the RK stages of a
+        # single array into far fewer kernels (measured 2x faster at batch 1).
+        u, w = y[0], y[1]
+        return jnp.stack([w, self.acceleration(tau, u, w, frame)])

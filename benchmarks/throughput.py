@@ -1,0 +1,153 @@
+"""Throughput of jaxslip against a plain compiled loop, in the same run.
+
+Block-steps per second (N = 50, float64, RK4, the paper's dt) for batches of 1, 16, 64 and 256
+realizations, end to end (`jaxslip.simulate`: integration, streaming event detection, results),
+beside the numba reference loop of `reference_loop.py` on one core and on both cores, and the wall
+time and peak resident memory of a paper-scale run (5e5 burn-in + 1e7 collected steps).
+
+Targets (issue 2): one realization no slower than the reference loop on one core; ensembles of 64
+or more at least 1.5x the reference loop given both cores; the paper-scale run under 2 GB.
+
+Usage: `python benchmarks/throughput.py [--quick] [--no-paper-scale] [--json FILE]`
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+N = 50
+
+
+def _reference():
+    spec = importlib.util.spec_from_file_location("reference_loop", HERE / "reference_loop.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()  # compile / warm up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def jaxslip_rate(batch: int, steps: int, repeats: int) -> float:
+    import jaxslip
+
+    def go():
+        run = jaxslip.simulate(steps=steps, burn_steps=0, realizations=batch, seed=batch)
+        assert run.status == "ok"
+
+    return batch * N * steps / _median_time(go, repeats)
+
+
+def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
+    import numba
+
+    ref = _reference()
+    p = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)
+    dt = ref.default_dt(p["v"])
+    sites = N + 16 + int(np.ceil(p["v"] * steps * dt))
+    rng = np.random.default_rng(0)
+    x0 = np.arange(1, N + 1, dtype=float)
+    rs = rng.random((batch, sites))
+    x0s = np.tile(x0, (batch, 1))
+    zeros = np.zeros_like(x0s)
+    args = (p["s1"], p["s2"], p["k"], p["d"], p["v"], p["gamma"], dt, steps)
+    out = {}
+    if batch == 1:
+        out["1 core"] = N * steps / _median_time(
+            lambda: ref.rk4_run(x0, zeros[0], rs[0], *args), repeats)
+        return out
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        out[f"{threads} core{'s' if threads > 1 else ''}"] = batch * N * steps / _median_time(
+            lambda: ref.rk4_batch(x0s, zeros, rs, *args), repeats)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    return out
+
+
+_PAPER_SCRIPT = """
+import resource, time, jaxslip
+start = time.perf_counter()
+run = jaxslip.simulate(steps={steps}, burn_steps={burn}, seed=7, progress=False)
+wall = time.perf_counter() - start
+print(len(run.events), wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def paper_scale(steps: int, burn: int) -> dict:
+    code = _PAPER_SCRIPT.format(steps=steps, burn=burn)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    events, wall, rss_kb = out.stdout.split()
+    return {"steps": steps, "burn_steps": burn, "events": int(events), "wall_s": float(wall),
+            "peak_rss_MB": int(rss_kb) / 1024}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    parser.add_argument("--no-paper-scale", action="store_true")
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args(argv)
+    repeats = 1 if args.quick else 3
+    budget = 2_000_000 if args.quick else 20_000_000  # block-steps... per batch size
+    import jax
+
+    import jaxslip
+
+    print(f"jaxslip {jaxslip.__version__}, jax {jax.__version__}, {jax.local_device_count()} CPU "
+          f"device(s), {os.cpu_count()} cores, {platform.processor() or platform.machine()}")
+    rows = []
+    for batch in (1, 16, 64, 256):
+        steps = max(2000, budget // (batch * N))
+        jax_rate = jaxslip_rate(batch, steps, repeats)
+        ref = reference_rates(batch, steps, repeats)
+        rows.append({"batch": batch, "steps": steps, "jaxslip": jax_rate, **{
+            f"reference {k}": v for k, v in ref.items()}})
+        ref_text = "  ".join(f"reference {k}: {v / 1e6:6.2f} M" for k, v in ref.items())
+        best = max(ref.values())
+        print(f"batch {batch:4d} ({steps} steps): jaxslip {jax_rate / 1e6:6.2f} M block-steps/s"
+              f"   {ref_text}   ratio to best reference {jax_rate / best:.2f}", flush=True)
+    single = rows[0]
+    verdicts = [("one realization >= reference on one core",
+                 single["jaxslip"] >= single["reference 1 core"])]
+    for row in rows:
+        if row["batch"] >= 64:
+            verdicts.append((f"batch {row['batch']} >= 1.5x reference on 2 cores",
+                             row["jaxslip"] >= 1.5 * row["reference 2 cores"]))
+    result = {"rows": rows}
+    if not args.no_paper_scale:
+        steps, burn = (1_000_000, 50_000) if args.quick else (10_000_000, 500_000)
+        paper = paper_scale(steps, burn)
+        result["paper_scale"] = paper
+        print(f"paper-scale run ({burn} burn + {steps} steps, N=50, one realization): "
+              f"{paper['wall_s']:.1f} s, peak RSS {paper['peak_rss_MB']:.0f} MB, "
+              f"{paper['events']} events", flush=True)
+        verdicts.append(("paper-scale peak memory < 2 GB", paper["peak_rss_MB"] < 2048))
+    for text, ok in verdicts:
+        print(f"  [{'met' if ok else 'MISSED'}] {text}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
