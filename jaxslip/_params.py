@@ -128,11 +128,11 @@ class Params(eqx.Module):
         return 0.0002 / float(v[0])
 
     def highest_frequency(self, max_depth: float = 1.0) -> float:
-        """Upper bound of the chain's angular frequencies, sqrt(4 s1 + s2 + 2 k d max R / d)...
+        """Upper bound of the chain's angular frequencies, `sqrt(4 s1 + s2 + k max|R|)`.
 
-        The linearized force constant on one block is at most 4 s1 (neighbours) + s2 (pulling spring)
-        + k max(R) (the curvature of one well, d/dx of k R z exp(-d z^2) at z = 0). Maximized over
-        the batch.
+        The linearized force constant on one block is at most 4 s1 (neighbour springs) + s2 (pulling
+        spring) + k max|R| (the curvature of one well: the derivative of k R z exp(-d z^2) at
+        z = 0). Maximized over the batch. It sets the explicit solvers' step limits.
         """
         s1, s2, k = (np.max(np.asarray(getattr(self, n))) for n in ("s1", "s2", "k"))
         return math.sqrt(4 * s1 + s2 + k * max_depth)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ._chain import Chain
 from ._events import EventDetector, Events
+from ._initial import Given, Uniform
 from ._integrate import Carry, Stepping, advance
 from ._options import EventOptions, Integrator
 from ._params import Params
@@ -168,7 +169,7 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
     if isinstance(realizations, bool) or int(realizations) != realizations or realizations < 1:
         raise ValueError(f"realizations={realizations!r} must be a positive integer")
     realizations = int(realizations)
-    if seed is None and (potential is None or not isinstance(chain.initial, _Deterministic)):
+    if seed is None and (potential is None or not isinstance(chain.initial, (Given, Uniform))):
         raise ValueError("seed=None needs an explicit potential and a deterministic initial state")
 
     max_depth = 1.0 if potential is None else potential.max_depth()
@@ -206,9 +207,6 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
                 wells_per_side=wells, seed=seed, n_param_sets=n_param_sets, stable_dt=stable_dt)
 
 
-from ._initial import Given, Uniform  # noqa: E402
-
-_Deterministic = (Given, Uniform)
 
 
 def simulate(params: Params | None = None, chain: Chain | None = None, *,
