@@ -23,6 +23,7 @@ import math
 import os
 import uuid
 import zipfile
+import zlib
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -349,7 +350,8 @@ def load_run(path: str | os.PathLike) -> SavedRun:
         if isinstance(data, np.lib.npyio.NpzFile):
             with data:
                 arrays = {name: np.array(data[name]) for name in data.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as error:
+    except (ValueError, OSError, EOFError, KeyError, NotImplementedError, zipfile.BadZipFile,
+            zlib.error) as error:
         raise _corrupt(path, f"{type(error).__name__}: {error}") from None
     if arrays is None:
         raise _corrupt(path, "a single .npy array, not an .npz archive")
