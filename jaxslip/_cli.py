@@ -268,7 +268,23 @@ def _describe(meta: dict) -> str:
             f"cycles, seed {meta['seed']}")
 
 
+def _check_counts(args) -> None:
+    """Refuse bad run lengths with the flag's name (the API would name its argument)."""
+    for flag, value in (("--steps", args.steps), ("--burn-steps", args.burn_steps)):
+        if value is not None and value < 0:
+            raise _UsageError(f"{flag} {value} must be a non-negative number of steps")
+    for flag, value in (("--cycles", args.cycles), ("--burn-cycles", args.burn_cycles)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise _UsageError(f"{flag} {value} must be a finite, non-negative number of loading "
+                              "cycles (a cycle is 1/v)")
+    for flag, value in (("--realizations", args.realizations),
+                        ("--sample-every", args.sample_every)):
+        if value is not None and value < 1:
+            raise _UsageError(f"{flag} {value} must be a positive integer")
+
+
 def _run(args) -> int:
+    _check_counts(args)
     if args.save_positions and args.realizations is not None and args.realizations > 1:
         raise _UsageError(f"--save-positions keeps every step of one chain, but "
                           f"--realizations is {args.realizations}; drop one of the two")

@@ -1,0 +1,324 @@
+"""The `jaxslip` command line, in-process through `main(argv)` and once as the console script."""
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+import jaxslip
+from jaxslip._cli import main
+
+TINY = ["--N", "8", "--steps", "2000", "--burn-steps", "0", "--quiet"]
+ARRAYS = {"moment", "mu", "step_start", "duration", "n_points", "first_block", "last_block",
+          "n_blocks", "realization", "param_index", "member", "depths", "initial_offsets",
+          "final_positions", "final_velocities", "meta"}
+
+
+def read(path):
+    with np.load(path) as data:
+        arrays = {name: data[name] for name in data.files}
+    return arrays, json.loads(str(arrays["meta"]))
+
+
+def one_error_line(capsys) -> str:
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("jaxslip: error: "), lines[0]
+    assert "Traceback" not in captured.err + captured.out
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def tiny_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "tiny.npz"
+    assert main(["run", *TINY, "--seed", "4", "--save-positions", "--out", str(out)]) == 0
+    return out
+
+
+def test_run_writes_the_documented_file(tmp_path, capsys):
+    out = tmp_path / "tiny.npz"
+    assert main(["run", *TINY, "--seed", "4", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    arrays, meta = read(out)
+    assert ARRAYS <= set(arrays)
+    assert "positions" not in arrays
+    assert (meta["N"], meta["steps"], meta["burn_steps"], meta["seed"]) == (8, 2000, 0, 4)
+    assert meta["params"] == jaxslip.Params.standard().as_dict()
+    assert meta["solver"] == "rk4" and meta["boundary"] == "free"
+    assert meta["status"] == "ok" and meta["n_events"] == len(arrays["mu"])
+    assert arrays["depths"].shape[0] == 1 and arrays["initial_offsets"].shape == (1, 8)
+    np.testing.assert_array_equal(arrays["initial_offsets"], 0.0)  # --init uniform
+    assert f"{meta['n_events']} events" in printed
+    assert "natural-log magnitude" in printed and "mu_0" in printed
+    assert f"wrote {out}" in printed
+
+
+def test_saved_positions(tiny_file):
+    arrays, meta = read(tiny_file)
+    assert arrays["positions"].shape == (2001, 8) and meta["saved_positions"]
+
+
+def test_summary_command(tiny_file, capsys):
+    assert main(["summary", str(tiny_file)]) == 0
+    out = capsys.readouterr().out
+    n_events = len(jaxslip.load_run(tiny_file).events)
+    assert f"{n_events} events" in out
+    assert "natural-log magnitude" in out
+    assert "maximum likelihood" in out and "least squares" in out and "mu_0" in out
+    assert main(["summary", str(tiny_file), "--window", "-6", "-2", "--bin-width", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert "[-6, -2] (given)" in out and "bins of 0.5" in out
+
+
+def test_plot_command(tiny_file, tmp_path, capsys):
+    out_dir = tmp_path / "figures"
+    assert main(["plot", str(tiny_file), "--out-dir", str(out_dir)]) == 0
+    printed = capsys.readouterr().out.split()
+    expected = [out_dir / "tiny_pmu.png", out_dir / "tiny_events.png"]
+    assert printed == [str(p) for p in expected]
+    for path in expected:
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_explicit_potential_and_positions_are_used(tmp_path):
+    rng = np.random.default_rng(0)
+    depths = rng.uniform(0.0, 1.0, size=60)
+    x0 = np.arange(1, 9) + rng.uniform(-0.05, 0.05, size=8)
+    np.save(tmp_path / "R.npy", depths)
+    np.save(tmp_path / "x0.npy", x0)
+    out = tmp_path / "given.npz"
+    assert main(["run", *TINY, "--potential", str(tmp_path / "R.npy"), "--positions",
+                 str(tmp_path / "x0.npy"), "--out", str(out)]) == 0
+    arrays, meta = read(out)
+    np.testing.assert_array_equal(arrays["depths"], depths[None, :])
+    np.testing.assert_array_equal(arrays["initial_offsets"], (x0 - np.arange(1, 9))[None, :])
+    assert meta["initial"]["kind"] == "given"
+    np.testing.assert_array_equal(meta["initial"]["positions"], x0)
+
+
+def test_two_dimensional_potential_sets_the_realizations(tmp_path):
+    depths = np.random.default_rng(1).uniform(0.0, 1.0, size=(2, 40))
+    np.save(tmp_path / "R2.npy", depths)
+    out = tmp_path / "two.npz"
+    assert main(["run", *TINY, "--potential", str(tmp_path / "R2.npy"), "--out", str(out)]) == 0
+    arrays, meta = read(out)
+    assert meta["realizations"] == 2
+    np.testing.assert_array_equal(arrays["depths"], depths)
+
+
+def test_presets_and_overrides(tmp_path):
+    out = tmp_path / "fig2.npz"
+    assert main(["run", *TINY, "--preset", "fig2", "--out", str(out)]) == 0
+    params = read(out)[1]["params"]
+    assert (params["s1"], params["s2"], params["k"], params["gamma"]) == (30.0, 20.0, 350.0, 4.0)
+    assert main(["run", *TINY, "--preset", "fig2", "--k", "300", "--out", str(out)]) == 0
+    params = read(out)[1]["params"]
+    assert (params["s1"], params["k"], params["gamma"]) == (30.0, 300.0, 4.0)
+
+
+def test_flags_reach_the_api(monkeypatch, tmp_path):
+    """Defaults (20 cycles after 100 burn-in cycles, progress bar) and the flag -> object map,
+    checked on the arguments `simulate` receives (nothing is integrated)."""
+    calls = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(params, chain, **kwargs):
+        calls.append((params, chain, kwargs))
+        raise Stop
+
+    monkeypatch.setattr(jaxslip, "simulate", spy)
+    with pytest.raises(Stop):
+        main(["run", "--out", str(tmp_path / "x.npz")])
+    params, chain, kwargs = calls[-1]
+    assert kwargs["cycles"] == 20.0 and kwargs["burn_cycles"] == 100.0
+    assert kwargs["steps"] is None and kwargs["burn_steps"] is None
+    assert kwargs["progress"] is True and chain.n_blocks == 50
+    assert params.as_dict() == jaxslip.Params.standard().as_dict()
+    with pytest.raises(Stop):
+        main(["run", "--quiet", "--steps", "1e4", "--burn-cycles", "3", "--N", "12",
+              "--boundary", "periodic", "--init", "random", "--delta", "0.2", "--solver", "tsit5",
+              "--rtol", "1e-5", "--precision", "float32", "--sample-every", "2",
+              "--threshold-factor", "1.5", "--connectivity", "8", "--dt", "0.01", "--v", "0.02",
+              "--out", str(tmp_path / "x.npz")])
+    params, chain, kwargs = calls[-1]
+    assert kwargs["progress"] is False and kwargs["steps"] == 10_000
+    assert kwargs["cycles"] is None and kwargs["burn_cycles"] == 3.0
+    assert isinstance(chain.boundary, jaxslip.Periodic) and chain.initial.delta == 0.2
+    integrator = kwargs["integrator"]
+    assert type(integrator.solver).__name__ == "Tsit5"
+    assert integrator.stepsize_controller.rtol == 1e-5 and integrator.dt == 0.01
+    assert integrator.sample_every == 2 and np.dtype(integrator.dtype) == np.float32
+    assert kwargs["events"].threshold_factor == 1.5 and kwargs["events"].connectivity == 8
+    assert float(params.v) == 0.02
+    assert not (tmp_path / "x.npz").exists()
+
+
+def _bad_inputs(tmp):
+    np.save(tmp / "cube.npy", np.ones((2, 2, 30)))
+    np.save(tmp / "nan.npy", np.r_[np.ones(30), np.nan])
+    np.save(tmp / "short.npy", np.ones(10))
+    np.save(tmp / "two.npy", np.ones((2, 60)))
+    np.save(tmp / "x3.npy", np.arange(1.0, 4.0))
+    np.save(tmp / "text.npy", np.array(["a", "b"]))
+    (tmp / "broken.npz").write_bytes(b"PK\x03\x04 broken")
+    run = ["run", "--quiet", "--out", str(tmp / "never.npz")]
+    return {
+        "N < 2": run + ["--N", "1"],
+        "N not an integer": run + ["--N", "eight"],
+        "dt = 0": run + ["--dt", "0"],
+        "dt < 0": run + ["--dt", "-0.01"],
+        "dt nan": run + ["--dt", "nan"],
+        "dt above the stability limit": run + ["--dt", "0.5"],
+        "v = 0": run + ["--v", "0"],
+        "v < 0": run + ["--v", "-0.015"],
+        "v inf": run + ["--v", "inf"],
+        "gamma < 0": run + ["--gamma", "-1"],
+        "k < 0": run + ["--k", "-250"],
+        "s1 < 0": run + ["--s1", "-60"],
+        "s2 < 0": run + ["--s2", "-20"],
+        "d < 0": run + ["--d", "-50"],
+        "s1 nan": run + ["--s1", "nan"],
+        "cycles and steps": run + ["--cycles", "2", "--steps", "100"],
+        "burn cycles and steps": run + ["--burn-cycles", "2", "--burn-steps", "100"],
+        "negative steps": run + ["--steps", "-5"],
+        "fractional steps": run + ["--steps", "1.5"],
+        "infinite cycles": run + ["--cycles", "inf"],
+        "unknown solver": run + ["--solver", "rk5"],
+        "tolerances with rk4": run + ["--rtol", "1e-6"],
+        "negative tolerance": run + ["--solver", "tsit5", "--atol", "-1"],
+        "save positions of several": run + ["--save-positions", "--realizations", "2"],
+        "no realizations": run + ["--realizations", "0"],
+        "3-D potential": run + ["--potential", str(tmp / "cube.npy")],
+        "potential with NaN": run + ["--potential", str(tmp / "nan.npy")],
+        "potential too short": run + ["--potential", str(tmp / "short.npy")],
+        "potential not numbers": run + ["--potential", str(tmp / "text.npy")],
+        "potential missing": run + ["--potential", str(tmp / "absent.npy")],
+        "potential rows and realizations": run + ["--potential", str(tmp / "two.npy"),
+                                                  "--realizations", "3"],
+        "positions of the wrong length": run + ["--N", "8", "--positions", str(tmp / "x3.npy")],
+        "positions missing": run + ["--positions", str(tmp / "absent.npy")],
+        "positions and init": run + ["--N", "3", "--positions", str(tmp / "x3.npy"),
+                                     "--init", "random"],
+        "delta without random init": run + ["--delta", "0.1"],
+        "negative delta": run + ["--init", "random", "--delta", "-0.1"],
+        "threshold factor 0": run + ["--threshold-factor", "0"],
+        "connectivity 6": run + ["--connectivity", "6"],
+        "sample every 0": run + ["--sample-every", "0"],
+        "unknown precision": run + ["--precision", "float16"],
+        "unknown boundary": run + ["--boundary", "open"],
+        "negative seed": run + ["--seed", "-1"],
+        "out in a missing folder": ["run", "--quiet", "--out", str(tmp / "nowhere" / "x.npz")],
+        "unknown flag": run + ["--speed", "3"],
+        "no command": [],
+        "summary of a missing file": ["summary", str(tmp / "absent.npz")],
+        "summary of a corrupt file": ["summary", str(tmp / "broken.npz")],
+        "plot of a missing file": ["plot", str(tmp / "absent.npz")],
+        "plot of a corrupt file": ["plot", str(tmp / "broken.npz")],
+    }
+
+
+@pytest.fixture(scope="module")
+def bad_inputs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bad")
+    return tmp, _bad_inputs(tmp)
+
+
+BAD_NAMES = [
+    "N < 2", "N not an integer", "dt = 0", "dt < 0", "dt nan", "dt above the stability limit",
+    "v = 0", "v < 0", "v inf", "gamma < 0", "k < 0", "s1 < 0", "s2 < 0", "d < 0", "s1 nan",
+    "cycles and steps", "burn cycles and steps", "negative steps", "fractional steps",
+    "infinite cycles", "unknown solver", "tolerances with rk4", "negative tolerance",
+    "save positions of several", "no realizations", "3-D potential", "potential with NaN",
+    "potential too short", "potential not numbers", "potential missing",
+    "potential rows and realizations", "positions of the wrong length", "positions missing",
+    "positions and init", "delta without random init", "negative delta", "threshold factor 0",
+    "connectivity 6", "sample every 0", "unknown precision", "unknown boundary", "negative seed",
+    "out in a missing folder", "unknown flag", "no command", "summary of a missing file",
+    "summary of a corrupt file", "plot of a missing file", "plot of a corrupt file",
+]
+
+
+@pytest.mark.parametrize("case", BAD_NAMES)
+def test_bad_input_is_one_line_and_status_2(case, bad_inputs, capsys):
+    tmp, cases = bad_inputs
+    assert main(cases[case]) == 2
+    one_error_line(capsys)
+    assert not (tmp / "never.npz").exists()
+
+
+def test_bad_input_cases_are_all_listed(bad_inputs):
+    assert sorted(bad_inputs[1]) == sorted(BAD_NAMES)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "--N", "1"], ["N >= 2"]),
+    (["run", "--dt", "0"], ["dt=0", "positive"]),
+    (["run", "--v", "-1"], ["v=", "positive"]),
+    (["run", "--gamma", "-1"], ["gamma", "non-negative"]),
+    (["run", "--cycles", "1", "--steps", "5"], ["--steps", "--cycles"]),
+    (["run", "--solver", "rk5"], ["rk5", "rk4", "tsit5"]),
+    (["run", "--save-positions", "--realizations", "3"], ["--save-positions", "--realizations"]),
+])
+def test_error_messages_say_what_is_wrong(argv, words, tmp_path, capsys):
+    assert main([*argv, "--quiet", "--out", str(tmp_path / "x.npz")]) == 2
+    line = one_error_line(capsys)
+    for word in words:
+        assert word in line, (word, line)
+
+
+def test_potential_and_positions_errors_name_the_file(bad_inputs, capsys):
+    _, cases = bad_inputs
+    for case, words in [("potential too short", ["L=10", "sites"]),
+                        ("potential with NaN", ["nan.npy", "NaN"]),
+                        ("3-D potential", ["cube.npy", "shape (2, 2, 30)"]),
+                        ("positions of the wrong length", ["x3.npy", "--N 8"])]:
+        assert main(cases[case]) == 2
+        line = one_error_line(capsys)
+        for word in words:
+            assert word in line, (case, word, line)
+
+
+def test_unstable_run_exits_1_and_writes_nothing(monkeypatch, tmp_path, capsys):
+    message = ("the integration became numerically unstable (non-finite state) for the run "
+               "between steps 0 and 100")
+
+    def unstable(*args, **kwargs):
+        raise jaxslip.SimulationError(message)
+
+    monkeypatch.setattr(jaxslip, "simulate", unstable)
+    out = tmp_path / "unstable.npz"
+    assert main(["run", *TINY, "--out", str(out)]) == 1
+    line = one_error_line(capsys)
+    assert message in line
+    assert not out.exists()
+
+
+def test_help_exits_0(capsys):
+    assert main(["--help"]) == 0
+    assert main(["run", "--help"]) == 0
+    text = capsys.readouterr().out
+    for flag in ("--N", "--s1", "--gamma", "--cycles", "--burn-steps", "--preset", "--potential",
+                 "--positions", "--save-positions", "--quiet"):
+        assert flag in text
+
+
+def test_console_script(tmp_path):
+    script = shutil.which("jaxslip")
+    assert script is not None, "the jaxslip console script is not installed (pip install -e .)"
+    out = tmp_path / "script.npz"
+    done = subprocess.run([script, "run", "--N", "8", "--steps", "2000", "--burn-steps", "0",
+                           "--quiet", "--out", str(out)], capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    assert f"wrote {out}" in done.stdout
+    assert len(jaxslip.load_run(out).events) == read(out)[1]["n_events"]
+    bad = subprocess.run([script, "run", "--N", "1"], capture_output=True, text=True,
+                         timeout=300, check=False)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().startswith("jaxslip: error:") and "Traceback" not in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
