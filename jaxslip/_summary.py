@@ -7,14 +7,20 @@ import numpy as np
 from ._statistics import EventSummary, bootstrap_groups_from_time, summarize
 
 
-def bootstrap_groups(run, cycles_per_block: float = 20.0) -> np.ndarray:
+def bootstrap_groups(run, cycles_per_block: float | None = None) -> np.ndarray:
     """Independent groups for error bars: realizations when there are several, else time blocks
-    of `cycles_per_block` loading cycles of the single run (events are correlated within a
-    cycle, much less across many)."""
+    of the single run.
+
+    Events cluster within a loading cycle (big events repeat with period 1/v), so a block is never
+    shorter than one cycle; by default the run is cut into 10 blocks of at least one cycle each
+    (`cycles_per_block` overrides).
+    """
     plan = run.plan
     if plan.realizations >= 2:
         return run.member.copy()
     cycle = 1.0 / (float(np.max(np.asarray(plan.params.v))) * plan.dt)
+    if cycles_per_block is None:
+        cycles_per_block = max(1.0, plan.steps / cycle / 10.0)
     return bootstrap_groups_from_time(run.events.step_start, max(1, int(cycles_per_block * cycle)))
 
 
