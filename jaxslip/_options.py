@@ -11,6 +11,7 @@ import numpy as np
 
 from ._potential import DEFAULT_TOLERANCE
 from ._solvers import RK4, check_controller
+from ._stability import OnUnstableDt
 
 
 class Integrator(eqx.Module):
@@ -30,7 +31,11 @@ class Integrator(eqx.Module):
     - `potential_tolerance`: bound on the force neglected by truncating the sum over wells.
     - `chunk_samples`: sampling intervals per compiled chunk (default: sized to keep each chunk's
       output near 32 MB).
-    - `check_stability`: refuse a constant `dt` above the predicted linear-stability limit.
+    - `check_stability`: compare a constant `dt` with the predicted linear-stability limit before
+      the run (default True; False skips the check).
+    - `on_unstable_dt`: what that check does when `dt` is above the limit:
+      `jaxslip.OnUnstableDt.REFUSE` (default, raise `ValueError`) or `jaxslip.OnUnstableDt.WARN`
+      (warn with `jaxslip.UnstableStepWarning` and run; a blow-up ends with status "unstable").
     - `max_steps`: step budget per chunk for adaptive controllers.
     """
 
@@ -42,6 +47,7 @@ class Integrator(eqx.Module):
     potential_tolerance: float = eqx.field(static=True, default=DEFAULT_TOLERANCE)
     chunk_samples: int | None = eqx.field(static=True, default=None)
     check_stability: bool = eqx.field(static=True, default=True)
+    on_unstable_dt: OnUnstableDt = eqx.field(static=True, default=OnUnstableDt.REFUSE)
     max_steps: int = eqx.field(static=True, default=1_000_000)
 
     def __check_init__(self):
@@ -55,6 +61,11 @@ class Integrator(eqx.Module):
             raise ValueError(f"dtype={self.dtype!r} must be jnp.float64 or jnp.float32")
         if not (self.potential_tolerance > 0 and math.isfinite(self.potential_tolerance)):
             raise ValueError(f"potential_tolerance={self.potential_tolerance} must be positive")
+        if not isinstance(self.on_unstable_dt, OnUnstableDt):
+            raise ValueError(
+                f"on_unstable_dt={self.on_unstable_dt!r} must be jaxslip.OnUnstableDt.REFUSE or "
+                "jaxslip.OnUnstableDt.WARN (strings such as 'warn' are for the command line)"
+            )
         if self.chunk_samples is not None and (
             not isinstance(self.chunk_samples, int) or self.chunk_samples < 1
         ):

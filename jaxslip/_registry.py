@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import diffrax
 
+from ._solver_verlet import SymplecticEuler, VelocityVerlet
 from ._solvers import RK4
 
 SOLVERS = {
@@ -17,6 +18,8 @@ SOLVERS = {
     "dopri5": diffrax.Dopri5,
     "dopri8": diffrax.Dopri8,
     "kvaerno5": diffrax.Kvaerno5,
+    "symplectic_euler": SymplecticEuler,
+    "verlet": VelocityVerlet,
 }
 
 

@@ -27,6 +27,7 @@ from ._potential import Potential, check_sites, sites_needed, wells_per_side
 from ._progress import Progress
 from ._registry import solver_name
 from ._solvers import predict_stable_dt, uses_constant_step
+from ._stability import apply_policy, classify_blow_up
 from ._vector_field import ChainField, Frame
 
 _CHUNK_BYTES = 32 * 2**20
@@ -195,13 +196,9 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
         omega_max = params.highest_frequency(max_depth)
         gamma_min = float(np.min(np.asarray(params.gamma)))
         stable_dt = predict_stable_dt(integrator.solver, omega_max, gamma_min)
-        if integrator.check_stability and dt > stable_dt:
-            raise ValueError(
-                f"dt={dt:.4g} is above the stability limit {stable_dt:.4g} of "
-                f"{solver_name(integrator.solver)} for these parameters (highest frequency "
-                f"{omega_max:.3g}, gamma={gamma_min:g}); use dt <= {0.9 * stable_dt:.3g}, another "
-                "solver, or Integrator(check_stability=False) to try anyway"
-            )
+        if integrator.check_stability:
+            apply_policy(integrator.on_unstable_dt, dt, stable_dt,
+                         solver_name(integrator.solver), omega_max, gamma_min)
     return Plan(params=params, chain=chain, integrator=integrator, event_options=events, dt=dt,
                 steps=collect, burn_steps=burn, depths=depths, initial_offsets=offsets,
                 wells_per_side=wells, seed=seed, n_param_sets=n_param_sets, stable_dt=stable_dt)
@@ -360,14 +357,20 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         if collect:
             us = np.asarray(out.u_samples, float)
             finite &= np.isfinite(us).all(axis=(1, 2))
-        if not finite[: plan.batch].all():
-            bad = int(np.flatnonzero(~finite)[0])
+        lo, hi = _site_range(plan, params, np.asarray(out.u_min, float),
+                             np.asarray(out.u_max, float), step0, step1 - step0)
+        outside = (lo < 0) | (hi > n_sites - 1)
+        blown = [classify_blow_up(bool(f), bool(o), plan.dt, plan.stable_dt)
+                 for f, o in zip(finite[: plan.batch], outside[: plan.batch])]
+        if any(blown):
+            bad = blown.index(True)
             status = "unstable"
             advice = (f"the predicted stable step is {plan.stable_dt:.3g}; use dt <= "
                       f"{0.5 * min(plan.stable_dt, plan.dt):.3g}"
                       if math.isfinite(plan.stable_dt)
                       else f"use a smaller dt than {plan.dt:.3g} or tighter tolerances")
-            message = (f"the integration became numerically unstable (non-finite state) for "
+            how = "non-finite state" if not finite[bad] else "blocks flung out of the potential"
+            message = (f"the integration became numerically unstable ({how}) for "
                        f"{describe(bad)} between steps {step0} and {step1} (counted from t = 0) "
                        f"with solver {solver_name(integ.solver)} at dt={plan.dt:.4g}; {advice}")
             break
@@ -379,9 +382,6 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                        f"{describe(bad)} between steps {step0} and {step1} (for adaptive "
                        f"controllers: max_steps={integ.max_steps} per chunk may be too few)")
             break
-        lo, hi = _site_range(plan, params, np.asarray(out.u_min, float),
-                             np.asarray(out.u_max, float), step0, step1 - step0)
-        outside = (lo < 0) | (hi > n_sites - 1)
         if outside[: plan.batch].any():
             bad = int(np.flatnonzero(outside)[0])
             status = "left_potential"

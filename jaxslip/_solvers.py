@@ -16,7 +16,9 @@ from collections.abc import Callable
 from typing import ClassVar
 
 import diffrax
+import equinox as eqx
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 import numpy as np
 
@@ -78,6 +80,16 @@ def check_controller(solver, controller) -> None:
             "diffrax.ConstantStepSize() or diffrax.PIDController(rtol=..., atol=...)"
         )
     if uses_constant_step(controller):
+        root_finder = getattr(solver, "root_finder", None)
+        if root_finder is not None and (getattr(root_finder, "rtol", 0) is None
+                                        or getattr(root_finder, "atol", 0) is None):
+            # diffrax takes an implicit solver's Newton tolerances from an adaptive controller;
+            # with a constant step nothing supplies them and the first step fails obscurely.
+            raise ValueError(
+                f"{type(solver).__name__} with a constant step needs tolerances for its "
+                f"nonlinear solve; pass e.g. {type(solver).__name__}(root_finder="
+                "diffrax.VeryChord(rtol=1e-8, atol=1e-8))"
+            )
         return
     tableau = getattr(solver, "tableau", None)
     if tableau is None or not np.any(np.asarray(tableau.b_error) != 0):
@@ -115,25 +127,46 @@ def _eigenvalues(omegas: np.ndarray, gamma: float) -> np.ndarray:
 
 
 def _generic_radius(solver) -> Callable[[float, np.ndarray, float], float]:
-    """Spectral radius of one `solver.step` on the 2x2 linear test system (any diffrax solver)."""
+    """Spectral radius of one `solver.step` on the linear test system y = [x, x'] (any diffrax
+    solver).
 
-    def one(h, omega, gamma, y0):
-        term = diffrax.ODETerm(lambda t, y, a: (y[1], -a[0] ** 2 * y[0] - a[1] * y[1]))
+    A solver that carries state from step to step (the FSAL derivative of Runge-Kutta methods, the
+    carried acceleration of `VelocityVerlet`) iterates the joint map of (y, state), so its
+    floating-point state leaves join y in the matrix. For a consistent FSAL state (a function of
+    y) the joint map has the same nonzero eigenvalues as the map on y alone.
+    """
+
+    def field(t, y, a):
+        del t
+        return jnp.stack([y[1], -a[0] ** 2 * y[0] - a[1] * y[1]])
+
+    term = diffrax.ODETerm(field)
+
+    def pieces(h, omega, gamma):
         args = (omega, gamma)
-        state = solver.init(term, 0.0, h, y0, args)
-        y1, *_ = solver.step(term, 0.0, h, y0, args, state, made_jump=False)
-        return jnp.stack(y1)
+        zero = jnp.zeros((), h.dtype)
+        y0 = jnp.zeros(2, h.dtype)
+        state = solver.init(term, zero, h, y0, args)
+        dynamic, static = eqx.partition(state, eqx.is_inexact_array)
+        flat, unravel = jax.flatten_util.ravel_pytree((y0, dynamic))
+
+        def step(z):
+            y, dyn = unravel(z)
+            y1, _, _, state1, _ = solver.step(term, zero, h, y, args,
+                                              eqx.combine(dyn, static), False)
+            dyn1, _ = eqx.partition(state1, eqx.is_inexact_array)
+            return jax.flatten_util.ravel_pytree((y1, dyn1))[0]
+
+        # The map is linear: its columns are the images of the unit vectors.
+        return jax.vmap(step)(jnp.eye(flat.size, dtype=flat.dtype)).T
 
     @jax.jit
     def matrices(h, omegas, gamma):
-        e1 = (jnp.ones(()), jnp.zeros(()))
-        e2 = (jnp.zeros(()), jnp.ones(()))
-        col1 = jax.vmap(lambda om: one(h, om, gamma, e1))(omegas)
-        col2 = jax.vmap(lambda om: one(h, om, gamma, e2))(omegas)
-        return jnp.stack([col1, col2], axis=-1)
+        return jax.vmap(lambda om: pieces(h, om, gamma))(omegas)
 
     def radius(h, omegas, gamma):
-        mats = np.asarray(matrices(jnp.asarray(h), jnp.asarray(omegas), jnp.asarray(gamma)))
+        mats = np.asarray(matrices(jnp.asarray(h, float), jnp.asarray(omegas, float),
+                                   jnp.asarray(gamma, float)))
         if not np.all(np.isfinite(mats)):
             return math.inf
         return float(np.max(np.abs(np.linalg.eigvals(mats))))
