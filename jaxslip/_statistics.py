@@ -842,7 +842,7 @@ class EventSummary:
     - `n_events`, `mu_max`, `fraction_positive` (events with mu > 0).
     - `window`: the b window `(lo, hi)` used (nan, nan if none could be chosen).
     - `window_is_automatic`: whether `window` was chosen as lo = centre of the most populated bin,
-      hi = fitted mu_0.
+      hi = -1 (the paper's mu_0; see `summarize`).
     - `least_squares`, `maximum_likelihood`: `BFit`s of the natural-log b.
     - `crossover`: the `CrossoverFit` (mu_0, b').
     - `bin_width`, `n_groups` (`None`: no groups given).
@@ -871,7 +871,7 @@ class EventSummary:
                 "errors: no independent groups, so analytic for b and bootstrap over single events "
                 "for mu_0, b' (too small for correlated events)"
             )
-        how = "automatic: most populated bin to mu_0" if self.window_is_automatic else "given"
+        how = "automatic: most populated bin to -1" if self.window_is_automatic else "given"
         lines = [
             (
                 f"{self.n_events} events; mu_max = {self.mu_max:.3g}; "
@@ -900,6 +900,9 @@ class EventSummary:
         return self.format()
 
 
+AUTOMATIC_WINDOW_END = -1.0
+
+
 def summarize(
     mu,
     *,
@@ -911,11 +914,15 @@ def summarize(
 ) -> EventSummary:
     """All magnitude statistics of a run: b by both estimators, mu_0 and b', with errors.
 
-    The crossover fit starts at the most populated bin: below it the detection threshold thins the
-    smallest events, so P(mu) is incomplete there. With `window=None` the b window is chosen
-    automatically as lo = centre of the most populated bin, hi = the fitted mu_0 (the window is then
-    held fixed in the bootstrap, so its own uncertainty is not in the b errors). Data that cannot
-    support a fit give nan fields and a `notes` string; only malformed input raises.
+    The crossover fit runs from the most populated bin (below it the detection threshold thins the
+    smallest events, so P(mu) is incomplete there) to the large-event peak (the most populated bin
+    with mu > 0, when there is one): the paper fits b' "from mu_0 to the peak in the positive mu
+    side". With `window=None` the b window is the paper's small-event range, from the most
+    populated bin to `AUTOMATIC_WINDOW_END` = -1 (the paper's mu_0); it is fixed rather than taken
+    from the fitted mu_0 because the two-segment fit is unstable where P(mu) is not two exponentials
+    (measured at the standard set: the fitted mu_0 jumped between -3.9 and 1.9 across runs). The
+    window is held fixed in the bootstrap, so its own uncertainty is not in the b errors. Data that
+    cannot support a fit give nan fields and a `notes` string; only malformed input raises.
 
     **Arguments:**
 
@@ -959,17 +966,25 @@ def summarize(
     else:
         mode_center, mu_max, fraction_positive = math.nan, math.nan, math.nan
         notes.append("no events")
+    upper = math.inf
+    if mu.size:
+        positive = dist.centers > 0
+        if positive.any() and dist.counts[positive].max() > 0:
+            upper = float(dist.centers[positive][np.argmax(dist.counts[positive])])
     crossover = fit_crossover(
-        mu, bin_width=bin_width, fit_range=(mode_center, math.inf) if mu.size else None, **common
+        mu, bin_width=bin_width, fit_range=(mode_center, upper) if mu.size else None, **common
     )
     if not math.isfinite(crossover.mu_0):
         notes.append(f"crossover: {crossover.notes}")
 
-    if window is None and math.isfinite(crossover.mu_0):
-        b_window = (mode_center, crossover.mu_0)
+    if window is None and math.isfinite(mode_center) and mode_center < AUTOMATIC_WINDOW_END - 1:
+        b_window = (mode_center, AUTOMATIC_WINDOW_END)
     elif window is None:
         b_window = None
-        notes.append("the automatic b window ends at mu_0, which could not be fitted")
+        notes.append(
+            f"the automatic b window runs from the most populated bin ({mode_center:.3g}) to "
+            f"{AUTOMATIC_WINDOW_END}, which leaves less than one unit of mu; pass window=(lo, hi)"
+        )
     else:
         b_window = window
     if b_window is None:

@@ -310,7 +310,7 @@ def test_summary_with_threshold_incomplete_low_end():
     summary = st.summarize(mu, groups=groups, n_bootstrap=50)
 
     dist = st.magnitude_distribution(mu)
-    assert summary.window == (dist.centers[np.argmax(dist.counts)], summary.crossover.mu_0)
+    assert summary.window == (dist.centers[np.argmax(dist.counts)], st.AUTOMATIC_WINDOW_END)
     assert summary.window_is_automatic and summary.window[0] > -3.5
     assert summary.n_events == mu.size and summary.n_groups == 30
     assert summary.mu_max == mu.max()
