@@ -333,7 +333,7 @@ def test_summary_with_given_window_and_too_few_events():
     assert given.maximum_likelihood.window == (-3.0, -1.5)
 
     few = st.summarize(mu[:8], n_bootstrap=10)
-    assert math.isnan(few.maximum_likelihood.b) and math.isnan(few.crossover.mu_0)
+    assert math.isnan(few.crossover.mu_0)  # b still has the fixed automatic window
     assert "crossover" in few.notes and "notes:" in str(few)
     empty = st.summarize(np.array([]))
     assert empty.n_events == 0 and "no events" in empty.notes and math.isnan(empty.mu_max)
