@@ -1,0 +1,287 @@
+"""Tasks of a parameter scan: how points are grouped into `simulate` calls, and running one.
+
+A *task* is a batch of points that share the shape-defining settings (N, v and so dt, the threshold
+factor, the wells kept per side): one `jaxslip.simulate` call with batched `Params`, compiled once,
+vmapped over points x realizations and sharded over the local devices. Every point of every task
+uses the potentials and initial offsets that `simulate(..., seed=seed, realizations=R)` draws for
+it alone, so point i of a scan is the run
+
+    simulate(Params(**point_i), Chain(n_blocks=N_i, ...), seed=seed, realizations=R,
+             events=EventOptions(threshold_factor=c_i, ...), <the scan's run length and integrator>)
+
+and points with the same N and run length share their potentials (common random numbers).
+
+`run_task` is what an executor runs: a top-level function of a picklable `ScanTask` that returns
+plain NumPy arrays (`TaskResult`), so it runs unchanged in this process, in a process pool or on a
+Dask worker.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+
+import jax
+import numpy as np
+
+from ._chain import Chain
+from ._options import EventOptions, Integrator
+from ._params import _NAMES as PARAMETER_NAMES
+from ._params import Params
+from ._potential import sites_needed, wells_per_side
+from ._scan_options import ScanBatching, ScanStatistics
+from ._scan_points import ScanPoints
+from ._simulate import _CHUNK_BYTES, make_plan, simulate
+
+# Statistics per point, in the order of the dataset; all float64 except the counts.
+STATISTICS = ("fraction_positive", "mu_max", "b_least_squares", "b_least_squares_stderr",
+              "b_maximum_likelihood", "b_maximum_likelihood_stderr", "mu_0", "mu_0_stderr",
+              "b_prime", "b_prime_stderr", "window_lo", "window_hi")
+COUNTS = ("n_events", "n_small", "n_large")
+EVENT_FIELDS = ("moment", "step_start", "duration", "first_block", "last_block", "n_blocks",
+                "n_points")
+PAPER_MU_0 = -1.0  # the paper's crossover, used to count small events where no mu_0 is fitted
+
+
+@dataclasses.dataclass(frozen=True)
+class RunLength:
+    """The run length of every point, as given to `simulate` (steps or cycles)."""
+
+    steps: int | None = None
+    cycles: float | None = None
+    burn_steps: int | None = None
+    burn_cycles: float | None = None
+
+    def kwargs(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class ScanTask:
+    """One `simulate` call of a scan (picklable; see the module docstring).
+
+    **Fields:** `index` (task number), `points` (global point indices), `params` (the six
+    parameters, one value per point), `n_blocks`, `threshold_factor`, `chain` (boundary and
+    initial state, N from `n_blocks`), `integrator`, `connectivity`, `length`, `seed`,
+    `realizations`, `statistics`, `keep_events`.
+    """
+
+    index: int
+    points: tuple[int, ...]
+    params: dict[str, np.ndarray]
+    n_blocks: int
+    threshold_factor: float
+    chain: Chain
+    integrator: Integrator
+    connectivity: int
+    length: RunLength
+    seed: int
+    realizations: int
+    statistics: ScanStatistics
+    keep_events: bool
+
+    def batched_params(self, which=None) -> Params:
+        which = slice(None) if which is None else which
+        return Params(**{n: np.asarray(self.params[n], float)[which] for n in PARAMETER_NAMES})
+
+    def make_chain(self) -> Chain:
+        return Chain(n_blocks=self.n_blocks, boundary=self.chain.boundary,
+                     initial=self.chain.initial)
+
+    def event_options(self) -> EventOptions:
+        return EventOptions(threshold_factor=self.threshold_factor,
+                            connectivity=self.connectivity)
+
+
+# ---------------------------------------------------------------------------------------------
+# Layout
+
+
+def _point_settings(points: ScanPoints, index: int, base: Params, chain: Chain,
+                    events: EventOptions) -> dict:
+    settings = {n: float(np.asarray(getattr(base, n))) for n in PARAMETER_NAMES}
+    settings.update(N=chain.n_blocks, threshold_factor=float(events.threshold_factor))
+    settings.update(points.point(index))
+    return settings
+
+
+def _group_key(settings: dict, integrator: Integrator) -> tuple:
+    dt = integrator.dt if integrator.dt is not None else 0.0002 / settings["v"]
+    wells = wells_per_side(settings["k"], settings["d"], 1.0, integrator.potential_tolerance)
+    return (settings["N"], settings["v"], dt, settings["threshold_factor"], wells)
+
+
+def _default_members() -> int:
+    return 8192 if jax.default_backend() != "cpu" else 64
+
+
+def _default_memory() -> int:
+    if jax.default_backend() != "cpu":
+        stats = jax.local_devices()[0].memory_stats() or {}
+        if "bytes_limit" in stats:
+            return int(stats["bytes_limit"]) // 2
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        physical = 8 * 2**30
+    return int(min(physical // 4, 8 * 2**30))
+
+
+def task_memory(members: int, n_blocks: int, n_sites: int, chunk_samples: int | None,
+                collected_cycles: float, keep_events: bool) -> int:
+    """Estimated bytes one task needs: its chunk buffers (the device output, its host copy, the
+    displacements and the concatenation: 4 copies of samples x members x N float64), the potentials
+    and the events found (about 64 per member and loading cycle, 72 bytes each when kept)."""
+    if chunk_samples is None:  # `simulate` aims at _CHUNK_BYTES per chunk, at least 256 samples
+        chunk = max(_CHUNK_BYTES, members * 256 * n_blocks * 8)
+    else:
+        chunk = members * chunk_samples * n_blocks * 8
+    events = members * 64 * max(collected_cycles, 1.0) * (72 if keep_events else 8)
+    return int(4 * chunk + 2 * members * n_sites * 8 + events)
+
+
+def plan_layout(points: ScanPoints, base: Params, chain: Chain, events: EventOptions,
+                integrator: Integrator, length: RunLength, realizations: int,
+                batching: ScanBatching, keep_events: bool) -> list[list[int]]:
+    """Point indices of each task: groups in order of first appearance, each cut into tasks."""
+    groups: dict[tuple, list[int]] = {}
+    for index in range(points.size):
+        settings = _point_settings(points, index, base, chain, events)
+        groups.setdefault(_group_key(settings, integrator), []).append(index)
+    members = batching.members_per_task or _default_members()
+    budget = batching.memory_bytes or _default_memory()
+    layout = []
+    for (n_blocks, v, dt, _, wells), indices in groups.items():
+        cycle_steps = 1.0 / (v * dt)
+        collect = length.steps if length.steps is not None else (length.cycles or 0) * cycle_steps
+        burn = (length.burn_steps if length.burn_steps is not None
+                else (100.0 if length.burn_cycles is None else length.burn_cycles) * cycle_steps)
+        n_sites = sites_needed(n_blocks, v * (collect + burn) * dt, wells)
+        per_task = max(1, members // realizations)
+        while per_task > 1 and task_memory(per_task * realizations, n_blocks, n_sites,
+                                           integrator.chunk_samples, collect / cycle_steps,
+                                           keep_events) > budget:
+            per_task //= 2
+        layout += [indices[i:i + per_task] for i in range(0, len(indices), per_task)]
+    return layout
+
+
+def make_tasks(layout: list[list[int]], points: ScanPoints, base: Params, chain: Chain,
+               events: EventOptions, integrator: Integrator, length: RunLength, seed: int,
+               realizations: int, statistics: ScanStatistics, keep_events: bool
+               ) -> list[ScanTask]:
+    """The `ScanTask`s of a layout, each validated by `make_plan` (so a bad point is refused
+    before anything runs, with a message naming it)."""
+    tasks = []
+    for number, indices in enumerate(layout):
+        rows = [_point_settings(points, i, base, chain, events) for i in indices]
+        task = ScanTask(
+            index=number, points=tuple(indices),
+            params={n: np.array([row[n] for row in rows], float) for n in PARAMETER_NAMES},
+            n_blocks=rows[0]["N"], threshold_factor=rows[0]["threshold_factor"], chain=chain,
+            integrator=integrator, connectivity=events.connectivity, length=length, seed=seed,
+            realizations=realizations, statistics=statistics, keep_events=keep_events)
+        _validate(task, points)
+        tasks.append(task)
+    return tasks
+
+
+def _describe_point(points: ScanPoints, index: int) -> str:
+    settings = points.point(index)
+    return ", ".join(f"{n}={v:g}" for n, v in settings.items()) or "the base point"
+
+
+def _validate(task: ScanTask, points: ScanPoints) -> None:
+    def plan(which):
+        make_plan(task.batched_params(which), task.make_chain(), **task.length.kwargs(),
+                  seed=task.seed, realizations=task.realizations,
+                  integrator=task.integrator, events=task.event_options())
+
+    try:
+        plan(None)
+    except ValueError:
+        for j, index in enumerate(task.points):  # name the first point that is refused
+            try:
+                plan([j])
+            except ValueError as error:
+                raise ValueError(f"scan point {index} ({_describe_point(points, index)}): "
+                                 f"{error}") from None
+        raise
+
+
+# ---------------------------------------------------------------------------------------------
+# Running a task
+
+
+def _simulate(task: ScanTask, which):
+    return simulate(task.batched_params(which), task.make_chain(), **task.length.kwargs(),
+                    seed=task.seed, realizations=task.realizations,
+                    integrator=task.integrator, events=task.event_options(), throw=False)
+
+
+def _point_result(run, j: int, task: ScanTask) -> dict:
+    """Statistics (and events) of parameter set j of `run`."""
+    select = run.param_index == j
+    mu = run.events.mu[select]
+    realization = run.realization[select]
+    out = {"status": run.status, "message": run.message,
+           "n_events_realization": np.bincount(realization, minlength=task.realizations)}
+    summary = run.summary(param_index=j, **task.statistics.summarize_kwargs())
+    mu_0 = summary.crossover.mu_0
+    out.update(
+        n_events=int(mu.size),
+        n_small=int(np.sum(mu < (mu_0 if math.isfinite(mu_0) else PAPER_MU_0))),
+        n_large=int(np.sum(mu > 0)),
+        fraction_positive=summary.fraction_positive, mu_max=summary.mu_max,
+        b_least_squares=summary.least_squares.b,
+        b_least_squares_stderr=summary.least_squares.stderr,
+        b_maximum_likelihood=summary.maximum_likelihood.b,
+        b_maximum_likelihood_stderr=summary.maximum_likelihood.stderr,
+        mu_0=mu_0, mu_0_stderr=summary.crossover.stderr_mu_0,
+        b_prime=summary.crossover.b_prime, b_prime_stderr=summary.crossover.stderr_b_prime,
+        window_lo=summary.window[0], window_hi=summary.window[1],
+    )
+    if run.status != "ok":  # partial events: no statistics
+        out.update({name: math.nan for name in STATISTICS})
+    if task.keep_events:
+        found = run.events.select(select)
+        out["events"] = {name: getattr(found, name) for name in EVENT_FIELDS}
+        out["events"]["realization"] = realization
+    return out
+
+
+def run_task(task: ScanTask) -> dict:
+    """Run one task and return its results as plain NumPy arrays and Python scalars.
+
+    If the batched run fails (one member became unstable, ...), each point is run alone, so only
+    the failing points are marked (`status` != "ok", nan statistics).
+
+    **Returns:** a dict with `index`, `points`, per-point arrays for `COUNTS`, `STATISTICS`,
+    `status`, `message`, `n_events_realization` (points, realizations), the events of each point
+    when kept (`events`: a list of dicts of arrays), `block_steps` (work done) and `wall_time`.
+    """
+    start = time.perf_counter()
+    run = _simulate(task, None)
+    runs = [(run, j) for j in range(len(task.points))]
+    if run.status != "ok" and len(task.points) > 1:
+        runs = [(_simulate(task, [j]), 0) for j in range(len(task.points))]
+    results = [_point_result(r, j, task) for r, j in runs]
+    plan = run.plan
+    block_steps = (len(task.points) * task.realizations * task.n_blocks
+                   * (plan.steps + plan.burn_steps))
+    out = {"index": task.index, "points": np.asarray(task.points, np.int64),
+           "block_steps": int(block_steps), "dt": float(plan.dt), "steps": int(plan.steps),
+           "burn_steps": int(plan.burn_steps)}
+    for name in COUNTS:
+        out[name] = np.array([r[name] for r in results], np.int64)
+    for name in STATISTICS:
+        out[name] = np.array([r[name] for r in results], float)
+    out["status"] = np.array([r["status"] for r in results], dtype=str)
+    out["message"] = np.array([r["message"] for r in results], dtype=str)
+    out["n_events_realization"] = np.stack([r["n_events_realization"] for r in results])
+    if task.keep_events:
+        out["events"] = [r["events"] for r in results]
+    out["wall_time"] = time.perf_counter() - start
+    return out
