@@ -44,7 +44,9 @@ class Stepping(eqx.Module):
 
     solver: diffrax.AbstractSolver
     controller: diffrax.AbstractStepSizeController
-    dt: float = eqx.field(static=True)
+    # The step is an array leaf, not static: a run at a new dt reuses the compiled chunk (a
+    # work-precision scan or a stability bisection would otherwise compile once per dt).
+    dt: Float[Array, ""]
     sample_every: int = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
 

@@ -301,8 +301,8 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
     params, depths, offsets = _member_arrays(plan, n_padded)
     n_sites = depths.shape[1]
     field = ChainField(plan.chain.boundary, plan.wells_per_side)
-    stepping = Stepping(integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every,
-                        integ.max_steps)
+    stepping = Stepping(integ.solver, integ.stepsize_controller, jnp.asarray(plan.dt),
+                        integ.sample_every, integ.max_steps)
     v = np.asarray(params.v, float)
     carry = Carry(jnp.asarray(offsets, dtype), jnp.asarray(-v[:, None] * np.ones_like(offsets),
                                                               dtype))
