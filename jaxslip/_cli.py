@@ -17,6 +17,7 @@ import numpy as np
 
 import jaxslip
 
+from ._cli_scan import SCAN_COMMANDS, add_scan_commands
 from ._io import BOUNDARIES, boundary_from_name, run_meta
 from ._params import PRESETS
 from ._registry import SOLVERS, solver_from_name
@@ -64,7 +65,7 @@ def _build_parser() -> argparse.ArgumentParser:
         description="Stick-slip dynamics of a chain of blocks pulled over a random potential.",
     )
     parser.add_argument("--version", action="version", version=f"jaxslip {jaxslip.__version__}")
-    commands = parser.add_subparsers(dest="command", metavar="{run,summary,plot}")
+    commands = parser.add_subparsers(dest="command", metavar="{run,summary,plot,scan,plot-scan}")
 
     run = commands.add_parser(
         "run", allow_abbrev=False, help="simulate and write a results file",
@@ -160,6 +161,7 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="histogram bin width in mu (default 0.25)")
     plot.add_argument("--param-set", type=_integer, default=None,
                       help="which parameter set, for files holding several")
+    add_scan_commands(commands)
     return parser
 
 
@@ -386,7 +388,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if args.command is None:
             raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
-        return {"run": _run, "summary": _summary, "plot": _plot}[args.command](args)
+        commands = {"run": _run, "summary": _summary, "plot": _plot, **SCAN_COMMANDS}
+        return commands[args.command](args)
     except SystemExit as done:  # --help and --version
         return int(done.code or 0)
     except (_UsageError, ValueError) as error:

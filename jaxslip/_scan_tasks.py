@@ -228,7 +228,15 @@ def _point_result(run, j: int, task: ScanTask) -> dict:
     realization = run.realization[select]
     out = {"status": run.status, "message": run.message,
            "n_events_realization": np.bincount(realization, minlength=task.realizations)}
-    summary = run.summary(param_index=j, **task.statistics.summarize_kwargs())
+    try:
+        summary = run.summary(param_index=j, **task.statistics.summarize_kwargs())
+    except ValueError as error:  # a statistics edge case must not cost the other points
+        out.update(n_events=int(mu.size), n_small=-1, n_large=int(np.sum(mu > 0)),
+                   **{name: math.nan for name in STATISTICS})
+        out["message"] = f"statistics failed: {error}"
+        if task.keep_events:
+            out["events"] = _events_of(run, select, realization)
+        return out
     mu_0 = summary.crossover.mu_0
     out.update(
         n_events=int(mu.size),
@@ -246,10 +254,15 @@ def _point_result(run, j: int, task: ScanTask) -> dict:
     if run.status != "ok":  # partial events: no statistics
         out.update({name: math.nan for name in STATISTICS})
     if task.keep_events:
-        found = run.events.select(select)
-        out["events"] = {name: getattr(found, name) for name in EVENT_FIELDS}
-        out["events"]["realization"] = realization
+        out["events"] = _events_of(run, select, realization)
     return out
+
+
+def _events_of(run, select, realization) -> dict:
+    found = run.events.select(select)
+    events = {name: getattr(found, name) for name in EVENT_FIELDS}
+    events["realization"] = realization
+    return events
 
 
 def run_task(task: ScanTask) -> dict:
