@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -18,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._chain import Chain
+from ._checkpoint import Checkpoint, LoopState
 from ._events import EventDetector, Events
 from ._initial import Given, Uniform
 from ._integrate import Carry, Stepping, advance
@@ -212,7 +214,9 @@ def simulate(params: Params | None = None, chain: Chain | None = None, *,
              seed: int | None = 0, realizations: int | None = None,
              potential: Potential | None = None, integrator: Integrator | None = None,
              events: EventOptions | None = None, save_positions: bool = False,
-             progress: bool = False, throw: bool = True) -> Run:
+             progress: bool = False, throw: bool = True,
+             checkpoint: str | os.PathLike | None = None,
+             checkpoint_every: float = 600.0) -> Run:
     """Integrate a chain (or a batch of chains) and detect its slip events, streaming.
 
     **Arguments:**
@@ -230,6 +234,9 @@ def simulate(params: Params | None = None, chain: Chain | None = None, *,
     - `save_positions`: keep x_i at every sample (one member only; memory grows with steps).
     - `progress`: show a progress bar. `throw`: raise `SimulationError` on failure (else the
       returned `Run` has a non-"ok" `status` and the events found before the failure).
+    - `checkpoint`: a file for the state of a long run, saved every `checkpoint_every` seconds
+      (0: after every chunk); the same call after a kill resumes from it and gives the same
+      result. It is deleted when the run ends; one of another run is refused.
 
     **Returns:** a `jaxslip.Run`.
 
@@ -244,7 +251,8 @@ def simulate(params: Params | None = None, chain: Chain | None = None, *,
     plan = make_plan(params, chain, steps=steps, cycles=cycles, burn_steps=burn_steps,
                      burn_cycles=burn_cycles, seed=seed, realizations=realizations,
                      potential=potential, integrator=integrator, events=events)
-    return execute_plan(plan, save_positions=save_positions, progress=progress, throw=throw)
+    return execute_plan(plan, save_positions=save_positions, progress=progress, throw=throw,
+                        checkpoint=checkpoint, checkpoint_every=checkpoint_every)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -286,8 +294,9 @@ def _site_range(plan, params, u_lo, u_hi, step0, n_steps):
 
 
 def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = False,
-                 throw: bool = True) -> Run:
-    """Run a resolved `Plan` (see `simulate`)."""
+                 throw: bool = True, checkpoint: str | os.PathLike | None = None,
+                 checkpoint_every: float = 600.0) -> Run:
+    """Run a resolved `Plan` (see `simulate`; `checkpoint`: `_checkpoint.py`)."""
     start_time = time.perf_counter()
     integ = plan.integrator
     dtype = jnp.dtype(integ.dtype)
@@ -340,11 +349,22 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
     def describe(member: int) -> str:
         return f"member {member}" if plan.batch > 1 else "the run"
 
-    worker = ThreadPoolExecutor(max_workers=1)
-    pending = worker.submit(integrate, chunks[0], carry) if chunks else None
     u_end = np.asarray(offsets, float)
     w_end = -v[:, None] * np.ones_like(u_end)
-    for index, chunk in enumerate(chunks):
+    saver, start = None, 0
+    if checkpoint is not None:  # resume from the loop state saved by an earlier, killed call
+        saver = Checkpoint(checkpoint, plan, {"devices": n_devices, "padded": n_padded,
+                                              "chunk_samples": per_chunk}, checkpoint_every)
+        state = saver.load()
+        if state is not None:
+            start, u_last, u_end, w_end = state.next_chunk, state.u_last, state.u_end, state.w_end
+            carry = Carry(jnp.asarray(state.carry_u), jnp.asarray(state.carry_w))
+            n_solver_steps, detectors, found = state.n_solver_steps, state.detectors, state.found
+            positions = state.positions
+            bar.update(state.steps_done)
+    worker = ThreadPoolExecutor(max_workers=1)
+    pending = worker.submit(integrate, chunks[start], carry) if start < len(chunks) else None
+    for index, chunk in enumerate(chunks[start:], start):
         out, device_carry = pending.result()
         pending = (worker.submit(integrate, chunks[index + 1], device_carry)
                    if index + 1 < len(chunks) else None)
@@ -407,10 +427,15 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         else:
             u_last = u_end
         bar.update(step1 - step0, events=sum(map(len, (e for f in found for e in f))))
+        if saver is not None and saver.due():
+            saver.save(LoopState(index + 1, out.carry.u, out.carry.w, u_last, u_end, w_end,
+                                 n_solver_steps, detectors, found, positions, step1))
     bar.close()
     if pending is not None:
         pending.cancel()
     worker.shutdown(wait=True)
+    if saver is not None:  # the run ended (ok or failed): its checkpoint is spent
+        saver.remove()
 
     if status == "ok":
         for b in range(plan.batch):
