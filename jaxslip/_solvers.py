@@ -68,6 +68,14 @@ def uses_constant_step(controller) -> bool:
     return isinstance(controller, diffrax.ConstantStepSize)
 
 
+def _is_number(x) -> bool:
+    try:
+        float(x)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
 def check_controller(solver, controller) -> None:
     """Refuse combinations that would silently misbehave."""
     if not isinstance(solver, diffrax.AbstractSolver):
@@ -81,8 +89,8 @@ def check_controller(solver, controller) -> None:
         )
     if uses_constant_step(controller):
         root_finder = getattr(solver, "root_finder", None)
-        if root_finder is not None and (getattr(root_finder, "rtol", 0) is None
-                                        or getattr(root_finder, "atol", 0) is None):
+        if root_finder is not None and not (_is_number(getattr(root_finder, "rtol", 0))
+                                            and _is_number(getattr(root_finder, "atol", 0))):
             # diffrax takes an implicit solver's Newton tolerances from an adaptive controller;
             # with a constant step nothing supplies them and the first step fails obscurely.
             raise ValueError(
