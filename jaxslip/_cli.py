@@ -17,6 +17,7 @@ import numpy as np
 
 import jaxslip
 
+from ._cli_reproduce import REPRODUCE_COMMANDS, add_reproduce_command
 from ._cli_scan import SCAN_COMMANDS, add_scan_commands
 from ._io import BOUNDARIES, boundary_from_name, run_meta
 from ._params import PRESETS
@@ -65,7 +66,8 @@ def _build_parser() -> argparse.ArgumentParser:
         description="Stick-slip dynamics of a chain of blocks pulled over a random potential.",
     )
     parser.add_argument("--version", action="version", version=f"jaxslip {jaxslip.__version__}")
-    commands = parser.add_subparsers(dest="command", metavar="{run,summary,plot,scan,plot-scan}")
+    commands = parser.add_subparsers(dest="command",
+                                     metavar="{run,summary,plot,scan,plot-scan,reproduce}")
 
     run = commands.add_parser(
         "run", allow_abbrev=False, help="simulate and write a results file",
@@ -162,6 +164,7 @@ def _build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--param-set", type=_integer, default=None,
                       help="which parameter set, for files holding several")
     add_scan_commands(commands)
+    add_reproduce_command(commands)
     return parser
 
 
@@ -388,7 +391,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if args.command is None:
             raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
-        commands = {"run": _run, "summary": _summary, "plot": _plot, **SCAN_COMMANDS}
+        commands = {"run": _run, "summary": _summary, "plot": _plot, **SCAN_COMMANDS,
+                    **REPRODUCE_COMMANDS}
         return commands[args.command](args)
     except SystemExit as done:  # --help and --version
         return int(done.code or 0)

@@ -107,6 +107,7 @@ class Curve:
     cycles: float
     params: dict
     description: str = ""
+    final_positions: np.ndarray | None = None  # (realizations, N) at the end of the run
 
     @property
     def mu(self) -> np.ndarray:
@@ -129,31 +130,41 @@ class Curve:
     def from_saved(cls, saved, param_index: int, label: str, description: str = "") -> Curve:
         keep = saved.param_index == param_index
         meta = saved.meta
+        n = int(meta["realizations"])
         return cls(label=label, events=saved.events.select(keep),
-                   group=np.asarray(saved.realization)[keep], n_groups=int(meta["realizations"]),
+                   group=np.asarray(saved.realization)[keep], n_groups=n,
                    cycle_steps=float(meta["cycle_steps"]), cycles=float(meta["cycles"]),
-                   params=dict(meta["param_sets"][param_index]), description=description)
+                   params=dict(meta["param_sets"][param_index]), description=description,
+                   final_positions=np.asarray(saved.final_positions)[param_index * n:
+                                                                     (param_index + 1) * n])
 
 
 # ---------------------------------------------------------------------------------------------
 # Magnitude statistics
 
 
+WINDOW_END = -1.0  # the b window ends at the paper's mu_0
+
+
+def default_window(curve: Curve) -> tuple[float, float]:
+    """The b window: from the most populated small-event bin to mu = -1 (as `summarize`)."""
+    lo = curve.shape.mode
+    if not (math.isfinite(lo) and lo < WINDOW_END - 1.0):
+        return (math.nan, math.nan)
+    return (lo, WINDOW_END)
+
+
 def b_value(curve: Curve, *, window=None, method: str = "maximum_likelihood",
             bin_width: float = 0.25) -> Value:
     """Natural-log b with its 95% interval (bootstrap over realizations)."""
-    if window is None and method == "maximum_likelihood" and bin_width == 0.25:
-        fit = curve.summary.maximum_likelihood
-    elif window is None and method == "least_squares" and bin_width == 0.25:
-        fit = curve.summary.least_squares
+    window = default_window(curve) if window is None else tuple(window)
+    if not all(math.isfinite(w) for w in window):
+        return Value(math.nan)
+    common = {"groups": curve.group, "n_bootstrap": N_BOOTSTRAP}
+    if method == "maximum_likelihood":
+        fit = fit_b_maximum_likelihood(curve.mu, window, **common)
     else:
-        window = curve.summary.window if window is None else window
-        if not all(math.isfinite(w) for w in window):
-            return Value(math.nan)
-        common = dict(groups=curve.group, n_bootstrap=N_BOOTSTRAP)
-        fit = (fit_b_maximum_likelihood(curve.mu, window, **common)
-               if method == "maximum_likelihood"
-               else fit_b_least_squares(curve.mu, window, bin_width=bin_width, **common))
+        fit = fit_b_least_squares(curve.mu, window, bin_width=bin_width, **common)
     return from_stderr(fit.b, fit.stderr)
 
 
@@ -180,7 +191,7 @@ def shape(mu, *, bin_width: float = 0.25) -> Shape:
     dist = magnitude_distribution(mu, bin_width=bin_width)
     centers, counts = dist.centers, dist.counts.astype(float)
     smooth = np.convolve(counts, np.ones(3) / 3, mode="same")
-    mode_index = int(np.argmax(np.where(centers < 0, counts, -1)))
+    mode_index = int(np.argmax(np.where(centers < 0, counts, -1)))  # small-event mode
     positive = np.flatnonzero(centers > 0)
     if positive.size == 0 or counts[positive].max() == 0 or counts[mode_index] == 0:
         return nothing
@@ -236,8 +247,11 @@ def hinge_mu_0(curve: Curve) -> Value:
 
 
 def fraction(curve: Curve, predicate) -> Value:
-    return curve.per_realization(
+    """Fraction of a realization's events whose mu satisfies `predicate` (interval clipped to
+    [0, 1])."""
+    value = curve.per_realization(
         lambda e: float(np.mean(predicate(e.mu))) if len(e) else math.nan)
+    return Value(value.value, max(value.lo, 0.0), min(value.hi, 1.0))
 
 
 def quantile(curve: Curve, q: float) -> Value:
@@ -264,7 +278,7 @@ def quantization(curve: Curve) -> dict:
         "fraction_le_3_points": float(np.mean(n <= 3)) if n.size else math.nan,
         "mu_max_single_point": float(mu[n == 1].max()) if np.any(n == 1) else math.nan,
         "mu_min": float(mu.min()) if mu.size else math.nan,
-        "mode": float(curve.summary.window[0]),
+        "mode": float(curve.shape.mode),
     }
 
 
@@ -273,7 +287,7 @@ def quantization(curve: Curve) -> dict:
 
 
 def _moment_rate(events: Events, cycle_steps: float, cycles: float, resolution: float):
-    n_bins = max(1, int(round(cycles / resolution)))
+    n_bins = max(1, round(cycles / resolution))
     time = np.asarray(events.step_start, float) / cycle_steps
     rate, _ = np.histogram(time, bins=n_bins, range=(0.0, n_bins * resolution),
                            weights=events.moment)
@@ -313,7 +327,7 @@ def _quiet_gaps(events: Events, cycle_steps: float, cycles: float):
     keep = gap_end > gap_start
     gap_start, gap_end = gap_start[keep], gap_end[keep]
     longest, after_big = [], []
-    for c in range(int(math.floor(cycles))):
+    for c in range(math.floor(cycles)):
         inside = (gap_start >= c) & (gap_start < c + 1)
         if not inside.any():
             continue

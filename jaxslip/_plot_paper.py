@@ -171,7 +171,7 @@ def plot_velocity_map(positions, *, dt: float, v: float, t0: float = 0.0, floor:
                          shading="flat", rasterized=True, vmin=np.log10(floor),
                          vmax=max(2.0, float(shown.max())))
     bar = figure.colorbar(mesh, ax=ax)
-    bar.set_label(r"$\log_{10}(\dot x_i / v)$ (clipped at %g)" % floor)
+    bar.set_label(rf"$\log_{{10}}(\dot x_i / v)$ (clipped at {floor:g})")
     ax.set_xlabel(r"time $t$ (model units)")
     ax.set_ylabel(r"block $i$")
     _cycles_axis(ax, v)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -152,11 +153,9 @@ def run_job(job: Job, data: Path, *, progress: bool = False) -> float:
     """Simulate `job` and store its results in `data`; returns the wall time in seconds."""
     data.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    common = dict(chain=job.chain(), cycles=job.cycles, burn_cycles=job.burn_cycles,
-                  integrator=Integrator(dt=job.dt),
-                  events=EventOptions(threshold_factor=job.threshold_factor,
-                                      connectivity=job.connectivity),
-                  progress=progress)
+    events = EventOptions(threshold_factor=job.threshold_factor, connectivity=job.connectivity)
+    common = {"chain": job.chain(), "cycles": job.cycles, "burn_cycles": job.burn_cycles,
+              "integrator": Integrator(dt=job.dt), "events": events, "progress": progress}
     if job.positions:
         for j, path in enumerate(job.files(data)):
             run = simulate(job.params(), seed=job.seed + j, realizations=1, save_positions=True,
@@ -288,7 +287,7 @@ def draw_figures(out: str | Path, *, quick: bool = False, stored: Stored | None 
         return saved.positions, float(saved.meta["dt"]), float(saved.meta["params"]["v"])
 
     def window(x, dt, v, n_cycles):
-        return x[: int(round(n_cycles / (v * dt))) + 1]
+        return x[: round(n_cycles / (v * dt)) + 1]
 
     x, dt, v = positions("fig2_positions")
     fig2 = _params_of(jobs["fig2_positions"])
@@ -342,6 +341,155 @@ def draw_figures(out: str | Path, *, quick: bool = False, stored: Stored | None 
             ("$v$=0.03", "$v$=0.015 (standard)", "$v$=0.005"),
             "Fig. 10 standard set, pulling speed varied\n" + std.replace("dt=0.0002/v", "dt=0.0002/v (per v)"))
     return written
+
+
+# ---------------------------------------------------------------------------------------------
+# Report
+
+
+def build_curves(stored: Stored) -> dict:
+    """`Curve` of every stored distribution curve, by label (missing runs are left out)."""
+    from ._paper_claims import Curve
+
+    data = stored.out / "data"
+    curves = {}
+    for job in stored.jobs.values():
+        if job.positions or not is_stored(data, job):
+            continue
+        saved = stored.runs(job.name)[0]
+        for index, label in enumerate(job.labels):
+            curves[label] = Curve.from_saved(saved, index, label, _run_note(job))
+    return curves
+
+
+def velocity_data(stored: Stored, job_name: str):
+    """`velocity_claims` of a positions job, or None when it is not stored."""
+    from ._paper_claims import velocity_claims
+
+    job = stored.jobs[job_name]
+    if not is_stored(stored.out / "data", job):
+        return None
+    return velocity_claims(
+        (saved.positions, float(saved.meta["dt"]), float(saved.meta["params"]["v"]),
+         float(saved.meta["threshold_factor"])) for saved in stored.runs(job_name))
+
+
+def runs_table(stored: Stored) -> tuple[str, float]:
+    """Markdown table of the jobs (stored or missing) and their total wall time."""
+    data = stored.out / "data"
+    lines = [("| job | curves | N | ends | initial | realizations x cycles (burn-in) | dt | "
+             "dx_min | connectivity | events | wall time |"),
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    total = 0.0
+    for job in stored.jobs.values():
+        stored_spec = _stored_spec(data, job) if is_stored(data, job) else None
+        if stored_spec is None:
+            events, wall = "missing", "not run"
+        else:
+            events = str(sum(len(run.events) for run in stored.runs(job.name)))
+            total += float(stored_spec.get("wall_time", 0.0))
+            wall = f"{float(stored_spec.get('wall_time', float('nan'))):.0f} s"
+        kept = " (positions kept)" if job.positions else ""
+        dt = "0.0002/v" if job.dt is None else f"{job.dt:g}"
+        lines.append(
+            f"| {job.name} | {', '.join(job.labels)} | {job.n_blocks} | {job.boundary} | "
+            f"{job.initial} | {job.realizations} x {job.cycles:g} ({job.burn_cycles:g}){kept} | "
+            f"{dt} | {job.threshold_factor:g} v dt | {job.connectivity} | {events} | {wall} |")
+    return "\n".join(lines), total
+
+
+def write_report(out: str | Path, *, quick: bool = False, report: str | Path | None = None,
+                 stored: Stored | None = None, figures: dict | None = None,
+                 log: Callable[[str], None] = print) -> Path:
+    """Measure every claim from the stored runs and write the Markdown report."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from . import _paper_report as rep
+    from . import _paper_sensitivity as sens
+
+    stored = Stored(out, quick) if stored is None else stored
+    path = Path(report) if report is not None else stored.out / "REPRODUCTION.md"
+    log("report: measuring curves")
+    curves = build_curves(stored)
+    result = sens.sensitivity(curves)
+    context = {"velocities": velocity_data(stored, "fig2_positions"),
+               "velocities_s2": velocity_data(stored, "fig7_positions"),
+               "trend_explanation": sens.trend_explanation(result)}
+    if "standard" in curves:
+        context["b_explanation"] = sens.b_explanation(result, curves["standard"])
+    rows = rep.claim_rows(curves, context)
+    table, total = runs_table(stored)
+    missing = [job.name for job in stored.jobs.values() if not is_stored(stored.out / "data", job)]
+    figures = figures or {}
+    try:
+        package = version("jaxslip")
+    except PackageNotFoundError:  # source tree without installation
+        package = "unknown"
+    scale = "quick mode: a few cycles per curve, NOT paper scale" if quick else "paper scale"
+    header = [
+        "# Reproduction of \"Model of spatiotemporal dynamics of stick-slip motion\"", "",
+        (f"Generated by `jaxslip reproduce` ({scale}) from the runs stored in "
+        f"`{stored.out / 'data'}`; jaxslip {package}. Every number below is computed from those "
+        "runs."), "",
+    ]
+    if missing:
+        header += [(f"**Partial report**: {len(missing)} run(s) missing ({', '.join(missing)}); "
+                   "their claims are marked 'not measured'."), ""]
+    figure_lines = ["## Figures", "", "| figure | content | file |", "| --- | --- | --- |"]
+    for name, text in FIGURES.items():
+        if name in figures:
+            relative = Path(os.path.relpath(figures[name], path.parent)).as_posix()
+            figure_lines.append(f"| {name} | {text} | [{relative}]({relative}) |")
+        else:
+            figure_lines.append(f"| {name} | {text} | not drawn |")
+    body = [
+        *header, rep.render_claims(rows), rep.CONVENTIONS_TEXT, sens.render(result),
+        *figure_lines, "",
+        "## Runs", "",
+        (f"Total simulation wall time {total / 60:.1f} min on this machine "
+        f"({os.cpu_count()} CPU cores, shared). RK4, float64, chunked streaming event detection "
+        "(`jaxslip.simulate`)."), "", table, "",
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(body))
+    log(f"report: {path}")
+    return path
+
+
+def reproduce(out: str | Path, *, quick: bool = False, report: str | Path | None = None,
+              rerun: bool = False, simulate_missing: bool = True, progress: bool = True,
+              log: Callable[[str], None] = print) -> Path:
+    """Run (or reuse) every job, draw every figure and write the report; returns its path.
+
+    **Arguments:**
+
+    - `out`: folder for `data/`, `figures/` and (by default) `REPRODUCTION.md`.
+    - `quick`: a few cycles per curve (minutes) instead of paper scale.
+    - `report`: where to write the report (default `out/REPRODUCTION.md`).
+    - `rerun`: simulate again even where results are stored.
+    - `simulate_missing`: `False` writes figures and a (partial) report from what is stored.
+    - `progress`: progress bars of the runs; `log`: where the progress lines go.
+
+    **Example:**
+
+    ```python
+    from jaxslip._reproduce import reproduce
+    reproduce("reproduction-quick", quick=True)
+    ```
+    """
+    start = time.perf_counter()
+    if simulate_missing:
+        run_jobs(out, quick=quick, rerun=rerun, progress=progress, log=log)
+    stored = Stored(out, quick)
+    figures = {}
+    data = stored.out / "data"
+    if all(is_stored(data, job) for job in stored.jobs.values()):
+        figures = draw_figures(out, quick=quick, stored=stored, log=log)
+    else:
+        log("figures: skipped, some runs are missing")
+    path = write_report(out, quick=quick, report=report, stored=stored, figures=figures, log=log)
+    log(f"done in {time.perf_counter() - start:.0f} s")
+    return path
 
 
 if __name__ == "__main__":  # background runs: python -m jaxslip._reproduce OUT [--quick]

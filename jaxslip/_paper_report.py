@@ -1,0 +1,390 @@
+"""The reproduction report: one row per claim of the paper, measured from `Curve`s, and the
+sensitivity study of b and mu_0. Every number in the text comes from the curves handed in.
+
+Verdict rules (stated in the report too): a claimed value is *reproduced* when our 95% interval
+meets the paper's value +/- a tolerance (b: 0.15, mu_0: 0.5, b': 0.5, period: 0.1 cycles), *partly*
+when it meets twice that tolerance (or when one of two parts of a claim holds), *not* otherwise.
+"Unchanged" means the 95% interval of the difference meets +/- 0.1 for b and +/- 0.5 for mu_0 (the
+paper quotes b to 0.05-0.1 and mu_0 to about 0.5).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from ._paper_claims import (
+    BIG_MU,
+    SMALL_MU,
+    Curve,
+    Value,
+    b_value,
+    default_window,
+    dominant_period,
+    fraction,
+    hinge_mu_0,
+    histogram_distance,
+    moment_span_decades,
+    mu_0,
+    quantile,
+    quiet_after_big,
+    rising_slope,
+)
+
+B_TOLERANCE, MU0_TOLERANCE, RISE_TOLERANCE, PERIOD_TOLERANCE = 0.15, 0.5, 0.5, 0.1
+SAME_B, SAME_MU0 = 0.1, 0.5
+REPRODUCED, PARTLY, NOT, MISSING = "reproduced", "partly", "not", "not measured"
+
+
+@dataclasses.dataclass(frozen=True)
+class Row:
+    topic: str
+    paper: str
+    measured: str
+    verdict: str
+    explanation: str = ""
+
+
+def near(value: Value, target: float, tolerance: float) -> str:
+    if not math.isfinite(value.value):
+        return NOT
+    if value.overlaps(target - tolerance, target + tolerance):
+        return REPRODUCED
+    if value.overlaps(target - 2 * tolerance, target + 2 * tolerance):
+        return PARTLY
+    return NOT
+
+
+def both(first: bool, second: bool) -> str:
+    return REPRODUCED if first and second else PARTLY if first or second else NOT
+
+
+def same(a: Value, b: Value, tolerance: float) -> bool:
+    return (a - b).overlaps(-tolerance, tolerance)
+
+
+def claim(topic: str, paper: str):
+    """Mark a claim function with its topic and the paper's statement (for missing runs)."""
+    def mark(function):
+        function.topic, function.paper = topic, paper
+        return function
+    return mark
+
+
+def _values(curves, labels, statistic) -> dict[str, Value]:
+    return {label: statistic(curves[label]) for label in labels}
+
+
+def _list(values: Mapping[str, Value], digits: int = 2) -> str:
+    return "; ".join(f"{label}: {value.format(digits)}" for label, value in values.items())
+
+
+# ---------------------------------------------------------------------------------------------
+# Claims
+
+
+@claim("b at the standard set", "small events follow P ~ exp(-b mu) with b about 1")
+def _claim_b_standard(c, context):
+    ml, ls = b_value(c["standard"]), b_value(c["standard"], method="least_squares")
+    lo, hi = default_window(c["standard"])
+    verdict = near(ml, 1.0, B_TOLERANCE)
+    measured = (f"b = {ml.format()} (maximum likelihood, mu in [{lo:.2f}, {hi:.2f}]); "
+                f"least squares {ls.format()}")
+    return measured, verdict, "" if verdict == REPRODUCED else context["b_explanation"]
+
+
+@claim("b at k=320, gamma=5 (stronger dissipation)",
+       "b about 0.65, smaller than at the standard set")
+def _claim_b_dissipation(c, context):
+    std, strong = b_value(c["standard"]), b_value(c["k320_gamma5"])
+    diff = strong - std
+    verdict = both(strong.overlaps(0.65 - B_TOLERANCE, 0.65 + B_TOLERANCE), diff.hi < 0)
+    measured = f"b = {strong.format()}; difference to the standard set {diff.format()}"
+    if verdict == REPRODUCED:
+        return measured, verdict
+    if diff.lo > 0:
+        trend = "higher than at the standard set, the opposite of the paper's trend"
+    elif diff.hi < 0:
+        trend = "lower than at the standard set, as in the paper"
+    else:
+        trend = "not distinguishable from the standard set's"
+    return measured, verdict, f"b is {trend}. {context['trend_explanation']}"
+
+
+@claim("crossover mu_0", "mu_0 about -1 (Fig. 5a, 9, 10)")
+def _claim_mu0(c, context):
+    value, hinge = mu_0(c["standard"]), hinge_mu_0(c["standard"])
+    verdict = near(value, -1.0, MU0_TOLERANCE)
+    measured = (f"mu_0 = {value.format()} (minimum of ln P between the small-event mode and "
+                "the large-event peak)")
+    if verdict == REPRODUCED:
+        return measured, verdict
+    peak = c["standard"].shape.peak
+    return measured, verdict, (
+        "ln P keeps falling past mu = -1 into a broad, nearly flat floor below the large-event "
+        f"peak at {peak:.2f}, so its minimum is poorly located; the two-segment fit of "
+        f"`jaxslip.summarize` puts mu_0 at {hinge.format()}.")
+
+
+_INVARIANT = ("k320_gamma5", "dxmin_1.5", "dxmin_2.5", "v_0.005", "v_0.03", "N100", "N150",
+              "periodic_N50", "random_initial")
+
+
+@claim("mu_0 invariant except under s1", "mu_0 unchanged by all parameters except s1")
+def _claim_mu0_invariance(c, context):
+    reference = mu_0(c["standard"])
+    values = _values(c, [label for label in _INVARIANT if label in c], mu_0)
+    held = [same(v, reference, SAME_MU0) for v in values.values()]
+    s1 = _values(c, ("s1_30", "standard", "s1_90"), mu_0)
+    moves = (s1["s1_90"] - s1["s1_30"]).excludes_zero
+    verdict = (REPRODUCED if all(held) and moves else
+               PARTLY if sum(held) >= len(held) / 2 or moves else NOT)
+    measured = f"standard {reference.format()}; {_list(values)}; under s1: {_list(s1)}"
+    return measured, verdict, (
+        f"{sum(held)} of {len(held)} variants within +/-{SAME_MU0} of the standard set; "
+        f"s1 = 30 and 90 differ significantly: {'yes' if moves else 'no'}")
+
+
+@claim("b and mu_0 under s1 = 30, 60, 90 (Fig. 5b)", "same b; mu_0 smaller for smaller s1")
+def _claim_s1(c, context):
+    labels = ("s1_30", "standard", "s1_90")
+    b, m = _values(c, labels, b_value), _values(c, labels, mu_0)
+    unchanged = all(same(b[x], b["standard"], SAME_B) for x in ("s1_30", "s1_90"))
+    ordered = m["s1_30"].value < m["standard"].value < m["s1_90"].value
+    verdict = both(unchanged, ordered)
+    measured = f"b: {_list(b)}. mu_0: {_list(m)}"
+    return measured, verdict, (
+        "" if verdict == REPRODUCED else
+        f"b unchanged within +/-{SAME_B}: {'yes' if unchanged else 'no'}; mu_0 increasing "
+        f"with s1: {'yes' if ordered else 'no'}")
+
+
+@claim("rough large-event slope b'",
+       "a rough linear fit from mu_0 to the large-event peak gives b' about 1.5 (P rising)")
+def _claim_rise(c, context):
+    values = _values(c, [x for x in ("s1_30", "standard", "s1_90") if x in c], rising_slope)
+    verdicts = [near(v, 1.5, RISE_TOLERANCE) for v in values.values()]
+    verdict = (REPRODUCED if all(v == REPRODUCED for v in verdicts) else
+               NOT if all(v == NOT for v in verdicts) else PARTLY)
+    measured = f"slope of ln P from mu_0 to the peak: {_list(values)}"
+    return measured, verdict, (
+        "" if verdict == REPRODUCED else
+        "the slope depends on where mu_0 falls on the flat floor below the peak (see mu_0)")
+
+
+@claim("big events periodic", "big events repeat roughly every 1/v")
+def _claim_period(c, context):
+    values = _values(c, [x for x in ("fig2", "standard") if x in c], dominant_period)
+    verdict = near(values.get("fig2", values["standard"]), 1.0, PERIOD_TOLERANCE)
+    measured = ("lag of the largest autocorrelation of the moment-release rate (cycles 1/v): "
+                + _list(values))
+    return measured, verdict, context.get("period_explanation", "")
+
+
+@claim("range of moments", "moments span more than three orders of magnitude")
+def _claim_span(c, context):
+    values = _values(c, [x for x in ("fig2", "standard") if x in c], moment_span_decades)
+    main = values.get("fig2", values["standard"])
+    verdict = REPRODUCED if main.lo > 3 else PARTLY if main.value > 3 else NOT
+    return "log10(M_max / M_min) per realization: " + _list(values), verdict
+
+
+@claim("block velocities (Fig. 3)",
+       "small events have velocities of order v; big ones up to about 100 v")
+def _claim_velocities(c, context):
+    v = context.get("velocities")
+    if not v:
+        raise KeyError("fig2_positions")
+    small_ok = v["small_median"].overlaps(0.3, 10.0)
+    big_ok = v["big_max"].overlaps(30.0, 300.0)
+    measured = (f"median peak velocity of small events (mu < {SMALL_MU:g}): "
+                f"{v['small_median'].format(1)} v; fastest point of big events (mu > "
+                f"{BIG_MU:g}): {v['big_max'].format(0)} v ({v['n']} realizations of the Fig. 2 "
+                "set)")
+    return measured, both(small_ok, big_ok), (
+        "a slipping point moves faster than dx_min / dt = 2 v by definition, so 'of order v' "
+        "can only mean a few v")
+
+
+@claim("quiet period after big events (Fig. 4)",
+       "a long quiet creeping period follows big events, before the next cluster")
+def _claim_quiet(c, context):
+    label = "fig2" if "fig2" in c else "standard"
+    gap, after = quiet_after_big(c[label])
+    measured = (f"longest event-free gap per cycle: {gap.format()} cycles; fraction of these "
+                f"gaps that begin within 0.25 cycles after a big event: {after.format()} "
+                f"({label})")
+    return measured, both(gap.lo > 0.2, after.lo > 0.7)
+
+
+@claim("loss of instability at s2 = 100 (Fig. 7)",
+       "essentially no events with mu > 0; creeping at velocities of order v")
+def _claim_s2(c, context):
+    positive = {x: fraction(c[x], lambda mu: mu > 0) for x in ("s2_100", "standard")}
+    value = positive["s2_100"]
+    verdict = REPRODUCED if value.hi < 0.01 else PARTLY if value.value < 0.03 else NOT
+    measured = (f"fraction of events with mu > 0: {_list(positive, 4)}; largest mu at s2=100: "
+                f"{quantile(c['s2_100'], 1.0).format()}")
+    if context.get("velocities_s2"):
+        measured += f"; fastest block at s2=100: {context['velocities_s2']['max'].format(1)} v"
+    return measured, verdict
+
+
+@claim("only large events at gamma = 7 and k = 800 (Fig. 8)",
+       "the small-event part of P(mu) vanishes")
+def _claim_only_large(c, context):
+    labels = ("gamma7", "k800", "standard")
+    small = {x: fraction(c[x], lambda mu: mu < SMALL_MU) for x in labels}
+    strict = all(small[x].hi < 0.1 for x in labels[:2])
+    reduced = all(small[x].value < 0.5 * small["standard"].value for x in labels[:2])
+    verdict = REPRODUCED if strict else PARTLY if reduced else NOT
+    explanation = ("" if strict else "small events are fewer than at the standard set but "
+                   "remain a sizeable share of all events" if reduced else
+                   "small events are not suppressed")
+    return f"fraction of events with mu < {SMALL_MU:g}: {_list(small, 3)}", verdict, explanation
+
+
+@claim("large-event cutoff grows with k", "a larger k gives a larger maximum event")
+def _claim_cutoff(c, context):
+    labels = [x for x in ("standard", "k500", "k800") if x in c]
+    values = _values(c, labels, lambda curve: quantile(curve, 0.999))
+    increasing = all(values[a].value < values[b].value for a, b in itertools.pairwise(labels))
+    verdict = both(increasing, (values["k800"] - values["standard"]).lo > 0)
+    return "99.9% quantile of mu (k = 250, 500, 800): " + _list(values), verdict
+
+
+def _claim_invariance(topic, paper, labels, reference="standard", extend=False):
+    @claim(topic, paper)
+    def invariance(c, context):
+        present = [x for x in labels if x in c]
+        b = _values(c, [reference, *present], b_value)
+        m = _values(c, [reference, *present], mu_0)
+        b_same = all(same(b[x], b[reference], SAME_B) for x in present)
+        m_same = all(same(m[x], m[reference], SAME_MU0) for x in present)
+        measured = f"b: {_list(b)}. mu_0: {_list(m)}"
+        if extend:
+            lows = _values(c, [reference, *present], lambda curve: quantile(curve, 0.01))
+            measured += f". 1% quantile of mu: {_list(lows)}"
+        distances = "; ".join(f"{x}: {histogram_distance(c[x], c[reference]):.2f}"
+                              for x in present)
+        measured += (". Largest |difference of ln P| (bins of 0.5 with >= 20 events): "
+                     + distances)
+        for x in present:
+            a, r = c[x].final_positions, c[reference].final_positions
+            if a is not None and r is not None and a.shape == r.shape:
+                measured += (f". Largest |x_i| difference at the end of the runs: "
+                             f"{float(np.max(np.abs(a - r))):.2g}")
+        verdict = both(b_same, m_same)
+        return measured, verdict, (
+            "" if verdict == REPRODUCED else
+            f"b unchanged within +/-{SAME_B}: {'yes' if b_same else 'no'}; mu_0 within "
+            f"+/-{SAME_MU0}: {'yes' if m_same else 'no'}")
+
+    return invariance
+
+
+@claim("steady state after 100 burn-in cycles",
+       "after discarding ~100 cycles the system is in a steady state")
+def _claim_stationary(c, context):
+    curve = c["standard"]
+    halves = {}
+    start = np.asarray(curve.events.step_start, float) / curve.cycle_steps / curve.cycles
+    for name, (a, b) in (("first half", (0.0, 0.5)), ("second half", (0.5, 1.0))):
+        keep = (start >= a) & (start < b)
+        part = dataclasses.replace(curve, events=curve.events.select(keep),
+                                   group=curve.group[keep])
+        halves[name] = b_value(part, window=default_window(curve))
+    verdict = REPRODUCED if same(halves["first half"], halves["second half"], SAME_B) else NOT
+    return f"b in the first and second half of the collected cycles: {_list(halves)}", verdict
+
+
+CLAIMS: list[Callable] = [
+    _claim_b_standard, _claim_b_dissipation, _claim_mu0, _claim_mu0_invariance, _claim_s1,
+    _claim_rise, _claim_period, _claim_span, _claim_velocities, _claim_quiet, _claim_s2,
+    _claim_only_large, _claim_cutoff,
+    _claim_invariance("system size N = 50, 100, 150", "the same b for N = 100 and 150 as for 50",
+                      ("N100", "N150")),
+    _claim_invariance("threshold dx_min = 1.5, 2.0, 2.5 v dt (Fig. 9)",
+                      "shape, b and mu_0 unchanged; a smaller dx_min extends P to smaller mu",
+                      ("dxmin_1.5", "dxmin_2.5"), extend=True),
+    _claim_invariance("pulling speed v = 0.005, 0.015, 0.03 (Fig. 10)",
+                      "same pattern, b and mu_0; lower v extends P to smaller mu",
+                      ("v_0.005", "v_0.03"), extend=True),
+    _claim_invariance("free vs periodic ends, N = 50", "almost identical results",
+                      ("periodic_N50",)),
+    _claim_invariance("free vs periodic ends, N = 100", "almost identical results",
+                      ("periodic_N100",), reference="N100"),
+    _claim_invariance("uniform vs random initial configuration",
+                      "independent of the initial configuration", ("random_initial",)),
+    _claim_stationary,
+]
+
+
+def claim_rows(curves: Mapping[str, Curve], context: dict | None = None) -> list[Row]:
+    """One `Row` per claim; a claim whose runs are missing gets the verdict "not measured".
+
+    `context` may hold `velocities` and `velocities_s2` (from `velocity_claims`) and the
+    explanation texts `b_explanation`, `trend_explanation` (from `sensitivity`)."""
+    context = {"b_explanation": "", "trend_explanation": "", **(context or {})}
+    rows = []
+    for function in CLAIMS:
+        try:
+            measured, verdict, *explanation = function(curves, context)
+        except KeyError as missing:
+            rows.append(Row(function.topic, function.paper, "", MISSING,
+                            f"the run of curve {missing} is not available"))
+            continue
+        rows.append(Row(function.topic, function.paper, measured, verdict,
+                        explanation[0] if explanation else ""))
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Rendering
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def render_claims(rows: list[Row]) -> str:
+    counts = {v: sum(r.verdict == v for r in rows) for v in (REPRODUCED, PARTLY, NOT, MISSING)}
+    tally = (f"{counts[REPRODUCED]} reproduced, {counts[PARTLY]} partly, {counts[NOT]} not "
+             f"reproduced, {counts[MISSING]} not measured. Intervals are 95% over independent "
+             "realizations.")
+    lines = [
+        "## Claims", "", tally, "",
+        "| # | claim | the paper | our measurement | verdict | explanation |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for number, row in enumerate(rows, 1):
+        lines.append(f"| {number} | {_cell(row.topic)} | {_cell(row.paper)} | "
+                     f"{_cell(row.measured)} | **{row.verdict}** | {_cell(row.explanation)} |")
+    return "\n".join(lines + [""])
+
+
+CONVENTIONS_TEXT = f"""## Conventions and verdict rules
+
+- **b** is the natural-log slope of ln P = a - b mu (seismology's log10 b is 1.5 x this b), fitted
+  by maximum likelihood for an exponential truncated to the window from the most populated
+  small-event bin (bins of 0.25) to mu = -1, the paper's mu_0; least squares on the histogram is
+  quoted beside it.
+- **mu_0** is the minimum of ln P (counts in bins of 0.25, smoothed over 3 bins) between the
+  small-event mode and the large-event peak (the most populated bin with mu > 0): where the
+  paper's decreasing small-event part turns into its increasing large-event part. **b'** is the
+  least-squares slope of ln P from mu_0 to that peak (the paper's "very rough linear fit from mu_0
+  to the peak"), positive when P rises.
+- **Intervals**: b, mu_0 and b' +/- 1.96 bootstrap standard errors, resampling whole
+  realizations (200 resamples); per-realization statistics: mean +/- t(0.975, R - 1) standard
+  errors over the R realizations. A difference of two curves gets the quadrature sum of their
+  half-widths (conservative: the curves share their potentials).
+- **Verdicts**: reproduced when our interval meets the paper's value +/- {B_TOLERANCE} (b),
+  {MU0_TOLERANCE} (mu_0), {RISE_TOLERANCE} (b'), {PERIOD_TOLERANCE} cycles (period); partly within
+  twice that, or when one of two parts of a claim holds; "unchanged" means the interval of the
+  difference meets +/- {SAME_B} (b) or +/- {SAME_MU0} (mu_0). Big events: mu > {BIG_MU:g}; small
+  events: mu < {SMALL_MU:g}.
+"""

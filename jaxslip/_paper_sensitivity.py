@@ -1,0 +1,216 @@
+"""Sensitivity of b and mu_0 to the conventions the paper leaves open.
+
+Conventions: the time step (0.0002/v, DESIGN.md's reading, or 0.015, the reading of "one time unit
+in the figure is 67 time steps"), 4- or 8-connectivity of the event lattice, the fit window, the
+bin width of the least-squares fit, least squares or maximum likelihood. Each convention is
+applied to the standard set and to k=320, gamma=5, so that both the paper's values (b about 1 and
+0.65) and its trend (b smaller at stronger dissipation) can be checked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from ._paper_claims import (
+    Curve,
+    Value,
+    b_value,
+    default_window,
+    hinge_mu_0,
+    local_slopes,
+    mu_0,
+    quantization,
+)
+
+# convention -> (standard-set curve, k=320 gamma=5 curve)
+RUN_CONVENTIONS = {
+    "dt = 0.0002/v, 4-connectivity (default)": ("standard", "k320_gamma5"),
+    "dt = 0.015": ("standard_dt0.015", "k320_gamma5_dt0.015"),
+    "8-connectivity": ("standard_conn8", "k320_gamma5_conn8"),
+}
+WINDOWS = {
+    "mode to -1 (default)": None,
+    "[-6.5, -1]": (-6.5, -1.0),
+    "[-5.5, -1]": (-5.5, -1.0),
+    "[-5.4, -0.4]": (-5.4, -0.4),
+    "[-5.5, -3]": (-5.5, -3.0),
+    "[-4, -1]": (-4.0, -1.0),
+    "[-3, -1]": (-3.0, -1.0),
+    "[-2, 0]": (-2.0, 0.0),
+}
+ESTIMATORS = {
+    "ML": ("maximum_likelihood", 0.25),
+    "LS, bins 0.1": ("least_squares", 0.1),
+    "LS, bins 0.25": ("least_squares", 0.25),
+    "LS, bins 0.5": ("least_squares", 0.5),
+}
+LOCAL_CENTERS = tuple(np.arange(-6.0, 0.01, 0.5))
+PAPER_B = (1.0, 0.65)
+TOLERANCE = 0.15
+
+
+@dataclasses.dataclass(frozen=True)
+class Entry:
+    convention: str
+    window: str
+    estimator: str
+    b_standard: Value
+    b_dissipative: Value
+
+    @property
+    def difference(self) -> Value:
+        return self.b_dissipative - self.b_standard
+
+    @property
+    def matches_paper(self) -> bool:
+        """Both b values within the tolerance of the paper's, and b smaller at k=320, gamma=5."""
+        return (self.b_standard.overlaps(PAPER_B[0] - TOLERANCE, PAPER_B[0] + TOLERANCE)
+                and self.b_dissipative.overlaps(PAPER_B[1] - TOLERANCE, PAPER_B[1] + TOLERANCE)
+                and self.difference.hi < 0)
+
+    @property
+    def trend_as_paper(self) -> bool:
+        return self.difference.hi < 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensitivity:
+    entries: list[Entry]
+    mu_0: dict[str, tuple[Value, Value, Value, Value]]  # convention -> (std, diss) x (min, hinge)
+    local: dict[str, list[Value]]  # curve label -> local slopes at LOCAL_CENTERS
+    quantization: dict[str, dict]
+    windows: dict[str, tuple[float, float]]  # convention -> default window of the standard set
+
+    @property
+    def matching(self) -> list[Entry]:
+        return [e for e in self.entries if e.matches_paper]
+
+
+def _window(curve: Curve, window):
+    return default_window(curve) if window is None else window
+
+
+def sensitivity(curves: Mapping[str, Curve]) -> Sensitivity:
+    """Every combination of run convention x window x estimator whose curves are present."""
+    entries, mu0, windows = [], {}, {}
+    for convention, (std_label, diss_label) in RUN_CONVENTIONS.items():
+        if std_label not in curves or diss_label not in curves:
+            continue
+        std, diss = curves[std_label], curves[diss_label]
+        windows[convention] = default_window(std)
+        mu0[convention] = (mu_0(std), mu_0(diss), hinge_mu_0(std), hinge_mu_0(diss))
+        for window_name, window in WINDOWS.items():
+            for estimator, (method, bins) in ESTIMATORS.items():
+                values = [b_value(curve, window=_window(curve, window), method=method,
+                                  bin_width=bins) for curve in (std, diss)]
+                entries.append(Entry(convention, window_name, estimator, *values))
+    local = {label: local_slopes(curves[label], LOCAL_CENTERS)
+             for label in ("standard", "k320_gamma5") if label in curves}
+    quant = {label: quantization(curves[label]) for label in ("standard",) if label in curves}
+    return Sensitivity(entries, mu0, local, quant, windows)
+
+
+def b_explanation(result: Sensitivity, curve: Curve) -> str:
+    """Why b at the standard set is not about 1, from the measurements."""
+    parts = []
+    if "standard" in result.local:
+        slopes = result.local["standard"]
+        usable = [(c, s) for c, s in zip(LOCAL_CENTERS, slopes) if -6.0 <= c <= -1.5]
+        low = min(usable, key=lambda x: x[1].value)
+        high = max(usable, key=lambda x: x[1].value)
+        steep = [f"{c:.1f}" for c, s in zip(LOCAL_CENTERS, slopes) if s.value >= 0.85]
+        parts.append(
+            f"ln P is not a straight line below mu_0: the local slope (ML over unit windows) "
+            f"runs from {low[1].value:.2f} (at mu = {low[0]:.1f}) to {high[1].value:.2f} (at "
+            f"{high[0]:.1f}) between mu = -6 and -1.5, and reaches 0.85 or more only at window "
+            f"centres {', '.join(steep) if steep else 'none'} (the steep fall just below the "
+            "large-event floor).")
+    if "standard" in result.quantization:
+        q = result.quantization["standard"]
+        parts.append(
+            f"Below the mode ({q['mode']:.2f}) P is incomplete and discrete: single lattice "
+            f"points (mu between {q['mu_min']:.2f} = ln(2 v dt) and {q['mu_max_single_point']:.2f})"
+            f" are {100 * q['fraction_single_point']:.1f}% of the events and clusters of at most 3 "
+            f"points {100 * q['fraction_le_3_points']:.1f}%, so fits start at the mode.")
+    if result.entries:
+        values = [e.b_standard.value for e in result.entries if math.isfinite(e.b_standard.value)]
+        near_one = [e for e in result.entries
+                    if e.b_standard.overlaps(PAPER_B[0] - TOLERANCE, PAPER_B[0] + TOLERANCE)]
+        text = (f"Over {len(result.entries)} combinations of time step, connectivity, window and "
+                f"estimator b at the standard set ranges from {min(values):.2f} to "
+                f"{max(values):.2f}")
+        if near_one:
+            text += (f"; it is near 1 only for the windows "
+                     f"{sorted({e.window for e in near_one})}")
+        parts.append(text + " (see the sensitivity study).")
+    return " ".join(parts)
+
+
+def trend_explanation(result: Sensitivity) -> str:
+    entries = result.entries
+    if not entries:
+        return ""
+    same = [e for e in entries if e.trend_as_paper]
+    return (f"Of {len(entries)} combinations of conventions, {len(same)} give b smaller at "
+            "k=320, gamma=5 than at the standard set" +
+            (f" (windows {sorted({e.window for e in same})})." if same else "."))
+
+
+def render(result: Sensitivity) -> str:
+    """Markdown section of the sensitivity study."""
+    lines = ["## Sensitivity study: b and mu_0 under the conventions the paper leaves open", ""]
+    if not result.entries:
+        return "\n".join(lines + ["Not measured: the sensitivity runs are missing.", ""])
+    lines += [
+        "b (natural log) at the standard set and at k=320, gamma=5, with 95% intervals over "
+        "realizations, and their difference (the paper: 1 and 0.65, difference -0.35). "
+        "ML = maximum likelihood for an exponential truncated to the window; LS = least squares "
+        "on ln P of the histogram. The default window runs from the most populated small-event "
+        "bin to mu = -1 (" + "; ".join(f"{k}: [{w[0]:.2f}, {w[1]:.2f}]"
+                                       for k, w in result.windows.items()) + ").", ""]
+    for convention in dict.fromkeys(e.convention for e in result.entries):
+        lines += [f"### {convention}", "",
+                  "| window | estimator | b standard | b k=320, gamma=5 | difference |",
+                  "| --- | --- | --- | --- | --- |"]
+        for e in result.entries:
+            if e.convention == convention:
+                lines.append(f"| {e.window} | {e.estimator} | {e.b_standard.format()} | "
+                             f"{e.b_dissipative.format()} | {e.difference.format()} |")
+        lines.append("")
+    lines += ["### mu_0 under each convention", "",
+              ("| convention | mu_0 standard (minimum) | mu_0 k=320, gamma=5 (minimum) | "
+              "mu_0 standard (two-segment fit) | mu_0 k=320, gamma=5 (two-segment fit) |"),
+              "| --- | --- | --- | --- | --- |"]
+    for convention, values in result.mu_0.items():
+        lines.append(f"| {convention} | " + " | ".join(v.format() for v in values) + " |")
+    lines.append("")
+    if result.local:
+        lines += ["### Local slope of ln P", "",
+                  ("ML slope over [c - 0.5, c + 0.5] at window centre c: where P(mu) is steep "
+                  "and where it is flat."), "",
+                  "| c | " + " | ".join(result.local) + " |",
+                  "| --- |" + " --- |" * len(result.local)]
+        for index, center in enumerate(LOCAL_CENTERS):
+            lines.append(f"| {center:.1f} | " + " | ".join(
+                values[index].format() for values in result.local.values()) + " |")
+        lines.append("")
+    matching = result.matching
+    lines += ["### Conclusion", ""]
+    if matching:
+        lines.append(
+            "These conventions reproduce both of the paper's b values and its trend: " + "; ".join(
+                f"{e.convention}, window {e.window}, {e.estimator}" for e in matching) + ".")
+    else:
+        best = min(result.entries, key=lambda e: abs(e.b_standard.value - PAPER_B[0])
+                   + abs(e.b_dissipative.value - PAPER_B[1]))
+        lines.append(
+            "No combination reproduces the paper's b values (about 1 and 0.65 within "
+            f"{TOLERANCE}) together with its trend. The closest, {best.convention}, window "
+            f"{best.window}, {best.estimator}, gives {best.b_standard.format()} and "
+            f"{best.b_dissipative.format()}. " + trend_explanation(result))
+    lines.append("")
+    return "\n".join(lines)
