@@ -1,0 +1,85 @@
+"""Scan throughput on 1 and 2 CPU devices: does sharding the points over both cores pay?
+
+The same 16-point (k, gamma) scan (N = 50, 2 realizations per point, 32 chains per task, the
+paper's dt) runs in two fresh subprocesses, one with `JAXSLIP_CPU_DEVICES=1` and one with `=2`
+(the device count is fixed when JAX starts, so it cannot change inside one process). Each
+subprocess compiles first (a warm-up scan of the same shapes), then times the scan `--repeats`
+times and reports the median in block-steps per second, end to end (integration, streaming event
+detection, per-point statistics without bootstrap). The ratio 2-device / 1-device is the figure:
+2.0 would be perfect scaling.
+
+The machine is shared with other work: the script prints the load average before and after each
+measurement; read the ratio with it.
+
+Usage: `python benchmarks/scan_scaling.py [--cycles 2.0] [--repeats 3] [--json FILE]`
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+
+CHILD = r"""
+import json, os, statistics, sys, time
+import numpy as np
+import jaxslip
+from jaxslip._scan import scan
+from jaxslip._scan_options import ScanBatching, ScanStatistics
+
+cycles, repeats = float(sys.argv[1]), int(sys.argv[2])
+grid = {"k": [220.0, 260.0, 300.0, 340.0], "gamma": [2.5, 3.0, 3.5, 4.0]}
+kwargs = dict(chain=jaxslip.Chain(n_blocks=50), cycles=cycles, burn_cycles=0.25 * cycles,
+              realizations=2, seed=0, statistics=ScanStatistics(n_bootstrap=0),
+              batching=ScanBatching(members_per_task=32))
+scan(grid, **kwargs)  # compile
+times, loads = [], [os.getloadavg()[0]]
+for _ in range(repeats):
+    start = time.perf_counter()
+    ds = scan(grid, **kwargs)
+    times.append(time.perf_counter() - start)
+loads.append(os.getloadavg()[0])
+info = json.loads(ds.attrs["run_info"])
+wall = statistics.median(times)
+block_steps = info["block_steps_run"]
+print(json.dumps({"devices": info["devices"], "median_s": wall, "times_s": times,
+                  "block_steps": block_steps, "block_steps_per_s": block_steps / wall,
+                  "events": int(ds.n_events.sum()), "load_before_after": loads}))
+"""
+
+
+def measure(devices: int, cycles: float, repeats: int) -> dict:
+    env = dict(os.environ, JAXSLIP_CPU_DEVICES=str(devices))
+    out = subprocess.run([sys.executable, "-c", CHILD, str(cycles), str(repeats)], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cycles", type=float, default=2.0, help="cycles collected per point")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", default=None, help="also write the figures to this file")
+    args = parser.parse_args()
+    print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}")
+    results = {}
+    for devices in (1, 2):
+        r = measure(devices, args.cycles, args.repeats)
+        results[devices] = r
+        print(f"{devices} device(s) [{r['devices']}]: median {r['median_s']:.2f} s "
+              f"(runs {', '.join(f'{t:.2f}' for t in r['times_s'])}), "
+              f"{r['block_steps_per_s'] / 1e6:.1f} M block-steps/s, {r['events']} events, "
+              f"load average {r['load_before_after'][0]:.2f} -> {r['load_before_after'][1]:.2f}")
+    ratio = results[2]["block_steps_per_s"] / results[1]["block_steps_per_s"]
+    print(f"2 devices / 1 device throughput: {ratio:.2f}x (2.0 = perfect scaling)")
+    if args.json:
+        with open(args.json, "w") as file:
+            json.dump({"results": results, "ratio": ratio}, file, indent=1)
+
+
+if __name__ == "__main__":
+    main()
