@@ -119,15 +119,17 @@ class Run:
 
 
 def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: float) -> int:
+    # Messages name the arguments of `simulate`: steps/cycles, burn_steps/burn_cycles.
+    prefix = "" if name == "collect" else f"{name}_"
     if steps is not None and cycles is not None:
-        raise ValueError(f"give either {name}_steps or {name}_cycles, not both")
+        raise ValueError(f"give either {prefix}steps=... or {prefix}cycles=..., not both")
     if steps is None:
         cycles = default_cycles if cycles is None else cycles
         if not (np.isfinite(cycles) and cycles >= 0):
-            raise ValueError(f"{name}_cycles={cycles} must be a non-negative number of cycles")
+            raise ValueError(f"{prefix}cycles={cycles} must be a non-negative number of cycles")
         return int(round(cycles * cycle_steps))
     if isinstance(steps, bool) or int(steps) != steps or steps < 0:
-        raise ValueError(f"{name}_steps={steps!r} must be a non-negative integer")
+        raise ValueError(f"{prefix}steps={steps!r} must be a non-negative integer")
     return int(steps)
 
 
