@@ -122,8 +122,8 @@ def add_scan_commands(commands) -> None:
 
     where = scan.add_argument_group("where to run (default: here, on every local device)")
     where.add_argument("--members-per-task", type=base._integer, default=None,
-                       help="chains (points x realizations) per compiled call (default 64 on "
-                            "CPUs); smaller tasks spread better over cluster workers")
+                       help="chains (points x realizations) per compiled call (default 16 per CPU "
+                            "device); smaller tasks spread better over cluster workers")
     cluster = where.add_mutually_exclusive_group()
     cluster.add_argument("--scheduler", metavar="ADDRESS", default=None,
                          help="run the tasks on a Dask cluster, e.g. tcp://10.0.0.5:8786")

@@ -85,9 +85,9 @@ class ScanBatching:
 
     **Arguments:**
 
-    - `members_per_task`: chains per task; default 64 on CPUs (batches of 16-64 chains per core
-      reach the best throughput and leave several tasks for progress, resuming and distributed
-      workers), 8192 on GPUs.
+    - `members_per_task`: chains per task; default 16 per local CPU device (16 chains per core
+      come close to the best throughput of a vmapped batch and leave several tasks for progress,
+      resuming and distributed workers), 8192 on GPUs.
     - `memory_bytes`: memory one task may use for its chunk buffers and state; default a quarter
       of the physical memory, at most 8 GiB (on GPUs: a half of the device memory).
 

@@ -114,7 +114,9 @@ def _group_key(settings: dict, integrator: Integrator) -> tuple:
 
 
 def _default_members() -> int:
-    return 8192 if jax.default_backend() != "cpu" else 64
+    if jax.default_backend() != "cpu":
+        return 8192
+    return 16 * jax.local_device_count()
 
 
 def _default_memory() -> int:
