@@ -182,6 +182,9 @@ def _generic_radius(solver) -> Callable[[float, np.ndarray, float], float]:
     return radius
 
 
+_GENERIC_RADII: dict = {}
+
+
 def amplification_radius(solver) -> Callable[[float, np.ndarray, float], float]:
     """`radius(h, omegas, gamma)`: largest |eigenvalue| of the one-step map over the modes."""
     if has_tableau_fast_path(solver):
@@ -189,7 +192,13 @@ def amplification_radius(solver) -> Callable[[float, np.ndarray, float], float]:
         return lambda h, om, g: float(np.max(np.abs(r(h * _eigenvalues(om, g)))))
     if isinstance(solver, diffrax.Euler):
         return lambda h, om, g: float(np.max(np.abs(1 + h * _eigenvalues(om, g))))
-    return _generic_radius(solver)
+    # Kept per solver: each one compiles a small function, and every `simulate` asks again.
+    try:
+        if solver not in _GENERIC_RADII:
+            _GENERIC_RADII[solver] = _generic_radius(solver)
+        return _GENERIC_RADII[solver]
+    except TypeError:  # an unhashable solver
+        return _generic_radius(solver)
 
 
 def predict_stable_dt(solver, omega_max: float, gamma: float, *, n_modes: int = 65) -> float:

@@ -1,0 +1,95 @@
+"""Helpers shared by the speed-against-accuracy benchmarks (work_precision, economy, peers, scaling).
+
+Run the benchmarks as scripts (`python benchmarks/work_precision.py`): Python puts this folder on
+`sys.path`, so `import _common` works without path manipulation.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+
+
+def load_average() -> str:
+    """`uptime`'s load averages (1, 5, 15 min): the machine is shared, so record them."""
+    try:
+        return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def machine() -> dict:
+    """What the figures were measured on."""
+    import jax
+
+    import jaxslip
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines():
+            if line.startswith("Model name"):
+                cpu = line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "jax_devices": jax.local_device_count(),
+            "jax": jax.__version__, "jaxslip": jaxslip.__version__,
+            "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "load_start": load_average()}
+
+
+def median_time(fn, repeats: int, warmup: bool = True) -> tuple[float, list[float]]:
+    """Median wall time of `fn()` over `repeats` calls (after one untimed call)."""
+    if warmup:
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), times
+
+
+def _plain(obj):
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        value = float(obj)
+        return value if np.isfinite(value) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def save_json(name: str, data: dict) -> Path:
+    """Write `benchmarks/results/<name>.json` (non-finite numbers become null)."""
+    RESULTS.mkdir(exist_ok=True)
+    path = RESULTS / f"{name}.json"
+    data = dict(data)
+    data.setdefault("machine", {})["load_end"] = load_average()
+    path.write_text(json.dumps(_plain(data), indent=1))
+    return path
+
+
+def load_json(name: str) -> dict | None:
+    path = RESULTS / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def peak_rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
