@@ -175,17 +175,20 @@ class Shape:
     with mu > 0, the large-event peak), `mu_0` (the minimum of ln P between them: where the
     decreasing small-event part turns into the increasing large-event part) and `rise` (least
     squares slope of ln P from mu_0 to the peak: the paper's "very rough linear fit from mu_0 to
-    the peak", whose value it calls b')."""
+    the peak", whose value it calls b'). `fall` is a second reading of the crossover: the centre
+    of the steepest descent of the smoothed ln P between the mode and mu_0, where the small-event
+    regime ends."""
 
     mode: float
     peak: float
     mu_0: float
     rise: float
+    fall: float
 
 
 def shape(mu, *, bin_width: float = 0.25) -> Shape:
     mu = np.asarray(mu, float)
-    nothing = Shape(math.nan, math.nan, math.nan, math.nan)
+    nothing = Shape(math.nan, math.nan, math.nan, math.nan, math.nan)
     if mu.size < 10:
         return nothing
     dist = magnitude_distribution(mu, bin_width=bin_width)
@@ -205,8 +208,16 @@ def shape(mu, *, bin_width: float = 0.25) -> Shape:
     use = use[counts[use] > 0]
     if use.size >= 3:
         rise = float(np.polyfit(centers[use], np.log(counts[use]), 1)[0])
+    fall = math.nan
+    if low_index - mode_index >= 2:
+        with np.errstate(divide="ignore"):
+            log_smooth = np.log(smooth[mode_index:low_index + 1])
+        steps = np.diff(log_smooth)
+        if np.isfinite(steps).any():
+            j = int(np.nanargmin(np.where(np.isfinite(steps), steps, np.nan)))
+            fall = float(centers[mode_index + j] + 0.5 * bin_width)
     return Shape(float(centers[mode_index]), float(centers[peak_index]),
-                 float(centers[low_index]), rise)
+                 float(centers[low_index]), rise, fall)
 
 
 def _bootstrap_over_groups(curve: Curve, statistic, n: int = N_BOOTSTRAP, seed: int = 0):
@@ -238,6 +249,11 @@ def mu_0(curve: Curve) -> Value:
 def rising_slope(curve: Curve) -> Value:
     """The paper's b': slope of ln P from mu_0 up to the large-event peak (positive: rising)."""
     return _shape_value(curve, "rise")
+
+
+def steepest_fall(curve: Curve) -> Value:
+    """Second reading of mu_0: where ln P falls fastest between the small-event mode and mu_0."""
+    return _shape_value(curve, "fall")
 
 
 def hinge_mu_0(curve: Curve) -> Value:

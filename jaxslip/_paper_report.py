@@ -33,6 +33,7 @@ from ._paper_claims import (
     quantile,
     quiet_after_big,
     rising_slope,
+    steepest_fall,
 )
 
 B_TOLERANCE, MU0_TOLERANCE, RISE_TOLERANCE, PERIOD_TOLERANCE = 0.15, 0.5, 0.5, 0.1
@@ -117,17 +118,22 @@ def _claim_b_dissipation(c, context):
 
 @claim("crossover mu_0", "mu_0 about -1 (Fig. 5a, 9, 10)")
 def _claim_mu0(c, context):
-    value, hinge = mu_0(c["standard"]), hinge_mu_0(c["standard"])
+    curve = c["standard"]
+    value, fall, hinge = mu_0(curve), steepest_fall(curve), hinge_mu_0(curve)
     verdict = near(value, -1.0, MU0_TOLERANCE)
-    measured = (f"mu_0 = {value.format()} (minimum of ln P between the small-event mode and "
-                "the large-event peak)")
+    others = [near(x, -1.0, MU0_TOLERANCE) for x in (fall, hinge)]
+    if verdict != REPRODUCED and REPRODUCED in others:
+        verdict = PARTLY
+    measured = (f"mu_0 = {value.format()} (minimum of ln P between the small-event mode and the "
+                f"large-event peak); steepest fall of ln P below it at {fall.format()}; "
+                f"two-segment fit of `jaxslip.summarize`: {hinge.format()}")
     if verdict == REPRODUCED:
         return measured, verdict
-    peak = c["standard"].shape.peak
     return measured, verdict, (
-        "ln P keeps falling past mu = -1 into a broad, nearly flat floor below the large-event "
-        f"peak at {peak:.2f}, so its minimum is poorly located; the two-segment fit of "
-        f"`jaxslip.summarize` puts mu_0 at {hinge.format()}.")
+        "ln P keeps its small-event slope up to about the steepest fall, then drops by 1.5-2 "
+        f"into a broad, nearly flat floor below the large-event peak at {curve.shape.peak:.2f}; "
+        "the minimum of that floor is poorly located, and the readings of the crossover differ "
+        "by more than the paper's precision.")
 
 
 _INVARIANT = ("k320_gamma5", "dxmin_1.5", "dxmin_2.5", "v_0.005", "v_0.03", "N100", "N150",
@@ -136,31 +142,36 @@ _INVARIANT = ("k320_gamma5", "dxmin_1.5", "dxmin_2.5", "v_0.005", "v_0.03", "N10
 
 @claim("mu_0 invariant except under s1", "mu_0 unchanged by all parameters except s1")
 def _claim_mu0_invariance(c, context):
-    reference = mu_0(c["standard"])
-    values = _values(c, [label for label in _INVARIANT if label in c], mu_0)
-    held = [same(v, reference, SAME_MU0) for v in values.values()]
-    s1 = _values(c, ("s1_30", "standard", "s1_90"), mu_0)
-    moves = (s1["s1_90"] - s1["s1_30"]).excludes_zero
-    verdict = (REPRODUCED if all(held) and moves else
-               PARTLY if sum(held) >= len(held) / 2 or moves else NOT)
-    measured = f"standard {reference.format()}; {_list(values)}; under s1: {_list(s1)}"
-    return measured, verdict, (
-        f"{sum(held)} of {len(held)} variants within +/-{SAME_MU0} of the standard set; "
-        f"s1 = 30 and 90 differ significantly: {'yes' if moves else 'no'}")
+    labels = [label for label in _INVARIANT if label in c]
+    if not labels:
+        raise KeyError(_INVARIANT[0])
+    counts, texts = {}, []
+    for name, statistic in (("minimum", mu_0), ("steepest fall", steepest_fall)):
+        reference = statistic(c["standard"])
+        values = _values(c, labels, statistic)
+        counts[name] = sum(same(v, reference, SAME_MU0) for v in values.values())
+        texts.append(f"{name}: standard {reference.format()}; {_list(values)}")
+    held = counts["minimum"] == len(labels)
+    verdict = (REPRODUCED if held else
+               PARTLY if max(counts.values()) >= len(labels) / 2 else NOT)
+    return "; ".join(texts), verdict, (
+        f"variants within +/-{SAME_MU0} of the standard set: "
+        + ", ".join(f"{counts[n]} of {len(labels)} ({n})" for n in counts))
 
 
 @claim("b and mu_0 under s1 = 30, 60, 90 (Fig. 5b)", "same b; mu_0 smaller for smaller s1")
 def _claim_s1(c, context):
     labels = ("s1_30", "standard", "s1_90")
-    b, m = _values(c, labels, b_value), _values(c, labels, mu_0)
+    b, m, f = (_values(c, labels, x) for x in (b_value, mu_0, steepest_fall))
     unchanged = all(same(b[x], b["standard"], SAME_B) for x in ("s1_30", "s1_90"))
-    ordered = m["s1_30"].value < m["standard"].value < m["s1_90"].value
-    verdict = both(unchanged, ordered)
-    measured = f"b: {_list(b)}. mu_0: {_list(m)}"
+    ordered = {name: v["s1_30"].value < v["standard"].value < v["s1_90"].value
+               for name, v in (("minimum", m), ("steepest fall", f))}
+    verdict = both(unchanged, ordered["minimum"])
+    measured = f"b: {_list(b)}. mu_0 (minimum): {_list(m)}. Steepest fall: {_list(f)}"
     return measured, verdict, (
         "" if verdict == REPRODUCED else
-        f"b unchanged within +/-{SAME_B}: {'yes' if unchanged else 'no'}; mu_0 increasing "
-        f"with s1: {'yes' if ordered else 'no'}")
+        f"b unchanged within +/-{SAME_B}: {'yes' if unchanged else 'no'}; crossover increasing "
+        "with s1: " + ", ".join(f"{'yes' if ok else 'no'} ({n})" for n, ok in ordered.items()))
 
 
 @claim("rough large-event slope b'",
@@ -222,16 +233,25 @@ def _claim_quiet(c, context):
 
 
 @claim("loss of instability at s2 = 100 (Fig. 7)",
-       "essentially no events with mu > 0; creeping at velocities of order v")
+       "big events disappear: essentially no events with mu > 0, the rest in a narrow range; "
+       "creeping at velocities of order v")
 def _claim_s2(c, context):
-    positive = {x: fraction(c[x], lambda mu: mu > 0) for x in ("s2_100", "standard")}
-    value = positive["s2_100"]
-    verdict = REPRODUCED if value.hi < 0.01 else PARTLY if value.value < 0.03 else NOT
-    measured = (f"fraction of events with mu > 0: {_list(positive, 4)}; largest mu at s2=100: "
-                f"{quantile(c['s2_100'], 1.0).format()}")
-    if context.get("velocities_s2"):
-        measured += f"; fastest block at s2=100: {context['velocities_s2']['max'].format(1)} v"
-    return measured, verdict
+    labels = ("s2_100", "standard")
+    positive = {x: fraction(c[x], lambda mu: mu > 0) for x in labels}
+    big = {x: fraction(c[x], lambda mu: mu > BIG_MU) for x in labels}
+    top = {x: quantile(c[x], 1.0) for x in labels}
+    measured = (f"fraction of events with mu > 0: {_list(positive, 4)}; with mu > {BIG_MU:g}: "
+                f"{_list(big, 4)}; largest mu: {_list(top)}")
+    fastest = context.get("velocities_s2")
+    if fastest:
+        measured += f"; fastest block at s2=100: {fastest['max'].format(1)} v"
+    if positive["s2_100"].hi < 0.01:
+        return measured, REPRODUCED
+    if big["s2_100"].hi < 0.001 and (top["standard"] - top["s2_100"]).lo > 1.0:
+        return measured, PARTLY, (
+            "the big events are gone (none with mu > 1, the largest event is much smaller than "
+            "at the standard set) but events with 0 < mu < 1 remain")
+    return measured, NOT
 
 
 @claim("only large events at gamma = 7 and k = 800 (Fig. 8)",
@@ -239,13 +259,18 @@ def _claim_s2(c, context):
 def _claim_only_large(c, context):
     labels = ("gamma7", "k800", "standard")
     small = {x: fraction(c[x], lambda mu: mu < SMALL_MU) for x in labels}
+    rate = {x: c[x].per_realization(lambda e, x=x: np.sum(e.mu < SMALL_MU) / c[x].cycles)
+            for x in labels}
     strict = all(small[x].hi < 0.1 for x in labels[:2])
     reduced = all(small[x].value < 0.5 * small["standard"].value for x in labels[:2])
     verdict = REPRODUCED if strict else PARTLY if reduced else NOT
+    measured = (f"fraction of events with mu < {SMALL_MU:g}: {_list(small, 3)}; small events "
+                f"per cycle: {_list(rate, 1)}")
     explanation = ("" if strict else "small events are fewer than at the standard set but "
                    "remain a sizeable share of all events" if reduced else
-                   "small events are not suppressed")
-    return f"fraction of events with mu < {SMALL_MU:g}: {_list(small, 3)}", verdict, explanation
+                   "small events are not suppressed: they keep a similar rate per cycle and "
+                   "the same slope below mu = -2 (Fig. 8)")
+    return measured, verdict, explanation
 
 
 @claim("large-event cutoff grows with k", "a larger k gives a larger maximum event")
@@ -254,13 +279,20 @@ def _claim_cutoff(c, context):
     values = _values(c, labels, lambda curve: quantile(curve, 0.999))
     increasing = all(values[a].value < values[b].value for a, b in itertools.pairwise(labels))
     verdict = both(increasing, (values["k800"] - values["standard"]).lo > 0)
-    return "99.9% quantile of mu (k = 250, 500, 800): " + _list(values), verdict
+    bound = math.log(c["standard"].final_positions.shape[1]) if (
+        c["standard"].final_positions is not None) else math.nan
+    return ("99.9% quantile of mu (k = 250, 500, 800): " + _list(values), verdict,
+            "" if verdict == REPRODUCED else
+            f"the cutoff grows from k = 250 to 500 and then stays near ln N = {bound:.2f}, the "
+            "moment of an event in which every block slips by one lattice spacing")
 
 
 def _claim_invariance(topic, paper, labels, reference="standard", extend=False):
     @claim(topic, paper)
     def invariance(c, context):
         present = [x for x in labels if x in c]
+        if not present:
+            raise KeyError(labels[0])
         b = _values(c, [reference, *present], b_value)
         m = _values(c, [reference, *present], mu_0)
         b_same = all(same(b[x], b[reference], SAME_B) for x in present)

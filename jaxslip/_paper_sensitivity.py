@@ -24,6 +24,7 @@ from ._paper_claims import (
     local_slopes,
     mu_0,
     quantization,
+    steepest_fall,
 )
 
 # convention -> (standard-set curve, k=320 gamma=5 curve)
@@ -80,7 +81,7 @@ class Entry:
 @dataclasses.dataclass(frozen=True)
 class Sensitivity:
     entries: list[Entry]
-    mu_0: dict[str, tuple[Value, Value, Value, Value]]  # convention -> (std, diss) x (min, hinge)
+    mu_0: dict[str, tuple[Value, ...]]  # convention -> (min, fall, hinge) x (std, diss)
     local: dict[str, list[Value]]  # curve label -> local slopes at LOCAL_CENTERS
     quantization: dict[str, dict]
     windows: dict[str, tuple[float, float]]  # convention -> default window of the standard set
@@ -102,7 +103,8 @@ def sensitivity(curves: Mapping[str, Curve]) -> Sensitivity:
             continue
         std, diss = curves[std_label], curves[diss_label]
         windows[convention] = default_window(std)
-        mu0[convention] = (mu_0(std), mu_0(diss), hinge_mu_0(std), hinge_mu_0(diss))
+        mu0[convention] = tuple(f(curve) for f in (mu_0, steepest_fall, hinge_mu_0)
+                                for curve in (std, diss))
         for window_name, window in WINDOWS.items():
             for estimator, (method, bins) in ESTIMATORS.items():
                 values = [b_value(curve, window=_window(curve, window), method=method,

@@ -17,7 +17,7 @@ import numpy as np
 
 from ._events import Events
 from ._plot import LOG_P_LABEL, MU_LABEL, _axes, _pyplot, plot_event_times
-from ._statistics import magnitude_distribution, summarize
+from ._statistics import fit_b_maximum_likelihood, magnitude_distribution
 
 # The paper's markers: filled circles, open circles, stars (Fig. 5, 9, 10), then more.
 MARKERS = (("o", True), ("o", False), ("*", True), ("s", False), ("^", True), ("D", False))
@@ -207,14 +207,27 @@ def plot_magnitude_time(events: Events, *, cycle_steps: float, cycles: tuple[flo
     return figure
 
 
+def _fit_lines(mu: np.ndarray):
+    """The report's b fit (ML from the small-event mode to -1) and mu_0 (`_paper_claims`)."""
+    from ._paper_claims import WINDOW_END, shape
+
+    s = shape(mu)
+    line = None
+    if math.isfinite(s.mode) and s.mode < WINDOW_END - 1.0:
+        fit = fit_b_maximum_likelihood(mu, (s.mode, WINDOW_END), n_bootstrap=0)
+        line = fit if math.isfinite(fit.b) else None
+    return line, s.mu_0
+
+
 def plot_distribution_comparison(curves: Mapping[str, np.ndarray], *, bin_width: float = 0.25,
                                  fit: bool = True, markers: Sequence[tuple[str, bool]] | None
                                  = None, ax=None, title: str | None = None):
     r"""ln P(mu) of several runs on one axes (Fig. 5a, 5b, 7a, 8, 9, 10).
 
     P is normalized per curve by all its events (paper Sec. III). With `fit`, each curve gets its
-    small-event line `ln P = a - b mu` (maximum likelihood over `jaxslip.summarize`'s window) and
-    its crossover mu_0 (tick at the bottom).
+    small-event line `ln P = a - b mu` (maximum likelihood from the most populated small-event bin
+    to mu = -1) and its crossover mu_0, the minimum of ln P below the large-event peak (tick at the
+    bottom), as in the reproduction report.
 
     **Arguments:**
 
@@ -238,14 +251,13 @@ def plot_distribution_comparison(curves: Mapping[str, np.ndarray], *, bin_width:
         keep = dist.counts > 0
         text = f"{label} ({mu.size} events)"
         if fit and mu.size:
-            summary = summarize(mu, bin_width=bin_width, n_bootstrap=0)
-            line = summary.maximum_likelihood
-            if math.isfinite(line.b):
+            line, crossover = _fit_lines(mu)
+            if line is not None:
                 xs = np.linspace(*line.window, 20)
                 ax.plot(xs, line.intercept - line.b * xs, color=color, linewidth=1.2, alpha=0.8)
                 text += f", b = {line.b:.2f}"
-            if math.isfinite(summary.crossover.mu_0):
-                ax.axvline(summary.crossover.mu_0, ymax=0.06, color=color, linewidth=2)
+            if math.isfinite(crossover):
+                ax.axvline(crossover, ymax=0.06, color=color, linewidth=2)
         ax.plot(dist.centers[keep], dist.log_density[keep], marker, color=color,
                 markerfacecolor=color if filled else "none", markersize=6 if marker == "*" else 4,
                 linestyle="-", linewidth=0.4, label=text)
