@@ -370,6 +370,31 @@ def quiet_after_big(curve: Curve) -> tuple[Value, Value]:
             over_realizations([v[1] for v in values]))
 
 
+def foreshock_fraction(curve: Curve) -> Value:
+    """Fraction of small events (mu < SMALL_MU) that start closer to the next big event's start
+    than to the previous big event's end: small events that precede big ones rather than follow
+    them."""
+
+    def statistic(events):
+        big = events.mu > BIG_MU
+        small = events.mu < SMALL_MU
+        if not (big.any() and small.any()):
+            return math.nan
+        starts = np.sort(np.asarray(events.step_start)[big])
+        ends = np.sort(np.asarray(events.step_start + events.duration)[big])
+        t = np.asarray(events.step_start)[small]
+        following = np.searchsorted(starts, t, side="left")
+        preceding = np.searchsorted(ends, t, side="right") - 1
+        ok = (following < starts.size) & (preceding >= 0)
+        if not ok.any():
+            return math.nan
+        to_next = starts[following[ok]] - t[ok]
+        since_last = t[ok] - ends[preceding[ok]]
+        return float(np.mean(to_next < since_last))
+
+    return curve.per_realization(statistic)
+
+
 # ---------------------------------------------------------------------------------------------
 # Velocities (runs that kept positions)
 

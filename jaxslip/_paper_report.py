@@ -25,6 +25,7 @@ from ._paper_claims import (
     b_value,
     default_window,
     dominant_period,
+    foreshock_fraction,
     fraction,
     hinge_mu_0,
     histogram_distance,
@@ -232,6 +233,23 @@ def _claim_quiet(c, context):
     return measured, both(gap.lo > 0.2, after.lo > 0.7)
 
 
+@claim("small events before big ones (Fig. 4)",
+       "each cycle begins with quiet creep, then small events occur, quickly triggering big "
+       "events")
+def _claim_foreshocks(c, context):
+    label = "fig2" if "fig2" in c else "standard"
+    values = _values(c, [x for x in ("fig2", "standard") if x in c], foreshock_fraction)
+    main = values[label]
+    verdict = REPRODUCED if main.lo > 0.5 else PARTLY if main.hi > 0.2 else NOT
+    measured = ("fraction of small events that start closer to the next big event than to the "
+                f"end of the previous one: {_list(values)}")
+    return measured, verdict, (
+        "" if verdict == REPRODUCED else
+        "most small events follow the big events of their cycle (a burst of small slips as the "
+        "chain re-sticks, Fig. 4); the cycle does begin with quiet creep and a few moderate "
+        "events before the big ones")
+
+
 @claim("loss of instability at s2 = 100 (Fig. 7)",
        "big events disappear: essentially no events with mu > 0, the rest in a narrow range; "
        "creeping at velocities of order v")
@@ -336,7 +354,8 @@ def _claim_stationary(c, context):
 
 CLAIMS: list[Callable] = [
     _claim_b_standard, _claim_b_dissipation, _claim_mu0, _claim_mu0_invariance, _claim_s1,
-    _claim_rise, _claim_period, _claim_span, _claim_velocities, _claim_quiet, _claim_s2,
+    _claim_rise, _claim_period, _claim_span, _claim_velocities, _claim_quiet,
+    _claim_foreshocks, _claim_s2,
     _claim_only_large, _claim_cutoff,
     _claim_invariance("system size N = 50, 100, 150", "the same b for N = 100 and 150 as for 50",
                       ("N100", "N150")),

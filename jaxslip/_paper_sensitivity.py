@@ -1,8 +1,9 @@
 """Sensitivity of b and mu_0 to the conventions the paper leaves open.
 
 Conventions: the time step (0.0002/v, DESIGN.md's reading, or 0.015, the reading of "one time unit
-in the figure is 67 time steps"), 4- or 8-connectivity of the event lattice, the fit window, the
-bin width of the least-squares fit, least squares or maximum likelihood. Each convention is
+in the figure is 67 time steps"), 4- or 8-connectivity of the event lattice, the sampling interval
+of the event lattice (every step, or every 10 or 67 steps), the fit window, the bin width of the
+least-squares fit, least squares or maximum likelihood. Each convention is
 applied to the standard set and to k=320, gamma=5, so that both the paper's values (b about 1 and
 0.65) and its trend (b smaller at stronger dissipation) can be checked.
 """
@@ -32,6 +33,8 @@ RUN_CONVENTIONS = {
     "dt = 0.0002/v, 4-connectivity (default)": ("standard", "k320_gamma5"),
     "dt = 0.015": ("standard_dt0.015", "k320_gamma5_dt0.015"),
     "8-connectivity": ("standard_conn8", "k320_gamma5_conn8"),
+    "event lattice every 10 steps": ("standard_sample10", "k320_gamma5_sample10"),
+    "event lattice every 67 steps": ("standard_sample67", "k320_gamma5_sample67"),
 }
 WINDOWS = {
     "mode to -1 (default)": None,

@@ -49,6 +49,7 @@ class Job:
     - `realizations`, `cycles`, `burn_cycles`, `seed`: run length and randomness.
     - `positions`: keep x_i(t) at every step (then one single-realization run per seed
       `seed + j`, stored as `<name>_r<j>.npz`).
+    - `sample_every`: steps per row of the event lattice (threshold `c v dt sample_every`).
     """
 
     name: str
@@ -65,9 +66,12 @@ class Job:
     dt: float | None = None
     seed: int = 1
     positions: bool = False
+    sample_every: int = 1
 
     def spec(self) -> dict:
         out = dataclasses.asdict(self)
+        if self.sample_every == 1:  # specs written before the field existed stay valid
+            del out["sample_every"]
         out["labels"], out["param_sets"] = list(self.labels), [dict(p) for p in self.param_sets]
         return out
 
@@ -130,6 +134,12 @@ def paper_jobs(quick: bool = False) -> list[Job]:
         curves("periodic_n100", ("periodic_N100",), ({},), boundary="periodic", n_blocks=100,
                cycles=c / 2),
         curves("random_initial", ("random_initial",), ({},), initial="random"),
+        # the event lattice sampled every 10 or 67 steps ("one time unit in the figure is 67
+        # time steps"), threshold 2 v (sampling interval)
+        curves("sens_sample10", ("standard_sample10", "k320_gamma5_sample10"),
+               ({}, {"k": 320.0, "gamma": 5.0}), sample_every=10),
+        curves("sens_sample67", ("standard_sample67", "k320_gamma5_sample67"),
+               ({}, {"k": 320.0, "gamma": 5.0}), sample_every=67),
     ]
 
 
@@ -155,7 +165,8 @@ def run_job(job: Job, data: Path, *, progress: bool = False) -> float:
     start = time.perf_counter()
     events = EventOptions(threshold_factor=job.threshold_factor, connectivity=job.connectivity)
     common = {"chain": job.chain(), "cycles": job.cycles, "burn_cycles": job.burn_cycles,
-              "integrator": Integrator(dt=job.dt), "events": events, "progress": progress}
+              "integrator": Integrator(dt=job.dt, sample_every=job.sample_every),
+              "events": events, "progress": progress}
     if job.positions:
         for j, path in enumerate(job.files(data)):
             run = simulate(job.params(), seed=job.seed + j, realizations=1, save_positions=True,
@@ -292,19 +303,22 @@ def draw_figures(out: str | Path, *, quick: bool = False, stored: Stored | None 
     x, dt, v = positions("fig2_positions")
     fig2 = _params_of(jobs["fig2_positions"])
     span = 2.0 if not quick else 1.0
+    shown = (f"{span:g} cycle(s) after {jobs['fig2_positions'].burn_cycles:g} burn-in cycles, "
+             "realization 0")
     save("fig2a", paper.plot_block_displacements(
         window(x, dt, v, span), dt=dt, v=v, blocks=range(10, 30),
-        title="Fig. 2(a) " + _title(fig2, "blocks 11-30 of N=50, 2 cycles after 100 burn-in")))
+        title="Fig. 2(a) " + _title(fig2, f"blocks 11-30 of N=50; {shown}")))
     save("fig2b", paper.plot_cumulative_displacement(
         window(x, dt, v, span), dt=dt, v=v,
-        title="Fig. 2(b) " + _title(fig2, "all 50 blocks")))
+        title="Fig. 2(b) " + _title(fig2, f"all 50 blocks; {shown}")))
     save("fig3", paper.plot_velocity_map(
-        window(x, dt, v, span), dt=dt, v=v, title="Fig. 3 " + _title(fig2)))
+        window(x, dt, v, span), dt=dt, v=v, title="Fig. 3 " + _title(fig2, shown)))
     events, member, saved = stored.events("fig2")
     first = events.select(member == 0)
     save("fig4", paper.plot_magnitude_time(
         first, cycle_steps=saved.cycle_steps, cycles=(0.0, min(6.0, jobs["fig2_stats"].cycles)),
-        title="Fig. 4 " + _title(fig2, "one realization, first 6 cycles")))
+        title="Fig. 4 " + _title(fig2, "realization 0 of the Fig. 2 set's statistics run, "
+                                       "first 6 cycles after burn-in")))
 
     def compare(name, labels, legend, title):
         curves = {text: stored.mu(label) for label, text in zip(labels, legend)}
@@ -320,18 +334,19 @@ def draw_figures(out: str | Path, *, quick: bool = False, stored: Stored | None 
     x, dt, v = positions("fig6_positions")
     save("fig6", paper.plot_cumulative_displacement(
         window(x, dt, v, span), dt=dt, v=v,
-        title="Fig. 6 " + _title(_params_of(jobs["fig6_positions"]), "all 50 blocks")))
+        title="Fig. 6 " + _title(_params_of(jobs["fig6_positions"]), f"all 50 blocks; {shown}")))
     compare("fig7a", ("s2_100",), ("$s_2$=100",),
             "Fig. 7(a) " + _title(_params_of(jobs["fig7_8"], 0), std))
     events, member, saved = stored.events("s2_100")
     save("fig7b", paper.plot_magnitude_time(
         events.select(member == 0), cycle_steps=saved.cycle_steps,
         cycles=(0.0, min(6.0, jobs["fig7_8"].cycles)),
-        title="Fig. 7(b) " + _title(_params_of(jobs["fig7_8"], 0), "one realization")))
+        title="Fig. 7(b) " + _title(_params_of(jobs["fig7_8"], 0),
+                                    "realization 0, first 6 cycles after burn-in")))
     x, dt, v = positions("fig7_positions")
     save("fig7c", paper.plot_velocity_map(
         window(x, dt, v, span), dt=dt, v=v,
-        title="Fig. 7(c) " + _title(_params_of(jobs["fig7_positions"]))))
+        title="Fig. 7(c) " + _title(_params_of(jobs["fig7_positions"]), shown)))
     compare("fig8", ("gamma7", "k800"), ("(a) $\\gamma$=7", "(b) $k$=800"),
             "Fig. 8 standard set except as marked\n" + std)
     compare("fig9", ("dxmin_1.5", "standard", "dxmin_2.5"),
@@ -391,6 +406,8 @@ def runs_table(stored: Stored) -> tuple[str, float]:
             wall = f"{float(stored_spec.get('wall_time', float('nan'))):.0f} s"
         kept = " (positions kept)" if job.positions else ""
         dt = "0.0002/v" if job.dt is None else f"{job.dt:g}"
+        if job.sample_every > 1:
+            dt += f", lattice every {job.sample_every} steps"
         lines.append(
             f"| {job.name} | {', '.join(job.labels)} | {job.n_blocks} | {job.boundary} | "
             f"{job.initial} | {job.realizations} x {job.cycles:g} ({job.burn_cycles:g}){kept} | "
