@@ -305,7 +305,8 @@ def _claim_cutoff(c, context):
             "moment of an event in which every block slips by one lattice spacing")
 
 
-def _claim_invariance(topic, paper, labels, reference="standard", extend=False):
+def _claim_invariance(topic, paper, labels, reference="standard", extend=False,
+                      compare_final=False):
     @claim(topic, paper)
     def invariance(c, context):
         present = [x for x in labels if x in c]
@@ -323,7 +324,7 @@ def _claim_invariance(topic, paper, labels, reference="standard", extend=False):
                               for x in present)
         measured += (". Largest |difference of ln P| (bins of 0.5 with >= 20 events): "
                      + distances)
-        for x in present:
+        for x in present if compare_final else ():
             a, r = c[x].final_positions, c[reference].final_positions
             if a is not None and r is not None and a.shape == r.shape:
                 measured += (f". Largest |x_i| difference at the end of the runs: "
@@ -370,7 +371,8 @@ CLAIMS: list[Callable] = [
     _claim_invariance("free vs periodic ends, N = 100", "almost identical results",
                       ("periodic_N100",), reference="N100"),
     _claim_invariance("uniform vs random initial configuration",
-                      "independent of the initial configuration", ("random_initial",)),
+                      "independent of the initial configuration", ("random_initial",),
+                      compare_final=True),
     _claim_stationary,
 ]
 
@@ -439,3 +441,4 @@ CONVENTIONS_TEXT = f"""## Conventions and verdict rules
   difference meets +/- {SAME_B} (b) or +/- {SAME_MU0} (mu_0). Big events: mu > {BIG_MU:g}; small
   events: mu < {SMALL_MU:g}.
 """
+

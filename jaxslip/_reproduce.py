@@ -415,6 +415,28 @@ def runs_table(stored: Stored) -> tuple[str, float]:
     return "\n".join(lines), total
 
 
+def _method_text(jobs: dict[str, Job]) -> str:
+    """How the runs were made, from the job specifications."""
+    base, positions = jobs["fig5a"], jobs["fig2_positions"]
+    n100, n150 = jobs["size_n100"], jobs["size_n150"]
+    return (
+        f"How the runs were made: N = {base.n_blocks} free blocks at rest at x_i = i unless "
+        "stated; RK4 with the paper's step dt = 0.0002/v (5000 steps per loading cycle 1/v, "
+        f"DESIGN.md's reading of the paper); dx_min = {base.threshold_factor:g} v dt on the "
+        f"lattice of single steps; {base.connectivity}-connected clusters. Each distribution "
+        f"curve is {base.realizations} independent realizations of the potential (seed "
+        f"{base.seed}, shared by the curves of equal length, so curves are compared on the same "
+        f"potentials) of {base.cycles:g} cycles after {base.burn_cycles:g} burn-in cycles: "
+        f"{base.realizations * base.cycles:g} collected cycles per curve (the paper: about 2200 "
+        f"of one run); N = 100 and 150 collect {n100.cycles:g} and {n150.cycles:g} cycles per "
+        "realization, for about as many events. The runs that keep positions (Fig. 2, 3, 6, "
+        f"7c and the velocity claims) are further realizations (seeds from {positions.seed}) "
+        f"with {positions.burn_cycles:g} burn-in cycles.\n\n"
+        "Left out: Fig. 1 (the schematic of the model). The paper gives no axis ranges or "
+        "numbers for its curves, so shapes are compared through the statistics of the table, "
+        "not by overlaying its plots.")
+
+
 def write_report(out: str | Path, *, quick: bool = False, report: str | Path | None = None,
                  stored: Stored | None = None, figures: dict | None = None,
                  log: Callable[[str], None] = print) -> Path:
@@ -452,16 +474,26 @@ def write_report(out: str | Path, *, quick: bool = False, report: str | Path | N
     if missing:
         header += [(f"**Partial report**: {len(missing)} run(s) missing ({', '.join(missing)}); "
                    "their claims are marked 'not measured'."), ""]
-    figure_lines = ["## Figures", "", "| figure | content | file |", "| --- | --- | --- |"]
+    figure_lines = ["## Figures", "",
+                    ("Each figure is drawn by one function of `jaxslip._plot_paper` from the "
+                     "stored runs (`draw_figures` in `jaxslip._reproduce`); parameters are in "
+                     "each title."), ""]
     for name, text in FIGURES.items():
         if name in figures:
             relative = Path(os.path.relpath(figures[name], path.parent)).as_posix()
-            figure_lines.append(f"| {name} | {text} | [{relative}]({relative}) |")
+            figure_lines += [f"**{name}**: {text} ([{relative}]({relative}))", "",
+                             f"![{name}: {text}]({relative})", ""]
         else:
-            figure_lines.append(f"| {name} | {text} | not drawn |")
+            figure_lines += [f"**{name}**: {text} (not drawn: runs missing)", ""]
+    summary = [row.topic for row in rows if row.verdict in (rep.NOT, rep.PARTLY)]
+    notes = [
+        "## Summary", "",
+        f"{len(rows)} claims; not or only partly reproduced: " + "; ".join(summary) + ".", "",
+        _method_text(stored.jobs), "",
+    ]
     body = [
-        *header, rep.render_claims(rows), rep.CONVENTIONS_TEXT, sens.render(result),
-        *figure_lines, "",
+        *header, *notes, rep.render_claims(rows), rep.CONVENTIONS_TEXT, sens.render(result),
+        *figure_lines,
         "## Runs", "",
         (f"Total simulation wall time {total / 60:.1f} min on this machine "
         f"({os.cpu_count()} CPU cores, shared). RK4, float64, chunked streaming event detection "
