@@ -127,7 +127,7 @@ def main(argv=None) -> int:
                    "predicted_library": library, "predicted_start": at_start,
                    "predicted_springs": springs, **result}
             rows.append(row)
-            print(f"{name:17s} v={point['v']:6g} k={point['k']:6g} s1={point['s1']:5g} "
+            print(f"{name:17s} v={point.get('v', 0.015):6g} k={point['k']:6g} s1={point['s1']:5g} "
                   f"gamma={gamma:4g}  "
                   f"library {library:.4g}  start {at_start:.4g}  measured {row['measured']:.4g} "
                   f"(x{row['measured'] / at_start:.3f} of start, x{row['measured'] / library:.3f}"
