@@ -125,8 +125,9 @@ class FiniteDifferences(AbstractGradientEstimator):
             quadratic.append(c[0])
             quadratic_se.append(nan_std(cb))
             if per_realization.ndim == 2:
-                correlations.append(float(np.nanmedian(paired_correlations(
-                    per_realization, 0, index[p][offsets != 0]))))
+                pairs = paired_correlations(per_realization, 0, index[p][offsets != 0])
+                correlations.append(float(np.median(pairs[np.isfinite(pairs)]))
+                                    if np.isfinite(pairs).any() else np.nan)
         gradient = np.stack(gradient, axis=-1)
         stderr = np.stack(stderr, axis=-1)
         diagnostics = {

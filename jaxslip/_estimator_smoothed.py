@@ -154,9 +154,10 @@ class Smoothed(AbstractGradientEstimator):
         per_realization = statistic.finalize_many(summaries)  # (S, R, *out)
         correlation = None
         if per_realization.ndim == 2:
-            correlation = float(np.nanmedian([paired_correlations(per_realization, 1 + i,
-                                                                  [1 + m + i])[0]
-                                              for i in range(m)]))
+            pairs = np.array([paired_correlations(per_realization, 1 + i, [1 + m + i])[0]
+                              for i in range(m)])
+            correlation = float(np.median(pairs[np.isfinite(pairs)])) if np.isfinite(
+                pairs).any() else None
         diagnostics = {
             "scale": self.scale,
             "sigma": sigma,

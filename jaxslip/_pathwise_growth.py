@@ -34,8 +34,9 @@ class PathwiseGrowth:
     - `window_norm`: median over windows of the norm of one window's term (relative units).
     - `tangent_time`, `tangent_median`, `tangent_max`: the state tangent norm
       `|| dy / d ln theta ||` along the longest windows (median and max over windows).
-    - `growth_rate`: lambda of `tangent ~ exp(lambda t)`, per loading cycle, fitted to the log of the
-      median over the second half of the longest window.
+    - `growth_rate`: lambda of `tangent ~ exp(lambda t)`, per loading cycle, the least-squares
+      slope of the log of the median over the longest window (negative: the tangent decays, as it
+      does while blocks sit in their wells; the growth happens in bursts during slips).
     - `names`.
     """
 
@@ -88,8 +89,7 @@ def pathwise_growth(statistic, ensemble, names=("s1", "s2", "k", "gamma"), *,
                                   starts, steps0, window // m)
     time = (np.arange(1, window // m + 1) * m) / ensemble.cycle_steps
     median = np.median(tangent, axis=0)
-    half = time >= 0.5 * time[-1]
-    positive = half & (median > 0)
+    positive = median > 0
     rate = (float(np.polyfit(time[positive], np.log(median[positive]), 1)[0])
             if positive.sum() >= 2 else math.nan)
     thin = max(1, time.size // 200)

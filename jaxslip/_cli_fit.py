@@ -1,0 +1,198 @@
+"""`jaxslip fit`: fit parameters to a target b or ln P(mu) curve (a thin shell over `jaxslip.fit`).
+
+    jaxslip fit --target curve.csv --params k,gamma [--init k=250,gamma=3] --out fit.json
+    jaxslip fit --target-b 0.65 --params gamma --out fit.json
+
+Model, numerics and event flags are those of `jaxslip run` (the subcommand is built with the run
+parser as a parent); `--init` here sets the starting parameters, so the run's initial *chain*
+state is chosen with `--initial-state`. Strings map to objects only here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import optax
+
+OPTIMIZERS = {"adam": optax.adam, "sgd": optax.sgd, "adamw": optax.adamw, "rmsprop": optax.rmsprop,
+              "adabelief": optax.adabelief}
+ESTIMATORS = ("smoothed", "finite-differences", "pathwise")
+_FIT_DEFAULTS = {"realizations": 8, "cycles": 3.0, "burn_cycles": 20.0}
+
+
+def add_fit_command(commands) -> argparse.ArgumentParser:
+    """Add `fit` to the subcommands of the `jaxslip` parser, inheriting `run`'s flags (the `run`
+    subcommand must be registered first)."""
+    fit = commands.add_parser(
+        "fit", parents=[commands.choices["run"]], conflict_handler="resolve", allow_abbrev=False,
+        help="fit parameters to a target b or ln P(mu) curve",
+        description="Fit the named parameters so that the ensemble's b (or smoothed ln P(mu)) "
+                    "matches a target, with an optax optimizer on ln(theta) and the validated "
+                    "gradient estimator. Model/numerics/event flags as for `jaxslip run`; "
+                    "--cycles/--steps are collected per gradient estimate (default 3 cycles), "
+                    "--realizations the ensemble size (default 8), --burn-cycles the burn-in at "
+                    "the initial parameters (default 20).",
+    )
+    target = fit.add_argument_group("target (one of)")
+    which = target.add_mutually_exclusive_group(required=True)
+    which.add_argument("--target", metavar="curve.csv",
+                       help="CSV with columns mu, lnP and optionally sigma (header row)")
+    which.add_argument("--target-b", type=float, metavar="B",
+                       help="a b value (maximum likelihood on --window, natural-log magnitude)")
+    target.add_argument("--window", type=float, nargs=2, metavar=("LO", "HI"),
+                        default=(-5.5, -1.0), help="mu window of b (default -5.5 -1)")
+    target.add_argument("--target-sigma", type=float, default=None,
+                        help="uncertainty of --target-b (sets the loss units and the errors)")
+    target.add_argument("--bin-width", type=float, default=0.25,
+                        help="width of the smoothed bins around each target mu (default 0.25)")
+    opt = fit.add_argument_group("fit")
+    opt.add_argument("--params", required=True, metavar="k,gamma",
+                     help="comma-separated parameters to fit (from s1, s2, k, gamma, d)")
+    opt.add_argument("--init", default=None, metavar="k=250,gamma=3",
+                     help="starting values (default: the preset/flags)")
+    opt.add_argument("--bounds", default=None, metavar="k=100:600,gamma=1:10",
+                     help="bounds lo:hi per parameter (default: physical, RK4-stable)")
+    opt.add_argument("--iterations", type=int, default=30, help="optimizer steps (default 30)")
+    opt.add_argument("--optimizer", choices=sorted(OPTIMIZERS), default="adam",
+                     help="optax optimizer on ln(theta) (default adam)")
+    opt.add_argument("--learning-rate", type=float, default=0.05,
+                     help="learning rate in ln(theta) (default 0.05: ~5%% steps)")
+    opt.add_argument("--estimator", choices=ESTIMATORS, default="smoothed",
+                     help="gradient estimator (default smoothed, the validated one; see "
+                          "GRADIENTS.md)")
+    opt.add_argument("--directions", type=int, default=6,
+                     help="antithetic direction pairs of the smoothed estimator (default 6)")
+    opt.add_argument("--scale", type=float, default=0.1,
+                     help="relative smoothing scale of the smoothed estimator (default 0.1)")
+    opt.add_argument("--relax-cycles", type=float, default=1.0,
+                     help="cycles discarded after each restart (default 1)")
+    opt.add_argument("--initial-state", choices=["uniform", "random"], default=None,
+                     help="initial chain state (as `jaxslip run --init`; default uniform)")
+    opt.add_argument("--fit-seed", type=int, default=0, help="seed of the estimator (default 0)")
+    out = fit.add_argument_group("output")
+    out.add_argument("--out", metavar="fit.json", default="fit.json",
+                     help="results file (JSON; default fit.json)")
+    out.add_argument("--plot", metavar="fit.png", default=None,
+                     help="plot of target vs fit (default: the --out name with .png)")
+    out.add_argument("--no-plot", action="store_true", help="do not write the plot")
+    out.add_argument("--quiet", action="store_true", help="no progress bar")
+    return fit
+
+
+def _name_values(text: str, flag: str, names, parse):
+    from ._cli import _UsageError
+
+    values = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        if "=" not in item:
+            raise _UsageError(f"{flag} {text!r}: write name=value pairs separated by commas, e.g. "
+                              "k=250,gamma=3")
+        name, value = (s.strip() for s in item.split("=", 1))
+        if name not in names:
+            raise _UsageError(f"{flag}: {name!r} is not among the fitted --params "
+                              f"{','.join(names)}")
+        try:
+            values[name] = parse(value)
+        except ValueError:
+            raise _UsageError(f"{flag}: {item!r} does not hold a valid value") from None
+    return values
+
+
+def _bounds(text: str):
+    lo, hi = (float(x) for x in text.split(":"))
+    return lo, hi
+
+
+def _fit(args) -> int:
+    """Run `jaxslip fit` with parsed arguments; returns the exit status."""
+    import jaxslip
+
+    from . import _cli
+    from ._ensemble import Ensemble
+    from ._estimator_fd import FiniteDifferences
+    from ._estimator_pathwise import PathwiseForward
+    from ._estimator_smoothed import Smoothed
+    from ._fit import fit
+    from ._fit_target import BTarget, load_target_curve
+    from ._window import DIFFERENTIABLE
+
+    names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
+    bad = [n for n in names if n not in DIFFERENTIABLE]
+    if not names or bad:
+        raise _cli._UsageError(f"--params {args.params!r}: choose from "
+                               f"{', '.join(DIFFERENTIABLE)}")
+    out = _cli._output_path(args.out)
+    if not (args.iterations >= 1 and math.isfinite(args.learning_rate)
+            and args.learning_rate > 0):
+        raise _cli._UsageError("--iterations must be >= 1 and --learning-rate positive")
+    init = {} if args.init is None else _name_values(args.init, "--init", names, float)
+    bounds = None if args.bounds is None else _name_values(args.bounds, "--bounds", names,
+                                                           _bounds)
+    if args.target is not None:
+        target = load_target_curve(args.target, bin_width=args.bin_width)
+    else:
+        target = BTarget(b=args.target_b, window=tuple(args.window), sigma=args.target_sigma)
+
+    args.init = args.initial_state  # `jaxslip run`'s meaning of --init, for its helper
+    params = _cli._params(args)
+    values = {n: float(getattr(params, n)) for n in ("s1", "s2", "k", "d", "v", "gamma")}
+    values.update(init)
+    params = jaxslip.Params(**values)
+    chain = jaxslip.Chain(n_blocks=args.N, boundary=_cli.boundary_from_name(args.boundary),
+                          initial=_cli._initial(args))
+    if args.save_positions:
+        raise _cli._UsageError("--save-positions does not apply to a fit")
+    dt = params.default_dt() if args.dt is None else args.dt
+    cycles = args.cycles if args.steps is None else args.steps * dt * float(params.v)
+    burn_cycles = (args.burn_cycles if args.burn_steps is None
+                   else args.burn_steps * dt * float(params.v))
+    ensemble = Ensemble.prepare(
+        params, chain,
+        realizations=args.realizations or _FIT_DEFAULTS["realizations"],
+        burn_cycles=_FIT_DEFAULTS["burn_cycles"] if burn_cycles is None else burn_cycles,
+        relax_cycles=args.relax_cycles,
+        cycles=_FIT_DEFAULTS["cycles"] if cycles is None else cycles,
+        seed=args.seed, potential=_cli._potential(args), integrator=_cli._integrator(args),
+        events=jaxslip.EventOptions(threshold_factor=args.threshold_factor,
+                                    connectivity=args.connectivity),
+        horizon_cycles=args.iterations * 20.0 + 200.0, progress=not args.quiet,
+    )
+    estimator = {"smoothed": lambda: Smoothed(scale=args.scale, n_directions=args.directions),
+                 "finite-differences": FiniteDifferences,
+                 "pathwise": PathwiseForward}[args.estimator]()
+    optimizer = OPTIMIZERS[args.optimizer](args.learning_rate)
+    try:
+        result = fit(target, ensemble, names, init=init or None, optimizer=optimizer,
+                     estimator=estimator, steps=args.iterations, bounds=bounds,
+                     seed=args.fit_seed, progress=not args.quiet)
+    except jaxslip.SimulationError as error:
+        print(f"jaxslip: error: the fit's runs failed, nothing was written: "
+              f"{_cli._one_line(error)}", file=sys.stderr)
+        return 1
+    payload = result.as_dict()
+    payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
+    payload["ensemble"] = {"N": args.N, "realizations": ensemble.realizations,
+                           "cycles_per_estimate": ensemble.steps / ensemble.cycle_steps,
+                           "relax_cycles": ensemble.relax_steps / ensemble.cycle_steps,
+                           "seed": args.seed, "base_params": ensemble.params.as_dict()}
+    payload["version"] = jaxslip.__version__
+    out.write_text(json.dumps(payload, indent=1))
+    fitted = ", ".join(f"{n} = {v:.4g} +/- {result.stderr[n]:.2g}"
+                       for n, v in result.params.items())
+    print(f"fitted {fitted} (target {target.label}; final loss {result.loss_history[-1]:.3g})")
+    if result.notes:
+        print(f"notes: {result.notes}")
+    print(f"wrote {out}")
+    if not args.no_plot:
+        from ._plot_fit import plot_fit, save_figure
+
+        plot_path = Path(args.plot) if args.plot else out.with_suffix(".png")
+        print(f"wrote {save_figure(plot_fit(result), plot_path)}")
+    return 0
+
+
+FIT_COMMANDS = {"fit": _fit}
