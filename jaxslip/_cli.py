@@ -17,6 +17,7 @@ import numpy as np
 
 import jaxslip
 
+from ._cli_fit import FIT_COMMANDS, add_fit_command
 from ._cli_reproduce import REPRODUCE_COMMANDS, add_reproduce_command
 from ._cli_scan import SCAN_COMMANDS, add_scan_commands
 from ._io import BOUNDARIES, boundary_from_name, run_meta
@@ -165,6 +166,7 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="which parameter set, for files holding several")
     add_scan_commands(commands)
     add_reproduce_command(commands)
+    add_fit_command(commands)
     return parser
 
 
@@ -392,7 +394,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command is None:
             raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
         commands = {"run": _run, "summary": _summary, "plot": _plot, **SCAN_COMMANDS,
-                    **REPRODUCE_COMMANDS}
+                    **REPRODUCE_COMMANDS, **FIT_COMMANDS}
         return commands[args.command](args)
     except SystemExit as done:  # --help and --version
         return int(done.code or 0)
