@@ -1,0 +1,347 @@
+"""Gradients of event statistics: the AD plumbing, the differentiable statistics, the estimators
+and the fit, on small systems (N = 8-16, a few thousand steps)."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+import scipy.optimize
+import scipy.stats
+
+import jaxslip
+import jaxslip._smooth_statistics as ss
+from jaxslip._differentiable_statistic import differentiable_statistic
+from jaxslip._ensemble import Ensemble
+from jaxslip._ensemble_statistics import (
+    AbstractStatistic,
+    EventRate,
+    LeastSquaresB,
+    MaximumLikelihoodB,
+    SmoothedLogDensity,
+)
+from jaxslip._estimator import estimate_value
+from jaxslip._estimator_fd import FiniteDifferences, _slopes
+from jaxslip._estimator_pathwise import (
+    PathwiseForward,
+    PathwiseReverse,
+    _forward_terms,
+    _reverse_terms,
+)
+from jaxslip._estimator_smoothed import Smoothed, smoothed_gradient
+from jaxslip._fit import fit
+from jaxslip._fit_target import AbstractTarget, CurveTarget, load_target_curve, write_target_curve
+from jaxslip._gradient_check import compare_to_reference
+from jaxslip._tails import tail_diagnostics
+from jaxslip._vector_field import Frame
+from jaxslip._window import WindowScan, params_with, window_geometry
+
+
+def truncated_exponential(rng, b, lo, hi, size):
+    u = rng.random(size)
+    return lo - np.log1p(-u * -np.expm1(-b * (hi - lo))) / b
+
+
+# ------------------------------------------------------------------------------------------------
+# Differentiable statistics
+
+
+def test_mle_b_matches_host_fit_and_its_analytic_gradient(rng):
+    mu = truncated_exponential(rng, 0.7, -6.0, 0.0, 3000)
+    window = (-5.5, -1.0)
+    b, grad = jax.value_and_grad(ss.b_maximum_likelihood)(jnp.asarray(mu), window)
+    host = jaxslip.fit_b_maximum_likelihood(mu, window, n_bootstrap=0).b
+    assert float(b) == pytest.approx(host, rel=1e-12)
+    # Implicit function theorem on h(t) = r: db/dmu_e = -1 / (n L^2 q(bL)) inside the window.
+    inside = (mu >= window[0]) & (mu <= window[1])
+    n, length = inside.sum(), window[1] - window[0]
+    t = host * length
+    q = 1 / t**2 - 1 / (4 * np.sinh(t / 2) ** 2)
+    np.testing.assert_allclose(np.asarray(grad)[inside], -1 / (n * length**2 * q), rtol=1e-10)
+    assert np.all(np.asarray(grad)[~inside] == 0)
+    # ... and against a finite difference of the host estimator (brentq) along a direction.
+    direction = rng.standard_normal(mu.size) * inside
+    h = 1e-6
+
+    def host_b(x):
+        return jaxslip.fit_b_maximum_likelihood(x, window, n_bootstrap=0).b
+
+    fd = (host_b(mu + h * direction) - host_b(mu - h * direction)) / (2 * h)
+    assert float(np.dot(np.asarray(grad), direction)) == pytest.approx(fd, rel=1e-6)
+
+
+def test_mle_b_near_zero_slope_uses_the_series(rng):
+    mu = rng.uniform(-5.0, -1.0, 2000)  # b ~ 0: the removable singularity of h(t)
+    b, grad = jax.value_and_grad(ss.b_maximum_likelihood)(jnp.asarray(mu), (-5.0, -1.0))
+    host = jaxslip.fit_b_maximum_likelihood(mu, (-5.0, -1.0), n_bootstrap=0).b
+    assert abs(float(b) - host) < 1e-10
+    assert np.all(np.isfinite(np.asarray(grad)))
+
+
+def test_smoothed_histogram_mass_is_exact_and_tends_to_the_histogram(rng):
+    mu = rng.normal(-3.0, 1.0, 4000)
+    h = 0.2
+    _, log_p = ss.smoothed_log_density(mu, mu_range=(-5.0, -1.0), bin_width=0.25, bandwidth=h)
+    mass = float(np.sum(np.exp(np.asarray(log_p))) * 0.25)
+    exact = np.mean(scipy.stats.norm.cdf((-1.0 - mu) / h) - scipy.stats.norm.cdf((-5.0 - mu) / h))
+    assert mass == pytest.approx(exact, rel=1e-12)
+    _, wide = ss.smoothed_log_density(mu, mu_range=(-12.0, 6.0), bandwidth=h)
+    assert float(np.sum(np.exp(np.asarray(wide))) * 0.25) == pytest.approx(1.0, abs=1e-12)
+    # As the bandwidth goes to 0, the paper's histogram and its least-squares b come back.
+    hist = jaxslip.magnitude_distribution(mu, bin_width=0.25, mu_range=(-5.0, -1.0))
+    _, sharp = ss.smoothed_log_density(mu, mu_range=(-5.0, -1.0), bandwidth=1e-6)
+    np.testing.assert_allclose(np.asarray(sharp), hist.log_density, rtol=1e-9)
+    b_sharp = float(ss.b_least_squares(mu, (-4.875, -1.125), bandwidth=1e-6))
+    host = jaxslip.fit_b_least_squares(mu, (-4.875, -1.125), n_bootstrap=0).b
+    assert b_sharp == pytest.approx(host, rel=1e-9)
+    grad = jax.grad(lambda m: ss.b_least_squares(m, (-4.875, -1.125)))(jnp.asarray(mu))
+    assert np.all(np.isfinite(np.asarray(grad))) and np.any(np.asarray(grad) != 0)
+
+
+def test_event_moments_with_fixed_labels_match_the_detector(rng):
+    dx = rng.exponential(1e-3, (300, 12)) * (rng.random((300, 12)) < 0.3)
+    threshold = 4e-4
+    labels, n = jaxslip.label_points(dx > threshold)
+    moments = np.asarray(ss.event_moments(jnp.asarray(dx), labels, n))
+    events = jaxslip.detect_events(dx, threshold)
+    np.testing.assert_allclose(moments, events.moment, rtol=1e-12)
+    # The derivative of a moment is the indicator of its points (labels held fixed).
+    jac = jax.jacrev(lambda d: ss.event_moments(d, labels, n)[3])(jnp.asarray(dx))
+    np.testing.assert_array_equal(np.asarray(jac), (labels == 4).astype(float))
+
+
+def test_statistics_pool_additively():
+    rng = np.random.default_rng(3)
+    groups = [truncated_exponential(rng, 0.5, -6.0, 1.0, int(m)) for m in (50, 200, 120)]
+    pooled = np.concatenate(groups)
+    for stat in (MaximumLikelihoodB(), LeastSquaresB(), SmoothedLogDensity(points=[-5, -3, -1]),
+                 EventRate(mu_range=(-4.0, 0.0))):
+        parts = stat.group_summaries(groups, 2.0)
+        np.testing.assert_allclose(stat.finalize_many(parts.sum(axis=0)[None])[0],
+                                   np.asarray(stat.finalize(stat.summaries(
+                                       jnp.asarray(pooled), jnp.ones(pooled.size), 6.0))),
+                                   rtol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------
+# AD plumbing on a smooth problem
+
+
+def _window_problem(k, n_samples, seed=0):
+    chain = jaxslip.Chain(n_blocks=8)
+    # Overdamped (gamma > 2 omega_max) and stretched behind the driver from rest: every block
+    # creeps forward monotonically, so every displacement (and moment) of the window is positive.
+    plan = jaxslip.make_plan(jaxslip.Params(k=k, gamma=40.0), chain, steps=n_samples,
+                             burn_steps=0, seed=seed)
+    rng = np.random.default_rng(seed)
+    u0 = -0.2 + rng.normal(0.0, 0.002, 8)
+    w0 = np.zeros(8)
+    starts = np.stack([u0, w0])[None]
+    base, frac = window_geometry(plan, 0.015, [0])
+    labels = (1 + np.arange(8)[None, :] // 4 + 2 * (np.arange(n_samples)[:, None] // 50))
+    n_clusters = int(labels.max())
+    return plan, starts, base, frac, labels.astype(np.int32)[None], np.ones((1, n_clusters))
+
+
+@pytest.mark.parametrize("k,names,n_samples", [
+    (0.0, ("s1", "s2", "gamma"), 150),  # the damped linear chain, no potential
+    (250.0, ("s1", "s2", "k", "gamma"), 120),  # the potential on, labels held fixed
+])
+def test_pathwise_plumbing_matches_finite_differences(k, names, n_samples):
+    plan, starts, base, frac, labels, complete = _window_problem(k, n_samples)
+    theta0 = np.array([float(getattr(plan.params, n)) for n in names])
+    scan = WindowScan.of(plan, complete.shape[1])
+    base_params = params_with(plan.params, names, jnp.asarray(theta0))
+    args = (jnp.asarray(plan.depths[:1]), jnp.asarray(base), jnp.asarray(frac),
+            jnp.asarray(starts), jnp.asarray(labels), jnp.asarray(complete))
+
+    def moments(theta):
+        p = params_with(plan.params, names, theta)
+        frame = Frame(p, args[0][0], args[1][0], args[2][0])
+        return scan.moments(args[3][0], frame, args[4][0])[1:]
+
+    mu0 = np.log(np.asarray(moments(jnp.asarray(theta0))))
+    assert np.all(np.isfinite(mu0))
+    statistic = MaximumLikelihoodB(window=(mu0.min() - 0.3, mu0.max() + 0.3))
+
+    def b_of(theta):
+        return statistic.finalize(statistic.summaries(jnp.log(moments(theta)),
+                                                      jnp.ones(mu0.size), 1.0))
+
+    cycles = jnp.asarray(1.0)
+    jac_fin = jax.jacobian(statistic.finalize)(
+        statistic.summaries(jnp.asarray(mu0), jnp.ones(mu0.size), 1.0))
+    forward = np.einsum("k,wkp->p", np.asarray(jac_fin), np.asarray(_forward_terms(
+        scan, statistic, base_params, names, jnp.asarray(theta0), cycles, *args)))
+    checkpointed = WindowScan.of(plan, complete.shape[1], checkpoint_every=47)  # 47 does not
+    reverse = np.asarray(_reverse_terms(                                        # divide n
+        checkpointed, statistic, base_params, names, jnp.asarray(theta0), cycles,
+        jnp.asarray(jac_fin)[None], *args))[0, 0]
+    h = 1e-5 * theta0
+    fd = np.array([(float(b_of(jnp.asarray(theta0 + h[i] * np.eye(len(names))[i])))
+                    - float(b_of(jnp.asarray(theta0 - h[i] * np.eye(len(names))[i])))) / (2 * h[i])
+                   for i in range(len(names))])
+    scale = np.linalg.norm(fd)
+    assert scale > 0
+    assert np.linalg.norm(forward - fd) / scale < 1e-6
+    assert np.linalg.norm(reverse - forward) / scale < 1e-10
+
+
+# ------------------------------------------------------------------------------------------------
+# Estimators
+
+
+def test_smoothed_gradient_is_unbiased_for_the_smoothed_objective():
+    # S(z) = sum_p a_p sin(z_p) + z_0 z_1 in units of sigma: the gradient of the Gaussian
+    # smoothing at 0 is (a_p e^{-1/2}) (the product term has zero smoothed gradient at 0).
+    rng = np.random.default_rng(7)
+    a = np.array([1.0, -2.0, 0.5])
+    truth = a * math.exp(-0.5)
+    trials, m = 6000, 6
+    eps = rng.standard_normal((trials, m, 3))
+
+    def s(z):
+        return np.sum(a * np.sin(z), axis=-1) + z[..., 0] * z[..., 1]
+
+    half = 0.5 * (s(eps) - s(-eps))  # (trials, M)
+    for control in (True, False):
+        estimates = np.stack([smoothed_gradient(half[i][None], eps[i], control)[0]
+                              for i in range(trials)])
+        mean = estimates.mean(axis=0)
+        se = estimates.std(axis=0, ddof=1) / math.sqrt(trials)
+        assert np.all(np.abs(mean - truth) < 4 * se), (control, mean, truth, se)
+    # Exact on a linear objective with the control variate, whatever the directions.
+    g = np.array([0.3, -1.2, 2.0])
+    direction = rng.standard_normal((m, 3))
+    np.testing.assert_allclose(smoothed_gradient((direction @ g)[None], direction, True)[0], g,
+                               rtol=1e-12)
+
+
+def test_regression_slope_is_exact_for_a_quadratic():
+    x = 250.0 * (1 + np.linspace(-0.2, 0.2, 5))
+    y = 0.3 + 0.002 * (x - 250) - 1e-5 * (x - 250) ** 2
+    slope, quadratic = _slopes(x, y[None, :])
+    assert slope[0] == pytest.approx(0.002 - 2e-5 * (x.mean() - 250), rel=1e-10)
+    assert quadratic[0] == pytest.approx(-1e-5, rel=1e-8)
+
+
+def test_tail_diagnostics_flag_heavy_tails():
+    rng = np.random.default_rng(0)
+    cauchy = tail_diagnostics(rng.standard_cauchy(4000))
+    gauss = tail_diagnostics(rng.standard_normal(4000))
+    assert cauchy["heavy"] and 0.7 < cauchy["hill_alpha"] < 1.4
+    assert not gauss["heavy"] and gauss["hill_alpha"] > 2
+
+
+@pytest.fixture(scope="module")
+def small_ensembles():
+    options = {"realizations": 8, "burn_cycles": 2.0, "relax_cycles": 0.5, "cycles": 1.5,
+               "horizon_cycles": 60.0}
+    chain = jaxslip.Chain(n_blocks=8)
+    return (Ensemble.prepare(jaxslip.Params(), chain, seed=12, **options),
+            Ensemble.prepare(jaxslip.Params(), chain, seed=22, **options))
+
+
+def test_ensemble_restart_reproduces_simulate():
+    chain = jaxslip.Chain(n_blocks=8)
+    ensemble = Ensemble.prepare(jaxslip.Params(), chain, realizations=2, burn_cycles=0.4,
+                                relax_cycles=0.0, cycles=0.4, seed=5, horizon_cycles=5.0)
+    run = ensemble.run()
+    reference = jaxslip.simulate(jaxslip.Params(), chain, steps=2000, burn_steps=2000, seed=5,
+                                 realizations=2, potential=jaxslip.Potential(ensemble.plan.depths))
+    for member in range(2):
+        np.testing.assert_allclose(np.sort(run.events.select(run.member == member).moment),
+                                   np.sort(reference.events_of(member).moment), rtol=1e-12)
+
+
+def test_default_estimator_agrees_with_the_reference(small_ensembles):
+    reference_ensemble, estimator_ensemble = small_ensembles
+    names = ("k", "gamma")
+    rate = EventRate()
+    reference = FiniteDifferences(n_points=5, span=0.2).estimate(rate, reference_ensemble, names)
+    estimate = Smoothed(scale=0.15, n_directions=8).estimate(rate, estimator_ensemble, names)
+    checks = compare_to_reference(estimate, reference)
+    assert [c.verdict for c in checks] == ["pass", "pass"], checks
+    # b itself is too noisy at this size for sign and ratio, but must agree within the noise.
+    b = MaximumLikelihoodB()
+    checks = compare_to_reference(
+        Smoothed(scale=0.15, n_directions=8).estimate(b, estimator_ensemble, names),
+        FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names))
+    assert all(abs(c.z) < 3 for c in checks), checks
+
+
+def test_pathwise_forward_and_reverse_agree_and_miss_the_rate(small_ensembles):
+    ensemble = small_ensembles[1].with_lengths(cycles=0.5)
+    names = ("k", "gamma")
+    forward = PathwiseForward(window_cycles=0.25).estimate(MaximumLikelihoodB(), ensemble, names)
+    reverse = PathwiseReverse(window_cycles=0.25, checkpoint_every=300).estimate(
+        MaximumLikelihoodB(), ensemble, names)
+    np.testing.assert_allclose(reverse.gradient, forward.gradient, rtol=1e-9, atol=1e-14)
+    assert forward.diagnostics["n_windows"] == 2 * ensemble.realizations
+    # A count is piecewise constant: with the labels held fixed its derivative is exactly 0.
+    rate = PathwiseForward(window_cycles=0.25).estimate(EventRate(), ensemble, names)
+    assert np.all(rate.gradient == 0)
+
+
+def test_statistic_function_works_with_jax_grad(small_ensembles):
+    ensemble = small_ensembles[1].with_lengths(cycles=0.5)
+    seen = []
+    estimator = Smoothed(n_directions=3)
+    b = differentiable_statistic(MaximumLikelihoodB(), ensemble, estimator, names=("k", "gamma"),
+                                 on_estimate=seen.append)
+    theta = {"k": 250.0, "gamma": 3.0}
+    value, grad = jax.value_and_grad(lambda t: (b(t, 4) - 0.5) ** 2)(theta)
+    direct = estimator.estimate(MaximumLikelihoodB(), ensemble, ("k", "gamma"), seed=4)
+    assert float(value) == pytest.approx((float(direct.value) - 0.5) ** 2, rel=1e-12)
+    outer = 2 * (float(direct.value) - 0.5)
+    assert float(grad["k"]) == pytest.approx(outer * direct.gradient[0], rel=1e-10)
+    assert float(grad["gamma"]) == pytest.approx(outer * direct.gradient[1], rel=1e-10)
+    assert len(seen) == 1
+    with pytest.raises(ValueError, match="outside jit"):
+        jax.jit(b)(theta)
+
+
+# ------------------------------------------------------------------------------------------------
+# Fitting
+
+
+class _RateTarget(AbstractTarget):
+    rate: float
+
+    @property
+    def statistic(self) -> AbstractStatistic:
+        return EventRate()
+
+    def loss(self, value):
+        return (value / self.rate - 1.0) ** 2
+
+    @property
+    def label(self):
+        return f"rate {self.rate:g}"
+
+
+def test_fit_recovers_a_synthetic_target(small_ensembles):
+    ensemble = small_ensembles[1]
+    true_k = 275.0  # the fit starts at 250 and is not told
+    truth, _, _ = estimate_value(EventRate(), ensemble, ("k",), {"k": true_k})
+    target = _RateTarget(rate=float(truth))
+    result = fit(target, ensemble, names=("k",), init={"k": 250.0},
+                 estimator=Smoothed(scale=0.1, n_directions=3), optimizer=optax.adam(0.03),
+                 steps=12, progress=False)
+    assert abs(result.params["k"] - true_k) < 0.04 * true_k, result.params
+    assert result.loss_history[-1] < result.loss_history[0]
+    assert math.isfinite(result.stderr["k"]) and result.stderr["k"] > 0
+
+
+def test_target_curve_round_trip(tmp_path):
+    path = write_target_curve(tmp_path / "curve.csv", [-5.0, -4.5, -4.0], [-1.5, -1.6, -1.8],
+                              sigma=[0.1, 0.1, 0.2])
+    target = load_target_curve(path)
+    assert isinstance(target, CurveTarget)
+    assert target.mu == (-5.0, -4.5, -4.0) and target.sigma == (0.1, 0.1, 0.2)
+    assert float(target.loss(jnp.asarray([-1.5, -1.6, -1.8]))) == 0.0
+    (tmp_path / "bad.csv").write_text("x,y\n1,2\n")
+    with pytest.raises(ValueError, match="columns mu and lnP"):
+        load_target_curve(tmp_path / "bad.csv")
