@@ -6,7 +6,9 @@ paper's dt) runs in two fresh subprocesses, one with `JAXSLIP_CPU_DEVICES=1` and
 subprocess compiles first (a warm-up scan of the same shapes), then times the scan `--repeats`
 times and reports the median in block-steps per second, end to end (integration, streaming event
 detection, per-point statistics without bootstrap). The ratio 2-device / 1-device is the figure:
-2.0 would be perfect scaling.
+2.0 would be perfect scaling. Beside it the script reports the process's CPU time: the cores it
+kept busy (CPU time / wall time) and the CPU time per block-step, which shows whether sharding
+adds work when the machine's other load keeps the second core from being used.
 
 The machine is shared with other work: the script prints the load average before and after each
 measurement; read the ratio with it.
@@ -24,7 +26,7 @@ import subprocess
 import sys
 
 CHILD = r"""
-import json, os, statistics, sys, time
+import json, os, resource, statistics, sys, time
 import numpy as np
 import jaxslip
 from jaxslip._scan import scan
@@ -36,18 +38,22 @@ kwargs = dict(chain=jaxslip.Chain(n_blocks=50), cycles=cycles, burn_cycles=0.25 
               realizations=2, seed=0, statistics=ScanStatistics(n_bootstrap=0),
               batching=ScanBatching(members_per_task=32))
 scan(grid, **kwargs)  # compile
-times, loads = [], [os.getloadavg()[0]]
+times, cpu, loads = [], [], [os.getloadavg()[0]]
 for _ in range(repeats):
+    usage = resource.getrusage(resource.RUSAGE_SELF)
     start = time.perf_counter()
     ds = scan(grid, **kwargs)
     times.append(time.perf_counter() - start)
+    after = resource.getrusage(resource.RUSAGE_SELF)
+    cpu.append(after.ru_utime + after.ru_stime - usage.ru_utime - usage.ru_stime)
 loads.append(os.getloadavg()[0])
 info = json.loads(ds.attrs["run_info"])
 wall = statistics.median(times)
 block_steps = info["block_steps_run"]
 print(json.dumps({"devices": info["devices"], "median_s": wall, "times_s": times,
                   "block_steps": block_steps, "block_steps_per_s": block_steps / wall,
-                  "events": int(ds.n_events.sum()), "load_before_after": loads}))
+                  "cpu_s": statistics.median(cpu), "events": int(ds.n_events.sum()),
+                  "load_before_after": loads}))
 """
 
 
@@ -72,10 +78,17 @@ def main() -> None:
         results[devices] = r
         print(f"{devices} device(s) [{r['devices']}]: median {r['median_s']:.2f} s "
               f"(runs {', '.join(f'{t:.2f}' for t in r['times_s'])}), "
-              f"{r['block_steps_per_s'] / 1e6:.1f} M block-steps/s, {r['events']} events, "
+              f"{r['block_steps_per_s'] / 1e6:.1f} M block-steps/s, "
+              f"{r['cpu_s'] / r['median_s']:.2f} cores busy, "
+              f"{1e9 * r['cpu_s'] / r['block_steps']:.0f} CPU-ns per block-step, "
+              f"{r['events']} events, "
               f"load average {r['load_before_after'][0]:.2f} -> {r['load_before_after'][1]:.2f}")
     ratio = results[2]["block_steps_per_s"] / results[1]["block_steps_per_s"]
     print(f"2 devices / 1 device throughput: {ratio:.2f}x (2.0 = perfect scaling)")
+    cost = (results[2]["cpu_s"] / results[2]["block_steps"]) / (
+        results[1]["cpu_s"] / results[1]["block_steps"])
+    print(f"CPU time per block-step, 2 devices / 1 device: {cost:.2f} (1.0: sharding adds no "
+          "work, so the speed-up is the ratio of cores kept busy)")
     if args.json:
         with open(args.json, "w") as file:
             json.dump({"results": results, "ratio": ratio}, file, indent=1)
