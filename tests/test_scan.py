@@ -361,3 +361,47 @@ def test_cli_plot_scan_and_resume_errors(tmp_path, capsys):
     assert main(["scan", *TINY, "--k", "250,300", "--out", str(partial)]) == 2
     line = one_error_line(capsys)
     assert "different configuration" in line and "seed (99 there, 0 now)" in line
+
+
+CLI_SCRIPT = """
+import sys, time
+import jaxslip._scan_executor as executor
+from jaxslip._cli import main
+
+real_task = executor.run_task
+
+
+def slow_task(task):  # tasks this small finish too fast to be interrupted at random moments
+    time.sleep(0.25)
+    return real_task(task)
+
+
+executor.run_task = slow_task
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_cli_sigint_keeps_finished_points_and_the_same_command_resumes(tmp_path, uninterrupted):
+    out = tmp_path / "scan.nc"
+    argv = ["scan", "--N", "8", "--k", "250,300,350", "--gamma", "3,4", "--steps", "6000",
+            "--burn-steps", "500", "--seed", "11", "--realizations", "2", "--n-bootstrap", "20",
+            "--keep-events", "--members-per-task", "2", "--quiet", "--out", str(out)]
+    script = tmp_path / "cli.py"
+    script.write_text(CLI_SCRIPT)
+    process = subprocess.Popen([sys.executable, str(script), *argv], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    store = store_path(out)
+    deadline = time.monotonic() + 180
+    while len(list(store.glob("task-*.npz"))) < 2 and time.monotonic() < deadline:
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.01)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert err.strip().splitlines()[-1] == (
+        f"jaxslip: interrupted; the finished points are kept in {store}: run the same command "
+        "again to resume")
+    assert 2 <= len(list(store.glob("task-*.npz"))) < 6 and not out.exists()
+    assert main(argv) == 0
+    with xr.open_dataset(out) as ds:
+        xr.testing.assert_identical(without_run_info(ds.load()), without_run_info(uninterrupted))
