@@ -970,7 +970,9 @@ def summarize(
     if mu.size:
         positive = dist.centers > 0
         if positive.any() and dist.counts[positive].max() > 0:
-            upper = float(dist.centers[positive][np.argmax(dist.counts[positive])])
+            peak = float(dist.centers[positive][np.argmax(dist.counts[positive])])
+            # A peak at (or below) the mode leaves nothing to fit between them: fit to the end.
+            upper = peak if peak > mode_center else math.inf
     crossover = fit_crossover(
         mu, bin_width=bin_width, fit_range=(mode_center, upper) if mu.size else None, **common
     )

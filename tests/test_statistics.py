@@ -401,3 +401,11 @@ def test_docstring_example_runs(function, capsys):
     assert len(examples) == 1
     exec(examples[0], {})  # noqa: S102 (running our own docstring examples is the point)
     assert capsys.readouterr().out.strip()
+
+
+def test_summary_when_the_mode_is_the_large_event_peak():
+    # The most populated bin is also the positive-mu peak: nothing lies between them, so the
+    # crossover fit must fall back to the whole upper range instead of raising.
+    mu = np.array([0.9] * 10 + [-3.0])
+    summary = st.summarize(mu, n_bootstrap=0)
+    assert summary.n_events == 11
