@@ -147,7 +147,8 @@ WINDOW_END = -1.0  # the b window ends at the paper's mu_0
 
 
 def default_window(curve: Curve) -> tuple[float, float]:
-    """The b window: from the most populated small-event bin to mu = -1 (as `summarize`)."""
+    """The b window: from the small-event mode (`Shape.mode`) to mu = -1 (as `summarize`, whose
+    mode is the most populated bin of all)."""
     lo = curve.shape.mode
     if not (math.isfinite(lo) and lo < WINDOW_END - 1.0):
         return (math.nan, math.nan)
@@ -171,7 +172,8 @@ def b_value(curve: Curve, *, window=None, method: str = "maximum_likelihood",
 @dataclasses.dataclass(frozen=True)
 class Shape:
     """The paper's description of ln P(mu) read off a histogram (bins of `bin_width`, counts
-    smoothed over 3 bins): `mode` (most populated small-event bin), `peak` (most populated bin
+    smoothed over 3 bins): `mode` (most populated small-event bin above the comb of clusters of at
+    most 4 lattice points, mu > min(mu) + ln 4), `peak` (most populated bin
     with mu > 0, the large-event peak), `mu_0` (the minimum of ln P between them: where the
     decreasing small-event part turns into the increasing large-event part) and `rise` (least
     squares slope of ln P from mu_0 to the peak: the paper's "very rough linear fit from mu_0 to
@@ -194,7 +196,11 @@ def shape(mu, *, bin_width: float = 0.25) -> Shape:
     dist = magnitude_distribution(mu, bin_width=bin_width)
     centers, counts = dist.centers, dist.counts.astype(float)
     smooth = np.convolve(counts, np.ones(3) / 3, mode="same")
-    mode_index = int(np.argmax(np.where(centers < 0, counts, -1)))  # small-event mode
+    # small-event mode, above the comb of clusters of <= 4 lattice points at the threshold
+    above_comb = (centers < 0) & (centers > mu.min() + math.log(4.0))
+    if not above_comb.any():
+        return nothing
+    mode_index = int(np.argmax(np.where(above_comb, counts, -1)))
     positive = np.flatnonzero(centers > 0)
     if positive.size == 0 or counts[positive].max() == 0 or counts[mode_index] == 0:
         return nothing

@@ -423,9 +423,10 @@ def render_claims(rows: list[Row]) -> str:
 CONVENTIONS_TEXT = f"""## Conventions and verdict rules
 
 - **b** is the natural-log slope of ln P = a - b mu (seismology's log10 b is 1.5 x this b), fitted
-  by maximum likelihood for an exponential truncated to the window from the most populated
-  small-event bin (bins of 0.25) to mu = -1, the paper's mu_0; least squares on the histogram is
-  quoted beside it.
+  by maximum likelihood for an exponential truncated to the window from the small-event mode to
+  mu = -1, the paper's mu_0; least squares on the histogram is quoted beside it. The mode is the
+  most populated bin (of 0.25) with mu < 0 above the comb of the smallest clusters (mu > min(mu) +
+  ln 4: below, P(mu) is a comb of clusters of 1-4 lattice points and thinned by the threshold).
 - **mu_0** is the minimum of ln P (counts in bins of 0.25, smoothed over 3 bins) between the
   small-event mode and the large-event peak (the most populated bin with mu > 0): where the
   paper's decreasing small-event part turns into its increasing large-event part. **b'** is the

@@ -96,10 +96,10 @@ def paper_jobs(quick: bool = False) -> list[Job]:
     """The runs of the reproduction, most important first.
 
     Full scale: 8 realizations x 250 cycles after 100 burn-in cycles per curve; runs that keep
-    positions: a few cycles each. `quick`: 2 realizations x 3 cycles after 3 burn-in cycles.
+    positions: a few cycles each. `quick`: 2 realizations x 2 cycles after 2 burn-in cycles.
     """
-    r, c, b = (2, 3.0, 3.0) if quick else (8, 250.0, 100.0)
-    pos_r, pos_c, pos_b = (2, 1.0, 3.0) if quick else (8, 4.0, 100.0)
+    r, c, b = (2, 2.0, 2.0) if quick else (8, 250.0, 100.0)
+    pos_r, pos_c, pos_b = (2, 1.0, 2.0) if quick else (8, 4.0, 100.0)
 
     def curves(name, labels, sets, **kw):
         kw.setdefault("cycles", c)
