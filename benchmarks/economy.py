@@ -28,14 +28,13 @@ import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
+import work_precision as wp
+from _common import machine, median_time, save_json
 
 import jaxslip
 from jaxslip._integrate import Carry, Stepping, advance
 from jaxslip._potential import truncation_bound, wells_per_side
 from jaxslip._vector_field import ChainField, Frame
-
-import work_precision as wp
-from _common import machine, median_time, save_json
 
 
 def _statistics(label, result, reference_mu, window, spec):

@@ -36,7 +36,6 @@ import sys
 import time
 
 import numpy as np
-
 from _common import HERE, machine, median_time, peak_rss_mb, save_json
 
 N = 50

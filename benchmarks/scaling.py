@@ -24,10 +24,9 @@ import sys
 
 import jax
 import numpy as np
+from _common import HERE, machine, median_time, save_json
 
 import jaxslip
-
-from _common import HERE, machine, median_time, save_json
 
 V = 0.015
 

@@ -35,12 +35,11 @@ import time
 import diffrax
 import jax
 import numpy as np
+from _common import machine, save_json
 
 import jaxslip
 from jaxslip._solver_verlet import SymplecticEuler, VelocityVerlet
 from jaxslip._solvers import predict_stable_dt
-
-from _common import machine, save_json
 
 N = 16
 HORIZON = 200.0

@@ -26,7 +26,11 @@ than Delta (trajectory and energy only) sample at their own step. Results go to
 `benchmarks/results/work_precision.json` (one entry per configuration, written as it completes, so
 an interrupted run resumes) and the charts to `benchmarks/work_precision_*.png`.
 
-Usage: `python benchmarks/work_precision.py [--quick] [--only trajectory,energy,statistics]`
+The wall-time axis of the charts comes from `--only cost`, a separate pass that times every
+method of the ensemble in turns (round robin, 5 rounds, median), so that the load of the shared
+machine falls on all methods alike.
+
+Usage: `python benchmarks/work_precision.py [--quick] [--only trajectory,energy,statistics,cost]`
 """
 
 from __future__ import annotations
@@ -41,12 +45,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.stats
+from _common import load_json, machine, median_time, save_json
 
 import jaxslip
 from jaxslip._solver_verlet import SymplecticEuler, VelocityVerlet
 from jaxslip._vector_field import ChainField, Frame
-
-from _common import load_json, machine, median_time, save_json
 
 N = 50
 PARAMS = jaxslip.Params.standard()
@@ -441,6 +444,42 @@ def save_partial(section: str, data: dict) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
+def round_robin_cost(ms: list[Method], spec: EnsembleSpec, rounds: int, log) -> dict:
+    """Wall time per realization and cycle of every method, timed in turns.
+
+    The machine is shared: a slow minute would penalize whichever method ran in it, so each round
+    times every method once (a burn chunk and a collect chunk of the ensemble, compiled
+    beforehand), and the figure is the median over rounds (the minimum is kept too)."""
+    depths = ensemble_depths(spec, SEED)
+    runs = {}
+    for method in ms:
+        integrator = method.integrator(check_stability=False, chunk_samples=spec.chunk)
+        per_chunk = spec.chunk * integrator.sample_every
+        chain = jaxslip.Chain(n_blocks=N)
+
+        def go(integrator=integrator, per_chunk=per_chunk, chain=chain):
+            return jaxslip.simulate(PARAMS, chain, steps=per_chunk, burn_steps=per_chunk,
+                                    seed=SEED, potential=jaxslip.Potential(depths),
+                                    integrator=integrator, throw=False)
+
+        go()  # compile
+        runs[method.key] = go
+    cycles = 2 * spec.chunk / CYCLE * spec.realizations
+    walls = {key: [] for key in runs}
+    for r in range(rounds):
+        for key, go in runs.items():
+            start = time.perf_counter()
+            go()
+            walls[key].append((time.perf_counter() - start) / cycles)
+        log(f"  cost round {r + 1}/{rounds} done")
+    out = {key: {"median": float(np.median(w)), "min": float(np.min(w)), "all": w}
+           for key, w in walls.items()}
+    for key, entry in out.items():
+        log(f"  cost {key:32s} median {entry['median']:.4f}  min {entry['min']:.4f} "
+            "s per realization-cycle")
+    return out
+
+
 def evaluations_per_cycle(method: Method, steps_per_cycle: float | None = None) -> float:
     if method.adaptive:
         return (steps_per_cycle or math.nan) * (method.stages - 1)
@@ -485,6 +524,10 @@ def main(argv=None) -> int:
             energy[method.key] = energy_residual(method, start)
             log(f"  energy {method.key:32s} {energy[method.key]:.3e}")
         _PARTIAL["energy"] = energy
+        save_json(NAME[0], _PARTIAL)
+    if "cost" in sections:  # not in the default: run it alone, after the statistics
+        _PARTIAL["cost"] = round_robin_cost(ms, spec, 2 if args.quick else 5, log)
+        _PARTIAL["cost_load"] = machine()["load_start"]
         save_json(NAME[0], _PARTIAL)
     if "statistics" in sections:
         resume = (previous or {}).get("statistics", {})
