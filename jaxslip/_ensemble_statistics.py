@@ -167,23 +167,28 @@ class LeastSquaresB(AbstractStatistic):
 class SmoothedLogDensity(AbstractStatistic):
     r"""The kernel-smoothed ln P(mu) at the given magnitudes (for fits to measured curves).
 
-    `ln P(mu_j) = ln(c_j / (n_total bin_width))` with `c_j` the kernel mass of the events in the
-    bin `[mu_j - bin_width/2, mu_j + bin_width/2)` (see `_smooth_statistics.py`).
+    `ln P(mu_j) = ln((c_j + c_0) / (n_total bin_width))` with `c_j` the kernel mass of the events in
+    the bin `[mu_j - bin_width/2, mu_j + bin_width/2)` (see `_smooth_statistics.py`) and `c_0` a
+    pseudo-count: a bin the ensemble leaves (almost) empty reads as holding `c_0` events instead of
+    ln P -> -inf, so a fit to a curve is not dominated by one empty bin.
 
     **Arguments:** `points` (the mu_j, e.g. a target curve's), `bin_width` (0.25), `bandwidth`
-    (default bin_width / 2).
+    (default bin_width / 2), `pseudo_count` (c_0, default 0.5; 0 for the plain smoothed ln P).
     """
 
     points: tuple[float, ...] = eqx.field(static=True, converter=lambda p: tuple(
         float(x) for x in np.atleast_1d(np.asarray(p, float))))
     bin_width: float = eqx.field(static=True, default=0.25)
     bandwidth: float | None = eqx.field(static=True, default=None)
+    pseudo_count: float = eqx.field(static=True, default=0.5)
 
     def __check_init__(self):
         if not self.points or not np.all(np.isfinite(self.points)):
             raise ValueError("points must be one or more finite magnitudes mu")
         if not (math.isfinite(self.bin_width) and self.bin_width > 0):
             raise ValueError(f"bin_width={self.bin_width} must be positive")
+        if not (math.isfinite(self.pseudo_count) and self.pseudo_count >= 0):
+            raise ValueError(f"pseudo_count={self.pseudo_count} must be >= 0 (events)")
 
     def summaries(self, mu, weights, cycles):
         x = jnp.asarray(self.points)
@@ -195,7 +200,7 @@ class SmoothedLogDensity(AbstractStatistic):
         return jnp.concatenate([jnp.sum(weights)[None], counts])
 
     def finalize(self, totals):
-        return jnp.log(totals[1:]) - jnp.log(totals[0] * self.bin_width)
+        return jnp.log(totals[1:] + self.pseudo_count) - jnp.log(totals[0] * self.bin_width)
 
     @property
     def label(self):

@@ -137,7 +137,7 @@ class AbstractPathwise(AbstractGradientEstimator):
             ensemble.params.v)) * plan.dt * m
 
         # Primal pass: label each window's slip points, keep the complete events' summaries.
-        labels, complete, window_summaries = [], [], []
+        labels, complete, window_mu = [], [], []
         n_cut = n_all = 0
         for first in range(0, r_of.size, self.batch_windows):
             sl = slice(first, first + self.batch_windows)
@@ -148,15 +148,13 @@ class AbstractPathwise(AbstractGradientEstimator):
                                       periodic=plan.chain.boundary.periodic)
                 keep = _complete_clusters(lab, n)
                 moments = np.bincount(lab.ravel(), weights=d.ravel(), minlength=n + 1)[1:]
-                mu = np.log(np.where(keep > 0, moments, 1.0))
-                window_summaries.append(np.asarray(statistic.summaries(
-                    jnp.asarray(mu), jnp.asarray(keep), n_samples * m / ensemble.cycle_steps)))
+                window_mu.append(np.log(moments[keep > 0]))
                 labels.append(lab.astype(np.int32))
                 complete.append(keep)
                 n_cut += int(n - keep.sum())
                 n_all += n
-        window_summaries = np.asarray(window_summaries)
-        totals = window_summaries.sum(axis=0)
+        cycles = n_samples * m / ensemble.cycle_steps
+        totals = statistic.group_summaries(window_mu, cycles).sum(axis=0)
         window_value = np.asarray(statistic.finalize(jnp.asarray(totals)))
         jac_finalize = np.asarray(jax.jacobian(statistic.finalize)(jnp.asarray(totals)))
 
@@ -164,7 +162,6 @@ class AbstractPathwise(AbstractGradientEstimator):
         width = _round_up(max(len(c) for c in complete), 16)
         base, frac = window_geometry(plan, float(np.asarray(ensemble.params.v)), steps0)
         terms = []
-        cycles = n_samples * m / ensemble.cycle_steps
         for first in range(0, r_of.size, self.batch_windows):
             idx = np.arange(first, min(first + self.batch_windows, r_of.size))
             pad = np.concatenate([idx, np.full(self.batch_windows - idx.size, idx[-1])])

@@ -87,10 +87,11 @@ class Smoothed(AbstractGradientEstimator):
 
     **Arguments:**
 
-    - `scale`: relative smoothing scale, `sigma_p = scale * theta_p` (default 0.1). The estimate is
-      the gradient of S smoothed over this scale, not of S at a point: S_sigma's gradient differs
-      from the local slope by O(scale^2) times the third derivative.
-    - `n_directions`: antithetic pairs M (2M + 1 parameter sets per estimate).
+    - `scale`: relative smoothing scale, `sigma_p = scale * theta_p` (default 0.2, the scale the
+      validation in GRADIENTS.md passed at; the noise of the estimate falls as 1 / scale). The
+      estimate is the gradient of S smoothed over this scale, not of S at a point: S_sigma's
+      gradient differs from the local slope by O(scale^2) times the third derivative.
+    - `n_directions`: antithetic pairs M (2M + 1 parameter sets per estimate; default 10).
     - `control_variate`: apply the leave-one-out correction (module docstring).
     - `n_bootstrap`: bootstrap resamples (realizations and directions).
 
@@ -100,8 +101,8 @@ class Smoothed(AbstractGradientEstimator):
     `events_per_set`.
     """
 
-    scale: float = eqx.field(static=True, default=0.1)
-    n_directions: int = eqx.field(static=True, default=8)
+    scale: float = eqx.field(static=True, default=0.2)
+    n_directions: int = eqx.field(static=True, default=10)
     control_variate: bool = eqx.field(static=True, default=True)
     n_bootstrap: int = eqx.field(static=True, default=200)
 

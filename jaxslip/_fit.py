@@ -277,7 +277,7 @@ def fit(target: AbstractTarget, ensemble: Ensemble, names=("k", "gamma"), init: 
                      "for two parameters: the solutions form a curve); fix all but one")
     if skipped:
         notes.append(f"{skipped} step(s) skipped: their estimate was not finite")
-    if losses[-1] > losses[0]:
+    if np.mean(np.asarray(losses)[finite][-n_avg:]) > losses[finite[0]]:
         notes.append("the loss did not decrease: try a smaller learning rate or more steps")
     return FitResult(
         names=names, params=dict(zip(names, fitted.tolist())),

@@ -31,7 +31,8 @@ class PathwiseGrowth:
 
     - `window_cycles`: the window lengths (loading cycles).
     - `gradient`, `stderr`: pathwise d statistic / d ln theta at each length, (lengths, P).
-    - `window_norm`: median over windows of the norm of one window's term (relative units).
+    - `window_norm`: root mean square over windows of the norm of one window's term (relative
+      units; most short windows hold no event of the statistic's window, so a median is 0).
     - `tangent_time`, `tangent_median`, `tangent_max`: the state tangent norm
       `|| dy / d ln theta ||` along the longest windows (median and max over windows).
     - `growth_rate`: lambda of `tangent ~ exp(lambda t)`, per loading cycle, the least-squares
@@ -75,7 +76,7 @@ def pathwise_growth(statistic, ensemble, names=("s1", "s2", "k", "gamma"), *,
         gradients.append(np.asarray(g).reshape(-1, len(names))[0])
         errors.append(np.asarray(s).reshape(-1, len(names))[0])
         per_window = est.diagnostics["per_window"].reshape(est.diagnostics["n_windows"], -1)
-        norms.append(float(np.median(np.linalg.norm(per_window, axis=1))))
+        norms.append(float(np.sqrt(np.mean(np.sum(per_window**2, axis=1)))))
     # State tangent along windows as long as the longest, started at the run's first states.
     theta0 = resolve_theta(ensemble, names, None)
     window = ensemble.steps
