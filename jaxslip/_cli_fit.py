@@ -11,6 +11,7 @@ state is chosen with `--initial-state`. Strings map to objects only here.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
 import sys
@@ -28,7 +29,10 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     """Add `fit` to the subcommands of the `jaxslip` parser, inheriting `run`'s flags (the `run`
     subcommand must be registered first)."""
     fit = commands.add_parser(
-        "fit", parents=[commands.choices["run"]], conflict_handler="resolve", allow_abbrev=False,
+        # A copy: with conflict_handler="resolve" argparse strips the redefined option strings
+        # from the parent's (shared) actions, which blanked --out/--init/--quiet in `run --help`.
+        "fit", parents=[copy.deepcopy(commands.choices["run"])], conflict_handler="resolve",
+        allow_abbrev=False,
         help="fit parameters to a target b or ln P(mu) curve",
         description="Fit the named parameters so that the ensemble's b (or smoothed ln P(mu)) "
                     "matches a target, with an optax optimizer on ln(theta) and the validated "
