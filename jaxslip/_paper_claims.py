@@ -434,11 +434,13 @@ def velocity_claims(trajectories) -> dict[str, Value]:
 
 
 def histogram_distance(a: Curve, b: Curve, *, bin_width: float = 0.5, min_count: int = 20):
-    """Largest |ln P_a - ln P_b| over bins where both curves have >= min_count events."""
+    """Largest |ln P_a - ln P_b| over bins above both small-event modes (out of the comb of the
+    smallest clusters) where both curves have >= min_count events."""
     edges = magnitude_distribution(np.concatenate([a.mu, b.mu]), bin_width=bin_width).edges
     pa, _ = np.histogram(a.mu, edges)
     pb, _ = np.histogram(b.mu, edges)
-    use = (pa >= min_count) & (pb >= min_count)
+    start = max(a.shape.mode, b.shape.mode)
+    use = (pa >= min_count) & (pb >= min_count) & (edges[:-1] >= start - 1e-9)
     if not use.any():
         return math.nan
     diff = np.log(pa[use] / a.mu.size) - np.log(pb[use] / b.mu.size)

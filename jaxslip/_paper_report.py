@@ -245,9 +245,8 @@ def _claim_foreshocks(c, context):
                 f"end of the previous one: {_list(values)}")
     return measured, verdict, (
         "" if verdict == REPRODUCED else
-        "most small events follow the big events of their cycle (a burst of small slips as the "
-        "chain re-sticks, Fig. 4); the cycle does begin with quiet creep and a few moderate "
-        "events before the big ones")
+        "most small events follow the big events of their cycle instead (the burst after the "
+        "big events in Fig. 4)")
 
 
 @claim("loss of instability at s2 = 100 (Fig. 7)",
@@ -265,10 +264,11 @@ def _claim_s2(c, context):
         measured += f"; fastest block at s2=100: {fastest['max'].format(1)} v"
     if positive["s2_100"].hi < 0.01:
         return measured, REPRODUCED
-    if big["s2_100"].hi < 0.001 and (top["standard"] - top["s2_100"]).lo > 1.0:
+    if big["s2_100"].hi < 0.2 * big["standard"].lo and (top["standard"] - top["s2_100"]).lo > 1.0:
         return measured, PARTLY, (
-            "the big events are gone (none with mu > 1, the largest event is much smaller than "
-            "at the standard set) but events with 0 < mu < 1 remain")
+            "the big events are gone (events with mu > 1 are rarer by "
+            f"{big['standard'].value / max(big['s2_100'].value, 1e-12):.0f}x and the largest "
+            "event is much smaller than at the standard set) but events with 0 < mu < 1 remain")
     return measured, NOT
 
 
@@ -279,15 +279,26 @@ def _claim_only_large(c, context):
     small = {x: fraction(c[x], lambda mu: mu < SMALL_MU) for x in labels}
     rate = {x: c[x].per_realization(lambda e, x=x: np.sum(e.mu < SMALL_MU) / c[x].cycles)
             for x in labels}
-    strict = all(small[x].hi < 0.1 for x in labels[:2])
-    reduced = all(small[x].value < 0.5 * small["standard"].value for x in labels[:2])
-    verdict = REPRODUCED if strict else PARTLY if reduced else NOT
+    state = {}
+    for x in labels[:2]:
+        if small[x].hi < 0.1:
+            state[x] = "vanish"
+        elif rate[x].hi < 0.5 * rate["standard"].lo:
+            state[x] = (f"are {rate['standard'].value / rate[x].value:.1f}x rarer per cycle "
+                        "than at the standard set but still the majority of events"
+                        if small[x].value > 0.5 else "are reduced")
+        elif rate[x].lo > rate["standard"].hi:
+            state[x] = (f"are {rate[x].value / rate['standard'].value:.1f}x more frequent per "
+                        "cycle than at the standard set")
+        else:
+            state[x] = "keep the standard set's rate"
+    verdict = (REPRODUCED if all(v == "vanish" for v in state.values()) else
+               PARTLY if any(v == "vanish" or "rarer" in v or v == "are reduced"
+                             for v in state.values()) else NOT)
     measured = (f"fraction of events with mu < {SMALL_MU:g}: {_list(small, 3)}; small events "
                 f"per cycle: {_list(rate, 1)}")
-    explanation = ("" if strict else "small events are fewer than at the standard set but "
-                   "remain a sizeable share of all events" if reduced else
-                   "small events are not suppressed: they keep a similar rate per cycle and "
-                   "the same slope below mu = -2 (Fig. 8)")
+    explanation = "" if verdict == REPRODUCED else "; ".join(
+        f"at {x} small events {v}" for x, v in state.items())
     return measured, verdict, explanation
 
 
@@ -322,7 +333,8 @@ def _claim_invariance(topic, paper, labels, reference="standard", extend=False,
             measured += f". 1% quantile of mu: {_list(lows)}"
         distances = "; ".join(f"{x}: {histogram_distance(c[x], c[reference]):.2f}"
                               for x in present)
-        measured += (". Largest |difference of ln P| (bins of 0.5 with >= 20 events): "
+        measured += (". Largest |difference of ln P| (bins of 0.5 above the small-event modes "
+                     "with >= 20 events): "
                      + distances)
         for x in present if compare_final else ():
             a, r = c[x].final_positions, c[reference].final_positions

@@ -88,6 +88,7 @@ class Sensitivity:
     local: dict[str, list[Value]]  # curve label -> local slopes at LOCAL_CENTERS
     quantization: dict[str, dict]
     windows: dict[str, tuple[float, float]]  # convention -> default window of the standard set
+    smallest: dict[str, float]  # convention -> smallest mu of the standard set
 
     @property
     def matching(self) -> list[Entry]:
@@ -95,28 +96,35 @@ class Sensitivity:
 
 
 def _window(curve: Curve, window):
-    return default_window(curve) if window is None else window
+    """The window, or None when it starts more than half a unit below the small-event mode (in
+    the comb of the smallest clusters and the region thinned by the threshold)."""
+    if window is None:
+        return default_window(curve)
+    mode = curve.shape.mode
+    return window if math.isfinite(mode) and window[0] >= mode - 0.5 else None
 
 
 def sensitivity(curves: Mapping[str, Curve]) -> Sensitivity:
     """Every combination of run convention x window x estimator whose curves are present."""
-    entries, mu0, windows = [], {}, {}
+    entries, mu0, windows, smallest = [], {}, {}, {}
     for convention, (std_label, diss_label) in RUN_CONVENTIONS.items():
         if std_label not in curves or diss_label not in curves:
             continue
         std, diss = curves[std_label], curves[diss_label]
         windows[convention] = default_window(std)
+        smallest[convention] = float(std.mu.min()) if std.mu.size else math.nan
         mu0[convention] = tuple(f(curve) for f in (mu_0, steepest_fall, hinge_mu_0)
                                 for curve in (std, diss))
         for window_name, window in WINDOWS.items():
             for estimator, (method, bins) in ESTIMATORS.items():
-                values = [b_value(curve, window=_window(curve, window), method=method,
+                values = [Value(math.nan) if _window(curve, window) is None else
+                          b_value(curve, window=_window(curve, window), method=method,
                                   bin_width=bins) for curve in (std, diss)]
                 entries.append(Entry(convention, window_name, estimator, *values))
     local = {label: local_slopes(curves[label], LOCAL_CENTERS)
              for label in ("standard", "k320_gamma5") if label in curves}
     quant = {label: quantization(curves[label]) for label in ("standard",) if label in curves}
-    return Sensitivity(entries, mu0, local, quant, windows)
+    return Sensitivity(entries, mu0, local, quant, windows, smallest)
 
 
 def b_explanation(result: Sensitivity, curve: Curve) -> str:
@@ -124,16 +132,18 @@ def b_explanation(result: Sensitivity, curve: Curve) -> str:
     parts = []
     if "standard" in result.local:
         slopes = result.local["standard"]
-        usable = [(c, s) for c, s in zip(LOCAL_CENTERS, slopes) if -6.0 <= c <= -1.5]
+        start = result.quantization.get("standard", {}).get("mode", -6.0) + 0.5
+        usable = [(c, s) for c, s in zip(LOCAL_CENTERS, slopes)
+                  if start <= c <= -1.5 and math.isfinite(s.value)]
         low = min(usable, key=lambda x: x[1].value)
         high = max(usable, key=lambda x: x[1].value)
         steep = [f"{c:.1f}" for c, s in zip(LOCAL_CENTERS, slopes) if s.value >= 0.85]
         parts.append(
             f"ln P is not a straight line below mu_0: the local slope (ML over unit windows) "
             f"runs from {low[1].value:.2f} (at mu = {low[0]:.1f}) to {high[1].value:.2f} (at "
-            f"{high[0]:.1f}) between mu = -6 and -1.5, and reaches 0.85 or more only at window "
-            f"centres {', '.join(steep) if steep else 'none'} (the steep fall just below the "
-            "large-event floor).")
+            f"{high[0]:.1f}) between mu = {start:.1f} and -1.5, and reaches 0.85 or more only "
+            f"at window centres {', '.join(steep) if steep else 'none'} (the steep fall just "
+            "below the large-event floor).")
     if "standard" in result.quantization:
         q = result.quantization["standard"]
         parts.append(
@@ -174,9 +184,14 @@ def render(result: Sensitivity) -> str:
         "b (natural log) at the standard set and at k=320, gamma=5, with 95% intervals over "
         "realizations, and their difference (the paper: 1 and 0.65, difference -0.35). "
         "ML = maximum likelihood for an exponential truncated to the window; LS = least squares "
-        "on ln P of the histogram. The default window runs from the most populated small-event "
-        "bin to mu = -1 (" + "; ".join(f"{k}: [{w[0]:.2f}, {w[1]:.2f}]"
-                                       for k, w in result.windows.items()) + ").", ""]
+        "on ln P of the histogram. The default window runs from the small-event mode to "
+        "mu = -1 (" + "; ".join(f"{k}: [{w[0]:.2f}, {w[1]:.2f}]"
+                                for k, w in result.windows.items()) + "). n/a: the window "
+        "starts more than 0.5 below the curve's small-event mode (where P is a comb of the "
+        "smallest clusters and thinned by the threshold), or the curve has no small-event "
+        "range below mu = -2. Smallest event at the standard set (ln of the threshold on the "
+        "event lattice): " + "; ".join(f"{k}: {v:.2f}" for k, v in result.smallest.items())
+        + ".", ""]
     for convention in dict.fromkeys(e.convention for e in result.entries):
         lines += [f"### {convention}", "",
                   "| window | estimator | b standard | b k=320, gamma=5 | difference |",
@@ -187,9 +202,13 @@ def render(result: Sensitivity) -> str:
                              f"{e.b_dissipative.format()} | {e.difference.format()} |")
         lines.append("")
     lines += ["### mu_0 under each convention", "",
-              ("| convention | mu_0 standard (minimum) | mu_0 k=320, gamma=5 (minimum) | "
-              "mu_0 standard (two-segment fit) | mu_0 k=320, gamma=5 (two-segment fit) |"),
-              "| --- | --- | --- | --- | --- |"]
+              ("Three readings of the crossover: the minimum of ln P below the large-event peak "
+               "(the report's mu_0), the steepest fall of ln P between the small-event mode and "
+               "that minimum, and the two-segment fit of `jaxslip.summarize`."), "",
+              ("| convention | minimum, standard | minimum, k=320 gamma=5 | steepest fall, "
+               "standard | steepest fall, k=320 gamma=5 | two-segment, standard | two-segment, "
+               "k=320 gamma=5 |"),
+              "| --- | --- | --- | --- | --- | --- | --- |"]
     for convention, values in result.mu_0.items():
         lines.append(f"| {convention} | " + " | ".join(v.format() for v in values) + " |")
     lines.append("")

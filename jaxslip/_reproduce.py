@@ -354,7 +354,8 @@ def draw_figures(out: str | Path, *, quick: bool = False, stored: Stored | None 
             "Fig. 9 standard set, threshold varied\n" + std)
     compare("fig10", ("v_0.03", "standard", "v_0.005"),
             ("$v$=0.03", "$v$=0.015 (standard)", "$v$=0.005"),
-            "Fig. 10 standard set, pulling speed varied\n" + std.replace("dt=0.0002/v", "dt=0.0002/v (per v)"))
+            "Fig. 10 standard set, pulling speed varied\n"
+            + std.replace("dt=0.0002/v", "dt=0.0002/v (per v)"))
     return written
 
 
