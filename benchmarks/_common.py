@@ -95,6 +95,20 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def high_water_rss_mb() -> float:
+    """This process's peak resident set (VmHWM). Unlike `ru_maxrss`, which Linux carries across
+    `exec` from the forking parent (so a subprocess reports at least its parent's size), VmHWM
+    belongs to the process's own address space."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return peak_rss_mb()
+
+
 def current_rss_mb() -> float:
     """Resident set size now (Linux /proc; falls back to the peak elsewhere)."""
     try:

@@ -16,7 +16,11 @@ A choice may become a default only if its statistics are within that noise AND i
 - **Sampling interval**: RK4 at dt = Delta sampled every m = 1, 2, 4 steps (the event lattice is
   then m Delta and dx_min = 2 v m Delta): statistics against the reference at Delta and cost.
 
-Results: `benchmarks/results/economy.json`. Usage: `python benchmarks/economy.py [--quick]`
+Timings: each section times its own runs (median of 3); `--fair-costs` adds the timings that
+decide the defaults, taken in turns (round robin over the configurations, 5 rounds, median).
+
+Results: `benchmarks/results/economy.json`.
+Usage: `python benchmarks/economy.py [--quick] [--fair-costs]`
 """
 
 from __future__ import annotations
@@ -117,9 +121,53 @@ def sampling(spec, depths, reference_mu, window) -> dict:
     return out
 
 
+def fair_costs(spec, depths, rounds: int) -> dict:
+    """Float32 against float64 (batches 1, 8, 64) and sample_every 1, 2, 4 (batch of the ensemble),
+    timed in turns: every round runs each configuration once (compiled beforehand), the figure is
+    the median over rounds, so the shared machine's load falls on all of them alike."""
+    configs = {}
+    steps = 10_000
+    for batch in (1, 8, 64):
+        potential = jaxslip.Potential.draw(jax.random.key(batch), 80, batch if batch > 1 else None)
+        for name, dtype in (("float64", jnp.float64), ("float32", jnp.float32)):
+            integrator = jaxslip.Integrator(dtype=dtype)
+
+            def go(potential=potential, integrator=integrator):
+                jaxslip.simulate(steps=steps, burn_steps=0, potential=potential,
+                                 integrator=integrator)
+
+            configs[f"{name} batch {batch}"] = (go, batch * steps * wp.N)
+    for every in (1, 2, 4):
+        integrator = jaxslip.Integrator(dt=wp.DELTA, sample_every=every,
+                                        chunk_samples=spec.chunk // every)
+
+        def go(integrator=integrator):
+            jaxslip.simulate(wp.PARAMS, jaxslip.Chain(n_blocks=wp.N), steps=2 * spec.chunk,
+                             burn_steps=0, seed=wp.SEED, potential=jaxslip.Potential(depths),
+                             integrator=integrator)
+
+        configs[f"sample_every {every}"] = (go, spec.realizations * 2 * spec.chunk * wp.N)
+    for go, _ in configs.values():
+        go()  # compile
+    walls = {key: [] for key in configs}
+    for _ in range(rounds):
+        for key, (go, _) in configs.items():
+            start = time.perf_counter()
+            go()
+            walls[key].append(time.perf_counter() - start)
+    out = {key: {"median_s": float(np.median(w)), "min_s": float(np.min(w)), "all": w,
+                 "rate": configs[key][1] / float(np.median(w))} for key, w in walls.items()}
+    for key, entry in out.items():
+        print(f"  {key:22s} median {entry['median_s']:.3f} s  {entry['rate'] / 1e6:.2f} M "
+              "block-steps/s", flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--fair-costs", action="store_true",
+                        help="only the interleaved (round-robin) timings")
     args = parser.parse_args(argv)
     info = machine()
     print(info, flush=True)
@@ -136,6 +184,12 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     result = {"machine": info, "spec": saved["spec"], "window": list(window),
               "noise_floor": saved["statistics"].get("noise_floor")}
+    if args.fair_costs:  # only the interleaved timings, added to the saved results
+        saved_economy = wp.load_json("economy_quick" if args.quick else "economy") or {}
+        saved_economy["fair_costs"] = fair_costs(spec, depths, 2 if args.quick else 5)
+        saved_economy["machine_fair_costs"] = info
+        save_json("economy_quick" if args.quick else "economy", saved_economy)
+        return 0
     print("precision", flush=True)
     result["precision"] = precision(spec, depths, reference_mu, window, args.quick)
     print("wells", flush=True)

@@ -9,8 +9,13 @@ larger sizes (where fixed per-call costs no longer dominate), and over all sizes
 - N = 50 ... 2000 blocks, one chain, 5000 steps;
 - steps = 1e4 ... 1e6, N = 50, one chain;
 - batch = 1 ... 256 realizations, N = 50, 5000 steps;
-- memory: peak resident set of a fresh subprocess per step count (1e4 ... 3e6 steps, N = 50): it
-  must be flat, since runs stream chunk by chunk and keep only events.
+- memory: peak resident set (VmHWM) of a fresh subprocess per step count (1e4 ... 3e6 steps,
+  N = 50), and what the run adds to the resident set after imports: it must be flat, since runs
+  stream chunk by chunk and keep only events. (`ru_maxrss` is no use here: Linux carries it across
+  `exec` from the parent, so every subprocess reported this script's own 1.4 GB.) Measured twice:
+  with glibc's default allocator settings, and with `MALLOC_MMAP_THRESHOLD_=4194304`, which stops
+  glibc from raising its mmap threshold after the first freed chunk outputs (with the default, the
+  ~20 MB chunk arrays are then served from the heap, which fragments and creeps).
 
 Results: `benchmarks/results/scaling.json`. Usage: `python benchmarks/scaling.py [--quick]`
 """
@@ -19,12 +24,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 
 import jax
 import numpy as np
-from _common import HERE, machine, median_time, save_json
+from _common import HERE, load_json, machine, median_time, save_json
 
 import jaxslip
 
@@ -59,21 +65,25 @@ def exponent(sizes, walls, tail: int | None = None) -> float:
 
 
 _MEMORY_SCRIPT = """
-import json, resource, time
+import json, time
 import _common, jaxslip
 before = _common.current_rss_mb()
-start = time.perf_counter()
-run = jaxslip.simulate(steps={steps}, burn_steps=0, seed=3)
-wall = time.perf_counter() - start
+with _common.RssSampler() as rss:
+    start = time.perf_counter()
+    run = jaxslip.simulate(steps={steps}, burn_steps=0, seed=3)
+    wall = time.perf_counter() - start
 print(json.dumps({{"steps": {steps}, "events": len(run.events), "wall_s": wall,
-                  "rss_before_run_MB": before,
-                  "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+                  "rss_before_run_MB": before, "added_MB": rss.added,
+                  "peak_rss_MB": _common.high_water_rss_mb()}}))
 """
 
 
-def memory(steps: int) -> dict:
+def memory(steps: int, mmap_threshold: int | None = None) -> dict:
+    env = dict(os.environ)
+    if mmap_threshold is not None:
+        env["MALLOC_MMAP_THRESHOLD_"] = str(mmap_threshold)
     out = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT.format(steps=steps)],
-                         capture_output=True, text=True, cwd=HERE)
+                         capture_output=True, text=True, cwd=HERE, env=env)
     if out.returncode != 0:
         return {"steps": steps, "error": out.stderr.strip().splitlines()[-1]}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -82,6 +92,8 @@ def memory(steps: int) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--memory-only", action="store_true",
+                        help="redo only the memory rows of the saved results")
     args = parser.parse_args(argv)
     info = machine()
     print(info, flush=True)
@@ -92,7 +104,10 @@ def main(argv=None) -> int:
     sizes_batch = (1, 4) if args.quick else (1, 4, 16, 64, 256)
     memory_steps = (10_000, 30_000) if args.quick else (10_000, 100_000, 1_000_000, 3_000_000)
     result = {"machine": info}
-    for axis, sizes, make in (
+    saved = load_json("scaling_quick" if args.quick else "scaling") if args.memory_only else None
+    if saved:
+        result = saved | {"machine_memory": info}
+    for axis, sizes, make in () if saved else (
         ("N", sizes_n, lambda n: time_run(n, 5000, 1, repeats)),
         ("steps", sizes_steps, lambda s: time_run(50, s, 1, repeats)),
         ("batch", sizes_batch, lambda b: time_run(50, 5000, b, repeats)),
@@ -107,13 +122,15 @@ def main(argv=None) -> int:
                         "exponent_tail": exponent(sizes, walls, tail=3)}
         print(f"  exponent of wall time in {axis}: {result[axis]['exponent_tail']:.2f} "
               f"(largest 3), {result[axis]['exponent_all']:.2f} (all)", flush=True)
-    mem = [memory(s) for s in memory_steps]
-    for row in mem:
-        print(f"memory: {row}", flush=True)
-    peaks = [r["peak_rss_MB"] for r in mem if "peak_rss_MB" in r]
-    result["memory"] = {"rows": mem,
-                        "exponent": exponent([r["steps"] for r in mem if "peak_rss_MB" in r],
-                                             peaks) if len(peaks) > 1 else None}
+    for key, threshold in (("memory", None), ("memory_fixed_mmap_threshold", 4 * 2**20)):
+        mem = [memory(s, threshold) for s in memory_steps]
+        for row in mem:
+            print(f"{key}: {row}", flush=True)
+        good = [r for r in mem if "peak_rss_MB" in r]
+        result[key] = {"rows": mem, "mmap_threshold": threshold,
+                       "exponent": exponent([r["steps"] for r in good],
+                                            [r["peak_rss_MB"] for r in good])
+                       if len(good) > 1 else None}
     path = save_json("scaling_quick" if args.quick else "scaling", result)
     print(f"wrote {path}")
     return 0
