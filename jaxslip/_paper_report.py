@@ -328,9 +328,15 @@ def _claim_invariance(topic, paper, labels, reference="standard", extend=False,
         b_same = all(same(b[x], b[reference], SAME_B) for x in present)
         m_same = all(same(m[x], m[reference], SAME_MU0) for x in present)
         measured = f"b: {_list(b)}. mu_0: {_list(m)}"
-        if extend:
-            lows = _values(c, [reference, *present], lambda curve: quantile(curve, 0.01))
+        checks = {f"b unchanged within +/-{SAME_B}": b_same,
+                  f"mu_0 within +/-{SAME_MU0}": m_same}
+        if extend:  # labels are (smaller, larger) than the reference
+            lows = _values(c, [present[0], reference, *present[1:]],
+                           lambda curve: quantile(curve, 0.01))
             measured += f". 1% quantile of mu: {_list(lows)}"
+            values = [v.value for v in lows.values()]
+            checks["low end ordered with the parameter"] = all(
+                a < b for a, b in itertools.pairwise(values))
         distances = "; ".join(f"{x}: {histogram_distance(c[x], c[reference]):.2f}"
                               for x in present)
         measured += (". Largest |difference of ln P| (bins of 0.5 above the small-event modes "
@@ -341,11 +347,11 @@ def _claim_invariance(topic, paper, labels, reference="standard", extend=False,
             if a is not None and r is not None and a.shape == r.shape:
                 measured += (f". Largest |x_i| difference at the end of the runs: "
                              f"{float(np.max(np.abs(a - r))):.2g}")
-        verdict = both(b_same, m_same)
+        verdict = (REPRODUCED if all(checks.values()) else
+                   PARTLY if any(checks.values()) else NOT)
         return measured, verdict, (
             "" if verdict == REPRODUCED else
-            f"b unchanged within +/-{SAME_B}: {'yes' if b_same else 'no'}; mu_0 within "
-            f"+/-{SAME_MU0}: {'yes' if m_same else 'no'}")
+            "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks.items()))
 
     return invariance
 

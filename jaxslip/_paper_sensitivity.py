@@ -166,13 +166,18 @@ def b_explanation(result: Sensitivity, curve: Curve) -> str:
 
 
 def trend_explanation(result: Sensitivity) -> str:
-    entries = result.entries
+    entries = [e for e in result.entries if math.isfinite(e.difference.value)]
     if not entries:
         return ""
-    same = [e for e in entries if e.trend_as_paper]
-    return (f"Of {len(entries)} combinations of conventions, {len(same)} give b smaller at "
-            "k=320, gamma=5 than at the standard set" +
-            (f" (windows {sorted({e.window for e in same})})." if same else "."))
+    significant = [e for e in entries if e.trend_as_paper]
+    negative = [e for e in entries if e.difference.value < 0]
+    text = (f"Of {len(entries)} combinations of conventions with both fits, "
+            f"{len(significant)} give b significantly smaller at k=320, gamma=5 than at the "
+            f"standard set (95% interval of the difference below 0)")
+    if significant:
+        text += f" ({'; '.join(f'{e.convention}, {e.window}, {e.estimator}' for e in significant)})"
+    return text + (f"; {len(negative)} have a negative difference at all, and "
+                   f"{sum(e.difference.lo > 0 for e in entries)} a significantly positive one.")
 
 
 def render(result: Sensitivity) -> str:

@@ -351,7 +351,7 @@ def draw_figures(out: str | Path, *, quick: bool = False, stored: Stored | None 
             "Fig. 8 standard set except as marked\n" + std)
     compare("fig9", ("dxmin_1.5", "standard", "dxmin_2.5"),
             ("$\\Delta x_{min}$=1.5 v dt", "2.0 v dt", "2.5 v dt"),
-            "Fig. 9 standard set, threshold varied\n" + std)
+            "Fig. 9 standard set, threshold varied\n" + std.replace(", dx_min=2 v dt", ""))
     compare("fig10", ("v_0.03", "standard", "v_0.005"),
             ("$v$=0.03", "$v$=0.015 (standard)", "$v$=0.005"),
             "Fig. 10 standard set, pulling speed varied\n"
