@@ -407,12 +407,14 @@ def runs_table(stored: Stored) -> tuple[str, float]:
             wall = f"{float(stored_spec.get('wall_time', float('nan'))):.0f} s"
         kept = " (positions kept)" if job.positions else ""
         dt = "0.0002/v" if job.dt is None else f"{job.dt:g}"
+        threshold = f"{job.threshold_factor:g} v dt"
         if job.sample_every > 1:
             dt += f", lattice every {job.sample_every} steps"
+            threshold = f"{job.threshold_factor:g} v ({job.sample_every} dt)"
         lines.append(
             f"| {job.name} | {', '.join(job.labels)} | {job.n_blocks} | {job.boundary} | "
             f"{job.initial} | {job.realizations} x {job.cycles:g} ({job.burn_cycles:g}){kept} | "
-            f"{dt} | {job.threshold_factor:g} v dt | {job.connectivity} | {events} | {wall} |")
+            f"{dt} | {threshold} | {job.connectivity} | {events} | {wall} |")
     return "\n".join(lines), total
 
 
