@@ -18,7 +18,6 @@ import importlib.util
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -85,11 +84,13 @@ def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
 
 
 _PAPER_SCRIPT = """
-import resource, time, jaxslip
+import re, time, jaxslip
 start = time.perf_counter()
 run = jaxslip.simulate(steps={steps}, burn_steps={burn}, seed=7, progress=False)
 wall = time.perf_counter() - start
-print(len(run.events), wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+# VmHWM, not ru_maxrss: after fork+exec ru_maxrss can carry the parent's peak.
+hwm_kb = int(re.search(r"VmHWM:\\s+(\\d+)", open("/proc/self/status").read()).group(1))
+print(len(run.events), wall, hwm_kb)
 """
 
 

@@ -54,3 +54,7 @@ from ._scan_options import ScanBatching as ScanBatching  # noqa: E402
 from ._scan_options import ScanRegimes as ScanRegimes  # noqa: E402
 from ._scan_options import ScanStatistics as ScanStatistics  # noqa: E402
 from ._scan_store import ScanConfigurationError as ScanConfigurationError  # noqa: E402
+from ._solver_verlet import SymplecticEuler as SymplecticEuler  # noqa: E402
+from ._solver_verlet import VelocityVerlet as VelocityVerlet  # noqa: E402
+from ._stability import OnUnstableDt as OnUnstableDt  # noqa: E402
+from ._stability import UnstableStepWarning as UnstableStepWarning  # noqa: E402
