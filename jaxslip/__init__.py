@@ -58,3 +58,9 @@ from ._solver_verlet import SymplecticEuler as SymplecticEuler  # noqa: E402
 from ._solver_verlet import VelocityVerlet as VelocityVerlet  # noqa: E402
 from ._stability import OnUnstableDt as OnUnstableDt  # noqa: E402
 from ._stability import UnstableStepWarning as UnstableStepWarning  # noqa: E402
+from ._plot_paper import plot_block_displacements as plot_block_displacements  # noqa: E402
+from ._plot_paper import plot_cumulative_displacement as plot_cumulative_displacement  # noqa: E402
+from ._plot_paper import plot_distribution_comparison as plot_distribution_comparison  # noqa: E402
+from ._plot_paper import plot_magnitude_time as plot_magnitude_time  # noqa: E402
+from ._plot_paper import plot_velocity_map as plot_velocity_map  # noqa: E402
+from ._reproduce import Job as Job, paper_jobs as paper_jobs, reproduce as reproduce  # noqa: E402
