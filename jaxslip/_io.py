@@ -133,7 +133,6 @@ def run_meta(run: Run) -> dict:
         "check_stability": bool(integ.check_stability),
         "max_steps": integ.max_steps,
         "wells_per_side": plan.wells_per_side,
-        "first_site": plan.first_site,
         "threshold_factor": float(plan.event_options.threshold_factor),
         "connectivity": plan.event_options.connectivity,
         "steps": plan.steps,
@@ -296,8 +295,7 @@ class SavedRun:
                         burn_steps=int(meta["burn_steps"]), depths=np.array(self.depths),
                         initial_offsets=np.array(self.initial_offsets),
                         wells_per_side=int(meta["wells_per_side"]), seed=meta["seed"],
-                        n_param_sets=int(meta["n_param_sets"]), stable_dt=stable_dt,
-                        first_site=int(meta.get("first_site", 0)))
+                        n_param_sets=int(meta["n_param_sets"]), stable_dt=stable_dt)
         except KeyError as missing:
             raise ValueError(f"{self.path}: the metadata lacks {missing}; the file is corrupt or "
                              "was not written by jaxslip.save_run") from None

@@ -56,7 +56,6 @@ class Plan:
     seed: int | None
     n_param_sets: int
     stable_dt: float
-    first_site: int = 0  # site number l of depths[:, 0] (drawn potentials start below site 0)
 
     @property
     def realizations(self) -> int:
@@ -186,12 +185,8 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
 
     key = jax.random.key(0 if seed is None else seed)
     key_potential, key_initial = jax.random.split(key)
-    first_site = 0
     if potential is None:
-        # Block 1 starts at x = 1 and feels wells down to floor(x) - (m - 1); blocks also lag the
-        # driver by a few sites, so a drawn potential starts m + 4 sites below site 0.
-        first_site = -(wells + 4)
-        n_sites = sites_needed(chain.n_blocks, total_drive, wells) - first_site
+        n_sites = sites_needed(chain.n_blocks, total_drive, wells)
         depths = np.asarray(Potential.draw(key_potential, n_sites, realizations).depths)
     else:
         check_sites(potential.depths, chain.n_blocks, total_drive, wells)
@@ -210,8 +205,7 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
                          solver_name(integrator.solver), omega_max, gamma_min)
     return Plan(params=params, chain=chain, integrator=integrator, event_options=events, dt=dt,
                 steps=collect, burn_steps=burn, depths=depths, initial_offsets=offsets,
-                wells_per_side=wells, seed=seed, n_param_sets=n_param_sets, stable_dt=stable_dt,
-                first_site=first_site)
+                wells_per_side=wells, seed=seed, n_param_sets=n_param_sets, stable_dt=stable_dt)
 
 
 
@@ -287,9 +281,7 @@ def _frame(plan, params, depths, step0: int, dtype) -> Frame:
     v = np.asarray(params.v, float)
     drive = v * (step0 * plan.dt)
     shift = np.floor(drive)
-    # Array index of the site each block sits on (site number minus the first site stored).
-    base = (np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)
-            - plan.first_site)
+    base = np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)
     cast = lambda a: jnp.asarray(a, dtype)  # noqa: E731
     return Frame(params=jax.tree.map(cast, params), depths=cast(depths),
                  base=jnp.asarray(base, jnp.int32), frac=cast(drive - shift))
@@ -300,8 +292,7 @@ def _site_range(plan, params, u_lo, u_hi, step0, n_steps):
     i = np.arange(1, plan.chain.n_blocks + 1)[None, :]
     lo = i + np.floor(u_lo + v * step0 * plan.dt) - (plan.wells_per_side - 1)
     hi = i + np.floor(u_hi + v * (step0 + n_steps) * plan.dt) + plan.wells_per_side
-    # Array indices into the depths (compare with 0 .. L-1).
-    return lo.min(axis=1) - plan.first_site, hi.max(axis=1) - plan.first_site
+    return lo.min(axis=1), hi.max(axis=1)
 
 
 def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = False,
@@ -416,10 +407,8 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         if outside[: plan.batch].any():
             bad = int(np.flatnonzero(outside)[0])
             status = "left_potential"
-            first = plan.first_site
-            message = (f"a block of {describe(bad)} reached site {int(hi[bad]) + first} (or "
-                       f"{int(lo[bad]) + first}) outside the potential's sites {first}.."
-                       f"{n_sites - 1 + first} between "
+            message = (f"a block of {describe(bad)} reached site {int(hi[bad])} (or "
+                       f"{int(lo[bad])}) outside the potential's sites 0..{n_sites - 1} between "
                        f"steps {step0} and {step1}; use a longer potential (more sites)")
             break
         if collect:
