@@ -24,5 +24,10 @@ def test_reproduce_notebook_executes(monkeypatch):
     text = "\n".join(out.get("text", "") for out in outputs if out.get("output_type") == "stream")
     assert "quick mode" in text and "events in" in text and "b_ML =" in text
     images = [out for out in outputs if "image/png" in out.get("data", {})]
-    assert len(images) >= 6  # Fig. 2a, 2b, 3, 4, 5a (and 9 when stored runs exist)
+    # Fig. 2a, 2b, 3, 4, 5a, and Fig. 9 only where the stored paper-scale runs exist (they are not
+    # in git, so a clean clone such as CI's draws five).
+    data = NOTEBOOK.parents[1] / "reproduction" / "data"
+    stored = all((data / name).exists()
+                 for name in ("fig9_c1.5.npz", "fig5a.npz", "fig9_c2.5.npz"))
+    assert len(images) >= (6 if stored else 5)
     assert len(json.dumps(nb)) < 1_500_000
