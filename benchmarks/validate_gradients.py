@@ -45,15 +45,29 @@ POINTS = {
     "k=320, gamma=5 (paper Fig. 5a, open circles)":
         {"s1": 60.0, "s2": 20.0, "k": 320.0, "gamma": 5.0},
 }
-FULL = {"n_blocks": 50, "realizations_reference": 32, "realizations_estimators": 24,
+FULL = {"n_blocks": 50, "realizations_reference": 32, "realizations_estimators": 12,
         "burn_cycles": 15.0, "relax_cycles": 1.5, "cycles": 4.0, "fd_points": 5, "fd_span": 0.2,
-        "smoothing_scale": 0.2, "smoothing_directions": 10, "window_cycles": 0.25,
+        "smoothing_scale": 0.1, "smoothing_directions": 20, "window_cycles": 0.25,
         "growth_realizations": 4, "growth_windows": (0.05, 0.1, 0.25, 0.5, 1.0),
         "window": (-5.5, -1.0)}
 QUICK = {"n_blocks": 16, "realizations_reference": 6, "realizations_estimators": 4,
          "burn_cycles": 2.0, "relax_cycles": 0.5, "cycles": 1.0, "fd_points": 5, "fd_span": 0.2,
-         "smoothing_scale": 0.2, "smoothing_directions": 4, "window_cycles": 0.25,
+         "smoothing_scale": 0.1, "smoothing_directions": 4, "window_cycles": 0.25,
          "growth_realizations": 2, "growth_windows": (0.1, 0.25, 0.5), "window": (-5.5, -1.0)}
+
+
+def source_version() -> str:
+    """The commit the figures come from (and whether the tree had local changes)."""
+    import subprocess
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                              check=False).stdout
+
+    commit = git("rev-parse", "--short", "HEAD").strip() or "unknown"
+    dirty = bool(git("status", "--porcelain", "--untracked-files=no", "jaxslip").strip())
+    return f"jaxslip {jaxslip.__version__} at commit {commit}" + (" with local changes to "
+                                                                   "jaxslip/" if dirty else "")
 
 
 def log(message: str) -> None:
@@ -123,7 +137,8 @@ def findings(results, growth, verdicts) -> list[str]:
     zs = [abs(c.z) for c in pathwise]
     out.append(
         f"- **Pathwise: {sum(c.verdict == 'pass' for c in pathwise)} pass, "
-        f"{sum(c.verdict == 'fail' for c in pathwise)} fail.** Of the {len(significant)} derivatives whose reference is "
+        f"{sum(c.verdict == 'fail' for c in pathwise)} fail.** Of the {len(significant)} "
+        "derivatives whose reference is "
         f"distinguishable from 0, the pathwise estimate has the wrong sign for {len(flipped)} "
         f"({', '.join(sorted({c.name for c in flipped}))}); |z| ranges from {min(zs):.1f} to "
         f"{max(zs):.1f}. "
@@ -156,7 +171,8 @@ def findings(results, growth, verdicts) -> list[str]:
         f"{results[0]['estimates']['smoothed'].diagnostics['n_sets']} instead of "
         f"{results[0]['reference'].diagnostics['n_sets']} parameter sets. "
         + (f"Its failures ({'; '.join(f'{c.name}: {c.reason}' for c in bad)}) have |z| < 3: "
-           "the estimate is too noisy for the ratio test, not biased." if bad and
+           "the difference from the reference is within the noise of the two, and the ratio "
+           "test fails on precision." if bad and
            all(abs(c.z) < Z_LIMIT for c in bad) else
            (f"Failures: {'; '.join(f'{c.name}: {c.reason}' for c in bad)}." if bad else "")))
     inconclusive = sorted({c.name for r in results for c in r["checks"]["smoothed"]
@@ -177,7 +193,7 @@ def findings(results, growth, verdicts) -> list[str]:
     return out
 
 
-def render(results, growth, reverse, settings, quick, wall, cpu, loads) -> str:
+def render(results, growth, reverse, settings, quick, wall, cpu, loads, version) -> str:
     lines = ["# Gradients of b: validation against finite differences", ""]
     lines += [
         "Written by `benchmarks/validate_gradients.py`" + (" **--quick** (a smoke test: tiny "
@@ -314,6 +330,7 @@ def main(argv=None):
     statistic = MaximumLikelihoodB(window=settings["window"])
     start = time.perf_counter()
     load_start = os.getloadavg()[0]
+    version = source_version()
     results = [run_point(label, values, settings, statistic, i)
                for i, (label, values) in enumerate(POINTS.items())]
     small = Ensemble.prepare(jaxslip.Params(**POINTS[next(iter(POINTS))]),
@@ -330,7 +347,7 @@ def main(argv=None):
     usage = resource.getrusage(resource.RUSAGE_SELF)
     cpu = usage.ru_utime + usage.ru_stime
     report = render(results, growth, reverse, settings, args.quick, wall, cpu,
-                    (load_start, os.getloadavg()[0]))
+                    (load_start, os.getloadavg()[0]), version)
     Path(args.out).write_text(report)
     log(f"wrote {args.out} ({wall / 60:.1f} min)")
     if args.json:

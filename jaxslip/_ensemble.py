@@ -161,10 +161,11 @@ class Ensemble:
         **Example:**
 
         ```python
+        import jax.numpy as jnp
         import jaxslip
         ensemble = jaxslip.Ensemble.prepare(chain=jaxslip.Chain(n_blocks=16), realizations=4,
                                             burn_cycles=2, relax_cycles=0.5, cycles=1)
-        run = ensemble.run(jaxslip.Params(gamma=jax.numpy.array([2.9, 3.1])))
+        run = ensemble.run(jaxslip.Params(gamma=jnp.array([2.9, 3.1])))  # same potentials
         ```
         """
         params = Params.standard() if params is None else params
@@ -186,9 +187,12 @@ class Ensemble:
         v = float(np.asarray(params.v))
         start = Snapshot(np.asarray(plan.initial_offsets, float),
                          np.full(plan.initial_offsets.shape, -v), 0)
-        ensemble = cls(plan, start, round(relax_cycles * cycle), round(cycles * cycle))
-        if plan.burn_steps:
-            burnt = ensemble.run(params, relax_steps=plan.burn_steps, steps=0, progress=progress)
+        m = plan.integrator.sample_every  # run lengths are whole sampling intervals
+        ensemble = cls(plan, start, m * round(relax_cycles * cycle / m),
+                       max(m, m * round(cycles * cycle / m)))
+        burn = m * round(plan.burn_steps / m)
+        if burn:
+            burnt = ensemble.run(params, relax_steps=burn, steps=0, progress=progress)
             ensemble = ensemble.with_snapshot(burnt.snapshot_of(0))
         return ensemble
 
@@ -216,9 +220,10 @@ class Ensemble:
     def with_lengths(self, *, relax_cycles: float | None = None,
                      cycles: float | None = None) -> Ensemble:
         """The same ensemble with other default run lengths (in loading cycles)."""
+        m = self.plan.integrator.sample_every
         relax = (self.relax_steps if relax_cycles is None
-                 else round(relax_cycles * self.cycle_steps))
-        steps = self.steps if cycles is None else round(cycles * self.cycle_steps)
+                 else m * round(relax_cycles * self.cycle_steps / m))
+        steps = self.steps if cycles is None else m * round(cycles * self.cycle_steps / m)
         if steps < 1:
             raise ValueError("the collected part of a run must hold at least one step")
         return dataclasses.replace(self, relax_steps=relax, steps=steps)
@@ -226,7 +231,8 @@ class Ensemble:
     def rebased(self, params: Params, cycles: float, *, progress: bool = False) -> Ensemble:
         """Integrate `cycles` further loading cycles at `params` (one set) and start from there:
         a burn-in at new base parameters that reuses the current state as its start."""
-        steps = round(cycles * self.cycle_steps)
+        m = self.plan.integrator.sample_every
+        steps = m * round(cycles * self.cycle_steps / m)
         run = self.run(params, relax_steps=steps, steps=0, progress=progress)
         plan = dataclasses.replace(self.plan, params=params)
         return dataclasses.replace(self, plan=plan, snapshot=run.snapshot_of(0))

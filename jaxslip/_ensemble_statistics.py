@@ -82,6 +82,11 @@ class AbstractStatistic(eqx.Module):
         return np.asarray(_summaries_batch(self, jnp.asarray(mu), jnp.asarray(weights),
                                            jnp.asarray(float(cycles))))
 
+    def finalize_with_jacobian(self, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`finalize(totals)` and its Jacobian with respect to the totals (host helper)."""
+        value, jacobian = _finalize_and_jacobian(self, jnp.asarray(totals, float))
+        return np.asarray(value), np.asarray(jacobian)
+
     def finalize_many(self, totals: np.ndarray) -> np.ndarray:
         """`finalize` over a leading batch of totals (host helper)."""
         return np.asarray(_finalize_batch(self, jnp.asarray(totals, float)))
@@ -90,6 +95,11 @@ class AbstractStatistic(eqx.Module):
 @eqx.filter_jit
 def _summaries_batch(statistic, mu, weights, cycles):
     return jax.vmap(lambda m, w: statistic.summaries(m, w, cycles))(mu, weights)
+
+
+@eqx.filter_jit
+def _finalize_and_jacobian(statistic, totals):
+    return statistic.finalize(totals), jax.jacobian(statistic.finalize)(totals)
 
 
 @eqx.filter_jit

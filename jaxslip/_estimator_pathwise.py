@@ -155,8 +155,7 @@ class AbstractPathwise(AbstractGradientEstimator):
                 n_all += n
         cycles = n_samples * m / ensemble.cycle_steps
         totals = statistic.group_summaries(window_mu, cycles).sum(axis=0)
-        window_value = np.asarray(statistic.finalize(jnp.asarray(totals)))
-        jac_finalize = np.asarray(jax.jacobian(statistic.finalize)(jnp.asarray(totals)))
+        window_value, jac_finalize = statistic.finalize_with_jacobian(totals)
 
         # Tangent pass, in batches of a fixed shape (padding windows carry no events).
         width = _round_up(max(len(c) for c in complete), 16)

@@ -51,6 +51,23 @@ from ._estimator import (
 )
 
 
+def _leave_one_out_slopes(y: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """Least-squares slopes of y on eps leaving each direction out in turn, (batch, M, *out, P),
+    from one fit by the exact deletion identity beta_{-m} = beta - (E^T E)^{-1} e_m r_m / (1 - h_m)
+    (r the residuals, h the leverages)."""
+    inverse = np.linalg.pinv(eps.T @ eps)  # (P, P); pinv: resampled directions may repeat
+    beta = np.einsum("pq,mq,bm...->b...p", inverse, eps, y)  # (batch, *out, P)
+    fitted = np.einsum("mp,b...p->bm...", eps, beta)
+    residual = y - fitted  # (batch, M, *out)
+    leverage = np.einsum("mp,pq,mq->m", eps, inverse, eps)
+    with np.errstate(divide="ignore", invalid="ignore"):  # h_m = 1: no fit without m (nan)
+        step = (eps @ inverse) / (1.0 - leverage)[:, None]  # (M, P): (E^T E)^{-1} e_m / (1-h_m)
+    ones = (1,) * (y.ndim - 2)
+    with np.errstate(invalid="ignore"):
+        return beta[:, None] - residual[..., None] * step.reshape((1,) + step.shape[:1] + ones
+                                                                  + step.shape[1:])
+
+
 def smoothed_gradient(half_differences: np.ndarray, directions: np.ndarray,
                       control_variate: bool) -> np.ndarray:
     """Gradient in units of sigma from the half differences and the directions.
@@ -67,14 +84,8 @@ def smoothed_gradient(half_differences: np.ndarray, directions: np.ndarray,
     g = y[..., None] * eps.reshape((1, n_dir) + ones + (n_par,))  # G_m: (batch, M, *out, P)
     if not control_variate or n_dir < 2:
         return g.mean(axis=1)
-    others = np.empty_like(g)  # G_{-m}: the other directions' estimate, by least squares
-    for m in range(n_dir):
-        keep = np.arange(n_dir) != m
-        if n_dir - 1 >= n_par:
-            pinv = np.linalg.pinv(eps[keep])  # (P, M - 1)
-            others[:, m] = np.einsum("pk,bk...->b...p", pinv, y[:, keep])
-        else:
-            others[:, m] = g[:, keep].mean(axis=1)
+    others = _leave_one_out_slopes(y, eps) if n_dir - 1 >= n_par else (
+        (g.sum(axis=1, keepdims=True) - g) / (n_dir - 1))  # G_{-m}: the other directions'
     outer = eps[:, :, None] * eps[:, None, :] - np.eye(n_par)  # eps eps^T - I: (M, P, P)
     outer = outer.reshape((1, n_dir) + ones + (n_par, n_par))
     correction = np.einsum("...q,...pq->...p", others, outer)
@@ -87,11 +98,15 @@ class Smoothed(AbstractGradientEstimator):
 
     **Arguments:**
 
-    - `scale`: relative smoothing scale, `sigma_p = scale * theta_p` (default 0.2, the scale the
-      validation in GRADIENTS.md passed at; the noise of the estimate falls as 1 / scale). The
-      estimate is the gradient of S smoothed over this scale, not of S at a point: S_sigma's
-      gradient differs from the local slope by O(scale^2) times the third derivative.
-    - `n_directions`: antithetic pairs M (2M + 1 parameter sets per estimate; default 10).
+    - `scale`: relative smoothing scale, `sigma_p = scale * theta_p` (default 0.1, the scale of the
+      validation in GRADIENTS.md). The estimate is the gradient of S smoothed over this scale, not
+      of S at a point: S_sigma's gradient differs from the local slope by O(scale^2) times the
+      third derivative. b is far from linear over tens of percent of the parameters (it rises and
+      falls again with k), and at scale 0.2 the smoothed gradients came out 0.3-0.6 times the
+      finite-difference slopes; at 0.1 they did not.
+    - `n_directions`: antithetic pairs M (2M + 1 parameter sets per estimate; default 20). With
+      common random numbers the spread over the directions, not the realizations, dominates the
+      error, so more directions on fewer realizations are the better buy.
     - `control_variate`: apply the leave-one-out correction (module docstring).
     - `n_bootstrap`: bootstrap resamples (realizations and directions).
 
@@ -101,8 +116,8 @@ class Smoothed(AbstractGradientEstimator):
     `events_per_set`.
     """
 
-    scale: float = eqx.field(static=True, default=0.2)
-    n_directions: int = eqx.field(static=True, default=10)
+    scale: float = eqx.field(static=True, default=0.1)
+    n_directions: int = eqx.field(static=True, default=20)
     control_variate: bool = eqx.field(static=True, default=True)
     n_bootstrap: int = eqx.field(static=True, default=200)
 
@@ -138,9 +153,10 @@ class Smoothed(AbstractGradientEstimator):
         m = self.n_directions
         plus, minus = slice(1, 1 + m), slice(1 + m, 1 + 2 * m)
 
-        def gradient_of(values, directions):  # values (B, S, *out)
-            half = 0.5 * (values[:, plus] - values[:, minus])
-            return smoothed_gradient(half, directions, self.control_variate) / sigma
+        def gradient_of(values, directions):  # values (B, S, *out); nan where S is undefined
+            with np.errstate(invalid="ignore"):
+                half = 0.5 * (values[:, plus] - values[:, minus])
+                return smoothed_gradient(half, directions, self.control_variate) / sigma
 
         values = statistic.finalize_many(summaries.sum(axis=1))  # (S, *out)
         gradient = gradient_of(values[None], eps)[0]
@@ -159,11 +175,13 @@ class Smoothed(AbstractGradientEstimator):
                               for i in range(m)])
             correlation = float(np.median(pairs[np.isfinite(pairs)])) if np.isfinite(
                 pairs).any() else None
+        with np.errstate(invalid="ignore"):
+            half_differences = 0.5 * (values[plus] - values[minus])
         diagnostics = {
             "scale": self.scale,
             "sigma": sigma,
             "directions": eps,
-            "half_differences": 0.5 * (values[plus] - values[minus]),
+            "half_differences": half_differences,
             "paired_correlation": correlation,
             "events_per_set": np.array([count_events(run, s) for s in range(len(thetas))]),
             "n_sets": len(thetas),

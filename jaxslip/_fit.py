@@ -155,6 +155,8 @@ def _covariance(jacobians: list[np.ndarray], variance: np.ndarray) -> tuple[np.n
     """Gauss-Newton covariance of theta from the averaged Jacobian (out, P) and the residual
     variance (out,); returns (covariance, identifiable)."""
     jac = np.mean(np.asarray(jacobians), axis=0).reshape(-1, jacobians[0].shape[-1])
+    if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(variance))):
+        return np.full((jac.shape[1], jac.shape[1]), np.nan), True
     weight = jac.T @ (jac / np.maximum(variance.reshape(-1), 1e-300)[:, None])
     rank = np.linalg.matrix_rank(weight, tol=1e-10 * max(np.abs(weight).max(), 1e-300))
     if rank < weight.shape[0]:

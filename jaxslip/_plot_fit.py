@@ -56,6 +56,10 @@ def plot_fit(result: FitResult, *, title: str | None = None):
             filled = dist.counts > 0
             left.plot(dist.centers[filled], dist.log_density[filled], ".", color="C3", alpha=0.5,
                       label=f"fitted run's histogram ({result.fitted_mu.size} events)")
+        shown = np.concatenate([np.asarray(target.log_density), value])
+        shown = shown[np.isfinite(shown)]
+        if shown.size:  # the initial curve may lie far off: frame the target and the fit
+            left.set_ylim(shown.min() - 1.0, shown.max() + 0.5)
         left.set_xlabel(MU_LABEL)
         left.set_ylabel(LOG_P_LABEL)
     else:

@@ -1,4 +1,4 @@
-r"""Event statistics as differentiable JAX functions of the event magnitudes (and of the trajectory).
+r"""Event statistics as differentiable JAX functions of the event magnitudes and of the trajectory.
 
 The statistics of `_statistics.py` are exact but piecewise constant in the magnitudes (a histogram
 count jumps when an event crosses a bin edge), so their derivative is zero or undefined. Here:

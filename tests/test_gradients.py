@@ -36,7 +36,7 @@ from jaxslip._fit_target import AbstractTarget, CurveTarget, load_target_curve, 
 from jaxslip._gradient_check import compare_to_reference
 from jaxslip._tails import tail_diagnostics
 from jaxslip._vector_field import Frame
-from jaxslip._window import WindowScan, params_with, window_geometry
+from jaxslip._window import WindowScan, params_with, window_displacements, window_geometry
 
 
 def truncated_exponential(rng, b, lo, hi, size):
@@ -143,6 +143,18 @@ def _window_problem(k, n_samples, seed=0):
     labels = (1 + np.arange(8)[None, :] // 4 + 2 * (np.arange(n_samples)[:, None] // 50))
     n_clusters = int(labels.max())
     return plan, starts, base, frac, labels.astype(np.int32)[None], np.ones((1, n_clusters))
+
+
+def test_window_frames_match_the_core():
+    from jaxslip._simulate import _frame
+
+    plan = jaxslip.make_plan(jaxslip.Params(), jaxslip.Chain(n_blocks=8), steps=100,
+                             burn_steps=0, seed=0)
+    for step0 in (0, 1234, 50_000):
+        frame = _frame(plan, plan.params.broadcast(1), plan.depths, step0, np.float64)
+        base, frac = window_geometry(plan, 0.015, [step0])
+        np.testing.assert_array_equal(np.asarray(frame.base), base)
+        np.testing.assert_allclose(np.asarray(frame.frac), frac, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("k,names,n_samples", [
@@ -270,6 +282,20 @@ def test_default_estimator_agrees_with_the_reference(small_ensembles):
         Smoothed(scale=0.15, n_directions=8).estimate(b, estimator_ensemble, names),
         FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names))
     assert all(abs(c.z) < 3 for c in checks), checks
+
+
+def test_windows_continue_the_recorded_run(small_ensembles):
+    # A window integrated from its recorded start must land on the next window's recorded start:
+    # the same potential, frame and step as the ensemble's run.
+    ensemble = small_ensembles[1].with_lengths(cycles=0.5)
+    window = ensemble.steps // 2
+    run = ensemble.run(window_steps=window)
+    starts = run.window_starts[0]  # (realizations, windows, 2, N)
+    step0 = run.start_step + run.relax_steps
+    dx = window_displacements(ensemble.plan, ensemble.params, ensemble.plan.depths,
+                              starts[:, 0], np.full(ensemble.realizations, step0), window)
+    u_end = starts[:, 0, 0] + np.sum(dx - 0.015 * ensemble.plan.dt, axis=1)
+    np.testing.assert_allclose(u_end, starts[:, 1, 0], rtol=0, atol=1e-9)
 
 
 def test_pathwise_forward_and_reverse_agree_and_miss_the_rate(small_ensembles):

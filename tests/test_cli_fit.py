@@ -1,0 +1,45 @@
+"""`jaxslip fit`: bad input is refused with one line and status 2; a tiny fit writes its JSON (the
+fitted values under "params" with their errors and the loss history beside them) and its plot."""
+
+import json
+
+import pytest
+
+from jaxslip._cli import main
+from jaxslip._fit_target import write_target_curve
+
+TINY = ["--N", "8", "--realizations", "4", "--cycles", "0.5", "--burn-cycles", "0.5",
+        "--relax-cycles", "0.25", "--directions", "3", "--quiet"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["fit", "--target-b", "0.5", "--params", "v"], "--params 'v': choose from"),
+    (["fit", "--target-b", "0.5", "--params", "k", "--init", "k:3"], "name=value pairs"),
+    (["fit", "--target-b", "0.5", "--params", "k", "--init", "gamma=3"],
+     "not among the fitted --params"),
+    (["fit", "--params", "k"], "one of the arguments --target --target-b is required"),
+])
+def test_fit_refuses_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("jaxslip: error:") and message in err and err.count("\n") == 1
+
+
+def test_fit_missing_target_file(tmp_path, capsys):
+    assert main(["fit", "--target", str(tmp_path / "none.csv"), "--params", "k"]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_tiny_fit_writes_json_and_plot(tmp_path):
+    curve = write_target_curve(tmp_path / "curve.csv", [-5.0, -4.0, -3.0], [-1.6, -1.8, -2.1],
+                               sigma=[0.2, 0.2, 0.3])
+    out = tmp_path / "fit.json"
+    status = main(["fit", "--target", str(curve), "--params", "k,gamma", "--init",
+                   "k=250,gamma=3", "--iterations", "2", "--out", str(out), *TINY])
+    assert status == 0
+    payload = json.loads(out.read_text())
+    assert set(payload["params"]) == {"k", "gamma"} and set(payload["stderr"]) == {"k", "gamma"}
+    assert len(payload["loss_history"]) == 2
+    assert payload["init"] == {"k": 250.0, "gamma": 3.0}
+    assert payload["target"]["mu"] == [-5.0, -4.0, -3.0]
+    assert (tmp_path / "fit.png").stat().st_size > 10_000
