@@ -226,7 +226,7 @@ def render(settings, recovery, b_fits, scan, out_dir, wall, cpu, load, quick, ve
         lines.append(f"Notes: {recovery['notes']}.")
     lines += ["", "## Which parameters give b = 1.0 and b = 0.65?", "",
               ("b is the maximum-likelihood slope on mu in [-5.5, -1] (natural-log magnitude), as "
-              "in GRADIENTS.md, where b is about 0.23 at the standard set and 0.36 at k = 320, "
+              "in GRADIENTS.md, where b is about 0.24 at the standard set and 0.39 at k = 320, "
               "gamma = 5."), "",
               "| target b | fitted s1, s2, k, gamma | b at the fit | highest b seen | notes |",
               "|---|---|---|---|---|"]

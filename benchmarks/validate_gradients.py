@@ -228,6 +228,7 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
         "",
         "## Budget and noise",
         "",
+        f"- Code: {version}.",
         (f"- Chain: N = {settings['n_blocks']} blocks, free ends, uniform start, RK4, dt = "
         "0.0002/v, threshold 2 v dt, 4-connectivity."),
         (f"- Reference ensemble: {settings['realizations_reference']} realizations; estimator "

@@ -188,6 +188,9 @@ def _fit(args) -> int:
     fitted = ", ".join(f"{n} = {v:.4g} +/- {result.stderr[n]:.2g}"
                        for n, v in result.params.items())
     print(f"fitted {fitted} (target {target.label}; final loss {result.loss_history[-1]:.3g})")
+    best = ", ".join(f"{n} = {v:.4g}" for n, v in result.best_params.items())
+    print(f"lowest loss {result.loss_history[result.best_step]:.3g} at step {result.best_step}: "
+          f"{best}")
     if result.notes:
         print(f"notes: {result.notes}")
     print(f"wrote {out}")

@@ -60,6 +60,8 @@ class FitResult:
     - `fitted_value`, `fitted_value_stderr`: the statistic at the fitted parameters (a final run);
       `fitted_mu`: the magnitudes of that run's events (for plots).
     - `initial_value`: the statistic at `init` (the first step's estimate).
+    - `best_step`, `best_params`: the step with the lowest (noisy) loss and its parameters; far
+      from `params` when the optimizer wandered off, e.g. past the maximum of an unreachable b.
     - `target`, `estimator`, `optimizer`, `steps`, `notes`, `wall_time`.
     """
 
@@ -75,6 +77,8 @@ class FitResult:
     fitted_value_stderr: np.ndarray
     fitted_mu: np.ndarray
     initial_value: np.ndarray
+    best_step: int
+    best_params: dict
     target: AbstractTarget
     estimator: str
     optimizer: str
@@ -109,6 +113,8 @@ class FitResult:
             "fitted_value": plain(self.fitted_value),
             "fitted_value_stderr": plain(self.fitted_value_stderr),
             "initial_value": plain(self.initial_value),
+            "best_step": self.best_step,
+            "best_params": {n: float(v) for n, v in self.best_params.items()},
             "target": target,
             "estimator": self.estimator,
             "optimizer": self.optimizer,
@@ -281,6 +287,7 @@ def fit(target: AbstractTarget, ensemble: Ensemble, names=("k", "gamma"), init: 
         notes.append(f"{skipped} step(s) skipped: their estimate was not finite")
     if np.mean(np.asarray(losses)[finite][-n_avg:]) > losses[finite[0]]:
         notes.append("the loss did not decrease: try a smaller learning rate or more steps")
+    best = min(finite, key=lambda i: losses[i])
     return FitResult(
         names=names, params=dict(zip(names, fitted.tolist())),
         stderr=dict(zip(names, (fitted * stderr_z).tolist())),
@@ -288,6 +295,7 @@ def fit(target: AbstractTarget, ensemble: Ensemble, names=("k", "gamma"), init: 
         init=dict(zip(names, theta0.tolist())), bounds=box, loss_history=np.asarray(losses),
         history=history, fitted_value=np.asarray(value), fitted_value_stderr=np.asarray(value_se),
         fitted_mu=np.asarray(run.events.mu), initial_value=np.asarray(initial_value),
+        best_step=int(best), best_params=dict(zip(names, history[best]["theta"])),
         target=target, estimator=estimator.description, optimizer=_optimizer_name(optimizer),
         steps=steps, notes="; ".join(notes), wall_time=time.perf_counter() - start_time,
     )

@@ -41,5 +41,6 @@ def test_tiny_fit_writes_json_and_plot(tmp_path):
     assert set(payload["params"]) == {"k", "gamma"} and set(payload["stderr"]) == {"k", "gamma"}
     assert len(payload["loss_history"]) == 2
     assert payload["init"] == {"k": 250.0, "gamma": 3.0}
+    assert payload["best_step"] in (0, 1) and set(payload["best_params"]) == {"k", "gamma"}
     assert payload["target"]["mu"] == [-5.0, -4.0, -3.0]
     assert (tmp_path / "fit.png").stat().st_size > 10_000
