@@ -64,3 +64,9 @@ from ._plot_paper import plot_distribution_comparison as plot_distribution_compa
 from ._plot_paper import plot_magnitude_time as plot_magnitude_time  # noqa: E402
 from ._plot_paper import plot_velocity_map as plot_velocity_map  # noqa: E402
 from ._reproduce import Job as Job, paper_jobs as paper_jobs, reproduce as reproduce  # noqa: E402
+from ._ensemble import Ensemble as Ensemble  # noqa: E402
+from ._ensemble import Snapshot as Snapshot  # noqa: E402
+from ._ensemble import EnsembleRun as EnsembleRun  # noqa: E402
+from ._fit import fit as fit  # noqa: E402
+from ._fit import FitResult as FitResult  # noqa: E402
+from ._plot_fit import plot_fit as plot_fit  # noqa: E402
