@@ -5,8 +5,11 @@ paper's dt) runs in two fresh subprocesses, one with `JAXSLIP_CPU_DEVICES=1` and
 (the device count is fixed when JAX starts, so it cannot change inside one process). Each
 subprocess compiles first (a warm-up scan of the same shapes), then times the scan `--repeats`
 times and reports the median in block-steps per second, end to end (integration, streaming event
-detection, per-point statistics without bootstrap). The ratio 2-device / 1-device is the figure:
-2.0 would be perfect scaling. Beside it the script reports the process's CPU time: the cores it
+detection, per-point statistics without bootstrap). A third subprocess runs one device
+with the process pinned to one CPU (`os.sched_setaffinity`): the honest "one core". The ratio
+two cores / one core is the figure: 2.0 would be perfect scaling. (Unpinned, the 1-device run
+already uses part of the second core for event detection, so 2 devices / 1 device is capped
+below 2.) Beside it the script reports the process's CPU time: the cores it
 kept busy (CPU time / wall time) and the CPU time per block-step, which shows whether sharding
 adds work when the machine's other load keeps the second core from being used.
 
@@ -27,6 +30,8 @@ import sys
 
 CHILD = r"""
 import json, os, resource, statistics, sys, time
+if os.environ.get("SCAN_SCALING_PIN"):
+    os.sched_setaffinity(0, {int(os.environ["SCAN_SCALING_PIN"])})  # before JAX starts threads
 import numpy as np
 import jaxslip
 from jaxslip._scan import scan
@@ -57,8 +62,11 @@ print(json.dumps({"devices": info["devices"], "median_s": wall, "times_s": times
 """
 
 
-def measure(devices: int, cycles: float, repeats: int) -> dict:
+def measure(devices: int, cycles: float, repeats: int, pin: int | None = None) -> dict:
     env = dict(os.environ, JAXSLIP_CPU_DEVICES=str(devices))
+    env.pop("SCAN_SCALING_PIN", None)
+    if pin is not None:
+        env["SCAN_SCALING_PIN"] = str(pin)
     out = subprocess.run([sys.executable, "-c", CHILD, str(cycles), str(repeats)], env=env,
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -73,22 +81,34 @@ def main() -> None:
     print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
     results = {}
-    for devices in (1, 2):
-        r = measure(devices, args.cycles, args.repeats)
-        results[devices] = r
-        print(f"{devices} device(s) [{r['devices']}]: median {r['median_s']:.2f} s "
+    configurations = {"1 core": (1, 0), "1 device": (1, None), "2 devices": (2, None)}
+    if not hasattr(os, "sched_setaffinity") or os.cpu_count() < 2:
+        configurations.pop("1 core")
+    for name, (devices, pin) in configurations.items():
+        r = measure(devices, args.cycles, args.repeats, pin)
+        results[name] = r
+        where = f"pinned to CPU {pin}" if pin is not None else f"{os.cpu_count()} cores"
+        print(f"{name:9s} [{r['devices']}, {where}]: median {r['median_s']:.2f} s "
               f"(runs {', '.join(f'{t:.2f}' for t in r['times_s'])}), "
               f"{r['block_steps_per_s'] / 1e6:.1f} M block-steps/s, "
               f"{r['cpu_s'] / r['median_s']:.2f} cores busy, "
               f"{1e9 * r['cpu_s'] / r['block_steps']:.0f} CPU-ns per block-step, "
               f"{r['events']} events, "
               f"load average {r['load_before_after'][0]:.2f} -> {r['load_before_after'][1]:.2f}")
-    ratio = results[2]["block_steps_per_s"] / results[1]["block_steps_per_s"]
-    print(f"2 devices / 1 device throughput: {ratio:.2f}x (2.0 = perfect scaling)")
-    cost = (results[2]["cpu_s"] / results[2]["block_steps"]) / (
-        results[1]["cpu_s"] / results[1]["block_steps"])
+    two = results["2 devices"]["block_steps_per_s"]
+    ratio = two / results["1 device"]["block_steps_per_s"]
+    if "1 core" in results:
+        core_ratio = two / results["1 core"]["block_steps_per_s"]
+        print(f"two cores (2 devices) / one core (process pinned to one CPU): {core_ratio:.2f}x "
+              "(2.0 = perfect scaling)")
+    print(f"2 devices / 1 device, both unpinned: {ratio:.2f}x (the 1-device run already "
+          "detects events on the second core, so its ceiling is 2 / its cores busy)")
+    cost = (results["2 devices"]["cpu_s"] / results["2 devices"]["block_steps"]) / (
+        results["1 device"]["cpu_s"] / results["1 device"]["block_steps"])
     print(f"CPU time per block-step, 2 devices / 1 device: {cost:.2f} (1.0: sharding adds no "
           "work, so the speed-up is the ratio of cores kept busy)")
+    if "1 core" in results:
+        ratio = {"two_cores_over_one_core": core_ratio, "two_devices_over_one_device": ratio}
     if args.json:
         with open(args.json, "w") as file:
             json.dump({"results": results, "ratio": ratio}, file, indent=1)
