@@ -70,3 +70,28 @@ from ._ensemble import EnsembleRun as EnsembleRun  # noqa: E402
 from ._fit import fit as fit  # noqa: E402
 from ._fit import FitResult as FitResult  # noqa: E402
 from ._plot_fit import plot_fit as plot_fit  # noqa: E402
+from ._ensemble_statistics import AbstractStatistic as AbstractStatistic  # noqa: E402
+from ._ensemble_statistics import EventRate as EventRate  # noqa: E402
+from ._ensemble_statistics import LeastSquaresB as LeastSquaresB  # noqa: E402
+from ._ensemble_statistics import MaximumLikelihoodB as MaximumLikelihoodB  # noqa: E402
+from ._ensemble_statistics import SmoothedLogDensity as SmoothedLogDensity  # noqa: E402
+from ._estimator import AbstractGradientEstimator as AbstractGradientEstimator  # noqa: E402
+from ._estimator import GradientEstimate as GradientEstimate  # noqa: E402
+from ._estimator_fd import FiniteDifferences as FiniteDifferences  # noqa: E402
+from ._estimator_smoothed import Smoothed as Smoothed  # noqa: E402
+from ._estimator_pathwise import PathwiseForward as PathwiseForward  # noqa: E402
+from ._estimator_pathwise import PathwiseReverse as PathwiseReverse  # noqa: E402
+from ._differentiable_statistic import default_estimator as default_estimator  # noqa: E402
+from ._differentiable_statistic import (  # noqa: E402
+    differentiable_statistic as differentiable_statistic,
+)
+from ._gradient_check import GradientCheck as GradientCheck  # noqa: E402
+from ._gradient_check import compare_to_reference as compare_to_reference  # noqa: E402
+from ._tails import tail_diagnostics as tail_diagnostics  # noqa: E402
+from ._pathwise_growth import PathwiseGrowth as PathwiseGrowth  # noqa: E402
+from ._pathwise_growth import pathwise_growth as pathwise_growth  # noqa: E402
+from ._fit_target import AbstractTarget as AbstractTarget  # noqa: E402
+from ._fit_target import BTarget as BTarget, CurveTarget as CurveTarget  # noqa: E402
+from ._fit_target import load_target_curve as load_target_curve  # noqa: E402
+from ._fit_target import write_target_curve as write_target_curve  # noqa: E402
+from ._estimator import estimate_value as estimate_value  # noqa: E402

@@ -20,8 +20,9 @@ class AbstractBoundary(eqx.Module):
     periodic: eqx.AbstractClassVar[bool]
 
     @abc.abstractmethod
-    def laplacian(self, u: Float[Array, " blocks"]) -> Float[Array, " blocks"]:
-        """`u_{i+1} - 2 u_i + u_{i-1}` with this boundary's end rule."""
+    def laplacian(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "blocks *batch"]:
+        """`u_{i+1} - 2 u_i + u_{i-1}` with this boundary's end rule, along the leading axis (any
+        trailing axes are chains of a blocks-major batch, see `_batched_kernel.py`)."""
 
 
 class Free(AbstractBoundary):
@@ -42,4 +43,4 @@ class Periodic(AbstractBoundary):
     periodic: ClassVar[bool] = True
 
     def laplacian(self, u):
-        return jnp.roll(u, 1) + jnp.roll(u, -1) - 2 * u
+        return jnp.roll(u, 1, axis=0) + jnp.roll(u, -1, axis=0) - 2 * u

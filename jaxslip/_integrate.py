@@ -19,6 +19,7 @@ import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, Float, Int
 
+from . import _batched_kernel
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
 from ._vector_field import ChainField, Frame
 
@@ -33,10 +34,17 @@ class Carry(eqx.Module):
 class ChunkOutput(eqx.Module):
     carry: Carry
     u_samples: Float[Array, "*batch samples blocks"] | None
+    # Displacement of every block over every sampling interval, x(t_n) - x(t_{n-1}) (the event
+    # detector's input), computed here rather than by NumPy on the host (measured 0.2 s per
+    # 4e7 lattice points on the host, which had become the bottleneck of wide batches).
+    dx_samples: Float[Array, "*batch samples blocks"] | None
     u_min: Float[Array, "*batch blocks"]
     u_max: Float[Array, "*batch blocks"]
     solver_ok: Int[Array, "*batch"]
     n_steps: Int[Array, "*batch"]  # solver steps taken (work measure)
+    # 1 where every block stayed inside its depth window (`_batched_kernel.py`); always 1 on the
+    # vmapped path, which gathers from the whole realization.
+    window_ok: Int[Array, "*batch"] | None = None
 
 
 class Stepping(eqx.Module):
@@ -83,8 +91,17 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
 
     init = (y0, state0, ok0, carry.u, carry.u)
     (y, _, ok, lo, hi), us = jax.lax.scan(sample, init, jnp.arange(n_samples))
-    return ChunkOutput(Carry(y[0], y[1]), us, lo, hi, ok.astype(jnp.int32),
+    dx = displacements(carry.u, us, frame.params.v * h * m) if collect else None
+    return ChunkOutput(Carry(y[0], y[1]), us, dx, lo, hi, ok.astype(jnp.int32),
                        jnp.asarray(n_samples * m, jnp.int32))
+
+
+def displacements(u0, us, drive):
+    """`x(t_n) - x(t_{n-1})` from co-moving samples `us` (samples leading), the state `u0` before
+    them and the driver's travel per sampling interval `drive` (broadcast over trailing axes)."""
+    # In float64 whatever the run's precision, as the event detector always worked.
+    u = jnp.concatenate([u0[None], us]).astype(jnp.float64)
+    return jnp.diff(u, axis=0) + jnp.asarray(drive, jnp.float64)
 
 
 def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
@@ -102,7 +119,8 @@ def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
     ok = sol.result == diffrax.RESULTS.successful
     lo = jnp.minimum(carry.u, jnp.min(us, axis=0))
     hi = jnp.maximum(carry.u, jnp.max(us, axis=0))
-    return ChunkOutput(Carry(us[-1], ws[-1]), us if collect else None, lo, hi,
+    dx = displacements(carry.u, us, frame.params.v * interval) if collect else None
+    return ChunkOutput(Carry(us[-1], ws[-1]), us if collect else None, dx, lo, hi,
                        ok.astype(jnp.int32), sol.stats["num_steps"].astype(jnp.int32))
 
 
@@ -117,14 +135,40 @@ def _mesh(n_devices: int) -> Mesh:
     return Mesh(np.asarray(jax.local_devices()[:n_devices]), ("batch",))
 
 
-@eqx.filter_jit
 def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
             n_samples: int, collect: bool, n_devices: int) -> ChunkOutput:
     """Integrate a batch (leading axis of `carry` and `frame`) over one chunk.
 
     `n_samples`, `collect` and `n_devices` are static (Python ints/bools). The batch size must be
     a multiple of `n_devices`.
+
+    A wide batch stepped by an explicit tableau at a constant step runs on the blocks-major kernel
+    (`_batched_kernel.py`, the same arithmetic, vectorized over chains); a chunk in which a block
+    left its depth window is rerun here on the vmapped path. Under a JAX transformation (tracer
+    inputs) the vmapped path is used directly.
     """
+    leaves = jax.tree.leaves((carry, frame, stepping.dt))
+    concrete = not any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
+    if concrete and _batched_kernel.applies(stepping, carry.u.shape[0], n_devices):
+        rows = _batched_kernel.rows_for(field, stepping, frame, n_samples)
+        if rows is not None:
+            out = _batched_kernel.advance_blocks_major(field, stepping, carry, frame, n_samples,
+                                                       collect, n_devices, rows)
+            if bool(np.all(np.asarray(out.window_ok))):
+                return out
+            WINDOW_RERUNS.append(int(np.sum(np.asarray(out.window_ok) == 0)))
+    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices)
+
+
+# Chunks rerun on the vmapped path because a block left its depth window (number of chains
+# concerned, one entry per rerun): read by the tests and the throughput benchmark.
+WINDOW_RERUNS: list[int] = []
+
+
+@eqx.filter_jit
+def _advance_vmapped(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
+                     n_samples: int, collect: bool, n_devices: int) -> ChunkOutput:
+    """`advance` by `jax.vmap` of the one-chain integration (any solver and controller)."""
     def batch_fn(carry, frame):
         return jax.vmap(lambda c, f: _advance_one(field, stepping, c, f, n_samples, collect))(
             carry, frame

@@ -26,6 +26,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int, PRNGKeyArray
 
+from ._fastexp import exp
+
 DEFAULT_TOLERANCE = 1e-12
 
 
@@ -77,16 +79,67 @@ def well_force(q: Float[Array, " blocks"], base: Int[Array, " blocks"],
 
     The block sits at `x = base + q` with integer `base` (exact) and O(1) float `q`, so the
     distance to a well is computed from floats that never grow with the run length.
+
+    Written as a sum of 2m elementwise terms with the arithmetic exponential of `_fastexp.py`, so
+    that XLA fuses the whole force (site lookup included) into the kernel of one Runge-Kutta
+    stage: with `jnp.exp`, or with the wells stacked into one (2m, N) array and reduced, the stage
+    split into several kernels and ran 1.5x slower at batch 64 (benchmarks/README.md).
+    Site indices are clamped to the realization (`mode="clip"`): a block that leaves it is
+    detected after the chunk from the recorded extremes and stops the run ("left_potential"), so a
+    clamped lookup never reaches a result.
     """
     floor_q = jnp.floor(q)
     r = q - floor_q
     site = base + floor_q.astype(base.dtype)
-    offsets = range(-(m - 1), m + 1)
-    # All 2m wells in one (2m, N) array: one exp over all of them vectorizes better than 2m
-    # small ones (measured 1.4x at batch 64).
-    z = jnp.stack([r - j for j in offsets])
-    depth = jnp.stack([depths[site + j] for j in offsets])
-    return -k * jnp.sum(depth * z * jnp.exp(-d * z * z), axis=0)
+    total = jnp.zeros_like(q)
+    for j in range(-(m - 1), m + 1):
+        z = r - j
+        total = total + depths.at[site + j].get(mode="clip") * z * exp(-d * z * z)
+    return -k * total
+
+
+class DepthWindow(eqx.Module):
+    """The depths of a few consecutive sites around every block, for one chunk of a run.
+
+    `depths[w, i]` is `R` at site `base_i + offset_i + w`, `w = 0 .. W-1` (any trailing axes are
+    chains of a blocks-major batch, `_batched_kernel.py`). Looking a depth up in it is W-1
+    `select`s instead of a gather: XLA:CPU runs gathers as scalar code (measured ~2 ns per
+    element, and a gather inside a stage's fused kernel keeps the whole kernel from vectorizing),
+    while selects vectorize with the rest of the force. The window is built once per chunk; the
+    integrator checks afterwards that no block left it (`window_force` clamps otherwise).
+    """
+
+    depths: Float[Array, "window blocks *batch"]
+    offset: Int[Array, "blocks *batch"]
+
+
+def _select_row(rows: Float[Array, "window ..."], index, n_rows: int):
+    """`rows[index]` elementwise by a binary tree of selects on the bits of `index` (the window
+    has at most a few rows; indices outside 0..n_rows-1 give some row, see `DepthWindow`)."""
+    level = [rows[i] for i in range(n_rows)]
+    bit = 0
+    while len(level) > 1:
+        take_odd = (index >> bit) & 1 == 1
+        level = [jnp.where(take_odd, level[i + 1], level[i]) if i + 1 < len(level) else level[i]
+                 for i in range(0, len(level), 2)]
+        bit += 1
+    return level[0]
+
+
+def window_force(q: Float[Array, "blocks *batch"], window: DepthWindow, k, d,
+                 m: int) -> Float[Array, "blocks *batch"]:
+    """`well_force` with the depths taken from a `DepthWindow` (the same arithmetic, term by
+    term, so both give the same force bit for bit)."""
+    floor_q = jnp.floor(q)
+    r = q - floor_q
+    index = floor_q.astype(window.offset.dtype) - window.offset  # window row of site floor(x)
+    n_rows = window.depths.shape[0]
+    total = jnp.zeros_like(q)
+    for j in range(-(m - 1), m + 1):
+        depth = _select_row(window.depths, index + j, n_rows)
+        z = r - j
+        total = total + depth * z * exp(-d * z * z)
+    return -k * total
 
 
 class Potential(eqx.Module):

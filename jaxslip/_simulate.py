@@ -375,12 +375,12 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         u_end = np.asarray(out.carry.u, float)
         w_end = np.asarray(out.carry.w, float)
         n_solver_steps += np.asarray(out.n_steps, np.int64)
-        finite = np.isfinite(u_end).all(axis=1) & np.isfinite(w_end).all(axis=1)
-        if collect:
-            us = np.asarray(out.u_samples, float)
-            finite &= np.isfinite(us).all(axis=(1, 2))
-        lo, hi = _site_range(plan, params, np.asarray(out.u_min, float),
-                             np.asarray(out.u_max, float), step0, step1 - step0)
+        u_min, u_max = np.asarray(out.u_min, float), np.asarray(out.u_max, float)
+        # A NaN or inf anywhere in the chunk reaches the sampled extremes (min and max propagate
+        # NaN), so the samples themselves need no second pass.
+        finite = (np.isfinite(u_end).all(axis=1) & np.isfinite(w_end).all(axis=1)
+                  & np.isfinite(u_min).all(axis=1) & np.isfinite(u_max).all(axis=1))
+        lo, hi = _site_range(plan, params, u_min, u_max, step0, step1 - step0)
         outside = (lo < 0) | (hi > n_sites - 1)
         blown = [classify_blow_up(bool(f), bool(o), plan.dt, plan.stable_dt)
                  for f, o in zip(finite[: plan.batch], outside[: plan.batch])]
@@ -412,9 +412,8 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                        f"steps {step0} and {step1}; use a longer potential (more sites)")
             break
         if collect:
-            prev = u_last[:, None, :]
-            dx = np.diff(np.concatenate([prev, us], axis=1), axis=1) + (v * plan.dt * m)[:, None,
-                                                                                         None]
+            us = np.asarray(out.u_samples, float)
+            dx = np.asarray(out.dx_samples, float)
             first_collected = first - burn_samples
             for b in range(plan.batch):
                 new = detectors[b].push(dx[b], float(threshold[b]), first_collected)

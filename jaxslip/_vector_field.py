@@ -21,16 +21,22 @@ from jaxtyping import Array, Float, Int
 
 from ._boundary import AbstractBoundary
 from ._params import Params
-from ._potential import well_force
+from ._potential import DepthWindow, well_force, window_force
 
 
 class Frame(eqx.Module):
-    """Everything the vector field needs besides time and state (a pytree: vmappable)."""
+    """Everything the vector field needs besides time and state (a pytree: vmappable).
+
+    With `window` set (the blocks-major kernel, `_batched_kernel.py`) the depths come from it and
+    `depths` is not read; the leaves then carry trailing batch axes (`base` (N, B), `frac` and the
+    parameters (B,)).
+    """
 
     params: Params
     depths: Float[Array, " sites"]
     base: Int[Array, " blocks"]  # i + shift, the integer part of each block's position
     frac: Float[Array, ""]  # fractional part of v t_0
+    window: DepthWindow | None = None
 
 
 class ChainField(eqx.Module):
@@ -42,10 +48,13 @@ class ChainField(eqx.Module):
     def acceleration(self, tau, u, w, frame: Frame):
         p = frame.params
         q = u + frame.frac + p.v * tau
-        force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side)
+        if frame.window is None:
+            force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side)
+        else:
+            force = window_force(q, frame.window, p.k, p.d, self.wells_per_side)
         return p.s1 * self.boundary.laplacian(u) - p.s2 * u + force - p.gamma * (w + p.v)
 
-    def __call__(self, tau, y: Float[Array, "2 blocks"], frame: Frame):
+    def __call__(self, tau, y: Float[Array, "2 blocks *batch"], frame: Frame):
         # One stacked (2, N) state rather than a (u, w) tuple: XLA fuses the RK stages of a
         # single array into far fewer kernels (measured 2x faster at batch 1).
         u, w = y[0], y[1]

@@ -208,6 +208,26 @@ def test_parameter_batch_equals_loop(rng):
     assert not np.allclose(batch.final_positions[0], batch.final_positions[3], atol=1e-6)
 
 
+def test_wide_batch_on_blocks_major_kernel_equals_loop():
+    # 32 realizations on two devices: 16 chains per device, so the batch runs on the blocks-major
+    # kernel (_batched_kernel.py) while each member alone runs on the vmapped path. Their
+    # arithmetic differs only in fused multiply-adds; over 4000 steps (measured: over 50000 steps
+    # of N = 50 too) the positions agree to ~1e-14 and the events are the same.
+    from jaxslip import _integrate
+
+    n_blocks, steps = 12, 4000
+    chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
+    reruns = len(_integrate.WINDOW_RERUNS)
+    batch = jaxslip.simulate(chain=chain, steps=steps, burn_steps=0, realizations=32, seed=11)
+    assert len(_integrate.WINDOW_RERUNS) == reruns, "the kernel should not have fallen back"
+    for b in (0, 13, 31):
+        single = single_run(None, batch.plan.depths[b], batch.plan.initial_offsets[b], steps,
+                            jaxslip.Free())
+        assert_same_events(batch.events_of(b), single.events)
+        np.testing.assert_allclose(batch.final_positions[b], single.final_positions[0],
+                                   rtol=0, atol=1e-11)
+
+
 # ------------------------------------------------------------------------------ no retracing
 
 

@@ -1,0 +1,135 @@
+r"""The blocks-major kernel: constant-step explicit Runge-Kutta for a wide batch of chains.
+
+`advance` (`_integrate.py`) normally `jax.vmap`s the one-chain vector field over the batch, which
+puts the batch on the leading axis: every array is (B, N) and XLA:CPU loops over blocks innermost.
+The Laplacian's shifted slices and the depth gather then sit inside that inner loop, and LLVM
+leaves the whole fused stage kernel scalar (measured: 226 us per RK4 step for 64 chains of 50
+blocks, ~18 ns per block and stage). This kernel stores the batch on the *trailing* axis instead,
+(2, N, B) for the state: the same vector field (`ChainField`, whose operations act on the leading
+block axis and broadcast over trailing ones) then shifts whole rows of B chains, and the inner loop
+over chains is branch-free and vectorizes. The depths are looked up in a `DepthWindow` (a few
+sites around each block, built once per chunk) by selects rather than gathered.
+
+The arithmetic is the same as the vmapped path's, term by term, so both give the same trajectory;
+a test checks it. After the chunk the kernel checks that no block left its window (with half a
+site to spare for the Runge-Kutta stages between steps); `advance` reruns a chunk that failed the
+check on the vmapped path, so the window only ever changes the speed.
+
+Used only where it pays (measured, `benchmarks/README.md`): a constant step of an explicit tableau
+(`tableau_step`) and at least `MIN_CHAINS_PER_DEVICE` chains per device (with fewer, the inner loop
+is too short to vectorize and the vmapped layout is faster).
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import PartitionSpec
+
+from ._potential import DepthWindow
+from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
+from ._vector_field import ChainField, Frame
+
+MIN_CHAINS_PER_DEVICE = 16
+MAX_WINDOW_ROWS = 16
+BELOW = 1  # sites kept below each block's start (it may swing back a little)
+ABOVE = 3  # sites kept above it, beyond the driver's travel (a slip jumps ahead)
+STAGE_MARGIN = 0.5  # sites: Runge-Kutta stages between two steps stay this close to them
+
+
+def window_rows(wells_per_side: int, drive: float) -> int:
+    """Rows of the depth window for a chunk in which the driver travels `drive` sites."""
+    return BELOW + 2 * wells_per_side + ABOVE + math.ceil(drive)
+
+
+def applies(stepping, n_chains: int, n_devices: int) -> bool:
+    """Whether the blocks-major kernel is used for this chunk (see the module docstring)."""
+    return (has_tableau_fast_path(stepping.solver) and uses_constant_step(stepping.controller)
+            and n_chains // n_devices >= MIN_CHAINS_PER_DEVICE)
+
+
+def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
+    """The depth window of every block (leading-batch frame in, blocks-major window out)."""
+    start = jnp.floor(u0 + frame.frac[:, None]).astype(frame.base.dtype)
+    offset = start - (m - 1) - BELOW  # (B, N): window row 0 is site base + offset
+    sites = (frame.base + offset)[..., None] + jnp.arange(rows, dtype=frame.base.dtype)
+    depths = jax.vmap(lambda r, s: r.at[s].get(mode="clip"))(frame.depths, sites)  # (B, N, W)
+    return DepthWindow(depths=jnp.transpose(depths, (2, 1, 0)), offset=offset.T)
+
+
+def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, collect: bool,
+            rows: int):
+    """One device's share: leading-batch arrays in and out, blocks-major inside."""
+    from ._integrate import Carry, ChunkOutput, displacements
+
+    dtype = carry.u.dtype
+    h = jnp.asarray(stepping.dt, dtype)
+    m = stepping.sample_every
+    wells = field.wells_per_side
+    window = _window(frame, carry.u, rows, wells)
+    tframe = Frame(params=frame.params, depths=frame.depths, base=frame.base.T,
+                   frac=frame.frac, window=window)
+    tableau = stepping.solver.tableau
+
+    def one_step(s, c):
+        y, qlo, qhi = c
+        y = tableau_step(tableau, field, s.astype(dtype) * h, y, tframe, h)
+        return y, jnp.minimum(qlo, y[0]), jnp.maximum(qhi, y[0])
+
+    def sample(c, n):
+        y, qlo, qhi, lo, hi = c
+        if m == 1:
+            y, qlo, qhi = one_step(n, (y, qlo, qhi))
+        else:
+            y, qlo, qhi = jax.lax.fori_loop(0, m, lambda j, c2: one_step(n * m + j, c2),
+                                            (y, qlo, qhi))
+        lo, hi = jnp.minimum(lo, y[0]), jnp.maximum(hi, y[0])
+        return (y, qlo, qhi, lo, hi), (y[0] if collect else None)
+
+    u0 = carry.u.T
+    y0 = jnp.stack([u0, carry.w.T])
+    init = (y0, u0, u0, u0, u0)
+    (y, qlo, qhi, lo, hi), us = jax.lax.scan(sample, init, jnp.arange(n_samples))
+    # Did every block stay inside its window, stages included?
+    travel = frame.params.v * (n_samples * m) * h
+    low = jnp.floor(qlo + frame.frac - STAGE_MARGIN).astype(window.offset.dtype)
+    high = jnp.floor(qhi + frame.frac + travel + STAGE_MARGIN).astype(window.offset.dtype)
+    inside = (low - (wells - 1) - window.offset >= 0) & (high + wells - window.offset <= rows - 1)
+    if collect:
+        dx = jnp.transpose(displacements(u0, us, frame.params.v * h * m), (2, 0, 1))
+        samples = jnp.transpose(us, (2, 0, 1))
+    else:
+        samples = dx = None
+    return ChunkOutput(Carry(y[0].T, y[1].T), samples, dx, lo.T, hi.T,
+                       jnp.ones(carry.u.shape[0], jnp.int32),
+                       jnp.full(carry.u.shape[0], n_samples * m, jnp.int32),
+                       jnp.all(inside, axis=0).astype(jnp.int32))
+
+
+@eqx.filter_jit
+def advance_blocks_major(field: ChainField, stepping, carry, frame: Frame, n_samples: int,
+                         collect: bool, n_devices: int, rows: int):
+    """`advance` on the blocks-major kernel (same arguments, plus the static window `rows`)."""
+    def batch_fn(carry, frame):
+        return _kernel(field, stepping, carry, frame, n_samples, collect, rows)
+
+    if n_devices == 1:
+        return batch_fn(carry, frame)
+    from ._integrate import _mesh
+
+    spec = PartitionSpec("batch")
+    sharded = jax.shard_map(batch_fn, mesh=_mesh(n_devices), in_specs=(spec, spec),
+                            out_specs=spec, check_vma=False)
+    return sharded(carry, frame)
+
+
+def rows_for(field: ChainField, stepping, frame: Frame, n_samples: int) -> int | None:
+    """Window rows for this chunk, or None if the driver travels too far for a small window."""
+    v_max = float(np.max(np.abs(np.asarray(frame.params.v))))
+    drive = v_max * float(np.asarray(stepping.dt)) * n_samples * stepping.sample_every
+    rows = window_rows(field.wells_per_side, drive)
+    return rows if rows <= MAX_WINDOW_ROWS else None

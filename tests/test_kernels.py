@@ -1,0 +1,114 @@
+"""The fast paths of the integrator: the arithmetic exponential and the blocks-major kernel.
+
+Both exist only for speed (benchmarks/README.md, "Throughput"); these tests hold them to the
+plain versions they replace: `jnp.exp`/NumPy for the exponential, the vmapped one-chain
+integration for the kernel (including the rerun of a chunk in which a block left its window).
+"""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxslip
+from jaxslip import _batched_kernel, _integrate
+from jaxslip._boundary import Free, Periodic
+from jaxslip._fastexp import exp as fast_exp
+from jaxslip._integrate import Carry, Stepping, _advance_vmapped, advance
+from jaxslip._potential import wells_per_side
+from jaxslip._solvers import RK4
+from jaxslip._vector_field import ChainField, Frame
+
+
+@pytest.mark.parametrize("dtype, lowest, ulp", [(np.float64, -708.0, 2.0**-52),
+                                                (np.float32, -87.0, 2.0**-23)])
+def test_fast_exp_matches_numpy(dtype, lowest, ulp, rng):
+    x = np.concatenate([np.linspace(lowest, 0.0, 200_001), rng.uniform(-60.0, 0.0, 100_000),
+                        np.linspace(0.0, 80.0, 10_001)]).astype(dtype)
+    got = np.asarray(jax.jit(fast_exp)(jnp.asarray(x)), np.float64)
+    want = np.exp(x.astype(np.float64))
+    rel = np.abs(got / want - 1.0)
+    assert rel.max() <= 4 * ulp, f"max relative error {rel.max():.3g} = {rel.max() / ulp:.1f} ulp"
+    assert got[x == 0][0] == 1.0
+
+
+def test_fast_exp_clamps_instead_of_overflowing_the_exponent():
+    got = np.asarray(fast_exp(jnp.asarray([-1000.0, -745.0, -709.0])))
+    assert np.all(np.isfinite(got)) and np.all(got >= 0) and np.all(got < 1e-300)
+
+
+def test_fast_exp_derivative_is_exp(rng):
+    x = jnp.asarray(rng.uniform(-50.0, 0.0, 1000))
+    grad = jax.grad(lambda a: jnp.sum(fast_exp(a)))(x)
+    np.testing.assert_array_equal(grad, fast_exp(x))  # exactly the value, not a polynomial
+    np.testing.assert_allclose(grad, np.exp(np.asarray(x)), rtol=4 * 2.0**-52, atol=0)
+    _, tangent = jax.jvp(fast_exp, (x,), (jnp.ones_like(x),))
+    np.testing.assert_array_equal(tangent, fast_exp(x))
+
+
+def _chunk_inputs(rng, batch, n_blocks, boundary, d=50.0):
+    params = jaxslip.Params.standard()
+    params = jaxslip.Params(s1=params.s1, s2=params.s2, k=params.k, d=d, v=params.v,
+                            gamma=params.gamma)
+    m = wells_per_side(float(params.k), d)
+    leaves = jax.tree.map(lambda a: jnp.full((batch,), a), params)
+    base = np.arange(1, n_blocks + 1)[None, :] + 3 + m + rng.integers(0, 5, (batch, 1))
+    frame = Frame(params=leaves, depths=jnp.asarray(rng.random((batch, 3 * n_blocks + 40))),
+                  base=jnp.asarray(base, jnp.int32), frac=jnp.asarray(rng.random(batch)))
+    # A state in the middle of slipping: offsets of a tenth of a site, velocities ~ the driver's.
+    carry = Carry(jnp.asarray(rng.normal(0.0, 0.1, (batch, n_blocks))),
+                  jnp.asarray(rng.normal(0.0, 0.05, (batch, n_blocks))))
+    field = ChainField(boundary, m)
+    stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.0002 / 0.015), 1,
+                        10**6)
+    return field, stepping, carry, frame
+
+
+def _assert_outputs_close(a, b, atol):
+    for name in ("u_samples", "dx_samples", "u_min", "u_max"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=atol,
+                                   err_msg=name)
+    np.testing.assert_allclose(a.carry.u, b.carry.u, rtol=0, atol=atol)
+    np.testing.assert_allclose(a.carry.w, b.carry.w, rtol=0, atol=atol)
+    np.testing.assert_array_equal(a.n_steps, b.n_steps)
+
+
+@pytest.mark.parametrize("boundary, d", [(Free(), 50.0), (Periodic(), 50.0), (Free(), 8.0)])
+def test_blocks_major_kernel_equals_vmapped_path(boundary, d, rng):
+    # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device).
+    field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d)
+    assert _batched_kernel.applies(stepping, 32, 1)
+    n_before = len(_integrate.WINDOW_RERUNS)
+    fast = advance(field, stepping, carry, frame, 600, True, 1)
+    assert len(_integrate.WINDOW_RERUNS) == n_before, "no chunk should have needed a rerun"
+    assert fast.window_ok is not None and np.all(np.asarray(fast.window_ok) == 1)
+    plain = _advance_vmapped(field, stepping, carry, frame, 600, True, 1)
+    assert plain.window_ok is None
+    # Same arithmetic; only fused multiply-adds may differ (last bits), over 600 steps.
+    _assert_outputs_close(fast, plain, atol=1e-12)
+    moved = np.abs(np.asarray(plain.carry.u) - np.asarray(carry.u)).max()
+    assert moved > 0.05, "the chains should have moved (a test of a resting state proves little)"
+
+
+def test_chunk_whose_block_leaves_the_window_is_rerun(rng, monkeypatch):
+    field, stepping, carry, frame = _chunk_inputs(rng, 16, 10, Free())
+    # A stage margin of 10 sites puts every block "outside" its window: every chain must be
+    # rerun on the vmapped path, whose result is then returned unchanged.
+    monkeypatch.setattr(_batched_kernel, "STAGE_MARGIN", 10.0)
+    n_before = len(_integrate.WINDOW_RERUNS)
+    out = advance(field, stepping, carry, frame, 200, True, 1)
+    assert _integrate.WINDOW_RERUNS[n_before:] == [16]
+    plain = _advance_vmapped(field, stepping, carry, frame, 200, True, 1)
+    _assert_outputs_close(out, plain, atol=0)
+
+
+def test_narrow_batches_and_adaptive_steps_use_the_vmapped_path():
+    stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
+    assert not _batched_kernel.applies(stepping, 15, 1)
+    assert not _batched_kernel.applies(stepping, 32, 4)
+    adaptive = Stepping(diffrax.Tsit5(), diffrax.PIDController(rtol=1e-6, atol=1e-8),
+                        jnp.asarray(0.01), 1, 10)
+    assert not _batched_kernel.applies(adaptive, 64, 1)
+    implicit = Stepping(diffrax.Euler(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
+    assert not _batched_kernel.applies(implicit, 64, 1)
