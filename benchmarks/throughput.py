@@ -1,7 +1,8 @@
 """Throughput of jaxslip against a plain compiled loop, in the same run.
 
 Block-steps per second (N = 50, float64, RK4, the paper's dt) for batches of 1, 16, 64 and 256
-realizations, end to end (`jaxslip.simulate`: integration, streaming event detection, results),
+realizations, end to end (`jaxslip.simulate`: integration, streaming event detection, results)
+and for the integration alone (one chunk of `jaxslip._integrate.advance`, no event detection),
 beside the numba reference loop of `reference_loop.py` on one core and on both cores, and the wall
 time and peak resident memory of a paper-scale run (5e5 burn-in + 1e7 collected steps).
 
@@ -53,6 +54,35 @@ def jaxslip_rate(batch: int, steps: int, repeats: int) -> float:
     def go():
         run = jaxslip.simulate(steps=steps, burn_steps=0, realizations=batch, seed=batch)
         assert run.status == "ok"
+
+    return batch * N * steps / _median_time(go, repeats)
+
+
+def integration_rate(batch: int, steps: int, repeats: int) -> float:
+    """Block-steps/s of the integration alone: `jaxslip._integrate.advance` on one chunk of
+    `steps` steps recording the displacements (what `simulate` asks of it), no event detection."""
+    import diffrax
+    import jax
+    import jax.numpy as jnp
+
+    import jaxslip
+    from jaxslip._integrate import Carry, Stepping, advance
+    from jaxslip._vector_field import ChainField, Frame
+
+    devices = min(jax.local_device_count(), batch)
+    params = jax.tree.map(lambda a: jnp.full((batch,), a), jaxslip.Params.standard())
+    rng = np.random.default_rng(batch)
+    sites = N + 16 + int(np.ceil(0.0002 * steps))
+    frame = Frame(params=params, depths=jnp.asarray(rng.random((batch, sites))),
+                  base=jnp.asarray(np.tile(np.arange(1, N + 1), (batch, 1)) + 4, jnp.int32),
+                  frac=jnp.zeros(batch))
+    carry = Carry(jnp.zeros((batch, N)), jnp.full((batch, N), -0.015))
+    stepping = Stepping(jaxslip.RK4(), diffrax.ConstantStepSize(),
+                        jnp.asarray(0.0002 / 0.015), 1, 10**6)
+    field = ChainField(jaxslip.Free(), 1)
+
+    def go():
+        jax.block_until_ready(advance(field, stepping, carry, frame, steps, "dx", devices))
 
     return batch * N * steps / _median_time(go, repeats)
 
@@ -120,13 +150,17 @@ def main(argv=None) -> int:
     for batch in (1, 16, 64, 256):
         steps = max(2000, budget // (batch * N))
         jax_rate = jaxslip_rate(batch, steps, repeats)
+        chunk = min(steps, 50_000 if batch == 1 else max(1024, 2**25 // (batch * N * 8)))
+        integration = integration_rate(batch, chunk, repeats)
         ref = reference_rates(batch, steps, repeats)
-        rows.append({"batch": batch, "steps": steps, "jaxslip": jax_rate, **{
-            f"reference {k}": v for k, v in ref.items()}})
+        rows.append({"batch": batch, "steps": steps, "jaxslip": jax_rate,
+                     "jaxslip integration only": integration, **{
+                         f"reference {k}": v for k, v in ref.items()}})
         ref_text = "  ".join(f"reference {k}: {v / 1e6:6.2f} M" for k, v in ref.items())
         best = max(ref.values())
         print(f"batch {batch:4d} ({steps} steps): jaxslip {jax_rate / 1e6:6.2f} M block-steps/s"
-              f"   {ref_text}   ratio to best reference {jax_rate / best:.2f}", flush=True)
+              f" (integration alone {integration / 1e6:6.2f} M)   {ref_text}   "
+              f"ratio to best reference {jax_rate / best:.2f}", flush=True)
     single = rows[0]
     verdicts = [("one realization >= reference on one core",
                  single["jaxslip"] >= single["reference 1 core"])]

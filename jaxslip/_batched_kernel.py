@@ -64,7 +64,7 @@ def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
 def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, collect: bool,
             rows: int):
     """One device's share: leading-batch arrays in and out, blocks-major inside."""
-    from ._integrate import Carry, ChunkOutput, displacements
+    from ._integrate import Carry, ChunkOutput, _record
 
     dtype = carry.u.dtype
     h = jnp.asarray(stepping.dt, dtype)
@@ -80,31 +80,30 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
         y = tableau_step(tableau, field, s.astype(dtype) * h, y, tframe, h)
         return y, jnp.minimum(qlo, y[0]), jnp.maximum(qhi, y[0])
 
+    drive = frame.params.v * h * m
+
     def sample(c, n):
         y, qlo, qhi, lo, hi = c
+        u_before = y[0]
         if m == 1:
             y, qlo, qhi = one_step(n, (y, qlo, qhi))
         else:
             y, qlo, qhi = jax.lax.fori_loop(0, m, lambda j, c2: one_step(n * m + j, c2),
                                             (y, qlo, qhi))
         lo, hi = jnp.minimum(lo, y[0]), jnp.maximum(hi, y[0])
-        return (y, qlo, qhi, lo, hi), (y[0] if collect else None)
+        return (y, qlo, qhi, lo, hi), _record(collect, u_before, y[0], drive)
 
     u0 = carry.u.T
     y0 = jnp.stack([u0, carry.w.T])
     init = (y0, u0, u0, u0, u0)
-    (y, qlo, qhi, lo, hi), us = jax.lax.scan(sample, init, jnp.arange(n_samples))
+    (y, qlo, qhi, lo, hi), (us, dx) = jax.lax.scan(sample, init, jnp.arange(n_samples))
     # Did every block stay inside its window, stages included?
     travel = frame.params.v * (n_samples * m) * h
     low = jnp.floor(qlo + frame.frac - STAGE_MARGIN).astype(window.offset.dtype)
     high = jnp.floor(qhi + frame.frac + travel + STAGE_MARGIN).astype(window.offset.dtype)
     inside = (low - (wells - 1) - window.offset >= 0) & (high + wells - window.offset <= rows - 1)
-    if collect:
-        dx = jnp.transpose(displacements(u0, us, frame.params.v * h * m), (2, 0, 1))
-        samples = jnp.transpose(us, (2, 0, 1))
-    else:
-        samples = dx = None
-    return ChunkOutput(Carry(y[0].T, y[1].T), samples, dx, lo.T, hi.T,
+    leading = (lambda a: None if a is None else jnp.transpose(a, (2, 0, 1)))  # noqa: E731
+    return ChunkOutput(Carry(y[0].T, y[1].T), leading(us), leading(dx), lo.T, hi.T,
                        jnp.ones(carry.u.shape[0], jnp.int32),
                        jnp.full(carry.u.shape[0], n_samples * m, jnp.int32),
                        jnp.all(inside, axis=0).astype(jnp.int32))

@@ -36,7 +36,7 @@ class ChunkOutput(eqx.Module):
     u_samples: Float[Array, "*batch samples blocks"] | None
     # Displacement of every block over every sampling interval, x(t_n) - x(t_{n-1}) (the event
     # detector's input), computed here rather than by NumPy on the host (measured 0.2 s per
-    # 4e7 lattice points on the host, which had become the bottleneck of wide batches).
+    # 4e7 lattice points on the host, the bottleneck of wide batches). Float64.
     dx_samples: Float[Array, "*batch samples blocks"] | None
     u_min: Float[Array, "*batch blocks"]
     u_max: Float[Array, "*batch blocks"]
@@ -77,8 +77,11 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
         y1, _, _, state1, result = solver.step(term, tau, tau + h, y, frame, state, False)
         return y1, state1, ok & (result == diffrax.RESULTS.successful)
 
+    drive = frame.params.v * h * m
+
     def sample(c, n):
         y, state, ok, lo, hi = c
+        u_before = y[0]
         if m == 1:
             y, state, ok = one_step(n, y, state, ok)
         else:
@@ -87,21 +90,27 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
             y, state, ok = jax.lax.fori_loop(0, m, inner, (y, state, ok))
         lo = jnp.minimum(lo, y[0])
         hi = jnp.maximum(hi, y[0])
-        return (y, state, ok, lo, hi), (y[0] if collect else None)
+        return (y, state, ok, lo, hi), _record(collect, u_before, y[0], drive)
 
     init = (y0, state0, ok0, carry.u, carry.u)
-    (y, _, ok, lo, hi), us = jax.lax.scan(sample, init, jnp.arange(n_samples))
-    dx = displacements(carry.u, us, frame.params.v * h * m) if collect else None
+    (y, _, ok, lo, hi), (us, dx) = jax.lax.scan(sample, init, jnp.arange(n_samples))
     return ChunkOutput(Carry(y[0], y[1]), us, dx, lo, hi, ok.astype(jnp.int32),
                        jnp.asarray(n_samples * m, jnp.int32))
 
 
-def displacements(u0, us, drive):
-    """`x(t_n) - x(t_{n-1})` from co-moving samples `us` (samples leading), the state `u0` before
-    them and the driver's travel per sampling interval `drive` (broadcast over trailing axes)."""
-    # In float64 whatever the run's precision, as the event detector always worked.
-    u = jnp.concatenate([u0[None], us]).astype(jnp.float64)
-    return jnp.diff(u, axis=0) + jnp.asarray(drive, jnp.float64)
+def displacement(u_before, u_after, drive):
+    """`x(t_n) - x(t_{n-1})` of every block from two co-moving samples and the driver's travel
+    per sampling interval, in float64 whatever the run's precision (the event detector's input)."""
+    return (u_after.astype(jnp.float64) - u_before.astype(jnp.float64)) + jnp.asarray(
+        drive, jnp.float64)
+
+
+def _record(collect, u_before, u_after, drive):
+    """What one sampling interval contributes to the chunk's output (see `advance`)."""
+    if not collect:
+        return None, None
+    dx = displacement(u_before, u_after, drive)
+    return (u_after if collect is True else None), dx
 
 
 def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
@@ -119,8 +128,9 @@ def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
     ok = sol.result == diffrax.RESULTS.successful
     lo = jnp.minimum(carry.u, jnp.min(us, axis=0))
     hi = jnp.maximum(carry.u, jnp.max(us, axis=0))
-    dx = displacements(carry.u, us, frame.params.v * interval) if collect else None
-    return ChunkOutput(Carry(us[-1], ws[-1]), us if collect else None, dx, lo, hi,
+    u_before = jnp.concatenate([carry.u[None], us[:-1]])
+    _, dx = _record(collect, u_before, us, frame.params.v * interval)
+    return ChunkOutput(Carry(us[-1], ws[-1]), us if collect is True else None, dx, lo, hi,
                        ok.astype(jnp.int32), sol.stats["num_steps"].astype(jnp.int32))
 
 
@@ -140,7 +150,9 @@ def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
     """Integrate a batch (leading axis of `carry` and `frame`) over one chunk.
 
     `n_samples`, `collect` and `n_devices` are static (Python ints/bools). The batch size must be
-    a multiple of `n_devices`.
+    a multiple of `n_devices`. `collect`: False (only the final state and extremes), `"dx"`
+    (also the displacement of every block over every sampling interval, `dx_samples`) or True
+    (also the co-moving positions `u_samples`).
 
     A wide batch stepped by an explicit tableau at a constant step runs on the blocks-major kernel
     (`_batched_kernel.py`, the same arithmetic, vectorized over chains); a chunk in which a block

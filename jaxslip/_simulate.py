@@ -274,7 +274,12 @@ def _chunk_samples(plan: Plan, n_padded: int) -> int:
     if plan.integrator.chunk_samples is not None:
         return plan.integrator.chunk_samples
     per_sample = n_padded * plan.chain.n_blocks * 8
-    return int(np.clip(_CHUNK_BYTES // per_sample, 256, 50_000))
+    # Wide batches get at least 1024 samples per chunk (up to 8x the nominal memory): the event
+    # detector's cost per chunk and member is ~0.6 ms plus ~10 ns per lattice point, so short
+    # chunks of many members spend most of their time in that fixed part (measured at batch 256:
+    # 327 samples per chunk 16.9 M block-steps/s end to end, 1310 samples 20.1 M).
+    floor = min(1024, 8 * _CHUNK_BYTES // per_sample)
+    return int(np.clip(_CHUNK_BYTES // per_sample, max(floor, 16), 50_000))
 
 
 def _frame(plan, params, depths, step0: int, dtype) -> Frame:
@@ -345,7 +350,8 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         # asynchronous dispatch would not overlap them).
         collect, first, count = chunk
         frame = _frame(plan, params, depths, first * m, dtype)
-        out = advance(field, stepping, carry, frame, count, collect, n_devices)
+        record = (True if save_positions else "dx") if collect else False
+        out = advance(field, stepping, carry, frame, count, record, n_devices)
         return jax.tree.map(np.asarray, out), out.carry
 
     def describe(member: int) -> str:
@@ -412,7 +418,6 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                        f"steps {step0} and {step1}; use a longer potential (more sites)")
             break
         if collect:
-            us = np.asarray(out.u_samples, float)
             dx = np.asarray(out.dx_samples, float)
             first_collected = first - burn_samples
             for b in range(plan.batch):
@@ -423,8 +428,9 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                 if not positions:
                     positions.append(u_last[0] + blocks + v[0] * step0 * plan.dt)
                 t = (step0 + m * np.arange(1, count + 1)) * plan.dt
-                positions.append(us[0] + blocks[None, :] + v[0] * t[:, None])
-            u_last = us[:, -1, :]
+                positions.append(np.asarray(out.u_samples[0], float) + blocks[None, :]
+                                 + v[0] * t[:, None])
+            u_last = u_end
         else:
             u_last = u_end
         bar.update(step1 - step0, events=sum(map(len, (e for f in found for e in f))))
