@@ -16,12 +16,16 @@ site to spare for the Runge-Kutta stages between steps); `advance` reruns a chun
 check on the vmapped path, so the window only ever changes the speed.
 
 Used only where it pays (measured, `benchmarks/README.md`): a constant step of an explicit tableau
-(`tableau_step`) and at least `MIN_CHAINS_PER_DEVICE` chains per device (with fewer, the inner loop
-is too short to vectorize and the vmapped layout is faster).
+(`tableau_step`) and at least `MIN_CHAINS_PER_DEVICE` chains per device (with a few, the inner loop
+is too short to vectorize and the vmapped layout is faster), or exactly one chain per device. A
+single chain has no row of chains to vectorize over, so its Laplacian is taken as a product with
+its (N, N) matrix (a separate small kernel), which leaves the rest of the stage free of shifted
+slices and gathers and lets it vectorize over blocks.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import equinox as eqx
@@ -35,7 +39,9 @@ from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
 from ._vector_field import ChainField, Frame
 
 MIN_CHAINS_PER_DEVICE = 16
-MAX_WINDOW_ROWS = 16
+MAX_BLOCKS_MATRIX = 128  # one chain per device: Laplacian by an (N, N) product up to this N
+ROW_BUCKETS = (8, 12, 16)  # window sizes compiled (rounded up to one: a new dt rarely recompiles)
+SINGLE_CHAIN_CHUNK = 8192  # samples per chunk of one chain (drive 1.6 sites at the default dt)
 BELOW = 1  # sites kept below each block's start (it may swing back a little)
 ABOVE = 3  # sites kept above it, beyond the driver's travel (a slip jumps ahead)
 STAGE_MARGIN = 0.5  # sites: Runge-Kutta stages between two steps stay this close to them
@@ -46,10 +52,16 @@ def window_rows(wells_per_side: int, drive: float) -> int:
     return BELOW + 2 * wells_per_side + ABOVE + math.ceil(drive)
 
 
-def applies(stepping, n_chains: int, n_devices: int) -> bool:
+def applies(stepping, n_chains: int, n_devices: int, n_blocks: int) -> bool:
     """Whether the blocks-major kernel is used for this chunk (see the module docstring)."""
+    per_device = n_chains // n_devices
+    wide = per_device >= MIN_CHAINS_PER_DEVICE
+    single = per_device == 1 and n_blocks <= MAX_BLOCKS_MATRIX
     return (has_tableau_fast_path(stepping.solver) and uses_constant_step(stepping.controller)
-            and n_chains // n_devices >= MIN_CHAINS_PER_DEVICE)
+            and (wide or single))
+
+
+
 
 
 def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
@@ -71,13 +83,19 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     m = stepping.sample_every
     wells = field.wells_per_side
     window = _window(frame, carry.u, rows, wells)
+    if carry.u.shape[0] == 1:  # one chain: no row of chains to vectorize over; see ChainField
+        field = dataclasses.replace(field, matrix_laplacian=True)
     tframe = Frame(params=frame.params, depths=frame.depths, base=frame.base.T,
                    frac=frame.frac, window=window)
     tableau = stepping.solver.tableau
 
     def one_step(s, c):
+        # Extremes over every step for the window check (with one step per sample they are the
+        # sampled extremes, tracked below).
         y, qlo, qhi = c
         y = tableau_step(tableau, field, s.astype(dtype) * h, y, tframe, h)
+        if m == 1:
+            return y, qlo, qhi
         return y, jnp.minimum(qlo, y[0]), jnp.maximum(qhi, y[0])
 
     drive = frame.params.v * h * m
@@ -97,6 +115,8 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     y0 = jnp.stack([u0, carry.w.T])
     init = (y0, u0, u0, u0, u0)
     (y, qlo, qhi, lo, hi), (us, dx) = jax.lax.scan(sample, init, jnp.arange(n_samples))
+    if m == 1:
+        qlo, qhi = lo, hi
     # Did every block stay inside its window, stages included?
     travel = frame.params.v * (n_samples * m) * h
     low = jnp.floor(qlo + frame.frac - STAGE_MARGIN).astype(window.offset.dtype)
@@ -131,4 +151,4 @@ def rows_for(field: ChainField, stepping, frame: Frame, n_samples: int) -> int |
     v_max = float(np.max(np.abs(np.asarray(frame.params.v))))
     drive = v_max * float(np.asarray(stepping.dt)) * n_samples * stepping.sample_every
     rows = window_rows(field.wells_per_side, drive)
-    return rows if rows <= MAX_WINDOW_ROWS else None
+    return next((bucket for bucket in ROW_BUCKETS if bucket >= rows), None)

@@ -6,7 +6,9 @@ import abc
 from typing import ClassVar
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 
@@ -23,6 +25,11 @@ class AbstractBoundary(eqx.Module):
     def laplacian(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "blocks *batch"]:
         """`u_{i+1} - 2 u_i + u_{i-1}` with this boundary's end rule, along the leading axis (any
         trailing axes are chains of a blocks-major batch, see `_batched_kernel.py`)."""
+
+    def laplacian_matrix(self, n_blocks: int) -> np.ndarray:
+        """The (N, N) matrix of `laplacian` (`laplacian(u) == matrix @ u`)."""
+        with jax.ensure_compile_time_eval():  # a constant, also when called under a trace
+            return np.asarray(self.laplacian(jnp.eye(n_blocks)))
 
 
 class Free(AbstractBoundary):

@@ -161,7 +161,8 @@ def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
     """
     leaves = jax.tree.leaves((carry, frame, stepping.dt))
     concrete = not any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
-    if concrete and _batched_kernel.applies(stepping, carry.u.shape[0], n_devices):
+    if concrete and _batched_kernel.applies(stepping, carry.u.shape[0], n_devices,
+                                            carry.u.shape[1]):
         rows = _batched_kernel.rows_for(field, stepping, frame, n_samples)
         if rows is not None:
             out = _batched_kernel.advance_blocks_major(field, stepping, carry, frame, n_samples,

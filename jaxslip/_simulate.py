@@ -22,6 +22,7 @@ from ._chain import Chain
 from ._checkpoint import Checkpoint, LoopState
 from ._events import EventDetector, Events
 from ._initial import Given, Uniform
+from . import _batched_kernel
 from ._integrate import Carry, Stepping, advance
 from ._options import EventOptions, Integrator
 from ._params import Params
@@ -279,7 +280,17 @@ def _chunk_samples(plan: Plan, n_padded: int) -> int:
     # chunks of many members spend most of their time in that fixed part (measured at batch 256:
     # 327 samples per chunk 16.9 M block-steps/s end to end, 1310 samples 20.1 M).
     floor = min(1024, 8 * _CHUNK_BYTES // per_sample)
-    return int(np.clip(_CHUNK_BYTES // per_sample, max(floor, 16), 50_000))
+    samples = int(np.clip(_CHUNK_BYTES // per_sample, max(floor, 16), 50_000))
+    integ = plan.integrator
+    stepping = Stepping(integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every,
+                        integ.max_steps)
+    n_devices = min(jax.local_device_count(), plan.batch)
+    if (n_padded // n_devices == 1
+            and _batched_kernel.applies(stepping, n_padded, n_devices, plan.chain.n_blocks)):
+        # Short enough for a small depth window (50,000 samples would span 10 sites of drive);
+        # independent of dt, so that a run at a new dt reuses the compiled chunk.
+        samples = min(samples, _batched_kernel.SINGLE_CHAIN_CHUNK)
+    return samples
 
 
 def _frame(plan, params, depths, step0: int, dtype) -> Frame:

@@ -44,6 +44,10 @@ class ChainField(eqx.Module):
 
     boundary: AbstractBoundary
     wells_per_side: int = eqx.field(static=True)
+    # The Laplacian as a product with its (N, N) matrix instead of shifted slices: a separate
+    # matrix-vector kernel, which lets XLA vectorize the rest of a single chain's stage (used by
+    # the blocks-major kernel for one chain per device, `_batched_kernel.py`).
+    matrix_laplacian: bool = eqx.field(static=True, default=False)
 
     def acceleration(self, tau, u, w, frame: Frame):
         p = frame.params
@@ -52,7 +56,12 @@ class ChainField(eqx.Module):
             force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side)
         else:
             force = window_force(q, frame.window, p.k, p.d, self.wells_per_side)
-        return p.s1 * self.boundary.laplacian(u) - p.s2 * u + force - p.gamma * (w + p.v)
+        if self.matrix_laplacian:
+            matrix = jnp.asarray(self.boundary.laplacian_matrix(u.shape[0]), u.dtype)
+            coupling = matrix @ u
+        else:
+            coupling = self.boundary.laplacian(u)
+        return p.s1 * coupling - p.s2 * u + force - p.gamma * (w + p.v)
 
     def __call__(self, tau, y: Float[Array, "2 blocks *batch"], frame: Frame):
         # One stacked (2, N) state rather than a (u, w) tuple: XLA fuses the RK stages of a

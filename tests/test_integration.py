@@ -231,12 +231,20 @@ def test_wide_batch_on_blocks_major_kernel_equals_loop():
 # ------------------------------------------------------------------------------ no retracing
 
 
-def test_second_call_does_not_retrace(monkeypatch):
-    # `advance` traces `_advance_one` once per compilation. N = 7 is used by no other test, so
-    # the first call must trace; a second call with new data (seed, dt: the step is an array
-    # leaf) must not; a new chunk length (static) must, which shows the counter sees a retrace.
-    limited = eqx.debug.assert_max_traces(jaxslip._integrate._advance_one, max_traces=1)
-    monkeypatch.setattr(jaxslip._integrate, "_advance_one", limited)
+@pytest.mark.parametrize("kernel", ["blocks-major", "vmapped"])
+def test_second_call_does_not_retrace(monkeypatch, kernel):
+    # `advance` traces its kernel once per compilation (a single chain runs on the blocks-major
+    # kernel; an adaptive-ready solver path, forced here by ruling the kernel out, on the vmapped
+    # one). N = 7 is used by no other test, so the first call must trace; a second call with new
+    # data (seed, dt: the step is an array leaf) must not; a new chunk length (static) must,
+    # which shows the counter sees a retrace.
+    if kernel == "vmapped":
+        monkeypatch.setattr(jaxslip._batched_kernel, "applies", lambda *args: False)
+        module, name = jaxslip._integrate, "_advance_one"
+    else:
+        module, name = jaxslip._batched_kernel, "_kernel"
+    limited = eqx.debug.assert_max_traces(getattr(module, name), max_traces=1)
+    monkeypatch.setattr(module, name, limited)
     chain = jaxslip.Chain(7, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
     compiles = []
 

@@ -78,7 +78,7 @@ def _assert_outputs_close(a, b, atol):
 def test_blocks_major_kernel_equals_vmapped_path(boundary, d, rng):
     # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device).
     field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d)
-    assert _batched_kernel.applies(stepping, 32, 1)
+    assert _batched_kernel.applies(stepping, 32, 1, 12)
     n_before = len(_integrate.WINDOW_RERUNS)
     fast = advance(field, stepping, carry, frame, 600, True, 1)
     assert len(_integrate.WINDOW_RERUNS) == n_before, "no chunk should have needed a rerun"
@@ -89,6 +89,21 @@ def test_blocks_major_kernel_equals_vmapped_path(boundary, d, rng):
     _assert_outputs_close(fast, plain, atol=1e-12)
     moved = np.abs(np.asarray(plain.carry.u) - np.asarray(carry.u)).max()
     assert moved > 0.05, "the chains should have moved (a test of a resting state proves little)"
+
+
+@pytest.mark.parametrize("boundary", [Free(), Periodic()])
+def test_single_chain_kernel_equals_vmapped_path(boundary, rng):
+    # One chain on one device: blocks-major with the Laplacian as a matrix product.
+    field, stepping, carry, frame = _chunk_inputs(rng, 1, 20, boundary)
+    assert _batched_kernel.applies(stepping, 1, 1, 20)
+    np.testing.assert_array_equal(boundary.laplacian_matrix(20) @ np.arange(20.0) ** 2,
+                                  boundary.laplacian(jnp.arange(20.0) ** 2))
+    n_before = len(_integrate.WINDOW_RERUNS)
+    fast = advance(field, stepping, carry, frame, 2000, True, 1)
+    assert len(_integrate.WINDOW_RERUNS) == n_before
+    assert fast.window_ok is not None
+    plain = _advance_vmapped(field, stepping, carry, frame, 2000, True, 1)
+    _assert_outputs_close(fast, plain, atol=1e-12)
 
 
 def test_chunk_whose_block_leaves_the_window_is_rerun(rng, monkeypatch):
@@ -105,10 +120,12 @@ def test_chunk_whose_block_leaves_the_window_is_rerun(rng, monkeypatch):
 
 def test_narrow_batches_and_adaptive_steps_use_the_vmapped_path():
     stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
-    assert not _batched_kernel.applies(stepping, 15, 1)
-    assert not _batched_kernel.applies(stepping, 32, 4)
+    assert not _batched_kernel.applies(stepping, 15, 1, 50)
+    assert not _batched_kernel.applies(stepping, 32, 4, 50)
+    assert _batched_kernel.applies(stepping, 1, 1, 50)  # one chain: matrix Laplacian
+    assert not _batched_kernel.applies(stepping, 1, 1, 129)
     adaptive = Stepping(diffrax.Tsit5(), diffrax.PIDController(rtol=1e-6, atol=1e-8),
                         jnp.asarray(0.01), 1, 10)
-    assert not _batched_kernel.applies(adaptive, 64, 1)
+    assert not _batched_kernel.applies(adaptive, 64, 1, 50)
     implicit = Stepping(diffrax.Euler(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
-    assert not _batched_kernel.applies(implicit, 64, 1)
+    assert not _batched_kernel.applies(implicit, 64, 1, 50)
