@@ -150,7 +150,8 @@ def main(argv=None) -> int:
     for batch in (1, 16, 64, 256):
         steps = max(2000, budget // (batch * N))
         jax_rate = jaxslip_rate(batch, steps, repeats)
-        chunk = min(steps, 50_000 if batch == 1 else max(1024, 2**25 // (batch * N * 8)))
+        # The chunk length `simulate` uses (jaxslip._simulate._chunk_samples).
+        chunk = min(steps, 8192 if batch == 1 else max(1024, 2**25 // (batch * N * 8)))
         integration = integration_rate(batch, chunk, repeats)
         ref = reference_rates(batch, steps, repeats)
         rows.append({"batch": batch, "steps": steps, "jaxslip": jax_rate,
@@ -161,13 +162,19 @@ def main(argv=None) -> int:
         print(f"batch {batch:4d} ({steps} steps): jaxslip {jax_rate / 1e6:6.2f} M block-steps/s"
               f" (integration alone {integration / 1e6:6.2f} M)   {ref_text}   "
               f"ratio to best reference {jax_rate / best:.2f}", flush=True)
+    # The reference integrates and nothing else; jaxslip end to end also records every
+    # displacement and detects the events. Both readings are judged.
     single = rows[0]
-    verdicts = [("one realization >= reference on one core",
-                 single["jaxslip"] >= single["reference 1 core"])]
-    for row in rows:
-        if row["batch"] >= 64:
-            verdicts.append((f"batch {row['batch']} >= 1.5x reference on 2 cores",
-                             row["jaxslip"] >= 1.5 * row["reference 2 cores"]))
+    verdicts = []
+    for what, key in (("end to end", "jaxslip"), ("integration alone", "jaxslip integration only")):
+        verdicts.append((f"one realization >= reference on one core ({what}: "
+                         f"{single[key] / single['reference 1 core']:.2f}x)",
+                         single[key] >= single["reference 1 core"]))
+        for row in rows:
+            if row["batch"] >= 64:
+                ratio = row[key] / row["reference 2 cores"]
+                verdicts.append((f"batch {row['batch']} >= 1.5x reference on 2 cores ({what}: "
+                                 f"{ratio:.2f}x)", ratio >= 1.5))
     result = {"rows": rows}
     if not args.no_paper_scale:
         steps, burn = (1_000_000, 50_000) if args.quick else (10_000_000, 500_000)
