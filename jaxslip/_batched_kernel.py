@@ -69,7 +69,9 @@ def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
     start = jnp.floor(u0 + frame.frac[:, None]).astype(frame.base.dtype)
     offset = start - (m - 1) - BELOW  # (B, N): window row 0 is site base + offset
     sites = (frame.base + offset)[..., None] + jnp.arange(rows, dtype=frame.base.dtype)
-    depths = jax.vmap(lambda r, s: r.at[s].get(mode="clip"))(frame.depths, sites)  # (B, N, W)
+    # Sites outside the realization have no well (R = 0), as in `well_force`.
+    depths = jax.vmap(lambda r, s: r.at[s].get(mode="fill", fill_value=0.0,
+                                               wrap_negative_indices=False))(frame.depths, sites)
     return DepthWindow(depths=jnp.transpose(depths, (2, 1, 0)), offset=offset.T)
 
 

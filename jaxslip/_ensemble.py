@@ -30,7 +30,7 @@ from ._events import EventDetector, Events
 from ._integrate import Carry, Stepping, advance
 from ._options import EventOptions, Integrator
 from ._params import Params
-from ._potential import Potential, wells_per_side
+from ._potential import Potential, flung_below, wells_per_side
 from ._progress import Progress
 from ._simulate import Plan, SimulationError, _frame, _site_range, make_plan
 from ._solvers import predict_stable_dt, uses_constant_step
@@ -439,7 +439,7 @@ class Ensemble:
                                   f"{step0 + n_steps}")
         lo, hi = _site_range(plan, member_params, np.asarray(out.u_min, float),
                              np.asarray(out.u_max, float), step0, n_steps)
-        if ((lo < 0) | (hi > n_sites - 1))[:n].any():
+        if (flung_below(lo, plan.wells_per_side) | (hi > n_sites - 1))[:n].any():
             raise SimulationError(
                 f"a block reached site {int(hi.max())} outside the potential's sites "
                 f"0..{n_sites - 1}; prepare the ensemble with a larger horizon_cycles"

@@ -3,7 +3,9 @@ r"""The random potential (paper Eq. 4) and its truncation to the wells near each
 $$G(x) = -\frac{k}{2d} \sum_l R_l e^{-d (x - l)^2}, \qquad
   F(x) = -G'(x) = -k \sum_l R_l (x - l) e^{-d (x - l)^2}$$
 
-A realization is an array `R[l]` of depths for the integer sites l = 0 .. L-1.
+A realization is an array `R[l]` of depths for the integer sites l = 0 .. L-1; there are no wells
+outside that range (R = 0 there), which matters only for the first block at small d (several
+wells per side), whose lower wells can lie below site 0.
 
 **Truncation.** A block at `x` with `r = x - floor(x)` in [0, 1) feels the wells
 `l = floor(x) + j` for `j = -(m-1) .. m` (2m wells, m "wells per side"). Every neglected well is
@@ -84,9 +86,10 @@ def well_force(q: Float[Array, " blocks"], base: Int[Array, " blocks"],
     that XLA fuses the whole force (site lookup included) into the kernel of one Runge-Kutta
     stage: with `jnp.exp`, or with the wells stacked into one (2m, N) array and reduced, the stage
     split into several kernels and ran 1.5x slower at batch 64 (benchmarks/README.md).
-    Site indices are clamped to the realization (`mode="clip"`): a block that leaves it is
-    detected after the chunk from the recorded extremes and stops the run ("left_potential"), so a
-    clamped lookup never reaches a result.
+    Sites outside 0..L-1 carry no well (R = 0, as in the reference loop of `benchmarks/`): the
+    realization starts at site 0, so the first block's lower wells may fall below it when d is
+    small (several wells per side). A block that runs past the last site is detected after the chunk from the recorded
+    extremes and stops the run ("left_potential": the realization was too short).
     """
     floor_q = jnp.floor(q)
     r = q - floor_q
@@ -94,7 +97,8 @@ def well_force(q: Float[Array, " blocks"], base: Int[Array, " blocks"],
     total = jnp.zeros_like(q)
     for j in range(-(m - 1), m + 1):
         z = r - j
-        total = total + depths.at[site + j].get(mode="clip") * z * exp(-d * z * z)
+        depth = depths.at[site + j].get(mode="fill", fill_value=0.0, wrap_negative_indices=False)
+        total = total + depth * z * exp(-d * z * z)
     return -k * total
 
 
@@ -194,8 +198,15 @@ def sites_needed(n_blocks: int, total_drive: float, wells: int) -> int:
 
 
 def required_site_range(n_blocks: int, total_drive: float, wells: int) -> tuple[int, int]:
-    """Lowest and highest site index a run may touch if excursions stay below 4 sites."""
+    """Lowest and highest site index a run may touch if excursions stay below 4 sites (sites
+    below 0 have no wells and are allowed: only the highest one needs the realization)."""
     return 0, n_blocks + 1 + math.ceil(total_drive) + wells + 4
+
+
+def flung_below(lowest_site, wells: int):
+    """Whether a block went so far below site 0 (more than its wells' reach and 8 sites) that
+    only a numerical blow-up can explain it (a driven chain moves forward)."""
+    return lowest_site < -(wells + 8)
 
 
 def check_sites(depths: ArrayLike, n_blocks: int, total_drive: float, wells: int) -> None:

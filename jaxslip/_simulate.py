@@ -26,7 +26,7 @@ from . import _batched_kernel
 from ._integrate import Carry, Stepping, advance
 from ._options import EventOptions, Integrator
 from ._params import Params
-from ._potential import Potential, check_sites, sites_needed, wells_per_side
+from ._potential import Potential, check_sites, flung_below, sites_needed, wells_per_side
 from ._progress import Progress
 from ._registry import solver_name
 from ._solvers import predict_stable_dt, uses_constant_step
@@ -398,7 +398,7 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         finite = (np.isfinite(u_end).all(axis=1) & np.isfinite(w_end).all(axis=1)
                   & np.isfinite(u_min).all(axis=1) & np.isfinite(u_max).all(axis=1))
         lo, hi = _site_range(plan, params, u_min, u_max, step0, step1 - step0)
-        outside = (lo < 0) | (hi > n_sites - 1)
+        outside = flung_below(lo, plan.wells_per_side) | (hi > n_sites - 1)
         blown = [classify_blow_up(bool(f), bool(o), plan.dt, plan.stable_dt)
                  for f, o in zip(finite[: plan.batch], outside[: plan.batch])]
         if any(blown):

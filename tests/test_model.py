@@ -299,3 +299,29 @@ def test_truncated_force_within_bound(d, rng):
         shifted = -k * np.sum(depths[sites] * z * np.exp(-d * z * z), axis=1)
         assert np.max(np.abs(shifted - exact)) > 10 * jaxslip.truncation_bound(
             k, d, max_depth, needed)
+
+
+def test_no_wells_outside_the_realization(rng):
+    # At d = 5 a block feels several wells per side, so blocks near site 0 (and near the last
+    # site) reach beyond the realization: those sites carry no well, as in the reference loop,
+    # so the truncated force must equal the full sum over the sites 0..L-1 that exist.
+    k, d, n_sites = 250.0, 5.0, 30
+    depths = rng.random(n_sites)
+    m = jaxslip.wells_per_side(k, d, float(depths.max()))
+    assert m >= 3
+    base = np.concatenate([np.zeros(100, int), np.full(100, n_sites - 2)])
+    q = rng.uniform(-0.5, 1.5, size=200)
+    exact = brute_force(base + q, depths, k, d)
+    force = np.asarray(well_force(jnp.asarray(q), jnp.asarray(base), jnp.asarray(depths), k, d, m))
+    np.testing.assert_allclose(force, exact, rtol=0, atol=1e-12 + 1e-13 * k)
+
+
+@pytest.mark.parametrize("d", [8.0, 12.0])
+def test_small_d_runs_from_site_zero(d):
+    # Several wells per side: the first block's lower wells lie below site 0 from the start (a
+    # run used to stop there with "left_potential"); now it runs, and its events are real.
+    run = jaxslip.simulate(jaxslip.Params(d=d), chain=jaxslip.Chain(20), steps=6000,
+                           burn_steps=2000, seed=3)
+    assert run.plan.wells_per_side >= 2
+    assert run.status == "ok" and len(run.events) > 0
+    assert np.all(np.isfinite(run.final_positions))
