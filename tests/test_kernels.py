@@ -47,7 +47,7 @@ def test_fast_exp_derivative_is_exp(rng):
     np.testing.assert_array_equal(tangent, fast_exp(x))
 
 
-def _chunk_inputs(rng, batch, n_blocks, boundary, d=50.0):
+def _chunk_inputs(rng, batch, n_blocks, boundary, d=50.0, sample_every=1):
     params = jaxslip.Params.standard()
     params = jaxslip.Params(s1=params.s1, s2=params.s2, k=params.k, d=d, v=params.v,
                             gamma=params.gamma)
@@ -60,8 +60,8 @@ def _chunk_inputs(rng, batch, n_blocks, boundary, d=50.0):
     carry = Carry(jnp.asarray(rng.normal(0.0, 0.1, (batch, n_blocks))),
                   jnp.asarray(rng.normal(0.0, 0.05, (batch, n_blocks))))
     field = ChainField(boundary, m)
-    stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.0002 / 0.015), 1,
-                        10**6)
+    stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.0002 / 0.015),
+                        sample_every, 10**6)
     return field, stepping, carry, frame
 
 
@@ -74,16 +74,17 @@ def _assert_outputs_close(a, b, atol):
     np.testing.assert_array_equal(a.n_steps, b.n_steps)
 
 
-@pytest.mark.parametrize("boundary, d", [(Free(), 50.0), (Periodic(), 50.0), (Free(), 8.0)])
-def test_blocks_major_kernel_equals_vmapped_path(boundary, d, rng):
+@pytest.mark.parametrize("boundary, d, every", [(Free(), 50.0, 1), (Periodic(), 50.0, 1),
+                                                 (Free(), 8.0, 1), (Free(), 50.0, 3)])
+def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
     # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device).
-    field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d)
+    field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d, every)
     assert _batched_kernel.applies(stepping, 32, 1, 12)
     n_before = len(_integrate.WINDOW_RERUNS)
-    fast = advance(field, stepping, carry, frame, 600, True, 1)
+    fast = advance(field, stepping, carry, frame, 600 // every, True, 1)
     assert len(_integrate.WINDOW_RERUNS) == n_before, "no chunk should have needed a rerun"
     assert fast.window_ok is not None and np.all(np.asarray(fast.window_ok) == 1)
-    plain = _advance_vmapped(field, stepping, carry, frame, 600, True, 1)
+    plain = _advance_vmapped(field, stepping, carry, frame, 600 // every, True, 1)
     assert plain.window_ok is None
     # Same arithmetic; only fused multiply-adds may differ (last bits), over 600 steps.
     _assert_outputs_close(fast, plain, atol=1e-12)
