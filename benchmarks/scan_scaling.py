@@ -1,7 +1,7 @@
 """Scan throughput on 1 and 2 CPU devices: does sharding the points over both cores pay?
 
-The same 16-point (k, gamma) scan (N = 50, 2 realizations per point, 32 chains per task, the
-paper's dt) runs in two fresh subprocesses, one with `JAXSLIP_CPU_DEVICES=1` and one with `=2`
+The same (k, gamma) scan (default 8 x 8 points, N = 50, 2 realizations per point, the scan's
+default chains per task, the paper's dt) runs in two fresh subprocesses, one with `JAXSLIP_CPU_DEVICES=1` and one with `=2`
 (the device count is fixed when JAX starts, so it cannot change inside one process). Each
 subprocess compiles first (a warm-up scan of the same shapes), then times the scan `--repeats`
 times and reports the median in block-steps per second, end to end (integration, streaming event
@@ -16,7 +16,8 @@ adds work when the machine's other load keeps the second core from being used.
 The machine is shared with other work: the script prints the load average before and after each
 measurement; read the ratio with it.
 
-Usage: `python benchmarks/scan_scaling.py [--cycles 2.0] [--repeats 3] [--json FILE]`
+Usage: `python benchmarks/scan_scaling.py [--cycles 2.0] [--repeats 3] [--side 8]
+[--members-per-task 0] [--json FILE]`
 """
 
 from __future__ import annotations
@@ -37,11 +38,11 @@ import jaxslip
 from jaxslip._scan import scan
 from jaxslip._scan_options import ScanBatching, ScanStatistics
 
-cycles, repeats = float(sys.argv[1]), int(sys.argv[2])
-grid = {"k": [220.0, 260.0, 300.0, 340.0], "gamma": [2.5, 3.0, 3.5, 4.0]}
+cycles, repeats, side, per_task = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+grid = {"k": list(np.linspace(220.0, 340.0, side)), "gamma": list(np.linspace(2.5, 4.0, side))}
 kwargs = dict(chain=jaxslip.Chain(n_blocks=50), cycles=cycles, burn_cycles=0.25 * cycles,
               realizations=2, seed=0, statistics=ScanStatistics(n_bootstrap=0),
-              batching=ScanBatching(members_per_task=32))
+              batching=ScanBatching(members_per_task=per_task or None))
 scan(grid, **kwargs)  # compile
 times, cpu, loads = [], [], [os.getloadavg()[0]]
 for _ in range(repeats):
@@ -62,12 +63,14 @@ print(json.dumps({"devices": info["devices"], "median_s": wall, "times_s": times
 """
 
 
-def measure(devices: int, cycles: float, repeats: int, pin: int | None = None) -> dict:
+def measure(devices: int, cycles: float, repeats: int, pin: int | None = None, side: int = 4,
+            per_task: int = 32) -> dict:
     env = dict(os.environ, JAXSLIP_CPU_DEVICES=str(devices))
     env.pop("SCAN_SCALING_PIN", None)
     if pin is not None:
         env["SCAN_SCALING_PIN"] = str(pin)
-    out = subprocess.run([sys.executable, "-c", CHILD, str(cycles), str(repeats)], env=env,
+    out = subprocess.run([sys.executable, "-c", CHILD, str(cycles), str(repeats), str(side),
+                          str(per_task)], env=env,
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -77,6 +80,10 @@ def main() -> None:
     parser.add_argument("--cycles", type=float, default=2.0, help="cycles collected per point")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", default=None, help="also write the figures to this file")
+    parser.add_argument("--side", type=int, default=8,
+                        help="grid points per axis ((k, gamma) grid of side x side points)")
+    parser.add_argument("--members-per-task", type=int, default=0,
+                        help="chains per task (0: the scan's default, 64 per CPU device)")
     args = parser.parse_args()
     print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
@@ -85,7 +92,7 @@ def main() -> None:
     if not hasattr(os, "sched_setaffinity") or os.cpu_count() < 2:
         configurations.pop("1 core")
     for name, (devices, pin) in configurations.items():
-        r = measure(devices, args.cycles, args.repeats, pin)
+        r = measure(devices, args.cycles, args.repeats, pin, args.side, args.members_per_task)
         results[name] = r
         where = f"pinned to CPU {pin}" if pin is not None else f"{os.cpu_count()} cores"
         print(f"{name:9s} [{r['devices']}, {where}]: median {r['median_s']:.2f} s "

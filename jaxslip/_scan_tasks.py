@@ -116,7 +116,7 @@ def _group_key(settings: dict, integrator: Integrator) -> tuple:
 def _default_members() -> int:
     if jax.default_backend() != "cpu":
         return 8192
-    return 16 * jax.local_device_count()
+    return 64 * jax.local_device_count()
 
 
 def _default_memory() -> int:
