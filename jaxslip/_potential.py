@@ -76,11 +76,13 @@ def wells_per_side(k: float, d: float, max_depth: float = 1.0,
 
 
 def well_force(q: Float[Array, " blocks"], base: Int[Array, " blocks"],
-               depths: Float[Array, " sites"], k, d, m: int) -> Float[Array, " blocks"]:
+               depths: Float[Array, " sites"], k, d, m: int,
+               exp=exp) -> Float[Array, " blocks"]:
     """Force of the 2m wells nearest to each block.
 
     The block sits at `x = base + q` with integer `base` (exact) and O(1) float `q`, so the
-    distance to a well is computed from floats that never grow with the run length.
+    distance to a well is computed from floats that never grow with the run length. `exp`: the
+    exponential to use (default the arithmetic one of `_fastexp.py`).
 
     Written as a sum of 2m elementwise terms with the arithmetic exponential of `_fastexp.py`, so
     that XLA fuses the whole force (site lookup included) into the kernel of one Runge-Kutta
@@ -131,7 +133,7 @@ def _select_row(rows: Float[Array, "window ..."], index, n_rows: int):
 
 
 def window_force(q: Float[Array, "blocks *batch"], window: DepthWindow, k, d,
-                 m: int) -> Float[Array, "blocks *batch"]:
+                 m: int, exp=exp) -> Float[Array, "blocks *batch"]:
     """`well_force` with the depths taken from a `DepthWindow` (the same arithmetic, term by
     term, so both give the same force bit for bit)."""
     floor_q = jnp.floor(q)

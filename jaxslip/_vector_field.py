@@ -21,6 +21,7 @@ from jaxtyping import Array, Float, Int
 
 from ._boundary import AbstractBoundary
 from ._params import Params
+from ._fastexp import exp as fast_exp
 from ._potential import DepthWindow, well_force, window_force
 
 
@@ -48,14 +49,19 @@ class ChainField(eqx.Module):
     # matrix-vector kernel, which lets XLA vectorize the rest of a single chain's stage (used by
     # the blocks-major kernel for one chain per device, `_batched_kernel.py`).
     matrix_laplacian: bool = eqx.field(static=True, default=False)
+    # The arithmetic exponential of `_fastexp.py` (default) or `jnp.exp`. Forward-mode passes
+    # (`jax.jacfwd` in `_window.py`) ran 1.8x slower with the arithmetic one (measured by
+    # benchmarks/gradient_cost.py), so the pathwise tangent passes use `jnp.exp`.
+    arithmetic_exp: bool = eqx.field(static=True, default=True)
 
     def acceleration(self, tau, u, w, frame: Frame):
         p = frame.params
         q = u + frame.frac + p.v * tau
+        exp = fast_exp if self.arithmetic_exp else jnp.exp
         if frame.window is None:
-            force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side)
+            force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side, exp)
         else:
-            force = window_force(q, frame.window, p.k, p.d, self.wells_per_side)
+            force = window_force(q, frame.window, p.k, p.d, self.wells_per_side, exp)
         if self.matrix_laplacian:
             matrix = jnp.asarray(self.boundary.laplacian_matrix(u.shape[0]), u.dtype)
             coupling = matrix @ u

@@ -133,7 +133,10 @@ class WindowScan(eqx.Module):
     @classmethod
     def of(cls, plan: Plan, n_clusters: int, checkpoint_every: int | None = None) -> WindowScan:
         check_differentiable_plan(plan)
-        return cls(ChainField(plan.chain.boundary, plan.wells_per_side),
+        # jnp.exp in the AD passes: jax.jacfwd through the arithmetic exponential ran 1.8x
+        # slower (benchmarks/gradient_cost.py); values differ from the primal pass's by a few
+        # ulp, like any two compilations (labels come from the primal pass).
+        return cls(ChainField(plan.chain.boundary, plan.wells_per_side, arithmetic_exp=False),
                    plan.integrator.solver.tableau, plan.dt, plan.integrator.sample_every,
                    n_clusters, checkpoint_every)
 
