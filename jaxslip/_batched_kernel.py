@@ -32,7 +32,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import PartitionSpec
 
 from ._potential import DepthWindow
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
@@ -135,17 +134,12 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
 def advance_blocks_major(field: ChainField, stepping, carry, frame: Frame, n_samples: int,
                          collect: bool, n_devices: int, rows: int):
     """`advance` on the blocks-major kernel (same arguments, plus the static window `rows`)."""
+    from ._integrate import over_devices
+
     def batch_fn(carry, frame):
         return _kernel(field, stepping, carry, frame, n_samples, collect, rows)
 
-    if n_devices == 1:
-        return batch_fn(carry, frame)
-    from ._integrate import _mesh
-
-    spec = PartitionSpec("batch")
-    sharded = jax.shard_map(batch_fn, mesh=_mesh(n_devices), in_specs=(spec, spec),
-                            out_specs=spec, check_vma=False)
-    return sharded(carry, frame)
+    return over_devices(batch_fn, n_devices)(carry, frame)
 
 
 def rows_for(field: ChainField, stepping, frame: Frame, n_samples: int) -> int | None:

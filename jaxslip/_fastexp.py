@@ -7,8 +7,8 @@ well force needs two exponentials per block and stage: measured in `benchmarks/R
 construction out of multiplies, adds, a floor and an integer shift, all of which XLA vectorizes
 inside the same fusion:
 
-$$e^x = 2^n e^r, \qquad n = \mathrm{round}(x / \ln 2), \qquad r = x - n \ln 2 \in [-\tfrac{\ln 2}{2},
-\tfrac{\ln 2}{2}],$$
+$$e^x = 2^n e^r, \qquad n = \mathrm{round}(x / \ln 2), \qquad
+  r = x - n \ln 2 \in [-\tfrac{\ln 2}{2}, \tfrac{\ln 2}{2}],$$
 
 with `r` formed in two pieces (Cody-Waite: `ln 2 = hi + lo`, `n hi` exact), `e^r` by its Taylor
 polynomial (degree 12 in float64, truncation below 1.7e-16 relative; degree 7 in float32, below

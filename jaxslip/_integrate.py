@@ -187,9 +187,13 @@ def _advance_vmapped(field: ChainField, stepping: Stepping, carry: Carry, frame:
             carry, frame
         )
 
+    return over_devices(batch_fn, n_devices)(carry, frame)
+
+
+def over_devices(batch_fn, n_devices: int):
+    """`batch_fn(carry, frame)` with the leading (batch) axis split over `n_devices` devices."""
     if n_devices == 1:
-        return batch_fn(carry, frame)
+        return batch_fn
     spec = PartitionSpec("batch")
-    sharded = jax.shard_map(batch_fn, mesh=_mesh(n_devices), in_specs=(spec, spec),
-                            out_specs=spec, check_vma=False)
-    return sharded(carry, frame)
+    return jax.shard_map(batch_fn, mesh=_mesh(n_devices), in_specs=(spec, spec),
+                         out_specs=spec, check_vma=False)

@@ -90,8 +90,9 @@ def well_force(q: Float[Array, " blocks"], base: Int[Array, " blocks"],
     split into several kernels and ran 1.5x slower at batch 64 (benchmarks/README.md).
     Sites outside 0..L-1 carry no well (R = 0, as in the reference loop of `benchmarks/`): the
     realization starts at site 0, so the first block's lower wells may fall below it when d is
-    small (several wells per side). A block that runs past the last site is detected after the chunk from the recorded
-    extremes and stops the run ("left_potential": the realization was too short).
+    small (several wells per side). A block that runs past the last site is detected after the
+    chunk from the recorded extremes and stops the run ("left_potential": the realization was too
+    short).
     """
     floor_q = jnp.floor(q)
     r = q - floor_q

@@ -441,9 +441,7 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                 t = (step0 + m * np.arange(1, count + 1)) * plan.dt
                 positions.append(np.asarray(out.u_samples[0], float) + blocks[None, :]
                                  + v[0] * t[:, None])
-            u_last = u_end
-        else:
-            u_last = u_end
+        u_last = u_end  # the last sample of a collected chunk is its final state
         bar.update(step1 - step0, events=sum(map(len, (e for f in found for e in f))))
         if saver is not None and saver.due():
             saver.save(LoopState(index + 1, out.carry.u, out.carry.w, u_last, u_end, w_end,
