@@ -14,6 +14,7 @@ from importlib.metadata import PackageNotFoundError, version as _version  # noqa
 from ._boundary import AbstractBoundary as AbstractBoundary, Free as Free  # noqa: E402
 from ._boundary import Periodic as Periodic  # noqa: E402
 from ._chain import Chain as Chain  # noqa: E402
+from ._events import EnsembleEventDetector as EnsembleEventDetector  # noqa: E402
 from ._events import EventDetector as EventDetector, Events as Events  # noqa: E402
 from ._events import detect_events as detect_events, label_points as label_points  # noqa: E402
 from ._initial import AbstractInitialCondition as AbstractInitialCondition  # noqa: E402

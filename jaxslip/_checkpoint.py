@@ -39,7 +39,7 @@ import numpy as np
 from ._atomic import remove_temporaries, write_atomically
 
 FORMAT = "jaxslip.checkpoint"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: one EnsembleEventDetector for all members (was one detector each)
 
 
 class CheckpointError(ValueError):
@@ -57,8 +57,8 @@ class LoopState:
     u_end: np.ndarray
     w_end: np.ndarray
     n_solver_steps: np.ndarray
-    detectors: list
-    found: list
+    detector: object  # _events.EnsembleEventDetector
+    found: list  # (Events, member) per push
     positions: list | None
     steps_done: int
 
@@ -119,7 +119,7 @@ class Checkpoint:
             raise CheckpointError(
                 f"the checkpoint {self.path} is unreadable ({type(error).__name__}: {error}); "
                 "delete it to start the run from the beginning") from None
-        if header.get("format") != FORMAT or header.get("format_version", 0) > FORMAT_VERSION:
+        if header.get("format") != FORMAT or header.get("format_version", 0) != FORMAT_VERSION:
             raise CheckpointError(f"{self.path} is not a jaxslip checkpoint this version reads; "
                                   "delete it or choose another checkpoint path")
         if header.get("fingerprint") != self.fingerprint:

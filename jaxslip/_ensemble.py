@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._chain import Chain
-from ._events import EventDetector, Events
+from ._events import EnsembleEventDetector, Events, split_by_member
 from ._integrate import Carry, Stepping, advance
 from ._options import EventOptions, Integrator
 from ._params import Params
@@ -363,10 +363,10 @@ class Ensemble:
         chunks = [(False, n) for n in _chunk_lengths(relax // m, per_chunk)]
         chunks += [(True, n) for n in _chunk_lengths(collect // m, per_chunk)]
         threshold = plan.event_options.threshold_factor * v * plan.dt * m
-        detectors = [EventDetector(n_blocks, connectivity=plan.event_options.connectivity,
-                                   periodic=plan.chain.boundary.periodic)
-                     for _ in range(group.size)]
-        found: list[list[Events]] = [[] for _ in range(group.size)]
+        detector = EnsembleEventDetector(group.size, n_blocks,
+                                         connectivity=plan.event_options.connectivity,
+                                         periodic=plan.chain.boundary.periodic)
+        found: list[tuple[Events, np.ndarray]] = []  # (events, member) per chunk
         n_windows = 0 if window_steps is None else collect // window_steps
         starts = np.empty((group.size, n_windows, 2, n_blocks))
         first_sample = [self.snapshot.step // m]
@@ -402,10 +402,8 @@ class Ensemble:
                     us = np.asarray(out.u_samples, float)
                     dx = np.diff(np.concatenate([u_last[:, None, :], us], axis=1), axis=1)
                     dx += (v * plan.dt * m)[:, None, None]
-                    for b in range(group.size):
-                        new = detectors[b].push(dx[b], float(threshold[b]), collected)
-                        if len(new):
-                            found[b].append(new)
+                    found.append(detector.push(dx[: group.size], threshold[: group.size],
+                                               collected))
                     u_last = us[:, -1, :]
                     collected += count
                 else:
@@ -415,11 +413,11 @@ class Ensemble:
             if pending is not None:
                 pending.cancel()
             worker.shutdown(wait=True)
-        for b in range(group.size):
-            tail = detectors[b].finish()
-            if len(tail):
-                found[b].append(tail)
-        events = [Events.concatenate(f) if f else Events.empty() for f in found]
+        found.append(detector.finish())
+        member = np.concatenate([b for _, b in found])
+        by_member = np.argsort(member, kind="stable")
+        events = split_by_member(Events.concatenate([e for e, _ in found]).select(by_member),
+                                 member[by_member], group.size)
         if m > 1:
             events = [dataclasses.replace(e, step_start=e.step_start * m, duration=e.duration * m)
                       for e in events]

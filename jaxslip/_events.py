@@ -9,22 +9,29 @@ block `N - 1` are neighbours (for 8-connectivity also diagonally across the seam
 Runs are long (1e7 steps x 50 blocks), so `EventDetector` takes chunks of consecutive rows and
 stitches clusters across chunk boundaries. An event that reaches the last row seen so far stays
 open; it is emitted once a later row no longer touches it, or by `finish()`. The state kept
-between chunks is O(open events): per open event its accumulators, plus the runs of the last row.
+between chunks is O(open events + N): per open event its accumulators, plus per block the open
+event its point in the last row belongs to.
 
-**Algorithm.** In each row the slipping points form *runs* (maximal intervals of blocks), found
-from the flat indices of the slipping points (O(points) after one pass over the chunk). Runs of
-consecutive rows are linked when their block intervals overlap (4-conn) or overlap once widened by
-one block (8-conn), found by a vectorized `searchsorted` range join; the seam adds links between
-runs at block 0 and block `N - 1`. The previous chunk's last row re-enters as a virtual row -1
-whose runs stand for their open events; `scipy.sparse.csgraph.connected_components` then merges
-runs and open events, and per-cluster sums and a block-occupancy bitset are reduced with
-`reduceat`. Nothing loops over rows or points in Python.
+**Algorithm.** Slipping points come in *runs*: maximal intervals of rows in which one block
+slips. Runs along time are few (an event is narrow and long: in a chunk of the paper's standard
+run there are ~70 slipping points per run, against ~6 per run along the blocks), so the detector
+finds them with one vectorized pass over the chunk and then works on runs only. Runs of
+neighbouring blocks are linked when their row intervals overlap (4-conn) or overlap once widened
+by one row (8-conn), by a `searchsorted` range join; with periodic ends block N - 1 is joined to a
+copy of block 0. A run that starts in the chunk's first row is linked to the open event of the
+point it touches in the previous chunk's last row (per member and block, the carry).
+`scipy.sparse.csgraph.connected_components` then merges runs and open events, and per-cluster
+sums and a block-occupancy bitset are reduced with `reduceat`. Nothing loops over rows or points
+in Python.
 
-**Speed** (measured on the development machine, 2 shared CPU cores, NumPy 2.4, SciPy 1.17, best
-of 15): one `push` of a 50,000 x 50 chunk with 1 % slipping points takes about 12 ms, for 4-conn
-free ends and 8-conn periodic ends alike (median 12 ms; ~24,000 events); 5 % slipping about
-55 ms; every point slipping about 80 ms; a chunk in which one open event creeps on about 11 ms.
-`label_points` on the 1 % chunk takes about 11 ms.
+`EnsembleEventDetector` does this for B chains in one call (their lines of blocks kept apart, so
+members never share an event); `EventDetector` is the one-chain case.
+
+**Speed** (development machine, 2 shared CPU cores, NumPy 2.4, SciPy 1.17): one push of a chunk
+of 64 members x 1310 rows x 50 blocks from a standard-parameter run (15 % of the points slipping,
+9,614 runs) takes ~23 ms, ~5 ns per lattice point, most of it the dense passes (threshold,
+run starts and ends, gathering the slipping displacements). The previous row-run detector, one
+call per member, took ~44 ms on the same chunk.
 
 **Conventions.**
 - `step_start` is the sampled step of the first row; rows of a chunk are at `step_offset + row`.
@@ -120,6 +127,7 @@ class _Clusters:
     start_col: np.ndarray  # lowest block in the first row: final tie-breaker of the order
     last_row: np.ndarray
     bits: np.ndarray  # (n, n_words) uint64 block-occupancy bitset
+    member: np.ndarray  # which member of the ensemble
 
     def __len__(self) -> int:
         return len(self.moment)
@@ -127,7 +135,8 @@ class _Clusters:
     @classmethod
     def empty(cls, n_words: int) -> _Clusters:
         none = np.zeros(0, np.int64)
-        return cls(np.zeros(0), none, none, none, none, none, np.zeros((0, n_words), np.uint64))
+        return cls(np.zeros(0), none, none, none, none, none, np.zeros((0, n_words), np.uint64),
+                   none)
 
     @classmethod
     def concatenate(cls, items: Sequence[_Clusters]) -> _Clusters:
@@ -139,9 +148,9 @@ class _Clusters:
 
     def reduce(self, labels: np.ndarray, n_labels: int) -> _Clusters:
         """Merge members with equal label; labels are 0..n_labels-1, all present, and the result
-        is in label order. Members must be sorted by (start_row, start_col): a stable sort by
-        label then puts first in each group the member holding the merged cluster's first point
-        (and is ~10x faster than a lexsort)."""
+        is in label order. Within each label, members must be sorted by (start_row, start_col):
+        a stable sort by label then puts first in each group the member holding the merged
+        cluster's first point (and is ~10x faster than a lexsort)."""
         order = np.argsort(labels, kind="stable")
         if n_labels == len(self):
             return self.take(order)
@@ -156,32 +165,57 @@ class _Clusters:
             start_col=self.start_col[lead],
             last_row=np.maximum.reduceat(self.last_row[order], heads),
             bits=np.bitwise_or.reduceat(self.bits[order], heads, axis=0),
+            member=self.member[lead],
         )
 
 
-def _expand(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """`concatenate([arange(s, s + l) for s, l in zip(starts, lengths)])`, without the loop."""
+def _expand(starts: np.ndarray, lengths: np.ndarray, stride: int = 1) -> np.ndarray:
+    """`concatenate([starts[k] + stride * arange(lengths[k]) for k ...])`, without the loop."""
     offsets = np.cumsum(lengths) - lengths
-    return np.arange(int(lengths.sum())) + np.repeat(starts - offsets, lengths)
+    steps = np.arange(int(lengths.sum())) - np.repeat(offsets, lengths)
+    return np.repeat(starts, lengths) + stride * steps
 
 
-def _find_runs(points: np.ndarray,
-               n_blocks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Maximal intervals of slipping blocks per row, sorted by row then block.
+@dataclasses.dataclass(frozen=True)
+class _Runs:
+    """Maximal runs in time of slipping points, one per (member, block, interval of rows),
+    sorted by member, then block, then first row."""
 
-    **Arguments:** `points`: sorted flat indices of the slipping points of a (T, N) mask (working
-    on them is O(points): cheap for sparse slip); `n_blocks`: N.
+    member: np.ndarray
+    block: np.ndarray
+    first: np.ndarray  # first row, within the chunk
+    last: np.ndarray  # last row, within the chunk
+    flat_first: np.ndarray  # flat index of the first point in the (B, T, N) chunk
 
-    **Returns:** `(row, lo, hi, run_of_point)`: per run its row and first and last block; per
-    point the index of its run.
-    """
-    breaks = np.ones(points.size, bool)
-    breaks[1:] = (np.diff(points) != 1) | (points[1:] % n_blocks == 0)
-    heads = np.flatnonzero(breaks)
-    begin = points[heads]
-    end = points[np.r_[heads[1:] - 1, points.size - 1]] if points.size else begin
-    row = begin // n_blocks
-    return row, begin - row * n_blocks, end - row * n_blocks, np.cumsum(breaks) - 1
+    @property
+    def length(self) -> np.ndarray:
+        return self.last - self.first + 1
+
+    def points(self, n_blocks: int) -> np.ndarray:
+        """Flat indices of every point, run after run (rows of one block are N apart)."""
+        return _expand(self.flat_first, self.length, n_blocks)
+
+
+def _time_runs(mask: np.ndarray) -> _Runs:
+    """The runs of a (B, T, N) mask. Runs along time are few (an event is typically narrow and
+    long: ~70 points per run in a paper-parameter chunk), so everything after this one pass over
+    the mask costs O(runs)."""
+    n_members, n_rows, n_blocks = mask.shape
+    begins, ends = np.empty_like(mask), np.empty_like(mask)
+    begins[:, 0], ends[:, -1] = mask[:, 0], mask[:, -1]
+    np.greater(mask[:, 1:], mask[:, :-1], out=begins[:, 1:])  # a > b is a & ~b for booleans
+    np.greater(mask[:, :-1], mask[:, 1:], out=ends[:, :-1])
+    # Flat indices come sorted by (member, row, block); a stable sort by (member, block) then
+    # orders both lists by (member, block, row), where the k-th begin pairs with the k-th end.
+    begin, end = np.flatnonzero(begins), np.flatnonzero(ends)
+    member_row, block = np.divmod(begin, n_blocks)
+    member, first = np.divmod(member_row, n_rows)
+    by_line = np.argsort(member * n_blocks + block, kind="stable")
+    end_line = (end // (n_rows * n_blocks)) * n_blocks + end % n_blocks
+    end = end[np.argsort(end_line, kind="stable")]
+    begin, member, block, first = begin[by_line], member[by_line], block[by_line], first[by_line]
+    last = (end // n_blocks) % n_rows
+    return _Runs(member, block, first, last, begin)
 
 
 def _low_bits(k: np.ndarray) -> np.ndarray:
@@ -205,36 +239,53 @@ def _unpack(bits: np.ndarray, n_blocks: int) -> np.ndarray:
     return np.unpackbits(as_bytes, axis=1, count=n_blocks, bitorder="little").astype(bool)
 
 
-def _lattice_edges(row: np.ndarray, lo: np.ndarray, hi: np.ndarray, n_blocks: int,
-                   connectivity: int, periodic: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs of touching runs; runs sorted by (row, lo), rows >= -1.
-
-    **Arguments:** `row`, `lo`, `hi`: runs as from `_find_runs` (a virtual row -1 allowed);
-    `n_blocks`, `connectivity`, `periodic`: the lattice.
-
-    **Returns:** `(src, dst)` run indices; every touching pair appears at least once.
-    """
+def _neighbour_edges(runs: _Runs, n_rows: int, n_blocks: int, connectivity: int,
+                     periodic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of touching runs of neighbouring blocks (indices into `runs`); every touching pair
+    appears at least once. Runs of one block never touch: they are maximal."""
     reach = 0 if connectivity == 4 else 1
-    # Encode (row, block) as one sorted key; width > N + 2 keeps widened intervals in their row.
-    width = n_blocks + 3
-    base = (row + 1) * width + 1
-    # Runs in a row are disjoint and sorted, so their first and last blocks are both sorted and
-    # the runs of row r + 1 touching a run of row r form a contiguous range [first, stop).
-    first = np.searchsorted(base + hi, base + width + lo - reach, side="left")
-    stop = np.searchsorted(base + lo, base + width + hi + reach, side="right")
-    count = np.maximum(stop - first, 0)
-    src = [np.repeat(np.arange(row.size), count)]
-    dst = [_expand(first, count)]
+    # One line per (member, block), plus per member a copy of block 0 after block N - 1 (the
+    # seam, periodic ends only) and an empty line that keeps members apart.
+    lines = n_blocks + 2
+    line = runs.member * lines + runs.block
+    node = np.arange(line.size)
+    first, last = runs.first, runs.last
     if periodic and n_blocks > 2:  # with 1 or 2 blocks the seam adds no new neighbours
-        at_lo, at_hi = np.flatnonzero(lo == 0), np.flatnonzero(hi == n_blocks - 1)
-        seams = [(0, at_lo, at_hi)]
-        if reach:
-            seams += [(1, at_hi, at_lo), (1, at_lo, at_hi)]  # (r, N-1)-(r+1, 0), (r, 0)-(r+1, N-1)
-        for shift, a, b in seams:
-            _, ia, ib = np.intersect1d(row[a] + shift, row[b], assume_unique=True,
-                                       return_indices=True)
-            src.append(a[ia])
-            dst.append(b[ib])
+        seam = np.flatnonzero(runs.block == 0)
+        line = np.r_[line, runs.member[seam] * lines + n_blocks]
+        node, first, last = np.r_[node, seam], np.r_[first, first[seam]], np.r_[last, last[seam]]
+        order = np.argsort(line, kind="stable")
+        line, node, first, last = line[order], node[order], first[order], last[order]
+    # Encode (line, row) as one sorted key; width > T + 2 keeps widened intervals in their line.
+    width = n_rows + 3
+    base = (line + 1) * width + 1
+    # Runs of a line are disjoint and sorted, so their first and last rows are both sorted and
+    # the runs of line l + 1 touching a run of line l form a contiguous range [lo, hi).
+    lo = np.searchsorted(base + last, base + width + first - reach, side="left")
+    hi = np.searchsorted(base + first, base + width + last + reach, side="right")
+    count = np.maximum(hi - lo, 0)
+    return node[np.repeat(np.arange(line.size), count)], node[_expand(lo, count)]
+
+
+def _carry_edges(runs: _Runs, carry: np.ndarray, connectivity: int,
+                 periodic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (run, open event) linking the chunk's first row to the previous last row, whose
+    slipping points `carry[member, block]` name their open event (-1: not slipping)."""
+    n_blocks = carry.shape[1]
+    at_top = np.flatnonzero(runs.first == 0)
+    src, dst = [], []
+    for shift in (0,) if connectivity == 4 else (-1, 0, 1):
+        block = runs.block[at_top] + shift
+        inside = np.ones(block.size, bool)
+        if periodic:
+            block %= n_blocks
+        else:
+            inside = (block >= 0) & (block < n_blocks)
+        event = np.full(block.size, -1)
+        event[inside] = carry[runs.member[at_top][inside], block[inside]]
+        linked = event >= 0
+        src.append(at_top[linked])
+        dst.append(event[linked])
     return np.concatenate(src), np.concatenate(dst)
 
 
@@ -280,35 +331,39 @@ def _block_span(bits: np.ndarray, n_blocks: int,
     return first, last, count
 
 
-def _event_order(step: np.ndarray, first: np.ndarray, start_col: np.ndarray,
-                 n_blocks: int) -> np.ndarray:
-    """Permutation sorting by (step, first, start_col), where first and start_col lie in [0, N)."""
+def _event_order(member: np.ndarray, step: np.ndarray, first: np.ndarray,
+                 start_col: np.ndarray, n_blocks: int) -> np.ndarray:
+    """Permutation sorting by (member, step, first, start_col), first and start_col in [0, N)."""
     if step.size == 0:
         return np.zeros(0, np.int64)
-    span = int(step.max()) - int(step.min())
-    if (span + 1) * n_blocks * n_blocks < 2**62:  # one integer key: much faster than lexsort
-        key = ((step - step.min()) * n_blocks + first) * n_blocks + start_col
-        return np.argsort(key, kind="stable")
-    return np.lexsort((start_col, first, step))
+    span = int(step.max()) - int(step.min()) + 1
+    if (int(member.max()) + 1) * span * n_blocks * n_blocks < 2**62:  # one integer key: much
+        key = ((member * span + step - step.min()) * n_blocks + first) * n_blocks + start_col
+        return np.argsort(key, kind="stable")  # faster than a lexsort
+    return np.lexsort((start_col, first, step, member))
 
 
-def _to_events(clusters: _Clusters, n_blocks: int, periodic: bool) -> tuple[Events, np.ndarray]:
-    """Finished clusters as sorted `Events`, plus the sorting permutation."""
+def _to_events(clusters: _Clusters, n_blocks: int,
+               periodic: bool) -> tuple[Events, np.ndarray, np.ndarray]:
+    """Finished clusters as `Events` sorted by member, then event order; their members; and the
+    sorting permutation."""
     first, last, count = _block_span(clusters.bits, n_blocks, periodic)
-    order = _event_order(clusters.start_step, first, clusters.start_col, n_blocks)
+    order = _event_order(clusters.member, clusters.start_step, first, clusters.start_col,
+                         n_blocks)
     events = Events(moment=clusters.moment[order], step_start=clusters.start_step[order],
                     duration=(clusters.last_row - clusters.start_row + 1)[order],
                     first_block=first[order], last_block=last[order], n_blocks=count[order],
                     n_points=clusters.n_points[order])
-    return events, order
+    return events, clusters.member[order], order
 
 
-def _run_clusters(row: np.ndarray, lo: np.ndarray, hi: np.ndarray, moment: np.ndarray,
-                  row0: int, step0: int, n_words: int) -> _Clusters:
-    """Each run as a one-row cluster; `row0`/`step0` are the chunk's first row and step."""
-    return _Clusters(moment=moment, n_points=hi - lo + 1, start_row=row0 + row,
-                     start_step=step0 + row, start_col=lo, last_row=row0 + row,
-                     bits=_interval_bits(lo, hi, n_words))
+def _run_clusters(runs: _Runs, moment: np.ndarray, row0: int, step0: int,
+                  n_words: int) -> _Clusters:
+    """Each run as a one-block cluster; `row0`/`step0` are the chunk's first row and step."""
+    return _Clusters(moment=moment, n_points=runs.length, start_row=row0 + runs.first,
+                     start_step=step0 + runs.first, start_col=runs.block,
+                     last_row=row0 + runs.last,
+                     bits=_interval_bits(runs.block, runs.block, n_words), member=runs.member)
 
 
 def _check_lattice(n_blocks: int, connectivity: int) -> None:
@@ -318,24 +373,41 @@ def _check_lattice(n_blocks: int, connectivity: int) -> None:
         raise ValueError(f"connectivity must be 4 or 8, got {connectivity!r}")
 
 
-def _check_finite(dx: np.ndarray, row0: int, step0: int) -> None:
-    """ValueError naming the first row with a NaN or infinite displacement."""
+def _check_finite(dx: np.ndarray, row0: int, step0: int, ensemble: bool) -> None:
+    """ValueError naming the first row (B, T, N) with a NaN or infinite displacement."""
     if np.isfinite(dx.sum()):  # one cheap reduction in the usual case
         return
-    finite_rows = np.isfinite(dx).all(axis=1)
+    finite_rows = np.isfinite(dx).all(axis=2)
     if not finite_rows.all():  # else the sum merely overflowed
-        bad = int(np.argmin(finite_rows))
-        raise ValueError("the trajectory contains non-finite displacements, at row "
-                         f"{row0 + bad} (row {bad} of this chunk, step {step0 + bad})")
+        member, bad = np.argwhere(~finite_rows)[0]
+        where = f"member {member}, " if ensemble else ""
+        raise ValueError("the trajectory contains non-finite displacements, at "
+                         f"{where}row {row0 + bad} (row {bad} of this chunk, step {step0 + bad})")
 
 
-class EventDetector:
-    """Streaming slip-event detector over chunks of rows `dx` (T, N).
+def split_by_member(events: Events, member: np.ndarray, n_members: int) -> list[Events]:
+    """`events` (sorted by member, as `EnsembleEventDetector` returns them) as one `Events`
+    per member."""
+    bounds = np.searchsorted(member, np.arange(n_members + 1))
+    return [events.select(np.arange(a, b)) if b > a else Events.empty()
+            for a, b in zip(bounds[:-1], bounds[1:])]
 
-    **Arguments:** `n_blocks`: N; `connectivity`: 4 or 8; `periodic`: block 0 neighbours N - 1.
+
+class EnsembleEventDetector:
+    """Streaming slip-event detector for B chains at once, over chunks of rows `dx` (B, T, N).
+
+    One call handles every member, so that its fixed costs (a few hundred microseconds) are paid
+    once per chunk rather than once per member. Members never share an event.
+
+    **Arguments:** `n_members`: B; `n_blocks`: N; `connectivity`: 4 or 8; `periodic`: block 0
+    neighbours N - 1.
     """
 
-    def __init__(self, n_blocks: int, *, connectivity: int = 4, periodic: bool = False):
+    def __init__(self, n_members: int, n_blocks: int, *, connectivity: int = 4,
+                 periodic: bool = False):
+        self.n_members = operator.index(n_members)
+        if self.n_members < 1:
+            raise ValueError(f"n_members must be >= 1, got {self.n_members}")
         self.n_blocks = operator.index(n_blocks)
         _check_lattice(self.n_blocks, connectivity)
         self.connectivity = connectivity
@@ -353,9 +425,104 @@ class EventDetector:
         """Forget the open events and return them."""
         closed = getattr(self, "_open", None)
         self._open = _Clusters.empty(self._n_words)
-        # Runs of the last row pushed, with the index of the open event each belongs to.
-        self._carry_lo = self._carry_hi = self._carry_event = np.zeros(0, np.int64)
+        # Per member and block: the open event its point in the last row pushed belongs to, or -1.
+        self._carry = np.full((self.n_members, self.n_blocks), -1, np.int64)
         return closed
+
+    def push(self, dx: np.ndarray, threshold, step_offset: int | None = None
+             ) -> tuple[Events, np.ndarray]:
+        """Add the next chunk of rows.
+
+        **Arguments:** `dx`: displacements (B, T, N), T may be 0; `threshold`: a point of member b
+        slips when `dx[b] > threshold[b]` (a scalar applies to all); `step_offset`: step of the
+        chunk's first row (default: rows pushed so far).
+
+        **Returns:** `(events, member)`: the events completed by this chunk (possibly none),
+        sorted by member and then as `Events` are, and the member of each.
+        """
+        return self._emit(self._push(dx, threshold, step_offset))
+
+    def finish(self) -> tuple[Events, np.ndarray]:
+        """Close and return the events still open, as `push` does; the detector can then start
+        a new stream."""
+        return self._emit(self._close_all())
+
+    def _emit(self, clusters: _Clusters) -> tuple[Events, np.ndarray]:
+        events, member, _ = _to_events(clusters, self.n_blocks, self.periodic)
+        return events, member
+
+    def _thresholds(self, threshold) -> np.ndarray:
+        threshold = np.broadcast_to(np.asarray(threshold, np.float64), (self.n_members,))
+        if not np.isfinite(threshold).all():
+            raise ValueError(f"threshold must be finite, got {threshold}")
+        return threshold
+
+    def _push(self, dx: np.ndarray, threshold, step_offset: int | None, *,
+              check_finite: bool = True) -> _Clusters:
+        dx = np.ascontiguousarray(dx, dtype=np.float64)
+        if dx.ndim != 3 or dx.shape[0] != self.n_members or dx.shape[2] != self.n_blocks:
+            raise ValueError(f"dx must have shape ({self.n_members}, T, {self.n_blocks}), got "
+                             f"{dx.shape}")
+        threshold = self._thresholds(threshold)
+        offset = self._rows if step_offset is None else operator.index(step_offset)
+        n_rows = dx.shape[1]
+        if n_rows == 0:
+            return _Clusters.empty(self._n_words)
+        if check_finite:
+            _check_finite(dx, self._rows, offset, ensemble=self.n_members > 1)
+
+        runs = _time_runs(dx > threshold[:, None, None])
+        # Direct sums per run: no cancellation, as cumulative sums over the chunk would have.
+        lengths = runs.length
+        moment = (np.add.reduceat(dx.ravel()[runs.points(self.n_blocks)],
+                                  np.cumsum(lengths) - lengths) if lengths.size else np.zeros(0))
+        n_open = len(self._open)
+        src, dst = _neighbour_edges(runs, n_rows, self.n_blocks, self.connectivity,
+                                    self.periodic)
+        top_src, top_dst = _carry_edges(runs, self._carry, self.connectivity, self.periodic)
+        # Nodes: the open events (sorted by where they start), then the runs sorted by first row
+        # and block, the order `reduce` needs.
+        order = np.argsort(runs.first * self.n_blocks + runs.block, kind="stable")
+        node = np.empty(order.size, np.int64)
+        node[order] = n_open + np.arange(order.size)
+        labels, n_labels = _components(n_open + order.size, np.r_[node[src], node[top_src]],
+                                       np.r_[node[dst], top_dst])
+        clusters = _run_clusters(runs, moment, self._rows, offset, self._n_words).take(order)
+        merged = _Clusters.concatenate([self._open, clusters]).reduce(labels, n_labels)
+
+        is_open = merged.last_row == self._rows + n_rows - 1
+        # Keep open events sorted by where they start: followed by the runs of the next chunk,
+        # the nodes are then in the order `reduce` needs.
+        keep = np.flatnonzero(is_open)
+        keep = keep[np.lexsort((merged.start_col[keep], merged.start_row[keep]))]
+        position = np.empty(n_labels, np.int64)
+        position[keep] = np.arange(keep.size)
+        touching = np.flatnonzero(runs.last == n_rows - 1)
+        self._carry = np.full((self.n_members, self.n_blocks), -1, np.int64)
+        self._carry[runs.member[touching], runs.block[touching]] = position[
+            labels[node[touching]]]
+        self._open = merged.take(keep)
+        self._rows += n_rows
+        return merged.take(~is_open)
+
+
+class EventDetector:
+    """Streaming slip-event detector over chunks of rows `dx` (T, N) of one chain.
+
+    **Arguments:** `n_blocks`: N; `connectivity`: 4 or 8; `periodic`: block 0 neighbours N - 1.
+    """
+
+    def __init__(self, n_blocks: int, *, connectivity: int = 4, periodic: bool = False):
+        self._ensemble = EnsembleEventDetector(1, n_blocks, connectivity=connectivity,
+                                               periodic=periodic)
+        self.n_blocks = self._ensemble.n_blocks
+        self.connectivity = connectivity
+        self.periodic = self._ensemble.periodic
+
+    @property
+    def n_open(self) -> int:
+        """Number of events still open (touching the last row pushed)."""
+        return self._ensemble.n_open
 
     def push(self, dx: np.ndarray, threshold: float, step_offset: int | None = None) -> Events:
         """Add the next chunk of rows.
@@ -366,52 +533,24 @@ class EventDetector:
 
         **Returns:** the events completed by this chunk (possibly none), sorted.
         """
-        return _to_events(self._push(dx, threshold, step_offset), self.n_blocks, self.periodic)[0]
+        return self._ensemble.push(self._one(dx), self._scalar(threshold), step_offset)[0]
 
     def finish(self) -> Events:
         """Close and return the events still open; the detector can then start a new stream."""
-        return _to_events(self._close_all(), self.n_blocks, self.periodic)[0]
+        return self._ensemble.finish()[0]
 
-    def _push(self, dx: np.ndarray, threshold: float, step_offset: int | None) -> _Clusters:
-        dx = np.ascontiguousarray(dx, dtype=np.float64)
+    def _one(self, dx: np.ndarray) -> np.ndarray:
+        dx = np.asarray(dx, dtype=np.float64)
         if dx.ndim != 2 or dx.shape[1] != self.n_blocks:
             raise ValueError(f"dx must have shape (T, {self.n_blocks}), got {dx.shape}")
+        return dx[None]
+
+    @staticmethod
+    def _scalar(threshold) -> float:
         threshold = float(threshold)
         if not np.isfinite(threshold):
             raise ValueError(f"threshold must be finite, got {threshold}")
-        offset = self._rows if step_offset is None else operator.index(step_offset)
-        n_rows = dx.shape[0]
-        if n_rows == 0:
-            return _Clusters.empty(self._n_words)
-        _check_finite(dx, self._rows, offset)
-
-        points = np.flatnonzero(dx > threshold)
-        row, lo, hi, run_of_point = _find_runs(points, self.n_blocks)
-        # Direct sums per run: no cancellation, as cumulative sums over the chunk would have.
-        moment = np.bincount(run_of_point, weights=dx.ravel()[points], minlength=row.size)
-        runs = _run_clusters(row, lo, hi, moment, self._rows, offset, self._n_words)
-        n_open, n_carry = len(self._open), self._carry_lo.size
-        # The previous last row re-enters as row -1; its runs stand for their open events.
-        src, dst = _lattice_edges(np.r_[np.full(n_carry, -1), row], np.r_[self._carry_lo, lo],
-                                  np.r_[self._carry_hi, hi], self.n_blocks, self.connectivity,
-                                  self.periodic)
-        node = np.r_[self._carry_event, n_open + np.arange(row.size)]
-        labels, n_labels = _components(n_open + row.size, node[src], node[dst])
-        merged = _Clusters.concatenate([self._open, runs]).reduce(labels, n_labels)
-
-        is_open = merged.last_row == self._rows + n_rows - 1
-        # Keep open events sorted by where they start: followed by the runs of the next chunk,
-        # the nodes are then in the order `reduce` needs.
-        keep = np.flatnonzero(is_open)
-        keep = keep[np.lexsort((merged.start_col[keep], merged.start_row[keep]))]
-        position = np.empty(n_labels, np.int64)
-        position[keep] = np.arange(keep.size)
-        tail = np.searchsorted(row, n_rows - 1)  # first run in the chunk's last row
-        self._carry_lo, self._carry_hi = lo[tail:], hi[tail:]
-        self._carry_event = position[labels[n_open + tail:]]
-        self._open = merged.take(keep)
-        self._rows += n_rows
-        return merged.take(~is_open)
+        return threshold
 
 
 def detect_events(dx: np.ndarray, threshold: float, *, connectivity: int = 4,
@@ -426,14 +565,17 @@ def detect_events(dx: np.ndarray, threshold: float, *, connectivity: int = 4,
     dx = np.asarray(dx, dtype=np.float64)
     if dx.ndim != 2:
         raise ValueError(f"dx must be 2-D (steps, blocks), got shape {dx.shape}")
-    detector = EventDetector(dx.shape[1], connectivity=connectivity, periodic=periodic)
+    detector = EnsembleEventDetector(1, dx.shape[1], connectivity=connectivity,
+                                     periodic=periodic)
     n_rows = dx.shape[0]
     size = max(n_rows, 1) if chunk_size is None else operator.index(chunk_size)
     if size < 1:
         raise ValueError(f"chunk_size must be >= 1, got {size}")
-    parts = [detector._push(dx[a:a + size], threshold, None) for a in range(0, n_rows, size)]
+    threshold = EventDetector._scalar(threshold)
+    parts = [detector._push(dx[None, a:a + size], threshold, None)
+             for a in range(0, n_rows, size)]
     parts.append(detector._close_all())
-    return _to_events(_Clusters.concatenate(parts), detector.n_blocks, periodic)[0]
+    return detector._emit(_Clusters.concatenate(parts))[0]
 
 
 def label_points(mask: np.ndarray, *, connectivity: int = 4,
@@ -450,16 +592,17 @@ def label_points(mask: np.ndarray, *, connectivity: int = 4,
     mask = np.asarray(mask, dtype=bool)
     if mask.ndim != 2:
         raise ValueError(f"mask must be 2-D (steps, blocks), got shape {mask.shape}")
-    n_blocks = mask.shape[1]
+    n_rows, n_blocks = mask.shape
     _check_lattice(n_blocks, connectivity)
-    points = np.flatnonzero(mask)
-    row, lo, hi, run_of_point = _find_runs(points, n_blocks)
-    src, dst = _lattice_edges(row, lo, hi, n_blocks, connectivity, bool(periodic))
-    labels, n_labels = _components(row.size, src, dst)
-    runs = _run_clusters(row, lo, hi, np.zeros(row.size), 0, 0, (n_blocks + 63) // 64)
-    _, order = _to_events(runs.reduce(labels, n_labels), n_blocks, bool(periodic))
+    runs = _time_runs(mask[None])
+    src, dst = _neighbour_edges(runs, n_rows, n_blocks, connectivity, bool(periodic))
+    labels, n_labels = _components(runs.first.size, src, dst)
+    order = np.argsort(runs.first * n_blocks + runs.block, kind="stable")
+    clusters = _run_clusters(runs, np.zeros(order.size), 0, 0, (n_blocks + 63) // 64)
+    _, _, event_order = _to_events(clusters.take(order).reduce(labels[order], n_labels),
+                                   n_blocks, bool(periodic))
     rank = np.empty(n_labels, np.int64)
-    rank[order] = np.arange(1, n_labels + 1)
+    rank[event_order] = np.arange(1, n_labels + 1)
     out = np.zeros(mask.shape, np.int64)
-    out.ravel()[points] = rank[labels][run_of_point]
+    out.ravel()[runs.points(n_blocks)] = np.repeat(rank[labels], runs.length)
     return out, n_labels

@@ -20,7 +20,7 @@ import numpy as np
 
 from ._chain import Chain
 from ._checkpoint import Checkpoint, LoopState
-from ._events import EventDetector, Events
+from ._events import EnsembleEventDetector, Events
 from ._initial import Given, Uniform
 from . import _batched_kernel
 from ._integrate import Carry, Stepping, advance
@@ -345,9 +345,11 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
 
     opts = plan.event_options
     threshold = opts.threshold_factor * v * plan.dt * m
-    detectors = [EventDetector(plan.chain.n_blocks, connectivity=opts.connectivity,
-                               periodic=plan.chain.boundary.periodic) for _ in range(plan.batch)]
-    found: list[list[Events]] = [[] for _ in range(plan.batch)]
+    detector = EnsembleEventDetector(plan.batch, plan.chain.n_blocks,
+                                     connectivity=opts.connectivity,
+                                     periodic=plan.chain.boundary.periodic)
+    found: list[tuple[Events, np.ndarray]] = []  # (events, member) per chunk
+    n_found = 0
     blocks = np.arange(1, plan.chain.n_blocks + 1)
     positions = [] if save_positions else None
     u_last = np.asarray(offsets, float)
@@ -378,7 +380,8 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         if state is not None:
             start, u_last, u_end, w_end = state.next_chunk, state.u_last, state.u_end, state.w_end
             carry = Carry(jnp.asarray(state.carry_u), jnp.asarray(state.carry_w))
-            n_solver_steps, detectors, found = state.n_solver_steps, state.detectors, state.found
+            n_solver_steps, detector, found = state.n_solver_steps, state.detector, state.found
+            n_found = sum(len(e) for e, _ in found)
             positions = state.positions
             bar.update(state.steps_done)
     worker = ThreadPoolExecutor(max_workers=1)
@@ -429,12 +432,13 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                        f"steps {step0} and {step1}; use a longer potential (more sites)")
             break
         if collect:
-            dx = np.asarray(out.dx_samples, float)
-            first_collected = first - burn_samples
-            for b in range(plan.batch):
-                new = detectors[b].push(dx[b], float(threshold[b]), first_collected)
-                if len(new):
-                    found[b].append(new)
+            # Finiteness was checked above on the extremes, which every sample enters.
+            new = detector._emit(detector._push(out.dx_samples[: plan.batch],
+                                                threshold[: plan.batch], first - burn_samples,
+                                                check_finite=False))
+            if len(new[0]):
+                found.append(new)
+                n_found += len(new[0])
             if positions is not None:
                 if not positions:
                     positions.append(u_last[0] + blocks + v[0] * step0 * plan.dt)
@@ -442,10 +446,10 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                 positions.append(np.asarray(out.u_samples[0], float) + blocks[None, :]
                                  + v[0] * t[:, None])
         u_last = u_end  # the last sample of a collected chunk is its final state
-        bar.update(step1 - step0, events=sum(map(len, (e for f in found for e in f))))
+        bar.update(step1 - step0, events=n_found)
         if saver is not None and saver.due():
             saver.save(LoopState(index + 1, out.carry.u, out.carry.w, u_last, u_end, w_end,
-                                 n_solver_steps, detectors, found, positions, step1))
+                                 n_solver_steps, detector, found, positions, step1))
     bar.close()
     if pending is not None:
         pending.cancel()
@@ -454,13 +458,12 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         saver.remove()
 
     if status == "ok":
-        for b in range(plan.batch):
-            tail = detectors[b].finish()
-            if len(tail):
-                found[b].append(tail)
-    per_member = [Events.concatenate(f) if f else Events.empty() for f in found]
-    member = np.concatenate([np.full(len(e), b, np.int64) for b, e in enumerate(per_member)])
-    events = Events.concatenate(per_member)
+        found.append(detector.finish())
+    # Member after member, each member's events in the order they were found.
+    events = Events.concatenate([e for e, _ in found])
+    member = np.concatenate([np.zeros(0, np.int64)] + [b for _, b in found])
+    by_member = np.argsort(member, kind="stable")
+    events, member = events.select(by_member), member[by_member]
     events = _steps_to_integration_steps(events, m)
     t_end = (burn_samples + total_samples) * m * plan.dt
     final_x = u_end[: plan.batch] + blocks[None, :] + v[: plan.batch, None] * t_end

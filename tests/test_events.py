@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from jaxslip._events import EventDetector, Events, detect_events, label_points
+from jaxslip._events import (
+    EnsembleEventDetector,
+    EventDetector,
+    Events,
+    detect_events,
+    label_points,
+    split_by_member,
+)
 
 LATTICES = [(4, False), (8, False), (4, True), (8, True)]
 CHUNK_SIZES = [None, 1, 2, 7, 64]
@@ -147,6 +154,55 @@ def test_irregular_pushes_match_whole(connectivity, periodic):
     np.testing.assert_allclose(streamed.moment, whole.moment, rtol=1e-12)
 
 
+@pytest.mark.parametrize("connectivity,periodic", LATTICES)
+def test_ensemble_detector_equals_members_alone(connectivity, periodic):
+    # Members with their own thresholds (and densities), streamed together in irregular chunks:
+    # each member's events equal the scipy reference of its own lattice, and no event spans two
+    # members although member b's last block sits next to member b + 1's first in memory.
+    rng = np.random.default_rng(30 + connectivity + periodic)
+    n_members, n_rows, n_blocks = 5, 240, 9
+    dx = rng.random((n_members, n_rows, n_blocks))
+    threshold = rng.uniform(0.3, 0.8, n_members)
+    dx[2] = 1.0  # one member slips everywhere: a single event, open through every chunk
+    detector = EnsembleEventDetector(n_members, n_blocks, connectivity=connectivity,
+                                     periodic=periodic)
+    parts, start = [], 0
+    while start < n_rows:
+        size = int(rng.choice([0, 1, 2, 13, 60]))
+        events, member = detector.push(dx[:, start:start + size], threshold, step_offset=start)
+        assert np.all(np.diff(member) >= 0)  # sorted by member
+        parts.append((events, member))
+        start += size
+    parts.append(detector.finish())
+    assert detector.n_open == 0
+    events = Events.concatenate([e for e, _ in parts])
+    member = np.concatenate([b for _, b in parts])
+    by_member = np.argsort(member, kind="stable")
+    per_member = split_by_member(events.select(by_member), member[by_member], n_members)
+    for b in range(n_members):
+        mask = dx[b] > threshold[b]
+        reference = reference_events(dx[b], reference_labels(mask, connectivity, periodic),
+                                     periodic)
+        mine = per_member[b]
+        order = np.lexsort((mine.first_block, mine.step_start))
+        assert_matches(mine.select(order), reference)
+    assert len(per_member[2]) == 1 and per_member[2].n_points[0] == n_rows * n_blocks
+
+
+def test_ensemble_detector_errors():
+    with pytest.raises(ValueError, match="n_members"):
+        EnsembleEventDetector(0, 5)
+    detector = EnsembleEventDetector(3, 5)
+    with pytest.raises(ValueError, match=r"shape \(3, T, 5\)"):
+        detector.push(np.zeros((2, 4, 5)), 0.5)
+    with pytest.raises(ValueError, match="threshold"):
+        detector.push(np.zeros((3, 4, 5)), [0.5, np.nan, 0.5])
+    dx = np.zeros((3, 4, 5))
+    dx[1, 2, 0] = np.nan
+    with pytest.raises(ValueError, match="non-finite displacements, at member 1, row 2"):
+        detector.push(dx, 0.5)
+
+
 # ---------------------------------------------------------------- hand-made cases
 
 
@@ -191,7 +247,8 @@ def test_event_open_for_many_chunks():
     detector = EventDetector(8)
     for start in range(0, 994, 7):  # the event touches the last row of every one of these chunks
         assert len(detector.push(dx[start:start + 7], 0.1)) == 0
-        assert detector.n_open == 1 and detector._carry_lo.size == 1  # O(open events) state
+        assert detector.n_open == 1  # O(open events) state: one event, one carried point
+        assert (detector._ensemble._carry >= 0).sum() == 1
     events = Events.concatenate([detector.push(dx[994:], 0.1), detector.finish()])
     assert len(events) == 1 and detector.n_open == 0
     assert (events.step_start[0], events.duration[0], events.n_points[0]) == (0, 1000, 1001)
@@ -290,11 +347,11 @@ def test_order_ties_broken_by_first_point():
     row = np.array([0, 0, 0, 1, 2])
     members = _Clusters(moment=np.arange(1.0, 6.0), n_points=hi - lo + 1, start_row=row,
                         start_step=row, start_col=lo, last_row=row,
-                        bits=_interval_bits(lo, hi, 1))
+                        bits=_interval_bits(lo, hi, 1), member=np.zeros(5, np.int64))
     merged = members.reduce(np.array([1, 0, 0, 0, 0]), 2)
     np.testing.assert_array_equal(merged.start_col, [4, 2])  # lowest block of the first row
     np.testing.assert_array_equal(merged.last_row, [2, 0])
-    events, order = _to_events(merged, 10, False)
+    events, _, order = _to_events(merged, 10, False)
     np.testing.assert_array_equal(order, [1, 0])  # both start at step 0 in block 2
     np.testing.assert_array_equal(events.moment, [1.0, 14.0])
     np.testing.assert_array_equal(events.n_points, [1, 9])
