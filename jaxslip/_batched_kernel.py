@@ -77,7 +77,7 @@ def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
 def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, collect: bool,
             rows: int):
     """One device's share: leading-batch arrays in and out, blocks-major inside."""
-    from ._integrate import Carry, ChunkOutput, _record
+    from ._integrate import Carry, ChunkOutput, _record, initial_sums
 
     dtype = carry.u.dtype
     h = jnp.asarray(stepping.dt, dtype)
@@ -87,7 +87,7 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     if carry.u.shape[0] == 1:  # one chain: no row of chains to vectorize over; see ChainField
         field = dataclasses.replace(field, matrix_laplacian=True)
     tframe = Frame(params=frame.params, depths=frame.depths, base=frame.base.T,
-                   frac=frame.frac, window=window)
+                   frac=frame.frac, window=window, threshold=frame.threshold)
     tableau = stepping.solver.tableau
 
     def one_step(s, c):
@@ -102,7 +102,7 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     drive = frame.params.v * h * m
 
     def sample(c, n):
-        y, qlo, qhi, lo, hi = c
+        y, qlo, qhi, lo, hi, sums = c
         u_before = y[0]
         if m == 1:
             y, qlo, qhi = one_step(n, (y, qlo, qhi))
@@ -110,12 +110,14 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
             y, qlo, qhi = jax.lax.fori_loop(0, m, lambda j, c2: one_step(n * m + j, c2),
                                             (y, qlo, qhi))
         lo, hi = jnp.minimum(lo, y[0]), jnp.maximum(hi, y[0])
-        return (y, qlo, qhi, lo, hi), _record(collect, u_before, y[0], drive)
+        recorded, sums = _record(collect, u_before, y[0], drive, sums, frame.threshold)
+        return (y, qlo, qhi, lo, hi, sums), recorded
 
     u0 = carry.u.T
     y0 = jnp.stack([u0, carry.w.T])
-    init = (y0, u0, u0, u0, u0)
-    (y, qlo, qhi, lo, hi), (us, dx) = jax.lax.scan(sample, init, jnp.arange(n_samples))
+    init = (y0, u0, u0, u0, u0, initial_sums(collect, u0))
+    (y, qlo, qhi, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(sample, init,
+                                                                 jnp.arange(n_samples))
     if m == 1:
         qlo, qhi = lo, hi
     # Did every block stay inside its window, stages included?
@@ -127,7 +129,7 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     return ChunkOutput(Carry(y[0].T, y[1].T), leading(us), leading(dx), lo.T, hi.T,
                        jnp.ones(carry.u.shape[0], jnp.int32),
                        jnp.full(carry.u.shape[0], n_samples * m, jnp.int32),
-                       jnp.all(inside, axis=0).astype(jnp.int32))
+                       jnp.all(inside, axis=0).astype(jnp.int32), leading(words), leading(sums))
 
 
 @eqx.filter_jit

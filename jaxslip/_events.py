@@ -186,6 +186,7 @@ class _Runs:
     first: np.ndarray  # first row, within the chunk
     last: np.ndarray  # last row, within the chunk
     flat_first: np.ndarray  # flat index of the first point in the (B, T, N) chunk
+    flat_last: np.ndarray  # and of the last
 
     @property
     def length(self) -> np.ndarray:
@@ -196,26 +197,46 @@ class _Runs:
         return _expand(self.flat_first, self.length, n_blocks)
 
 
-def _time_runs(mask: np.ndarray) -> _Runs:
-    """The runs of a (B, T, N) mask. Runs along time are few (an event is typically narrow and
-    long: ~70 points per run in a paper-parameter chunk), so everything after this one pass over
-    the mask costs O(runs)."""
-    n_members, n_rows, n_blocks = mask.shape
-    begins, ends = np.empty_like(mask), np.empty_like(mask)
-    begins[:, 0], ends[:, -1] = mask[:, 0], mask[:, -1]
-    np.greater(mask[:, 1:], mask[:, :-1], out=begins[:, 1:])  # a > b is a & ~b for booleans
-    np.greater(mask[:, :-1], mask[:, 1:], out=ends[:, :-1])
-    # Flat indices come sorted by (member, row, block); a stable sort by (member, block) then
-    # orders both lists by (member, block, row), where the k-th begin pairs with the k-th end.
-    begin, end = np.flatnonzero(begins), np.flatnonzero(ends)
+def _pair_runs(begin: np.ndarray, end: np.ndarray, n_rows: int, n_blocks: int) -> _Runs:
+    """Runs from the flat indices (into a (B, T, N) chunk, ascending) of their first and last
+    points. Flat order is (member, row, block); a stable sort by (member, block) orders both
+    lists by (member, block, row), and the k-th begin then pairs with the k-th end."""
     member_row, block = np.divmod(begin, n_blocks)
     member, first = np.divmod(member_row, n_rows)
     by_line = np.argsort(member * n_blocks + block, kind="stable")
     end_line = (end // (n_rows * n_blocks)) * n_blocks + end % n_blocks
     end = end[np.argsort(end_line, kind="stable")]
     begin, member, block, first = begin[by_line], member[by_line], block[by_line], first[by_line]
-    last = (end // n_blocks) % n_rows
-    return _Runs(member, block, first, last, begin)
+    return _Runs(member, block, first, (end // n_blocks) % n_rows, begin, end)
+
+
+def _time_runs(mask: np.ndarray) -> _Runs:
+    """The runs of a (B, T, N) mask. Runs along time are few (an event is typically narrow and
+    long: ~70 points per run in a paper-parameter chunk), so everything after this one pass over
+    the mask costs O(runs)."""
+    begins, ends = np.empty_like(mask), np.empty_like(mask)
+    begins[:, 0], ends[:, -1] = mask[:, 0], mask[:, -1]
+    np.greater(mask[:, 1:], mask[:, :-1], out=begins[:, 1:])  # a > b is a & ~b for booleans
+    np.greater(mask[:, :-1], mask[:, 1:], out=ends[:, :-1])
+    return _pair_runs(np.flatnonzero(begins), np.flatnonzero(ends), *mask.shape[1:])
+
+
+def _set_bits(words: np.ndarray, n_blocks: int) -> np.ndarray:
+    """Flat (B, T, N) indices of the set bits of slip words (B, T, n_words), ascending."""
+    flat = np.flatnonzero(words)  # (member * T + row) * n_words + word
+    as_bytes = np.ascontiguousarray(words.ravel()[flat], dtype="<u8").view(np.uint8)
+    which, bit = np.nonzero(np.unpackbits(as_bytes.reshape(-1, 8), axis=1, bitorder="little"))
+    member_row, word = np.divmod(flat[which], words.shape[2])
+    return member_row * n_blocks + 64 * word + bit
+
+
+def _word_runs(words: np.ndarray, n_blocks: int) -> _Runs:
+    """`_time_runs` of the mask that slip words (B, T, n_words) encode: O(B T n_words + runs)."""
+    begins, ends = words.copy(), words.copy()
+    begins[:, 1:] &= ~words[:, :-1]
+    ends[:, :-1] &= ~words[:, 1:]
+    return _pair_runs(_set_bits(begins, n_blocks), _set_bits(ends, n_blocks), words.shape[1],
+                      n_blocks)
 
 
 def _low_bits(k: np.ndarray) -> np.ndarray:
@@ -457,6 +478,28 @@ class EnsembleEventDetector:
             raise ValueError(f"threshold must be finite, got {threshold}")
         return threshold
 
+    def push_summary(self, words: np.ndarray, run_sums: np.ndarray,
+                     step_offset: int | None = None) -> tuple[Events, np.ndarray]:
+        """`push` for a chunk given by its slip summary (`_integrate.slip_summary`, computed
+        with the chunk on the device) instead of its displacements: the same events.
+
+        **Arguments:** `words`: (B, T, ceil(N / 64)) uint64 slip bits; `run_sums`: (B, T, N)
+        float64 sums of dx along each run so far in the chunk; `step_offset`: as for `push`.
+        """
+        words = np.ascontiguousarray(words, dtype=np.uint64)
+        run_sums = np.asarray(run_sums, dtype=np.float64)
+        shape = (self.n_members, run_sums.shape[1] if run_sums.ndim == 3 else -1)
+        if (run_sums.shape != shape + (self.n_blocks,)
+                or words.shape != shape + (self._n_words,)):
+            raise ValueError(f"slip summary of shapes {words.shape} and {run_sums.shape}, "
+                             f"expected ({self.n_members}, T, {self._n_words}) and "
+                             f"({self.n_members}, T, {self.n_blocks})")
+        if words.shape[1] == 0:
+            return self._emit(_Clusters.empty(self._n_words))
+        runs = _word_runs(words, self.n_blocks)
+        return self._emit(self._add_runs(runs, run_sums.ravel()[runs.flat_last],
+                                         words.shape[1], step_offset))
+
     def _push(self, dx: np.ndarray, threshold, step_offset: int | None, *,
               check_finite: bool = True) -> _Clusters:
         dx = np.ascontiguousarray(dx, dtype=np.float64)
@@ -476,6 +519,13 @@ class EnsembleEventDetector:
         lengths = runs.length
         moment = (np.add.reduceat(dx.ravel()[runs.points(self.n_blocks)],
                                   np.cumsum(lengths) - lengths) if lengths.size else np.zeros(0))
+        return self._add_runs(runs, moment, n_rows, offset)
+
+    def _add_runs(self, runs: _Runs, moment: np.ndarray, n_rows: int,
+                  step_offset: int | None) -> _Clusters:
+        """Merge a chunk's runs (with their moments) into the open events; return the events
+        this chunk completed."""
+        offset = self._rows if step_offset is None else operator.index(step_offset)
         n_open = len(self._open)
         src, dst = _neighbour_edges(runs, n_rows, self.n_blocks, self.connectivity,
                                     self.periodic)

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, Bool, Float, Int
 
 from . import _batched_kernel
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
@@ -45,6 +45,9 @@ class ChunkOutput(eqx.Module):
     # 1 where every block stayed inside its depth window (`_batched_kernel.py`); always 1 on the
     # vmapped path, which gathers from the whole realization.
     window_ok: Int[Array, "*batch"] | None = None
+    # With collect="runs", the slip summary of `slip_summary` instead of `dx_samples`.
+    slip_words: Int[Array, "*batch samples words"] | None = None
+    run_sums: Float[Array, "*batch samples blocks"] | None = None
 
 
 class Stepping(eqx.Module):
@@ -80,7 +83,7 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
     drive = frame.params.v * h * m
 
     def sample(c, n):
-        y, state, ok, lo, hi = c
+        y, state, ok, lo, hi, sums = c
         u_before = y[0]
         if m == 1:
             y, state, ok = one_step(n, y, state, ok)
@@ -90,12 +93,14 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
             y, state, ok = jax.lax.fori_loop(0, m, inner, (y, state, ok))
         lo = jnp.minimum(lo, y[0])
         hi = jnp.maximum(hi, y[0])
-        return (y, state, ok, lo, hi), _record(collect, u_before, y[0], drive)
+        recorded, sums = _record(collect, u_before, y[0], drive, sums, frame.threshold)
+        return (y, state, ok, lo, hi, sums), recorded
 
-    init = (y0, state0, ok0, carry.u, carry.u)
-    (y, _, ok, lo, hi), (us, dx) = jax.lax.scan(sample, init, jnp.arange(n_samples))
+    init = (y0, state0, ok0, carry.u, carry.u, initial_sums(collect, carry.u))
+    (y, _, ok, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(sample, init,
+                                                              jnp.arange(n_samples))
     return ChunkOutput(Carry(y[0], y[1]), us, dx, lo, hi, ok.astype(jnp.int32),
-                       jnp.asarray(n_samples * m, jnp.int32))
+                       jnp.asarray(n_samples * m, jnp.int32), slip_words=words, run_sums=sums)
 
 
 def displacement(u_before, u_after, drive):
@@ -105,12 +110,65 @@ def displacement(u_before, u_after, drive):
         drive, jnp.float64)
 
 
-def _record(collect, u_before, u_after, drive):
-    """What one sampling interval contributes to the chunk's output (see `advance`)."""
+def pack_bits(mask: Bool[Array, "blocks *batch"]) -> Int[Array, "words *batch"]:
+    """uint64 words whose bit `b` of word `j` is `mask[64 j + b]` (blocks on the leading axis)."""
+    n_blocks, batch = mask.shape[0], mask.shape[1:]
+    n_words = -(-n_blocks // 64)
+    padded = jnp.zeros((64 * n_words,) + batch, jnp.uint64).at[:n_blocks].set(
+        mask.astype(jnp.uint64))
+    shifts = jnp.arange(64, dtype=jnp.uint64).reshape((1, 64) + (1,) * len(batch))
+    # Distinct bits: their sum is their bitwise or.
+    return jnp.sum(padded.reshape((n_words, 64) + batch) << shifts, axis=1, dtype=jnp.uint64)
+
+
+def slip_summary(dx: Float[Array, "samples blocks *batch"], threshold
+                 ) -> tuple[Int[Array, "samples words *batch"], Float[Array, "samples blocks *batch"]]:
+    """What the event detector needs of a chunk, computed where the displacements are.
+
+    **Arguments:** `dx`: displacements with time leading (float64); `threshold`: dx_min, one per
+    chain (broadcast against the trailing batch axes).
+
+    **Returns:** `(words, sums)`. `words[t]`: the slipping blocks at sample t as bits
+    (`pack_bits`). `sums[t, i]`: at a slipping point, the sum of `dx` over the points of block i
+    slipping without a break from the chunk's first row or the last quiet point before t, up to
+    t (a direct sum in time order, no cancellation); 0 elsewhere. At the last point of a run it
+    is the run's moment.
+
+    The host detector (`EnsembleEventDetector.push_summary`) then reads O(samples) words and one
+    sum per run instead of every displacement: the threshold, run and moment passes over all
+    lattice points move into the compiled chunk. The constant-step kernels compute the same
+    thing sample by sample (`_record`); this whole-chunk form serves the adaptive path.
+    """
+    def step(total, d):
+        outputs, total = _runs_record(d, threshold, total)
+        return total, outputs
+
+    _, (words, sums) = jax.lax.scan(step, jnp.zeros_like(dx[0]), dx)
+    return words, sums
+
+
+def _runs_record(dx, threshold, total):
+    """One sample of `slip_summary`: `((words, sums), sums)`."""
+    slipping = dx > threshold
+    total = jnp.where(slipping, total + dx, 0.0)
+    return (pack_bits(slipping), total), total
+
+
+def initial_sums(collect, u):
+    """The run sums a chunk starts from (`slip_summary`), or None when it does not record them."""
+    return jnp.zeros(u.shape, jnp.float64) if collect == "runs" else None
+
+
+def _record(collect, u_before, u_after, drive, sums, threshold):
+    """What one sampling interval contributes to the chunk's output (see `advance`):
+    `((u_samples, dx_samples, slip_words, run_sums), sums)`, None for what is not collected."""
     if not collect:
-        return None, None
+        return (None, None, None, None), sums
     dx = displacement(u_before, u_after, drive)
-    return (u_after if collect is True else None), dx
+    if collect == "runs":
+        (words, sums), _ = _runs_record(dx, threshold, sums)
+        return (None, None, words, sums), sums
+    return ((u_after if collect is True else None), dx, None, None), sums
 
 
 def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
@@ -129,9 +187,13 @@ def _adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
     lo = jnp.minimum(carry.u, jnp.min(us, axis=0))
     hi = jnp.maximum(carry.u, jnp.max(us, axis=0))
     u_before = jnp.concatenate([carry.u[None], us[:-1]])
-    _, dx = _record(collect, u_before, us, frame.params.v * interval)
+    dx = displacement(u_before, us, frame.params.v * interval) if collect else None
+    words = sums = None
+    if collect == "runs":
+        (words, sums), dx = slip_summary(dx, frame.threshold), None
     return ChunkOutput(Carry(us[-1], ws[-1]), us if collect is True else None, dx, lo, hi,
-                       ok.astype(jnp.int32), sol.stats["num_steps"].astype(jnp.int32))
+                       ok.astype(jnp.int32), sol.stats["num_steps"].astype(jnp.int32),
+                       slip_words=words, run_sums=sums)
 
 
 def _advance_one(field, stepping, carry, frame, n_samples, collect):
@@ -151,8 +213,9 @@ def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
 
     `n_samples`, `collect` and `n_devices` are static (Python ints/bools). The batch size must be
     a multiple of `n_devices`. `collect`: False (only the final state and extremes), `"dx"`
-    (also the displacement of every block over every sampling interval, `dx_samples`) or True
-    (also the co-moving positions `u_samples`).
+    (also the displacement of every block over every sampling interval, `dx_samples`), `"runs"`
+    (instead of those, their slip summary `slip_words` and `run_sums`, see `slip_summary`; needs
+    `frame.threshold`) or True (`dx_samples` and the co-moving positions `u_samples`).
 
     A wide batch stepped by an explicit tableau at a constant step runs on the blocks-major kernel
     (`_batched_kernel.py`, the same arithmetic, vectorized over chains); a chunk in which a block

@@ -293,14 +293,15 @@ def _chunk_samples(plan: Plan, n_padded: int) -> int:
     return samples
 
 
-def _frame(plan, params, depths, step0: int, dtype) -> Frame:
+def _frame(plan, params, depths, step0: int, dtype, threshold=None) -> Frame:
     v = np.asarray(params.v, float)
     drive = v * (step0 * plan.dt)
     shift = np.floor(drive)
     base = np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)
     cast = lambda a: jnp.asarray(a, dtype)  # noqa: E731
     return Frame(params=jax.tree.map(cast, params), depths=cast(depths),
-                 base=jnp.asarray(base, jnp.int32), frac=cast(drive - shift))
+                 base=jnp.asarray(base, jnp.int32), frac=cast(drive - shift),
+                 threshold=None if threshold is None else jnp.asarray(threshold, jnp.float64))
 
 
 def _site_range(plan, params, u_lo, u_hi, step0, n_steps):
@@ -362,8 +363,11 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         # the previous chunk meanwhile (the CPU client executes synchronously, so a plain
         # asynchronous dispatch would not overlap them).
         collect, first, count = chunk
-        frame = _frame(plan, params, depths, first * m, dtype)
-        record = (True if save_positions else "dx") if collect else False
+        # Collected chunks come back as their slip summary (`_integrate.slip_summary`), or with
+        # every displacement and position when positions are saved.
+        record = (True if save_positions else "runs") if collect else False
+        frame = _frame(plan, params, depths, first * m, dtype,
+                       threshold if record == "runs" else None)
         out = advance(field, stepping, carry, frame, count, record, n_devices)
         return jax.tree.map(np.asarray, out), out.carry
 
@@ -432,10 +436,13 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                        f"steps {step0} and {step1}; use a longer potential (more sites)")
             break
         if collect:
-            # Finiteness was checked above on the extremes, which every sample enters.
-            new = detector._emit(detector._push(out.dx_samples[: plan.batch],
-                                                threshold[: plan.batch], first - burn_samples,
-                                                check_finite=False))
+            if out.dx_samples is None:
+                new = detector.push_summary(out.slip_words[: plan.batch],
+                                            out.run_sums[: plan.batch], first - burn_samples)
+            else:  # finiteness was checked above on the extremes, which every sample enters
+                new = detector._emit(detector._push(out.dx_samples[: plan.batch],
+                                                    threshold[: plan.batch],
+                                                    first - burn_samples, check_finite=False))
             if len(new[0]):
                 found.append(new)
                 n_found += len(new[0])

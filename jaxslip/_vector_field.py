@@ -38,6 +38,9 @@ class Frame(eqx.Module):
     base: Int[Array, " blocks"]  # i + shift, the integer part of each block's position
     frac: Float[Array, ""]  # fractional part of v t_0
     window: DepthWindow | None = None
+    # The slip threshold dx_min (float64), read only when a chunk records its slip summary
+    # (`collect="runs"`, see `_integrate.slip_summary`).
+    threshold: Float[Array, ""] | None = None
 
 
 class ChainField(eqx.Module):

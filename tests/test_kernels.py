@@ -130,3 +130,60 @@ def test_narrow_batches_and_adaptive_steps_use_the_vmapped_path():
     assert not _batched_kernel.applies(adaptive, 64, 1, 50)
     implicit = Stepping(diffrax.Euler(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
     assert not _batched_kernel.applies(implicit, 64, 1, 50)
+
+
+def _host_summary(dx, threshold):
+    """The slip summary in plain NumPy loops: bits per row, and per slipping point the sum of dx
+    along its run in time so far (0 where not slipping)."""
+    n_chains, n_rows, n_blocks = dx.shape
+    words = np.zeros((n_chains, n_rows, -(-n_blocks // 64)), np.uint64)
+    sums = np.zeros_like(dx)
+    for b in range(n_chains):
+        for i in range(n_blocks):
+            total = 0.0
+            for t in range(n_rows):
+                if dx[b, t, i] > threshold[b]:
+                    words[b, t, i // 64] |= np.uint64(1) << np.uint64(i % 64)
+                    total += dx[b, t, i]
+                else:
+                    total = 0.0
+                sums[b, t, i] = total
+    return words, sums
+
+
+@pytest.mark.parametrize("batch, n_blocks, path", [(32, 12, "blocks-major"), (1, 20, "one chain"),
+                                                    (3, 70, "vmapped"), (2, 9, "adaptive")])
+def test_slip_summary_on_the_device_gives_the_same_events(batch, n_blocks, path, rng):
+    # Each integration path records the slip summary (collect="runs") of the displacements it
+    # would otherwise return; the host detector reading it finds the same events as from the
+    # displacements themselves. 70 blocks take two words per row.
+    field, stepping, carry, frame = _chunk_inputs(rng, batch, n_blocks, Free())
+    if path == "adaptive":
+        stepping = Stepping(diffrax.Tsit5(), diffrax.PIDController(rtol=1e-8, atol=1e-10),
+                            jnp.asarray(0.01), 1, 100_000)
+    dx_out = advance(field, stepping, carry, frame, 400, "dx", 1)
+    dx = np.asarray(dx_out.dx_samples)
+    # A threshold per chain at the 80th percentile of its displacements: many runs and gaps.
+    threshold = np.quantile(dx.reshape(batch, -1), 0.8, axis=1)
+    frame = Frame(params=frame.params, depths=frame.depths, base=frame.base, frac=frame.frac,
+                  threshold=jnp.asarray(threshold))
+    out = advance(field, stepping, carry, frame, 400, "runs", 1)
+    assert out.dx_samples is None and out.u_samples is None
+    assert (out.window_ok is not None) == (path in ("blocks-major", "one chain"))
+    words, sums = _host_summary(dx, threshold)
+    np.testing.assert_array_equal(np.asarray(out.slip_words), words)
+    np.testing.assert_allclose(np.asarray(out.run_sums), sums, rtol=1e-13, atol=0)
+
+    def events(push):
+        detector = jaxslip.EnsembleEventDetector(batch, n_blocks)
+        found = [push(detector), detector.finish()]
+        return (jaxslip.Events.concatenate([e for e, _ in found]),
+                np.concatenate([m for _, m in found]))
+
+    want, want_member = events(lambda det: det.push(dx, threshold))
+    got, got_member = events(lambda det: det.push_summary(out.slip_words, out.run_sums))
+    assert len(want) > 10 * batch
+    np.testing.assert_array_equal(got_member, want_member)
+    for name in ("step_start", "duration", "first_block", "last_block", "n_blocks", "n_points"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), name)
+    np.testing.assert_allclose(got.moment, want.moment, rtol=1e-12)
