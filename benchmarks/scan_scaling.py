@@ -7,7 +7,9 @@ subprocess compiles first (a warm-up scan of the same shapes), then times the sc
 times and reports the median in block-steps per second, end to end (integration, streaming event
 detection, per-point statistics without bootstrap). A third subprocess runs one device
 with the process pinned to one CPU (`os.sched_setaffinity`): the honest "one core". The ratio
-two cores / one core is the figure: 2.0 would be perfect scaling. (Unpinned, the 1-device run
+two cores / one core is the figure: 2.0 would be perfect scaling. A fourth subprocess runs the scan
+on `jaxslip.CpuWorkers()`: one worker process per core, each pinned to its core with one device
+(its ratio to the pinned "one core" is the other figure). (Unpinned, the 1-device run
 already uses part of the second core for event detection, so 2 devices / 1 device is capped
 below 2.) Beside it the script reports the process's CPU time: the cores it
 kept busy (CPU time / wall time) and the CPU time per block-step, which shows whether sharding
@@ -43,29 +45,41 @@ grid = {"k": list(np.linspace(220.0, 340.0, side)), "gamma": list(np.linspace(2.
 kwargs = dict(chain=jaxslip.Chain(n_blocks=50), cycles=cycles, burn_cycles=0.25 * cycles,
               realizations=2, seed=0, statistics=ScanStatistics(n_bootstrap=0),
               batching=ScanBatching(members_per_task=per_task or None))
-scan(grid, **kwargs)  # compile
-times, cpu, loads = [], [], [os.getloadavg()[0]]
-for _ in range(repeats):
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    start = time.perf_counter()
-    ds = scan(grid, **kwargs)
-    times.append(time.perf_counter() - start)
-    after = resource.getrusage(resource.RUSAGE_SELF)
-    cpu.append(after.ru_utime + after.ru_stime - usage.ru_utime - usage.ru_stime)
-loads.append(os.getloadavg()[0])
-info = json.loads(ds.attrs["run_info"])
-wall = statistics.median(times)
-block_steps = info["block_steps_run"]
-print(json.dumps({"devices": info["devices"], "median_s": wall, "times_s": times,
-                  "block_steps": block_steps, "block_steps_per_s": block_steps / wall,
-                  "cpu_s": statistics.median(cpu), "events": int(ds.n_events.sum()),
-                  "load_before_after": loads}))
+def busy():
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    workers = resource.getrusage(resource.RUSAGE_CHILDREN)  # CpuWorkers, once they have exited
+    return sum(u.ru_utime + u.ru_stime for u in (own, workers))
+
+if __name__ == "__main__":
+    n_workers = int(os.environ.get("SCAN_SCALING_WORKERS", "0"))
+    pool = jaxslip.CpuWorkers(n_workers) if n_workers else None
+    if pool is not None:
+        kwargs["executor"] = pool
+    scan(grid, **kwargs)  # compile (in every worker: one task each)
+    times, cpu, loads = [], [], [os.getloadavg()[0]]
+    for _ in range(repeats):
+        usage = busy()
+        start = time.perf_counter()
+        ds = scan(grid, **kwargs)
+        times.append(time.perf_counter() - start)
+        cpu.append(busy() - usage)
+    loads.append(os.getloadavg()[0])
+    if pool is not None:
+        pool.shutdown()
+    info = json.loads(ds.attrs["run_info"])
+    wall = statistics.median(times)
+    block_steps = info["block_steps_run"]
+    where = info["executor"] if pool is not None else info["devices"]
+    print(json.dumps({"devices": where, "median_s": wall, "times_s": times,
+                      "block_steps": block_steps, "block_steps_per_s": block_steps / wall,
+                      "cpu_s": statistics.median(cpu) if pool is None else float("nan"),
+                      "events": int(ds.n_events.sum()), "load_before_after": loads}))
 """
 
 
 def measure(devices: int, cycles: float, repeats: int, pin: int | None = None, side: int = 4,
-            per_task: int = 32) -> dict:
-    env = dict(os.environ, JAXSLIP_CPU_DEVICES=str(devices))
+            per_task: int = 32, workers: int = 0) -> dict:
+    env = dict(os.environ, JAXSLIP_CPU_DEVICES=str(devices), SCAN_SCALING_WORKERS=str(workers))
     env.pop("SCAN_SCALING_PIN", None)
     if pin is not None:
         env["SCAN_SCALING_PIN"] = str(pin)
@@ -88,11 +102,14 @@ def main() -> None:
     print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
     results = {}
-    configurations = {"1 core": (1, 0), "1 device": (1, None), "2 devices": (2, None)}
+    cores = os.cpu_count() or 1
+    configurations = {"1 core": (1, 0, 0), "1 device": (1, None, 0), "2 devices": (2, None, 0),
+                      f"{cores} workers": (1, None, cores)}
     if not hasattr(os, "sched_setaffinity") or os.cpu_count() < 2:
         configurations.pop("1 core")
-    for name, (devices, pin) in configurations.items():
-        r = measure(devices, args.cycles, args.repeats, pin, args.side, args.members_per_task)
+    for name, (devices, pin, workers) in configurations.items():
+        r = measure(devices, args.cycles, args.repeats, pin, args.side, args.members_per_task,
+                    workers)
         results[name] = r
         where = f"pinned to CPU {pin}" if pin is not None else f"{os.cpu_count()} cores"
         print(f"{name:9s} [{r['devices']}, {where}]: median {r['median_s']:.2f} s "
@@ -108,6 +125,9 @@ def main() -> None:
         core_ratio = two / results["1 core"]["block_steps_per_s"]
         print(f"two cores (2 devices) / one core (process pinned to one CPU): {core_ratio:.2f}x "
               "(2.0 = perfect scaling)")
+        workers = results[f"{cores} workers"]["block_steps_per_s"]
+        print(f"{cores} cores ({cores} pinned worker processes, jaxslip.CpuWorkers) / one core: "
+              f"{workers / results['1 core']['block_steps_per_s']:.2f}x")
     print(f"2 devices / 1 device, both unpinned: {ratio:.2f}x (the 1-device run already "
           "detects events on the second core, so its ceiling is 2 / its cores busy)")
     cost = (results["2 devices"]["cpu_s"] / results["2 devices"]["block_steps"]) / (

@@ -52,6 +52,7 @@ from ._checkpoint import CheckpointError as CheckpointError  # noqa: E402
 from ._plot_scan import plot_scan as plot_scan  # noqa: E402
 from ._scan import scan as scan  # noqa: E402
 from ._scan_options import ScanBatching as ScanBatching  # noqa: E402
+from ._scan_workers import CpuWorkers as CpuWorkers  # noqa: E402
 from ._scan_options import ScanRegimes as ScanRegimes  # noqa: E402
 from ._scan_options import ScanStatistics as ScanStatistics  # noqa: E402
 from ._scan_store import ScanConfigurationError as ScanConfigurationError  # noqa: E402

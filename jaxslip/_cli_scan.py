@@ -129,6 +129,10 @@ def add_scan_commands(commands) -> None:
                          help="run the tasks on a Dask cluster, e.g. tcp://10.0.0.5:8786")
     cluster.add_argument("--scheduler-file", metavar="FILE", default=None,
                          help="as --scheduler, from a `dask scheduler --scheduler-file` file")
+    cluster.add_argument("--workers", type=base._integer, default=None, metavar="N",
+                         help="run the tasks on N worker processes here, each pinned to one CPU "
+                              "core (jaxslip.CpuWorkers; 0 = one per core): the fastest on a "
+                              "multi-core CPU")
 
     output = scan.add_argument_group("output")
     output.add_argument("--out", metavar="FILE.nc", default="scan.nc",
@@ -169,6 +173,13 @@ def _grid(args) -> tuple[dict, dict]:
 
 
 def _client(args):
+    if args.workers is not None:
+        if args.workers < 0:
+            raise ValueError(f"--workers {args.workers}: give a number of worker processes >= 1, "
+                             "or 0 for one per CPU core")
+        from ._scan_workers import CpuWorkers
+
+        return CpuWorkers(args.workers or None)
     if args.scheduler is None and args.scheduler_file is None:
         return None
     try:
@@ -257,7 +268,7 @@ def _scan(args) -> int:
         return 130
     finally:
         if client is not None:
-            client.close()
+            client.close() if hasattr(client, "close") else client.shutdown()
     n_points = int(ds.n_events.size)
     shape = " x ".join(f"{d} ({ds.sizes[d]})" for d in ds.n_events.dims)
     if not args.quiet:

@@ -44,6 +44,7 @@ from ._scan_points import ScanPoints
 from ._scan_progress import ScanProgress
 from ._scan_store import ScanStore, store_path
 from ._scan_tasks import RunLength, make_tasks, plan_layout
+from ._scan_workers import MEMBERS_PER_WORKER, CpuWorkers
 
 
 def _integrator_settings(integrator: Integrator) -> dict:
@@ -146,8 +147,10 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     - `out`: a netCDF file to write. Finished tasks are stored as they complete in
       `<out>.partial/`; the same call after a kill resumes from there and gives the same dataset.
       If `out` already holds this scan (same settings), it is read and returned.
-    - `executor`: `None` (run here), a `concurrent.futures.Executor` or a `distributed.Client`;
-      see `docs/scans.md`.
+    - `executor`: `None` (run here, sharded over the local devices), a
+      `concurrent.futures.Executor` such as `jaxslip.CpuWorkers()` (one pinned worker process
+      per CPU core: the fastest on a multi-core CPU, ~1.95x one core on two against ~1.6x for
+      two devices in one process), or a `distributed.Client`; see `docs/scans.md`.
     - `progress`: show a progress bar (points done, events per second, time remaining).
 
     **Returns:** an `xarray.Dataset` (layout: `jaxslip._scan_dataset`; readable without jaxslip).
@@ -196,6 +199,10 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
             shutil.rmtree(store_path(out), ignore_errors=True)
             return with_regimes(read_dataset(out), regimes)
 
+    if isinstance(executor, CpuWorkers) and batching.members_per_task is None:
+        # One device per worker: a task of the in-process default (64 chains per local device)
+        # would keep one worker busy and leave the others idle.
+        batching = dataclasses.replace(batching, members_per_task=MEMBERS_PER_WORKER)
     layout = plan_layout(scan_points, params, chain, events, integrator, length, realizations,
                          batching, bool(keep_events))
     if out is not None:
@@ -224,6 +231,9 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
         "wall_time": wall, "task_seconds": compute, "block_steps_run": block_steps,
         "block_steps_per_second": block_steps / wall if wall > 0 else None,
         "events_run": bar.events, "tasks": len(tasks), "tasks_resumed": resumed,
+        # Which points ran together: the chunk length follows a task's width, so the layout is
+        # part of what reproduces the trajectories (not the statistics' distribution).
+        "task_layout": [list(map(int, task)) for task in layout],
         "executor": describe(executor), "host": platform.node(),
         "machine": f"{platform.machine()} {platform.processor()}".strip(),
         "devices": f"{jax.local_device_count()} x {jax.devices()[0].device_kind}",

@@ -41,7 +41,9 @@ def as_executor(executor) -> concurrent.futures.Executor | None:
 def describe(executor) -> str:
     if executor is None:
         return "local"
-    return type(executor).__module__.split(".")[0] + "." + type(executor).__name__
+    name = type(executor).__module__.split(".")[0] + "." + type(executor).__name__
+    workers = getattr(executor, "n_workers", None)
+    return name if workers is None else f"{name}({workers} workers x 1 CPU device)"
 
 
 def run_tasks(tasks: Iterable[ScanTask], executor) -> Iterator[dict]:

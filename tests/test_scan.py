@@ -264,6 +264,36 @@ def test_dask_local_cluster_equals_local(uninterrupted):
     assert mine.attrs == reference.attrs
 
 
+def test_cpu_workers_equal_local_and_default_to_one_task_per_worker(uninterrupted):
+    # One pinned worker process per core, one device each (jaxslip.CpuWorkers).
+    with jaxslip.CpuWorkers(2) as pool:
+        ds = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
+                  batching=ScanBatching(members_per_task=2), executor=pool)
+        pids = set(pool.submit(os.getpid).result() for _ in range(4))
+        pinned = pool.submit(os.sched_getaffinity, 0).result()
+        devices = pool.submit(_device_count).result()
+        default = scan(GRID, chain=CHAIN, **RUN, executor=pool)
+    assert os.getpid() not in pids and len(pinned) == 1 and devices == 1
+    info = json.loads(ds.attrs["run_info"])
+    assert info["executor"] == "jaxslip.CpuWorkers(2 workers x 1 CPU device)"
+    reference, mine = without_run_info(uninterrupted), without_run_info(ds)
+    for name in ("n_events", "n_events_realization", "event_step_start", "event_point"):
+        np.testing.assert_array_equal(mine[name].values, reference[name].values, err_msg=name)
+    xr.testing.assert_allclose(mine, reference, rtol=1e-9)
+    # Without members_per_task, a task holds 64 chains (one worker's device), not 64 per device
+    # of this process.
+    layout = json.loads(default.attrs["run_info"])["task_layout"]
+    assert [len(task) for task in layout] == [4]  # 4 points x 1 realization < 64
+    with pytest.raises(ValueError, match="n_workers must be at least 1"):
+        jaxslip.CpuWorkers(0)
+
+
+def _device_count():
+    import jax
+
+    return jax.local_device_count()
+
+
 def test_concurrent_futures_executor_equals_local(uninterrupted):
     with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
         ds = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
@@ -321,6 +351,15 @@ def test_cli_scan_is_the_product_of_the_lists_and_plots(tmp_path, capsys):
                    params=jaxslip.Params(s1=30.0), chain=CHAIN, steps=3000, burn_steps=500,
                    seed=3, realizations=2, statistics=STATS)
         xr.testing.assert_identical(without_run_info(ds.load()), without_run_info(api))
+    # The same scan on two pinned worker processes: the same events, statistics to rounding.
+    on_workers = tmp_path / "workers.nc"
+    assert main(argv[:-1] + [str(on_workers), "--workers", "2", "--quiet"]) == 0
+    assert f"wrote {on_workers}" in capsys.readouterr().out
+    with xr.open_dataset(on_workers) as ds, xr.open_dataset(out) as here:
+        assert "CpuWorkers(2 workers" in json.loads(ds.attrs["run_info"])["executor"]
+        np.testing.assert_array_equal(ds.n_events.values, here.n_events.values)
+        xr.testing.assert_allclose(without_run_info(ds.load()), without_run_info(here.load()),
+                                   rtol=1e-9)
     figure = tmp_path / "phase.png"
     assert main(["plot-scan", str(out), "--x", "k", "--y", "gamma", "--out", str(figure)]) == 0
     assert capsys.readouterr().out.strip() == str(figure)
@@ -333,6 +372,7 @@ def test_cli_scan_is_the_product_of_the_lists_and_plots(tmp_path, capsys):
     (["scan", "--gamma", "3,3"], "repeats a value"),
     (["scan", "--N", "8,9.5"], "is not an integer"),
     (["scan", "--realizations", "0"], "--realizations 0 must be a positive integer"),
+    (["scan", "--k", "250", "--workers", "-1"], "--workers -1: give a number of worker"),
     (["scan", "--k", "250", "--out", "/nonexistent/folder/scan.nc"], "does not exist"),
     (["plot-scan", "missing.nc", "--x", "k", "--y", "gamma"], "no scan file at missing.nc"),
 ])
