@@ -3,7 +3,8 @@
 Block-steps per second (N = 50, float64, RK4, the paper's dt) for batches of 1, 16, 64 and 256
 realizations, end to end (`jaxslip.simulate`: integration, streaming event detection, results)
 and for the integration alone (one chunk of `jaxslip._integrate.advance`, no event detection),
-beside the numba reference loop of `reference_loop.py` on one core and on both cores, and the wall
+beside the numba reference loop of `reference_loop.py` on one core and on both cores (each the
+best of 5 timed repeats after a warm-up, every contender by the same rule), and the wall
 time and peak resident memory of a paper-scale run (5e5 burn-in + 1e7 collected steps).
 
 Targets (issue 2): one realization no slower than the reference loop on one core; ensembles of 64
@@ -19,7 +20,6 @@ import importlib.util
 import json
 import os
 import platform
-import statistics
 import subprocess
 import sys
 import time
@@ -38,14 +38,17 @@ def _reference():
     return module
 
 
-def _median_time(fn, repeats: int) -> float:
+def _best_time(fn, repeats: int) -> float:
+    """Shortest of `repeats` timed calls after a warm-up call. The VM's speed drifts by 15-30%
+    within minutes (other guests), which only ever slows a call down: the best of several repeats
+    is the figure least disturbed, and every contender is timed by the same rule."""
     fn()  # compile / warm up
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return min(times)
 
 
 def jaxslip_rate(batch: int, steps: int, repeats: int) -> float:
@@ -55,12 +58,12 @@ def jaxslip_rate(batch: int, steps: int, repeats: int) -> float:
         run = jaxslip.simulate(steps=steps, burn_steps=0, realizations=batch, seed=batch)
         assert run.status == "ok"
 
-    return batch * N * steps / _median_time(go, repeats)
+    return batch * N * steps / _best_time(go, repeats)
 
 
 def integration_rate(batch: int, steps: int, repeats: int) -> float:
     """Block-steps/s of the integration alone: `jaxslip._integrate.advance` on one chunk of
-    `steps` steps recording the displacements (what `simulate` asks of it), no event detection."""
+    `steps` steps recording the slip summary (what `simulate` asks of it), no event detection."""
     import diffrax
     import jax
     import jax.numpy as jnp
@@ -75,16 +78,16 @@ def integration_rate(batch: int, steps: int, repeats: int) -> float:
     sites = N + 16 + int(np.ceil(0.0002 * steps))
     frame = Frame(params=params, depths=jnp.asarray(rng.random((batch, sites))),
                   base=jnp.asarray(np.tile(np.arange(1, N + 1), (batch, 1)) + 4, jnp.int32),
-                  frac=jnp.zeros(batch))
+                  frac=jnp.zeros(batch), threshold=jnp.full(batch, 2 * 0.0002))
     carry = Carry(jnp.zeros((batch, N)), jnp.full((batch, N), -0.015))
     stepping = Stepping(jaxslip.RK4(), diffrax.ConstantStepSize(),
                         jnp.asarray(0.0002 / 0.015), 1, 10**6)
     field = ChainField(jaxslip.Free(), 1)
 
     def go():
-        jax.block_until_ready(advance(field, stepping, carry, frame, steps, "dx", devices))
+        jax.block_until_ready(advance(field, stepping, carry, frame, steps, "runs", devices))
 
-    return batch * N * steps / _median_time(go, repeats)
+    return batch * N * steps / _best_time(go, repeats)
 
 
 def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
@@ -102,12 +105,12 @@ def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
     args = (p["s1"], p["s2"], p["k"], p["d"], p["v"], p["gamma"], dt, steps)
     out = {}
     if batch == 1:
-        out["1 core"] = N * steps / _median_time(
+        out["1 core"] = N * steps / _best_time(
             lambda: ref.rk4_run(x0, zeros[0], rs[0], *args), repeats)
         return out
     for threads in (1, 2):
         numba.set_num_threads(threads)
-        out[f"{threads} core{'s' if threads > 1 else ''}"] = batch * N * steps / _median_time(
+        out[f"{threads} core{'s' if threads > 1 else ''}"] = batch * N * steps / _best_time(
             lambda: ref.rk4_batch(x0s, zeros, rs, *args), repeats)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     return out
@@ -138,7 +141,7 @@ def main(argv=None) -> int:
     parser.add_argument("--no-paper-scale", action="store_true")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args(argv)
-    repeats = 1 if args.quick else 3
+    repeats = 1 if args.quick else 5
     budget = 2_000_000 if args.quick else 20_000_000  # block-steps... per batch size
     import jax
 
