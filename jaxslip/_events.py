@@ -51,6 +51,7 @@ call per member, took ~44 ms on the same chunk.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import operator
 from collections.abc import Sequence
 
@@ -411,7 +412,7 @@ def split_by_member(events: Events, member: np.ndarray, n_members: int) -> list[
     per member."""
     bounds = np.searchsorted(member, np.arange(n_members + 1))
     return [events.select(np.arange(a, b)) if b > a else Events.empty()
-            for a, b in zip(bounds[:-1], bounds[1:])]
+            for a, b in itertools.pairwise(bounds)]
 
 
 class EnsembleEventDetector:

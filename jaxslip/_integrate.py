@@ -110,7 +110,7 @@ def displacement(u_before, u_after, drive):
         drive, jnp.float64)
 
 
-def pack_bits(mask: Bool[Array, "blocks *batch"]) -> Int[Array, "words *batch"]:
+def pack_bits(mask: Bool[Array, " blocks *batch"]) -> Int[Array, " words *batch"]:
     """uint64 words whose bit `b` of word `j` is `mask[64 j + b]` (blocks on the leading axis)."""
     n_blocks, batch = mask.shape[0], mask.shape[1:]
     n_words = -(-n_blocks // 64)

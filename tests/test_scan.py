@@ -269,7 +269,7 @@ def test_cpu_workers_equal_local_and_default_to_one_task_per_worker(uninterrupte
     with jaxslip.CpuWorkers(2) as pool:
         ds = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
                   batching=ScanBatching(members_per_task=2), executor=pool)
-        pids = set(pool.submit(os.getpid).result() for _ in range(4))
+        pids = {pool.submit(os.getpid).result() for _ in range(4)}
         pinned = pool.submit(os.sched_getaffinity, 0).result()
         devices = pool.submit(_device_count).result()
         default = scan(GRID, chain=CHAIN, **RUN, executor=pool)
