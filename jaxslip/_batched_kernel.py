@@ -77,7 +77,7 @@ def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
 def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, collect: bool,
             rows: int):
     """One device's share: leading-batch arrays in and out, blocks-major inside."""
-    from ._integrate import Carry, ChunkOutput, _record, initial_sums, slip_words
+    from ._integrate import Carry, ChunkOutput, _record, initial_sums
 
     dtype = carry.u.dtype
     h = jnp.asarray(stepping.dt, dtype)
@@ -116,9 +116,8 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     u0 = carry.u.T
     y0 = jnp.stack([u0, carry.w.T])
     init = (y0, u0, u0, u0, u0, initial_sums(collect, u0))
-    (y, qlo, qhi, lo, hi, _), (us, dx, _, sums) = jax.lax.scan(sample, init,
-                                                             jnp.arange(n_samples))
-    words = None if sums is None else slip_words(sums)
+    (y, qlo, qhi, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(sample, init,
+                                                                 jnp.arange(n_samples))
     if m == 1:
         qlo, qhi = lo, hi
     # Did every block stay inside its window, stages included?

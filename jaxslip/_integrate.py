@@ -97,8 +97,8 @@ def _constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: 
         return (y, state, ok, lo, hi, sums), recorded
 
     init = (y0, state0, ok0, carry.u, carry.u, initial_sums(collect, carry.u))
-    (y, _, ok, lo, hi, _), (us, dx, _, sums) = jax.lax.scan(sample, init, jnp.arange(n_samples))
-    words = None if sums is None else slip_words(sums)
+    (y, _, ok, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(sample, init,
+                                                              jnp.arange(n_samples))
     return ChunkOutput(Carry(y[0], y[1]), us, dx, lo, hi, ok.astype(jnp.int32),
                        jnp.asarray(n_samples * m, jnp.int32), slip_words=words, run_sums=sums)
 
@@ -136,29 +136,22 @@ def slip_summary(dx: Float[Array, "samples blocks *batch"], threshold
 
     The host detector (`EnsembleEventDetector.push_summary`) then reads O(samples) words and one
     sum per run instead of every displacement: the threshold, run and moment passes over all
-    lattice points move into the compiled chunk. The constant-step kernels compute the sums
-    sample by sample (`_record`) and the words from them at the end of the chunk (`slip_words`:
-    one output per sample instead of two, measured 0.1-0.3 us per step cheaper for one chain);
-    this whole-chunk form serves the adaptive path. `threshold` must be >= 0 (dx_min = c v dt
-    is positive), so that a point slips exactly where its run sum is positive.
+    lattice points move into the compiled chunk. The constant-step kernels compute the same
+    thing sample by sample (`_record`); this whole-chunk form serves the adaptive path.
     """
     def step(total, d):
-        total = _runs_record(d, threshold, total)
-        return total, total
+        outputs, total = _runs_record(d, threshold, total)
+        return total, outputs
 
-    _, sums = jax.lax.scan(step, jnp.zeros_like(dx[0]), dx)
-    return slip_words(sums), sums
+    _, (words, sums) = jax.lax.scan(step, jnp.zeros_like(dx[0]), dx)
+    return words, sums
 
 
 def _runs_record(dx, threshold, total):
-    """One sample of the run sums of `slip_summary`."""
-    return jnp.where(dx > threshold, total + dx, 0.0)
-
-
-def slip_words(sums: Float[Array, "samples blocks *batch"]) -> Int[Array, "samples words *batch"]:
-    """The slip bits of a chunk from its run sums (`slip_summary`): a point slips where its sum
-    is positive (it holds dx > threshold >= 0 there, and 0 elsewhere)."""
-    return jax.vmap(pack_bits)(sums > 0)
+    """One sample of `slip_summary`: `((words, sums), sums)`."""
+    slipping = dx > threshold
+    total = jnp.where(slipping, total + dx, 0.0)
+    return (pack_bits(slipping), total), total
 
 
 def initial_sums(collect, u):
@@ -173,8 +166,8 @@ def _record(collect, u_before, u_after, drive, sums, threshold):
         return (None, None, None, None), sums
     dx = displacement(u_before, u_after, drive)
     if collect == "runs":
-        sums = _runs_record(dx, threshold, sums)
-        return (None, None, None, sums), sums
+        (words, sums), _ = _runs_record(dx, threshold, sums)
+        return (None, None, words, sums), sums
     return ((u_after if collect is True else None), dx, None, None), sums
 
 

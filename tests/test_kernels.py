@@ -165,7 +165,6 @@ def test_slip_summary_on_the_device_gives_the_same_events(batch, n_blocks, path,
     dx = np.asarray(dx_out.dx_samples)
     # A threshold per chain at the 80th percentile of its displacements: many runs and gaps.
     threshold = np.quantile(dx.reshape(batch, -1), 0.8, axis=1)
-    assert np.all(threshold > 0)  # as dx_min = c v dt always is (slip_summary relies on it)
     frame = Frame(params=frame.params, depths=frame.depths, base=frame.base, frac=frame.frac,
                   threshold=jnp.asarray(threshold))
     out = advance(field, stepping, carry, frame, 400, "runs", 1)
