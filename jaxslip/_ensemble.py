@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._chain import Chain
-from ._events import EnsembleEventDetector, Events, split_by_member
+from ._events import EnsembleEventDetector, Events, by_member, split_by_member
 from ._integrate import Carry, Stepping, advance
 from ._options import EventOptions, Integrator
 from ._params import Params
@@ -414,10 +414,7 @@ class Ensemble:
                 pending.cancel()
             worker.shutdown(wait=True)
         found.append(detector.finish())
-        member = np.concatenate([b for _, b in found])
-        by_member = np.argsort(member, kind="stable")
-        events = split_by_member(Events.concatenate([e for e, _ in found]).select(by_member),
-                                 member[by_member], group.size)
+        events = split_by_member(*by_member(found), group.size)
         if m > 1:
             events = [dataclasses.replace(e, step_start=e.step_start * m, duration=e.duration * m)
                       for e in events]

@@ -407,6 +407,15 @@ def _check_finite(dx: np.ndarray, row0: int, step0: int, ensemble: bool) -> None
                          f"{where}row {row0 + bad} (row {bad} of this chunk, step {step0 + bad})")
 
 
+def by_member(found: Sequence[tuple[Events, np.ndarray]]) -> tuple[Events, np.ndarray]:
+    """The `(events, member)` pairs of successive `EnsembleEventDetector` calls as one
+    `(events, member)`: member after member, each member's events in the order they were found."""
+    events = Events.concatenate([e for e, _ in found])
+    member = np.concatenate([np.zeros(0, np.int64)] + [b for _, b in found])
+    order = np.argsort(member, kind="stable")
+    return events.select(order), member[order]
+
+
 def split_by_member(events: Events, member: np.ndarray, n_members: int) -> list[Events]:
     """`events` (sorted by member, as `EnsembleEventDetector` returns them) as one `Events`
     per member."""
@@ -451,18 +460,19 @@ class EnsembleEventDetector:
         self._carry = np.full((self.n_members, self.n_blocks), -1, np.int64)
         return closed
 
-    def push(self, dx: np.ndarray, threshold, step_offset: int | None = None
-             ) -> tuple[Events, np.ndarray]:
+    def push(self, dx: np.ndarray, threshold, step_offset: int | None = None, *,
+             check_finite: bool = True) -> tuple[Events, np.ndarray]:
         """Add the next chunk of rows.
 
         **Arguments:** `dx`: displacements (B, T, N), T may be 0; `threshold`: a point of member b
         slips when `dx[b] > threshold[b]` (a scalar applies to all); `step_offset`: step of the
-        chunk's first row (default: rows pushed so far).
+        chunk's first row (default: rows pushed so far); `check_finite`: refuse NaN or infinite
+        displacements (False for a caller that has checked them already).
 
         **Returns:** `(events, member)`: the events completed by this chunk (possibly none),
         sorted by member and then as `Events` are, and the member of each.
         """
-        return self._emit(self._push(dx, threshold, step_offset))
+        return self._emit(self._push(dx, threshold, step_offset, check_finite=check_finite))
 
     def finish(self) -> tuple[Events, np.ndarray]:
         """Close and return the events still open, as `push` does; the detector can then start
@@ -495,11 +505,15 @@ class EnsembleEventDetector:
             raise ValueError(f"slip summary of shapes {words.shape} and {run_sums.shape}, "
                              f"expected ({self.n_members}, T, {self._n_words}) and "
                              f"({self.n_members}, T, {self.n_blocks})")
+        offset = self._offset(step_offset)
         if words.shape[1] == 0:
             return self._emit(_Clusters.empty(self._n_words))
         runs = _word_runs(words, self.n_blocks)
         return self._emit(self._add_runs(runs, run_sums.ravel()[runs.flat_last],
-                                         words.shape[1], step_offset))
+                                         words.shape[1], offset))
+
+    def _offset(self, step_offset: int | None) -> int:
+        return self._rows if step_offset is None else operator.index(step_offset)
 
     def _push(self, dx: np.ndarray, threshold, step_offset: int | None, *,
               check_finite: bool = True) -> _Clusters:
@@ -508,7 +522,7 @@ class EnsembleEventDetector:
             raise ValueError(f"dx must have shape ({self.n_members}, T, {self.n_blocks}), got "
                              f"{dx.shape}")
         threshold = self._thresholds(threshold)
-        offset = self._rows if step_offset is None else operator.index(step_offset)
+        offset = self._offset(step_offset)
         n_rows = dx.shape[1]
         if n_rows == 0:
             return _Clusters.empty(self._n_words)
@@ -523,10 +537,9 @@ class EnsembleEventDetector:
         return self._add_runs(runs, moment, n_rows, offset)
 
     def _add_runs(self, runs: _Runs, moment: np.ndarray, n_rows: int,
-                  step_offset: int | None) -> _Clusters:
+                  offset: int) -> _Clusters:
         """Merge a chunk's runs (with their moments) into the open events; return the events
-        this chunk completed."""
-        offset = self._rows if step_offset is None else operator.index(step_offset)
+        this chunk completed. `offset`: the step of the chunk's first row."""
         n_open = len(self._open)
         src, dst = _neighbour_edges(runs, n_rows, self.n_blocks, self.connectivity,
                                     self.periodic)

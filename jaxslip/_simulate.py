@@ -20,7 +20,7 @@ import numpy as np
 
 from ._chain import Chain
 from ._checkpoint import Checkpoint, LoopState
-from ._events import EnsembleEventDetector, Events
+from ._events import EnsembleEventDetector, Events, by_member
 from ._initial import Given, Uniform
 from . import _batched_kernel
 from ._integrate import Carry, Stepping, advance
@@ -440,9 +440,8 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
                 new = detector.push_summary(out.slip_words[: plan.batch],
                                             out.run_sums[: plan.batch], first - burn_samples)
             else:  # finiteness was checked above on the extremes, which every sample enters
-                new = detector._emit(detector._push(out.dx_samples[: plan.batch],
-                                                    threshold[: plan.batch],
-                                                    first - burn_samples, check_finite=False))
+                new = detector.push(out.dx_samples[: plan.batch], threshold[: plan.batch],
+                                    first - burn_samples, check_finite=False)
             if len(new[0]):
                 found.append(new)
                 n_found += len(new[0])
@@ -466,11 +465,7 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
 
     if status == "ok":
         found.append(detector.finish())
-    # Member after member, each member's events in the order they were found.
-    events = Events.concatenate([e for e, _ in found])
-    member = np.concatenate([np.zeros(0, np.int64)] + [b for _, b in found])
-    by_member = np.argsort(member, kind="stable")
-    events, member = events.select(by_member), member[by_member]
+    events, member = by_member(found)
     events = _steps_to_integration_steps(events, m)
     t_end = (burn_samples + total_samples) * m * plan.dt
     final_x = u_end[: plan.batch] + blocks[None, :] + v[: plan.batch, None] * t_end
