@@ -5,7 +5,7 @@ of stick-slip motion"), integrated with diffrax, with streaming slip-event detec
 statistics P(mu), b and mu_0.
 """
 
-from ._config import configure as _configure
+from ._jax_configuration import configure as _configure
 
 _configure()
 

@@ -18,7 +18,8 @@ check on the vmapped path, so the window only ever changes the speed.
 Used only where it pays (measured, `benchmarks/README.md`): a constant step of an explicit tableau
 (`tableau_step`) and at least `min_chains_per_device()` chains per device (with fewer, the inner
 loop is too short to vectorize and the vmapped layout is faster), or exactly one chain per
-device. How few depends on how XLA compiles the loop (`_config.whole_loops`): compiled whole, 4
+device. How few depends on how XLA compiles the loop (`_jax_configuration.whole_loops`):
+compiled whole, 4
 chains per device already run 3x faster here than vmapped; as a sequence of kernels it took 16.
 A single chain has no row of chains to vectorize over. Compiled whole, its stage vectorizes over
 blocks with the shifted slices. As a sequence of kernels, its Laplacian is taken as a product
@@ -36,13 +37,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _config
+from . import _jax_configuration
 from ._potential import DepthWindow
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
 from ._vector_field import ChainField, Frame
 
 MIN_CHAINS_PER_DEVICE = 16  # with XLA's default loop compilation (a sequence of kernels)
-MIN_CHAINS_WHOLE_LOOPS = 4  # with loops compiled whole (`_config.whole_loops`)
+MIN_CHAINS_WHOLE_LOOPS = 4  # with loops compiled whole (`_jax_configuration.whole_loops`)
 MAX_BLOCKS_MATRIX = 128  # one chain per device: Laplacian by an (N, N) product up to this N
 ROW_BUCKETS = (8, 12, 16)  # window sizes compiled (rounded up to one: a new dt rarely recompiles)
 SINGLE_CHAIN_CHUNK = 8192  # samples per chunk of one chain (drive 1.6 sites at the default dt)
@@ -58,8 +59,9 @@ def window_rows(wells_per_side: int, drive: float) -> int:
 
 def min_chains_per_device() -> int:
     """The fewest chains per device that the blocks-major kernel takes (measured, see the
-    module docstring: it depends on whether XLA compiles the loop whole, `_config.py`)."""
-    return MIN_CHAINS_WHOLE_LOOPS if _config.whole_loops() else MIN_CHAINS_PER_DEVICE
+    module docstring: it depends on whether XLA compiles the loop whole,
+    `_jax_configuration.py`)."""
+    return MIN_CHAINS_WHOLE_LOOPS if _jax_configuration.whole_loops() else MIN_CHAINS_PER_DEVICE
 
 
 def applies(stepping, n_chains: int, n_devices: int, n_blocks: int) -> bool:
@@ -68,7 +70,7 @@ def applies(stepping, n_chains: int, n_devices: int, n_blocks: int) -> bool:
     wide = per_device >= min_chains_per_device()
     # One chain: compiled whole, its stage vectorizes over blocks with shifted slices; as a
     # sequence of kernels, its Laplacian is an (N, N) product (up to MAX_BLOCKS_MATRIX).
-    single = per_device == 1 and (_config.whole_loops() or n_blocks <= MAX_BLOCKS_MATRIX)
+    single = per_device == 1 and (_jax_configuration.whole_loops() or n_blocks <= MAX_BLOCKS_MATRIX)
     return (has_tableau_fast_path(stepping.solver) and uses_constant_step(stepping.controller)
             and (wide or single))
 
@@ -148,7 +150,7 @@ def kernel_field(field: ChainField, n_chains: int, n_devices: int) -> ChainField
     kernels has no row of chains to vectorize over, so its Laplacian is an (N, N) product (see
     `ChainField`). Decided here, outside the compiled function, so that it is part of the
     compilation's key."""
-    matrix = n_chains // n_devices == 1 and not _config.whole_loops()
+    matrix = n_chains // n_devices == 1 and not _jax_configuration.whole_loops()
     return dataclasses.replace(field, matrix_laplacian=matrix)
 
 

@@ -4,7 +4,7 @@
 constant steps (or, with an adaptive controller, lets `diffrax.diffeqsolve` choose the steps
 between the sampling times) and returns the co-moving displacement `u` at every sampling time.
 The batch is `jax.vmap`ped and, when several devices are present (one CPU device per core, see
-`_config.py`), split over them with `jax.shard_map`.
+`_jax_configuration.py`), split over them with `jax.shard_map`.
 """
 
 from __future__ import annotations

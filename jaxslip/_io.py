@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _config
+from . import _jax_configuration
 from ._boundary import AbstractBoundary, Free, Periodic
 from ._chain import Chain
 from ._events import Events
@@ -153,7 +153,7 @@ def run_meta(run: Run) -> dict:
         # members are split and so each run's chunk length; compiling loops whole lets XLA
         # contract multiply-adds differently (last bits of positions; the same events, tested).
         "execution": {"cpu_devices": jax.local_device_count(),
-                      "whole_loops": _config.whole_loops()},
+                      "whole_loops": _jax_configuration.whole_loops()},
     }
 
 

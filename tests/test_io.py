@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import jaxslip
-from jaxslip import _config, _io
+from jaxslip import _jax_configuration, _io
 
 EVENT_FIELDS = ("moment", "step_start", "duration", "n_points", "first_block", "last_block",
                 "n_blocks")
@@ -81,7 +81,7 @@ def test_roundtrip_every_array_and_meta(single_run, tmp_path):
     assert meta["dt"] == run.plan.dt and meta["format_version"] == _io.FORMAT_VERSION
     assert meta["versions"]["jaxslip"] == jaxslip.__version__
     assert meta["execution"] == {"cpu_devices": jax.local_device_count(),
-                                 "whole_loops": _config.whole_loops()}
+                                 "whole_loops": _jax_configuration.whole_loops()}
     # The raw file holds the documented arrays under their names.
     with np.load(path) as raw:
         assert set(raw.files) >= {*EVENT_FIELDS, "mu", "member", "realization", "param_index",

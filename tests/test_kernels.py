@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import jaxslip
-from jaxslip import _batched_kernel, _config, _integrate
+from jaxslip import _batched_kernel, _jax_configuration, _integrate
 from jaxslip._boundary import Free, Periodic
 from jaxslip._fastexp import exp as fast_exp
 from jaxslip._integrate import Carry, Stepping, _advance_vmapped, advance
@@ -102,7 +102,7 @@ def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
 def test_single_chain_kernel_equals_vmapped_path(boundary, whole, rng, monkeypatch):
     # One chain on one device: blocks-major, with shifted slices when the loop is compiled whole
     # and the Laplacian as a matrix product otherwise.
-    monkeypatch.setattr(_config, "whole_loops", lambda: whole)
+    monkeypatch.setattr(_jax_configuration, "whole_loops", lambda: whole)
     field, stepping, carry, frame = _chunk_inputs(rng, 1, 20, boundary)
     assert _batched_kernel.kernel_field(field, 1, 1).matrix_laplacian == (not whole)
     assert _batched_kernel.applies(stepping, 1, 1, 20)
@@ -130,7 +130,7 @@ def test_chunk_whose_block_leaves_the_window_is_rerun(rng, monkeypatch):
 
 @pytest.mark.parametrize("whole", [True, False])
 def test_narrow_batches_and_adaptive_steps_use_the_vmapped_path(whole, monkeypatch):
-    monkeypatch.setattr(_config, "whole_loops", lambda: whole)
+    monkeypatch.setattr(_jax_configuration, "whole_loops", lambda: whole)
     fewest = _batched_kernel.min_chains_per_device()
     assert fewest == (4 if whole else 16)
     stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
@@ -217,8 +217,8 @@ _RUN_EVENTS = """
 import json, sys
 import numpy as np
 import jaxslip
-from jaxslip import _config
-out = {"whole": _config.whole_loops()}
+from jaxslip import _jax_configuration
+out = {"whole": _jax_configuration.whole_loops()}
 for batch in (1, 8):
     run = jaxslip.simulate(steps=20000, burn_steps=2000, realizations=batch, seed=3)
     out[batch] = [run.events.step_start.tolist(), run.member.tolist(),
@@ -252,15 +252,15 @@ def test_loops_compiled_whole_give_the_same_runs_as_a_sequence_of_kernels():
 
 
 def test_whole_loop_flag_is_added_to_xla_flags_and_checked():
-    option = f"{_config.LOOP_OPTION}={_config.LOOP_BYTES}"
-    assert _config.with_whole_loops("") == f"--xla_backend_extra_options={option}"
-    assert (_config.with_whole_loops("--xla_cpu_enable_fast_math=false")
+    option = f"{_jax_configuration.LOOP_OPTION}={_jax_configuration.LOOP_BYTES}"
+    assert _jax_configuration.with_whole_loops("") == f"--xla_backend_extra_options={option}"
+    assert (_jax_configuration.with_whole_loops("--xla_cpu_enable_fast_math=false")
             == f"--xla_cpu_enable_fast_math=false --xla_backend_extra_options={option}")
     # Other backend options are kept; a threshold the user set is left alone.
-    assert (_config.with_whole_loops("--xla_backend_extra_options=a=1 --b")
+    assert (_jax_configuration.with_whole_loops("--xla_backend_extra_options=a=1 --b")
             == f"--xla_backend_extra_options=a=1,{option} --b")
-    mine = f"--xla_backend_extra_options={_config.LOOP_OPTION}=5"
-    assert _config.with_whole_loops(mine) == mine
+    mine = f"--xla_backend_extra_options={_jax_configuration.LOOP_OPTION}=5"
+    assert _jax_configuration.with_whole_loops(mine) == mine
     env = dict(os.environ, JAXSLIP_WHOLE_LOOPS="yes")
     done = subprocess.run([sys.executable, "-c", "import jaxslip"], capture_output=True,
                           text=True, env=env, timeout=120)

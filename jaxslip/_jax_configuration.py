@@ -1,4 +1,8 @@
-"""The one place where jaxslip touches JAX's global configuration.
+"""The global JAX configuration done when jaxslip is imported: the one place that touches it.
+
+`jaxslip/__init__.py` calls `configure()` before anything else, because two of the settings
+take effect only before JAX's backends start. Process-wide JAX settings belong here, and only
+here.
 
 Two settings are needed before any JAX computation runs:
 
@@ -78,7 +82,8 @@ def with_whole_loops(flags: str) -> str:
 
 def whole_loops() -> bool:
     """Whether XLA compiles loops whole in this process (the threshold in `XLA_FLAGS` is at
-    least `LOOP_BYTES`); the integrator picks its kernels accordingly (`_batched_kernel.py`)."""
+    least `LOOP_BYTES`); the integrator picks its kernels accordingly
+    (`_integration/_blocks_major.py`)."""
     match = re.search(LOOP_OPTION + r"=(\d+)", os.environ.get("XLA_FLAGS", ""))
     return match is not None and int(match.group(1)) >= LOOP_BYTES
 
