@@ -37,8 +37,8 @@ from _common import machine, median_time, save_json
 
 import jaxslip
 from jaxslip._integrate import Carry, Stepping, advance
-from jaxslip._potential import truncation_bound, wells_per_side
-from jaxslip._vector_field import ChainField, Frame
+from jaxslip._model import truncation_bound, wells_per_side
+from jaxslip._model import ChainField, Frame
 
 
 def _statistics(label, result, reference_mu, window, spec):

@@ -81,7 +81,7 @@ def integration_rate(batch: int, steps: int, repeats: int) -> float:
 
     import jaxslip
     from jaxslip._integrate import Carry, Stepping, advance
-    from jaxslip._vector_field import ChainField, Frame
+    from jaxslip._model import ChainField, Frame
 
     devices = min(jax.local_device_count(), batch)
     params = jax.tree.map(lambda a: jnp.full((batch,), a), jaxslip.Params.standard())

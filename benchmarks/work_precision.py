@@ -49,7 +49,7 @@ from _common import load_json, machine, median_time, save_json
 
 import jaxslip
 from jaxslip._solver_verlet import SymplecticEuler, VelocityVerlet
-from jaxslip._vector_field import ChainField, Frame
+from jaxslip._model import ChainField, Frame
 
 N = 50
 PARAMS = jaxslip.Params.standard()

@@ -11,24 +11,29 @@ _configure()
 
 from importlib.metadata import PackageNotFoundError, version as _version  # noqa: E402
 
-from ._boundary import AbstractBoundary as AbstractBoundary, Free as Free  # noqa: E402
-from ._boundary import Periodic as Periodic  # noqa: E402
-from ._chain import Chain as Chain  # noqa: E402
+# The model: the chain, its ends and initial state, the parameters and the random potential.
+from ._model import (  # noqa: E402
+    AbstractBoundary as AbstractBoundary,
+    AbstractInitialCondition as AbstractInitialCondition,
+    Chain as Chain,
+    Free as Free,
+    Given as Given,
+    Params as Params,
+    Periodic as Periodic,
+    Potential as Potential,
+    RandomOffsets as RandomOffsets,
+    Uniform as Uniform,
+    truncation_bound as truncation_bound,
+    wells_per_side as wells_per_side,
+)
 from ._events import EnsembleEventDetector as EnsembleEventDetector  # noqa: E402
 from ._events import EventDetector as EventDetector, Events as Events  # noqa: E402
 from ._events import detect_events as detect_events, label_points as label_points  # noqa: E402
-from ._initial import AbstractInitialCondition as AbstractInitialCondition  # noqa: E402
-from ._initial import Given as Given, RandomOffsets as RandomOffsets  # noqa: E402
-from ._initial import Uniform as Uniform  # noqa: E402
 from ._io import SavedRun as SavedRun, load_run as load_run, replay as replay  # noqa: E402
 from ._io import save_run as save_run  # noqa: E402
 from ._options import EventOptions as EventOptions, Integrator as Integrator  # noqa: E402
-from ._params import Params as Params  # noqa: E402
 from ._plot import plot_event_times as plot_event_times  # noqa: E402
 from ._plot import plot_magnitude_distribution as plot_magnitude_distribution  # noqa: E402
-from ._potential import Potential as Potential  # noqa: E402
-from ._potential import truncation_bound as truncation_bound  # noqa: E402
-from ._potential import wells_per_side as wells_per_side  # noqa: E402
 from ._simulate import Plan as Plan, Run as Run, SimulationError as SimulationError  # noqa: E402
 from ._simulate import make_plan as make_plan, simulate as simulate  # noqa: E402
 from ._solvers import RK4 as RK4, predict_stable_dt as predict_stable_dt  # noqa: E402

@@ -38,9 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _jax_configuration
-from ._potential import DepthWindow
+from ._model import ChainField, DepthWindow, Frame
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
-from ._vector_field import ChainField, Frame
 
 MIN_CHAINS_PER_DEVICE = 16  # with XLA's default loop compilation (a sequence of kernels)
 MIN_CHAINS_WHOLE_LOOPS = 4  # with loops compiled whole (`_jax_configuration.whole_loops`)

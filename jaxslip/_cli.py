@@ -21,7 +21,7 @@ from ._cli_fit import FIT_COMMANDS, add_fit_command
 from ._cli_reproduce import REPRODUCE_COMMANDS, add_reproduce_command
 from ._cli_scan import SCAN_COMMANDS, add_scan_commands
 from ._io import BOUNDARIES, boundary_from_name, run_meta
-from ._params import PRESETS
+from ._model import PRESETS
 from ._registry import SOLVERS, solver_from_name
 
 _PARAMETERS = {

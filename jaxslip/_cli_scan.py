@@ -53,7 +53,7 @@ def add_scan_commands(commands) -> None:
     """Add `scan` and `plot-scan` to the subcommands of the `jaxslip` parser."""
     from . import _cli as base
     from ._io import BOUNDARIES
-    from ._params import PRESETS
+    from ._model import PRESETS
     from ._registry import SOLVERS
 
     scan = commands.add_parser(
@@ -224,9 +224,10 @@ def _table(ds) -> str:
 
 def _scan(args) -> int:
     import jaxslip
+
     from . import _cli as base
     from ._io import boundary_from_name
-    from ._params import PRESETS
+    from ._model import PRESETS
     from ._scan import scan
     from ._scan_options import ScanBatching, ScanStatistics
     from ._scan_store import store_path

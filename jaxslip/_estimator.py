@@ -27,7 +27,7 @@ import scipy.stats
 
 from ._ensemble import Ensemble, EnsembleRun, Snapshot
 from ._ensemble_statistics import AbstractStatistic
-from ._params import Params
+from ._model import Params
 from ._window import DIFFERENTIABLE
 
 

@@ -20,8 +20,8 @@ from jax.sharding import Mesh, PartitionSpec
 from jaxtyping import Array, Bool, Float, Int
 
 from . import _batched_kernel
+from ._model import ChainField, Frame
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
-from ._vector_field import ChainField, Frame
 
 
 class Carry(eqx.Module):

@@ -32,12 +32,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _jax_configuration
-from ._boundary import AbstractBoundary, Free, Periodic
-from ._chain import Chain
 from ._events import Events
-from ._initial import AbstractInitialCondition, Given, RandomOffsets, Uniform
+from ._model import (
+    AbstractBoundary,
+    AbstractInitialCondition,
+    Chain,
+    Free,
+    Given,
+    Params,
+    Periodic,
+    RandomOffsets,
+    Uniform,
+)
 from ._options import EventOptions, Integrator
-from ._params import Params
 from ._registry import controller_from_dict, controller_to_dict, solver_from_name, solver_name
 from ._simulate import Plan, Run, execute_plan
 

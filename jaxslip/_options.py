@@ -9,7 +9,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._potential import DEFAULT_TOLERANCE
+from ._model import DEFAULT_TOLERANCE
 from ._solvers import RK4, check_controller
 from ._stability import OnUnstableDt
 

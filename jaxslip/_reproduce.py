@@ -26,12 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._boundary import Free, Periodic
-from ._chain import Chain
-from ._initial import RandomOffsets, Uniform
 from ._io import load_run, save_run
+from ._model import PRESETS, Chain, Free, Params, Periodic, RandomOffsets, Uniform
 from ._options import EventOptions, Integrator
-from ._params import PRESETS, Params
 from ._simulate import simulate
 
 STANDARD = PRESETS["standard"]

@@ -23,10 +23,9 @@ import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
-from ._chain import Chain
 from ._io import boundary_name, initial_to_dict
+from ._model import Chain, Params
 from ._options import EventOptions, Integrator
-from ._params import Params
 from ._registry import controller_to_dict, solver_name
 from ._scan_dataset import (
     FORMAT,

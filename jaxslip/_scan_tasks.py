@@ -26,11 +26,8 @@ import time
 import jax
 import numpy as np
 
-from ._chain import Chain
+from ._model import PARAMETER_NAMES, Chain, Params, sites_needed, wells_per_side
 from ._options import EventOptions, Integrator
-from ._params import _NAMES as PARAMETER_NAMES
-from ._params import Params
-from ._potential import sites_needed, wells_per_side
 from ._scan_options import ScanBatching, ScanStatistics
 from ._scan_points import ScanPoints
 from ._simulate import _CHUNK_BYTES, make_plan, simulate

@@ -18,21 +18,29 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._chain import Chain
+from . import _batched_kernel
 from ._checkpoint import Checkpoint, LoopState
 from ._events import EnsembleEventDetector, Events, by_member
-from ._initial import Given, Uniform
-from ._lanes import Lanes
-from . import _batched_kernel
 from ._integrate import Carry, ChunkOutput, Stepping, advance
+from ._lanes import Lanes
+from ._model import (
+    Chain,
+    ChainField,
+    Frame,
+    Given,
+    Params,
+    Potential,
+    Uniform,
+    check_sites,
+    flung_below,
+    sites_needed,
+    wells_per_side,
+)
 from ._options import EventOptions, Integrator
-from ._params import Params
-from ._potential import Potential, check_sites, flung_below, sites_needed, wells_per_side
 from ._progress import Progress
 from ._registry import solver_name
 from ._solvers import predict_stable_dt, uses_constant_step
 from ._stability import apply_policy, classify_blow_up
-from ._vector_field import ChainField, Frame
 
 _CHUNK_BYTES = 32 * 2**20
 

@@ -33,10 +33,9 @@ from jax.sharding import PartitionSpec
 from jaxtyping import Array, Float, Int
 
 from ._integrate import Carry, Stepping, _mesh, advance
-from ._params import Params
+from ._model import ChainField, Frame, Params
 from ._simulate import Plan
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
-from ._vector_field import ChainField, Frame
 
 DIFFERENTIABLE = ("s1", "s2", "k", "gamma", "d")
 _FIELDS = ("s1", "s2", "k", "d", "v", "gamma")

@@ -6,7 +6,7 @@ import pytest
 import scipy.stats
 
 import jaxslip
-from jaxslip._potential import truncation_bound, well_force, wells_per_side
+from jaxslip._model import truncation_bound, well_force, wells_per_side
 
 
 def _ensemble(dtype, seed):

@@ -35,7 +35,7 @@ from jaxslip._fit import fit
 from jaxslip._fit_target import AbstractTarget, CurveTarget, load_target_curve, write_target_curve
 from jaxslip._gradient_check import compare_to_reference
 from jaxslip._tails import tail_diagnostics
-from jaxslip._vector_field import Frame
+from jaxslip._model import Frame
 from jaxslip._window import WindowScan, params_with, window_displacements, window_geometry
 
 

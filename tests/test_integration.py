@@ -13,7 +13,7 @@ import pytest
 import jaxslip
 import jaxslip._integrate
 from jaxslip._solvers import has_tableau_fast_path, tableau_step
-from jaxslip._vector_field import ChainField, Frame
+from jaxslip._model import ChainField, Frame
 
 N_BLOCKS = 6
 HORIZON = 1.0

@@ -18,12 +18,12 @@ import pytest
 
 import jaxslip
 from jaxslip import _batched_kernel, _jax_configuration, _integrate
-from jaxslip._boundary import Free, Periodic
-from jaxslip._fastexp import exp as fast_exp
+from jaxslip._model import Free, Periodic
+from jaxslip._model._fastexp import exp as fast_exp
 from jaxslip._integrate import Carry, Stepping, _advance_vmapped, advance
-from jaxslip._potential import wells_per_side
+from jaxslip._model import wells_per_side
 from jaxslip._solvers import RK4
-from jaxslip._vector_field import ChainField, Frame
+from jaxslip._model import ChainField, Frame
 
 
 @pytest.mark.parametrize("dtype, lowest, ulp", [(np.float64, -708.0, 2.0**-52),

@@ -16,9 +16,9 @@ from scipy.integrate import cumulative_simpson
 from scipy.linalg import expm
 
 import jaxslip
-from jaxslip._potential import well_force
+from jaxslip._model import well_force
 from jaxslip._solvers import tableau_step
-from jaxslip._vector_field import ChainField, Frame
+from jaxslip._model import ChainField, Frame
 
 STANDARD = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)
 PAPER_DT = 0.0002 / 0.015

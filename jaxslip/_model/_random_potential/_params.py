@@ -11,6 +11,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 _NAMES = ("s1", "s2", "k", "d", "v", "gamma")
+PARAMETER_NAMES = _NAMES  # the fields of `Params`, in order (for the scans)
 _MEANING = {
     "s1": "the spring constant between neighbouring blocks",
     "s2": "the pulling-spring constant",

@@ -7,8 +7,8 @@ $$u_i = x_i - i - v t, \qquad w_i = u_i' = x_i' - v,$$
 so floats stay O(1) however far the chain has been pulled (DESIGN.md: absolute float32 positions
 cannot resolve creep after a few hundred cycles). Time inside a chunk is `tau = t - t_0`, and the
 frame carries the driver's offset at the chunk start, `v t_0 = shift + frac` with integer `shift`.
-A block then sits at `x_i = (i + shift) + (u_i + frac + v tau)`: an exact integer plus an O(1) float.
-In these coordinates Eq. 5 reads
+A block then sits at `x_i = (i + shift) + (u_i + frac + v tau)`: an exact integer plus an O(1)
+float. In these coordinates Eq. 5 reads
 
 $$u_i'' = s_1 \Delta u_i - s_2 u_i + F(x_i) - \gamma (w_i + v).$$
 """
@@ -19,9 +19,9 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from ._boundary import AbstractBoundary
+from .._boundary import AbstractBoundary
+from .._fastexp import exp as fast_exp
 from ._params import Params
-from ._fastexp import exp as fast_exp
 from ._potential import DepthWindow, well_force, window_force
 
 

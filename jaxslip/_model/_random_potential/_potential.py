@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int, PRNGKeyArray
 
-from ._fastexp import exp
+from .._fastexp import exp
 
 DEFAULT_TOLERANCE = 1e-12
 
