@@ -31,7 +31,8 @@ from ._events import EventDetector as EventDetector, Events as Events  # noqa: E
 from ._events import detect_events as detect_events, label_points as label_points  # noqa: E402
 from ._io import SavedRun as SavedRun, load_run as load_run, replay as replay  # noqa: E402
 from ._io import save_run as save_run  # noqa: E402
-from ._options import EventOptions as EventOptions, Integrator as Integrator  # noqa: E402
+from ._events import EventOptions as EventOptions
+from ._options import Integrator as Integrator
 from ._plot import plot_event_times as plot_event_times  # noqa: E402
 from ._plot import plot_magnitude_distribution as plot_magnitude_distribution  # noqa: E402
 from ._simulate import Plan as Plan, Run as Run, SimulationError as SimulationError  # noqa: E402

@@ -25,10 +25,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._events import EnsembleEventDetector, Events, by_member, split_by_member
+from ._events import EnsembleEventDetector, EventOptions, Events, by_member, split_by_member
 from ._integrate import Carry, Stepping, advance
 from ._model import Chain, ChainField, Params, Potential, flung_below, wells_per_side
-from ._options import EventOptions, Integrator
+from ._options import Integrator
 from ._progress import Progress
 from ._simulate import Plan, SimulationError, _frame, _site_range, make_plan
 from ._solvers import predict_stable_dt, uses_constant_step

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _jax_configuration
-from ._events import Events
+from ._events import EventOptions, Events
 from ._model import (
     AbstractBoundary,
     AbstractInitialCondition,
@@ -44,7 +44,7 @@ from ._model import (
     RandomOffsets,
     Uniform,
 )
-from ._options import EventOptions, Integrator
+from ._options import Integrator
 from ._registry import controller_from_dict, controller_to_dict, solver_from_name, solver_name
 from ._simulate import Plan, Run, execute_plan
 

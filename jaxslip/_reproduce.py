@@ -26,9 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ._events import EventOptions
 from ._io import load_run, save_run
 from ._model import PRESETS, Chain, Free, Params, Periodic, RandomOffsets, Uniform
-from ._options import EventOptions, Integrator
+from ._options import Integrator
 from ._simulate import simulate
 
 STANDARD = PRESETS["standard"]

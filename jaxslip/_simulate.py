@@ -20,7 +20,7 @@ import numpy as np
 
 from . import _batched_kernel
 from ._checkpoint import Checkpoint, LoopState
-from ._events import EnsembleEventDetector, Events, by_member
+from ._events import EnsembleEventDetector, EventOptions, Events, by_member
 from ._integrate import Carry, ChunkOutput, Stepping, advance
 from ._lanes import Lanes
 from ._model import (
@@ -36,7 +36,7 @@ from ._model import (
     sites_needed,
     wells_per_side,
 )
-from ._options import EventOptions, Integrator
+from ._options import Integrator
 from ._progress import Progress
 from ._registry import solver_name
 from ._solvers import predict_stable_dt, uses_constant_step

@@ -339,7 +339,8 @@ def test_errors():
 def test_order_ties_broken_by_first_point():
     # Equal step_start and first_block: scipy's label order already agrees with the rule, so the
     # private reducers get members in an order that differs from it, to pin the rule itself.
-    from jaxslip._events import _Clusters, _interval_bits, _to_events
+    from jaxslip._events._bits import _interval_bits
+    from jaxslip._events._clusters import _Clusters, _to_events
 
     # Members sorted by (row, block) as `reduce` requires; cluster 0 = (0, 4), (0, 7), (1, 7),
     # (2, 2..7), cluster 1 = (0, 2), labelled in the reverse of their start order.
