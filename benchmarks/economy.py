@@ -36,7 +36,7 @@ import work_precision as wp
 from _common import machine, median_time, save_json
 
 import jaxslip
-from jaxslip._integrate import Carry, Stepping, advance
+from jaxslip._integration import Carry, Stepping, advance
 from jaxslip._model import truncation_bound, wells_per_side
 from jaxslip._model import ChainField, Frame
 

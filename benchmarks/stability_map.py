@@ -38,8 +38,8 @@ import numpy as np
 from _common import machine, save_json
 
 import jaxslip
-from jaxslip._solver_verlet import SymplecticEuler, VelocityVerlet
-from jaxslip._solvers import predict_stable_dt
+from jaxslip._integration import SymplecticEuler, VelocityVerlet
+from jaxslip._integration import predict_stable_dt
 
 N = 16
 HORIZON = 200.0

@@ -2,7 +2,7 @@
 
 Block-steps per second (N = 50, float64, RK4, the paper's dt) for batches of 1, 16, 64 and 256
 realizations, end to end (`jaxslip.simulate`: integration, streaming event detection, results)
-and for the integration alone (one chunk of `jaxslip._integrate.advance`, no event detection),
+and for the integration alone (one chunk of `jaxslip._integration.advance`, no event detection),
 beside the numba reference loop of `reference_loop.py` on one core and on both cores (each the
 best of 5 timed repeats after a warm-up, every contender by the same rule), and the wall
 time and peak resident memory of a paper-scale run (5e5 burn-in + 1e7 collected steps).
@@ -73,14 +73,14 @@ def simulate_chunk(batch: int, steps: int) -> int:
 
 
 def integration_rate(batch: int, steps: int, repeats: int) -> float:
-    """Block-steps/s of the integration alone: `jaxslip._integrate.advance` on one chunk of
+    """Block-steps/s of the integration alone: `jaxslip._integration.advance` on one chunk of
     `steps` steps recording the slip summary (what `simulate` asks of it), no event detection."""
     import diffrax
     import jax
     import jax.numpy as jnp
 
     import jaxslip
-    from jaxslip._integrate import Carry, Stepping, advance
+    from jaxslip._integration import Carry, Stepping, advance
     from jaxslip._model import ChainField, Frame
 
     devices = min(jax.local_device_count(), batch)

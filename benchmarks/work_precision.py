@@ -48,7 +48,7 @@ import scipy.stats
 from _common import load_json, machine, median_time, save_json
 
 import jaxslip
-from jaxslip._solver_verlet import SymplecticEuler, VelocityVerlet
+from jaxslip._integration import SymplecticEuler, VelocityVerlet
 from jaxslip._model import ChainField, Frame
 
 N = 50

@@ -32,12 +32,12 @@ from ._events import detect_events as detect_events, label_points as label_point
 from ._io import SavedRun as SavedRun, load_run as load_run, replay as replay  # noqa: E402
 from ._io import save_run as save_run  # noqa: E402
 from ._events import EventOptions as EventOptions
-from ._options import Integrator as Integrator
+from ._integration import Integrator as Integrator
 from ._plot import plot_event_times as plot_event_times  # noqa: E402
 from ._plot import plot_magnitude_distribution as plot_magnitude_distribution  # noqa: E402
 from ._simulate import Plan as Plan, Run as Run, SimulationError as SimulationError  # noqa: E402
 from ._simulate import make_plan as make_plan, simulate as simulate  # noqa: E402
-from ._solvers import RK4 as RK4, predict_stable_dt as predict_stable_dt  # noqa: E402
+from ._integration import RK4 as RK4, predict_stable_dt as predict_stable_dt
 from ._statistics import BFit as BFit, CrossoverFit as CrossoverFit  # noqa: E402
 from ._statistics import EventSummary as EventSummary  # noqa: E402
 from ._statistics import MagnitudeDistribution as MagnitudeDistribution  # noqa: E402
@@ -62,10 +62,10 @@ from ._scan_workers import CpuWorkers as CpuWorkers  # noqa: E402
 from ._scan_options import ScanRegimes as ScanRegimes  # noqa: E402
 from ._scan_options import ScanStatistics as ScanStatistics  # noqa: E402
 from ._scan_store import ScanConfigurationError as ScanConfigurationError  # noqa: E402
-from ._solver_verlet import SymplecticEuler as SymplecticEuler  # noqa: E402
-from ._solver_verlet import VelocityVerlet as VelocityVerlet  # noqa: E402
-from ._stability import OnUnstableDt as OnUnstableDt  # noqa: E402
-from ._stability import UnstableStepWarning as UnstableStepWarning  # noqa: E402
+from ._integration import SymplecticEuler as SymplecticEuler
+from ._integration import VelocityVerlet as VelocityVerlet
+from ._integration import OnUnstableDt as OnUnstableDt
+from ._integration import UnstableStepWarning as UnstableStepWarning
 from ._plot_paper import plot_block_displacements as plot_block_displacements  # noqa: E402
 from ._plot_paper import plot_cumulative_displacement as plot_cumulative_displacement  # noqa: E402
 from ._plot_paper import plot_distribution_comparison as plot_distribution_comparison  # noqa: E402

@@ -20,9 +20,9 @@ import jaxslip
 from ._cli_fit import FIT_COMMANDS, add_fit_command
 from ._cli_reproduce import REPRODUCE_COMMANDS, add_reproduce_command
 from ._cli_scan import SCAN_COMMANDS, add_scan_commands
+from ._integration import SOLVERS, solver_from_name
 from ._io import BOUNDARIES, boundary_from_name, run_meta
 from ._model import PRESETS
-from ._registry import SOLVERS, solver_from_name
 
 _PARAMETERS = {
     "s1": "spring constant between neighbouring blocks",

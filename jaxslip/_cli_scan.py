@@ -52,9 +52,9 @@ def _value_list(name: str, integer: bool = False):
 def add_scan_commands(commands) -> None:
     """Add `scan` and `plot-scan` to the subcommands of the `jaxslip` parser."""
     from . import _cli as base
+    from ._integration import SOLVERS
     from ._io import BOUNDARIES
     from ._model import PRESETS
-    from ._registry import SOLVERS
 
     scan = commands.add_parser(
         "scan", allow_abbrev=False, help="event statistics over a grid of parameters",

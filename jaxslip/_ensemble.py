@@ -26,12 +26,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._events import EnsembleEventDetector, EventOptions, Events, by_member, split_by_member
-from ._integrate import Carry, Stepping, advance
+from ._integration import (
+    Carry,
+    Integrator,
+    Stepping,
+    advance,
+    predict_stable_dt,
+    uses_constant_step,
+)
 from ._model import Chain, ChainField, Params, Potential, flung_below, wells_per_side
-from ._options import Integrator
 from ._progress import Progress
 from ._simulate import Plan, SimulationError, _frame, _site_range, make_plan
-from ._solvers import predict_stable_dt, uses_constant_step
 
 _CHUNK_BYTES = 32 * 2**20
 _MAX_MEMBERS = 256  # members integrated together; more are run in groups of this size

@@ -33,6 +33,13 @@ import numpy as np
 
 from . import _jax_configuration
 from ._events import EventOptions, Events
+from ._integration import (
+    Integrator,
+    controller_from_dict,
+    controller_to_dict,
+    solver_from_name,
+    solver_name,
+)
 from ._model import (
     AbstractBoundary,
     AbstractInitialCondition,
@@ -44,8 +51,6 @@ from ._model import (
     RandomOffsets,
     Uniform,
 )
-from ._options import Integrator
-from ._registry import controller_from_dict, controller_to_dict, solver_from_name, solver_name
 from ._simulate import Plan, Run, execute_plan
 
 FORMAT = "jaxslip.run"

@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from ._events import EventOptions
+from ._integration import Integrator
 from ._io import load_run, save_run
 from ._model import PRESETS, Chain, Free, Params, Periodic, RandomOffsets, Uniform
-from ._options import Integrator
 from ._simulate import simulate
 
 STANDARD = PRESETS["standard"]

@@ -24,10 +24,9 @@ import numpy as np
 import xarray as xr
 
 from ._events import EventOptions
+from ._integration import Integrator, controller_to_dict, solver_name
 from ._io import boundary_name, initial_to_dict
 from ._model import Chain, Params
-from ._options import Integrator
-from ._registry import controller_to_dict, solver_name
 from ._scan_dataset import (
     FORMAT,
     FORMAT_VERSION,

@@ -27,8 +27,8 @@ import jax
 import numpy as np
 
 from ._events import EventOptions
+from ._integration import Integrator
 from ._model import PARAMETER_NAMES, Chain, Params, sites_needed, wells_per_side
-from ._options import Integrator
 from ._scan_options import ScanBatching, ScanStatistics
 from ._scan_points import ScanPoints
 from ._simulate import _CHUNK_BYTES, make_plan, simulate

@@ -18,11 +18,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _batched_kernel
 from ._checkpoint import Checkpoint, LoopState
 from ._events import EnsembleEventDetector, EventOptions, Events, by_member
-from ._integrate import Carry, ChunkOutput, Stepping, advance
-from ._lanes import Lanes
+from ._integration import (
+    Carry,
+    ChunkOutput,
+    Integrator,
+    Lanes,
+    Stepping,
+    advance,
+    apply_policy,
+    classify_blow_up,
+    predict_stable_dt,
+    solver_name,
+    uses_constant_step,
+)
+from ._integration import _blocks_major as _batched_kernel
 from ._model import (
     Chain,
     ChainField,
@@ -36,11 +47,7 @@ from ._model import (
     sites_needed,
     wells_per_side,
 )
-from ._options import Integrator
 from ._progress import Progress
-from ._registry import solver_name
-from ._solvers import predict_stable_dt, uses_constant_step
-from ._stability import apply_policy, classify_blow_up
 
 _CHUNK_BYTES = 32 * 2**20
 

@@ -32,10 +32,17 @@ import numpy as np
 from jax.sharding import PartitionSpec
 from jaxtyping import Array, Float, Int
 
-from ._integrate import Carry, Stepping, _mesh, advance
+from ._integration import (
+    Carry,
+    Stepping,
+    advance,
+    device_mesh,
+    has_tableau_fast_path,
+    tableau_step,
+    uses_constant_step,
+)
 from ._model import ChainField, Frame, Params
 from ._simulate import Plan
-from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
 
 DIFFERENTIABLE = ("s1", "s2", "k", "gamma", "d")
 _FIELDS = ("s1", "s2", "k", "d", "v", "gamma")
@@ -87,7 +94,7 @@ def over_windows(fn, n_windows: int):
 
     def sharded(*args):
         spec = PartitionSpec("batch")
-        return jax.shard_map(batched, mesh=_mesh(n_devices), in_specs=(spec,) * len(args),
+        return jax.shard_map(batched, mesh=device_mesh(n_devices), in_specs=(spec,) * len(args),
                              out_specs=spec, check_vma=False)(*args)
 
     return sharded

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import jaxslip
-import jaxslip._integrate
-from jaxslip._solvers import has_tableau_fast_path, tableau_step
+import jaxslip._integration._chunk
+from jaxslip._integration import has_tableau_fast_path, tableau_step
 from jaxslip._model import ChainField, Frame
 
 N_BLOCKS = 6
@@ -210,16 +210,16 @@ def test_parameter_batch_equals_loop(rng):
 
 def test_wide_batch_on_blocks_major_kernel_equals_loop():
     # 32 realizations on two devices: 16 chains per device, so the batch runs on the blocks-major
-    # kernel (_batched_kernel.py) while each member alone runs on the vmapped path. Their
+    # kernel (_blocks_major.py) while each member alone runs on the vmapped path. Their
     # arithmetic differs only in fused multiply-adds; over 4000 steps (measured: over 50000 steps
     # of N = 50 too) the positions agree to ~1e-14 and the events are the same.
-    from jaxslip import _integrate
+    from jaxslip._integration import _chunk
 
     n_blocks, steps = 12, 4000
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
-    reruns = len(_integrate.WINDOW_RERUNS)
+    reruns = len(_chunk.WINDOW_RERUNS)
     batch = jaxslip.simulate(chain=chain, steps=steps, burn_steps=0, realizations=32, seed=11)
-    assert len(_integrate.WINDOW_RERUNS) == reruns, "the kernel should not have fallen back"
+    assert len(_chunk.WINDOW_RERUNS) == reruns, "the kernel should not have fallen back"
     for b in (0, 13, 31):
         single = single_run(None, batch.plan.depths[b], batch.plan.initial_offsets[b], steps,
                             jaxslip.Free())
@@ -239,10 +239,10 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
     # data (seed, dt: the step is an array leaf) must not; a new chunk length (static) must,
     # which shows the counter sees a retrace.
     if kernel == "vmapped":
-        monkeypatch.setattr(jaxslip._batched_kernel, "applies", lambda *args: False)
-        module, name = jaxslip._integrate, "_advance_one"
+        monkeypatch.setattr(jaxslip._integration._blocks_major, "applies", lambda *args: False)
+        module, name = jaxslip._integration._chunk, "_advance_one"
     else:
-        module, name = jaxslip._batched_kernel, "_kernel"
+        module, name = jaxslip._integration._blocks_major, "_kernel"
     limited = eqx.debug.assert_max_traces(getattr(module, name), max_traces=1)
     monkeypatch.setattr(module, name, limited)
     chain = jaxslip.Chain(7, jaxslip.Free(), jaxslip.RandomOffsets(0.1))

@@ -17,12 +17,14 @@ import numpy as np
 import pytest
 
 import jaxslip
-from jaxslip import _batched_kernel, _jax_configuration, _integrate
+from jaxslip import _jax_configuration
+from jaxslip._integration import _blocks_major, _chunk
 from jaxslip._model import Free, Periodic
 from jaxslip._model._fastexp import exp as fast_exp
-from jaxslip._integrate import Carry, Stepping, _advance_vmapped, advance
+from jaxslip._integration import Carry, Stepping, advance
+from jaxslip._integration._chunk import _advance_vmapped
 from jaxslip._model import wells_per_side
-from jaxslip._solvers import RK4
+from jaxslip._integration import RK4
 from jaxslip._model import ChainField, Frame
 
 
@@ -84,10 +86,10 @@ def _assert_outputs_close(a, b, atol):
 def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
     # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device).
     field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d, every)
-    assert _batched_kernel.applies(stepping, 32, 1, 12)
-    n_before = len(_integrate.WINDOW_RERUNS)
+    assert _blocks_major.applies(stepping, 32, 1, 12)
+    n_before = len(_chunk.WINDOW_RERUNS)
     fast = advance(field, stepping, carry, frame, 600 // every, True, 1)
-    assert len(_integrate.WINDOW_RERUNS) == n_before, "no chunk should have needed a rerun"
+    assert len(_chunk.WINDOW_RERUNS) == n_before, "no chunk should have needed a rerun"
     assert fast.window_ok is not None and np.all(np.asarray(fast.window_ok) == 1)
     plain = _advance_vmapped(field, stepping, carry, frame, 600 // every, True, 1)
     assert plain.window_ok is None
@@ -104,13 +106,13 @@ def test_single_chain_kernel_equals_vmapped_path(boundary, whole, rng, monkeypat
     # and the Laplacian as a matrix product otherwise.
     monkeypatch.setattr(_jax_configuration, "whole_loops", lambda: whole)
     field, stepping, carry, frame = _chunk_inputs(rng, 1, 20, boundary)
-    assert _batched_kernel.kernel_field(field, 1, 1).matrix_laplacian == (not whole)
-    assert _batched_kernel.applies(stepping, 1, 1, 20)
+    assert _blocks_major.kernel_field(field, 1, 1).matrix_laplacian == (not whole)
+    assert _blocks_major.applies(stepping, 1, 1, 20)
     np.testing.assert_array_equal(boundary.laplacian_matrix(20) @ np.arange(20.0) ** 2,
                                   boundary.laplacian(jnp.arange(20.0) ** 2))
-    n_before = len(_integrate.WINDOW_RERUNS)
+    n_before = len(_chunk.WINDOW_RERUNS)
     fast = advance(field, stepping, carry, frame, 2000, True, 1)
-    assert len(_integrate.WINDOW_RERUNS) == n_before
+    assert len(_chunk.WINDOW_RERUNS) == n_before
     assert fast.window_ok is not None
     plain = _advance_vmapped(field, stepping, carry, frame, 2000, True, 1)
     _assert_outputs_close(fast, plain, atol=1e-12)
@@ -120,10 +122,10 @@ def test_chunk_whose_block_leaves_the_window_is_rerun(rng, monkeypatch):
     field, stepping, carry, frame = _chunk_inputs(rng, 16, 10, Free())
     # A stage margin of 10 sites puts every block "outside" its window: every chain must be
     # rerun on the vmapped path, whose result is then returned unchanged.
-    monkeypatch.setattr(_batched_kernel, "STAGE_MARGIN", 10.0)
-    n_before = len(_integrate.WINDOW_RERUNS)
+    monkeypatch.setattr(_blocks_major, "STAGE_MARGIN", 10.0)
+    n_before = len(_chunk.WINDOW_RERUNS)
     out = advance(field, stepping, carry, frame, 200, True, 1)
-    assert _integrate.WINDOW_RERUNS[n_before:] == [16]
+    assert _chunk.WINDOW_RERUNS[n_before:] == [16]
     plain = _advance_vmapped(field, stepping, carry, frame, 200, True, 1)
     _assert_outputs_close(out, plain, atol=0)
 
@@ -131,20 +133,20 @@ def test_chunk_whose_block_leaves_the_window_is_rerun(rng, monkeypatch):
 @pytest.mark.parametrize("whole", [True, False])
 def test_narrow_batches_and_adaptive_steps_use_the_vmapped_path(whole, monkeypatch):
     monkeypatch.setattr(_jax_configuration, "whole_loops", lambda: whole)
-    fewest = _batched_kernel.min_chains_per_device()
+    fewest = _blocks_major.min_chains_per_device()
     assert fewest == (4 if whole else 16)
     stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
-    assert not _batched_kernel.applies(stepping, fewest - 1, 1, 50)
-    assert _batched_kernel.applies(stepping, fewest, 1, 50)
-    assert not _batched_kernel.applies(stepping, 4 * (fewest - 1), 4, 50)
-    assert _batched_kernel.applies(stepping, 1, 1, 50)  # one chain
+    assert not _blocks_major.applies(stepping, fewest - 1, 1, 50)
+    assert _blocks_major.applies(stepping, fewest, 1, 50)
+    assert not _blocks_major.applies(stepping, 4 * (fewest - 1), 4, 50)
+    assert _blocks_major.applies(stepping, 1, 1, 50)  # one chain
     # As a sequence of kernels, one chain's Laplacian is an (N, N) product up to N = 128.
-    assert _batched_kernel.applies(stepping, 1, 1, 129) == whole
+    assert _blocks_major.applies(stepping, 1, 1, 129) == whole
     adaptive = Stepping(diffrax.Tsit5(), diffrax.PIDController(rtol=1e-6, atol=1e-8),
                         jnp.asarray(0.01), 1, 10)
-    assert not _batched_kernel.applies(adaptive, 64, 1, 50)
+    assert not _blocks_major.applies(adaptive, 64, 1, 50)
     implicit = Stepping(diffrax.Euler(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
-    assert not _batched_kernel.applies(implicit, 64, 1, 50)
+    assert not _blocks_major.applies(implicit, 64, 1, 50)
 
 
 def _host_summary(dx, threshold):

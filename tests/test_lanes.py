@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from jaxslip._lanes import Lanes
+from jaxslip._integration import Lanes
 
 
 def test_lanes_deliver_every_chunk_in_order_with_their_own_carry():

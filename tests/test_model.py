@@ -17,7 +17,7 @@ from scipy.linalg import expm
 
 import jaxslip
 from jaxslip._model import well_force
-from jaxslip._solvers import tableau_step
+from jaxslip._integration import tableau_step
 from jaxslip._model import ChainField, Frame
 
 STANDARD = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)

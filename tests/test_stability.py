@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import jaxslip
-from jaxslip._solver_verlet import SymplecticEuler, VelocityVerlet
-from jaxslip._solvers import predict_stable_dt
-from jaxslip._stability import OnUnstableDt, UnstableStepWarning
+from jaxslip._integration import SymplecticEuler, VelocityVerlet
+from jaxslip._integration import predict_stable_dt
+from jaxslip._integration import OnUnstableDt, UnstableStepWarning
 
 N = 8
 LINEAR = jaxslip.Params(k=0.0)  # a linear chain: its modes are known exactly

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import jaxslip
-from jaxslip._registry import solver_from_name
+from jaxslip._integration import solver_from_name
 from jaxslip._simulate import make_plan
 
 PAPER_DT = 0.0002 / 0.015

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import diffrax
 
-from ._solver_verlet import SymplecticEuler, VelocityVerlet
 from ._solvers import RK4
+from ._verlet import SymplecticEuler, VelocityVerlet
 
 SOLVERS = {
     "rk4": RK4,

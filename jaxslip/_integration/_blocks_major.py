@@ -1,6 +1,6 @@
 r"""The blocks-major kernel: constant-step explicit Runge-Kutta for a wide batch of chains.
 
-`advance` (`_integrate.py`) normally `jax.vmap`s the one-chain vector field over the batch, which
+`advance` (`_chunk.py`) normally `jax.vmap`s the one-chain vector field over the batch, which
 puts the batch on the leading axis: every array is (B, N) and XLA:CPU loops over blocks innermost.
 The Laplacian's shifted slices and the depth gather then sit inside that inner loop, and LLVM
 leaves the whole fused stage kernel scalar (measured: 226 us per RK4 step for 64 chains of 50
@@ -37,9 +37,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _jax_configuration
-from ._model import ChainField, DepthWindow, Frame
+from .. import _jax_configuration
+from .._model import ChainField, DepthWindow, Frame
+from ._devices import over_devices
+from ._recording import initial_sums, record_sample
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
+from ._types import Carry, ChunkOutput
 
 MIN_CHAINS_PER_DEVICE = 16  # with XLA's default loop compilation (a sequence of kernels)
 MIN_CHAINS_WHOLE_LOOPS = 4  # with loops compiled whole (`_jax_configuration.whole_loops`)
@@ -91,8 +94,6 @@ def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
 def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, collect: bool,
             rows: int):
     """One device's share: leading-batch arrays in and out, blocks-major inside."""
-    from ._integrate import Carry, ChunkOutput, _record, initial_sums
-
     dtype = carry.u.dtype
     h = jnp.asarray(stepping.dt, dtype)
     m = stepping.sample_every
@@ -122,7 +123,7 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
             y, qlo, qhi = jax.lax.fori_loop(0, m, lambda j, c2: one_step(n * m + j, c2),
                                             (y, qlo, qhi))
         lo, hi = jnp.minimum(lo, y[0]), jnp.maximum(hi, y[0])
-        recorded, sums = _record(collect, u_before, y[0], drive, sums, frame.threshold)
+        recorded, sums = record_sample(collect, u_before, y[0], drive, sums, frame.threshold)
         return (y, qlo, qhi, lo, hi, sums), recorded
 
     u0 = carry.u.T
@@ -157,8 +158,6 @@ def kernel_field(field: ChainField, n_chains: int, n_devices: int) -> ChainField
 def advance_blocks_major(field: ChainField, stepping, carry, frame: Frame, n_samples: int,
                          collect: bool, n_devices: int, rows: int):
     """`advance` on the blocks-major kernel (same arguments, plus the static window `rows`)."""
-    from ._integrate import over_devices
-
     def batch_fn(carry, frame):
         return _kernel(field, stepping, carry, frame, n_samples, collect, rows)
 

@@ -1,4 +1,4 @@
-"""Typed run options: how to integrate."""
+"""`Integrator`: the typed options of how the equations of motion are integrated."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._model import DEFAULT_TOLERANCE
+from .._model import DEFAULT_TOLERANCE
 from ._solvers import RK4, check_controller
 from ._stability import OnUnstableDt
 

@@ -18,9 +18,10 @@ import warnings
 class OnUnstableDt(enum.Enum):
     """Policy for a constant `dt` above the predicted linear-stability limit.
 
-    - `OnUnstableDt.REFUSE` (default): raise `ValueError` before the run, saying which step is stable.
-    - `OnUnstableDt.WARN`: emit `jaxslip.UnstableStepWarning` and run anyway; a run that then blows up
-      ends with status "unstable" (or raises `SimulationError` with `throw=True`).
+    - `OnUnstableDt.REFUSE` (default): raise `ValueError` before the run, saying which step is
+      stable.
+    - `OnUnstableDt.WARN`: emit `jaxslip.UnstableStepWarning` and run anyway; a run that then blows
+      up ends with status "unstable" (or raises `SimulationError` with `throw=True`).
 
     Linear stability is a prediction from the highest frequency of the linearized chain; a run can
     survive a slightly larger step while no block sits at the bottom of the deepest well. Use WARN

@@ -45,9 +45,8 @@ class SymplecticEuler(diffrax.AbstractSolver):
     **Example:**
 
     ```python
-    import jaxslip, diffrax
-    from jaxslip._solver_verlet import SymplecticEuler
-    integrator = jaxslip.Integrator(solver=SymplecticEuler(), dt=0.002)
+    import jaxslip
+    integrator = jaxslip.Integrator(solver=jaxslip.SymplecticEuler(), dt=0.002)
     ```
     """
 
@@ -86,9 +85,9 @@ class VelocityVerlet(diffrax.AbstractSolver):
 
     ```python
     import jaxslip
-    from jaxslip._solver_verlet import VelocityVerlet
     run = jaxslip.simulate(steps=2000, burn_steps=0,
-                           integrator=jaxslip.Integrator(solver=VelocityVerlet(), dt=0.005))
+                           integrator=jaxslip.Integrator(solver=jaxslip.VelocityVerlet(),
+                                                         dt=0.005))
     ```
     """
 

@@ -1,0 +1,36 @@
+"""One chain over one chunk with an adaptive step-size controller: `diffrax.diffeqsolve` chooses
+the steps between the sampling times."""
+
+from __future__ import annotations
+
+import diffrax
+import jax.numpy as jnp
+
+from .._model import ChainField, Frame
+from ._recording import displacement, slip_summary
+from ._types import Carry, ChunkOutput, Stepping
+
+
+def adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
+                   n_samples: int, collect: bool) -> ChunkOutput:
+    dtype = carry.u.dtype
+    interval = stepping.dt * stepping.sample_every
+    ts = (jnp.arange(1, n_samples + 1, dtype=dtype)) * interval
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field), stepping.solver, t0=jnp.zeros((), dtype), t1=ts[-1],
+        dt0=jnp.asarray(stepping.dt, dtype), y0=jnp.stack([carry.u, carry.w]), args=frame,
+        saveat=diffrax.SaveAt(ts=ts), stepsize_controller=stepping.controller,
+        max_steps=stepping.max_steps, throw=False,
+    )
+    us, ws = sol.ys[:, 0], sol.ys[:, 1]
+    ok = sol.result == diffrax.RESULTS.successful
+    lo = jnp.minimum(carry.u, jnp.min(us, axis=0))
+    hi = jnp.maximum(carry.u, jnp.max(us, axis=0))
+    u_before = jnp.concatenate([carry.u[None], us[:-1]])
+    dx = displacement(u_before, us, frame.params.v * interval) if collect else None
+    words = sums = None
+    if collect == "runs":
+        (words, sums), dx = slip_summary(dx, frame.threshold), None
+    return ChunkOutput(Carry(us[-1], ws[-1]), us if collect is True else None, dx, lo, hi,
+                       ok.astype(jnp.int32), sol.stats["num_steps"].astype(jnp.int32),
+                       slip_words=words, run_sums=sums)
