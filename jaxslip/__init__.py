@@ -47,7 +47,7 @@ from ._statistics import fit_b_maximum_likelihood as fit_b_maximum_likelihood  #
 from ._statistics import fit_crossover as fit_crossover  # noqa: E402
 from ._statistics import magnitude_distribution as magnitude_distribution  # noqa: E402
 from ._statistics import summarize as summarize  # noqa: E402
-from ._summary import bootstrap_groups as bootstrap_groups  # noqa: E402
+from ._statistics import bootstrap_groups as bootstrap_groups
 
 try:
     __version__ = _version("jaxslip")

@@ -130,7 +130,7 @@ class Run:
 
     def summary(self, **kwargs):
         """`jaxslip.summarize` of all events, bootstrapped over realizations (or time blocks)."""
-        from ._summary import summarize_run
+        from ._statistics import summarize_run
 
         return summarize_run(self, **kwargs)
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._statistics import EventSummary, bootstrap_groups_from_time, summarize
+from ._bootstrap import bootstrap_groups_from_time
+from ._summary import EventSummary, summarize
 
 
 def bootstrap_groups(run, cycles_per_block: float | None = None) -> np.ndarray:

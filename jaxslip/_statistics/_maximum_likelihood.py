@@ -1,0 +1,121 @@
+"""The maximum-likelihood b of an exponential truncated to the window."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.optimize
+
+from ._b_fit import BFit, _fit_b, _Line
+from ._checks import _check_count, _check_groups, _check_interval, _check_mu, _FitError
+
+
+# The truncated exponential on [lo, hi] depends on b only through t = b (hi - lo). With x = mu - lo
+# and L = hi - lo, the mean of x / L is h(t) = 1/t - 1/(e^t - 1) and its variance is
+# q(t) = 1/t^2 - 1/(4 sinh^2(t/2)) = -h'(t). Both have a removable singularity at t = 0 (b -> 0,
+# the uniform limit), where the Bernoulli series take over.
+_SERIES_BELOW = 1e-2
+
+
+def _scaled_mean(t: float) -> float:
+    if abs(t) < _SERIES_BELOW:
+        return 0.5 - t / 12 + t**3 / 720 - t**5 / 30240
+    if t < 0:
+        return 1.0 - _scaled_mean(-t)  # h(-t) = 1 - h(t); avoids overflow of e^t - 1 for t << 0
+    return 1.0 / t - math.exp(-t) / -math.expm1(-t)  # 1 / (e^t - 1) without overflow
+
+
+def _scaled_variance(t: float) -> float:
+    if abs(t) < _SERIES_BELOW:
+        return 1 / 12 - t**2 / 240 + t**4 / 6048
+    a = abs(t)  # q is even in t
+    return 1.0 / a**2 - math.exp(-a) / math.expm1(-a) ** 2
+
+
+def _log_scaled_normalizer(t: float) -> float:
+    """ln(t / (1 - e^{-t})), the log density at x = 0 of the truncated exponential times L."""
+    if t == 0:
+        return 0.0
+    if t > 0:
+        return math.log(t) - math.log(-math.expm1(-t))
+    a = -t  # t / (1 - e^{-t}) = a e^{-a} / (1 - e^{-a}), computed without overflow
+    return math.log(a) - a - math.log(-math.expm1(-a))
+
+
+def _maximum_likelihood_line(mu: np.ndarray, window: tuple[float, float]) -> _Line:
+    lo, hi = window
+    length = hi - lo
+    inside = mu[(mu >= lo) & (mu <= hi)]
+    n_used = int(inside.size)
+    if n_used < 2:
+        raise _FitError(f"{n_used} event(s) in [{lo:.3g}, {hi:.3g}]; maximum likelihood needs >= 2")
+    scaled_mean = float(np.mean(inside - lo)) / length
+    if not 0 < scaled_mean < 1:
+        raise _FitError(
+            "all events in the window sit at one edge: the likelihood has no finite maximum"
+        )
+    # The score equation is h(t) = mean(x) / L = r with h strictly decreasing; since
+    # 1 - 1/|t| < h(t) < 1/t on either side of 0, [-1 / (1 - r), 1 / r] always brackets the root.
+    t = scipy.optimize.brentq(
+        lambda s: _scaled_mean(s) - scaled_mean,
+        -1.0 / (1.0 - scaled_mean),
+        1.0 / scaled_mean,
+        xtol=1e-14,
+        rtol=4 * np.finfo(float).eps,
+    )
+    b = t / length
+    stderr = 1.0 / (length * math.sqrt(n_used * _scaled_variance(t)))
+    # P(mu) ~ (n_used / n_total) b e^{-b mu} / (e^{-b lo} - e^{-b hi}) inside the window.
+    intercept = math.log(n_used / mu.size) + b * lo + _log_scaled_normalizer(t) - math.log(length)
+    return _Line(b, intercept, stderr, n_used, None)
+
+
+def fit_b_maximum_likelihood(
+    mu,
+    window: tuple[float, float],
+    *,
+    groups=None,
+    n_bootstrap: int = 200,
+    seed: int = 0,
+) -> BFit:
+    """Maximum-likelihood b for the density `b e^{-b mu} / (e^{-b lo} - e^{-b hi})` on `[lo, hi]`.
+
+    Events outside the window are ignored. With `L = hi - lo` and `t = b L` the score equation is
+    `mean(mu - lo) / L = 1/t - 1/(e^t - 1)`, solved with `scipy.optimize.brentq` on a bracket that
+    always holds the root. `b` may be ~0 (the limit is analytic) or negative (data rising with mu).
+    The analytic error is the inverse observed Fisher information,
+    `1 / (L sqrt(n (1/t^2 - 1/(4 sinh^2(t/2)))))`. Natural-log b: seismic log10 b = 1.5 x this b.
+
+    **Arguments:**
+
+    - `mu`: 1-D array of all event magnitudes.
+    - `window`: `(lo, hi)`, finite, lo < hi.
+    - `groups`: optional group label per event (realization or time block) for the bootstrap.
+    - `n_bootstrap`: number of bootstrap resamples (0 switches the bootstrap off).
+    - `seed`: seed of the bootstrap's `numpy.random.Generator`.
+
+    **Returns:**
+
+    A `BFit` with `method="maximum_likelihood"`; its `intercept` is the a of
+    `ln P = a - b mu` implied by the fitted density and the fraction of events in the window.
+
+    **Example:**
+
+    ```python
+    import numpy as np
+    import jaxslip._statistics as st
+
+    mu = np.random.default_rng(0).exponential(1.0, 5000) - 3.0  # b = 1
+    fit = st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), n_bootstrap=20)
+    print(f"b = {fit.b:.2f} +/- {fit.stderr:.2f}", fit.confidence_interval(0.95))
+    ```
+    """
+    mu = _check_mu(mu)
+    window = _check_interval(window, "window")
+    groups = _check_groups(groups, mu.size)
+    n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
+    return _fit_b(
+        lambda sample: _maximum_likelihood_line(sample, window),
+        mu, window, groups, n_bootstrap, seed, "maximum_likelihood",
+    )  # fmt: skip
