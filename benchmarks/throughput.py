@@ -62,14 +62,11 @@ def jaxslip_rate(batch: int, steps: int, repeats: int) -> float:
 
 
 def simulate_chunk(batch: int, steps: int) -> int:
-    """The chunk length `simulate` uses for this batch (`jaxslip._simulate._chunk_samples`)."""
-    from jaxslip._simulate import _chunk_samples, make_plan
+    """The chunk length `simulate` uses for this batch (`jaxslip._simulation.chunk_layout`)."""
+    from jaxslip._simulation import chunk_layout, make_plan
 
     plan = make_plan(steps=steps, burn_steps=0, realizations=batch, seed=batch)
-    import jax
-
-    devices = min(jax.local_device_count(), batch)
-    return min(steps, _chunk_samples(plan, -(-batch // devices) * devices))
+    return min(steps, chunk_layout(plan).chunk_samples)
 
 
 def integration_rate(batch: int, steps: int, repeats: int) -> float:

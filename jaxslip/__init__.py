@@ -35,8 +35,8 @@ from ._events import EventOptions as EventOptions
 from ._integration import Integrator as Integrator
 from ._plot import plot_event_times as plot_event_times  # noqa: E402
 from ._plot import plot_magnitude_distribution as plot_magnitude_distribution  # noqa: E402
-from ._simulate import Plan as Plan, Run as Run, SimulationError as SimulationError  # noqa: E402
-from ._simulate import make_plan as make_plan, simulate as simulate  # noqa: E402
+from ._simulation import Plan as Plan, Run as Run, SimulationError as SimulationError
+from ._simulation import make_plan as make_plan, simulate as simulate
 from ._integration import RK4 as RK4, predict_stable_dt as predict_stable_dt
 from ._statistics import BFit as BFit, CrossoverFit as CrossoverFit  # noqa: E402
 from ._statistics import EventSummary as EventSummary  # noqa: E402
@@ -54,7 +54,7 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0+unknown"
 
-from ._checkpoint import CheckpointError as CheckpointError  # noqa: E402
+from ._simulation import CheckpointError as CheckpointError
 from ._plot_scan import plot_scan as plot_scan  # noqa: E402
 from ._scan import scan as scan  # noqa: E402
 from ._scan_options import ScanBatching as ScanBatching  # noqa: E402

@@ -35,8 +35,7 @@ from ._integration import (
     uses_constant_step,
 )
 from ._model import Chain, ChainField, Params, Potential, flung_below, wells_per_side
-from ._progress import Progress
-from ._simulate import Plan, SimulationError, _frame, _site_range, make_plan
+from ._simulation import Plan, Progress, SimulationError, frame_at, make_plan, site_range
 
 _CHUNK_BYTES = 32 * 2**20
 _MAX_MEMBERS = 256  # members integrated together; more are run in groups of this size
@@ -378,7 +377,7 @@ class Ensemble:
 
         def integrate(index, carry):
             collect_chunk, count = chunks[index]
-            frame = _frame(plan, member_params, depths, first_sample[index] * m, dtype)
+            frame = frame_at(plan, member_params, depths, first_sample[index] * m, dtype)
             out = advance(field, stepping, carry, frame, count, collect_chunk, n_devices)
             return jax.tree.map(np.asarray, out), out.carry
 
@@ -434,8 +433,8 @@ class Ensemble:
         if not np.asarray(out.solver_ok).astype(bool)[:n].all():
             raise SimulationError(f"the solver reported failure between steps {step0} and "
                                   f"{step0 + n_steps}")
-        lo, hi = _site_range(plan, member_params, np.asarray(out.u_min, float),
-                             np.asarray(out.u_max, float), step0, n_steps)
+        lo, hi = site_range(plan, member_params, np.asarray(out.u_min, float),
+                            np.asarray(out.u_max, float), step0, n_steps)
         if (flung_below(lo, plan.wells_per_side) | (hi > n_sites - 1))[:n].any():
             raise SimulationError(
                 f"a block reached site {int(hi.max())} outside the potential's sites "

@@ -40,7 +40,7 @@ from ._estimator import (
     resolve_theta,
 )
 from ._fit_target import AbstractTarget, CurveTarget
-from ._progress import Progress
+from ._simulation import Progress
 
 DEFAULT_BOUNDS = {"s1": (1.0, 400.0), "s2": (1.0, 200.0), "k": (10.0, 2000.0),
                   "gamma": (0.2, 20.0), "d": (5.0, 500.0)}

@@ -51,7 +51,7 @@ from ._model import (
     RandomOffsets,
     Uniform,
 )
-from ._simulate import Plan, Run, execute_plan
+from ._simulation import Plan, Run, execute_plan
 
 FORMAT = "jaxslip.run"
 FORMAT_VERSION = 1

@@ -30,7 +30,7 @@ from ._events import EventOptions
 from ._integration import Integrator
 from ._io import load_run, save_run
 from ._model import PRESETS, Chain, Free, Params, Periodic, RandomOffsets, Uniform
-from ._simulate import simulate
+from ._simulation import simulate
 
 STANDARD = PRESETS["standard"]
 FIG2 = PRESETS["fig2"]

@@ -31,7 +31,7 @@ from ._integration import Integrator
 from ._model import PARAMETER_NAMES, Chain, Params, sites_needed, wells_per_side
 from ._scan_options import ScanBatching, ScanStatistics
 from ._scan_points import ScanPoints
-from ._simulate import _CHUNK_BYTES, make_plan, simulate
+from ._simulation import CHUNK_BYTES, make_plan, simulate
 
 # Statistics per point, in the order of the dataset; all float64 except the counts.
 STATISTICS = ("fraction_positive", "mu_max", "b_least_squares", "b_least_squares_stderr",
@@ -134,8 +134,8 @@ def task_memory(members: int, n_blocks: int, n_sites: int, chunk_samples: int | 
     """Estimated bytes one task needs: its chunk buffers (the device output, its host copy, the
     displacements and the concatenation: 4 copies of samples x members x N float64), the potentials
     and the events found (about 64 per member and loading cycle, 72 bytes each when kept)."""
-    if chunk_samples is None:  # `simulate` aims at _CHUNK_BYTES per chunk, at least 256 samples
-        chunk = max(_CHUNK_BYTES, members * 256 * n_blocks * 8)
+    if chunk_samples is None:  # `simulate` aims at CHUNK_BYTES per chunk, at least 256 samples
+        chunk = max(CHUNK_BYTES, members * 256 * n_blocks * 8)
     else:
         chunk = members * chunk_samples * n_blocks * 8
     events = members * 64 * max(collected_cycles, 1.0) * (72 if keep_events else 8)

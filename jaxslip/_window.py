@@ -42,7 +42,7 @@ from ._integration import (
     uses_constant_step,
 )
 from ._model import ChainField, Frame, Params
-from ._simulate import Plan
+from ._simulation import Plan
 
 DIFFERENTIABLE = ("s1", "s2", "k", "gamma", "d")
 _FIELDS = ("s1", "s2", "k", "d", "v", "gamma")

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import jaxslip
-import jaxslip._checkpoint
-from jaxslip._checkpoint import CheckpointError
+import jaxslip._simulation._checkpoint
+from jaxslip._simulation._checkpoint import CheckpointError
 
 CHAIN = jaxslip.Chain(n_blocks=8, initial=jaxslip.RandomOffsets(0.1))
 RUN = dict(steps=40_000, burn_steps=2_000, realizations=2, seed=21,
@@ -21,7 +21,7 @@ SCRIPT = """
 import io, os, signal, sys, time
 import numpy as np
 import jaxslip
-import jaxslip._checkpoint as checkpoint
+import jaxslip._simulation._checkpoint as checkpoint
 from jaxslip._atomic import temporary_name
 
 real_write, saves = checkpoint.write_atomically, []
@@ -104,7 +104,7 @@ def test_checkpoint_of_another_run_or_unreadable_is_refused(tmp_path, monkeypatc
     path = tmp_path / "run.ckpt"
     short = dict(RUN, steps=4_000)
     with monkeypatch.context() as patch:  # keep the last checkpoint of a finished run
-        patch.setattr(jaxslip._checkpoint.Checkpoint, "remove", lambda self: None)
+        patch.setattr(jaxslip._simulation._checkpoint.Checkpoint, "remove", lambda self: None)
         jaxslip.simulate(jaxslip.Params(), CHAIN, **short, checkpoint=path, checkpoint_every=0)
     assert path.is_file()
     with pytest.raises(CheckpointError, match="belongs to another run"):

@@ -146,12 +146,12 @@ def _window_problem(k, n_samples, seed=0):
 
 
 def test_window_frames_match_the_core():
-    from jaxslip._simulate import _frame
+    from jaxslip._simulation import frame_at
 
     plan = jaxslip.make_plan(jaxslip.Params(), jaxslip.Chain(n_blocks=8), steps=100,
                              burn_steps=0, seed=0)
     for step0 in (0, 1234, 50_000):
-        frame = _frame(plan, plan.params.broadcast(1), plan.depths, step0, np.float64)
+        frame = frame_at(plan, plan.params.broadcast(1), plan.depths, step0, np.float64)
         base, frac = window_geometry(plan, 0.015, [step0])
         np.testing.assert_array_equal(np.asarray(frame.base), base)
         np.testing.assert_allclose(np.asarray(frame.frac), frac, rtol=0, atol=1e-15)

@@ -13,7 +13,7 @@ import pytest
 
 import jaxslip
 from jaxslip._integration import solver_from_name
-from jaxslip._simulate import make_plan
+from jaxslip._simulation import make_plan
 
 PAPER_DT = 0.0002 / 0.015
 REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import remove_temporaries, write_atomically
+from .._atomic import remove_temporaries, write_atomically
 
 FORMAT = "jaxslip.checkpoint"
 FORMAT_VERSION = 2  # 2: one EnsembleEventDetector for all members (was one detector each)

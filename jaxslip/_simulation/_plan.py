@@ -1,0 +1,146 @@
+"""`Plan`: a run resolved into plain arrays and static options (everything a results file must
+hold to repeat it), and `make_plan`, which resolves and validates the arguments of `simulate`."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import numpy as np
+
+from .._events import EventOptions
+from .._integration import (
+    Integrator,
+    apply_policy,
+    predict_stable_dt,
+    solver_name,
+    uses_constant_step,
+)
+from .._model import (
+    Chain,
+    Given,
+    Params,
+    Potential,
+    Uniform,
+    check_sites,
+    sites_needed,
+    wells_per_side,
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """A fully resolved run: arrays and static options (what a results file must hold)."""
+
+    params: Params  # batched over parameter sets (n_param_sets,) or scalar
+    chain: Chain
+    integrator: Integrator
+    event_options: EventOptions
+    dt: float
+    steps: int
+    burn_steps: int
+    depths: np.ndarray  # (realizations, L)
+    initial_offsets: np.ndarray  # (realizations, N): x_i(0) - i
+    wells_per_side: int
+    seed: int | None
+    n_param_sets: int
+    stable_dt: float
+
+    @property
+    def realizations(self) -> int:
+        return self.depths.shape[0]
+
+    @property
+    def batch(self) -> int:
+        return self.n_param_sets * self.realizations
+
+
+def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: float) -> int:
+    # Messages name the arguments of `simulate`: steps/cycles, burn_steps/burn_cycles.
+    prefix = "" if name == "collect" else f"{name}_"
+    if steps is not None and cycles is not None:
+        raise ValueError(f"give either {prefix}steps=... or {prefix}cycles=..., not both")
+    if steps is None:
+        cycles = default_cycles if cycles is None else cycles
+        if not (np.isfinite(cycles) and cycles >= 0):
+            raise ValueError(f"{prefix}cycles={cycles} must be a non-negative number of cycles")
+        return int(round(cycles * cycle_steps))
+    if isinstance(steps, bool) or int(steps) != steps or steps < 0:
+        raise ValueError(f"{prefix}steps={steps!r} must be a non-negative integer")
+    return int(steps)
+
+
+def make_plan(params: Params | None = None, chain: Chain | None = None, *,
+              steps: int | None = None, cycles: float | None = None,
+              burn_steps: int | None = None, burn_cycles: float | None = None,
+              seed: int | None = 0, realizations: int | None = None,
+              potential: Potential | None = None,
+              integrator: Integrator | None = None,
+              events: EventOptions | None = None) -> Plan:
+    """Resolve the arguments of `simulate` into a `Plan` (validating everything up front)."""
+    params = Params.standard() if params is None else params
+    chain = Chain() if chain is None else chain
+    integrator = Integrator() if integrator is None else integrator
+    events = EventOptions() if events is None else events
+    for obj, kind, name in ((params, Params, "params"), (chain, Chain, "chain"),
+                            (integrator, Integrator, "integrator"),
+                            (events, EventOptions, "events")):
+        if not isinstance(obj, kind):
+            raise ValueError(f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
+    dt = integrator.dt if integrator.dt is not None else params.default_dt()
+    v_all = np.atleast_1d(np.asarray(params.v, float))
+    cycle_steps = 1.0 / (float(np.max(v_all)) * dt)
+    collect = _steps_from(steps, cycles, cycle_steps, "collect", 0.0)
+    if steps is None and cycles is None:
+        raise ValueError("give the run length: steps=... or cycles=... (a cycle is 1/v)")
+    if collect < 1:
+        raise ValueError("the run collects no steps; pass steps >= 1 (or cycles > 0)")
+    burn = _steps_from(burn_steps, burn_cycles, cycle_steps, "burn", 100.0)
+    n_param_sets = params.batch_size or 1
+
+    if potential is not None and not isinstance(potential, Potential):
+        raise ValueError("potential must be a jaxslip.Potential (e.g. jaxslip.Potential(R))")
+    if potential is not None and potential.batch_size is not None:
+        if realizations is not None and realizations != potential.batch_size:
+            raise ValueError(
+                f"realizations={realizations} but the potential holds {potential.batch_size} "
+                "realizations; drop one of the two"
+            )
+        realizations = potential.batch_size
+    realizations = 1 if realizations is None else realizations
+    if isinstance(realizations, bool) or int(realizations) != realizations or realizations < 1:
+        raise ValueError(f"realizations={realizations!r} must be a positive integer")
+    realizations = int(realizations)
+    if seed is None and (potential is None or not isinstance(chain.initial, (Given, Uniform))):
+        raise ValueError("seed=None needs an explicit potential and a deterministic initial state")
+
+    max_depth = 1.0 if potential is None else potential.max_depth()
+    k_max = float(np.max(np.asarray(params.k)))
+    d_min = float(np.min(np.asarray(params.d)))
+    wells = wells_per_side(k_max, d_min, max_depth, integrator.potential_tolerance)
+    total_drive = float(np.max(v_all)) * (burn + collect) * dt
+
+    key = jax.random.key(0 if seed is None else seed)
+    key_potential, key_initial = jax.random.split(key)
+    if potential is None:
+        n_sites = sites_needed(chain.n_blocks, total_drive, wells)
+        depths = np.asarray(Potential.draw(key_potential, n_sites, realizations).depths)
+    else:
+        check_sites(potential.depths, chain.n_blocks, total_drive, wells)
+        depths = np.asarray(potential.depths, float).reshape(-1, potential.n_sites)
+        depths = np.broadcast_to(depths, (realizations, potential.n_sites)).copy()
+    keys = jax.random.split(key_initial, realizations)
+    offsets = np.stack([np.asarray(chain.initial.offsets(chain.n_blocks, k)) for k in keys])
+
+    stable_dt = math.inf
+    if uses_constant_step(integrator.stepsize_controller):
+        omega_max = params.highest_frequency(max_depth)
+        gamma_min = float(np.min(np.asarray(params.gamma)))
+        stable_dt = predict_stable_dt(integrator.solver, omega_max, gamma_min)
+        if integrator.check_stability:
+            apply_policy(integrator.on_unstable_dt, dt, stable_dt,
+                         solver_name(integrator.solver), omega_max, gamma_min)
+    return Plan(params=params, chain=chain, integrator=integrator, event_options=events, dt=dt,
+                steps=collect, burn_steps=burn, depths=depths, initial_offsets=offsets,
+                wells_per_side=wells, seed=seed, n_param_sets=n_param_sets, stable_dt=stable_dt)

@@ -1,0 +1,65 @@
+"""`Run`: the outcome of `simulate` (events, final state, status), and `SimulationError`."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .._events import Events
+from .._statistics import summarize_run
+from ._plan import Plan
+
+
+class SimulationError(RuntimeError):
+    """A run that could not be completed (numerical instability, potential too short, ...)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """The outcome of `simulate`.
+
+    **Fields:**
+
+    - `events`: `jaxslip.Events` of every member, ordered by member then time; `step_start` and
+      `duration` in integration steps counted from the end of burn-in.
+    - `member`, `realization`, `param_index`: per event, which batch member (member =
+      param_index * realizations + realization) produced it.
+    - `plan`: the resolved run (parameters, options, potential depths, initial offsets, seed).
+    - `final_positions`, `final_velocities`: absolute `x_i`, `x_i'` at the end, shape (batch, N).
+    - `positions`: with `save_positions=True`, shape (collected samples + 1, N), starting at the
+      end of burn-in.
+    - `status`: "ok", or why the run stopped ("unstable", "left_potential", "solver_failed");
+      `message` says more.
+    - `n_solver_steps`: solver steps per member (adaptive controllers vary), `wall_time` seconds.
+    """
+
+    events: Events
+    member: np.ndarray
+    plan: Plan
+    final_positions: np.ndarray
+    final_velocities: np.ndarray
+    positions: np.ndarray | None
+    status: str
+    message: str
+    n_solver_steps: np.ndarray
+    wall_time: float
+
+    @property
+    def realization(self) -> np.ndarray:
+        return self.member % self.plan.realizations
+
+    @property
+    def param_index(self) -> np.ndarray:
+        return self.member // self.plan.realizations
+
+    @property
+    def mu(self) -> np.ndarray:
+        return self.events.mu
+
+    def events_of(self, member: int) -> Events:
+        return self.events.select(self.member == member)
+
+    def summary(self, **kwargs):
+        """`jaxslip.summarize` of all events, bootstrapped over realizations (or time blocks)."""
+        return summarize_run(self, **kwargs)
