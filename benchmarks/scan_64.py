@@ -36,7 +36,7 @@ def main() -> None:
     args = parser.parse_args()
 
     import jaxslip
-    from jaxslip._plot import save_figure
+    from jaxslip._plotting import save_figure
     from jaxslip._plot_scan import plot_scan
     from jaxslip._scan import scan
 

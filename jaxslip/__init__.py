@@ -33,8 +33,8 @@ from ._io import SavedRun as SavedRun, load_run as load_run, replay as replay  #
 from ._io import save_run as save_run  # noqa: E402
 from ._events import EventOptions as EventOptions
 from ._integration import Integrator as Integrator
-from ._plot import plot_event_times as plot_event_times  # noqa: E402
-from ._plot import plot_magnitude_distribution as plot_magnitude_distribution  # noqa: E402
+from ._plotting import plot_event_times as plot_event_times
+from ._plotting import plot_magnitude_distribution as plot_magnitude_distribution
 from ._simulation import Plan as Plan, Run as Run, SimulationError as SimulationError
 from ._simulation import make_plan as make_plan, simulate as simulate
 from ._integration import RK4 as RK4, predict_stable_dt as predict_stable_dt

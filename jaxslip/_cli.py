@@ -354,7 +354,7 @@ def _summary(args) -> int:
 
 
 def _plot(args) -> int:
-    from . import _plot as plots
+    from . import _plotting as plots
 
     saved = jaxslip.load_run(args.file)
     index = _select_param_set(saved, args.param_set)

@@ -302,7 +302,7 @@ def _at(items: list[str]) -> dict:
 def _plot_scan(args) -> int:
     import xarray as xr
 
-    from ._plot import save_figure
+    from ._plotting import save_figure
     from ._plot_scan import plot_scan
 
     path = Path(args.file)

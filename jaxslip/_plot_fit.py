@@ -1,6 +1,6 @@
 r"""Plot of a fit: the target against the fitted model, and the loss history.
 
-Matplotlib is imported here (and in `_plot.py`) only, and only when a plot is drawn.
+Matplotlib is imported here (and in `_plotting.py`) only, and only when a plot is drawn.
 
 - Curve targets: the target ln P(mu) (with its sigma), the model's smoothed ln P at the initial and
   at the fitted parameters (with the fitted curve's sampling error), and the fitted run's histogram.
@@ -14,7 +14,7 @@ import numpy as np
 
 from ._fit import FitResult
 from ._fit_target import CurveTarget
-from ._plot import LOG_P_LABEL, MU_LABEL, _pyplot, save_figure
+from ._plotting import LOG_P_LABEL, MU_LABEL, _pyplot, save_figure
 from ._statistics import magnitude_distribution
 
 

@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ._events import Events
-from ._plot import LOG_P_LABEL, MU_LABEL, _axes, _pyplot, plot_event_times
+from ._plotting import LOG_P_LABEL, MU_LABEL, _axes, _pyplot, plot_event_times
 from ._statistics import fit_b_maximum_likelihood, magnitude_distribution
 
 # The paper's markers: filled circles, open circles, stars (Fig. 5, 9, 10), then more.

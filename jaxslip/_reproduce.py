@@ -279,7 +279,7 @@ def draw_figures(out: str | Path, *, quick: bool = False, stored: Stored | None 
                  log: Callable[[str], None] = print) -> dict[str, Path]:
     """Draw every figure of `FIGURES` from the stored runs into `out/figures`."""
     from . import _plot_paper as paper
-    from ._plot import save_figure
+    from ._plotting import save_figure
 
     stored = Stored(out, quick) if stored is None else stored
     folder = Path(out) / "figures"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxslip
-from jaxslip import _plot
+from jaxslip import _plotting
 
 
 @pytest.fixture
@@ -42,7 +42,7 @@ def test_magnitude_distribution_points_are_ln_p(events):
 
 
 def test_magnitude_distribution_accepts_an_array_and_draws_into_ax(events):
-    plt = _plot._pyplot()
+    plt = _plotting._pyplot()
     figure, (left, right) = plt.subplots(1, 2)
     returned = jaxslip.plot_magnitude_distribution(events.mu, ax=right, label="run A")
     assert returned is figure
@@ -103,6 +103,6 @@ def test_event_times_by_realization(events):
 def test_png_at_dpi_120(events, tmp_path):
     figure = jaxslip.plot_event_times(events, cycle_steps=5000)
     width, height = figure.get_size_inches()
-    path = _plot.save_figure(figure, tmp_path / "events.png")
+    path = _plotting.save_figure(figure, tmp_path / "events.png")
     image = matplotlib.image.imread(path)
     assert image.shape[:2] == (round(height * 120), round(width * 120))

@@ -1,19 +1,5 @@
-"""Results files: one `.npz` that holds a run's events and everything needed to repeat it.
-
-A results file holds the per-event arrays of `Run.events` (`moment`, `mu`, `step_start`,
-`duration`, `n_points`, `first_block`, `last_block`, `n_blocks`) with `member`, `realization` and
-`param_index`; the potential realizations `depths` and the `initial_offsets` (so the file alone
-repeats the run); `final_positions`, `final_velocities`, `n_solver_steps`; `positions` when the run
-saved them; and `meta`, a JSON string with every parameter and option, the seed, the status and the
-versions. `step_start` and `duration` count integration steps from the end of burn-in.
-
-Files are written atomically (a temporary file in the same folder, then `os.replace`), so an
-interrupted save leaves either the old file or none, never a truncated one.
-
-Boundary and initial-condition names (`"free"`, `"periodic"`, `"uniform"`, `"random"`, `"given"`)
-map to objects here, for results files and for the CLI; solver and controller names come from
-`_registry`.
-"""
+"""Reading a results file: `load_run` (a `SavedRun`, which rebuilds the run's `Plan`) and
+`replay`, which repeats the run from its file alone."""
 
 from __future__ import annotations
 
@@ -21,205 +7,19 @@ import dataclasses
 import json
 import math
 import os
-import uuid
 import zipfile
 import zlib
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _jax_configuration
-from ._events import EventOptions, Events
-from ._integration import (
-    Integrator,
-    controller_from_dict,
-    controller_to_dict,
-    solver_from_name,
-    solver_name,
-)
-from ._model import (
-    AbstractBoundary,
-    AbstractInitialCondition,
-    Chain,
-    Free,
-    Given,
-    Params,
-    Periodic,
-    RandomOffsets,
-    Uniform,
-)
-from ._simulation import Plan, Run, execute_plan
-
-FORMAT = "jaxslip.run"
-FORMAT_VERSION = 1
-
-_EVENT_FIELDS = tuple(f.name for f in dataclasses.fields(Events))
-_REQUIRED = (*_EVENT_FIELDS, "mu", "member", "realization", "param_index", "depths",
-             "initial_offsets", "final_positions", "final_velocities", "meta")
-
-BOUNDARIES = {"free": Free, "periodic": Periodic}
-INITIAL_KINDS = ("uniform", "random", "given")
-
-
-def boundary_from_name(name: str) -> AbstractBoundary:
-    """`jaxslip.Free()` for "free", `jaxslip.Periodic()` for "periodic"."""
-    try:
-        return BOUNDARIES[name.lower()]()
-    except KeyError:
-        raise ValueError(
-            f"unknown boundary {name!r}; choose one of {', '.join(BOUNDARIES)}"
-        ) from None
-
-
-def boundary_name(boundary: AbstractBoundary) -> str:
-    for name, cls in BOUNDARIES.items():
-        if type(boundary) is cls:
-            return name
-    return type(boundary).__name__
-
-
-def initial_to_dict(initial: AbstractInitialCondition) -> dict:
-    if isinstance(initial, Uniform):
-        return {"kind": "uniform"}
-    if isinstance(initial, RandomOffsets):
-        return {"kind": "random", "delta": float(initial.delta)}
-    if isinstance(initial, Given):
-        return {"kind": "given", "positions": np.asarray(initial.positions, float).tolist()}
-    return {"kind": type(initial).__name__}
-
-
-def initial_from_dict(spec: dict) -> AbstractInitialCondition:
-    kind = spec.get("kind")
-    if kind == "uniform":
-        return Uniform()
-    if kind == "random":
-        return RandomOffsets(float(spec["delta"]))
-    if kind == "given":
-        return Given(np.asarray(spec["positions"], float))
-    raise ValueError(f"cannot rebuild an initial condition of kind {kind!r} from a results file")
-
-
-def _versions() -> dict[str, str]:
-    out = {}
-    for package in ("jaxslip", "jax", "jaxlib", "diffrax", "equinox", "numpy"):
-        try:
-            out[package] = version(package)
-        except PackageNotFoundError:
-            out[package] = "unknown"
-    return out
-
-
-def _finite_or_none(x: float) -> float | None:
-    """JSON has no inf/nan: store them as null (e.g. the stable dt of an A-stable solver)."""
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def run_meta(run: Run) -> dict:
-    """Every parameter and option of a run, as plain JSON-able values."""
-    plan = run.plan
-    integ = plan.integrator
-    v_max = float(np.max(np.asarray(plan.params.v)))
-    cycle_steps = 1.0 / (v_max * plan.dt)
-    param_sets = [plan.params.broadcast(plan.n_param_sets).member(i).as_dict()
-                  for i in range(plan.n_param_sets)]
-    return {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "params": plan.params.as_dict(),
-        "param_sets": param_sets,
-        "n_param_sets": plan.n_param_sets,
-        "N": plan.chain.n_blocks,
-        "boundary": boundary_name(plan.chain.boundary),
-        "initial": initial_to_dict(plan.chain.initial),
-        "seed": plan.seed,
-        "realizations": plan.realizations,
-        "solver": solver_name(integ.solver),
-        "controller": controller_to_dict(integ.stepsize_controller),
-        "dt": float(plan.dt),
-        "sample_every": integ.sample_every,
-        "precision": jnp.dtype(integ.dtype).name,
-        "potential_tolerance": float(integ.potential_tolerance),
-        "chunk_samples": integ.chunk_samples,
-        "check_stability": bool(integ.check_stability),
-        "max_steps": integ.max_steps,
-        "wells_per_side": plan.wells_per_side,
-        "threshold_factor": float(plan.event_options.threshold_factor),
-        "connectivity": plan.event_options.connectivity,
-        "steps": plan.steps,
-        "burn_steps": plan.burn_steps,
-        "cycle_steps": cycle_steps,
-        "cycles": plan.steps / cycle_steps,
-        "burn_cycles": plan.burn_steps / cycle_steps,
-        "stable_dt": _finite_or_none(plan.stable_dt),
-        "n_events": len(run.events),
-        "saved_positions": run.positions is not None,
-        "status": run.status,
-        "message": run.message,
-        "wall_time": float(run.wall_time),
-        "versions": _versions(),
-        # What sets the exact trajectory but not the statistics: the device count fixes how the
-        # members are split and so each run's chunk length; compiling loops whole lets XLA
-        # contract multiply-adds differently (last bits of positions; the same events, tested).
-        "execution": {"cpu_devices": jax.local_device_count(),
-                      "whole_loops": _jax_configuration.whole_loops()},
-    }
-
-
-def save_run(run: Run, path: str | os.PathLike) -> Path:
-    """Write a `Run` to a results file (`.npz`), atomically.
-
-    **Arguments:**
-
-    - `run`: a `jaxslip.Run` (from `simulate`, `execute_plan` or `replay`).
-    - `path`: the file to write (written exactly there; `.npz` is the usual suffix). Its folder
-      must exist. An existing file is replaced only once the new one is complete.
-
-    **Returns:** the path written, as a `pathlib.Path`.
-
-    **Example:**
-
-    ```python
-    import jaxslip
-    run = jaxslip.simulate(jaxslip.Params(), jaxslip.Chain(n_blocks=8), steps=2000, burn_steps=0)
-    jaxslip.save_run(run, "run.npz")
-    again = jaxslip.replay("run.npz")  # same seed, same result
-    ```
-    """
-    if not isinstance(run, Run):
-        raise ValueError(f"save_run needs a jaxslip.Run, got {type(run).__name__}")
-    path = Path(path)
-    meta = json.dumps(run_meta(run), allow_nan=False)
-    events = run.events
-    arrays = {name: getattr(events, name) for name in _EVENT_FIELDS}
-    arrays.update(
-        mu=events.mu,
-        member=run.member,
-        realization=run.realization,
-        param_index=run.param_index,
-        depths=np.asarray(run.plan.depths, float),
-        initial_offsets=np.asarray(run.plan.initial_offsets, float),
-        final_positions=np.asarray(run.final_positions, float),
-        final_velocities=np.asarray(run.final_velocities, float),
-        n_solver_steps=np.asarray(run.n_solver_steps, np.int64),
-        meta=np.asarray(meta),
-    )
-    if run.positions is not None:
-        arrays["positions"] = np.asarray(run.positions, float)
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(temporary, "xb") as file:
-            np.savez_compressed(file, **arrays)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
-    return path
+from .._events import EventOptions, Events
+from .._integration import Integrator, controller_from_dict, solver_from_name
+from .._model import Chain, Params
+from .._simulation import Plan, Run, execute_plan
+from ._format import _EVENT_FIELDS, _REQUIRED, FORMAT, FORMAT_VERSION
+from ._names import boundary_from_name, initial_from_dict
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

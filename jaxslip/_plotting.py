@@ -1,6 +1,8 @@
 r"""Plots of a run: the magnitude distribution ln P(mu) (paper Fig. 5-10 style) and the events'
-magnitudes against time (paper Fig. 4). The only module of jaxslip that imports matplotlib, and
-only when a plot is drawn (so `import jaxslip` stays light).
+magnitudes against time (paper Fig. 4); and the helpers every plot of jaxslip shares (`_pyplot`,
+`save_figure`, the axis labels), used by the plots each concept owns (`_fit/_plot.py`,
+`_scans/_plot.py`, `_paper/_plots.py`). Matplotlib is imported only when a plot is drawn (so
+`import jaxslip` stays light).
 
 Every function returns the matplotlib `Figure` and draws into `ax` when one is given.
 """
