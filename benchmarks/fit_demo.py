@@ -27,9 +27,9 @@ import numpy as np
 
 import jaxslip
 from jaxslip._cli import main as cli
-from jaxslip._ensemble import Ensemble
-from jaxslip._ensemble_statistics import SmoothedLogDensity
-from jaxslip._estimator import estimate_value
+from jaxslip._gradients._ensemble import Ensemble
+from jaxslip._gradients._ensemble_statistics import SmoothedLogDensity
+from jaxslip._gradients._estimators._base import estimate_value
 from jaxslip._fit_target import write_target_curve
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -85,8 +85,8 @@ def scan_candidates(settings):
     """b at every candidate, one batched run with common random numbers."""
     import jax.numpy as jnp
 
-    from jaxslip._ensemble_statistics import MaximumLikelihoodB
-    from jaxslip._estimator import set_summaries
+    from jaxslip._gradients._ensemble_statistics import MaximumLikelihoodB
+    from jaxslip._gradients._estimators._base import set_summaries
 
     ensemble = Ensemble.prepare(jaxslip.Params(), jaxslip.Chain(n_blocks=settings["N"]),
                                 realizations=settings["scan_realizations"],

@@ -25,20 +25,25 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxslip
-from jaxslip._ensemble import Ensemble
-from jaxslip._ensemble_statistics import MaximumLikelihoodB
-from jaxslip._estimator import parameter_sets
-from jaxslip._estimator_fd import FiniteDifferences
-from jaxslip._estimator_pathwise import (
+from jaxslip._gradients._ensemble import Ensemble
+from jaxslip._gradients._ensemble_statistics import MaximumLikelihoodB
+from jaxslip._gradients._estimators._base import parameter_sets
+from jaxslip._gradients._estimators._finite_differences import FiniteDifferences
+from jaxslip._gradients._estimators._pathwise import (
     PathwiseForward,
     PathwiseReverse,
     _complete_clusters,
     _forward_terms,
     _reverse_terms,
 )
-from jaxslip._estimator_smoothed import Smoothed
+from jaxslip._gradients._estimators._smoothed import Smoothed
 from jaxslip._events import label_points
-from jaxslip._window import WindowScan, params_with, window_displacements, window_geometry
+from jaxslip._gradients._window import (
+    WindowScan,
+    params_with,
+    window_displacements,
+    window_geometry,
+)
 
 NAMES = ("s1", "s2", "k", "gamma")
 

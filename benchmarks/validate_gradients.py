@@ -4,9 +4,9 @@ For db/ds1, db/ds2, db/dk and db/dgamma (b: maximum likelihood on the small-even
 paper's standard set and at k = 320, gamma = 5, every estimator is compared with the reference --
 regression finite differences over 5 points per parameter, common random numbers, paired bootstrap
 over realizations -- run on an *independent* ensemble. An estimator passes where |z| < 3, the sign
-agrees and the magnitude ratio lies in [0.5, 2] (`jaxslip._gradient_check`). The report also holds
-the diagnostics: the pathwise gradient and the state tangent against the window length, heavy
-tails of the per-window pathwise terms, and the correlation of paired runs.
+agrees and the magnitude ratio lies in [0.5, 2] (`jaxslip._gradients._gradient_check`). The report
+also holds the diagnostics: the pathwise gradient and the state tangent against the window length,
+heavy tails of the per-window pathwise terms, and the correlation of paired runs.
 
 Writes GRADIENTS.md (and, with --json, the numbers).
 
@@ -29,13 +29,13 @@ from pathlib import Path
 import numpy as np
 
 import jaxslip
-from jaxslip._ensemble import Ensemble
-from jaxslip._ensemble_statistics import MaximumLikelihoodB
-from jaxslip._estimator_fd import FiniteDifferences
-from jaxslip._estimator_pathwise import PathwiseForward, PathwiseReverse
-from jaxslip._estimator_smoothed import Smoothed
-from jaxslip._gradient_check import RATIO_RANGE, Z_LIMIT, compare_to_reference
-from jaxslip._pathwise_growth import pathwise_growth
+from jaxslip._gradients._ensemble import Ensemble
+from jaxslip._gradients._ensemble_statistics import MaximumLikelihoodB
+from jaxslip._gradients._estimators._finite_differences import FiniteDifferences
+from jaxslip._gradients._estimators._pathwise import PathwiseForward, PathwiseReverse
+from jaxslip._gradients._estimators._smoothed import Smoothed
+from jaxslip._gradients._gradient_check import RATIO_RANGE, Z_LIMIT, compare_to_reference
+from jaxslip._gradients._pathwise_growth import pathwise_growth
 
 ROOT = Path(__file__).resolve().parent.parent
 NAMES = ("s1", "s2", "k", "gamma")

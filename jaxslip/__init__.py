@@ -72,34 +72,32 @@ from ._plot_paper import plot_distribution_comparison as plot_distribution_compa
 from ._plot_paper import plot_magnitude_time as plot_magnitude_time  # noqa: E402
 from ._plot_paper import plot_velocity_map as plot_velocity_map  # noqa: E402
 from ._reproduce import Job as Job, paper_jobs as paper_jobs, reproduce as reproduce  # noqa: E402
-from ._ensemble import Ensemble as Ensemble  # noqa: E402
-from ._ensemble import Snapshot as Snapshot  # noqa: E402
-from ._ensemble import EnsembleRun as EnsembleRun  # noqa: E402
+from ._gradients import Ensemble as Ensemble
+from ._gradients import Snapshot as Snapshot
+from ._gradients import EnsembleRun as EnsembleRun
 from ._fit import fit as fit  # noqa: E402
 from ._fit import FitResult as FitResult  # noqa: E402
 from ._plot_fit import plot_fit as plot_fit  # noqa: E402
-from ._ensemble_statistics import AbstractStatistic as AbstractStatistic  # noqa: E402
-from ._ensemble_statistics import EventRate as EventRate  # noqa: E402
-from ._ensemble_statistics import LeastSquaresB as LeastSquaresB  # noqa: E402
-from ._ensemble_statistics import MaximumLikelihoodB as MaximumLikelihoodB  # noqa: E402
-from ._ensemble_statistics import SmoothedLogDensity as SmoothedLogDensity  # noqa: E402
-from ._estimator import AbstractGradientEstimator as AbstractGradientEstimator  # noqa: E402
-from ._estimator import GradientEstimate as GradientEstimate  # noqa: E402
-from ._estimator_fd import FiniteDifferences as FiniteDifferences  # noqa: E402
-from ._estimator_smoothed import Smoothed as Smoothed  # noqa: E402
-from ._estimator_pathwise import PathwiseForward as PathwiseForward  # noqa: E402
-from ._estimator_pathwise import PathwiseReverse as PathwiseReverse  # noqa: E402
-from ._differentiable_statistic import default_estimator as default_estimator  # noqa: E402
-from ._differentiable_statistic import (  # noqa: E402
-    differentiable_statistic as differentiable_statistic,
-)
-from ._gradient_check import GradientCheck as GradientCheck  # noqa: E402
-from ._gradient_check import compare_to_reference as compare_to_reference  # noqa: E402
-from ._tails import tail_diagnostics as tail_diagnostics  # noqa: E402
-from ._pathwise_growth import PathwiseGrowth as PathwiseGrowth  # noqa: E402
-from ._pathwise_growth import pathwise_growth as pathwise_growth  # noqa: E402
+from ._gradients import AbstractStatistic as AbstractStatistic
+from ._gradients import EventRate as EventRate
+from ._gradients import LeastSquaresB as LeastSquaresB
+from ._gradients import MaximumLikelihoodB as MaximumLikelihoodB
+from ._gradients import SmoothedLogDensity as SmoothedLogDensity
+from ._gradients import AbstractGradientEstimator as AbstractGradientEstimator
+from ._gradients import GradientEstimate as GradientEstimate
+from ._gradients import FiniteDifferences as FiniteDifferences
+from ._gradients import Smoothed as Smoothed
+from ._gradients import PathwiseForward as PathwiseForward
+from ._gradients import PathwiseReverse as PathwiseReverse
+from ._gradients import default_estimator as default_estimator
+from ._gradients import differentiable_statistic as differentiable_statistic
+from ._gradients import GradientCheck as GradientCheck
+from ._gradients import compare_to_reference as compare_to_reference
+from ._gradients import tail_diagnostics as tail_diagnostics
+from ._gradients import PathwiseGrowth as PathwiseGrowth
+from ._gradients import pathwise_growth as pathwise_growth
 from ._fit_target import AbstractTarget as AbstractTarget  # noqa: E402
 from ._fit_target import BTarget as BTarget, CurveTarget as CurveTarget  # noqa: E402
 from ._fit_target import load_target_curve as load_target_curve  # noqa: E402
 from ._fit_target import write_target_curve as write_target_curve  # noqa: E402
-from ._estimator import estimate_value as estimate_value  # noqa: E402
+from ._gradients import estimate_value as estimate_value

@@ -116,13 +116,9 @@ def _fit(args) -> int:
     import jaxslip
 
     from . import _cli
-    from ._ensemble import Ensemble
-    from ._estimator_fd import FiniteDifferences
-    from ._estimator_pathwise import PathwiseForward
-    from ._estimator_smoothed import Smoothed
     from ._fit import fit
     from ._fit_target import BTarget, load_target_curve
-    from ._window import DIFFERENTIABLE
+    from ._gradients import DIFFERENTIABLE, Ensemble, FiniteDifferences, PathwiseForward, Smoothed
 
     names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
     bad = [n for n in names if n not in DIFFERENTIABLE]

@@ -30,16 +30,17 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ._differentiable_statistic import default_estimator, differentiable_statistic
-from ._ensemble import Ensemble
-from ._estimator import (
+from ._fit_target import AbstractTarget, CurveTarget
+from ._gradients import (
     AbstractGradientEstimator,
+    Ensemble,
     GradientEstimate,
     check_names,
+    default_estimator,
+    differentiable_statistic,
     estimate_value,
     resolve_theta,
 )
-from ._fit_target import AbstractTarget, CurveTarget
 from ._simulation import Progress
 
 DEFAULT_BOUNDS = {"s1": (1.0, 400.0), "s2": (1.0, 200.0), "k": (10.0, 2000.0),

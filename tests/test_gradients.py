@@ -12,31 +12,36 @@ import scipy.optimize
 import scipy.stats
 
 import jaxslip
-import jaxslip._smooth_statistics as ss
-from jaxslip._differentiable_statistic import differentiable_statistic
-from jaxslip._ensemble import Ensemble
-from jaxslip._ensemble_statistics import (
+import jaxslip._gradients._smooth_statistics as ss
+from jaxslip._gradients._differentiable_statistic import differentiable_statistic
+from jaxslip._gradients._ensemble import Ensemble
+from jaxslip._gradients._ensemble_statistics import (
     AbstractStatistic,
     EventRate,
     LeastSquaresB,
     MaximumLikelihoodB,
     SmoothedLogDensity,
 )
-from jaxslip._estimator import estimate_value
-from jaxslip._estimator_fd import FiniteDifferences, _slopes
-from jaxslip._estimator_pathwise import (
+from jaxslip._gradients._estimators._base import estimate_value
+from jaxslip._gradients._estimators._finite_differences import FiniteDifferences, _slopes
+from jaxslip._gradients._estimators._pathwise import (
     PathwiseForward,
     PathwiseReverse,
     _forward_terms,
     _reverse_terms,
 )
-from jaxslip._estimator_smoothed import Smoothed, smoothed_gradient
+from jaxslip._gradients._estimators._smoothed import Smoothed, smoothed_gradient
 from jaxslip._fit import fit
 from jaxslip._fit_target import AbstractTarget, CurveTarget, load_target_curve, write_target_curve
-from jaxslip._gradient_check import compare_to_reference
-from jaxslip._tails import tail_diagnostics
+from jaxslip._gradients._gradient_check import compare_to_reference
+from jaxslip._gradients._tails import tail_diagnostics
 from jaxslip._model import Frame
-from jaxslip._window import WindowScan, params_with, window_displacements, window_geometry
+from jaxslip._gradients._window import (
+    WindowScan,
+    params_with,
+    window_displacements,
+    window_geometry,
+)
 
 
 def truncated_exponential(rng, b, lo, hi, size):

@@ -132,7 +132,7 @@ def b_maximum_likelihood(mu: Float[ArrayLike, " events"], window: tuple[float, f
 
     ```python
     import jax, jax.numpy as jnp
-    import jaxslip._smooth_statistics as ss
+    import jaxslip._gradients._smooth_statistics as ss
     mu = jnp.array([-5.0, -4.2, -3.9, -2.0, -1.5])
     b, db_dmu = jax.value_and_grad(ss.b_maximum_likelihood)(mu, (-5.5, -1.0))
     ```
@@ -209,7 +209,7 @@ def smoothed_log_density(mu: Float[ArrayLike, " events"], *, mu_range: tuple[flo
 
     ```python
     import numpy as np
-    import jaxslip._smooth_statistics as ss
+    import jaxslip._gradients._smooth_statistics as ss
     mu = np.random.default_rng(0).exponential(1.0, 2000) - 5.0
     centers, log_p = ss.smoothed_log_density(mu, mu_range=(-5.0, -1.0))
     ```
@@ -289,7 +289,7 @@ def event_moments(dx: Float[ArrayLike, "steps blocks"], labels: Int[np.ndarray, 
 
     ```python
     import numpy as np, jax.numpy as jnp, jaxslip
-    import jaxslip._smooth_statistics as ss
+    import jaxslip._gradients._smooth_statistics as ss
     dx = jnp.asarray(np.random.default_rng(0).random((100, 8)) * 1e-3)
     labels, n = jaxslip.label_points(np.asarray(dx) > 8e-4)
     mu = jnp.log(ss.event_moments(dx, labels, n))

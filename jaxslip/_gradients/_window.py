@@ -32,7 +32,7 @@ import numpy as np
 from jax.sharding import PartitionSpec
 from jaxtyping import Array, Float, Int
 
-from ._integration import (
+from .._integration import (
     Carry,
     Stepping,
     advance,
@@ -41,8 +41,8 @@ from ._integration import (
     tableau_step,
     uses_constant_step,
 )
-from ._model import ChainField, Frame, Params
-from ._simulation import Plan
+from .._model import ChainField, Frame, Params
+from .._simulation import Plan
 
 DIFFERENTIABLE = ("s1", "s2", "k", "gamma", "d")
 _FIELDS = ("s1", "s2", "k", "d", "v", "gamma")

@@ -30,8 +30,13 @@ import numpy as np
 
 from ._ensemble import Ensemble
 from ._ensemble_statistics import AbstractStatistic
-from ._estimator import AbstractGradientEstimator, GradientEstimate, check_names, estimate_value
-from ._estimator_smoothed import Smoothed
+from ._estimators._base import (
+    AbstractGradientEstimator,
+    GradientEstimate,
+    check_names,
+    estimate_value,
+)
+from ._estimators._smoothed import Smoothed
 
 
 def default_estimator() -> AbstractGradientEstimator:

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ._estimator import GradientEstimate
+from ._estimators._base import GradientEstimate
 
 Z_LIMIT = 3.0
 RATIO_RANGE = (0.5, 2.0)

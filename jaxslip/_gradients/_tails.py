@@ -28,7 +28,7 @@ def tail_diagnostics(terms) -> dict:
 
     ```python
     import numpy as np
-    from jaxslip._tails import tail_diagnostics
+    from jaxslip import tail_diagnostics
     print(tail_diagnostics(np.random.default_rng(0).standard_cauchy(1000))["hill_alpha"])  # ~1
     ```
     """

@@ -25,10 +25,11 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.stats
 
-from ._ensemble import Ensemble, EnsembleRun, Snapshot
-from ._ensemble_statistics import AbstractStatistic
-from ._model import Params
-from ._window import DIFFERENTIABLE
+from ..._model import Params
+from .._ensemble import Ensemble
+from .._ensemble_run import EnsembleRun, Snapshot
+from .._ensemble_statistics import AbstractStatistic
+from .._window import DIFFERENTIABLE
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from ._estimator import parameter_sets, resolve_theta
-from ._estimator_pathwise import PathwiseForward
+from ._estimators._base import parameter_sets, resolve_theta
+from ._estimators._pathwise import PathwiseForward
 from ._window import params_with, state_tangent_norms
 
 

@@ -34,9 +34,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ensemble import Ensemble
-from ._ensemble_statistics import AbstractStatistic
-from ._estimator import (
+from ..._events import label_points
+from .._ensemble import Ensemble
+from .._ensemble_statistics import AbstractStatistic
+from .._tails import tail_diagnostics
+from .._window import (
+    WindowScan,
+    check_differentiable_plan,
+    over_windows,
+    params_with,
+    window_displacements,
+    window_geometry,
+)
+from ._base import (
     AbstractGradientEstimator,
     GradientEstimate,
     bootstrap_picks,
@@ -47,16 +57,6 @@ from ._estimator import (
     resampled_totals,
     resolve_theta,
     set_summaries,
-)
-from ._events import label_points
-from ._tails import tail_diagnostics
-from ._window import (
-    WindowScan,
-    check_differentiable_plan,
-    over_windows,
-    params_with,
-    window_displacements,
-    window_geometry,
 )
 
 

@@ -34,9 +34,9 @@ import time
 import equinox as eqx
 import numpy as np
 
-from ._ensemble import Ensemble
-from ._ensemble_statistics import AbstractStatistic
-from ._estimator import (
+from .._ensemble import Ensemble
+from .._ensemble_statistics import AbstractStatistic
+from ._base import (
     AbstractGradientEstimator,
     GradientEstimate,
     bootstrap_picks,
