@@ -30,7 +30,7 @@ from jaxslip._cli import main as cli
 from jaxslip._gradients._ensemble import Ensemble
 from jaxslip._gradients._ensemble_statistics import SmoothedLogDensity
 from jaxslip._gradients._estimators._base import estimate_value
-from jaxslip._fit_target import write_target_curve
+from jaxslip._fit._targets import write_target_curve
 
 ROOT = Path(__file__).resolve().parent.parent
 TRUTH = {"k": 272.0, "gamma": 3.24}

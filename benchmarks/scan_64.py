@@ -37,8 +37,8 @@ def main() -> None:
 
     import jaxslip
     from jaxslip._plotting import save_figure
-    from jaxslip._plot_scan import plot_scan
-    from jaxslip._scan import scan
+    from jaxslip._scans._plot import plot_scan
+    from jaxslip._scans._scan import scan
 
     out_dir = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="scan64-"))
     out_dir.mkdir(parents=True, exist_ok=True)

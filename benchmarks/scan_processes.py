@@ -24,7 +24,7 @@ os.environ["JAXSLIP_CPU_DEVICES"] = "1"  # inherited by the spawned workers
 import numpy as np  # noqa: E402
 
 import jaxslip  # noqa: E402
-from jaxslip._scan_options import ScanBatching, ScanStatistics  # noqa: E402
+from jaxslip._scans._options import ScanBatching, ScanStatistics  # noqa: E402
 
 
 def main() -> None:

@@ -37,8 +37,8 @@ if os.environ.get("SCAN_SCALING_PIN"):
     os.sched_setaffinity(0, {int(os.environ["SCAN_SCALING_PIN"])})  # before JAX starts threads
 import numpy as np
 import jaxslip
-from jaxslip._scan import scan
-from jaxslip._scan_options import ScanBatching, ScanStatistics
+from jaxslip._scans._scan import scan
+from jaxslip._scans._options import ScanBatching, ScanStatistics
 
 cycles, repeats, side, per_task = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
 grid = {"k": list(np.linspace(220.0, 340.0, side)), "gamma": list(np.linspace(2.5, 4.0, side))}

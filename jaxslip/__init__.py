@@ -55,13 +55,13 @@ except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0+unknown"
 
 from ._simulation import CheckpointError as CheckpointError
-from ._plot_scan import plot_scan as plot_scan  # noqa: E402
-from ._scan import scan as scan  # noqa: E402
-from ._scan_options import ScanBatching as ScanBatching  # noqa: E402
-from ._scan_workers import CpuWorkers as CpuWorkers  # noqa: E402
-from ._scan_options import ScanRegimes as ScanRegimes  # noqa: E402
-from ._scan_options import ScanStatistics as ScanStatistics  # noqa: E402
-from ._scan_store import ScanConfigurationError as ScanConfigurationError  # noqa: E402
+from ._scans import plot_scan as plot_scan
+from ._scans import scan as scan
+from ._scans import ScanBatching as ScanBatching
+from ._scans import CpuWorkers as CpuWorkers
+from ._scans import ScanRegimes as ScanRegimes
+from ._scans import ScanStatistics as ScanStatistics
+from ._scans import ScanConfigurationError as ScanConfigurationError
 from ._integration import SymplecticEuler as SymplecticEuler
 from ._integration import VelocityVerlet as VelocityVerlet
 from ._integration import OnUnstableDt as OnUnstableDt
@@ -75,9 +75,9 @@ from ._reproduce import Job as Job, paper_jobs as paper_jobs, reproduce as repro
 from ._gradients import Ensemble as Ensemble
 from ._gradients import Snapshot as Snapshot
 from ._gradients import EnsembleRun as EnsembleRun
-from ._fit import fit as fit  # noqa: E402
-from ._fit import FitResult as FitResult  # noqa: E402
-from ._plot_fit import plot_fit as plot_fit  # noqa: E402
+from ._fit import fit as fit
+from ._fit import FitResult as FitResult
+from ._fit import plot_fit as plot_fit
 from ._gradients import AbstractStatistic as AbstractStatistic
 from ._gradients import EventRate as EventRate
 from ._gradients import LeastSquaresB as LeastSquaresB
@@ -96,8 +96,8 @@ from ._gradients import compare_to_reference as compare_to_reference
 from ._gradients import tail_diagnostics as tail_diagnostics
 from ._gradients import PathwiseGrowth as PathwiseGrowth
 from ._gradients import pathwise_growth as pathwise_growth
-from ._fit_target import AbstractTarget as AbstractTarget  # noqa: E402
-from ._fit_target import BTarget as BTarget, CurveTarget as CurveTarget  # noqa: E402
-from ._fit_target import load_target_curve as load_target_curve  # noqa: E402
-from ._fit_target import write_target_curve as write_target_curve  # noqa: E402
+from ._fit import AbstractTarget as AbstractTarget
+from ._fit import BTarget as BTarget, CurveTarget as CurveTarget
+from ._fit import load_target_curve as load_target_curve
+from ._fit import write_target_curve as write_target_curve
 from ._gradients import estimate_value as estimate_value

@@ -116,8 +116,7 @@ def _fit(args) -> int:
     import jaxslip
 
     from . import _cli
-    from ._fit import fit
-    from ._fit_target import BTarget, load_target_curve
+    from ._fit import BTarget, fit, load_target_curve
     from ._gradients import DIFFERENTIABLE, Ensemble, FiniteDifferences, PathwiseForward, Smoothed
 
     names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
@@ -191,7 +190,8 @@ def _fit(args) -> int:
         print(f"notes: {result.notes}")
     print(f"wrote {out}")
     if not args.no_plot:
-        from ._plot_fit import plot_fit, save_figure
+        from ._fit import plot_fit
+        from ._plotting import save_figure
 
         plot_path = Path(args.plot) if args.plot else out.with_suffix(".png")
         print(f"wrote {save_figure(plot_fit(result), plot_path)}")

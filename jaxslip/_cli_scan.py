@@ -177,7 +177,7 @@ def _client(args):
         if args.workers < 0:
             raise ValueError(f"--workers {args.workers}: give a number of worker processes >= 1, "
                              "or 0 for one per CPU core")
-        from ._scan_workers import CpuWorkers
+        from ._scans import CpuWorkers
 
         return CpuWorkers(args.workers or None)
     if args.scheduler is None and args.scheduler_file is None:
@@ -228,9 +228,7 @@ def _scan(args) -> int:
     from . import _cli as base
     from ._io import boundary_from_name
     from ._model import PRESETS
-    from ._scan import scan
-    from ._scan_options import ScanBatching, ScanStatistics
-    from ._scan_store import store_path
+    from ._scans import ScanBatching, ScanStatistics, scan, store_path
 
     base._check_counts(args)
     if not 0 <= args.seed < 2**63:
@@ -303,7 +301,7 @@ def _plot_scan(args) -> int:
     import xarray as xr
 
     from ._plotting import save_figure
-    from ._plot_scan import plot_scan
+    from ._scans import plot_scan
 
     path = Path(args.file)
     if not path.is_file():

@@ -6,7 +6,7 @@ import json
 import pytest
 
 from jaxslip._cli import main
-from jaxslip._fit_target import write_target_curve
+from jaxslip._fit._targets import write_target_curve
 
 TINY = ["--N", "8", "--realizations", "4", "--cycles", "0.5", "--burn-cycles", "0.5",
         "--relax-cycles", "0.25", "--directions", "3", "--quiet"]

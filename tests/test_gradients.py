@@ -31,8 +31,13 @@ from jaxslip._gradients._estimators._pathwise import (
     _reverse_terms,
 )
 from jaxslip._gradients._estimators._smoothed import Smoothed, smoothed_gradient
-from jaxslip._fit import fit
-from jaxslip._fit_target import AbstractTarget, CurveTarget, load_target_curve, write_target_curve
+from jaxslip._fit._fit import fit
+from jaxslip._fit._targets import (
+    AbstractTarget,
+    CurveTarget,
+    load_target_curve,
+    write_target_curve,
+)
 from jaxslip._gradients._gradient_check import compare_to_reference
 from jaxslip._gradients._tails import tail_diagnostics
 from jaxslip._model import Frame

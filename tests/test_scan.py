@@ -16,9 +16,9 @@ import xarray as xr
 
 import jaxslip
 from jaxslip._cli import main
-from jaxslip._scan import scan
-from jaxslip._scan_options import ScanBatching, ScanStatistics
-from jaxslip._scan_store import ScanConfigurationError, store_path
+from jaxslip._scans._scan import scan
+from jaxslip._scans._options import ScanBatching, ScanStatistics
+from jaxslip._scans._store import ScanConfigurationError, store_path
 
 CHAIN = jaxslip.Chain(n_blocks=8)
 RUN = dict(steps=4000, burn_steps=1000, seed=5, realizations=2)
@@ -125,11 +125,11 @@ KILL_RUN = dict(steps=6000, burn_steps=500, seed=11, realizations=2)
 SCRIPT = """
 import io, os, signal, sys, time
 import jaxslip
-import jaxslip._scan_executor as executor
-import jaxslip._scan_store as store
+import jaxslip._scans._executor as executor
+import jaxslip._scans._store as store
 from jaxslip._atomic import temporary_name
-from jaxslip._scan import scan
-from jaxslip._scan_options import ScanBatching, ScanStatistics
+from jaxslip._scans._scan import scan
+from jaxslip._scans._options import ScanBatching, ScanStatistics
 
 real_task, real_write, writes = executor.run_task, store.write_atomically, []
 
@@ -206,7 +206,7 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path, uninterrupted):
 def test_resume_ignores_a_corrupt_task_file_and_refuses_other_settings(tmp_path, uninterrupted,
                                                                         monkeypatch):
     out = tmp_path / "scan.nc"
-    import jaxslip._scan_executor as executor
+    import jaxslip._scans._executor as executor
 
     calls = []
     real = executor.run_task
@@ -251,7 +251,7 @@ def test_dask_local_cluster_equals_local(uninterrupted):
             distributed.Client(cluster) as client:
         ds = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
                   batching=ScanBatching(members_per_task=2), executor=client)
-        ran_there = client.run(lambda: "jaxslip._scan_tasks" in sys.modules)
+        ran_there = client.run(lambda: "jaxslip._scans._tasks" in sys.modules)
     info = json.loads(ds.attrs["run_info"])
     assert info["executor"] == "distributed.Client" and any(ran_there.values())
     # Workers use one device, this process two: the same events, moments to rounding.
@@ -405,7 +405,7 @@ def test_cli_plot_scan_and_resume_errors(tmp_path, capsys):
 
 CLI_SCRIPT = """
 import sys, time
-import jaxslip._scan_executor as executor
+import jaxslip._scans._executor as executor
 from jaxslip._cli import main
 
 real_task = executor.run_task

@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ._model import PARAMETER_NAMES
+from .._model import PARAMETER_NAMES
 
 SCANNABLE = (*PARAMETER_NAMES, "N", "threshold_factor")
 _INTEGER = ("N",)

@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ._atomic import remove_temporaries, replacing
-from ._scan_options import ScanRegimes
-from ._scan_points import ScanPoints
-from ._scan_tasks import COUNTS, EVENT_FIELDS, PAPER_MU_0, STATISTICS
+from .._atomic import remove_temporaries, replacing
+from ._options import ScanRegimes
+from ._points import ScanPoints
+from ._tasks import COUNTS, EVENT_FIELDS, PAPER_MU_0, STATISTICS
 
 FORMAT = "jaxslip.scan"
 FORMAT_VERSION = 1

@@ -26,12 +26,12 @@ import time
 import jax
 import numpy as np
 
-from ._events import EventOptions
-from ._integration import Integrator
-from ._model import PARAMETER_NAMES, Chain, Params, sites_needed, wells_per_side
-from ._scan_options import ScanBatching, ScanStatistics
-from ._scan_points import ScanPoints
-from ._simulation import CHUNK_BYTES, make_plan, simulate
+from .._events import EventOptions
+from .._integration import Integrator
+from .._model import PARAMETER_NAMES, Chain, Params, sites_needed, wells_per_side
+from .._simulation import CHUNK_BYTES, make_plan, simulate
+from ._options import ScanBatching, ScanStatistics
+from ._points import ScanPoints
 
 # Statistics per point, in the order of the dataset; all float64 except the counts.
 STATISTICS = ("fraction_positive", "mu_max", "b_least_squares", "b_least_squares_stderr",

@@ -21,7 +21,7 @@ from __future__ import annotations
 import concurrent.futures
 from collections.abc import Iterable, Iterator
 
-from ._scan_tasks import ScanTask, run_task
+from ._tasks import ScanTask, run_task
 
 
 def as_executor(executor) -> concurrent.futures.Executor | None:

@@ -30,8 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ._fit_target import AbstractTarget, CurveTarget
-from ._gradients import (
+from .._gradients import (
     AbstractGradientEstimator,
     Ensemble,
     GradientEstimate,
@@ -41,7 +40,8 @@ from ._gradients import (
     estimate_value,
     resolve_theta,
 )
-from ._simulation import Progress
+from .._simulation import Progress
+from ._targets import AbstractTarget, CurveTarget
 
 DEFAULT_BOUNDS = {"s1": (1.0, 400.0), "s2": (1.0, 200.0), "k": (10.0, 2000.0),
                   "gamma": (0.2, 20.0), "d": (5.0, 500.0)}

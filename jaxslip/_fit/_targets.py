@@ -23,7 +23,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._gradients import AbstractStatistic, MaximumLikelihoodB, SmoothedLogDensity
+from .._gradients import AbstractStatistic, MaximumLikelihoodB, SmoothedLogDensity
 
 
 def _floats(values) -> tuple[float, ...]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._plotting import _pyplot
+from .._plotting import _pyplot
 
 _PANELS = {
     "b": ("b_{estimator}", r"$b$ (natural-log $\mu$)", "viridis"),

@@ -23,11 +23,11 @@ import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
-from ._events import EventOptions
-from ._integration import Integrator, controller_to_dict, solver_name
-from ._io import boundary_name, initial_to_dict
-from ._model import Chain, Params
-from ._scan_dataset import (
+from .._events import EventOptions
+from .._integration import Integrator, controller_to_dict, solver_name
+from .._io import boundary_name, initial_to_dict
+from .._model import Chain, Params
+from ._dataset import (
     FORMAT,
     FORMAT_VERSION,
     build_dataset,
@@ -37,13 +37,13 @@ from ._scan_dataset import (
     with_regimes,
     write_dataset,
 )
-from ._scan_executor import describe, run_tasks
-from ._scan_options import ScanBatching, ScanRegimes, ScanStatistics
-from ._scan_points import ScanPoints
-from ._scan_progress import ScanProgress
-from ._scan_store import ScanStore, store_path
-from ._scan_tasks import RunLength, make_tasks, plan_layout
-from ._scan_workers import MEMBERS_PER_WORKER, CpuWorkers
+from ._executor import describe, run_tasks
+from ._options import ScanBatching, ScanRegimes, ScanStatistics
+from ._points import ScanPoints
+from ._progress import ScanProgress
+from ._store import ScanStore, store_path
+from ._tasks import RunLength, make_tasks, plan_layout
+from ._workers import MEMBERS_PER_WORKER, CpuWorkers
 
 
 def _integrator_settings(integrator: Integrator) -> dict:
@@ -153,7 +153,7 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
       see `docs/scans.md`.
     - `progress`: show a progress bar (points done, events per second, time remaining).
 
-    **Returns:** an `xarray.Dataset` (layout: `jaxslip._scan_dataset`; readable without jaxslip).
+    **Returns:** an `xarray.Dataset` (layout: `jaxslip._scans._dataset`; readable without jaxslip).
 
     **Example:**
 

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._plotting import LOG_P_LABEL, MU_LABEL, _pyplot, save_figure
+from .._statistics import magnitude_distribution
 from ._fit import FitResult
-from ._fit_target import CurveTarget
-from ._plotting import LOG_P_LABEL, MU_LABEL, _pyplot, save_figure
-from ._statistics import magnitude_distribution
+from ._targets import CurveTarget
 
 
 def plot_fit(result: FitResult, *, title: str | None = None):

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import remove_temporaries, write_atomically, write_bytes_atomically
+from .._atomic import remove_temporaries, write_atomically, write_bytes_atomically
 
 FORMAT = "jaxslip.scan-store"
 FORMAT_VERSION = 1
