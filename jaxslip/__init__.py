@@ -66,12 +66,12 @@ from ._integration import SymplecticEuler as SymplecticEuler
 from ._integration import VelocityVerlet as VelocityVerlet
 from ._integration import OnUnstableDt as OnUnstableDt
 from ._integration import UnstableStepWarning as UnstableStepWarning
-from ._plot_paper import plot_block_displacements as plot_block_displacements  # noqa: E402
-from ._plot_paper import plot_cumulative_displacement as plot_cumulative_displacement  # noqa: E402
-from ._plot_paper import plot_distribution_comparison as plot_distribution_comparison  # noqa: E402
-from ._plot_paper import plot_magnitude_time as plot_magnitude_time  # noqa: E402
-from ._plot_paper import plot_velocity_map as plot_velocity_map  # noqa: E402
-from ._reproduce import Job as Job, paper_jobs as paper_jobs, reproduce as reproduce  # noqa: E402
+from ._paper import plot_block_displacements as plot_block_displacements
+from ._paper import plot_cumulative_displacement as plot_cumulative_displacement
+from ._paper import plot_distribution_comparison as plot_distribution_comparison
+from ._paper import plot_magnitude_time as plot_magnitude_time
+from ._paper import plot_velocity_map as plot_velocity_map
+from ._paper import Job as Job, paper_jobs as paper_jobs, reproduce as reproduce
 from ._gradients import Ensemble as Ensemble
 from ._gradients import Snapshot as Snapshot
 from ._gradients import EnsembleRun as EnsembleRun

@@ -40,7 +40,7 @@ def add_reproduce_command(commands) -> None:
 
 
 def _reproduce(args) -> int:
-    from ._reproduce import reproduce
+    from ._paper import reproduce
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -10,10 +10,12 @@ import pytest
 matplotlib.use("Agg")
 
 import jaxslip  # noqa: E402
-from jaxslip import _paper_report as report  # noqa: E402
-from jaxslip import _plot_paper as paper  # noqa: E402
 from jaxslip._events import Events  # noqa: E402
-from jaxslip._paper_claims import Curve, b_value, mu_0, quiet_after_big, shape  # noqa: E402
+from jaxslip._paper import _plots as paper  # noqa: E402
+from jaxslip._paper import _report as report  # noqa: E402
+from jaxslip._paper._curve import Curve, shape  # noqa: E402
+from jaxslip._paper._magnitude_statistics import b_value, mu_0  # noqa: E402
+from jaxslip._paper._time_statistics import quiet_after_big  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -167,7 +169,8 @@ def test_trend_claim_compares_the_two_curves(rng):
 
 def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys):
     from jaxslip._cli import main
-    from jaxslip._reproduce import FIGURES, paper_jobs
+    from jaxslip._paper._figures import FIGURES
+    from jaxslip._paper._jobs import paper_jobs
 
     out = tmp_path / "repro"
     assert main(["reproduce", "--out", str(out), "--quick", "--quiet",
@@ -177,7 +180,7 @@ def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys):
     text = (tmp_path / "REPORT.md").read_text()
     assert "quick mode" in text and "**not measured**" not in text
     saved = jaxslip.load_run(out / "data" / "fig5a.npz")
-    assert f"| fig5a | standard, k320_gamma5 | 50 |" in text
+    assert "| fig5a | standard, k320_gamma5 | 50 |" in text
     assert f"| {len(saved.events)} |" in text  # the runs table counts the stored events
     assert text.count("\n| ") >= len(report.CLAIMS) + len(paper_jobs(True))
     # a second call reuses every stored run

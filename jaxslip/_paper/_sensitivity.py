@@ -16,9 +16,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._paper_claims import (
-    Curve,
-    Value,
+from ._curve import Curve, Value
+from ._magnitude_statistics import (
     b_value,
     default_window,
     hinge_mu_0,

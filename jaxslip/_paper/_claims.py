@@ -1,92 +1,47 @@
-"""The reproduction report: one row per claim of the paper, measured from `Curve`s, and the
-sensitivity study of b and mu_0. Every number in the text comes from the curves handed in.
-
-Verdict rules (stated in the report too): a claimed value is *reproduced* when our 95% interval
-meets the paper's value +/- a tolerance (b: 0.15, mu_0: 0.5, b': 0.5, period: 0.1 cycles), *partly*
-when it meets twice that tolerance (or when one of two parts of a claim holds), *not* otherwise.
-"Unchanged" means the 95% interval of the difference meets +/- 0.1 for b and +/- 0.5 for mu_0 (the
-paper quotes b to 0.05-0.1 and mu_0 to about 0.5).
-"""
+"""The claims of the paper, one function each: what the paper says, what we measure on the
+`Curve`s handed in, and the verdict (rules: `_verdicts.py`). Every number in the text comes from
+the curves. `CLAIMS` lists them in the order of the report (`_report.py`)."""
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 
 import numpy as np
 
-from ._paper_claims import (
-    BIG_MU,
-    SMALL_MU,
-    Curve,
-    Value,
+from ._curve import BIG_MU, SMALL_MU
+from ._magnitude_statistics import (
     b_value,
     default_window,
-    dominant_period,
-    foreshock_fraction,
     fraction,
     hinge_mu_0,
     histogram_distance,
     moment_span_decades,
     mu_0,
     quantile,
-    quiet_after_big,
     rising_slope,
     steepest_fall,
 )
-
-B_TOLERANCE, MU0_TOLERANCE, RISE_TOLERANCE, PERIOD_TOLERANCE = 0.15, 0.5, 0.5, 0.1
-SAME_B, SAME_MU0 = 0.1, 0.5
-REPRODUCED, PARTLY, NOT, MISSING = "reproduced", "partly", "not", "not measured"
-
-
-@dataclasses.dataclass(frozen=True)
-class Row:
-    topic: str
-    paper: str
-    measured: str
-    verdict: str
-    explanation: str = ""
-
-
-def near(value: Value, target: float, tolerance: float) -> str:
-    if not math.isfinite(value.value):
-        return NOT
-    if value.overlaps(target - tolerance, target + tolerance):
-        return REPRODUCED
-    if value.overlaps(target - 2 * tolerance, target + 2 * tolerance):
-        return PARTLY
-    return NOT
-
-
-def both(first: bool, second: bool) -> str:
-    return REPRODUCED if first and second else PARTLY if first or second else NOT
-
-
-def same(a: Value, b: Value, tolerance: float) -> bool:
-    return (a - b).overlaps(-tolerance, tolerance)
-
-
-def claim(topic: str, paper: str):
-    """Mark a claim function with its topic and the paper's statement (for missing runs)."""
-    def mark(function):
-        function.topic, function.paper = topic, paper
-        return function
-    return mark
-
-
-def _values(curves, labels, statistic) -> dict[str, Value]:
-    return {label: statistic(curves[label]) for label in labels}
-
-
-def _list(values: Mapping[str, Value], digits: int = 2) -> str:
-    return "; ".join(f"{label}: {value.format(digits)}" for label, value in values.items())
-
-
-# ---------------------------------------------------------------------------------------------
-# Claims
+from ._time_statistics import dominant_period, foreshock_fraction, quiet_after_big
+from ._verdicts import (
+    B_TOLERANCE,
+    MU0_TOLERANCE,
+    NOT,
+    PARTLY,
+    PERIOD_TOLERANCE,
+    REPRODUCED,
+    RISE_TOLERANCE,
+    SAME_B,
+    SAME_MU0,
+    _list,
+    _values,
+    both,
+    claim,
+    near,
+    same,
+)
 
 
 @claim("b at the standard set", "small events follow P ~ exp(-b mu) with b about 1")
@@ -393,71 +348,3 @@ CLAIMS: list[Callable] = [
                       compare_final=True),
     _claim_stationary,
 ]
-
-
-def claim_rows(curves: Mapping[str, Curve], context: dict | None = None) -> list[Row]:
-    """One `Row` per claim; a claim whose runs are missing gets the verdict "not measured".
-
-    `context` may hold `velocities` and `velocities_s2` (from `velocity_claims`) and the
-    explanation texts `b_explanation`, `trend_explanation` (from `sensitivity`)."""
-    context = {"b_explanation": "", "trend_explanation": "", **(context or {})}
-    rows = []
-    for function in CLAIMS:
-        try:
-            measured, verdict, *explanation = function(curves, context)
-        except KeyError as missing:
-            rows.append(Row(function.topic, function.paper, "", MISSING,
-                            f"the run of curve {missing} is not available"))
-            continue
-        rows.append(Row(function.topic, function.paper, measured, verdict,
-                        explanation[0] if explanation else ""))
-    return rows
-
-
-# ---------------------------------------------------------------------------------------------
-# Rendering
-
-
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def render_claims(rows: list[Row]) -> str:
-    counts = {v: sum(r.verdict == v for r in rows) for v in (REPRODUCED, PARTLY, NOT, MISSING)}
-    tally = (f"{counts[REPRODUCED]} reproduced, {counts[PARTLY]} partly, {counts[NOT]} not "
-             f"reproduced, {counts[MISSING]} not measured. Intervals are 95% over independent "
-             "realizations.")
-    lines = [
-        "## Claims", "", tally, "",
-        "| # | claim | the paper | our measurement | verdict | explanation |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
-    for number, row in enumerate(rows, 1):
-        lines.append(f"| {number} | {_cell(row.topic)} | {_cell(row.paper)} | "
-                     f"{_cell(row.measured)} | **{row.verdict}** | {_cell(row.explanation)} |")
-    return "\n".join(lines + [""])
-
-
-CONVENTIONS_TEXT = f"""## Conventions and verdict rules
-
-- **b** is the natural-log slope of ln P = a - b mu (seismology's log10 b is 1.5 x this b), fitted
-  by maximum likelihood for an exponential truncated to the window from the small-event mode to
-  mu = -1, the paper's mu_0; least squares on the histogram is quoted beside it. The mode is the
-  most populated bin (of 0.25) with mu < 0 above the comb of the smallest clusters (mu > min(mu) +
-  ln 4: below, P(mu) is a comb of clusters of 1-4 lattice points and thinned by the threshold).
-- **mu_0** is the minimum of ln P (counts in bins of 0.25, smoothed over 3 bins) between the
-  small-event mode and the large-event peak (the most populated bin with mu > 0): where the
-  paper's decreasing small-event part turns into its increasing large-event part. **b'** is the
-  least-squares slope of ln P from mu_0 to that peak (the paper's "very rough linear fit from mu_0
-  to the peak"), positive when P rises.
-- **Intervals**: b, mu_0 and b' +/- 1.96 bootstrap standard errors, resampling whole
-  realizations (200 resamples); per-realization statistics: mean +/- t(0.975, R - 1) standard
-  errors over the R realizations. A difference of two curves gets the quadrature sum of their
-  half-widths (conservative: the curves share their potentials).
-- **Verdicts**: reproduced when our interval meets the paper's value +/- {B_TOLERANCE} (b),
-  {MU0_TOLERANCE} (mu_0), {RISE_TOLERANCE} (b'), {PERIOD_TOLERANCE} cycles (period); partly within
-  twice that, or when one of two parts of a claim holds; "unchanged" means the interval of the
-  difference meets +/- {SAME_B} (b) or +/- {SAME_MU0} (mu_0). Big events: mu > {BIG_MU:g}; small
-  events: mu < {SMALL_MU:g}.
-"""
-

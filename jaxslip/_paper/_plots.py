@@ -15,9 +15,11 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ._events import Events
-from ._plotting import LOG_P_LABEL, MU_LABEL, _axes, _pyplot, plot_event_times
-from ._statistics import fit_b_maximum_likelihood, magnitude_distribution
+from .._events import Events
+from .._plotting import LOG_P_LABEL, MU_LABEL, _axes, _pyplot, plot_event_times
+from .._statistics import fit_b_maximum_likelihood, magnitude_distribution
+from ._curve import shape
+from ._magnitude_statistics import WINDOW_END
 
 # The paper's markers: filled circles, open circles, stars (Fig. 5, 9, 10), then more.
 MARKERS = (("o", True), ("o", False), ("*", True), ("s", False), ("^", True), ("D", False))
@@ -208,9 +210,8 @@ def plot_magnitude_time(events: Events, *, cycle_steps: float, cycles: tuple[flo
 
 
 def _fit_lines(mu: np.ndarray):
-    """The report's b fit (ML from the small-event mode to -1) and mu_0 (`_paper_claims`)."""
-    from ._paper_claims import WINDOW_END, shape
-
+    """The report's b fit (ML from the small-event mode to -1) and mu_0
+    (`_magnitude_statistics.py`)."""
     s = shape(mu)
     line = None
     if math.isfinite(s.mode) and s.mode < WINDOW_END - 1.0:
