@@ -19,6 +19,22 @@ from pathlib import Path
 
 import optax
 
+import jaxslip
+
+from .._fit import BTarget, fit, load_target_curve, plot_fit
+from .._gradients import DIFFERENTIABLE, Ensemble, FiniteDifferences, PathwiseForward, Smoothed
+from .._io import boundary_from_name
+from .._plotting import save_figure
+from ._common import (
+    _initial,
+    _integrator,
+    _one_line,
+    _output_path,
+    _params,
+    _potential,
+    _UsageError,
+)
+
 OPTIMIZERS = {"adam": optax.adam, "sgd": optax.sgd, "adamw": optax.adamw, "rmsprop": optax.rmsprop,
               "adabelief": optax.adabelief}
 ESTIMATORS = ("smoothed", "finite-differences", "pathwise")
@@ -88,8 +104,6 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
 
 
 def _name_values(text: str, flag: str, names, parse):
-    from ._cli import _UsageError
-
     values = {}
     for item in filter(None, (part.strip() for part in text.split(","))):
         if "=" not in item:
@@ -113,21 +127,15 @@ def _bounds(text: str):
 
 def _fit(args) -> int:
     """Run `jaxslip fit` with parsed arguments; returns the exit status."""
-    import jaxslip
-
-    from . import _cli
-    from ._fit import BTarget, fit, load_target_curve
-    from ._gradients import DIFFERENTIABLE, Ensemble, FiniteDifferences, PathwiseForward, Smoothed
-
     names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
     bad = [n for n in names if n not in DIFFERENTIABLE]
     if not names or bad:
-        raise _cli._UsageError(f"--params {args.params!r}: choose from "
-                               f"{', '.join(DIFFERENTIABLE)}")
-    out = _cli._output_path(args.out)
+        raise _UsageError(f"--params {args.params!r}: choose from "
+                          f"{', '.join(DIFFERENTIABLE)}")
+    out = _output_path(args.out)
     if not (args.iterations >= 1 and math.isfinite(args.learning_rate)
             and args.learning_rate > 0):
-        raise _cli._UsageError("--iterations must be >= 1 and --learning-rate positive")
+        raise _UsageError("--iterations must be >= 1 and --learning-rate positive")
     init = {} if args.init is None else _name_values(args.init, "--init", names, float)
     bounds = None if args.bounds is None else _name_values(args.bounds, "--bounds", names,
                                                            _bounds)
@@ -137,14 +145,14 @@ def _fit(args) -> int:
         target = BTarget(b=args.target_b, window=tuple(args.window), sigma=args.target_sigma)
 
     args.init = args.initial_state  # `jaxslip run`'s meaning of --init, for its helper
-    params = _cli._params(args)
+    params = _params(args)
     values = {n: float(getattr(params, n)) for n in ("s1", "s2", "k", "d", "v", "gamma")}
     values.update(init)
     params = jaxslip.Params(**values)
-    chain = jaxslip.Chain(n_blocks=args.N, boundary=_cli.boundary_from_name(args.boundary),
-                          initial=_cli._initial(args))
+    chain = jaxslip.Chain(n_blocks=args.N, boundary=boundary_from_name(args.boundary),
+                          initial=_initial(args))
     if args.save_positions:
-        raise _cli._UsageError("--save-positions does not apply to a fit")
+        raise _UsageError("--save-positions does not apply to a fit")
     dt = params.default_dt() if args.dt is None else args.dt
     cycles = args.cycles if args.steps is None else args.steps * dt * float(params.v)
     burn_cycles = (args.burn_cycles if args.burn_steps is None
@@ -155,7 +163,7 @@ def _fit(args) -> int:
         burn_cycles=_FIT_DEFAULTS["burn_cycles"] if burn_cycles is None else burn_cycles,
         relax_cycles=args.relax_cycles,
         cycles=_FIT_DEFAULTS["cycles"] if cycles is None else cycles,
-        seed=args.seed, potential=_cli._potential(args), integrator=_cli._integrator(args),
+        seed=args.seed, potential=_potential(args), integrator=_integrator(args),
         events=jaxslip.EventOptions(threshold_factor=args.threshold_factor,
                                     connectivity=args.connectivity),
         horizon_cycles=args.iterations * 20.0 + 200.0, progress=not args.quiet,
@@ -170,7 +178,7 @@ def _fit(args) -> int:
                      seed=args.fit_seed, progress=not args.quiet)
     except jaxslip.SimulationError as error:
         print(f"jaxslip: error: the fit's runs failed, nothing was written: "
-              f"{_cli._one_line(error)}", file=sys.stderr)
+              f"{_one_line(error)}", file=sys.stderr)
         return 1
     payload = result.as_dict()
     payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
@@ -190,9 +198,6 @@ def _fit(args) -> int:
         print(f"notes: {result.notes}")
     print(f"wrote {out}")
     if not args.no_plot:
-        from ._fit import plot_fit
-        from ._plotting import save_figure
-
         plot_path = Path(args.plot) if args.plot else out.with_suffix(".png")
         print(f"wrote {save_figure(plot_fit(result), plot_path)}")
     return 0

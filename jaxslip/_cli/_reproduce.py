@@ -1,14 +1,16 @@
-"""The `jaxslip reproduce` command: a thin shell over `jaxslip._reproduce.reproduce`.
+"""The `jaxslip reproduce` command: a thin shell over `jaxslip.reproduce`.
 
 `add_reproduce_command(commands)` adds the subparser to the `jaxslip` parser's subcommands and
-`REPRODUCE_COMMANDS` maps its name to the function that runs it; `_cli.py` hooks them in. Errors
-are `ValueError`s: `_cli.main` prints them as one line `jaxslip: error: ...` and exits with 2.
+`REPRODUCE_COMMANDS` maps its name to the function that runs it; `_main.py` hooks them in. Errors
+are `ValueError`s: `main` prints them as one line `jaxslip: error: ...` and exits with 2.
 """
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
+
+from .._paper import reproduce
 
 
 def add_reproduce_command(commands) -> None:
@@ -40,8 +42,6 @@ def add_reproduce_command(commands) -> None:
 
 
 def _reproduce(args) -> int:
-    from ._paper import reproduce
-
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {args.out} is a file; name a folder (it is created if missing)")

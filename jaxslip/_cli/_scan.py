@@ -2,9 +2,9 @@
 `jaxslip.plot_scan`.
 
 `add_scan_commands(commands)` adds both subparsers to the `jaxslip` parser's subcommands and
-`SCAN_COMMANDS` maps their names to the functions that run them; `_cli.py` hooks them in. Flags
-shared with `jaxslip run` are read by `_cli.py`'s own helpers, so both commands spell and check
-them alike. Errors are `ValueError`s: `_cli.main` prints them as one line `jaxslip: error: ...` and
+`SCAN_COMMANDS` maps their names to the functions that run them; `_main.py` hooks them in. Flags
+shared with `jaxslip run` are read by the helpers of `_common.py`, so both commands spell and check
+them alike. Errors are `ValueError`s: `main` prints them as one line `jaxslip: error: ...` and
 exits with status 2.
 """
 
@@ -15,6 +15,15 @@ import json
 import math
 import sys
 from pathlib import Path
+
+import jaxslip
+
+from .._integration import SOLVERS
+from .._io import BOUNDARIES, boundary_from_name
+from .._model import PRESETS
+from .._plotting import save_figure
+from .._scans import CpuWorkers, ScanBatching, ScanStatistics, plot_scan, scan, store_path
+from . import _common as base
 
 _SCANNED = {
     "s1": "spring constant between neighbouring blocks",
@@ -51,11 +60,6 @@ def _value_list(name: str, integer: bool = False):
 
 def add_scan_commands(commands) -> None:
     """Add `scan` and `plot-scan` to the subcommands of the `jaxslip` parser."""
-    from . import _cli as base
-    from ._integration import SOLVERS
-    from ._io import BOUNDARIES
-    from ._model import PRESETS
-
     scan = commands.add_parser(
         "scan", allow_abbrev=False, help="event statistics over a grid of parameters",
         description="Run every point of a parameter grid (the product of the comma-separated "
@@ -177,8 +181,6 @@ def _client(args):
         if args.workers < 0:
             raise ValueError(f"--workers {args.workers}: give a number of worker processes >= 1, "
                              "or 0 for one per CPU core")
-        from ._scans import CpuWorkers
-
         return CpuWorkers(args.workers or None)
     if args.scheduler is None and args.scheduler_file is None:
         return None
@@ -223,13 +225,6 @@ def _table(ds) -> str:
 
 
 def _scan(args) -> int:
-    import jaxslip
-
-    from . import _cli as base
-    from ._io import boundary_from_name
-    from ._model import PRESETS
-    from ._scans import ScanBatching, ScanStatistics, scan, store_path
-
     base._check_counts(args)
     if not 0 <= args.seed < 2**63:
         raise ValueError(f"--seed {args.seed} must be an integer in 0 .. 2**63 - 1")
@@ -299,9 +294,6 @@ def _at(items: list[str]) -> dict:
 
 def _plot_scan(args) -> int:
     import xarray as xr
-
-    from ._plotting import save_figure
-    from ._scans import plot_scan
 
     path = Path(args.file)
     if not path.is_file():

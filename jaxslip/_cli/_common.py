@@ -1,0 +1,184 @@
+"""What the commands share: the usage error (one line `jaxslip: error: ...` on stderr, exit status
+2) and the parser that raises it, and the helpers that turn `jaxslip run`'s flags into objects
+(also used by `fit` and `scan`, so that every command spells and checks them alike)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import diffrax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxslip
+
+from .._integration import solver_from_name
+from .._model import PRESETS
+
+
+_PARAMETERS = {
+    "s1": "spring constant between neighbouring blocks",
+    "s2": "pulling-spring constant",
+    "k": "depth of the random potential",
+    "d": "width parameter of the potential wells",
+    "v": "pulling speed (a loading cycle is 1/v)",
+    "gamma": "viscous damping",
+}
+_DEFAULT_CYCLES = 20.0
+_DEFAULT_BURN_CYCLES = 100.0
+_PRECISIONS = {"float64": jnp.float64, "float32": jnp.float32}
+
+
+class _UsageError(Exception):
+    """A bad command line or input; becomes `jaxslip: error: ...` and exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse would print the usage and exit; we want one line
+        raise _UsageError(f"{message} (see `{self.prog} --help`)")
+
+
+def _integer(text: str) -> int:
+    """An integer, also written as `2e4` or `20_000`."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not math.isfinite(value) or value != int(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer")
+    return int(value)
+
+
+def _load_array(path: str, flag: str) -> np.ndarray:
+    file = Path(path)
+    if not file.is_file():
+        raise _UsageError(f"{flag} {path}: no such file")
+    try:
+        array = np.load(file, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as error:
+        raise _UsageError(f"{flag} {path} is not a NumPy .npy file ({error}); write one with "
+                          "numpy.save") from None
+    if not isinstance(array, np.ndarray):
+        array.close()
+        raise _UsageError(f"{flag} {path} is an .npz archive; pass a single array written with "
+                          "numpy.save")
+    if not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
+        raise _UsageError(f"{flag} {path} holds {array.dtype} values; it must hold real numbers")
+    array = np.asarray(array, float)
+    if not np.all(np.isfinite(array)):
+        raise _UsageError(f"{flag} {path} contains NaN or inf; every value must be finite")
+    return array
+
+
+def _params(args) -> jaxslip.Params:
+    values = dict(PRESETS[args.preset])
+    values.update({name: getattr(args, name) for name in _PARAMETERS
+                   if getattr(args, name) is not None})
+    return jaxslip.Params(**values)
+
+
+def _initial(args):
+    if args.positions is not None:
+        if args.init is not None or args.delta is not None:
+            raise _UsageError("--positions sets the initial state; drop --init/--delta")
+        positions = _load_array(args.positions, "--positions")
+        if positions.shape != (args.N,):
+            raise _UsageError(f"--positions {args.positions} holds an array of shape "
+                              f"{positions.shape}, but the chain has --N {args.N} blocks; pass "
+                              f"a 1-D array of {args.N} positions (or set --N)")
+        return jaxslip.Given(positions)
+    if args.init == "random":
+        return jaxslip.RandomOffsets(0.1 if args.delta is None else args.delta)
+    if args.delta is not None:
+        raise _UsageError("--delta sets the width of random initial offsets; add --init random")
+    return jaxslip.Uniform()
+
+
+def _potential(args):
+    if args.potential is None:
+        return None
+    depths = _load_array(args.potential, "--potential")
+    if depths.ndim not in (1, 2):
+        raise _UsageError(f"--potential {args.potential} holds an array of shape {depths.shape}; "
+                          "pass R[l] as a 1-D array (or 2-D: one row per realization)")
+    try:
+        return jaxslip.Potential(depths)
+    except ValueError as error:
+        raise _UsageError(f"--potential {args.potential}: {error}") from None
+
+
+def _integrator(args) -> jaxslip.Integrator:
+    adaptive = args.rtol is not None or args.atol is not None
+    if adaptive:
+        rtol = 1e-6 if args.rtol is None else args.rtol
+        atol = 1e-9 if args.atol is None else args.atol
+        for flag, value in (("--rtol", rtol), ("--atol", atol)):
+            if not (math.isfinite(value) and value > 0):
+                raise _UsageError(f"{flag}={value} must be a positive tolerance, e.g. 1e-6")
+        controller = diffrax.PIDController(rtol=rtol, atol=atol)
+        if args.solver == "rk4":
+            raise _UsageError("--rtol/--atol need an adaptive solver with an error estimate; add "
+                              "--solver tsit5 (or dopri5, bosh3, ...)")
+    else:
+        controller = diffrax.ConstantStepSize()
+    return jaxslip.Integrator(solver=solver_from_name(args.solver),
+                              stepsize_controller=controller, dt=args.dt,
+                              sample_every=args.sample_every,
+                              dtype=_PRECISIONS[args.precision])
+
+
+def _output_path(text: str) -> Path:
+    out = Path(text)
+    if out.is_dir():
+        raise _UsageError(f"--out {text} is a folder; name a file such as {out / 'run.npz'}")
+    if not out.parent.is_dir():
+        raise _UsageError(f"--out {text}: the folder {out.parent} does not exist; create it first")
+    return out
+
+
+def _describe(meta: dict) -> str:
+    params = meta["param_sets"]
+    text = ", ".join(f"{name}={value:g}" for name, value in params[0].items())
+    if len(params) > 1:
+        text = f"{len(params)} parameter sets"
+    return (f"N={meta['N']} ({meta['boundary']} ends), {text}; {meta['realizations']} "
+            f"realization(s) of {meta['cycles']:g} cycles after {meta['burn_cycles']:g} burn-in "
+            f"cycles, seed {meta['seed']}")
+
+
+def _check_counts(args) -> None:
+    """Refuse bad run lengths with the flag's name (the API would name its argument)."""
+    for flag, value in (("--steps", args.steps), ("--burn-steps", args.burn_steps)):
+        if value is not None and value < 0:
+            raise _UsageError(f"{flag} {value} must be a non-negative number of steps")
+    for flag, value in (("--cycles", args.cycles), ("--burn-cycles", args.burn_cycles)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise _UsageError(f"{flag} {value} must be a finite, non-negative number of loading "
+                              "cycles (a cycle is 1/v)")
+    for flag, value in (("--realizations", args.realizations),
+                        ("--sample-every", args.sample_every)):
+        if value is not None and value < 1:
+            raise _UsageError(f"{flag} {value} must be a positive integer")
+
+
+def _select_param_set(saved, param_set):
+    n_sets = saved.meta["n_param_sets"]
+    if param_set is None:
+        if n_sets > 1:
+            raise _UsageError(f"{saved.path} holds {n_sets} parameter sets; choose one with "
+                              f"--param-set 0..{n_sets - 1}")
+        return None
+    if not 0 <= param_set < n_sets:
+        raise _UsageError(f"--param-set {param_set} is out of range; {saved.path} holds "
+                          f"{n_sets} parameter set(s): 0..{n_sets - 1}")
+    return param_set
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())

@@ -1,0 +1,65 @@
+"""The `jaxslip` command line: the parser and `main`. A thin shell over the public API, one module
+per command: `run` (`_run.py`), `summary` (`_summary.py`), `plot` (`_plot.py`), `scan` and
+`plot-scan` (`_scan.py`), `reproduce` (`_reproduce.py`), `fit` (`_fit.py`); what they share is
+`_common.py`.
+
+Every bad input is refused with one line on stderr, `jaxslip: error: ...`, and exit status 2; a
+run that fails numerically (`jaxslip.SimulationError`) exits 1 and writes nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import jaxslip
+
+from ._common import _one_line, _Parser, _UsageError
+from ._fit import FIT_COMMANDS, add_fit_command
+from ._plot import PLOT_COMMANDS, add_plot_command
+from ._reproduce import REPRODUCE_COMMANDS, add_reproduce_command
+from ._run import RUN_COMMANDS, add_run_command
+from ._scan import SCAN_COMMANDS, add_scan_commands
+from ._summary import SUMMARY_COMMANDS, add_summary_command
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="jaxslip", allow_abbrev=False,
+        description="Stick-slip dynamics of a chain of blocks pulled over a random potential.",
+    )
+    parser.add_argument("--version", action="version", version=f"jaxslip {jaxslip.__version__}")
+    commands = parser.add_subparsers(dest="command",
+                                     metavar="{run,summary,plot,scan,plot-scan,reproduce}")
+    add_run_command(commands)
+    add_summary_command(commands)
+    add_plot_command(commands)
+    add_scan_commands(commands)
+    add_reproduce_command(commands)
+    add_fit_command(commands)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `jaxslip` command; returns the exit status (0 ok, 1 run failed,
+    2 bad input)."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
+        commands = {**RUN_COMMANDS, **SUMMARY_COMMANDS, **PLOT_COMMANDS, **SCAN_COMMANDS,
+                    **REPRODUCE_COMMANDS, **FIT_COMMANDS}
+        return commands[args.command](args)
+    except SystemExit as done:  # --help and --version
+        return int(done.code or 0)
+    except (_UsageError, ValueError) as error:
+        print(f"jaxslip: error: {_one_line(error)}", file=sys.stderr)
+        return 2
+    except OSError as error:
+        print(f"jaxslip: error: {_one_line(error)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("jaxslip: interrupted", file=sys.stderr)
+        return 130
+
