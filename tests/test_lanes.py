@@ -1,4 +1,5 @@
-"""The lanes of `_lanes.py`: per-device threads that integrate ahead of the host loop."""
+"""The lanes of `_integration/_lanes.py`: per-device threads that integrate ahead of the host
+loop."""
 
 import threading
 import time

@@ -147,14 +147,14 @@ class EnsembleEventDetector:
 
     def push_summary(self, words: np.ndarray, run_sums: np.ndarray,
                      step_offset: int | None = None) -> tuple[Events, np.ndarray]:
-        """`push` for a chunk given by its slip summary (`_integrate.slip_summary`, computed
+        """`push` for a chunk given by its slip summary (`_integration.slip_summary`, computed
         with the chunk on the device) instead of its displacements: the same events.
 
-        **Arguments:** `words`: (B, T, ceil(N / 64)) uint64 slip bits; `run_sums`: (B, T, N)
-        float64 sums of dx along each run so far in the chunk, or a list of such arrays for
-        consecutive groups of members (read in place: the lanes of `_lanes.py` hand over their
-        outputs without a copy), whose members beyond the first B are ignored; `step_offset`:
-        as for `push`.
+        **Arguments:** `words`: (B, T, ceil(N / 64)) uint64 slip bits; `run_sums`: (B, T, N) float64
+        sums of dx along each run so far in the chunk, or a list of such arrays for consecutive
+        groups of members (read in place: the lanes of `_integration/_lanes.py` hand over their
+        outputs without a copy), whose members beyond the first B are ignored; `step_offset`: as for
+        `push`.
         """
         words = np.ascontiguousarray(words, dtype=np.uint64)
         groups = [np.asarray(part, dtype=np.float64)

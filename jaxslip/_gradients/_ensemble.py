@@ -8,8 +8,8 @@ discards `relax` steps in which each set settles into its own steady state, and 
 of the `steps` that follow. Burn-in is paid once per realization, not once per parameter set.
 
 The snapshot is stored in co-moving coordinates (`u = x - i - v t`, `w = x' - v`, see
-`_vector_field.py`), which are valid for any (s1, s2, k, gamma, d) at the same pulling speed v, so
-all parameter sets of one run must share the ensemble's v.
+`_model/_random_potential/_vector_field.py`), which are valid for any (s1, s2, k, gamma, d) at the
+same pulling speed v, so all parameter sets of one run must share the ensemble's v.
 
 Members are ordered like `jaxslip.simulate`'s: member = param_index * realizations + realization.
 """

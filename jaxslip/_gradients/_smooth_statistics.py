@@ -1,7 +1,8 @@
 r"""Event statistics as differentiable JAX functions of the event magnitudes and of the trajectory.
 
-The statistics of `_statistics.py` are exact but piecewise constant in the magnitudes (a histogram
-count jumps when an event crosses a bin edge), so their derivative is zero or undefined. Here:
+The statistics of `jaxslip/_statistics/` are exact but piecewise constant in the magnitudes (a
+histogram count jumps when an event crosses a bin edge), so their derivative is zero or undefined.
+Here:
 
 - **Smoothed histogram.** Each event spreads a unit of mass over the bins with a Gaussian kernel of
   width `bandwidth`, split by differences of the normal CDF,
@@ -14,10 +15,11 @@ count jumps when an event crosses a bin edge), so their derivative is zero or un
   `bandwidth -> 0` it becomes `magnitude_distribution`'s histogram.
 - **b by least squares**: the paper's unweighted regression of ln P on the bin centres of the
   window, on the smoothed ln P.
-- **b by maximum likelihood**: the truncated-exponential MLE of `_statistics.py`. The estimate
-  solves the score equation `h(t) = r` with `t = b L`, `r = mean(mu - lo) / L` over the events in
-  the window `[lo, hi]` of length L, and `h(t) = 1/t - 1/(e^t - 1)`. It is found by bisection, and
-  differentiated by the implicit-function theorem (`jax.custom_jvp`, never through the iterations):
+- **b by maximum likelihood**: the truncated-exponential MLE of
+  `_statistics/_maximum_likelihood.py`. The estimate solves the score equation `h(t) = r` with
+  `t = b L`, `r = mean(mu - lo) / L` over the events in the window `[lo, hi]` of length L, and
+  `h(t) = 1/t - 1/(e^t - 1)`. It is found by bisection, and differentiated by the
+  implicit-function theorem (`jax.custom_jvp`, never through the iterations):
   `dt/dr = 1 / h'(t) = -1 / q(t)` with `q(t) = 1/t^2 - 1/(4 sinh^2(t/2))`, so
   $$\frac{\partial b}{\partial \mu_e} = -\frac{1}{n L^2 q(t)}\quad\text{for events in the window}.$$
   Which events are in the window is held fixed (an event crossing an edge is a jump, not a slope).
@@ -38,8 +40,8 @@ import numpy as np
 from jax.scipy.special import ndtr
 from jaxtyping import Array, ArrayLike, Float, Int
 
-# The truncated exponential's scaled mean h and variance q (see `_statistics.py`): series below
-# this |t|, closed forms above.
+# The truncated exponential's scaled mean h and variance q (see
+# `_statistics/_maximum_likelihood.py`): series below this |t|, closed forms above.
 _SERIES_BELOW = 1e-2
 _BISECTION_STEPS = 120
 

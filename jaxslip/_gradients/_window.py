@@ -71,7 +71,7 @@ def params_with(base: Params, names: tuple[str, ...], values) -> Params:
 def window_geometry(plan: Plan, v: float, steps0) -> tuple[np.ndarray, np.ndarray]:
     """`(base, frac)` of the frames of windows starting at integration steps `steps0`: the array
     index of the site each block sits on (site number minus the plan's first stored site) and the
-    fractional part of the driver's offset, exactly as the core's `_simulate._frame`."""
+    fractional part of the driver's offset, exactly as the core's `_simulation.frame_at`."""
     drive = v * (np.asarray(steps0, np.float64) * plan.dt)
     shift = np.floor(drive)
     base = (np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)

@@ -1,9 +1,9 @@
 """Lanes: one thread per device, each integrating its share of a batch ahead of the host loop.
 
-`execute_plan` (`_simulate.py`) splits the (padded) batch into one contiguous slice of members
-per device. Each slice is a *lane*: a thread that integrates its members chunk after chunk on its
-own device and queues every chunk's output (converted to host arrays) for the host loop, which
-takes the chunks of all lanes in order, checks them and detects their events.
+`execute_plan` (`_simulation/_chunk_loop.py`) splits the (padded) batch into one contiguous slice
+of members per device. Each slice is a *lane*: a thread that integrates its members chunk after
+chunk on its own device and queues every chunk's output (converted to host arrays) for the host
+loop, which takes the chunks of all lanes in order, checks them and detects their events.
 
 Why not one `shard_map` over the devices: its call returns only when every device is done, so
 whatever else runs on a core (the host loop's event detection, the GIL-holding Python around it)

@@ -9,7 +9,7 @@ from jaxtyping import Array, Float, Int
 
 
 class Carry(eqx.Module):
-    """State carried from chunk to chunk (co-moving coordinates, see `_vector_field.py`)."""
+    """State carried from chunk to chunk (co-moving coordinates, see `ChainField`)."""
 
     u: Float[Array, "*batch blocks"]
     w: Float[Array, "*batch blocks"]
@@ -26,7 +26,7 @@ class ChunkOutput(eqx.Module):
     u_max: Float[Array, "*batch blocks"]
     solver_ok: Int[Array, "*batch"]
     n_steps: Int[Array, "*batch"]  # solver steps taken (work measure)
-    # 1 where every block stayed inside its depth window (`_batched_kernel.py`); always 1 on the
+    # 1 where every block stayed inside its depth window (`_blocks_major.py`); always 1 on the
     # vmapped path, which gathers from the whole realization.
     window_ok: Int[Array, "*batch"] | None = None
     # With collect="runs", the slip summary of `slip_summary` instead of `dx_samples`.

@@ -24,7 +24,7 @@ class AbstractBoundary(eqx.Module):
     @abc.abstractmethod
     def laplacian(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "blocks *batch"]:
         """`u_{i+1} - 2 u_i + u_{i-1}` with this boundary's end rule, along the leading axis (any
-        trailing axes are chains of a blocks-major batch, see `_batched_kernel.py`)."""
+        trailing axes are chains of a blocks-major batch, see `_integration/_blocks_major.py`)."""
 
     def laplacian_matrix(self, n_blocks: int) -> np.ndarray:
         """The (N, N) matrix of `laplacian` (`laplacian(u) == matrix @ u`)."""

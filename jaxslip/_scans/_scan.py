@@ -1,9 +1,8 @@
 """`scan`: event statistics over a grid (or list) of parameter sets, resumable, on any executor.
 
-The flow is one-directional: points (`_scan_points.py`) -> a task layout of batched `simulate`
-calls (`_scan_tasks.py`) -> tasks run here or on an executor (`_scan_executor.py`), each finished
-one written to the store (`_scan_store.py`) -> the dataset (`_scan_dataset.py`), written as
-netCDF.
+The flow is one-directional: points (`_points.py`) -> a task layout of batched `simulate`
+calls (`_tasks.py`) -> tasks run here or on an executor (`_executor.py`), each finished one
+written to the store (`_store.py`) -> the dataset (`_dataset.py`), written as netCDF.
 """
 
 from __future__ import annotations

@@ -14,6 +14,10 @@ potentials, initial offsets, seed) and of the chunk layout (devices, chunk lengt
 another fingerprint is refused with a message; a run that ends (successfully or with a failure
 status) deletes its checkpoint. Files are written atomically (`_atomic.py`): a kill while writing
 leaves the previous checkpoint intact. The file is a pickle: load only checkpoints you wrote.
+The pickle names jaxslip's classes by module path (`jaxslip._simulation._checkpoint.LoopState`,
+`jaxslip._events._detector.EnsembleEventDetector`, ...), so a checkpoint written by a jaxslip
+whose modules sat elsewhere (before the subpackages) is refused as unreadable: finish that run
+with the jaxslip that started it, or delete the checkpoint.
 
 **Example:**
 

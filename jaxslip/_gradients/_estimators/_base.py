@@ -5,13 +5,13 @@ events (b, ln P(mu), a rate) with respect to some of s1, s2, k, gamma, d at a po
 returns a `GradientEstimate`: the value, the gradient, their standard errors and diagnostics.
 
 The statistic is pooled over the realizations: `finalize(sum_r summaries_r)` (see
-`_ensemble_statistics.py`). Errors come from a bootstrap over realizations, *paired* across the
-parameter sets of one estimate: each resample draws realizations once and re-pools every parameter
-set with the same draw, so the common random numbers survive the resampling.
+`_gradients/_ensemble_statistics.py`). Errors come from a bootstrap over realizations, *paired*
+across the parameter sets of one estimate: each resample draws realizations once and re-pools every
+parameter set with the same draw, so the common random numbers survive the resampling.
 
-The concrete estimators live in one file each: `_estimator_fd.py` (the reference: regression finite
-differences), `_estimator_smoothed.py` (Gaussian smoothing, antithetic), `_estimator_pathwise.py`
-(autodiff through windows of the solve, forward or reverse mode).
+The concrete estimators live in one file each: `_finite_differences.py` (the reference: regression
+finite differences), `_smoothed.py` (Gaussian smoothing, antithetic), `_pathwise.py` (autodiff
+through windows of the solve, forward or reverse mode).
 """
 
 from __future__ import annotations

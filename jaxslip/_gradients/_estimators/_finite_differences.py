@@ -10,7 +10,7 @@ $$\hat g_p = \frac{\sum_j (\theta_{p,j} - \bar\theta_p)(S_j - \bar S)}
 
 exact for a quadratic S (the design is symmetric), so curvature does not bias it; the fitted
 quadratic term is reported as a linearity check. The standard error comes from a bootstrap over
-realizations paired across all sets (`_estimator.py`).
+realizations paired across all sets (`_base.py`).
 
 This costs `1 + len(names) (n_points - 1)` parameter sets and measures the derivative of the
 *ensemble mean* directly; it is what every other estimator is validated against.

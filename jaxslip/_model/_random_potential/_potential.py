@@ -109,8 +109,8 @@ class DepthWindow(eqx.Module):
     """The depths of a few consecutive sites around every block, for one chunk of a run.
 
     `depths[w, i]` is `R` at site `base_i + offset_i + w`, `w = 0 .. W-1` (any trailing axes are
-    chains of a blocks-major batch, `_batched_kernel.py`). Looking a depth up in it is W-1
-    `select`s instead of a gather: XLA:CPU runs gathers as scalar code (measured ~2 ns per
+    chains of a blocks-major batch, `_integration/_blocks_major.py`). Looking a depth up in it is
+    W-1 `select`s instead of a gather: XLA:CPU runs gathers as scalar code (measured ~2 ns per
     element, and a gather inside a stage's fused kernel keeps the whole kernel from vectorizing),
     while selects vectorize with the rest of the force. The window is built once per chunk; the
     integrator checks afterwards that no block left it (`window_force` clamps otherwise).

@@ -28,9 +28,9 @@ from ._potential import DepthWindow, well_force, window_force
 class Frame(eqx.Module):
     """Everything the vector field needs besides time and state (a pytree: vmappable).
 
-    With `window` set (the blocks-major kernel, `_batched_kernel.py`) the depths come from it and
-    `depths` is not read; the leaves then carry trailing batch axes (`base` (N, B), `frac` and the
-    parameters (B,)).
+    With `window` set (the blocks-major kernel, `_integration/_blocks_major.py`) the depths come
+    from it and `depths` is not read; the leaves then carry trailing batch axes (`base` (N, B),
+    `frac` and the parameters (B,)).
     """
 
     params: Params
@@ -39,7 +39,7 @@ class Frame(eqx.Module):
     frac: Float[Array, ""]  # fractional part of v t_0
     window: DepthWindow | None = None
     # The slip threshold dx_min (float64), read only when a chunk records its slip summary
-    # (`collect="runs"`, see `_integrate.slip_summary`).
+    # (`collect="runs"`, see `_integration.slip_summary`).
     threshold: Float[Array, ""] | None = None
 
 
@@ -50,10 +50,10 @@ class ChainField(eqx.Module):
     wells_per_side: int = eqx.field(static=True)
     # The Laplacian as a product with its (N, N) matrix instead of shifted slices: a separate
     # matrix-vector kernel, which lets XLA vectorize the rest of a single chain's stage (used by
-    # the blocks-major kernel for one chain per device, `_batched_kernel.py`).
+    # the blocks-major kernel for one chain per device, `_integration/_blocks_major.py`).
     matrix_laplacian: bool = eqx.field(static=True, default=False)
     # The arithmetic exponential of `_fastexp.py` (default) or `jnp.exp`. Forward-mode passes
-    # (`jax.jacfwd` in `_window.py`) ran 1.8x slower with the arithmetic one (measured by
+    # (`jax.jacfwd` in `_gradients/_window.py`) ran 1.8x slower with the arithmetic one (measured by
     # benchmarks/gradient_cost.py), so the pathwise tangent passes use `jnp.exp`.
     arithmetic_exp: bool = eqx.field(static=True, default=True)
 
