@@ -10,9 +10,9 @@ A choice may become a default only if its statistics are within that noise AND i
   float64: statistics of the ensemble, and throughput at batches of 1, 8 and 64.
 - **Wells per side** m (2m wells per block; `potential_tolerance` picks m from the bound
   `truncation_bound`): the bound, the cost of the compiled chunk at m = 1..4 and the trajectory
-  difference m = 2 against m = 1 over one cycle. (Measured on the compiled chunk, `advance`, with the
-  chain relabelled 10 sites up the potential: `simulate` places block i at site i, so with m >= 2 the
-  first block's lower wells fall below site 0 and the run stops with "left_potential".)
+  difference m = 2 against m = 1 over one cycle. (Measured on the compiled chunk, `advance`, with
+  the chain relabelled 10 sites up the potential: `simulate` places block i at site i, so with
+  m >= 2 the first block's lower wells fall below site 0 and the run stops with "left_potential".)
 - **Sampling interval**: RK4 at dt = Delta sampled every m = 1, 2, 4 steps (the event lattice is
   then m Delta and dx_min = 2 v m Delta): statistics against the reference at Delta and cost.
 

@@ -1,19 +1,19 @@
 """Scan throughput on 1 and 2 CPU devices: does sharding the points over both cores pay?
 
-The same (k, gamma) scan (default 8 x 8 points, N = 50, 2 realizations per point, the scan's
-default chains per task, the paper's dt) runs in two fresh subprocesses, one with `JAXSLIP_CPU_DEVICES=1` and one with `=2`
-(the device count is fixed when JAX starts, so it cannot change inside one process). Each
-subprocess compiles first (a warm-up scan of the same shapes), then times the scan `--repeats`
-times and reports the median in block-steps per second, end to end (integration, streaming event
-detection, per-point statistics without bootstrap). A third subprocess runs one device
-with the process pinned to one CPU (`os.sched_setaffinity`): the honest "one core". The ratio
+The same (k, gamma) scan (default 8 x 8 points, N = 50, 2 realizations per point, the scan's default
+chains per task, the paper's dt) runs in two fresh subprocesses, one with `JAXSLIP_CPU_DEVICES=1`
+and one with `=2` (the device count is fixed when JAX starts, so it cannot change inside one
+process). Each subprocess compiles first (a warm-up scan of the same shapes), then times the scan
+`--repeats` times and reports the median in block-steps per second, end to end (integration,
+streaming event detection, per-point statistics without bootstrap). A third subprocess runs one
+device with the process pinned to one CPU (`os.sched_setaffinity`): the honest "one core". The ratio
 two cores / one core is the figure: 2.0 would be perfect scaling. A fourth subprocess runs the scan
-on `jaxslip.CpuWorkers()`: one worker process per core, each pinned to its core with one device
-(its ratio to the pinned "one core" is the other figure). (Unpinned, the 1-device run
-already uses part of the second core for event detection, so 2 devices / 1 device is capped
-below 2.) Beside it the script reports the process's CPU time: the cores it
-kept busy (CPU time / wall time) and the CPU time per block-step, which shows whether sharding
-adds work when the machine's other load keeps the second core from being used.
+on `jaxslip.CpuWorkers()`: one worker process per core, each pinned to its core with one device (its
+ratio to the pinned "one core" is the other figure). (Unpinned, the 1-device run already uses part
+of the second core for event detection, so 2 devices / 1 device is capped below 2.) Beside it the
+script reports the process's CPU time: the cores it kept busy (CPU time / wall time) and the CPU
+time per block-step, which shows whether sharding adds work when the machine's other load keeps the
+second core from being used.
 
 The machine is shared with other work: the script prints the load average before and after each
 measurement; read the ratio with it.
@@ -40,7 +40,8 @@ import jaxslip
 from jaxslip._scans._scan import scan
 from jaxslip._scans._options import ScanBatching, ScanStatistics
 
-cycles, repeats, side, per_task = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+cycles, repeats = float(sys.argv[1]), int(sys.argv[2])
+side, per_task = int(sys.argv[3]), int(sys.argv[4])
 grid = {"k": list(np.linspace(220.0, 340.0, side)), "gamma": list(np.linspace(2.5, 4.0, side))}
 kwargs = dict(chain=jaxslip.Chain(n_blocks=50), cycles=cycles, burn_cycles=0.25 * cycles,
               realizations=2, seed=0, statistics=ScanStatistics(n_bootstrap=0),

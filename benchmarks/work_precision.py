@@ -11,10 +11,10 @@ Delta = 0.0002 / v (the event lattice). Every method is run through `jaxslip.sim
   loading cycle) from a state taken after 10 cycles, against float64 Dopri8 with a PID controller
   at rtol = atol = 1e-12 (checked against Tsit5 at the same tolerance).
 - **Statistics error**: an ensemble of independent potentials run for many cycles; the KS distance
-  of its mu distribution from a reference ensemble (Dopri8 at Delta/2, same potentials) and |delta b|
-  (maximum likelihood, fixed window). Noise floors, drawn on the chart: the same reference solver
-  on *independent* potentials (realization noise), and on the same potentials with initial
-  offsets of 1e-6 (the chaotic, dynamical part of it).
+  of its mu distribution from a reference ensemble (Dopri8 at Delta/2, same potentials) and
+  |delta b| (maximum likelihood, fixed window). Noise floors, drawn on the chart: the same
+  reference solver on *independent* potentials (realization noise), and on the same potentials
+  with initial offsets of 1e-6 (the chaotic, dynamical part of it).
 - **Energy-budget residual**: |E(T) - E(0) - W_drive + D_damping| / D_damping over one cycle from
   the same start state. E is kinetic + spring + pulling-spring + well energy; W and D are
   integrated alongside the state by the solver itself (an augmented state in `diffeqsolve`), so the
@@ -392,7 +392,8 @@ def statistics_errors(ms: list[Method], spec: EnsembleSpec, log, resume: dict) -
                                                groups=None)
     out["reference"].update(b=float(ref_fit.b))
     log(f"statistics reference ({STATISTICS_REFERENCE.key}): {len(reference_mu)} events, "
-        f"b = {ref_fit.b:.3f} in [{window[0]:.2f}, {window[1]:.2f}], {out['reference']['wall']:.0f} s")
+        f"b = {ref_fit.b:.3f} in [{window[0]:.2f}, {window[1]:.2f}], "
+        f"{out['reference']['wall']:.0f} s")
 
     floors = out.setdefault("noise_floor", {})
     if "independent" not in floors:
