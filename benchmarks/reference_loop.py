@@ -56,10 +56,16 @@ gave no gain, so read ratios from one quiet run):
 """
 
 import math
+import os
 import time
 
 import numba
 import numpy as np
+
+# numba's on-disk cache of the compiled loops, for whole-process timings with a warm cache
+# (benchmarks/time_to_result.py sets it); off by default: a module loaded from its file path, as
+# the tests load this one, cannot reload its cached functions.
+_CACHE = os.environ.get("REFERENCE_LOOP_CACHE") == "1"
 
 
 def default_dt(v):
@@ -67,7 +73,7 @@ def default_dt(v):
     return 0.0002 / v
 
 
-@numba.njit(cache=False, fastmath=False)
+@numba.njit(cache=_CACHE, fastmath=False)
 def _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, a):
     """Write the accelerations of Eq. 5 at (x, u, t) into a."""
     N = x.shape[0]
@@ -100,7 +106,7 @@ def _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, a):
                 - k * pot - gamma * u[j])
 
 
-@numba.njit(cache=False, fastmath=False)
+@numba.njit(cache=_CACHE, fastmath=False)
 def _rk4_step(x, u, t, dt, R, s1, s2, k, d, v, gamma, periodic, xs, us, a, accx, accu):
     """One classical RK4 step of (x, u) in place; xs, us, a, accx, accu are scratch of length N."""
     N = x.shape[0]
@@ -130,7 +136,7 @@ def _rk4_step(x, u, t, dt, R, s1, s2, k, d, v, gamma, periodic, xs, us, a, accx,
         u[j] += h6 * (accu[j] + a[j])
 
 
-@numba.njit(cache=False, fastmath=False)
+@numba.njit(cache=_CACHE, fastmath=False)
 def _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic):
     N = x.shape[0]
     xs = np.empty(N)
@@ -143,7 +149,7 @@ def _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic):
                   xs, us, a, accx, accu)
 
 
-@numba.njit(cache=False, fastmath=False)
+@numba.njit(cache=_CACHE, fastmath=False)
 def rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False):
     """Final (x, vel) after n_steps RK4 steps of Eq. 5 from (x0, v0) at time t0."""
     N = x0.shape[0]
@@ -155,7 +161,7 @@ def rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=Fal
     return x, u
 
 
-@numba.njit(cache=False, fastmath=False)
+@numba.njit(cache=_CACHE, fastmath=False)
 def rk4_trajectory(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False):
     """Positions at every step, shape (n_steps + 1, N); row n is time t0 + n dt."""
     N = x0.shape[0]
@@ -177,7 +183,7 @@ def rk4_trajectory(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, perio
     return out
 
 
-@numba.njit(cache=False, fastmath=False, parallel=True)
+@numba.njit(cache=_CACHE, fastmath=False, parallel=True)
 def rk4_batch(x0s, v0s, Rs, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False):
     """`rk4_run` over a batch: x0s, v0s (B, N), Rs (B, L) -> (xs, vels) (B, N); prange over B."""
     B, N = x0s.shape
@@ -248,6 +254,155 @@ def numpy_rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, period
     return x, u
 
 
+# ---------------------------------------------------------------------------------------------
+# Streaming events: the run a user wants from the plain loop (integrate, detect, keep events)
+
+# Cluster table: `info[:, c]` = (parent, first step, last step, points, lowest block, highest
+# block) of cluster c, its moment in `moment[c]`; points = -1 once emitted.
+
+
+@numba.njit(cache=_CACHE)
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@numba.njit(cache=_CACHE)
+def _union(info, moment, a, b):
+    """Merge the clusters of a and b (indices into info's columns); returns the root."""
+    ra, rb = _find(info[0], a), _find(info[0], b)
+    if ra == rb:
+        return ra
+    info[0, ra] = rb
+    moment[rb] += moment[ra]
+    info[1, rb] = min(info[1, rb], info[1, ra])
+    info[2, rb] = max(info[2, rb], info[2, ra])
+    info[3, rb] += info[3, ra]
+    info[4, rb] = min(info[4, rb], info[4, ra])
+    info[5, rb] = max(info[5, rb], info[5, ra])
+    return rb
+
+
+@numba.njit(cache=_CACHE)
+def _emit(out, out_m, n_out, info, moment, r):
+    if n_out == out.shape[1]:
+        grown = np.empty((out.shape[0], 2 * out.shape[1]), np.int64)
+        grown[:, :n_out] = out
+        grown_m = np.empty(2 * out.shape[1])
+        grown_m[:n_out] = out_m
+        out, out_m = grown, grown_m
+    out_m[n_out] = moment[r]
+    out[0, n_out] = info[1, r]
+    out[1, n_out] = info[2, r] - info[1, r] + 1
+    out[2, n_out] = info[3, r]
+    out[3, n_out] = info[4, r]
+    out[4, n_out] = info[5, r]
+    info[3, r] = -1  # emitted
+    return out, out_m, n_out + 1
+
+
+@numba.njit(cache=_CACHE)
+def rk4_events(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, threshold,
+               burn_steps):
+    """Integrate `burn_steps + n_steps` RK4 steps and return the slip events of the last
+    `n_steps`, found while integrating (no trajectory is kept).
+
+    A lattice point (step n, block j) slips when `x_j(t_{n+1}) - x_j(t_n) > threshold`; an event
+    is a 4-connected cluster (neighbouring blocks at one step, one block at consecutive steps;
+    with `periodic`, blocks 0 and N-1 are neighbours), found by union-find over the clusters
+    of the previous row; the cluster table is compacted to the live clusters when it fills.
+    Returns `(moment, step_start, duration, n_points, first_block, last_block, x, vel)`: per
+    event, in order of completion; `step_start` counted from the end of burn-in; first and last
+    block are the lowest and highest block index (no wrap across a periodic seam).
+    """
+    N = x0.shape[0]
+    x = x0.copy()
+    u = v0.copy()
+    old = np.empty(N)
+    xs = np.empty(N)
+    us = np.empty(N)
+    a = np.empty(N)
+    accx = np.empty(N)
+    accu = np.empty(N)
+    prev = np.full(N, -1, np.int64)  # cluster of each block's point in the previous row
+    row = np.full(N, -1, np.int64)
+    cap = 64 * N
+    info = np.empty((6, cap), np.int64)
+    moment = np.empty(cap)
+    spare = np.empty((6, cap), np.int64)
+    spare_m = np.empty(cap)
+    remap = np.full(cap, -1, np.int64)
+    n_clusters = 0
+    out = np.empty((5, 1024), np.int64)
+    out_m = np.empty(1024)
+    n_out = 0
+    for n in range(burn_steps + n_steps):
+        old[:] = x
+        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic,
+                  xs, us, a, accx, accu)
+        if n < burn_steps:
+            continue
+        step = n - burn_steps
+        if n_clusters + N > cap:  # compact: keep the previous row's clusters only
+            n_live = 0
+            for j in range(N):
+                if prev[j] < 0:
+                    continue
+                r = _find(info[0], prev[j])
+                if remap[r] < 0:
+                    remap[r] = n_live
+                    spare[:, n_live] = info[:, r]
+                    spare[0, n_live] = n_live
+                    spare_m[n_live] = moment[r]
+                    n_live += 1
+                prev[j] = remap[r]
+            remap[:] = -1
+            info, spare = spare, info
+            moment, spare_m = spare_m, moment
+            n_clusters = n_live
+        for j in range(N):
+            row[j] = -1
+            dx = x[j] - old[j]
+            if dx <= threshold:
+                continue
+            c = n_clusters
+            n_clusters += 1
+            info[0, c] = c
+            info[1, c] = step
+            info[2, c] = step
+            info[3, c] = 1
+            info[4, c] = j
+            info[5, c] = j
+            moment[c] = dx
+            row[j] = c
+            if j > 0 and row[j - 1] >= 0:
+                _union(info, moment, c, row[j - 1])
+            if prev[j] >= 0:
+                _union(info, moment, c, prev[j])
+        if periodic and N > 1 and row[0] >= 0 and row[N - 1] >= 0:
+            _union(info, moment, row[0], row[N - 1])
+        for j in range(N):
+            if row[j] >= 0:
+                info[2, _find(info[0], row[j])] = step
+        # Clusters of the previous row that this row did not reach are complete.
+        for j in range(N):
+            if prev[j] < 0:
+                continue
+            r = _find(info[0], prev[j])
+            if info[2, r] != step and info[3, r] >= 0:
+                out, out_m, n_out = _emit(out, out_m, n_out, info, moment, r)
+        prev[:] = row
+    for j in range(N):  # the clusters still open at the end are complete
+        if prev[j] >= 0:
+            r = _find(info[0], prev[j])
+            if info[3, r] >= 0:
+                out, out_m, n_out = _emit(out, out_m, n_out, info, moment, r)
+    return (out_m[:n_out], out[0, :n_out], out[1, :n_out], out[2, :n_out], out[3, :n_out],
+            out[4, :n_out], x, u)
+
+
 def _median_time(fn, repeats=3):
     times = []
     for _ in range(repeats):
@@ -255,6 +410,69 @@ def _median_time(fn, repeats=3):
         fn()
         times.append(time.perf_counter() - start)
     return float(np.median(times))
+
+
+def _realization_events(args):
+    """Events of one realization (run in a worker process): `rk4_events` from rest at x_i = i
+    over a potential drawn from `numpy.random.default_rng(seed)`."""
+    seed, n_blocks, cycles, burn_cycles = args
+    s1, s2, k, d, v, gamma = 60.0, 20.0, 250.0, 50.0, 0.015, 3.0
+    dt = default_dt(v)
+    steps, burn = int(round(cycles / (v * dt))), int(round(burn_cycles / (v * dt)))
+    rng = np.random.default_rng(seed)
+    R = rng.random(n_blocks + math.ceil(v * dt * (steps + burn)) + 20)
+    x0 = np.arange(1, n_blocks + 1, dtype=np.float64)
+    out = rk4_events(x0, np.zeros(n_blocks), R, s1, s2, k, d, v, gamma, dt, steps, 0.0, False,
+                     2.0 * v * dt, burn)
+    return out[0]
+
+
+def _maximum_likelihood_b(mu, lo, hi):
+    """b of ln P = a - b mu for mu truncated to [lo, hi] (bisection on the score equation)."""
+    mu = mu[(mu >= lo) & (mu <= hi)]
+    mean, width = mu.mean() - lo, hi - lo
+
+    def score(b):  # mean of the truncated exponential minus the sample mean
+        if abs(b * width) < 1e-8:
+            return width / 2 - mean
+        return 1 / b - width / math.expm1(b * width) - mean
+
+    a, c = -50.0 / width, 50.0 / width
+    for _ in range(200):
+        m = 0.5 * (a + c)
+        if score(m) > 0:
+            a = m
+        else:
+            c = m
+    return 0.5 * (a + c), mu.size
+
+
+def run_command(argv):
+    """`python reference_loop.py run ...`: the run a user wants from a plain loop, as one whole
+    process (for benchmarks/time_to_result.py): integrate, detect events streaming, print b."""
+    import argparse
+    import multiprocessing
+
+    parser = argparse.ArgumentParser(prog="reference_loop.py run")
+    parser.add_argument("--N", type=int, default=50)
+    parser.add_argument("--cycles", type=float, default=200.0)
+    parser.add_argument("--burn-cycles", type=float, default=0.0)
+    parser.add_argument("--realizations", type=int, default=1)
+    parser.add_argument("--processes", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    jobs = [(args.seed + r, args.N, args.cycles, args.burn_cycles)
+            for r in range(args.realizations)]
+    if args.processes > 1:
+        with multiprocessing.get_context("spawn").Pool(args.processes) as pool:
+            moments = pool.map(_realization_events, jobs)
+    else:
+        moments = [_realization_events(job) for job in jobs]
+    mu = np.log(np.concatenate(moments))
+    b, used = _maximum_likelihood_b(mu, -6.0, -1.0)
+    print(f"{mu.size} events; maximum likelihood b = {b:.3f} for mu in [-6, -1] ({used} events); "
+          f"{time.perf_counter() - start:.1f} s")
 
 
 def main():
@@ -293,4 +511,9 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    if sys.argv[1:2] == ["run"]:
+        run_command(sys.argv[2:])
+    else:
+        main()

@@ -25,6 +25,17 @@ for wide batches on two devices (benchmarks/README.md, "Whole compiled loops and
 applies to every XLA:CPU computation of the process, and, through the environment, of the
 processes it starts. `JAXSLIP_WHOLE_LOOPS=0` leaves XLA's default; a
 threshold the user already set in `XLA_FLAGS` is kept. `whole_loops()` says which is in effect.
+
+And one for the time to a first result: **a persistent compilation cache.** Building a compiled
+chunk takes 1-2 s; JAX's own persistent cache keeps it on disk, so that a second process (a second
+`jaxslip run`, a scan worker, a restarted notebook) loads it instead (benchmarks/README.md,
+"Time to a result"). jaxslip points JAX's cache at a per-user folder, `$XDG_CACHE_HOME/jaxslip/xla`
+(`~/.cache/jaxslip/xla` by default; never the working directory), caches every compilation (JAX's
+default skips those under a second, most of ours) and caps the folder at `CACHE_BYTES` (JAX then
+evicts the least recently used entries). `JAXSLIP_CACHE_DIR=/some/folder` moves it,
+`JAXSLIP_CACHE_DIR=off` (or `0`, or empty) turns it off; a cache folder the user gave JAX itself
+(`JAX_COMPILATION_CACHE_DIR` or `jax.config`) is left alone. `cache_dir()` says which folder is in
+use. The folder can be deleted at any time.
 """
 
 from __future__ import annotations
@@ -88,6 +99,44 @@ def whole_loops() -> bool:
     return match is not None and int(match.group(1)) >= LOOP_BYTES
 
 
+CACHE_BYTES = 2**30  # 1 GiB; one compiled chunk program is 50-500 kB on disk
+_CACHE_OFF = ("off", "0", "none", "false", "no", "")
+
+
+def _requested_cache_dir() -> str | None:
+    raw = os.environ.get("JAXSLIP_CACHE_DIR")
+    if raw is not None:
+        if raw.strip().lower() in _CACHE_OFF:
+            return None
+        return os.path.abspath(os.path.expanduser(raw.strip()))
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(os.path.abspath(base), "jaxslip", "xla")
+
+
+def cache_dir() -> str | None:
+    """The folder of JAX's persistent compilation cache in this process (None: no cache)."""
+    return jax.config.jax_compilation_cache_dir
+
+
+def _configure_cache() -> None:
+    if jax.config.jax_compilation_cache_dir is not None:
+        return  # the user configured JAX's cache: theirs to run
+    path = _requested_cache_dir()
+    if path is None:
+        return
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as error:
+        warnings.warn(f"jaxslip's compilation cache {path} cannot be created ({error}); every "
+                      "process compiles afresh. Set JAXSLIP_CACHE_DIR to a writable folder, or "
+                      "JAXSLIP_CACHE_DIR=off", stacklevel=3)
+        return
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    jax.config.update("jax_compilation_cache_max_size", CACHE_BYTES)
+
+
 def _backends_started() -> bool:
     try:
         from jax._src import xla_bridge
@@ -98,8 +147,10 @@ def _backends_started() -> bool:
 
 
 def configure() -> None:
-    """Turn on float64 and one CPU device per core (see the module docstring)."""
+    """Turn on float64, one CPU device per core, whole loops and the compilation cache (see the
+    module docstring)."""
     jax.config.update("jax_enable_x64", True)
+    _configure_cache()
     count = _requested_cpu_devices()
     whole = _requested_whole_loops()
     if _backends_started():

@@ -48,7 +48,9 @@ def test_public_api_is_unchanged():
     public = sorted(name for name in dir(jaxslip) if not name.startswith("_")
                     and not isinstance(getattr(jaxslip, name), types.ModuleType))
     assert public == PUBLIC_API
-    assert not hasattr(jaxslip, "__all__")  # dir() is the API: nothing hides behind __all__
+    # The names are loaded on first use (`jaxslip/__init__.py`): `dir()` and `__all__` list them
+    # all beforehand, so that completion and `from jaxslip import *` see the whole API.
+    assert sorted(n for n in jaxslip.__all__ if not n.startswith("_")) == PUBLIC_API
     for name in PUBLIC_API:
         namespace = {}
         exec(f"from jaxslip import {name}", namespace)
@@ -79,7 +81,7 @@ LAYERS = [
     ("_scans",),
     ("_paper",),
     ("",),  # jaxslip/__init__.py
-    ("_cli",),
+    ("_cli", "__main__"),  # `python -m jaxslip` is the command line
 ]
 
 

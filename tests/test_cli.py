@@ -49,7 +49,8 @@ def test_run_writes_the_documented_file(tmp_path, capsys):
     assert meta["params"] == jaxslip.Params.standard().as_dict()
     assert meta["solver"] == "rk4" and meta["boundary"] == "free"
     assert meta["status"] == "ok" and meta["n_events"] == len(arrays["mu"])
-    assert arrays["depths"].shape[0] == 1 and arrays["initial_offsets"].shape == (1, 8)
+    # the default: 16 realizations (both cores), see `jaxslip run --help`
+    assert arrays["depths"].shape[0] == 16 and arrays["initial_offsets"].shape == (16, 8)
     np.testing.assert_array_equal(arrays["initial_offsets"], 0.0)  # --init uniform
     assert f"{meta['n_events']} events" in printed
     assert "natural-log magnitude" in printed and "mu_0" in printed
@@ -120,8 +121,8 @@ def test_presets_and_overrides(tmp_path):
 
 
 def test_flags_reach_the_api(monkeypatch, tmp_path):
-    """Defaults (20 cycles after 100 burn-in cycles, progress bar) and the flag -> object map,
-    checked on the arguments `simulate` receives (nothing is integrated)."""
+    """Defaults (16 realizations of 40 cycles after 100 burn-in cycles, progress bar) and the
+    flag -> object map, checked on the arguments `simulate` receives (nothing is integrated)."""
     calls = []
 
     class Stop(Exception):
@@ -135,7 +136,8 @@ def test_flags_reach_the_api(monkeypatch, tmp_path):
     with pytest.raises(Stop):
         main(["run", "--out", str(tmp_path / "x.npz")])
     params, chain, kwargs = calls[-1]
-    assert kwargs["cycles"] == 20.0 and kwargs["burn_cycles"] == 100.0
+    assert kwargs["cycles"] == 40.0 and kwargs["burn_cycles"] == 100.0
+    assert kwargs["realizations"] == 16
     assert kwargs["steps"] is None and kwargs["burn_steps"] is None
     assert kwargs["progress"] is True and chain.n_blocks == 50
     assert params.as_dict() == jaxslip.Params.standard().as_dict()

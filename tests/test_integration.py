@@ -236,8 +236,9 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
     # `advance` traces its kernel once per compilation (a single chain runs on the blocks-major
     # kernel; an adaptive-ready solver path, forced here by ruling the kernel out, on the vmapped
     # one). N = 7 is used by no other test, so the first call must trace; a second call with new
-    # data (seed, dt: the step is an array leaf) must not; a new chunk length (static) must,
-    # which shows the counter sees a retrace.
+    # data (seed, dt: the step is an array leaf) or a new run length (a runtime count of
+    # samples in a chunk of fixed length) must not; a new chunk length (static) must, which
+    # shows the counter sees a retrace.
     if kernel == "vmapped":
         monkeypatch.setattr(jaxslip._integration._blocks_major, "applies", lambda *args: False)
         module, name = jaxslip._integration._chunk, "_advance_one"
@@ -263,8 +264,16 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
     assert eqx.debug.get_num_traces(limited) == 1
     assert compiles == []  # nothing at all was compiled again
     assert not np.allclose(first.final_positions, second.final_positions)
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        third = jaxslip.simulate(chain=chain, steps=1234, burn_steps=0, seed=2)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert eqx.debug.get_num_traces(limited) == 1 and compiles == []
+    assert third.n_solver_steps.tolist() == [1234]
     with pytest.raises(RuntimeError, match="can only be traced 1 times"):
-        jaxslip.simulate(chain=chain, steps=1000, burn_steps=0, seed=2)
+        jaxslip.simulate(chain=chain, steps=1000, burn_steps=0, seed=2,
+                         integrator=jaxslip.Integrator(chunk_samples=300))
 
 
 # --------------------------------------------------------------------------------- chunking

@@ -26,8 +26,14 @@ _PARAMETERS = {
     "v": "pulling speed (a loading cycle is 1/v)",
     "gamma": "viscous damping",
 }
-_DEFAULT_CYCLES = 20.0
+_DEFAULT_CYCLES = 20.0  # of `scan` and `fit` (per point / per estimate); `run` has its own below
 _DEFAULT_BURN_CYCLES = 100.0
+# `jaxslip run` with no flags gives the standard set's statistics, not noise: 16 realizations
+# (both cores) of 40 cycles after the paper's 100 burn-in cycles give a maximum-likelihood b with
+# a standard error of about 0.016 (0.020 at 16 x 20, 0.028 at 8 x 40, measured: benchmarks/README,
+# "Time to a result"), in about 20 s here.
+_RUN_CYCLES = 40.0
+_RUN_REALIZATIONS = 16
 _PRECISIONS = {"float64": jnp.float64, "float32": jnp.float32}
 
 

@@ -17,14 +17,9 @@ import math
 import sys
 from pathlib import Path
 
-import optax
-
 import jaxslip
 
-from .._fit import BTarget, fit, load_target_curve, plot_fit
-from .._gradients import DIFFERENTIABLE, Ensemble, FiniteDifferences, PathwiseForward, Smoothed
 from .._io import boundary_from_name
-from .._plotting import save_figure
 from ._common import (
     _initial,
     _integrator,
@@ -35,8 +30,8 @@ from ._common import (
     _UsageError,
 )
 
-OPTIMIZERS = {"adam": optax.adam, "sgd": optax.sgd, "adamw": optax.adamw, "rmsprop": optax.rmsprop,
-              "adabelief": optax.adabelief}
+# optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
+OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
 ESTIMATORS = ("smoothed", "finite-differences", "pathwise")
 _FIT_DEFAULTS = {"realizations": 8, "cycles": 3.0, "burn_cycles": 20.0}
 
@@ -127,6 +122,13 @@ def _bounds(text: str):
 
 def _fit(args) -> int:
     """Run `jaxslip fit` with parsed arguments; returns the exit status."""
+    # The fit machinery loads here, when the command runs (the other commands skip it).
+    import optax
+
+    from .._fit import BTarget, fit, load_target_curve, plot_fit
+    from .._gradients import DIFFERENTIABLE, Ensemble, FiniteDifferences, PathwiseForward, Smoothed
+    from .._plotting import save_figure
+
     names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
     bad = [n for n in names if n not in DIFFERENTIABLE]
     if not names or bad:
@@ -171,7 +173,7 @@ def _fit(args) -> int:
     estimator = {"smoothed": lambda: Smoothed(scale=args.scale, n_directions=args.directions),
                  "finite-differences": FiniteDifferences,
                  "pathwise": PathwiseForward}[args.estimator]()
-    optimizer = OPTIMIZERS[args.optimizer](args.learning_rate)
+    optimizer = getattr(optax, args.optimizer)(args.learning_rate)
     try:
         result = fit(target, ensemble, names, init=init or None, optimizer=optimizer,
                      estimator=estimator, steps=args.iterations, bounds=bounds,

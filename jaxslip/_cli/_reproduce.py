@@ -10,7 +10,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .._paper import reproduce
 
 
 def add_reproduce_command(commands) -> None:
@@ -42,6 +41,8 @@ def add_reproduce_command(commands) -> None:
 
 
 def _reproduce(args) -> int:
+    from .._paper import reproduce  # the paper's machinery loads when the command runs
+
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {args.out} is a file; name a folder (it is created if missing)")

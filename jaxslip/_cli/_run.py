@@ -11,7 +11,8 @@ from .._io import BOUNDARIES, boundary_from_name, run_meta
 from .._model import PRESETS
 from ._common import (
     _DEFAULT_BURN_CYCLES,
-    _DEFAULT_CYCLES,
+    _RUN_CYCLES,
+    _RUN_REALIZATIONS,
     _PARAMETERS,
     _PRECISIONS,
     _UsageError,
@@ -60,7 +61,7 @@ def add_run_command(commands) -> None:
     length = run.add_argument_group("run length (a cycle is 1/v)")
     collect = length.add_mutually_exclusive_group()
     collect.add_argument("--cycles", type=float, default=None,
-                         help=f"loading cycles collected (default {_DEFAULT_CYCLES:g})")
+                         help=f"loading cycles collected (default {_RUN_CYCLES:g})")
     collect.add_argument("--steps", type=_integer, default=None, help="steps collected")
     burn = length.add_mutually_exclusive_group()
     burn.add_argument("--burn-cycles", type=float, default=None,
@@ -69,7 +70,8 @@ def add_run_command(commands) -> None:
     length.add_argument("--seed", type=_integer, default=0,
                         help="seed of the potential and the initial offsets (default 0)")
     length.add_argument("--realizations", type=_integer, default=None,
-                        help="independent potentials (default 1, or the rows of --potential)")
+                        help=f"independent potentials (default {_RUN_REALIZATIONS}; 1 with "
+                             "--save-positions; the rows of --potential)")
 
     numerics = run.add_argument_group("numerics")
     numerics.add_argument("--dt", type=float, default=None, help="time step (default 0.0002/v)")
@@ -117,13 +119,16 @@ def _run(args) -> int:
     integrator = _integrator(args)
     events = jaxslip.EventOptions(threshold_factor=args.threshold_factor,
                                   connectivity=args.connectivity)
-    cycles = _DEFAULT_CYCLES if args.cycles is None and args.steps is None else args.cycles
+    cycles = _RUN_CYCLES if args.cycles is None and args.steps is None else args.cycles
     burn_cycles = (_DEFAULT_BURN_CYCLES if args.burn_cycles is None and args.burn_steps is None
                    else args.burn_cycles)
+    realizations = args.realizations
+    if realizations is None and potential is None and not args.save_positions:
+        realizations = _RUN_REALIZATIONS
     try:
         run = jaxslip.simulate(params, chain, steps=args.steps, cycles=cycles,
                                burn_steps=args.burn_steps, burn_cycles=burn_cycles,
-                               seed=args.seed, realizations=args.realizations,
+                               seed=args.seed, realizations=realizations,
                                potential=potential, integrator=integrator, events=events,
                                save_positions=args.save_positions, progress=not args.quiet)
     except jaxslip.SimulationError as error:

@@ -21,6 +21,8 @@ and `notes` says so.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import dataclasses
 import math
 import time
@@ -28,7 +30,9 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
+
+if TYPE_CHECKING:
+    import optax
 
 from .._gradients import (
     AbstractGradientEstimator,
@@ -216,6 +220,8 @@ def fit(target: AbstractTarget, ensemble: Ensemble, names=("k", "gamma"), init: 
     if not 0 < average_last <= 1:
         raise ValueError(f"average_last={average_last} must lie in (0, 1]")
     estimator = default_estimator() if estimator is None else estimator
+    import optax  # here: importing optax costs about a second, and `import jaxslip` skips it
+
     optimizer = optax.adam(0.05) if optimizer is None else optimizer
     box = _bounds(names, bounds)
     theta0 = resolve_theta(ensemble, names, init)

@@ -35,7 +35,16 @@ from .._integration import (
     uses_constant_step,
 )
 from .._model import Chain, ChainField, Params, Potential, flung_below, wells_per_side
-from .._simulation import Plan, Progress, SimulationError, frame_at, make_plan, site_range
+from .._simulation import (
+    Plan,
+    Progress,
+    SimulationError,
+    frame_at,
+    make_plan,
+    padded_depths,
+    padded_members,
+    site_range,
+)
 from ._ensemble_run import EnsembleRun, Snapshot
 
 _CHUNK_BYTES = 32 * 2**20
@@ -276,11 +285,13 @@ class Ensemble:
         dtype = jnp.dtype(integ.dtype)
         n_blocks = plan.chain.n_blocks
         n_devices = min(jax.local_device_count(), group.size)
-        n_padded = -(-group.size // n_devices) * n_devices
+        # Padded to a bucket of members and of sites, as in `simulate`: the compiled chunk does
+        # not depend on the group's size or the run's length.
+        n_padded = padded_members(group.size, n_devices)
         padded = group[np.minimum(np.arange(n_padded), group.size - 1)]
         p_index, r_index = padded // plan.realizations, padded % plan.realizations
         member_params = jax.tree.map(lambda a: np.asarray(a)[p_index], params)
-        depths = plan.depths[r_index]
+        depths = padded_depths(plan.depths, r_index)
         field = ChainField(plan.chain.boundary, plan.wells_per_side)
         stepping = Stepping(integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every,
                             integ.max_steps)
@@ -303,13 +314,18 @@ class Ensemble:
         first_sample = [self.snapshot.step // m]
         for _, count in chunks:
             first_sample.append(first_sample[-1] + count)
-        n_sites = depths.shape[1]
+        n_sites = plan.depths.shape[1]
 
         def integrate(index, carry):
             collect_chunk, count = chunks[index]
             frame = frame_at(plan, member_params, depths, first_sample[index] * m, dtype)
-            out = advance(field, stepping, carry, frame, count, collect_chunk, n_devices)
-            return jax.tree.map(np.asarray, out), out.carry
+            # Compiled at `per_chunk` samples, `count` of them run (a runtime value).
+            out = advance(field, stepping, carry, frame, per_chunk, collect_chunk, n_devices,
+                          count)
+            host = jax.tree.map(np.asarray, out)
+            if host.u_samples is not None:
+                host = dataclasses.replace(host, u_samples=host.u_samples[:, :count])
+            return host, out.carry
 
         worker = ThreadPoolExecutor(max_workers=1)
         pending = worker.submit(integrate, 0, carry) if chunks else None

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.stats
 
 
 def tail_diagnostics(terms) -> dict:
@@ -45,6 +44,8 @@ def tail_diagnostics(terms) -> dict:
     k = min(k, n - 1)
     ref = a[k]
     alpha = (k / np.sum(np.log(a[:k] / ref))) if ref > 0 else math.nan
+    import scipy.stats  # here: importing it costs 0.5-1 s, and few calls need it
+
     kurt = float(scipy.stats.kurtosis(x)) if np.std(x) > 0 else math.nan
     total = abs(float(np.sum(x)))
     return {

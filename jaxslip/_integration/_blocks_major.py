@@ -40,7 +40,7 @@ import numpy as np
 from .. import _jax_configuration
 from .._model import ChainField, DepthWindow, Frame
 from ._devices import over_devices
-from ._recording import initial_sums, record_sample
+from ._recording import initial_sums, only_valid, record_sample, steps_taken
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
 from ._types import Carry, ChunkOutput
 
@@ -92,7 +92,7 @@ def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
 
 
 def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, collect: bool,
-            rows: int):
+            rows: int, n_valid=None):
     """One device's share: leading-batch arrays in and out, blocks-major inside."""
     dtype = carry.u.dtype
     h = jnp.asarray(stepping.dt, dtype)
@@ -129,19 +129,20 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     u0 = carry.u.T
     y0 = jnp.stack([u0, carry.w.T])
     init = (y0, u0, u0, u0, u0, initial_sums(collect, u0))
-    (y, qlo, qhi, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(sample, init,
-                                                                 jnp.arange(n_samples))
+    (y, qlo, qhi, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(
+        only_valid(sample, n_valid), init, jnp.arange(n_samples))
     if m == 1:
         qlo, qhi = lo, hi
     # Did every block stay inside its window, stages included?
-    travel = frame.params.v * (n_samples * m) * h
+    steps = steps_taken(n_samples, m, n_valid)
+    travel = frame.params.v * steps.astype(dtype) * h
     low = jnp.floor(qlo + frame.frac - STAGE_MARGIN).astype(window.offset.dtype)
     high = jnp.floor(qhi + frame.frac + travel + STAGE_MARGIN).astype(window.offset.dtype)
     inside = (low - (wells - 1) - window.offset >= 0) & (high + wells - window.offset <= rows - 1)
     leading = (lambda a: None if a is None else jnp.transpose(a, (2, 0, 1)))  # noqa: E731
     return ChunkOutput(Carry(y[0].T, y[1].T), leading(us), leading(dx), lo.T, hi.T,
                        jnp.ones(carry.u.shape[0], jnp.int32),
-                       jnp.full(carry.u.shape[0], n_samples * m, jnp.int32),
+                       jnp.full(carry.u.shape[0], steps),
                        jnp.all(inside, axis=0).astype(jnp.int32), leading(words), leading(sums))
 
 
@@ -156,12 +157,12 @@ def kernel_field(field: ChainField, n_chains: int, n_devices: int) -> ChainField
 
 @eqx.filter_jit
 def advance_blocks_major(field: ChainField, stepping, carry, frame: Frame, n_samples: int,
-                         collect: bool, n_devices: int, rows: int):
+                         collect: bool, n_devices: int, rows: int, n_valid=None):
     """`advance` on the blocks-major kernel (same arguments, plus the static window `rows`)."""
-    def batch_fn(carry, frame):
-        return _kernel(field, stepping, carry, frame, n_samples, collect, rows)
+    def batch_fn(carry, frame, n_valid):
+        return _kernel(field, stepping, carry, frame, n_samples, collect, rows, n_valid)
 
-    return over_devices(batch_fn, n_devices)(carry, frame)
+    return over_devices(batch_fn, n_devices)(carry, frame, n_valid)
 
 
 def rows_for(field: ChainField, stepping, frame: Frame, n_samples: int) -> int | None:

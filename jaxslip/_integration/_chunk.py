@@ -26,14 +26,15 @@ from ._solvers import uses_constant_step
 from ._types import Carry, ChunkOutput, Stepping
 
 
-def _advance_one(field, stepping, carry, frame, n_samples, collect):
+def _advance_one(field, stepping, carry, frame, n_samples, collect, n_valid=None):
     if uses_constant_step(stepping.controller):
-        return constant_steps(field, stepping, carry, frame, n_samples, collect)
-    return adaptive_steps(field, stepping, carry, frame, n_samples, collect)
+        return constant_steps(field, stepping, carry, frame, n_samples, collect, n_valid)
+    return adaptive_steps(field, stepping, carry, frame, n_samples, collect, n_valid)
 
 
 def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
-            n_samples: int, collect: bool, n_devices: int) -> ChunkOutput:
+            n_samples: int, collect: bool, n_devices: int, n_valid: int | None = None
+            ) -> ChunkOutput:
     """Integrate a batch (leading axis of `carry` and `frame`) over one chunk.
 
     `n_samples`, `collect` and `n_devices` are static (Python ints/bools). The batch size must be
@@ -46,7 +47,14 @@ def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
     (`_blocks_major.py`, the same arithmetic, vectorized over chains); a chunk in which a block
     left its depth window is rerun here on the vmapped path. Under a JAX transformation (tracer
     inputs) the vmapped path is used directly.
+
+    `n_valid` (optional, a runtime value: changing it does not recompile): integrate only the
+    first `n_valid` of the compiled `n_samples` samples (`_recording.only_valid`); the outputs
+    keep their `n_samples` rows, the later ones zero (positions: the last state). Runs of any
+    length then share one compiled chunk, the last one shorter.
     """
+    if n_valid is not None:
+        n_valid = np.asarray(n_valid, np.int32)
     leaves = jax.tree.leaves((carry, frame, stepping.dt))
     concrete = not any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
     if concrete and _blocks_major.applies(stepping, carry.u.shape[0], n_devices,
@@ -55,11 +63,13 @@ def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
         if rows is not None:
             kernel_field = _blocks_major.kernel_field(field, carry.u.shape[0], n_devices)
             out = _blocks_major.advance_blocks_major(kernel_field, stepping, carry, frame,
-                                                     n_samples, collect, n_devices, rows)
+                                                     n_samples, collect, n_devices, rows,
+                                                     n_valid)
             if bool(np.all(np.asarray(out.window_ok))):
                 return out
             WINDOW_RERUNS.append(int(np.sum(np.asarray(out.window_ok) == 0)))
-    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices)
+    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices,
+                            n_valid)
 
 
 # Chunks rerun on the vmapped path because a block left its depth window (number of chains
@@ -69,11 +79,10 @@ WINDOW_RERUNS: list[int] = []
 
 @eqx.filter_jit
 def _advance_vmapped(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
-                     n_samples: int, collect: bool, n_devices: int) -> ChunkOutput:
+                     n_samples: int, collect: bool, n_devices: int, n_valid=None) -> ChunkOutput:
     """`advance` by `jax.vmap` of the one-chain integration (any solver and controller)."""
-    def batch_fn(carry, frame):
-        return jax.vmap(lambda c, f: _advance_one(field, stepping, c, f, n_samples, collect))(
-            carry, frame
-        )
+    def batch_fn(carry, frame, n_valid):
+        return jax.vmap(lambda c, f: _advance_one(field, stepping, c, f, n_samples, collect,
+                                                  n_valid))(carry, frame)
 
-    return over_devices(batch_fn, n_devices)(carry, frame)
+    return over_devices(batch_fn, n_devices)(carry, frame, n_valid)

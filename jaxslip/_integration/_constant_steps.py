@@ -8,13 +8,13 @@ import jax
 import jax.numpy as jnp
 
 from .._model import ChainField, Frame
-from ._recording import initial_sums, record_sample
+from ._recording import initial_sums, only_valid, record_sample, steps_taken
 from ._solvers import has_tableau_fast_path, tableau_step
 from ._types import Carry, ChunkOutput, Stepping
 
 
 def constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
-                   n_samples: int, collect: bool) -> ChunkOutput:
+                   n_samples: int, collect: bool, n_valid=None) -> ChunkOutput:
     h = jnp.asarray(stepping.dt, carry.u.dtype)
     m = stepping.sample_every
     solver = stepping.solver
@@ -48,7 +48,7 @@ def constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: F
         return (y, state, ok, lo, hi, sums), recorded
 
     init = (y0, state0, ok0, carry.u, carry.u, initial_sums(collect, carry.u))
-    (y, _, ok, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(sample, init,
-                                                              jnp.arange(n_samples))
+    (y, _, ok, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(
+        only_valid(sample, n_valid), init, jnp.arange(n_samples))
     return ChunkOutput(Carry(y[0], y[1]), us, dx, lo, hi, ok.astype(jnp.int32),
-                       jnp.asarray(n_samples * m, jnp.int32), slip_words=words, run_sums=sums)
+                       steps_taken(n_samples, m, n_valid), slip_words=words, run_sums=sums)

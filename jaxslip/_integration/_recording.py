@@ -76,3 +76,30 @@ def record_sample(collect, u_before, u_after, drive, sums, threshold):
         (words, sums), _ = _runs_record(dx, threshold, sums)
         return (None, None, words, sums), sums
     return ((u_after if collect is True else None), dx, None, None), sums
+
+
+def only_valid(sample, n_valid):
+    """`sample(carry, n)` of a chunk's scan, run only for `n < n_valid` (a runtime count): the
+    later samples keep the carry and record zeros (no slip), so that one chunk compiled at
+    `n_samples` serves every shorter one and no run length compiles a chunk of its own. With
+    `n_valid=None` every sample runs (no branch)."""
+    if n_valid is None:
+        return sample
+
+    def masked(c, n):
+        recorded = jax.eval_shape(sample, c, n)[1]
+
+        def idle(c, n):
+            return c, jax.tree.map(lambda r: jnp.zeros(r.shape, r.dtype), recorded)
+
+        return jax.lax.cond(n < n_valid, sample, idle, c, n)
+
+    return masked
+
+
+def steps_taken(n_samples: int, m: int, n_valid=None):
+    """Integration steps of a constant-step chunk of `n_samples` compiled samples of `m` steps
+    of which `n_valid` run (`only_valid`)."""
+    if n_valid is None:
+        return jnp.asarray(n_samples * m, jnp.int32)
+    return (jnp.minimum(n_valid, n_samples) * m).astype(jnp.int32)

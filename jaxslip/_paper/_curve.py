@@ -23,14 +23,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import statistics
 
 import numpy as np
-import scipy.stats
 
 from .._events import Events
 from .._statistics import EventSummary, magnitude_distribution, summarize
 
-Z95 = float(scipy.stats.norm.ppf(0.975))
+Z95 = statistics.NormalDist().inv_cdf(0.975)
 BIG_MU = 1.0  # events with mu > 1 (M > e lattice spacings) count as "big"
 SMALL_MU = -1.0  # events with mu < -1 (below the paper's mu_0) count as "small"
 N_BOOTSTRAP = 200
@@ -80,6 +80,8 @@ def over_realizations(values) -> Value:
     mean = float(x.mean())
     if x.size < 2:
         return Value(mean)
+    import scipy.stats  # here: importing it costs 0.5-1 s
+
     half = float(scipy.stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
     return Value(mean, mean - half, mean + half)
 

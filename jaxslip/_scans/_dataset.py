@@ -23,6 +23,8 @@ The file is written atomically and opens with `xarray.open_dataset(path)` withou
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import json
 import math
 import os
@@ -30,12 +32,14 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from .._atomic import remove_temporaries, replacing
 from ._options import ScanRegimes
 from ._points import ScanPoints
 from ._tasks import COUNTS, EVENT_FIELDS, PAPER_MU_0, STATISTICS
+
+if TYPE_CHECKING:  # xarray is imported where a dataset is made: `import jaxslip` skips it
+    import xarray as xr
 
 FORMAT = "jaxslip.scan"
 FORMAT_VERSION = 1
@@ -117,6 +121,8 @@ def build_dataset(points: ScanPoints, results: dict[int, dict], settings: dict,
                   config_hash: str, realizations: int, keep_events: bool,
                   regimes: ScanRegimes, run_info: dict) -> xr.Dataset:
     """Assemble the finished tasks' results (any order) into the scan's dataset."""
+    import xarray as xr
+
     n = points.size
     dims = points.dims
     data = {}
@@ -202,12 +208,16 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
 
 def read_dataset(path: str | os.PathLike) -> xr.Dataset:
     """Load a scan file into memory (and close it)."""
+    import xarray as xr
+
     with xr.open_dataset(path, engine=ENGINE) as ds:
         return ds.load()
 
 
 def config_hash_of(path: str | os.PathLike) -> str | None:
     """The `config_hash` of an existing scan file, or None if it is missing or unreadable."""
+    import xarray as xr
+
     try:
         with xr.open_dataset(path, engine=ENGINE) as ds:
             if ds.attrs.get("format") != FORMAT:

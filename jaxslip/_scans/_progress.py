@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-from tqdm import tqdm
 
 
 class ScanProgress:
@@ -12,6 +11,8 @@ class ScanProgress:
     enter the rate, so the time remaining is that of the points still to run)."""
 
     def __init__(self, total: int, done: int, enabled: bool):
+        from tqdm import tqdm  # here: not loaded by `import jaxslip`
+
         self._bar = tqdm(total=total, initial=done, unit="point", disable=not enabled,
                          dynamic_ncols=True, smoothing=0.0, desc="scan")
         self._start = time.perf_counter()

@@ -7,6 +7,8 @@ written to the store (`_store.py`) -> the dataset (`_dataset.py`), written as ne
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import dataclasses
 import hashlib
 import json
@@ -20,7 +22,6 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-import xarray as xr
 
 from .._events import EventOptions
 from .._integration import Integrator, controller_to_dict, solver_name
@@ -43,6 +44,9 @@ from ._progress import ScanProgress
 from ._store import ScanStore, store_path
 from ._tasks import RunLength, make_tasks, plan_layout
 from ._workers import MEMBERS_PER_WORKER, CpuWorkers
+
+if TYPE_CHECKING:  # xarray is imported where a dataset is made: `import jaxslip` skips it
+    import xarray as xr
 
 
 def _integrator_settings(integrator: Integrator) -> dict:

@@ -11,6 +11,10 @@ from ._layout import (
     ChunkLayout as ChunkLayout,
     chunk_layout as chunk_layout,
     frame_at as frame_at,
+    member_bucket as member_bucket,
+    padded_depths as padded_depths,
+    padded_members as padded_members,
+    site_bucket as site_bucket,
     site_range as site_range,
 )
 from ._plan import Plan as Plan, make_plan as make_plan

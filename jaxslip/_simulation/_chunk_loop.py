@@ -42,7 +42,7 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
     layout = chunk_layout(plan)
     params, offsets, v, threshold = layout.params, layout.offsets, layout.v, layout.threshold
     burn_samples, total_samples, chunks = layout.burn_samples, layout.total_samples, layout.chunks
-    n_sites = layout.depths.shape[1]
+    n_sites = plan.depths.shape[1]
     carry = layout.initial_carry()
     m = plan.integrator.sample_every
     opts = plan.event_options
@@ -71,11 +71,12 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
         record = (True if save_positions else "runs") if collect else False
         lane_params, lane_depths, lane_threshold = layout.lane_inputs[lane]
         frame = frame_at(plan, lane_params, lane_depths, first * m, layout.dtype,
-                         lane_threshold if record == "runs" else None)
-        if devices[lane] is not None:
-            frame = jax.device_put(frame, devices[lane])
-        out = advance(layout.field, layout.stepping, carry, frame, count, record, 1)
-        return _host_output(out), out.carry
+                         lane_threshold if record == "runs" else None, devices[lane])
+        # Every chunk is compiled at `chunk_samples` and runs `count` of them (a runtime value),
+        # so that no run length compiles a chunk of its own.
+        out = advance(layout.field, layout.stepping, carry, frame, layout.chunk_samples, record,
+                      1, count)
+        return _host_output(out, count), out.carry
 
     def describe(member: int) -> str:
         return f"member {member}" if plan.batch > 1 else "the run"
@@ -97,7 +98,7 @@ def execute_plan(plan: Plan, *, save_positions: bool = False, progress: bool = F
             positions = state.positions
             bar.update(state.steps_done)
     carries = [jax.tree.map(lambda a, members=members, device=device:
-                            jax.device_put(a[members], device), carry)
+                            jax.device_put(np.asarray(a)[members], device), carry)
                for members, device in zip(layout.lane_members, devices)]
     with Lanes(integrate, carries, chunks[start:]) as lanes:
         for index, chunk in enumerate(chunks[start:], start):
@@ -196,11 +197,15 @@ def _chunk_failure(plan: Plan, params, out: ChunkOutput, n_sites: int, step0: in
     return None
 
 
-def _host_output(out: ChunkOutput) -> ChunkOutput:
-    """What the host loop reads of a chunk's output, as NumPy arrays (leading batch axis); the
-    window check, done by `advance`, is dropped, so that every lane's output has the same
-    fields whichever kernel ran it."""
-    return dataclasses.replace(jax.tree.map(np.asarray, out), window_ok=None)
+def _host_output(out: ChunkOutput, count: int) -> ChunkOutput:
+    """What the host loop reads of a chunk's output, as NumPy arrays (leading batch axis), cut
+    to the `count` samples run; the window check, done by `advance`, is dropped, so that every
+    lane's output has the same fields whichever kernel ran it."""
+    host = dataclasses.replace(jax.tree.map(np.asarray, out), window_ok=None)
+    return dataclasses.replace(host, **{
+        name: getattr(host, name)[:, :count]
+        for name in ("u_samples", "dx_samples", "slip_words", "run_sums")
+        if getattr(host, name) is not None})
 
 
 def _merge_outputs(outputs: list[ChunkOutput]) -> ChunkOutput:

@@ -19,13 +19,47 @@ from ._plan import Plan
 CHUNK_BYTES = 32 * 2**20
 
 
+def member_bucket(per_device: int) -> int:
+    """Chains per device compiled for a batch of `per_device` chains per device: the next of
+    1, 2, 4, 8, 12, 16, 24, 32, 48, ... (powers of two, and 1.5 times them from 12 on), so that
+    every batch count up to a bucket reuses its compiled chunk and padding is at most a third of
+    the work beyond 8 chains. Below 8 only powers of two: 3 chains would run on the vmapped
+    kernel, 4 on the blocks-major one, which is faster even with a padding chain
+    (`_integration/_blocks_major.py`)."""
+    power = 1 << (max(per_device, 1) - 1).bit_length()  # the power of two at or above
+    if power > 8 and power * 3 // 4 >= per_device:
+        return power * 3 // 4
+    return power
+
+
+def site_bucket(n_sites: int) -> int:
+    """Sites compiled for a realization of `n_sites`: the next power of two, at least 256 (the
+    depths past the realization are zero, no well, as outside it anyway)."""
+    return max(256, 1 << (n_sites - 1).bit_length())
+
+
+def padded_members(n_members: int, n_devices: int) -> int:
+    """Members compiled for `n_members` on `n_devices` (a bucket per device, `member_bucket`)."""
+    return member_bucket(-(-n_members // n_devices)) * n_devices
+
+
+def padded_depths(depths: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """`depths[rows]`, zero-padded to `site_bucket` sites."""
+    out = np.zeros((rows.size, site_bucket(depths.shape[1])))
+    out[:, :depths.shape[1]] = depths[rows]
+    return out
+
+
 def _member_arrays(plan: Plan, n_padded: int):
-    """Per-member parameters, depths and initial offsets (padded by repeating the last member)."""
+    """Per-member parameters, depths and initial offsets, padded to `n_padded` members by
+    repeating the last one (padding members are integrated but never read) and the depths to
+    `site_bucket` sites, so that the compiled chunk depends on neither the batch count (up to
+    its bucket) nor the run's length."""
     members = np.minimum(np.arange(n_padded), plan.batch - 1)
     p_index, r_index = members // plan.realizations, members % plan.realizations
     params = plan.params.broadcast(plan.n_param_sets)
     params = jax.tree.map(lambda a: np.asarray(a)[p_index], params)
-    return params, plan.depths[r_index], plan.initial_offsets[r_index]
+    return params, padded_depths(plan.depths, r_index), plan.initial_offsets[r_index]
 
 
 def chunk_samples(plan: Plan, n_padded: int, n_devices: int, stepping: Stepping) -> int:
@@ -50,17 +84,21 @@ def chunk_samples(plan: Plan, n_padded: int, n_devices: int, stepping: Stepping)
     return samples
 
 
-def frame_at(plan, params, depths, step0: int, dtype, threshold=None) -> Frame:
+def frame_at(plan, params, depths, step0: int, dtype, threshold=None, device=None) -> Frame:
     """The `Frame` of a chunk that starts at step `step0`: the driver's offset `v t_0` split
-    into an integer shift of every block's site and an O(1) fraction (see `ChainField`)."""
+    into an integer shift of every block's site and an O(1) fraction (see `ChainField`), put on
+    `device` (default: JAX's default device)."""
     v = np.asarray(params.v, float)
     drive = v * (step0 * plan.dt)
     shift = np.floor(drive)
     base = np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)
-    cast = lambda a: jnp.asarray(a, dtype)  # noqa: E731
-    return Frame(params=jax.tree.map(cast, params), depths=cast(depths),
-                 base=jnp.asarray(base, jnp.int32), frac=cast(drive - shift),
-                 threshold=None if threshold is None else jnp.asarray(threshold, jnp.float64))
+    # Built from NumPy arrays and put on the device in one transfer: a cast, or a copy between
+    # devices, done by JAX compiles a small program once per shape (batch bucket).
+    cast = lambda a: np.asarray(a, dtype)  # noqa: E731
+    frame = Frame(params=jax.tree.map(cast, params), depths=cast(depths),
+                  base=base.astype(np.int32), frac=cast(drive - shift),
+                  threshold=None if threshold is None else np.asarray(threshold, np.float64))
+    return jax.device_put(frame, device)
 
 
 def site_range(plan, params, u_lo, u_hi, step0, n_steps):
@@ -122,7 +160,7 @@ def chunk_layout(plan: Plan) -> ChunkLayout:
     integ = plan.integrator
     dtype = jnp.dtype(integ.dtype)
     n_devices = min(jax.local_device_count(), plan.batch)
-    n_padded = -(-plan.batch // n_devices) * n_devices
+    n_padded = padded_members(plan.batch, n_devices)
     params, depths, offsets = _member_arrays(plan, n_padded)
     field = ChainField(plan.chain.boundary, plan.wells_per_side)
     stepping = Stepping(integ.solver, integ.stepsize_controller, jnp.asarray(plan.dt),

@@ -130,8 +130,11 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
         check_sites(potential.depths, chain.n_blocks, total_drive, wells)
         depths = np.asarray(potential.depths, float).reshape(-1, potential.n_sites)
         depths = np.broadcast_to(depths, (realizations, potential.n_sites)).copy()
-    keys = jax.random.split(key_initial, realizations)
-    offsets = np.stack([np.asarray(chain.initial.offsets(chain.n_blocks, k)) for k in keys])
+    # A power-of-two number of keys (the first keys of a split do not depend on its length) and
+    # one vmapped draw, cut on the host: one compiled draw serves every realization count.
+    keys = jax.random.split(key_initial, 1 << (realizations - 1).bit_length())
+    offsets = np.asarray(jax.vmap(lambda k: chain.initial.offsets(chain.n_blocks, k))(keys))
+    offsets = np.broadcast_to(offsets, (keys.shape[0], chain.n_blocks))[:realizations].copy()
 
     stable_dt = math.inf
     if uses_constant_step(integrator.stepsize_controller):

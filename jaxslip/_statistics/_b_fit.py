@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import statistics
 from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
-import scipy.stats
 
 from ._bootstrap import _bootstrap
 from ._checks import _FitError
@@ -56,7 +56,7 @@ class BFit:
         """Normal-approximation interval `b -/+ z stderr` at confidence `level` in (0, 1)."""
         if not 0 < level < 1:
             raise ValueError(f"level={level!r} must lie in (0, 1), e.g. 0.95")
-        half = scipy.stats.norm.ppf(0.5 + 0.5 * level) * self.stderr
+        half = statistics.NormalDist().inv_cdf(0.5 + 0.5 * level) * self.stderr
         return self.b - half, self.b + half
 
 

@@ -19,11 +19,11 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
+import statistics
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-import scipy.stats
 
 from ..._model import Params
 from .._ensemble import Ensemble
@@ -72,7 +72,7 @@ class GradientEstimate:
         """Normal-approximation interval `gradient -/+ z stderr` at confidence `level`."""
         if not 0 < level < 1:
             raise ValueError(f"level={level!r} must lie in (0, 1), e.g. 0.95")
-        half = scipy.stats.norm.ppf(0.5 + 0.5 * level) * self.stderr
+        half = statistics.NormalDist().inv_cdf(0.5 + 0.5 * level) * self.stderr
         return self.gradient - half, self.gradient + half
 
     def relative(self) -> tuple[np.ndarray, np.ndarray]:

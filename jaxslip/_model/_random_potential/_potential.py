@@ -170,7 +170,8 @@ class Potential(eqx.Module):
         if self.depths.shape[-1] < 4:
             raise ValueError(f"a potential of {self.depths.shape[-1]} sites is too short")
         if not isinstance(self.depths, jax.core.Tracer):
-            if not bool(jnp.all(jnp.isfinite(self.depths))):
+            # NumPy, not jnp: a check compiled per shape would compile for every run length.
+            if not np.isfinite(np.asarray(self.depths)).all():
                 raise ValueError(
                     "potential depths contain NaN or inf; every R[l] must be a finite number"
                 )
@@ -184,13 +185,22 @@ class Potential(eqx.Module):
         return self.depths.shape[0] if self.depths.ndim == 2 else None
 
     def max_depth(self) -> float:
-        return float(jnp.max(jnp.abs(self.depths)))
+        return float(np.max(np.abs(np.asarray(self.depths))))
 
     @classmethod
     def draw(cls, key: PRNGKeyArray, n_sites: int, realizations: int | None = None) -> "Potential":
-        """R[l] uniform in (0, 1) for l = 0..n_sites-1 (`realizations` rows if given)."""
+        """R[l] uniform in (0, 1) for l = 0..n_sites-1 (`realizations` rows if given).
+
+        The values are those of `jax.random.uniform(key, (realizations, n_sites))`, drawn as
+        one flat array of a power-of-two length and cut to shape: JAX's counter-based
+        ("partitionable") threefry gives element j of a flat draw whatever its length, so the
+        compiled draw is shared by every run length and realization count (tested).
+        """
         shape = (n_sites,) if realizations is None else (realizations, n_sites)
-        return cls(jax.random.uniform(key, shape, minval=0.0, maxval=1.0))
+        size = math.prod(shape)
+        flat = jax.random.uniform(key, (max(256, 1 << (size - 1).bit_length()),),
+                                  minval=0.0, maxval=1.0)
+        return cls(np.asarray(flat)[:size].reshape(shape))
 
 
 def sites_needed(n_blocks: int, total_drive: float, wells: int) -> int:

@@ -1,0 +1,171 @@
+"""Time to a result: what a user waits for, whole processes, beside the plain numba loop.
+
+Every figure is the wall time of a separate process started from here (`subprocess`), so it holds
+everything a user waits for: Python's start, imports, compilation (or loading it from a cache),
+the run, the statistics and the results file. In the same run, for the same work:
+
+- `jaxslip run --cycles 200 --burn-cycles 0` (one realization), against
+  `python reference_loop.py run --cycles 200` (numba, streaming events, one process);
+- `jaxslip run --realizations 16 --cycles 40 --burn-cycles 0`, against the same on two numba
+  processes (`--processes 2`);
+
+each with a cold cache (a fresh, empty folder for jaxslip's compilation cache and for numba's
+cache) and a warm one (the same folder again, as for a user's second command). Then, inside
+one Python session: the extra time of a new run length and of a new batch count over a
+repeated call, and `import jaxslip` against `import jax`.
+
+Targets (issue 12, warm caches): one realization at most 1.0x numba; the 16-realization ensemble
+at most 0.67x numba; a new run length at most 0.5 s more than a repeated call; `import jaxslip`
+at most 0.5 s more than `import jax`.
+
+Usage: `python benchmarks/time_to_result.py [--repeats 3] [--json FILE]`
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REFERENCE = HERE / "reference_loop.py"
+
+# (label, jaxslip run flags, reference_loop run flags)
+CASES = {
+    "one realization, 200 cycles": (
+        ["--cycles", "200", "--burn-cycles", "0"],
+        ["--cycles", "200"]),
+    "16 realizations x 40 cycles": (
+        ["--realizations", "16", "--cycles", "40", "--burn-cycles", "0"],
+        ["--realizations", "16", "--cycles", "40", "--processes", "2"]),
+}
+
+SESSION = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import jaxslip
+t1 = time.perf_counter()
+
+def timed(**kwargs):
+    start = time.perf_counter()
+    jaxslip.simulate(seed=0, **kwargs)
+    return time.perf_counter() - start
+
+out = {"import_s": t1 - t0}
+timed(cycles=5, burn_cycles=0)               # compiles (or loads) the chunk programs
+out["repeated_s"] = min(timed(cycles=5, burn_cycles=0) for _ in range(3))
+out["new_length_s"] = {f"cycles={c}": timed(cycles=c, burn_cycles=0) for c in (10, 13, 7.5)}
+timed(cycles=5, burn_cycles=1)               # the burn-in chunk program, once
+out["new_length_s"]["burn_cycles=50"] = timed(cycles=5, burn_cycles=50)
+# A batch count in the bucket of an earlier one (5 and 6 chains: 4 per device with 2 devices)
+timed(cycles=5, burn_cycles=0, realizations=7)
+out["repeated_batch_s"] = timed(cycles=5, burn_cycles=0, realizations=7)
+out["new_batch_in_bucket_s"] = {f"realizations={r}": timed(cycles=5, burn_cycles=0,
+                                                           realizations=r) for r in (5, 6, 8)}
+out["new_batch_new_bucket_s"] = {f"realizations={r}": timed(cycles=5, burn_cycles=0,
+                                                            realizations=r) for r in (2, 20)}
+print(json.dumps(out))
+"""
+
+
+def _wall(command: list[str], env: dict) -> float:
+    start = time.perf_counter()
+    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
+    elapsed = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
+    return elapsed
+
+
+def _environments(root: Path) -> tuple[dict, dict]:
+    """Environments of the two contenders, each with its own cache folder under `root`."""
+    base = dict(os.environ)
+    jax_env = base | {"JAXSLIP_CACHE_DIR": str(root / "jaxslip")}
+    numba_env = base | {"NUMBA_CACHE_DIR": str(root / "numba"), "REFERENCE_LOOP_CACHE": "1"}
+    return jax_env, numba_env
+
+
+def whole_processes(repeats: int, out_dir: Path) -> dict:
+    results = {}
+    for label, (jax_flags, numba_flags) in CASES.items():
+        jax_cmd = [sys.executable, "-m", "jaxslip", "run", *jax_flags, "--quiet",
+                   "--out", str(out_dir / "run.npz")]
+        numba_cmd = [sys.executable, str(REFERENCE), "run", *numba_flags]
+        cold = {"jaxslip": [], "numba": []}
+        warm = {"jaxslip": [], "numba": []}
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as root:
+                jax_env, numba_env = _environments(Path(root))
+                # Cold then warm, alternating contenders, so that drifts of a shared machine hit
+                # both alike.
+                cold["jaxslip"].append(_wall(jax_cmd, jax_env))
+                cold["numba"].append(_wall(numba_cmd, numba_env))
+                warm["jaxslip"].append(_wall(jax_cmd, jax_env))
+                warm["numba"].append(_wall(numba_cmd, numba_env))
+        entry = {}
+        for cache, times in (("cold", cold), ("warm", warm)):
+            jax_s, numba_s = statistics.median(times["jaxslip"]), statistics.median(times["numba"])
+            entry[cache] = {"jaxslip_s": jax_s, "numba_s": numba_s, "ratio": jax_s / numba_s,
+                            "jaxslip_all": times["jaxslip"], "numba_all": times["numba"]}
+            print(f"{label:32s} {cache} cache: jaxslip {jax_s:6.2f} s, numba {numba_s:6.2f} s, "
+                  f"ratio {jax_s / numba_s:.2f}", flush=True)
+        results[label] = entry
+    return results
+
+
+def in_session() -> dict:
+    with tempfile.TemporaryDirectory() as root:
+        env = dict(os.environ) | {"JAXSLIP_CACHE_DIR": str(Path(root) / "jaxslip")}
+        done = subprocess.run([sys.executable, "-c", SESSION], env=env, capture_output=True,
+                              text=True, check=True)
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    repeated = out["repeated_s"]
+    print(f"in one session: repeated call {repeated:.3f} s; new run lengths: " + ", ".join(
+        f"{k} +{v - repeated:.3f} s" for k, v in out["new_length_s"].items()), flush=True)
+    print(f"  batch counts (repeated {out['repeated_batch_s']:.3f} s): in an earlier bucket "
+          + ", ".join(f"{k} {v:.3f} s" for k, v in out["new_batch_in_bucket_s"].items())
+          + "; new bucket (compiles) "
+          + ", ".join(f"{k} {v:.3f} s" for k, v in out["new_batch_new_bucket_s"].items()),
+          flush=True)
+    return out
+
+
+def import_times(repeats: int) -> dict:
+    times = {}
+    for module in ("jax", "jaxslip"):
+        code = f"import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
+        runs = [float(subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                     text=True, check=True).stdout) for _ in range(repeats)]
+        times[module] = statistics.median(runs)
+    extra = times["jaxslip"] - times["jax"]
+    print(f"import jax {times['jax']:.2f} s, import jaxslip {times['jaxslip']:.2f} s "
+          f"(+{extra:.2f} s)", flush=True)
+    return times | {"extra_s": extra}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--json", type=Path, default=HERE / "results" / "time_to_result.json")
+    args = parser.parse_args()
+    started = time.strftime("%Y-%m-%d %H:%M:%S")
+    load = os.getloadavg()
+    with tempfile.TemporaryDirectory() as out_dir:
+        results = {"whole_process": whole_processes(args.repeats, Path(out_dir))}
+    results["session"] = in_session()
+    results["import"] = import_times(max(args.repeats, 5))
+    results["machine"] = {"cores": os.cpu_count(), "started": started,
+                          "load_start": load, "load_end": os.getloadavg()}
+    args.json.parent.mkdir(exist_ok=True)
+    args.json.write_text(json.dumps(results, indent=1))
+    print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,7 @@
+"""`python -m jaxslip ...`: the `jaxslip` command."""
+
+import sys
+
+from ._cli import main
+
+sys.exit(main())
