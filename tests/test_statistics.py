@@ -318,11 +318,20 @@ def test_summary_with_threshold_incomplete_low_end():
     ml = summary.maximum_likelihood
     assert abs(ml.b - 1.0) < 3 * ml.stderr and ml.n_groups == 30
     assert abs(summary.least_squares.b - 1.0) < 3 * summary.least_squares.stderr
-    assert abs(summary.crossover.mu_0 + 1.0) < 3 * summary.crossover.stderr_mu_0
+    cross = summary.crossover
+    # Here the fit range ends at the large-event peak (0.125): a third of the resamples put the
+    # breakpoint at the low end of its range, far from the rest, so mu_0 is reported as bimodal
+    # (no error bar), with its main mode at the truth.
+    if cross.bimodal:
+        main, share = max(cross.modes, key=lambda mode: mode[1])
+        assert share > 0.5 and abs(main + 1.0) < 2 * cross.bin_width
+    else:
+        assert abs(cross.mu_0 + 1.0) < 3 * cross.stderr_mu_0
     text = str(summary)
     assert "b (natural-log magnitude; seismic log10 b = 1.5 x this)" in text
     assert f"{ml.b:.3f} +/- {ml.stderr:.3f}" in text and "30 groups" in text
     assert summary.notes == ""
+    assert {w.kind for w in summary.warnings} <= {"bimodal", "at_edge"}  # mu_0's only
 
 
 def test_summary_with_given_window_and_too_few_events():

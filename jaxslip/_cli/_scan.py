@@ -14,6 +14,7 @@ import argparse
 import json
 import math
 import sys
+import textwrap
 from pathlib import Path
 
 import jaxslip
@@ -23,6 +24,7 @@ from .._io import BOUNDARIES, boundary_from_name
 from .._model import PRESETS
 from .._plotting import save_figure
 from .._scans import CpuWorkers, ScanBatching, ScanStatistics, plot_scan, scan, store_path
+from .._statistics import format_error
 from . import _common as base
 
 _SCANNED = {
@@ -197,14 +199,50 @@ def _client(args):
         raise ValueError(f"cannot reach the Dask scheduler {where}: {error}") from None
 
 
+def _b_cell(value: float, stderr: float) -> str:
+    return f"{value:>7.3f}+-{format_error(stderr):<6}"
+
+
+def _mu_0_cell(p) -> str:
+    """mu_0, or why one value would mislead: at the edge of its range, or two distant modes."""
+    if bool(p.mu_0_bimodal):
+        return "bimodal"
+    if bool(p.mu_0_at_edge):
+        return f"{float(p.mu_0):.2f} edge"
+    return f"{float(p.mu_0):.2f}"
+
+
+def _point_warnings(p) -> list[str]:
+    """Short words for the warnings of one point (the dataset's `warnings` has the full text)."""
+    out = []
+    if bool(p.b_too_few_events):
+        out.append("few events for b")
+    if bool(p.b_too_few_groups) or bool(p.mu_0_too_few_groups):
+        out.append(f"{int(p.n_groups)} group(s)" if int(p.n_groups) >= 0 else "few groups")
+    if bool(p.mu_0_too_few_events):
+        out.append("few events for mu_0")
+    if bool(p.mu_0_bimodal):
+        modes = [(float(v), float(f)) for v, f in zip(p.mu_0_modes.values,
+                                                      p.mu_0_mode_shares.values) if f == f]
+        out.append("mu_0 modes " + " / ".join(f"{v:.2f} ({f:.0%})" for v, f in sorted(modes)))
+    return out
+
+
+_LEGEND = ("b +- n/a: no error (nan in the file, *_stderr_flag says why); mu_0 'edge': at the end "
+           "of its search range, not determined; 'bimodal': two distant values (mu_0_modes); "
+           "'few events': < 100 in the fit; 'N group(s)': < 5 independent groups, so the errors "
+           "are rough guesses. The full text is in the file's `warnings` variable.")
+
+
 def _table(ds) -> str:
     dims = [d for d in ds.n_events.dims]
     flat = ds.stack(_point=dims) if dims != ["point"] else ds.rename({"point": "_point"})
     names = json.loads(ds.attrs.get("scanned", "[]"))
     header = " ".join(f"{n:>9}" for n in names) + (
-        f" {'events':>8} {'b (ML)':>15} {'b (LS)':>15} {'mu_0':>7} {'mu_max':>7} "
-        f"{'frac>0':>7}  regime")
+        f" {'events':>8} {'b (ML)':>15} {'b (LS)':>15} {'mu_0':>9} {'mu_max':>7} "
+        f"{'frac>0':>7}  regime, warnings")
     lines = [header]
+    warned = False
     for i in range(flat.sizes["_point"]):
         p = flat.isel(_point=i)
         regime = []
@@ -214,13 +252,18 @@ def _table(ds) -> str:
             regime.append("instability lost")
         if str(p.status.values) != "ok":
             regime = [f"FAILED: {p.status.values}"]
+        else:
+            regime += _point_warnings(p)
+        warned = warned or bool(str(p.warnings.values))
         cells = " ".join(f"{float(p[n]):>9g}" for n in names)
         lines.append(
             f"{cells} {int(p.n_events):>8d} "
-            f"{float(p.b_maximum_likelihood):>7.3f}+-{float(p.b_maximum_likelihood_stderr):<6.3f}"
-            f" {float(p.b_least_squares):>7.3f}+-{float(p.b_least_squares_stderr):<6.3f}"
-            f" {float(p.mu_0):>7.2f} {float(p.mu_max):>7.2f} {float(p.fraction_positive):>7.3f}"
+            f"{_b_cell(float(p.b_maximum_likelihood), float(p.b_maximum_likelihood_stderr))}"
+            f" {_b_cell(float(p.b_least_squares), float(p.b_least_squares_stderr))}"
+            f" {_mu_0_cell(p):>9} {float(p.mu_max):>7.2f} {float(p.fraction_positive):>7.3f}"
             f"  {', '.join(regime)}")
+    if warned:
+        lines += textwrap.wrap(_LEGEND, width=100)
     return "\n".join(lines)
 
 

@@ -4,10 +4,18 @@
 sets: `point`, with each scanned parameter as a coordinate along it), plus `realization` for the
 per-realization counts and `event` for the events, when kept.
 
-- Per point: `n_events`, `n_small` (mu < mu_0), `n_large` (mu > 0), `fraction_positive`,
-  `mu_max`, `b_least_squares` and `b_maximum_likelihood` with `_stderr`, `mu_0`, `b_prime` (with
-  `_stderr`), the b window `window_lo`/`window_hi`, `status`, `message`, and the regime flags
-  `small_events_vanish`, `instability_lost` (criteria in their attributes).
+- Per point: `n_events`, `n_small` (mu < mu_0), `n_large` (mu > 0), `n_groups` (independent
+  bootstrap groups), `fraction_positive`, `mu_max`, `b_least_squares` and `b_maximum_likelihood`
+  with `_stderr`, `mu_0`, `b_prime` (with `_stderr`), the b window `window_lo`/`window_hi`,
+  `status`, `message`, and the regime flags `small_events_vanish`, `instability_lost` (criteria
+  in their attributes).
+- Honest errors, per point: an error is never 0. Each `*_stderr` has a `*_stderr_flag` (int8, CF
+  `flag_values`/`flag_meanings`: bootstrap, analytic, no_spread, at_edge, bimodal, no_bootstrap,
+  not_fitted) that says what it is or why it is nan. The warnings `b_too_few_events`,
+  `b_too_few_groups`, `mu_0_too_few_events`, `mu_0_too_few_groups`, `mu_0_at_edge`,
+  `mu_0_bimodal` (bool), the two most populated modes of a bimodal mu_0 `mu_0_modes` and their
+  shares `mu_0_mode_shares` (dimension `mu_0_mode`, nan when mu_0 has one mode), and `warnings`,
+  the plain-words text.
 - Per point and realization: `n_events_realization`.
 - Per event (`keep_events=True`): `event_mu`, `event_moment`, `event_step_start`,
   `event_duration`, `event_first_block`, `event_last_block`, `event_n_blocks`, `event_n_points`,
@@ -36,33 +44,57 @@ import numpy as np
 from .._atomic import remove_temporaries, replacing
 from ._options import ScanRegimes
 from ._points import ScanPoints
-from ._tasks import COUNTS, EVENT_FIELDS, PAPER_MU_0, STATISTICS
+from ._point_statistics import STDERR_FLAG_MEANINGS
+from ._tasks import (COUNTS, EVENT_FIELDS, N_MODES, PAPER_MU_0, STATISTICS, STDERR_FLAGS,
+                     WARNING_FLAGS)
 
 if TYPE_CHECKING:  # xarray is imported where a dataset is made: `import jaxslip` skips it
     import xarray as xr
 
 FORMAT = "jaxslip.scan"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: errors never 0 (nan + *_stderr_flag), warnings, mu_0 modes, n_groups
 ENGINE = "h5netcdf"
 
 _DESCRIPTIONS = {
     "n_events": "events found, all realizations together",
     "n_small": f"events with mu < mu_0 (mu < {PAPER_MU_0:g}, the paper's mu_0, where no mu_0 "
-               "could be fitted)",
+               "could be fitted or it is not determined: at the edge of its range, or bimodal)",
     "n_large": "events with mu > 0",
+    "n_groups": "independent groups of the bootstrap: the realizations when there are >= 5, else "
+                "realizations x time blocks of >= N loading cycles",
     "fraction_positive": "fraction of the events with mu > 0",
     "mu_max": "largest magnitude mu = ln M",
     "b_least_squares": "b of ln P = a - b mu, least squares on the log histogram (natural-log "
                        "magnitude; seismic log10 b = 1.5 x this)",
     "b_least_squares_stderr": "standard error of b_least_squares (bootstrap over realizations or "
-                              "time blocks)",
+                              "time blocks); never 0: nan where there is none, "
+                              "b_least_squares_stderr_flag says why",
     "b_maximum_likelihood": "b by maximum likelihood for an exponential truncated to the window "
                             "(natural-log magnitude)",
-    "b_maximum_likelihood_stderr": "standard error of b_maximum_likelihood (bootstrap)",
-    "mu_0": "crossover magnitude from the small- to the large-event slope",
-    "mu_0_stderr": "standard error of mu_0 (bootstrap)",
+    "b_maximum_likelihood_stderr": "standard error of b_maximum_likelihood (bootstrap); never 0: "
+                                   "nan where there is none, the _flag says why",
+    "mu_0": "crossover magnitude from the small- to the large-event slope (two-segment fit); "
+            "not determined where mu_0_at_edge, one of two modes where mu_0_bimodal",
+    "mu_0_stderr": "standard error of mu_0 (bootstrap); nan where mu_0 sits at the edge of its "
+                   "search range, is bimodal or never moves (mu_0_stderr_flag says which)",
     "b_prime": "rough large-event slope b' of ln P = a' - b' mu",
-    "b_prime_stderr": "standard error of b_prime (bootstrap)",
+    "b_prime_stderr": "standard error of b_prime (bootstrap); never 0: nan where there is none",
+    "b_least_squares_stderr_flag": "what b_least_squares_stderr is, or why it is nan",
+    "b_maximum_likelihood_stderr_flag": "what b_maximum_likelihood_stderr is, or why it is nan",
+    "mu_0_stderr_flag": "what mu_0_stderr is, or why it is nan",
+    "b_prime_stderr_flag": "what b_prime_stderr is, or why it is nan",
+    "b_too_few_events": "fewer than 100 events in the b window: b and its error mean little",
+    "b_too_few_groups": "fewer than 5 independent groups hold the b window's events: its error "
+                        "is a rough guess",
+    "mu_0_too_few_events": "a segment of the two-segment fit holds fewer than 100 events",
+    "mu_0_too_few_groups": "fewer than 5 independent groups hold the crossover fit's events",
+    "mu_0_at_edge": "mu_0 sits at an end of its search range: not determined",
+    "mu_0_bimodal": "mu_0's bootstrap distribution has two or more distant modes (gap > 3 bin "
+                    "widths, >= 15% of the resamples each): see mu_0_modes",
+    "mu_0_modes": "the two most populated distant modes of mu_0's bootstrap distribution (median "
+                  "of each), nan where it has one mode",
+    "mu_0_mode_shares": "share of the bootstrap resamples in each of mu_0_modes",
+    "warnings": "why a statistic of the point should not be trusted as stored, in plain words",
     "window_lo": "lower end of the b window",
     "window_hi": "upper end of the b window",
     "status": "ok, or why the point's run stopped (unstable, left_potential, solver_failed)",
@@ -130,10 +162,25 @@ def build_dataset(points: ScanPoints, results: dict[int, dict], settings: dict,
         data[name] = _per_point(results, n, name, np.int64, -1)
     for name in STATISTICS:
         data[name] = _per_point(results, n, name, float, math.nan)
+    for name in STDERR_FLAGS:
+        data[name] = _per_point(results, n, name, np.int8, STDERR_FLAG_MEANINGS.index("not_fitted"))
+    for name in WARNING_FLAGS:
+        data[name] = _per_point(results, n, name, bool, False)
     data["status"] = _per_point(results, n, "status", object, "missing").astype(str)
     data["message"] = _per_point(results, n, "message", object, "").astype(str)
+    data["warnings"] = _per_point(results, n, "warnings", object, "").astype(str)
     variables = {name: (dims, value.reshape(points.shape),
                         {"long_name": _DESCRIPTIONS[name]}) for name, value in data.items()}
+    for name in STDERR_FLAGS:
+        variables[name][2].update(flag_values=np.arange(len(STDERR_FLAG_MEANINGS), dtype=np.int8),
+                                  flag_meanings=" ".join(STDERR_FLAG_MEANINGS))
+        variables[name.removesuffix("_flag")][2]["ancillary_variables"] = name
+    for name in ("mu_0_modes", "mu_0_mode_shares"):
+        modes = np.full((n, N_MODES), math.nan)
+        for result in results.values():
+            modes[np.asarray(result["points"])] = result[name]
+        variables[name] = ((*dims, "mu_0_mode"), modes.reshape(*points.shape, N_MODES),
+                           {"long_name": _DESCRIPTIONS[name]})
     per_realization = np.full((n, realizations), -1, np.int64)
     for result in results.values():
         per_realization[np.asarray(result["points"])] = result["n_events_realization"]
@@ -142,6 +189,7 @@ def build_dataset(points: ScanPoints, results: dict[int, dict], settings: dict,
         {"long_name": _DESCRIPTIONS["n_events_realization"]})
     coords = _coords(points)
     coords["realization"] = ("realization", np.arange(realizations))
+    coords["mu_0_mode"] = ("mu_0_mode", np.arange(N_MODES))
     if keep_events:
         variables.update(_event_variables(points, results))
     attrs = {

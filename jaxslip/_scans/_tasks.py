@@ -19,7 +19,6 @@ Dask worker.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import time
 
@@ -31,16 +30,15 @@ from .._integration import Integrator
 from .._model import PARAMETER_NAMES, Chain, Params, sites_needed, wells_per_side
 from .._simulation import CHUNK_BYTES, make_plan, simulate
 from ._options import ScanBatching, ScanStatistics
+from ._point_statistics import (N_MODES, PAPER_MU_0, STATISTICS, STDERR_FLAGS, WARNING_FLAGS,
+                                point_statistics, unavailable_statistics)
 from ._points import ScanPoints
 
-# Statistics per point, in the order of the dataset; all float64 except the counts.
-STATISTICS = ("fraction_positive", "mu_max", "b_least_squares", "b_least_squares_stderr",
-              "b_maximum_likelihood", "b_maximum_likelihood_stderr", "mu_0", "mu_0_stderr",
-              "b_prime", "b_prime_stderr", "window_lo", "window_hi")
-COUNTS = ("n_events", "n_small", "n_large")
+COUNTS = ("n_events", "n_small", "n_large", "n_groups")
 EVENT_FIELDS = ("moment", "step_start", "duration", "first_block", "last_block", "n_blocks",
                 "n_points")
-PAPER_MU_0 = -1.0  # the paper's crossover, used to count small events where no mu_0 is fitted
+__all__ = ["COUNTS", "EVENT_FIELDS", "N_MODES", "PAPER_MU_0", "STATISTICS", "STDERR_FLAGS",
+           "WARNING_FLAGS"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -232,27 +230,15 @@ def _point_result(run, j: int, task: ScanTask) -> dict:
         summary = run.summary(param_index=j, **task.statistics.summarize_kwargs())
     except ValueError as error:  # a statistics edge case must not cost the other points
         out.update(n_events=int(mu.size), n_small=-1, n_large=int(np.sum(mu > 0)),
-                   **{name: math.nan for name in STATISTICS})
+                   **unavailable_statistics())
         out["message"] = f"statistics failed: {error}"
         if task.keep_events:
             out["events"] = _events_of(run, select, realization)
         return out
-    mu_0 = summary.crossover.mu_0
-    out.update(
-        n_events=int(mu.size),
-        n_small=int(np.sum(mu < (mu_0 if math.isfinite(mu_0) else PAPER_MU_0))),
-        n_large=int(np.sum(mu > 0)),
-        fraction_positive=summary.fraction_positive, mu_max=summary.mu_max,
-        b_least_squares=summary.least_squares.b,
-        b_least_squares_stderr=summary.least_squares.stderr,
-        b_maximum_likelihood=summary.maximum_likelihood.b,
-        b_maximum_likelihood_stderr=summary.maximum_likelihood.stderr,
-        mu_0=mu_0, mu_0_stderr=summary.crossover.stderr_mu_0,
-        b_prime=summary.crossover.b_prime, b_prime_stderr=summary.crossover.stderr_b_prime,
-        window_lo=summary.window[0], window_hi=summary.window[1],
-    )
+    out.update(n_events=int(mu.size), n_large=int(np.sum(mu > 0)),
+               **point_statistics(summary, mu))
     if run.status != "ok":  # partial events: no statistics
-        out.update({name: math.nan for name in STATISTICS})
+        out.update({k: v for k, v in unavailable_statistics().items() if k != "n_groups"})
     if task.keep_events:
         out["events"] = _events_of(run, select, realization)
     return out
@@ -272,6 +258,7 @@ def run_task(task: ScanTask) -> dict:
     the failing points are marked (`status` != "ok", nan statistics).
 
     **Returns:** a dict with `index`, `points`, per-point arrays for `COUNTS`, `STATISTICS`,
+    `STDERR_FLAGS`, `WARNING_FLAGS`, `mu_0_modes` and `mu_0_mode_shares` (points, 2), `warnings`,
     `status`, `message`, `n_events_realization` (points, realizations), the events of each point
     when kept (`events`: a list of dicts of arrays), `block_steps` (work done) and `wall_time`.
     """
@@ -291,6 +278,13 @@ def run_task(task: ScanTask) -> dict:
         out[name] = np.array([r[name] for r in results], np.int64)
     for name in STATISTICS:
         out[name] = np.array([r[name] for r in results], float)
+    for name in STDERR_FLAGS:
+        out[name] = np.array([r[name] for r in results], np.int8)
+    for name in WARNING_FLAGS:
+        out[name] = np.array([r[name] for r in results], bool)
+    for name in ("mu_0_modes", "mu_0_mode_shares"):
+        out[name] = np.stack([r[name] for r in results]).reshape(len(results), N_MODES)
+    out["warnings"] = np.array([r["warnings"] for r in results], dtype=str)
     out["status"] = np.array([r["status"] for r in results], dtype=str)
     out["message"] = np.array([r["message"] for r in results], dtype=str)
     out["n_events_realization"] = np.stack([r["n_events_realization"] for r in results])

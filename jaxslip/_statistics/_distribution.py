@@ -57,6 +57,19 @@ def _bin_index(x, bin_width: float) -> np.ndarray:
 _MAX_BINS = 10_000_000
 
 
+def _bins(mu: np.ndarray, bin_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """The bins `magnitude_distribution(mu)` uses: each event's bin (0 = the lowest) and the bin
+    centres, the same floats as its `centers` (so every subset of the events, a bootstrap resample
+    for one, is histogrammed on these bins exactly as on its own)."""
+    index = _bin_index(mu, bin_width)
+    first = int(index.min()) if index.size else 0
+    stop = int(index.max()) + 1 if index.size else 0
+    if stop - first > _MAX_BINS:
+        raise ValueError(f"{stop - first} bins of width {bin_width}: choose a larger bin_width")
+    edges = np.arange(first, stop + 1, dtype=np.int64) * bin_width
+    return index - first, edges[:-1] + 0.5 * bin_width
+
+
 def magnitude_distribution(
     mu, *, bin_width: float = 0.25, mu_range: tuple[float, float] | None = None
 ) -> MagnitudeDistribution:

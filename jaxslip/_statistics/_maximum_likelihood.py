@@ -7,7 +7,8 @@ import math
 import numpy as np
 import scipy.optimize
 
-from ._b_fit import BFit, _fit_b, _Line
+from ._b_fit import BFit, _fit_b, _groups_with, _Line
+from ._bootstrap import _Resamples, _resamples
 from ._checks import _check_count, _check_groups, _check_interval, _check_mu, _FitError
 
 
@@ -43,6 +44,59 @@ def _log_scaled_normalizer(t: float) -> float:
     return math.log(a) - a - math.log(-math.expm1(-a))
 
 
+def _solve_scaled_rate(scaled_mean: float) -> float:
+    """t = b L from the score equation h(t) = mean(mu - lo) / L, for 0 < scaled_mean < 1."""
+    # h is strictly decreasing; since 1 - 1/|t| < h(t) < 1/t on either side of 0,
+    # [-1 / (1 - r), 1 / r] always brackets the root.
+    return scipy.optimize.brentq(
+        lambda s: _scaled_mean(s) - scaled_mean,
+        -1.0 / (1.0 - scaled_mean),
+        1.0 / scaled_mean,
+        xtol=1e-14,
+        rtol=4 * np.finfo(float).eps,
+    )
+
+
+def _window_columns(mu: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    """Per event: in the window; mu - lo there (else 0); at lo; at hi. Summed over a resample's
+    events they are all the maximum-likelihood b needs (`_maximum_likelihood_slopes`)."""
+    lo, hi = window
+    inside = (mu >= lo) & (mu <= hi)
+    return np.stack([inside, np.where(inside, mu - lo, 0.0), inside & (mu == lo),
+                     inside & (mu == hi)], axis=1).astype(float)
+
+
+def _maximum_likelihood_slopes(sums: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    """`_maximum_likelihood_line(...).b` of every resample from its sums of `_window_columns`
+    (nan where it cannot be fitted)."""
+    lo, hi = window
+    length = hi - lo
+    out = np.full(sums.shape[0], np.nan)
+    for row, (n_used, total, at_lo, at_hi) in enumerate(sums):
+        if n_used < 2 or at_lo == n_used or at_hi == n_used:
+            continue
+        scaled_mean = total / n_used / length
+        if 0 < scaled_mean < 1:
+            out[row] = _solve_scaled_rate(scaled_mean) / length
+    return out
+
+
+def _fit_b_maximum_likelihood(mu: np.ndarray, window: tuple[float, float],
+                              resamples: _Resamples, sums=None) -> BFit:
+    """`fit_b_maximum_likelihood` on checked input, with given resamples (and, optionally, their
+    sums of `_window_columns`)."""
+    columns = _window_columns(mu, window)
+
+    def resampled(resamples: _Resamples) -> np.ndarray:
+        totals = sums if sums is not None else resamples.tally(
+            np.zeros(mu.size, np.int64), 1, columns)[1]
+        return _maximum_likelihood_slopes(totals, window)
+
+    return _fit_b(lambda sample: _maximum_likelihood_line(sample, window), resampled, mu, window,
+                  resamples, _groups_with(resamples.codes, columns[:, 0] > 0),
+                  "maximum_likelihood")
+
+
 def _maximum_likelihood_line(mu: np.ndarray, window: tuple[float, float]) -> _Line:
     lo, hi = window
     length = hi - lo
@@ -51,19 +105,11 @@ def _maximum_likelihood_line(mu: np.ndarray, window: tuple[float, float]) -> _Li
     if n_used < 2:
         raise _FitError(f"{n_used} event(s) in [{lo:.3g}, {hi:.3g}]; maximum likelihood needs >= 2")
     scaled_mean = float(np.mean(inside - lo)) / length
-    if not 0 < scaled_mean < 1:
+    if not 0 < scaled_mean < 1 or np.all(inside == hi):
         raise _FitError(
             "all events in the window sit at one edge: the likelihood has no finite maximum"
         )
-    # The score equation is h(t) = mean(x) / L = r with h strictly decreasing; since
-    # 1 - 1/|t| < h(t) < 1/t on either side of 0, [-1 / (1 - r), 1 / r] always brackets the root.
-    t = scipy.optimize.brentq(
-        lambda s: _scaled_mean(s) - scaled_mean,
-        -1.0 / (1.0 - scaled_mean),
-        1.0 / scaled_mean,
-        xtol=1e-14,
-        rtol=4 * np.finfo(float).eps,
-    )
+    t = _solve_scaled_rate(scaled_mean)
     b = t / length
     stderr = 1.0 / (length * math.sqrt(n_used * _scaled_variance(t)))
     # P(mu) ~ (n_used / n_total) b e^{-b mu} / (e^{-b lo} - e^{-b hi}) inside the window.
@@ -86,6 +132,9 @@ def fit_b_maximum_likelihood(
     always holds the root. `b` may be ~0 (the limit is analytic) or negative (data rising with mu).
     The analytic error is the inverse observed Fisher information,
     `1 / (L sqrt(n (1/t^2 - 1/(4 sinh^2(t/2)))))`. Natural-log b: seismic log10 b = 1.5 x this b.
+    The estimate depends on the events only through the count and the sum of `mu - lo` inside the
+    window, so a bootstrap resample's b comes from the sums of its groups (`_bootstrap.py`); a zero
+    spread over the resamples is reported as an unavailable error (nan), never as 0.
 
     **Arguments:**
 
@@ -115,7 +164,4 @@ def fit_b_maximum_likelihood(
     window = _check_interval(window, "window")
     groups = _check_groups(groups, mu.size)
     n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
-    return _fit_b(
-        lambda sample: _maximum_likelihood_line(sample, window),
-        mu, window, groups, n_bootstrap, seed, "maximum_likelihood",
-    )  # fmt: skip
+    return _fit_b_maximum_likelihood(mu, window, _resamples(groups, mu.size, n_bootstrap, seed))

@@ -4,29 +4,51 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._bootstrap import bootstrap_groups_from_time
 from ._summary import EventSummary, summarize
+from ._warnings import MIN_GROUPS
 
 
 def bootstrap_groups(run, cycles_per_block: float | None = None) -> np.ndarray:
-    """Independent groups for error bars: realizations when there are several, else time blocks
-    of the single run.
+    """Independent groups for error bars: the realizations when there are at least 5, else each
+    realization cut into time blocks of at least N loading cycles (N = the number of blocks).
 
-    Events cluster within a loading cycle (big events repeat with period 1/v), so a block is never
-    shorter than one cycle; by default the run is cut into 10 blocks of at least one cycle each
-    (`cycles_per_block` overrides).
+    Why N cycles: the chain advances one well of the potential per loading cycle (1/v), so it
+    stands on fresh wells only after about N cycles, and until then its events stay correlated
+    through the wells under it. Measured at the standard set (N = 50, 16 realizations x 60
+    cycles): the autocorrelation of the per-cycle count of small events is 0.79 at 1 cycle, 0.56
+    at 10, 0.32 at 20 and about 0 from 37 on; blocks of 5 cycles gave a bootstrap error of b of
+    0.006 against 0.011 over realizations, blocks of 20 cycles 0.011. Adjacent blocks of N cycles
+    still correlate (about 0.25 for a correlation falling linearly to 0 at N cycles), so an error
+    over blocks may be some 20% low. A run shorter than 2N cycles has one block per realization:
+    with a single realization no bootstrap is possible, and the summary says so.
+
+    **Arguments:**
+
+    - `run`: a `Run` (or a `SavedRun`'s `as_run()`).
+    - `cycles_per_block`: block length in loading cycles (of the slowest parameter set); given,
+      every realization is cut into blocks of at least that many cycles, whatever the number of
+      realizations.
+
+    **Returns:** one integer group label per event of the run.
     """
     plan = run.plan
-    if plan.realizations >= 2:
-        return run.member.copy()
-    cycle = 1.0 / (float(np.max(np.asarray(plan.params.v))) * plan.dt)
     if cycles_per_block is None:
-        cycles_per_block = max(1.0, plan.steps / cycle / 10.0)
-    return bootstrap_groups_from_time(run.events.step_start, max(1, int(cycles_per_block * cycle)))
+        if plan.realizations >= MIN_GROUPS:
+            return run.member.copy()
+        cycles_per_block = float(plan.chain.n_blocks)
+    if not cycles_per_block > 0:
+        raise ValueError(f"cycles_per_block={cycles_per_block!r} must be > 0 (e.g. N cycles)")
+    cycle = 1.0 / (float(np.min(np.asarray(plan.params.v))) * plan.dt)
+    n_blocks = max(1, int(plan.steps // (cycles_per_block * cycle)))
+    # Equal blocks, each at least cycles_per_block long; an event belongs to the block it starts in.
+    block = np.minimum(np.asarray(run.events.step_start, np.int64) * n_blocks // max(plan.steps, 1),
+                       n_blocks - 1)
+    return np.asarray(run.member, np.int64) * n_blocks + block
 
 
 def summarize_run(run, *, param_index: int | None = None, **kwargs) -> EventSummary:
-    """`summarize` the events of a run (of one parameter set, if the run has several).
+    """`summarize` the events of a run (of one parameter set, if the run has several), with the
+    groups of `bootstrap_groups`.
 
     Keyword arguments go to `jaxslip.summarize` (window, bin_width, n_bootstrap, seed).
     """
