@@ -16,7 +16,8 @@ def add_summary_command(commands) -> None:
     )
     summary.add_argument("file", metavar="FILE.npz")
     summary.add_argument("--window", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-                         help="mu window of the b fits (default: most populated bin to mu_0)")
+                         help="mu window of the b fits (default: most populated bin to -1, the "
+                              "paper's mu_0)")
     summary.add_argument("--bin-width", type=float, default=0.25,
                          help="histogram bin width in mu (default 0.25)")
     summary.add_argument("--param-set", type=_integer, default=None,

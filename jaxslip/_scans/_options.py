@@ -20,9 +20,10 @@ class ScanStatistics:
 
     - `bin_width`: histogram bin width in mu (default 0.25).
     - `window`: `(lo, hi)` of the b fits, or `None` for the automatic window (most populated bin
-      to the fitted mu_0), chosen per point.
+      to -1, the paper's mu_0), chosen per point.
     - `n_bootstrap`: bootstrap resamples for the errors (default 200; 0 switches them off).
-      Groups are the realizations when there are >= 2, else time blocks of 20 cycles.
+      Groups are the realizations when there are >= 5, else realizations x time blocks of at
+      least N loading cycles (`jaxslip.bootstrap_groups`).
     - `seed`: seed of the bootstrap's generator (the same for every point).
     """
 

@@ -157,4 +157,4 @@ def _groups_with(codes: np.ndarray | None, selected: np.ndarray) -> int | None:
     """Number of groups with at least one selected event (`None` without groups)."""
     if codes is None:
         return None
-    return int(np.unique(codes[selected]).size)
+    return int(np.count_nonzero(np.bincount(codes[selected], minlength=1)))

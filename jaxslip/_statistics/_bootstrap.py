@@ -66,10 +66,13 @@ class _Resamples:
         for start in range(0, self.n_bootstrap, rows_per_chunk):
             rows = min(rows_per_chunk, self.n_bootstrap - start)
             picks = np.stack([rng.integers(0, n, size=n) for _ in range(rows)])
-            flat = (np.arange(rows)[:, None] * n_labels + labels[picks]).ravel()
+            offsets = np.arange(rows)[:, None]
             histograms[start:start + rows] = np.bincount(
-                flat, minlength=rows * n_labels).reshape(rows, n_labels)
-            sums[start:start + rows] = values[picks].sum(axis=1)
+                (offsets * n_labels + labels[picks]).ravel(),
+                minlength=rows * n_labels).reshape(rows, n_labels)
+            if values.shape[1]:  # how often each event is drawn, times its values
+                drawn = np.bincount((offsets * n + picks).ravel(), minlength=rows * n)
+                sums[start:start + rows] = drawn.reshape(rows, n).astype(float) @ values
         return histograms, sums
 
 

@@ -10,6 +10,7 @@ from typing import Literal
 
 import numpy as np
 
+from ._b_fit import _groups_with
 from ._bootstrap import _Resamples, _resamples, _spread
 from ._checks import _check_bin_width, _check_count, _check_groups, _check_interval, _check_mu
 from ._distribution import _bins
@@ -167,8 +168,7 @@ def _fit_crossover(mu: np.ndarray, bin_width: float, min_count: int,
     n_small = int(counts[use][x <= mu_0].sum())
     n_large = int(counts[use][x >= mu_0].sum())
     in_fit = use[labels]
-    n_groups_used = (None if resamples.codes is None
-                     else int(np.unique(resamples.codes[in_fit]).size))
+    n_groups_used = _groups_with(resamples.codes, in_fit)
     warnings = _crossover_warnings(mu_0, search, at_edge, edge_share, modes, error, n_small,
                                    n_large, n_groups_used, resamples, spread, bin_width)
     return CrossoverFit(

@@ -84,15 +84,15 @@ def _grid_rss(x, y, w, grid):
     x_mean = (w * x[None, :]).sum(axis=1) / total
     xs = x[None, :] - x_mean[:, None]  # shifted, so the sums stay of the size of the data
     cs = grid - x_mean[:, None]
-    columns = [w, w * xs, w * xs**2, w * yc, w * xs * yc]
-    zero = np.zeros((w.shape[0], 1))
-    below = [np.concatenate([zero, np.cumsum(col, axis=1)], axis=1) for col in columns]
-    above = [np.concatenate([np.cumsum(col[:, ::-1], axis=1)[:, ::-1], zero], axis=1)
-             for col in columns]
+    # Sums over the bins at or below each grid point (x <= c), and the rest: cumulative sums of
+    # the five columns, stacked so that one gather serves them all.
+    columns = np.stack([w, w * xs, w * xs**2, w * yc, w * xs * yc])
+    below = np.concatenate([np.zeros((5, w.shape[0], 1)), np.cumsum(columns, axis=2)], axis=2)
     split = np.searchsorted(x, np.where(np.isfinite(grid), grid, x[0]), side="right")
-    rows = np.arange(w.shape[0])[:, None]
-    w_l, x_l, xx_l, y_l, xy_l = (s[rows, split] for s in below)
-    w_r, x_r, xx_r, y_r, xy_r = (s[rows, split] for s in above)
+    left = np.take_along_axis(below, np.broadcast_to(split, (5, *split.shape)), axis=2)
+    right = below[:, :, -1:] - left
+    w_l, x_l, xx_l, y_l, xy_l = left
+    w_r, x_r, xx_r, y_r, xy_r = right
     s_l, s_r = x_l - cs * w_l, x_r - cs * w_r
     q_l = xx_l - 2.0 * cs * x_l + cs**2 * w_l
     q_r = xx_r - 2.0 * cs * x_r + cs**2 * w_r

@@ -187,8 +187,8 @@ def summarize(
     n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
     if window is not None:
         window = _check_interval(window, "window")
-    n_groups = None if groups is None else int(np.unique(groups).size)
     resamples = _resamples(groups, mu.size, n_bootstrap, seed)
+    n_groups = resamples.n_groups
     notes = []
 
     if mu.size:
