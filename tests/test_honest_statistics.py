@@ -224,6 +224,15 @@ def test_one_group_holding_the_window_gives_no_error_instead_of_zero():
         assert {"no_spread", "few_groups", "failed_resamples"} <= kinds
 
 
+def test_points_exactly_on_the_line_give_no_error_instead_of_zero():
+    # Three bins of 4, 2 and 1 events: ln P falls by exactly ln 2 per bin, a zero residual.
+    mu = np.repeat([-2.875, -2.625, -2.375], [4, 2, 1])
+    fit = st.fit_b_least_squares(mu, (-3.0, -2.25), n_bootstrap=0)
+    assert fit.b == pytest.approx(4 * math.log(2)) and fit.stderr_analytic < 1e-12
+    assert math.isnan(fit.stderr) and fit.error_source == "unavailable"
+    assert {"no_spread", "few_events", "no_groups"} <= {w.kind for w in fit.warnings}
+
+
 def test_mu_0_at_the_edge_of_its_range_is_not_determined():
     # An exponential with a spike in its last bin: the break wants to sit beyond the 3rd-last
     # bin, the end of its range, in the fit of all events and in every resample.

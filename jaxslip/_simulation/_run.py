@@ -61,5 +61,6 @@ class Run:
         return self.events.select(self.member == member)
 
     def summary(self, **kwargs):
-        """`jaxslip.summarize` of all events, bootstrapped over realizations (or time blocks)."""
+        """`jaxslip.summarize` of all events, bootstrapped over realizations (or, with fewer than
+        5, realizations x time blocks of >= N cycles: `jaxslip.bootstrap_groups`)."""
         return summarize_run(self, **kwargs)

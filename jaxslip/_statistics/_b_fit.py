@@ -128,11 +128,20 @@ def _fit_b(
     else:
         stderr, source, how = fit.stderr, "analytic", "; stderr is the analytic one"
     statistic = "b_least_squares" if method == "least_squares" else "b_maximum_likelihood"
+    # Points exactly on the line (to rounding): the analytic error is 0, i.e. none.
+    exact = source == "analytic" and not stderr > _SAME_B * max(1.0, abs(fit.b))
+    if exact:
+        stderr, source = math.nan, "unavailable"
+        how = "; stderr is unavailable: the analytic error is 0 (the points lie on the line)"
     warnings = _count_warnings(statistic, fit.n_used, f"the b window [{window[0]:.3g}, "
                                f"{window[1]:.3g}]", n_groups_used, grouped, spread.n_failed,
                                resamples.n_bootstrap if resamples.usable else 0)
     if spread.constant[0]:
         warnings.append(_no_spread_warning(statistic))
+    if exact:
+        warnings.append(StatisticsWarning(statistic, "no_spread", (
+            "the fitted points lie exactly on the line, so the analytic error is 0: no error "
+            "is available (too few distinct bins or events)")))
     return BFit(
         b=fit.b,
         stderr=stderr,
