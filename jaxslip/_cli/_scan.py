@@ -24,7 +24,7 @@ from .._io import BOUNDARIES, boundary_from_name
 from .._model import PRESETS
 from .._plotting import save_figure
 from .._scans import CpuWorkers, ScanBatching, ScanStatistics, plot_scan, scan, store_path
-from .._statistics import format_error
+from .._statistics import MIN_GROUPS, format_error
 from . import _common as base
 
 _SCANNED = {
@@ -218,7 +218,8 @@ def _point_warnings(p) -> list[str]:
     if bool(p.b_too_few_events):
         out.append("few events for b")
     if bool(p.b_too_few_groups) or bool(p.mu_0_too_few_groups):
-        out.append(f"{int(p.n_groups)} group(s)" if int(p.n_groups) >= 0 else "few groups")
+        groups = int(p.n_groups)
+        out.append(f"{groups} group(s)" if 0 <= groups < MIN_GROUPS else "few groups in a fit")
     if bool(p.mu_0_too_few_events):
         out.append("few events for mu_0")
     if bool(p.mu_0_bimodal):

@@ -32,6 +32,8 @@ _GRID_PER_BIN = 20
 _MIN_BINS_PER_SIDE = 3
 # The polish stops within this fraction of a bin width.
 _POLISH_TOLERANCE = 1e-6
+# Grid points (rows x points) whose residual sums of squares are computed at once.
+_GRID_VALUES_PER_CHUNK = 2**18
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,8 +146,12 @@ def _hinge_fits(
     grid = np.full((fitted.size, max(g.size for g in grids)), np.nan)
     for row, points in enumerate(grids):
         grid[row, :points.size] = points
-    rss = _grid_rss(centres, y, weight, grid)
-    best = grid[np.arange(fitted.size), np.argmin(rss, axis=1)]
+    best = np.empty(fitted.size)
+    chunk = max(1, _GRID_VALUES_PER_CHUNK // grid.shape[1])  # bounds the memory of the scan
+    for start in range(0, fitted.size, chunk):
+        part = slice(start, start + chunk)
+        rss = _grid_rss(centres, y[part], weight[part], grid[part])
+        best[part] = grid[part][np.arange(rss.shape[0]), np.argmin(rss, axis=1)]
     x, fun = _bounded_minimum(
         lambda c: _residual_sum_of_squares(centres, y, weight, c),
         np.maximum(first, best - step), np.minimum(last, best + step),
