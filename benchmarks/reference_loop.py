@@ -12,7 +12,9 @@ It implements paper Eq. 5 for N unit-mass blocks (block j of a 0-based array is 
   equilibrium position"), so "the missing neighbour is the block itself" is applied to the
   deviations x_i - i: the end block's missing-spring term is zero and the end block feels
   s1 (x_2 - x_1 - 1). Read literally in absolute coordinates (x_0 = x_1) the end blocks would feel
-  an unbalanced pull s1 (x_2 - x_1) ~ s1 = 60 and x_i = i would not be at rest.
+  an unbalanced pull s1 (x_2 - x_1) ~ s1 = 60 and x_i = i would not be at rest: that reading is
+  the option `literal=True` of every function below (jaxslip.FreeLiteral(); the end block feels
+  s1 (x_2 - x_1), the last s1 (x_{N-1} - x_N)). The default `literal=False` is the reading above.
   Periodic ends: x_0 = x_N - N and x_{N+1} = x_1 + N.
 - The sum over wells keeps the two nearest sites, l = floor(x) and floor(x) + 1; every neglected
   term is below k exp(-d) in magnitude (about 5e-20 for the standard k = 250, d = 50).
@@ -24,9 +26,11 @@ It implements paper Eq. 5 for N unit-mass blocks (block j of a 0-based array is 
   positions are exact, so chains that have travelled far do not lose digits in the Laplacian.
 
 Public functions (all float64, absolute coordinates):
-- `rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False) -> (x, vel)`
+- `rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
+  literal=False) -> (x, vel)`
 - `rk4_trajectory(...)` the same arguments, returns positions at every step, shape (n_steps+1, N).
-- `rk4_batch(x0s, v0s, Rs, ..., n_steps, t0=0.0, periodic=False) -> (xs, vels)`, x0s (B, N),
+- `rk4_batch(x0s, v0s, Rs, ..., n_steps, t0=0.0, periodic=False, literal=False) -> (xs, vels)`,
+  x0s (B, N),
   Rs (B, L); `numba.prange` over the batch, honours `numba.set_num_threads(n)` at call time.
 - `numpy_rk4_run(...)` the "NumPy loop" peer: vectorized over blocks, Python loop over steps.
 
@@ -74,24 +78,29 @@ def default_dt(v):
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, a):
+def _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, literal, a):
     """Write the accelerations of Eq. 5 at (x, u, t) into a."""
     N = x.shape[0]
     L = R.shape[0]
     vt = v * t
     for j in range(N):
         xj = x[j]
-        # Spring differences to each neighbour; a free end's missing spring pulls with zero force.
+        # Spring differences to each neighbour; a free end's missing spring pulls with zero force
+        # (its neighbour one spacing away), or literally x_0 = x_1 and x_{N+1} = x_N.
         if j > 0:
             dl = x[j - 1] - xj
         elif periodic:
             dl = (x[N - 1] - N) - xj
+        elif literal:
+            dl = 0.0
         else:
             dl = -1.0
         if j < N - 1:
             dr = x[j + 1] - xj
         elif periodic:
             dr = (x[0] + N) - xj
+        elif literal:
+            dr = 0.0
         else:
             dr = 1.0
         # Two nearest wells; a site outside 0..L-1 is absent.
@@ -107,29 +116,30 @@ def _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, a):
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def _rk4_step(x, u, t, dt, R, s1, s2, k, d, v, gamma, periodic, xs, us, a, accx, accu):
+def _rk4_step(x, u, t, dt, R, s1, s2, k, d, v, gamma, periodic, literal, xs, us, a, accx,
+              accu):
     """One classical RK4 step of (x, u) in place; xs, us, a, accx, accu are scratch of length N."""
     N = x.shape[0]
     h2 = 0.5 * dt
-    _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, a)
+    _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, literal, a)
     for j in range(N):
         accx[j] = u[j]
         accu[j] = a[j]
         xs[j] = x[j] + h2 * u[j]
         us[j] = u[j] + h2 * a[j]
-    _accel(xs, us, t + h2, R, s1, s2, k, d, v, gamma, periodic, a)
+    _accel(xs, us, t + h2, R, s1, s2, k, d, v, gamma, periodic, literal, a)
     for j in range(N):
         accx[j] += 2.0 * us[j]
         accu[j] += 2.0 * a[j]
         xs[j] = x[j] + h2 * us[j]
         us[j] = u[j] + h2 * a[j]
-    _accel(xs, us, t + h2, R, s1, s2, k, d, v, gamma, periodic, a)
+    _accel(xs, us, t + h2, R, s1, s2, k, d, v, gamma, periodic, literal, a)
     for j in range(N):
         accx[j] += 2.0 * us[j]
         accu[j] += 2.0 * a[j]
         xs[j] = x[j] + dt * us[j]
         us[j] = u[j] + dt * a[j]
-    _accel(xs, us, t + dt, R, s1, s2, k, d, v, gamma, periodic, a)
+    _accel(xs, us, t + dt, R, s1, s2, k, d, v, gamma, periodic, literal, a)
     h6 = dt / 6.0
     for j in range(N):
         x[j] += h6 * (accx[j] + us[j])
@@ -137,7 +147,7 @@ def _rk4_step(x, u, t, dt, R, s1, s2, k, d, v, gamma, periodic, xs, us, a, accx,
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic):
+def _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, literal):
     N = x.shape[0]
     xs = np.empty(N)
     us = np.empty(N)
@@ -145,24 +155,26 @@ def _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic):
     accx = np.empty(N)
     accu = np.empty(N)
     for n in range(n_steps):
-        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic,
+        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic, literal,
                   xs, us, a, accx, accu)
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False):
+def rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
+            literal=False):
     """Final (x, vel) after n_steps RK4 steps of Eq. 5 from (x0, v0) at time t0."""
     N = x0.shape[0]
     x = np.empty(N)
     u = np.empty(N)
     x[:] = x0
     u[:] = v0
-    _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic)
+    _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, literal)
     return x, u
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def rk4_trajectory(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False):
+def rk4_trajectory(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
+                   literal=False):
     """Positions at every step, shape (n_steps + 1, N); row n is time t0 + n dt."""
     N = x0.shape[0]
     x = np.empty(N)
@@ -177,14 +189,15 @@ def rk4_trajectory(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, perio
     out = np.empty((n_steps + 1, N))
     out[0, :] = x
     for n in range(n_steps):
-        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic,
+        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic, literal,
                   xs, us, a, accx, accu)
         out[n + 1, :] = x
     return out
 
 
 @numba.njit(cache=_CACHE, fastmath=False, parallel=True)
-def rk4_batch(x0s, v0s, Rs, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False):
+def rk4_batch(x0s, v0s, Rs, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
+              literal=False):
     """`rk4_run` over a batch: x0s, v0s (B, N), Rs (B, L) -> (xs, vels) (B, N); prange over B."""
     B, N = x0s.shape
     xs = np.empty((B, N))
@@ -194,13 +207,13 @@ def rk4_batch(x0s, v0s, Rs, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodi
         u = np.empty(N)
         x[:] = x0s[b]
         u[:] = v0s[b]
-        _run_into(x, u, Rs[b], s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic)
+        _run_into(x, u, Rs[b], s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, literal)
         xs[b] = x
         us[b] = u
     return xs, us
 
 
-def _numpy_accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, site):
+def _numpy_accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, literal, site):
     N = x.shape[0]
     L = R.shape[0]
     step = x[1:] - x[:-1]
@@ -208,8 +221,9 @@ def _numpy_accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, site):
         dl = np.concatenate((((x[-1] - N) - x[0],), -step))
         dr = np.concatenate((step, ((x[0] + N) - x[-1],)))
     else:
-        dl = np.concatenate(((-1.0,), -step))
-        dr = np.concatenate((step, (1.0,)))
+        end = 0.0 if literal else 1.0
+        dl = np.concatenate(((-end,), -step))
+        dr = np.concatenate((step, (end,)))
     fl = np.floor(x)
     l0 = fl.astype(np.int64)
     l1 = l0 + 1
@@ -222,7 +236,8 @@ def _numpy_accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, site):
             - k * pot - gamma * u)
 
 
-def numpy_rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False):
+def numpy_rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
+                  literal=False):
     """The "NumPy loop" peer of `rk4_run`: same arithmetic, vectorized over blocks."""
     x = np.array(x0, dtype=np.float64)
     u = np.array(v0, dtype=np.float64)
@@ -230,7 +245,7 @@ def numpy_rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, period
     site = np.arange(1, x.shape[0] + 1, dtype=np.float64)
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    args = (R, s1, s2, k, d, v, gamma, periodic, site)
+    args = (R, s1, s2, k, d, v, gamma, periodic, literal, site)
     for n in range(n_steps):
         t = t0 + n * dt
         a1 = _numpy_accel(x, u, t, *args)
@@ -305,7 +320,7 @@ def _emit(out, out_m, n_out, info, moment, r):
 
 @numba.njit(cache=_CACHE)
 def rk4_events(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, threshold,
-               burn_steps):
+               burn_steps, literal=False):
     """Integrate `burn_steps + n_steps` RK4 steps and return the slip events of the last
     `n_steps`, found while integrating (no trajectory is kept).
 
@@ -340,7 +355,7 @@ def rk4_events(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, thr
     n_out = 0
     for n in range(burn_steps + n_steps):
         old[:] = x
-        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic,
+        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic, literal,
                   xs, us, a, accx, accu)
         if n < burn_steps:
             continue
@@ -414,16 +429,17 @@ def _median_time(fn, repeats=3):
 
 def _realization_events(args):
     """Events of one realization (run in a worker process): `rk4_events` from rest at x_i = i
-    over a potential drawn from `numpy.random.default_rng(seed)`."""
-    seed, n_blocks, cycles, burn_cycles = args
-    s1, s2, k, d, v, gamma = 60.0, 20.0, 250.0, 50.0, 0.015, 3.0
+    over a potential drawn from `numpy.random.default_rng(seed)`; the standard set except for
+    k and gamma."""
+    seed, n_blocks, cycles, burn_cycles, k, gamma, literal = args
+    s1, s2, d, v = 60.0, 20.0, 50.0, 0.015
     dt = default_dt(v)
     steps, burn = int(round(cycles / (v * dt))), int(round(burn_cycles / (v * dt)))
     rng = np.random.default_rng(seed)
     R = rng.random(n_blocks + math.ceil(v * dt * (steps + burn)) + 20)
     x0 = np.arange(1, n_blocks + 1, dtype=np.float64)
     out = rk4_events(x0, np.zeros(n_blocks), R, s1, s2, k, d, v, gamma, dt, steps, 0.0, False,
-                     2.0 * v * dt, burn)
+                     2.0 * v * dt, burn, literal)
     return out[0]
 
 
@@ -460,10 +476,14 @@ def run_command(argv):
     parser.add_argument("--realizations", type=int, default=1)
     parser.add_argument("--processes", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--k", type=float, default=250.0)
+    parser.add_argument("--gamma", type=float, default=3.0)
+    parser.add_argument("--literal", action="store_true",
+                        help="free ends read literally, x_0 = x_1 (jaxslip.FreeLiteral())")
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    jobs = [(args.seed + r, args.N, args.cycles, args.burn_cycles)
-            for r in range(args.realizations)]
+    jobs = [(args.seed + r, args.N, args.cycles, args.burn_cycles, args.k, args.gamma,
+             args.literal) for r in range(args.realizations)]
     if args.processes > 1:
         with multiprocessing.get_context("spawn").Pool(args.processes) as pool:
             moments = pool.map(_realization_events, jobs)

@@ -20,18 +20,19 @@ import pytest
 import jaxslip
 
 # `sorted(n for n in dir(jaxslip) if not n.startswith("_"))` before the restructuring (no
-# submodule among them). `PackageNotFoundError` came in with `__version__`'s import and stays.
+# submodule among them). `PackageNotFoundError` came in with `__version__`'s import and stays;
+# `FreeLiteral` (the literal reading of the free ends) was added since.
 PUBLIC_API = [
     "AbstractBoundary", "AbstractGradientEstimator", "AbstractInitialCondition",
     "AbstractStatistic", "AbstractTarget", "BFit", "BTarget", "Chain", "CheckpointError",
     "CpuWorkers", "CrossoverFit", "CurveTarget", "Ensemble", "EnsembleEventDetector",
     "EnsembleRun", "EventDetector", "EventOptions", "EventRate", "EventSummary", "Events",
-    "FiniteDifferences", "FitResult", "Free", "Given", "GradientCheck", "GradientEstimate",
-    "Integrator", "Job", "LeastSquaresB", "MagnitudeDistribution", "MaximumLikelihoodB",
-    "OnUnstableDt", "PackageNotFoundError", "Params", "PathwiseForward", "PathwiseGrowth",
-    "PathwiseReverse", "Periodic", "Plan", "Potential", "RK4", "RandomOffsets", "Run", "SavedRun",
-    "ScanBatching", "ScanConfigurationError", "ScanRegimes", "ScanStatistics", "SimulationError",
-    "Smoothed", "SmoothedLogDensity", "Snapshot", "SymplecticEuler", "Uniform",
+    "FiniteDifferences", "FitResult", "Free", "FreeLiteral", "Given", "GradientCheck",
+    "GradientEstimate", "Integrator", "Job", "LeastSquaresB", "MagnitudeDistribution",
+    "MaximumLikelihoodB", "OnUnstableDt", "PackageNotFoundError", "Params", "PathwiseForward",
+    "PathwiseGrowth", "PathwiseReverse", "Periodic", "Plan", "Potential", "RK4", "RandomOffsets",
+    "Run", "SavedRun", "ScanBatching", "ScanConfigurationError", "ScanRegimes", "ScanStatistics",
+    "SimulationError", "Smoothed", "SmoothedLogDensity", "Snapshot", "SymplecticEuler", "Uniform",
     "UnstableStepWarning", "VelocityVerlet", "bootstrap_groups", "bootstrap_groups_from_time",
     "compare_to_reference", "default_estimator", "detect_events", "differentiable_statistic",
     "estimate_value", "fit", "fit_b_least_squares", "fit_b_maximum_likelihood", "fit_crossover",

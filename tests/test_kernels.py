@@ -19,7 +19,7 @@ import pytest
 import jaxslip
 from jaxslip import _jax_configuration
 from jaxslip._integration import _blocks_major, _chunk
-from jaxslip._model import Free, Periodic
+from jaxslip._model import Free, FreeLiteral, Periodic
 from jaxslip._model._fastexp import exp as fast_exp
 from jaxslip._integration import Carry, Stepping, advance
 from jaxslip._integration._chunk import _advance_vmapped
@@ -54,6 +54,15 @@ def test_fast_exp_derivative_is_exp(rng):
     np.testing.assert_array_equal(tangent, fast_exp(x))
 
 
+def _end_compression(boundary, n_blocks, s1, s2):
+    """The offsets at which the springs balance the pulling springs alone (k = 0):
+    s1 (L u + c) - s2 u = 0, with L and c the boundary's Laplacian and its constant part."""
+    c = np.zeros(n_blocks)
+    c[0], c[-1] = boundary.end_pull, -boundary.end_pull
+    matrix = s1 * boundary.laplacian_matrix(n_blocks) - s2 * np.eye(n_blocks)
+    return np.linalg.solve(matrix, -s1 * c)
+
+
 def _chunk_inputs(rng, batch, n_blocks, boundary, d=50.0, sample_every=1):
     params = jaxslip.Params.standard()
     params = jaxslip.Params(s1=params.s1, s2=params.s2, k=params.k, d=d, v=params.v,
@@ -63,8 +72,11 @@ def _chunk_inputs(rng, batch, n_blocks, boundary, d=50.0, sample_every=1):
     base = np.arange(1, n_blocks + 1)[None, :] + 3 + m + rng.integers(0, 5, (batch, 1))
     frame = Frame(params=leaves, depths=jnp.asarray(rng.random((batch, 3 * n_blocks + 40))),
                   base=jnp.asarray(base, jnp.int32), frac=jnp.asarray(rng.random(batch)))
-    # A state in the middle of slipping: offsets of a tenth of a site, velocities ~ the driver's.
-    carry = Carry(jnp.asarray(rng.normal(0.0, 0.1, (batch, n_blocks))),
+    # A state in the middle of slipping: offsets of a tenth of a site, velocities ~ the driver's,
+    # about the static compression of the chain's ends by the literal free ends' pull (without
+    # it their end blocks would travel ~1.3 sites, out of the kernel's window, forcing a rerun).
+    carry = Carry(jnp.asarray(rng.normal(0.0, 0.1, (batch, n_blocks)) + _end_compression(
+                      boundary, n_blocks, float(params.s1), float(params.s2))),
                   jnp.asarray(rng.normal(0.0, 0.05, (batch, n_blocks))))
     field = ChainField(boundary, m)
     stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.0002 / 0.015),
@@ -82,7 +94,8 @@ def _assert_outputs_close(a, b, atol):
 
 
 @pytest.mark.parametrize("boundary, d, every", [(Free(), 50.0, 1), (Periodic(), 50.0, 1),
-                                                 (Free(), 8.0, 1), (Free(), 50.0, 3)])
+                                                 (FreeLiteral(), 50.0, 1), (Free(), 8.0, 1),
+                                                 (Free(), 50.0, 3)])
 def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
     # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device).
     field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d, every)
@@ -99,11 +112,12 @@ def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
     assert moved > 0.05, "the chains should have moved (a test of a resting state proves little)"
 
 
-@pytest.mark.parametrize("boundary", [Free(), Periodic()])
+@pytest.mark.parametrize("boundary", [Free(), Periodic(), FreeLiteral()])
 @pytest.mark.parametrize("whole", [True, False])
 def test_single_chain_kernel_equals_vmapped_path(boundary, whole, rng, monkeypatch):
     # One chain on one device: blocks-major, with shifted slices when the loop is compiled whole
-    # and the Laplacian as a matrix product otherwise.
+    # and the Laplacian as a matrix product otherwise (plus the constant end pull of the literal
+    # free ends, which no matrix holds).
     monkeypatch.setattr(_jax_configuration, "whole_loops", lambda: whole)
     field, stepping, carry, frame = _chunk_inputs(rng, 1, 20, boundary)
     assert _blocks_major.kernel_field(field, 1, 1).matrix_laplacian == (not whole)

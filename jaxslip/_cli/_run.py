@@ -45,7 +45,9 @@ def add_run_command(commands) -> None:
         physics.add_argument(f"--{name}", type=float, default=None,
                              help=f"{meaning} (default: the preset's)")
     physics.add_argument("--boundary", choices=list(BOUNDARIES), default="free",
-                         help="free or periodic ends (default free)")
+                         help="free ends at natural length, free-literal (Eq. 5 read "
+                              "literally: x_0 = x_1, the end blocks pulled inward by s1) or "
+                              "periodic ends (default free)")
     physics.add_argument("--init", choices=["uniform", "random"], default=None,
                          help="initial state x_i = i (uniform, default) or x_i = i + (U - 0.5) "
                               "delta (random, Eq. 7)")

@@ -81,7 +81,9 @@ def add_scan_commands(commands) -> None:
         physics.add_argument(f"--{name}", type=_value_list(name), default=None, metavar="LIST",
                              help=f"{meaning} (default: the preset's)")
     physics.add_argument("--boundary", choices=list(BOUNDARIES), default="free",
-                         help="free or periodic ends (default free)")
+                         help="free ends at natural length, free-literal (Eq. 5 read "
+                              "literally: x_0 = x_1, the end blocks pulled inward by s1) or "
+                              "periodic ends (default free)")
     physics.add_argument("--init", choices=["uniform", "random"], default=None,
                          help="initial state: uniform (default) or random (Eq. 7)")
     physics.add_argument("--delta", type=float, default=None,

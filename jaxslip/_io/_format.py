@@ -10,9 +10,9 @@ versions. `step_start` and `duration` count integration steps from the end of bu
 Files are written atomically (a temporary file in the same folder, then `os.replace`), so an
 interrupted save leaves either the old file or none, never a truncated one.
 
-Boundary and initial-condition names (`"free"`, `"periodic"`, `"uniform"`, `"random"`, `"given"`)
-map to objects in `_names.py`, for results files and for the CLI; solver and controller names come
-from `_integration/_registry.py`. Writing is `_save.py`, reading `_load.py`.
+Boundary and initial-condition names (`"free"`, `"free-literal"`, `"periodic"`, `"uniform"`,
+`"random"`, `"given"`) map to objects in `_names.py`, for results files and for the CLI; solver and
+controller names come from `_integration/_registry.py`. Writing is `_save.py`, reading `_load.py`.
 """
 
 from __future__ import annotations

@@ -5,16 +5,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._model import AbstractBoundary, AbstractInitialCondition, Free, Given, Periodic
+from .._model import AbstractBoundary, AbstractInitialCondition, Free, FreeLiteral, Given
+from .._model import Periodic
 from .._model import RandomOffsets, Uniform
 
 
-BOUNDARIES = {"free": Free, "periodic": Periodic}
+BOUNDARIES = {"free": Free, "free-literal": FreeLiteral, "periodic": Periodic}
 INITIAL_KINDS = ("uniform", "random", "given")
 
 
 def boundary_from_name(name: str) -> AbstractBoundary:
-    """`jaxslip.Free()` for "free", `jaxslip.Periodic()` for "periodic"."""
+    """`jaxslip.Free()` for "free", `jaxslip.FreeLiteral()` for "free-literal" (Eq. 5 read
+    literally, x_0 = x_1), `jaxslip.Periodic()` for "periodic"."""
     try:
         return BOUNDARIES[name.lower()]()
     except KeyError:

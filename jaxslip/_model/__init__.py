@@ -8,6 +8,7 @@ Everything here is pure JAX for ONE chain; integration, batching and devices are
 
 from ._boundary import AbstractBoundary as AbstractBoundary
 from ._boundary import Free as Free
+from ._boundary import FreeLiteral as FreeLiteral
 from ._boundary import Periodic as Periodic
 from ._chain import Chain as Chain
 from ._initial import AbstractInitialCondition as AbstractInitialCondition

@@ -14,7 +14,8 @@ class Chain(eqx.Module):
     **Arguments:**
 
     - `n_blocks`: N, the number of blocks (at least 2; the paper uses 50).
-    - `boundary`: `jaxslip.Free()` (default) or `jaxslip.Periodic()`.
+    - `boundary`: `jaxslip.Free()` (default: free ends at natural length),
+      `jaxslip.FreeLiteral()` (Eq. 5 read literally, x_0 = x_1) or `jaxslip.Periodic()`.
     - `initial`: `jaxslip.Uniform()` (default), `jaxslip.RandomOffsets(delta)` or
       `jaxslip.Given(positions)`.
     """
@@ -30,8 +31,8 @@ class Chain(eqx.Module):
             raise ValueError(f"N={self.n_blocks} blocks is too few; a chain needs N >= 2")
         if not isinstance(self.boundary, AbstractBoundary):
             raise ValueError(
-                f"boundary={self.boundary!r} is not a boundary; use jaxslip.Free() or "
-                "jaxslip.Periodic()"
+                f"boundary={self.boundary!r} is not a boundary; use jaxslip.Free(), "
+                "jaxslip.FreeLiteral() or jaxslip.Periodic()"
             )
         if not isinstance(self.initial, AbstractInitialCondition):
             raise ValueError(

@@ -13,8 +13,8 @@ import numpy as np
 
 from .._events import EventOptions
 from .._integration import Integrator
-from .._io import load_run, save_run
-from .._model import PRESETS, Chain, Free, Params, Periodic, RandomOffsets, Uniform
+from .._io import boundary_from_name, load_run, save_run
+from .._model import PRESETS, Chain, Params, RandomOffsets, Uniform
 from .._simulation import simulate
 
 
@@ -28,7 +28,8 @@ class Job:
 
     - `name`: file stem in `data/`; `labels`: one curve name per parameter set.
     - `param_sets`: one dict of parameter overrides (on the standard set) per curve.
-    - `n_blocks`, `boundary` ("free"/"periodic"), `initial` ("uniform"/"random"),
+    - `n_blocks`, `boundary` (a name of `_io/_names.py`: "free", "free-literal", "periodic"),
+      `initial` ("uniform"/"random"),
       `threshold_factor`, `connectivity`, `dt` (None: 0.0002/v): as in the paper's variants.
     - `realizations`, `cycles`, `burn_cycles`, `seed`: run length and randomness.
     - `positions`: keep x_i(t) at every step (then one single-realization run per seed
@@ -66,7 +67,7 @@ class Job:
         return Params(**{n: np.array([s[n] for s in sets], float) for n in STANDARD})
 
     def chain(self) -> Chain:
-        boundary = {"free": Free(), "periodic": Periodic()}[self.boundary]
+        boundary = boundary_from_name(self.boundary)
         initial = {"uniform": Uniform(), "random": RandomOffsets(0.1)}[self.initial]
         return Chain(n_blocks=self.n_blocks, boundary=boundary, initial=initial)
 
@@ -111,11 +112,16 @@ def paper_jobs(quick: bool = False) -> list[Job]:
                ({}, {"k": 320.0, "gamma": 5.0}), dt=0.015),
         curves("sens_conn8", ("standard_conn8", "k320_gamma5_conn8"),
                ({}, {"k": 320.0, "gamma": 5.0}), connectivity=8),
+        # Eq. 5 read literally at the free ends (x_0 = x_1): the end blocks pulled inward by s1
+        curves("sens_literal", ("standard_literal", "k320_gamma5_literal"),
+               ({}, {"k": 320.0, "gamma": 5.0}), boundary="free-literal"),
         # N = 100, 150: as many events as 2000 cycles of N = 50 (events grow ~ N)
         curves("size_n100", ("N100",), ({},), n_blocks=100, cycles=c / 2),
         curves("size_n150", ("N150",), ({},), n_blocks=150, cycles=round(c / 3)),
         curves("periodic_n50", ("periodic_N50",), ({},), boundary="periodic"),
         curves("periodic_n100", ("periodic_N100",), ({},), boundary="periodic", n_blocks=100,
+               cycles=c / 2),
+        curves("literal_n100", ("literal_N100",), ({},), boundary="free-literal", n_blocks=100,
                cycles=c / 2),
         curves("random_initial", ("random_initial",), ({},), initial="random"),
         # the event lattice sampled every 10 or 67 steps ("one time unit in the figure is 67

@@ -10,7 +10,10 @@ frame carries the driver's offset at the chunk start, `v t_0 = shift + frac` wit
 A block then sits at `x_i = (i + shift) + (u_i + frac + v tau)`: an exact integer plus an O(1)
 float. In these coordinates Eq. 5 reads
 
-$$u_i'' = s_1 \Delta u_i - s_2 u_i + F(x_i) - \gamma (w_i + v).$$
+$$u_i'' = s_1 (\Delta u_i + c_i) - s_2 u_i + F(x_i) - \gamma (w_i + v),$$
+
+with the Laplacian and its constant part `c` from the boundary (`_model/_boundary.py`; `c` is zero
+except for `FreeLiteral`, whose end blocks feel a constant inward pull).
 """
 
 from __future__ import annotations
@@ -70,6 +73,9 @@ class ChainField(eqx.Module):
             coupling = matrix @ u
         else:
             coupling = self.boundary.laplacian(u)
+        offset = self.boundary.laplacian_offset(u)  # None but for literal free ends
+        if offset is not None:
+            coupling = coupling + offset
         return p.s1 * coupling - p.s2 * u + force - p.gamma * (w + p.v)
 
     def __call__(self, tau, y: Float[Array, "2 blocks *batch"], frame: Frame):
