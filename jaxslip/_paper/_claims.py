@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._curve import BIG_MU, SMALL_MU
+from ._curve import BIG_MU, SMALL_MU, Value
 from ._magnitude_statistics import (
     b_value,
     default_window,
@@ -35,13 +35,24 @@ from ._verdicts import (
     RISE_TOLERANCE,
     SAME_B,
     SAME_MU0,
+    _join,
     _list,
+    _trend,
     _values,
     both,
     claim,
     near,
     same,
 )
+
+
+LITERAL = {"standard": "standard_literal", "k320_gamma5": "k320_gamma5_literal",
+           "N100": "literal_N100"}  # the curve of each with the free ends read literally
+
+
+def _literal_b(c, label: str) -> Value | None:
+    """b (default window, maximum likelihood) of `label` with literal free ends, if run."""
+    return b_value(c[LITERAL[label]]) if LITERAL.get(label) in c else None
 
 
 @claim("b at the standard set", "small events follow P ~ exp(-b mu) with b about 1")
@@ -51,7 +62,14 @@ def _claim_b_standard(c, context):
     verdict = near(ml, 1.0, B_TOLERANCE)
     measured = (f"b = {ml.format()} (maximum likelihood, mu in [{lo:.2f}, {hi:.2f}]); "
                 f"least squares {ls.format()}")
-    return measured, verdict, "" if verdict == REPRODUCED else context["b_explanation"]
+    literal = _literal_b(c, "standard")
+    ends = "" if literal is None else (
+        f"With the free ends read literally (x_0 = x_1, each end block pulled inward by s1; a "
+        f"convention of the sensitivity study) b = {literal.format()}, "
+        f"{(literal - ml).format()} from the natural-length ends, verdict "
+        f"'{near(literal, 1.0, B_TOLERANCE)}'.")
+    return measured, verdict, _join(
+        "" if verdict == REPRODUCED else context["b_explanation"], ends)
 
 
 @claim("b at k=320, gamma=5 (stronger dissipation)",
@@ -61,15 +79,20 @@ def _claim_b_dissipation(c, context):
     diff = strong - std
     verdict = both(strong.overlaps(0.65 - B_TOLERANCE, 0.65 + B_TOLERANCE), diff.hi < 0)
     measured = f"b = {strong.format()}; difference to the standard set {diff.format()}"
+    literal_std, literal = _literal_b(c, "standard"), _literal_b(c, "k320_gamma5")
+    ends = ""
+    if literal is not None and literal_std is not None:
+        literal_diff = literal - literal_std
+        literal_verdict = both(literal.overlaps(0.65 - B_TOLERANCE, 0.65 + B_TOLERANCE),
+                               literal_diff.hi < 0)
+        ends = (f"With the free ends read literally (x_0 = x_1): b = {literal.format()}, "
+                f"{(literal - strong).format()} from the natural-length ends; difference to "
+                f"the standard set with literal ends {literal_diff.format()} "
+                f"({_trend(literal_diff, 'the standard set')}), verdict '{literal_verdict}'.")
     if verdict == REPRODUCED:
-        return measured, verdict
-    if diff.lo > 0:
-        trend = "higher than at the standard set, the opposite of the paper's trend"
-    elif diff.hi < 0:
-        trend = "lower than at the standard set, as in the paper"
-    else:
-        trend = "not distinguishable from the standard set's"
-    return measured, verdict, f"b is {trend}. {context['trend_explanation']}"
+        return measured, verdict, ends
+    return measured, verdict, _join(
+        f"b is {_trend(diff, 'the standard set')}.", context["trend_explanation"], ends)
 
 
 @claim("crossover mu_0", "mu_0 about -1 (Fig. 5a, 9, 10)")
@@ -83,13 +106,17 @@ def _claim_mu0(c, context):
     measured = (f"mu_0 = {value.format()} (minimum of ln P between the small-event mode and the "
                 f"large-event peak); steepest fall of ln P below it at {fall.format()}; "
                 f"two-segment fit of `jaxslip.summarize`: {hinge.format()}")
+    ends = "" if LITERAL["standard"] not in c else (
+        f"With the free ends read literally (x_0 = x_1): mu_0 = "
+        f"{mu_0(c[LITERAL['standard']]).format()}, verdict "
+        f"'{near(mu_0(c[LITERAL['standard']]), -1.0, MU0_TOLERANCE)}'.")
     if verdict == REPRODUCED:
-        return measured, verdict
-    return measured, verdict, (
+        return measured, verdict, ends
+    return measured, verdict, _join(
         "ln P keeps its small-event slope up to about the steepest fall, then drops by 1.5-2 "
         f"into a broad, nearly flat floor below the large-event peak at {curve.shape.peak:.2f}; "
         "the minimum of that floor is poorly located, and the readings of the crossover differ "
-        "by more than the paper's precision.")
+        "by more than the paper's precision.", ends)
 
 
 _INVARIANT = ("k320_gamma5", "dxmin_1.5", "dxmin_2.5", "v_0.005", "v_0.03", "N100", "N150",
@@ -272,7 +299,7 @@ def _claim_cutoff(c, context):
 
 
 def _claim_invariance(topic, paper, labels, reference="standard", extend=False,
-                      compare_final=False):
+                      compare_final=False, literal=False):
     @claim(topic, paper)
     def invariance(c, context):
         present = [x for x in labels if x in c]
@@ -304,11 +331,30 @@ def _claim_invariance(topic, paper, labels, reference="standard", extend=False,
                              f"{float(np.max(np.abs(a - r))):.2g}")
         verdict = (REPRODUCED if all(checks.values()) else
                    PARTLY if any(checks.values()) else NOT)
-        return measured, verdict, (
+        return measured, verdict, _join(
             "" if verdict == REPRODUCED else
-            "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks.items()))
+            "; ".join(f"{name}: {'yes' if ok else 'no'}" for name, ok in checks.items()),
+            _literal_comparison(c, reference, present) if literal else "")
 
     return invariance
+
+
+def _literal_comparison(c, reference: str, labels) -> str:
+    """The comparison of `labels` with `reference` redone with its free ends read literally."""
+    name = LITERAL.get(reference)
+    if name not in c:
+        return ""
+    b, m = b_value(c[name]), mu_0(c[name])
+    parts = []
+    for x in labels:
+        diff_b, diff_m = b_value(c[x]) - b, mu_0(c[x]) - m
+        parts.append(
+            f"{x} - {name}: b {diff_b.format()} (unchanged within +/-{SAME_B}: "
+            f"{'yes' if same(b_value(c[x]), b, SAME_B) else 'no'}), mu_0 {diff_m.format()} "
+            f"(within +/-{SAME_MU0}: {'yes' if same(mu_0(c[x]), m, SAME_MU0) else 'no'}), "
+            f"largest |difference of ln P| {histogram_distance(c[x], c[name]):.2f}")
+    return (f"Against free ends read literally (x_0 = x_1, {name}: b = {b.format()}, mu_0 = "
+            f"{m.format()}): " + "; ".join(parts) + ".")
 
 
 @claim("steady state after 100 burn-in cycles",
@@ -340,9 +386,9 @@ CLAIMS: list[Callable] = [
                       "same pattern, b and mu_0; lower v extends P to smaller mu",
                       ("v_0.005", "v_0.03"), extend=True),
     _claim_invariance("free vs periodic ends, N = 50", "almost identical results",
-                      ("periodic_N50",)),
+                      ("periodic_N50",), literal=True),
     _claim_invariance("free vs periodic ends, N = 100", "almost identical results",
-                      ("periodic_N100",), reference="N100"),
+                      ("periodic_N100",), reference="N100", literal=True),
     _claim_invariance("uniform vs random initial configuration",
                       "independent of the initial configuration", ("random_initial",),
                       compare_final=True),

@@ -148,8 +148,12 @@ def _method_text(jobs: dict[str, Job]) -> str:
     base, positions = jobs["fig5a"], jobs["fig2_positions"]
     n100, n150 = jobs["size_n100"], jobs["size_n150"]
     return (
-        f"How the runs were made: N = {base.n_blocks} free blocks at rest at x_i = i unless "
-        "stated; RK4 with the paper's step dt = 0.0002/v (5000 steps per loading cycle 1/v, "
+        f"How the runs were made: N = {base.n_blocks} blocks at rest at x_i = i with free ends "
+        "unless stated, read at natural length (the missing neighbour of an end block one "
+        "spacing away, x_0 = x_1 - 1 and x_{N+1} = x_N + 1, so the ends exert no force at rest; "
+        "Eq. 5 read literally, x_0 = x_1, pulls each end block inward by s1 and is a convention "
+        "of the sensitivity study, `free-literal` in the table of runs); RK4 with the paper's "
+        "step dt = 0.0002/v (5000 steps per loading cycle 1/v, "
         f"DESIGN.md's reading of the paper); dx_min = {base.threshold_factor:g} v dt on the "
         f"lattice of single steps; {base.connectivity}-connected clusters. Each distribution "
         f"curve is {base.realizations} independent realizations of the potential (seed "

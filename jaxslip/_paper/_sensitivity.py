@@ -2,10 +2,12 @@
 
 Conventions: the time step (0.0002/v, DESIGN.md's reading, or 0.015, the reading of "one time unit
 in the figure is 67 time steps"), 4- or 8-connectivity of the event lattice, the sampling interval
-of the event lattice (every step, or every 10 or 67 steps), the fit window, the bin width of the
-least-squares fit, least squares or maximum likelihood. Each convention is
-applied to the standard set and to k=320, gamma=5, so that both the paper's values (b about 1 and
-0.65) and its trend (b smaller at stronger dissipation) can be checked.
+of the event lattice (every step, or every 10 or 67 steps), the reading of the free ends (the
+missing neighbour of an end block one spacing away, `jaxslip.Free()`, or Eq. 5 read literally,
+x_0 = x_1 and x_{N+1} = x_N, `jaxslip.FreeLiteral()`, which pulls each end block inward by s1),
+the fit window, the bin width of the least-squares fit, least squares or maximum likelihood. Each
+convention is applied to the standard set and to k=320, gamma=5, so that both the paper's values
+(b about 1 and 0.65) and its trend (b smaller at stronger dissipation) can be checked.
 """
 
 from __future__ import annotations
@@ -27,13 +29,16 @@ from ._magnitude_statistics import (
     steepest_fall,
 )
 
+DEFAULT_CONVENTION = "dt = 0.0002/v, 4-connectivity (default)"
+LITERAL_ENDS = "free ends read literally (x_0 = x_1)"
 # convention -> (standard-set curve, k=320 gamma=5 curve)
 RUN_CONVENTIONS = {
-    "dt = 0.0002/v, 4-connectivity (default)": ("standard", "k320_gamma5"),
+    DEFAULT_CONVENTION: ("standard", "k320_gamma5"),
     "dt = 0.015": ("standard_dt0.015", "k320_gamma5_dt0.015"),
     "8-connectivity": ("standard_conn8", "k320_gamma5_conn8"),
     "event lattice every 10 steps": ("standard_sample10", "k320_gamma5_sample10"),
     "event lattice every 67 steps": ("standard_sample67", "k320_gamma5_sample67"),
+    LITERAL_ENDS: ("standard_literal", "k320_gamma5_literal"),
 }
 WINDOWS = {
     "mode to -1 (default)": None,
@@ -52,6 +57,7 @@ ESTIMATORS = {
     "LS, bins 0.5": ("least_squares", 0.5),
 }
 LOCAL_CENTERS = tuple(np.arange(-6.0, 0.01, 0.5))
+DEFAULT_WINDOW, DEFAULT_ESTIMATOR = "mode to -1 (default)", "ML"
 PAPER_B = (1.0, 0.65)
 TOLERANCE = 0.15
 
@@ -154,14 +160,75 @@ def b_explanation(result: Sensitivity, curve: Curve) -> str:
         values = [e.b_standard.value for e in result.entries if math.isfinite(e.b_standard.value)]
         near_one = [e for e in result.entries
                     if e.b_standard.overlaps(PAPER_B[0] - TOLERANCE, PAPER_B[0] + TOLERANCE)]
-        text = (f"Over {len(result.entries)} combinations of time step, connectivity, window and "
-                f"estimator b at the standard set ranges from {min(values):.2f} to "
-                f"{max(values):.2f}")
+        text = (f"Over {len(result.entries)} combinations of time step, connectivity, event "
+                f"lattice, reading of the free ends, window and estimator b at the standard set "
+                f"ranges from {min(values):.2f} to {max(values):.2f}")
         if near_one:
             text += (f"; it is near 1 only for the windows "
                      f"{sorted({e.window for e in near_one})}")
         parts.append(text + " (see the sensitivity study).")
     return " ".join(parts)
+
+
+def default_fit(result: Sensitivity, convention: str) -> Entry | None:
+    """The entry of a run convention with the default window and maximum likelihood."""
+    return next((e for e in result.entries if e.convention == convention
+                 and e.window == DEFAULT_WINDOW and e.estimator == DEFAULT_ESTIMATOR), None)
+
+
+def convention_shifts(result: Sensitivity) -> list[tuple[str, Entry, Value, Value]]:
+    """Per run convention with both curves: its default fit and the shift of b from the
+    default convention's at each set, `(convention, entry, shift standard, shift k=320)`."""
+    reference = default_fit(result, DEFAULT_CONVENTION)
+    if reference is None:
+        return []
+    out = []
+    for convention in dict.fromkeys(e.convention for e in result.entries):
+        entry = default_fit(result, convention)
+        if entry is not None:
+            out.append((convention, entry, entry.b_standard - reference.b_standard,
+                        entry.b_dissipative - reference.b_dissipative))
+    return out
+
+
+def literal_ends_text(result: Sensitivity) -> str:
+    """What reading the free ends literally changes in b (default window and estimator), or ""
+    when its runs are missing."""
+    literal, reference = default_fit(result, LITERAL_ENDS), default_fit(result, DEFAULT_CONVENTION)
+    if literal is None or reference is None:
+        return ""
+    shift_std = literal.b_standard - reference.b_standard
+    shift_diss = literal.b_dissipative - reference.b_dissipative
+    trend = ("higher at k=320, gamma=5" if literal.difference.lo > 0 else
+             "lower at k=320, gamma=5, as in the paper" if literal.difference.hi < 0 else
+             "not distinguishable between the two sets")
+    near_paper = literal.b_standard.overlaps(PAPER_B[0] - TOLERANCE, PAPER_B[0] + TOLERANCE)
+    text = (f"With the free ends read literally (Eq. 5 with x_0 = x_1 and x_{{N+1}} = x_N, "
+            f"`jaxslip.FreeLiteral()`: each end block pulled inward by s1) b is "
+            f"{literal.b_standard.format()} at the standard set and "
+            f"{literal.b_dissipative.format()} at k=320, gamma=5 (shifts "
+            f"{shift_std.format()} and {shift_diss.format()} from the natural-length ends); b "
+            f"stays {trend} (difference {literal.difference.format()}) and "
+            f"{'comes within' if near_paper else 'stays outside'} {TOLERANCE} of the paper's 1 "
+            "at the standard set.")
+    entries = [e for e in result.entries if e.convention == LITERAL_ENDS
+               and math.isfinite(e.difference.value)]
+    falling = [e for e in entries if e.trend_as_paper]
+    if falling:
+        b_std = [e.b_standard.value for e in falling]
+        b_diss = [e.b_dissipative.value for e in falling]
+        text += (f" Across windows and estimators b is significantly smaller at k=320, gamma=5 in "
+                 f"{len(falling)} of {len(entries)} combinations of window and estimator "
+                 f"(windows {', '.join(dict.fromkeys(e.window for e in falling))}), with b from "
+                 f"{min(b_std):.2f} to {max(b_std):.2f} at the standard set and from "
+                 f"{min(b_diss):.2f} to {max(b_diss):.2f} at k=320, gamma=5 (the paper: 1 and "
+                 "0.65).")
+    if LITERAL_ENDS in result.mu_0 and DEFAULT_CONVENTION in result.mu_0:
+        moved, default = result.mu_0[LITERAL_ENDS], result.mu_0[DEFAULT_CONVENTION]
+        text += (f" The crossover mu_0 (minimum of ln P) moves from {default[0].format()} to "
+                 f"{moved[0].format()} at the standard set and from {default[1].format()} to "
+                 f"{moved[1].format()} at k=320, gamma=5.")
+    return text
 
 
 def trend_explanation(result: Sensitivity) -> str:
@@ -196,6 +263,23 @@ def render(result: Sensitivity) -> str:
         "range below mu = -2. Smallest event at the standard set (ln of the threshold on the "
         "event lattice): " + "; ".join(f"{k}: {v:.2f}" for k, v in result.smallest.items())
         + ".", ""]
+    shifts = convention_shifts(result)
+    if shifts:
+        lines += ["### The run conventions side by side", "",
+                  (f"b by {DEFAULT_ESTIMATOR} over each curve's default window (mode to -1), and "
+                   f"its shift from the default convention ({DEFAULT_CONVENTION}) at each set: "
+                   "how much each reading of the runs moves b (the tables below vary the window "
+                   "and the estimator too)."), "",
+                  ("| convention | b standard | b k=320, gamma=5 | difference | shift of b, "
+                   "standard | shift of b, k=320 gamma=5 |"),
+                  "| --- | --- | --- | --- | --- | --- |"]
+        for convention, e, shift_std, shift_diss in shifts:
+            shift = ("(reference) | (reference)" if convention == DEFAULT_CONVENTION else
+                     f"{shift_std.format()} | {shift_diss.format()}")
+            lines.append(f"| {convention} | {e.b_standard.format()} | "
+                         f"{e.b_dissipative.format()} | {e.difference.format()} | {shift} |")
+        literal = literal_ends_text(result)
+        lines += ["", *([literal, ""] if literal else [])]
     for convention in dict.fromkeys(e.convention for e in result.entries):
         lines += [f"### {convention}", "",
                   "| window | estimator | b standard | b k=320, gamma=5 | difference |",

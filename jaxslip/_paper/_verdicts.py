@@ -62,3 +62,17 @@ def _values(curves, labels, statistic) -> dict[str, Value]:
 
 def _list(values: Mapping[str, Value], digits: int = 2) -> str:
     return "; ".join(f"{label}: {value.format(digits)}" for label, value in values.items())
+
+
+def _join(*texts: str) -> str:
+    """The non-empty texts, joined by spaces."""
+    return " ".join(t for t in texts if t)
+
+
+def _trend(diff: Value, reference: str) -> str:
+    """A difference of b to `reference` in words, against the paper's trend (b falling)."""
+    if diff.lo > 0:
+        return f"higher than at {reference}, the opposite of the paper's trend"
+    if diff.hi < 0:
+        return f"lower than at {reference}, as in the paper"
+    return f"not distinguishable from {reference}'s"
