@@ -279,8 +279,8 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
 # --------------------------------------------------------------------------------- chunking
 
 
-@pytest.mark.parametrize("boundary", [jaxslip.Free(), jaxslip.Periodic()],
-                         ids=["free", "periodic"])
+@pytest.mark.parametrize("boundary", [jaxslip.Free(), jaxslip.Periodic(), jaxslip.FreeLiteral()],
+                         ids=["free", "periodic", "free-literal"])
 def test_chunking_does_not_change_events(boundary, rng):
     # 97-sample chunks (burn-in 2 chunks, collection 30 chunks and a remainder of 90) against
     # one chunk each: the frame offsets, the carry and the event stitching across chunk

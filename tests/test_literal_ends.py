@@ -327,3 +327,60 @@ def test_unknown_boundary_name_lists_free_literal(capsys):
     assert "free-literal" in capsys.readouterr().err
     with pytest.raises(ValueError, match="free, free-literal, periodic"):
         boundary_from_name("open")
+
+
+# --------------------------------------------------------------------- the reproduction report
+
+
+def _synthetic_curve(rng, b, label, realizations=6, per_realization=2000):
+    """Small events with P ~ exp(-b mu) on [-6.5, -0.5] and big ones near mu = 2.5."""
+    from jaxslip._events import Events
+    from jaxslip._paper._curve import Curve
+
+    mu, group = [], []
+    for g in range(realizations):
+        small = -6.5 - np.log1p(-rng.random(per_realization) * -np.expm1(-b * 6.0)) / b
+        mu.append(np.concatenate([small, rng.normal(2.5, 0.15, per_realization // 20)]))
+        group.append(np.full(mu[-1].size, g))
+    mu, group = np.concatenate(mu), np.concatenate(group)
+    n = mu.size
+    events = Events(moment=np.exp(mu), step_start=np.arange(n), duration=np.full(n, 5),
+                    first_block=np.zeros(n), last_block=np.zeros(n), n_blocks=np.ones(n),
+                    n_points=np.full(n, 4))
+    return Curve(label=label, events=events, group=group, n_groups=realizations,
+                 cycle_steps=5000, cycles=40, params={})
+
+
+def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
+    from jaxslip._paper import _report, _sensitivity
+
+    # Fewer windows, estimators, local slopes and resamples than the report's.
+    from jaxslip._paper import _magnitude_statistics
+
+    monkeypatch.setattr(_magnitude_statistics, "N_BOOTSTRAP", 50)
+    monkeypatch.setattr(_sensitivity, "WINDOWS", {"mode to -1 (default)": None,
+                                                  "[-4, -1]": (-4.0, -1.0)})
+    monkeypatch.setattr(_sensitivity, "ESTIMATORS", {"ML": ("maximum_likelihood", 0.25),
+                                                     "LS, bins 0.25": ("least_squares", 0.25)})
+    monkeypatch.setattr(_sensitivity, "LOCAL_CENTERS", (-4.0, -3.0))
+    b = {"standard": 0.25, "k320_gamma5": 0.40, "standard_literal": 0.55,
+         "k320_gamma5_literal": 0.45}
+    curves = {label: _synthetic_curve(rng, value, label) for label, value in b.items()}
+    result = _sensitivity.sensitivity(curves)
+    literal = _sensitivity.default_fit(result, _sensitivity.LITERAL_ENDS)
+    # ~12,000 small events per curve: standard errors ~0.005, the tolerance is 0.03.
+    assert literal.b_standard.value == pytest.approx(0.55, abs=0.03)
+    assert literal.b_dissipative.value == pytest.approx(0.45, abs=0.03)
+    rows = {c: (shift_std, shift_diss)
+            for c, _, shift_std, shift_diss in _sensitivity.convention_shifts(result)}
+    shift_std, shift_diss = rows[_sensitivity.LITERAL_ENDS]
+    assert shift_std.value == pytest.approx(0.30, abs=0.05)
+    assert shift_diss.value == pytest.approx(0.05, abs=0.05)
+    text = _sensitivity.render(result)
+    assert f"| {_sensitivity.LITERAL_ENDS} | {literal.b_standard.format()} |" in text
+    assert "lower at k=320, gamma=5, as in the paper" in _sensitivity.literal_ends_text(result)
+    claims = {row.topic: row for row in _report.claim_rows(curves)}
+    assert (f"b = {literal.b_standard.format()}" in
+            claims["b at the standard set"].explanation)
+    trend = claims["b at k=320, gamma=5 (stronger dissipation)"].explanation
+    assert f"b = {literal.b_dissipative.format()}" in trend and "as in the paper" in trend

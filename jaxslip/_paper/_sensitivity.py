@@ -269,7 +269,8 @@ def render(result: Sensitivity) -> str:
                   (f"b by {DEFAULT_ESTIMATOR} over each curve's default window (mode to -1), and "
                    f"its shift from the default convention ({DEFAULT_CONVENTION}) at each set: "
                    "how much each reading of the runs moves b (the tables below vary the window "
-                   "and the estimator too)."), "",
+                   "and the estimator too). The intervals of shifts and differences are "
+                   "quadrature sums, conservative: the runs share their potentials."), "",
                   ("| convention | b standard | b k=320, gamma=5 | difference | shift of b, "
                    "standard | shift of b, k=320 gamma=5 |"),
                   "| --- | --- | --- | --- | --- | --- |"]
