@@ -65,8 +65,8 @@ def _claim_b_standard(c, context):
     literal = _literal_b(c, "standard")
     ends = "" if literal is None else (
         f"With the free ends read literally (x_0 = x_1, each end block pulled inward by s1; a "
-        f"convention of the sensitivity study) b = {literal.format()}, "
-        f"{(literal - ml).format()} from the natural-length ends, verdict "
+        f"convention of the sensitivity study) b = {literal.format()}, a shift of "
+        f"{(literal - ml).format()} from the natural-length ends; verdict with these ends "
         f"'{near(literal, 1.0, B_TOLERANCE)}'.")
     return measured, verdict, _join(
         "" if verdict == REPRODUCED else context["b_explanation"], ends)
@@ -85,10 +85,11 @@ def _claim_b_dissipation(c, context):
         literal_diff = literal - literal_std
         literal_verdict = both(literal.overlaps(0.65 - B_TOLERANCE, 0.65 + B_TOLERANCE),
                                literal_diff.hi < 0)
-        ends = (f"With the free ends read literally (x_0 = x_1): b = {literal.format()}, "
-                f"{(literal - strong).format()} from the natural-length ends; difference to "
+        ends = (f"With the free ends read literally (x_0 = x_1): b = {literal.format()}, a shift "
+                f"of {(literal - strong).format()} from the natural-length ends; difference to "
                 f"the standard set with literal ends {literal_diff.format()} "
-                f"({_trend(literal_diff, 'the standard set')}), verdict '{literal_verdict}'.")
+                f"({_trend(literal_diff, 'the standard set')}); verdict with these ends "
+                f"'{literal_verdict}'.")
     if verdict == REPRODUCED:
         return measured, verdict, ends
     return measured, verdict, _join(
@@ -108,7 +109,7 @@ def _claim_mu0(c, context):
                 f"two-segment fit of `jaxslip.summarize`: {hinge.format()}")
     ends = "" if LITERAL["standard"] not in c else (
         f"With the free ends read literally (x_0 = x_1): mu_0 = "
-        f"{mu_0(c[LITERAL['standard']]).format()}, verdict "
+        f"{mu_0(c[LITERAL['standard']]).format()}; verdict with these ends "
         f"'{near(mu_0(c[LITERAL['standard']]), -1.0, MU0_TOLERANCE)}'.")
     if verdict == REPRODUCED:
         return measured, verdict, ends
@@ -345,16 +346,17 @@ def _literal_comparison(c, reference: str, labels) -> str:
     if name not in c:
         return ""
     b, m = b_value(c[name]), mu_0(c[name])
-    parts = []
+    parts, checks = [], []
     for x in labels:
-        diff_b, diff_m = b_value(c[x]) - b, mu_0(c[x]) - m
+        checks += [same(b_value(c[x]), b, SAME_B), same(mu_0(c[x]), m, SAME_MU0)]
         parts.append(
-            f"{x} - {name}: b {diff_b.format()} (unchanged within +/-{SAME_B}: "
-            f"{'yes' if same(b_value(c[x]), b, SAME_B) else 'no'}), mu_0 {diff_m.format()} "
-            f"(within +/-{SAME_MU0}: {'yes' if same(mu_0(c[x]), m, SAME_MU0) else 'no'}), "
-            f"largest |difference of ln P| {histogram_distance(c[x], c[name]):.2f}")
+            f"{x} - {name}: b {(b_value(c[x]) - b).format()} (unchanged within +/-{SAME_B}: "
+            f"{'yes' if checks[-2] else 'no'}), mu_0 {(mu_0(c[x]) - m).format()} (within "
+            f"+/-{SAME_MU0}: {'yes' if checks[-1] else 'no'}), largest |difference of ln P| "
+            f"{histogram_distance(c[x], c[name]):.2f}")
+    verdict = REPRODUCED if all(checks) else PARTLY if any(checks) else NOT
     return (f"Against free ends read literally (x_0 = x_1, {name}: b = {b.format()}, mu_0 = "
-            f"{m.format()}): " + "; ".join(parts) + ".")
+            f"{m.format()}): " + "; ".join(parts) + f"; verdict with these ends '{verdict}'.")
 
 
 @claim("steady state after 100 burn-in cycles",
