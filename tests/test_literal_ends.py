@@ -332,7 +332,7 @@ def test_unknown_boundary_name_lists_free_literal(capsys):
 # --------------------------------------------------------------------- the reproduction report
 
 
-def _synthetic_curve(rng, b, label, realizations=6, per_realization=2000):
+def _synthetic_curve(rng, b, label, realizations=6, per_realization=6000):
     """Small events with P ~ exp(-b mu) on [-6.5, -0.5] and big ones near mu = 2.5."""
     from jaxslip._events import Events
     from jaxslip._paper._curve import Curve
@@ -368,9 +368,10 @@ def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
     curves = {label: _synthetic_curve(rng, value, label) for label, value in b.items()}
     result = _sensitivity.sensitivity(curves)
     literal = _sensitivity.default_fit(result, _sensitivity.LITERAL_ENDS)
-    # ~12,000 small events per curve: standard errors ~0.005, the tolerance is 0.03.
-    assert literal.b_standard.value == pytest.approx(0.55, abs=0.03)
-    assert literal.b_dissipative.value == pytest.approx(0.45, abs=0.03)
+    # About 16,000 events per curve in the default window: standard errors of b ~0.007 (of a
+    # shift ~0.01); the tolerances are 5 of them.
+    assert literal.b_standard.value == pytest.approx(0.55, abs=0.035)
+    assert literal.b_dissipative.value == pytest.approx(0.45, abs=0.035)
     rows = {c: (shift_std, shift_diss)
             for c, _, shift_std, shift_diss in _sensitivity.convention_shifts(result)}
     shift_std, shift_diss = rows[_sensitivity.LITERAL_ENDS]

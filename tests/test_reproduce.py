@@ -184,12 +184,12 @@ def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys):
     assert f"| {len(saved.events)} |" in text  # the runs table counts the stored events
     assert text.count("\n| ") >= len(report.CLAIMS) + len(paper_jobs(True))
     # the literal reading of the free ends: its runs, its row of the sensitivity study, and what
-    # it changes in the claims on b and on free against periodic ends
+    # it changes in the claims on b and mu_0 and on free against periodic ends
     assert "| sens_literal | standard_literal, k320_gamma5_literal | 50 | free-literal |" in text
     assert "### free ends read literally (x_0 = x_1)" in text
     assert "| free ends read literally (x_0 = x_1) | " in text  # the conventions side by side
     claims = text.split("## Claims")[1].split("## Conventions")[0]
-    assert claims.count("With the free ends read literally") == 2
+    assert claims.count("With the free ends read literally") == 3
     assert claims.count("Against free ends read literally") == 2
     # a second call reuses every stored run
     assert main(["reproduce", "--out", str(out), "--quick", "--quiet", "--no-simulate"]) == 0
