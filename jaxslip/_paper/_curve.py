@@ -45,11 +45,16 @@ class Value:
     hi: float = math.nan
 
     def format(self, digits: int = 2) -> str:
+        """`value [lo, hi]`; an interval that is none is said so in words: "(no spread)" when
+        every resample or realization gave the same value, "(no interval)" when there is none
+        (one realization, or a fit that gave no error)."""
         if not math.isfinite(self.value):
             return "n/a"
         if math.isfinite(self.lo) and math.isfinite(self.hi):
+            if self.lo == self.hi:
+                return f"{self.value:.{digits}f} (no spread)"
             return f"{self.value:.{digits}f} [{self.lo:.{digits}f}, {self.hi:.{digits}f}]"
-        return f"{self.value:.{digits}f}"
+        return f"{self.value:.{digits}f} (no interval)"
 
     def overlaps(self, lo: float, hi: float) -> bool:
         """Whether the interval meets [lo, hi] (the estimate alone when there is no interval)."""

@@ -83,7 +83,10 @@ CONVENTIONS_TEXT = f"""## Conventions and verdict rules
 - **Intervals**: b, mu_0 and b' +/- 1.96 bootstrap standard errors, resampling whole
   realizations (200 resamples); per-realization statistics: mean +/- t(0.975, R - 1) standard
   errors over the R realizations. A difference of two curves gets the quadrature sum of their
-  half-widths (conservative: the curves share their potentials).
+  half-widths (conservative: the curves share their potentials). "(no spread)": every resample
+  or realization gave the same value (a statistic on a grid: bins of 0.25, lags of whole cycles),
+  so the spread is no error bar; "(no interval)": there is none (one realization, or a fit that
+  gave no error).
 - **Verdicts**: reproduced when our interval meets the paper's value +/- {B_TOLERANCE} (b),
   {MU0_TOLERANCE} (mu_0), {RISE_TOLERANCE} (b'), {PERIOD_TOLERANCE} cycles (period); partly within
   twice that, or when one of two parts of a claim holds; "unchanged" means the interval of the
