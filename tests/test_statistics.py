@@ -3,6 +3,7 @@
 Samples come from inverse-CDF sampling written here, independently of the module under test.
 """
 
+import decimal
 import inspect
 import math
 import re
@@ -169,6 +170,32 @@ def test_maximum_likelihood_uniform_limit_is_analytic():
     assert 0 < nudged.b < 1e-2
 
 
+def exact_scaled_mean_and_variance(t: float) -> tuple[float, float]:
+    """h(t) = 1/t - 1/(e^t - 1) and q(t) = 1/t^2 - 1/(4 sinh^2(t/2)) = 1/t^2 - e^t/(e^t - 1)^2,
+    evaluated in 60-digit decimal arithmetic (exp correctly rounded at that precision) from the
+    exact binary value of t: the float64 formulas lose ~1e-16 / t^2 to cancellation (7e-6
+    relative at t = 2e-5), here the error is ~1e-60 / t^2, far below any tolerance."""
+    with decimal.localcontext() as context:
+        context.prec = 60
+        x = decimal.Decimal(t)
+        e = x.exp()
+        mean = 1 / x - 1 / (e - 1)
+        variance = 1 / x**2 - e / (e - 1) ** 2
+        return float(mean), float(variance)
+
+
+def test_exact_reference_agrees_with_the_direct_formulas_where_they_are_accurate():
+    # The reference of the next test, checked where float64 is good (t ~ 1: no cancellation).
+    for t in (1.0, 3.0, -2.0):
+        mean, variance = exact_scaled_mean_and_variance(t)
+        assert mean == pytest.approx(1 / t - 1 / math.expm1(t), rel=1e-14)
+        assert variance == pytest.approx(1 / t**2 - 1 / (4 * math.sinh(t / 2) ** 2), rel=1e-13)
+    # ... and the uniform limit: h -> 1/2 - t/12, q -> 1/12 - t^2/240.
+    mean, variance = exact_scaled_mean_and_variance(1e-6)
+    assert mean == pytest.approx(0.5 - 1e-6 / 12, rel=1e-15)
+    assert variance == pytest.approx(1 / 12 - 1e-12 / 240, rel=1e-15)
+
+
 @pytest.mark.parametrize("shift", [1e-5, -3e-4, 1e-3, 3e-3])
 def test_maximum_likelihood_near_uniform_limit_solves_the_score_equation(shift):
     # t = b L between 1e-4 and 4e-2 straddles the switch to series expansions at |t| = 1e-2.
@@ -178,12 +205,15 @@ def test_maximum_likelihood_near_uniform_limit_solves_the_score_equation(shift):
     fit = st.fit_b_maximum_likelihood(mu, (lo, hi), n_bootstrap=0)
     t = fit.b * length
     assert 1e-5 < abs(t) < 5e-2
-    # Direct float64 formulas: their cancellation error is ~1e-16 / t^2, far below the checks.
-    mean_of_fit = 1 / t - 1 / np.expm1(t)
-    assert mean_of_fit == pytest.approx(np.mean(mu - lo) / length, abs=1e-11)
-    variance = 1 / t**2 - 1 / (4 * np.sinh(t / 2) ** 2)
+    # The score equation h(t) = mean(mu - lo) / L and the Fisher information n L^2 q(t), with h
+    # and q computed exactly enough (decimal arithmetic) not to fail on their own rounding.
+    mean_of_fit, variance = exact_scaled_mean_and_variance(t)
+    # The module's h loses up to ~100 eps ~ 2e-14 to cancellation just above the switch.
+    assert mean_of_fit == pytest.approx(np.mean(mu - lo) / length, abs=1e-13)
+    # The module's direct formula just above the series switch (|t| = 1e-2) loses up to
+    # ~12 eps / t^2 = 3e-11 relative; a wrong series term shows at 3e-10 or more.
     assert fit.stderr_analytic == pytest.approx(
-        1 / (length * np.sqrt(mu.size * variance)), rel=1e-7
+        1 / (length * np.sqrt(mu.size * variance)), rel=1e-10, abs=0
     )
 
 
