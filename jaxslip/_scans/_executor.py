@@ -19,7 +19,7 @@ Each task is a picklable `ScanTask` and returns plain NumPy arrays; workers need
 from __future__ import annotations
 
 import concurrent.futures
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 
 from ._tasks import ScanTask, run_task
 
@@ -46,19 +46,55 @@ def describe(executor) -> str:
     return name if workers is None else f"{name}({workers} workers x 1 CPU device)"
 
 
-def run_tasks(tasks: Iterable[ScanTask], executor) -> Iterator[dict]:
-    """Results of the tasks in the order they finish. Leaving the loop early (an exception,
-    Ctrl-C) cancels the tasks not yet started."""
+class ScanTaskError(RuntimeError):
+    """A task of a scan raised, here or on a worker (the original error is its `__cause__`)."""
+
+
+def _failure(task: ScanTask, error: BaseException, name: Callable[[ScanTask], str]
+             ) -> ScanTaskError:
+    text = " ".join(str(error).split()) or "(no message)"
+    return ScanTaskError(f"{name(task)} failed: {type(error).__name__}: {text}")
+
+
+def run_tasks(tasks: Iterable[ScanTask], executor,
+              name: Callable[[ScanTask], str] = lambda task: f"task {task.index}"
+              ) -> Iterator[dict]:
+    """Results of the tasks in the order they finish.
+
+    A task that raises stops the scan: the tasks not yet started are cancelled, those already
+    running are awaited and their results yielded (so that the caller keeps them), then
+    `ScanTaskError` says which task failed (`name(task)`) and how. Leaving the loop early (an
+    exception of the caller, Ctrl-C) cancels the tasks not yet started and, on `CpuWorkers`, kills
+    the workers still running tasks (their results would be dropped anyway)."""
     tasks = list(tasks)
     pool = as_executor(executor)
     if pool is None:
         for task in tasks:
-            yield run_task(task)
+            try:
+                result = run_task(task)
+            except Exception as error:  # noqa: BLE001 - named and re-raised with its cause
+                raise _failure(task, error, name) from error
+            yield result
         return
-    futures = [pool.submit(run_task, task) for task in tasks]
+    futures = {pool.submit(run_task, task): task for task in tasks}
+    failure = None
+    complete = False
     try:
         for future in concurrent.futures.as_completed(futures):
-            yield future.result()
+            if future.cancelled():
+                continue
+            error = future.exception()
+            if error is None:
+                yield future.result()
+            elif failure is None:  # the first failure is reported; the others are cancelled
+                failure = (futures[future], error)
+                for other in futures:
+                    other.cancel()
+        complete = True
     finally:
         for future in futures:
             future.cancel()
+        if not complete and hasattr(pool, "terminate"):
+            pool.terminate()
+    if failure is not None:
+        raise _failure(*failure, name) from failure[1]

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._atomic import DiskFullError
 from .._events import EventOptions
 from .._integration import Integrator, controller_to_dict, solver_name
 from .._io import boundary_name, initial_to_dict
@@ -37,12 +38,12 @@ from ._dataset import (
     with_regimes,
     write_dataset,
 )
-from ._executor import describe, run_tasks
+from ._executor import ScanTaskError, describe, run_tasks
 from ._options import ScanBatching, ScanRegimes, ScanStatistics
 from ._points import ScanPoints
 from ._progress import ScanProgress
 from ._store import ScanStore, store_path
-from ._tasks import RunLength, make_tasks, plan_layout
+from ._tasks import RunLength, _describe_point, make_tasks, plan_layout
 from ._workers import MEMBERS_PER_WORKER, CpuWorkers
 
 if TYPE_CHECKING:  # xarray is imported where a dataset is made: `import jaxslip` skips it
@@ -219,14 +220,31 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     bar = ScanProgress(scan_points.size, sum(len(layout[i]) for i in results), progress)
     compute = 0.0
     block_steps = 0
+    def name(task) -> str:
+        shown = "; ".join(f"{i} ({_describe_point(scan_points, i)})" for i in task.points[:4])
+        more = f"; and {len(task.points) - 4} more" if len(task.points) > 4 else ""
+        return f"task {task.index} of {len(tasks)} (scan point(s) {shown}{more})"
+
+    def kept() -> str:
+        if store is None:
+            return "nothing is kept (no out= given)"
+        return (f"the {len(results)} finished task(s) of {len(tasks)} are kept in {store.folder}:"
+                " run the same command again to resume")
+
     try:
-        for result in run_tasks([t for t in tasks if t.index not in results], executor):
+        for result in run_tasks([t for t in tasks if t.index not in results], executor, name):
             if store is not None:
-                store.write(result)
+                try:
+                    store.write(result)
+                except DiskFullError as error:
+                    raise DiskFullError(error.errno, f"{error.strerror}; {kept()} once there "
+                                        "is space") from error
             results[int(result["index"])] = result
             compute += float(result["wall_time"])
             block_steps += int(result["block_steps"])
             bar.update(len(result["points"]), int(np.sum(result["n_events"])))
+    except ScanTaskError as error:
+        raise ScanTaskError(f"{error}; {kept()} (the failed task runs again)") from error.__cause__
     finally:
         bar.close()
     wall = time.perf_counter() - start
@@ -245,6 +263,10 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     ds = build_dataset(scan_points, results, settings, config_hash, realizations,
                        bool(keep_events), regimes, run_info)
     if out is not None:
-        write_dataset(ds, out)
+        try:
+            write_dataset(ds, out)
+        except DiskFullError as error:
+            raise DiskFullError(error.errno, f"{error.strerror}; {kept()} once there is space "
+                                "(only the file is left to write)") from error
         store.remove()
     return ds

@@ -9,10 +9,11 @@
 
 Every file is written to a temporary file and moved into place (`_atomic.py`), so a kill at any
 moment (SIGINT, SIGKILL, power loss after the fsync) leaves only complete files and perhaps a
-`.tmp` file, which the next start deletes. Started again with the same settings, a scan loads the
-finished tasks and runs the others with the stored layout, so the final dataset is the one an
-uninterrupted scan writes. Settings that differ from the manifest's are refused with a message
-that names them. Two scans must not share a store at the same time.
+`.tmp` file, which the next start deletes. A full disk stops the scan with `DiskFullError`: the
+task being written leaves no file, the earlier ones are untouched. Started again with the same
+settings, a scan loads the finished tasks and runs the others with the stored layout, so the final
+dataset is the one an uninterrupted scan writes. Settings that differ from the manifest's are
+refused with a message that names them. Two scans must not share a store at the same time.
 """
 
 from __future__ import annotations
@@ -25,7 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import remove_temporaries, write_atomically, write_bytes_atomically
+from .._atomic import (
+    DiskFullError,
+    remove_temporaries,
+    write_atomically,
+    write_bytes_atomically,
+)
 
 FORMAT = "jaxslip.scan-store"
 FORMAT_VERSION = 1
@@ -108,8 +114,12 @@ class ScanStore:
                     "they cannot be matched to a configuration; delete the folder to start over")
             manifest = {"format": FORMAT, "format_version": FORMAT_VERSION,
                         "config_hash": config_hash, "settings": settings, "layout": layout}
-            write_bytes_atomically(self.folder / MANIFEST,
-                                   json.dumps(manifest, indent=1, allow_nan=False).encode())
+            try:
+                write_bytes_atomically(self.folder / MANIFEST,
+                                       json.dumps(manifest, indent=1, allow_nan=False).encode())
+            except DiskFullError as error:
+                raise DiskFullError(error.errno, f"{error.strerror}; nothing has run yet: free "
+                                    "some space and start the scan again") from error
         elif manifest.get("config_hash") != config_hash:
             changed = _differences(manifest.get("settings", {}), settings)
             raise ScanConfigurationError(

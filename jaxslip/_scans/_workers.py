@@ -1,29 +1,53 @@
 """`CpuWorkers`: one worker process per CPU core, each pinned to its core with one JAX device.
 
-**Why.** In one process, XLA:CPU runs the programs of all CPU devices on one shared intra-op
-thread pool. With two devices on two cores the pool's threads and the devices' threads compete
-for the cores, and a scan's integration reaches ~1.6x one core (`benchmarks/scan_scaling.py`:
-~45 M block-steps/s for the integration alone against ~28 M in a process pinned to one core,
-measured 2026-12-12). Two processes each pinned to its own core do not share anything and reach
-~1.95x (53 M). `CpuWorkers` is that layout as a `concurrent.futures.Executor`, so
-`jaxslip.scan(..., executor=CpuWorkers())` runs one task per core at a time.
+**Why.** Two JAX devices in one process keep each other waiting at the end of every chunk, and
+XLA:CPU's threads compete for the cores; processes pinned to their own core share nothing.
+Measured (`benchmarks/scan_scaling.py`, 2026-12-13, loops compiled whole): two devices in one
+process 1.65x one pinned core, two pinned workers 1.85x. `CpuWorkers` is that layout as a
+`concurrent.futures.Executor`, so `jaxslip.scan(..., executor=CpuWorkers())` runs one task per
+core at a time.
 
 Each worker is started with the `spawn` method (a fresh interpreter: JAX does not survive a fork),
 pins itself to one CPU of the parent's affinity set (`os.sched_setaffinity`, Linux) and asks for
 one CPU device before JAX starts. It compiles each task shape once and keeps it for the pool's
 lifetime, so reuse one pool for several scans (`with CpuWorkers() as pool: ...`).
+
+**Failures.** Workers never outlive the process that started them: each watches its parent and
+exits within `_WATCH_SECONDS` once the parent is gone (SIGKILL included), and ignores SIGINT (a
+Ctrl-C in a terminal reaches the whole process group; the parent decides what stops). A worker
+that dies while running a call (killed from outside, such as by the out-of-memory killer, or
+crashed) breaks a plain `ProcessPoolExecutor` for good; here the pool is started afresh, every call
+that was waiting or running on the other workers is sent again, and the call whose worker died is
+retried `retries` times (default once) before its future fails with `WorkerLostError`, which says
+how the worker ended. `terminate()` kills the workers at once (the scan does so when it is
+interrupted); the pool starts new ones when next given work.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
+import dataclasses
+import itertools
 import multiprocessing
+import multiprocessing.connection
 import operator
 import os
-from concurrent.futures import ProcessPoolExecutor
+import signal
+import threading
+import time
+from concurrent.futures.process import BrokenProcessPool
 
 # Chains per task on a worker: the blocks-major kernel's throughput per core grows up to about
 # 64 chains (benchmarks/README.md, "Parameter scans").
 MEMBERS_PER_WORKER = 64
+_WATCH_SECONDS = 0.2  # how often a worker checks that its parent is alive
+
+_slot = -1  # in a worker: its index in the shared arrays below
+_running = None  # in a worker: shared array, the id of the call each worker runs (-1: none)
+
+
+class WorkerLostError(RuntimeError):
+    """The worker process running a call died more often than the pool retries it."""
 
 
 def _cpus() -> list[int]:
@@ -32,9 +56,23 @@ def _cpus() -> list[int]:
     return list(range(os.cpu_count() or 1))
 
 
-def _start_worker(cpus) -> None:
-    """Initializer of a worker process: pin to the next free CPU, then one JAX CPU device."""
-    cpu = cpus.get()
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(_WATCH_SECONDS)
+        if os.getppid() != parent:  # re-parented: the process that started us is gone
+            os._exit(1)
+
+
+def _start_worker(slots, running, pids, parent: int) -> None:
+    """Initializer of a worker process: take a slot (and its CPU), pin to it, watch the parent,
+    ignore SIGINT, then one JAX CPU device."""
+    global _slot, _running
+    _slot, cpu = slots.get()
+    _running = running
+    pids[_slot] = os.getpid()
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="jaxslip-parent-watch").start()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if cpu is not None and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {cpu})
     os.environ["JAXSLIP_CPU_DEVICES"] = "1"
@@ -43,23 +81,220 @@ def _start_worker(cpus) -> None:
     jax.config.update("jax_num_cpu_devices", 1)  # JAX's backend has not started in this worker
 
 
-class CpuWorkers(ProcessPoolExecutor):
+def _run_call(call_id: int, fn, args, kwargs):
+    """What a worker runs: the call, with its id posted where the parent can see it."""
+    _running[_slot] = call_id
+    try:
+        return fn(*args, **kwargs)
+    finally:
+        _running[_slot] = -1
+
+
+def _how_it_ended(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "ended for an unknown reason"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        if -exitcode == signal.SIGKILL:
+            return f"was killed by {name} (from outside: the out-of-memory killer, or kill -9)"
+        return f"was killed by {name}"
+    return f"exited with status {exitcode}"
+
+
+class _CallFuture(concurrent.futures.Future):
+    """The future of a call: cancelled only while the pool can still cancel the call (not yet
+    handed to a worker), as a `ProcessPoolExecutor`'s future."""
+
+    inner: concurrent.futures.Future | None = None
+
+    def cancel(self) -> bool:
+        inner = self.inner
+        if inner is not None and not inner.cancel():
+            return False
+        return super().cancel()
+
+
+@dataclasses.dataclass
+class _Call:
+    id: int
+    fn: object
+    args: tuple
+    kwargs: dict
+    future: concurrent.futures.Future
+    ends: list = dataclasses.field(default_factory=list)  # exit codes of the workers it lost
+
+
+@dataclasses.dataclass
+class _Generation:
+    """One process pool; replaced by a new one when a worker dies."""
+
+    pool: concurrent.futures.ProcessPoolExecutor
+    running: object
+    pids: object
+    terminated: bool = False
+    completed: int = 0  # calls that returned
+    lost: dict | None = None  # call id -> exit code of its dead worker, once the pool broke
+    first_end: int | None = None  # exit code of a dead worker
+
+
+class CpuWorkers(concurrent.futures.Executor):
     """A process pool with one worker per CPU core, each pinned to its core (see the module
     docstring).
 
     **Arguments:** `n_workers`: number of workers (default: the CPUs this process may run on);
-    `pin`: pin each worker to its own CPU (default True; False leaves placement to the OS).
+    `pin`: pin each worker to its own CPU (default True; False leaves placement to the OS);
+    `retries`: how often a call is sent again after its worker died (default 1).
+
+    **Example:**
+
+    ```python
+    import jaxslip
+    with jaxslip.CpuWorkers() as pool:
+        ds = jaxslip.scan({"k": [250, 300]}, cycles=20, burn_cycles=5, executor=pool)
+    ```
     """
 
-    def __init__(self, n_workers: int | None = None, *, pin: bool = True):
+    def __init__(self, n_workers: int | None = None, *, pin: bool = True, retries: int = 1):
         cpus = _cpus()
         n = len(cpus) if n_workers is None else operator.index(n_workers)
         if n < 1:
             raise ValueError(f"n_workers must be at least 1, got {n}")
-        context = multiprocessing.get_context("spawn")
-        queue = context.SimpleQueue()
-        for k in range(n):  # more workers than CPUs: they share, round robin
-            queue.put(cpus[k % len(cpus)] if pin else None)
-        super().__init__(n, mp_context=context, initializer=_start_worker, initargs=(queue,))
+        retries = operator.index(retries)
+        if retries < 0:
+            raise ValueError(f"retries={retries} must be >= 0 (0: a lost worker fails its call)")
         self.n_workers = n
-        self._cpu_queue = queue  # kept alive for workers that start later
+        self.retries = retries
+        self._cpus = [cpus[k % len(cpus)] if pin else None for k in range(n)]  # round robin
+        self._context = multiprocessing.get_context("spawn")
+        self._lock = threading.RLock()
+        self._ids = itertools.count()
+        self._calls: dict[int, _Call] = {}
+        self._generation: _Generation | None = None
+        self._closed = False
+
+    # -- the pool of the moment
+
+    def _pool(self) -> _Generation:
+        if self._generation is None:
+            context, n = self._context, self.n_workers
+            slots = context.SimpleQueue()
+            for k, cpu in enumerate(self._cpus):
+                slots.put((k, cpu))
+            running = context.RawArray("q", [-1] * n)
+            pids = context.RawArray("q", [0] * n)
+            pool = concurrent.futures.ProcessPoolExecutor(
+                n, mp_context=context, initializer=_start_worker,
+                initargs=(slots, running, pids, os.getpid()))
+            self._generation = _Generation(pool, running, pids)
+            self._slots = slots  # kept alive for workers that start later
+        return self._generation
+
+    def submit(self, fn, /, *args, **kwargs) -> concurrent.futures.Future:
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("cannot schedule new futures after shutdown")
+            call = _Call(next(self._ids), fn, args, kwargs, _CallFuture())
+            self._calls[call.id] = call
+            self._send(call)
+        return call.future
+
+    def _send(self, call: _Call) -> None:
+        generation = self._pool()
+        try:
+            inner = generation.pool.submit(_run_call, call.id, call.fn, call.args, call.kwargs)
+        except BrokenProcessPool:  # broke a moment ago; its callbacks wait for our lock
+            if self._generation is generation:
+                self._generation = None
+            generation = self._pool()
+            inner = generation.pool.submit(_run_call, call.id, call.fn, call.args, call.kwargs)
+        call.future.inner = inner
+        inner.add_done_callback(lambda done: self._finished(call, generation, done))
+
+    def _finished(self, call: _Call, generation: _Generation, inner) -> None:
+        outer = call.future
+        with self._lock:
+            if outer.done():  # cancelled by its caller
+                self._calls.pop(call.id, None)
+                return
+            error = None if inner.cancelled() else inner.exception()
+            if isinstance(error, BrokenProcessPool) and not generation.terminated:
+                lost = self._lost(generation)
+                if self._generation is generation:
+                    self._generation = None  # the next send starts a fresh pool (the broken
+                    # one ends its workers and threads by itself)
+                if call.id in lost:
+                    call.ends.append(lost[call.id])
+                elif not lost and generation.completed == 0:
+                    # A pool that broke before any call returned (a worker failed to start):
+                    # charge every call, or they would be sent again forever.
+                    call.ends.append(generation.first_end)
+                if len(call.ends) <= self.retries and not self._closed:
+                    self._send(call)  # lost with its worker, or beside it: send it again
+                    return
+                if call.ends:
+                    error = WorkerLostError(
+                        f"the worker process running this call {_how_it_ended(call.ends[-1])}, "
+                        f"{len(call.ends)} time(s) (retried {self.retries} time(s)); if memory "
+                        "is short, give it less work (smaller tasks, fewer workers)")
+            self._calls.pop(call.id, None)
+            if error is None and not inner.cancelled():
+                generation.completed += 1
+        if inner.cancelled() or generation.terminated:
+            concurrent.futures.Future.cancel(outer)  # not the override: `inner` is done
+        elif error is not None:
+            outer.set_exception(error)
+        else:
+            outer.set_result(inner.result())
+
+    def _lost(self, generation: _Generation) -> dict:
+        """Call id -> exit code, for the calls whose worker died: read once per broken pool,
+        before the pool terminates its other workers (their futures fail first)."""
+        if generation.lost is None:
+            processes = dict(getattr(generation.pool, "_processes", None) or {})
+            # The pool saw a pipe close; the process may need a moment to be reaped.
+            ended = multiprocessing.connection.wait([p.sentinel for p in processes.values()],
+                                                    timeout=2.0)
+            dead = {}
+            for pid, process in processes.items():
+                if process.sentinel in ended:
+                    process.join(timeout=2.0)
+                    dead[pid] = process.exitcode
+            generation.lost = {}
+            generation.first_end = next(iter(dead.values()), None)
+            for slot in range(self.n_workers):
+                call_id = generation.running[slot]
+                if call_id >= 0 and (generation.pids[slot] in dead or not processes):
+                    generation.lost[call_id] = dead.get(generation.pids[slot])
+        return generation.lost
+
+    # -- stopping
+
+    def worker_pids(self) -> list[int]:
+        """Process ids of the workers running now (empty before the first call)."""
+        generation = self._generation
+        if generation is None:
+            return []
+        return [pid for pid in generation.pids if pid > 0]
+
+    def terminate(self) -> None:
+        """Kill every worker now; calls waiting or running are cancelled. The pool starts new
+        workers when it is given work again."""
+        with self._lock:
+            generation, self._generation = self._generation, None
+            if generation is None:
+                return
+            generation.terminated = True
+        processes = getattr(generation.pool, "_processes", None) or {}
+        for process in list(processes.values()):
+            process.kill()
+        generation.pool.shutdown(wait=True, cancel_futures=True)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        with self._lock:
+            self._closed = True
+            generation = self._generation
+        if generation is not None:
+            generation.pool.shutdown(wait=wait, cancel_futures=cancel_futures)

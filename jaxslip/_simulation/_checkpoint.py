@@ -13,7 +13,9 @@ A checkpoint file belongs to one run: it holds a fingerprint of the plan (parame
 potentials, initial offsets, seed) and of the chunk layout (devices, chunk length). A file with
 another fingerprint is refused with a message; a run that ends (successfully or with a failure
 status) deletes its checkpoint. Files are written atomically (`_atomic.py`): a kill while writing
-leaves the previous checkpoint intact. The file is a pickle: load only checkpoints you wrote.
+leaves the previous checkpoint intact, and so does a full disk: the run stops with
+`DiskFullError`, which says which checkpoint is left to resume from. The file is a pickle: load
+only checkpoints you wrote.
 The pickle names jaxslip's classes by module path (`jaxslip._simulation._checkpoint.LoopState`,
 `jaxslip._events._detector.EnsembleEventDetector`, ...), so a checkpoint written by a jaxslip
 whose modules sat elsewhere (before the subpackages) is refused as unreadable: finish that run
@@ -40,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import remove_temporaries, write_atomically
+from .._atomic import DiskFullError, remove_temporaries, write_atomically
 
 FORMAT = "jaxslip.checkpoint"
 FORMAT_VERSION = 2  # 2: one EnsembleEventDetector for all members (was one detector each)
@@ -108,6 +110,7 @@ class Checkpoint:
         self.every = every
         self.fingerprint = _fingerprint(plan, layout)
         self._last_save = time.monotonic()
+        self._saved_chunk = None  # next_chunk of the checkpoint on disk, if known
         self.saves = 0
 
     def load(self) -> LoopState | None:
@@ -131,6 +134,7 @@ class Checkpoint:
                 f"the checkpoint {self.path} belongs to another run (other parameters, options, "
                 "seed, potentials, or another number of devices or chunk length); delete it, or "
                 "pass another checkpoint path, or repeat the original call to finish that run")
+        self._saved_chunk = header.get("next_chunk")
         return state
 
     def due(self) -> bool:
@@ -141,8 +145,17 @@ class Checkpoint:
                   "fingerprint": self.fingerprint, "next_chunk": state.next_chunk}
         payload = pickle.dumps({"header": header, "state": state},
                                protocol=pickle.HIGHEST_PROTOCOL)
-        write_atomically(self.path, lambda file: file.write(payload))
+        try:
+            write_atomically(self.path, lambda file: file.write(payload))
+        except DiskFullError as error:
+            previous = (f"the checkpoint of its first {self._saved_chunk} chunk(s) is intact: "
+                        "free some space and make the same call again to resume from it"
+                        if self._saved_chunk is not None and self.path.exists() else
+                        "no checkpoint was saved before: free some space and start again")
+            raise DiskFullError(error.errno, f"{error.strerror}; the run stopped after "
+                                f"{state.next_chunk} chunk(s); {previous}") from error
         self._last_save = time.monotonic()
+        self._saved_chunk = state.next_chunk
         self.saves += 1
 
     def remove(self) -> None:
