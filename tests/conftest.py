@@ -1,12 +1,17 @@
-"""Test configuration: float64 and strict dtype promotion, once for the whole suite."""
+"""Test configuration: float64 and strict dtype promotion, once for the whole suite; two CPU
+devices whatever the machine's core count (the device split and the padding of batches are
+then tested everywhere, and tests that count devices or chains per device do not depend on the
+machine), unless JAXSLIP_CPU_DEVICES says otherwise."""
 
 import os
 
-import jax
-import numpy as np
-import pytest
+os.environ.setdefault("JAXSLIP_CPU_DEVICES", "2")  # before jaxslip starts JAX's backends
 
-import jaxslip  # noqa: F401  (configures float64 and the CPU devices before JAX starts)
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import jaxslip  # noqa: E402, F401  (configures float64 and the CPU devices before JAX starts)
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "standard")

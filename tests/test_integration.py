@@ -2,6 +2,7 @@
 vmap against a Python loop, no retracing, and chunking."""
 
 import dataclasses
+import os
 
 import diffrax
 import equinox as eqx
@@ -14,6 +15,7 @@ import jaxslip
 import jaxslip._integration._chunk
 from jaxslip._integration import has_tableau_fast_path, tableau_step
 from jaxslip._model import ChainField, Frame
+from jaxslip._simulation._layout import chunk_layout
 
 N_BLOCKS = 6
 HORIZON = 1.0
@@ -170,14 +172,18 @@ def single_run(params, depths, offsets, steps, boundary):
 
 
 def test_realizations_batch_equals_loop(rng):
-    # Three realizations on two CPU devices: the batch is padded to four, which must not leak.
-    assert jax.local_device_count() == 2, "conftest imports jaxslip, which asks for 2 devices"
+    # Three realizations on the suite's two CPU devices (conftest sets JAXSLIP_CPU_DEVICES=2,
+    # whatever the machine's core count): the batch is padded to four, which must not leak.
+    devices = jax.local_device_count()
+    assert devices == int(os.environ["JAXSLIP_CPU_DEVICES"])
     n_blocks, steps = 8, 3000
     depths = rng.random((3, 40))
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
     batch = jaxslip.simulate(chain=chain, potential=jaxslip.Potential(depths), steps=steps,
                              burn_steps=0, seed=5)
     assert batch.plan.batch == 3
+    if devices == 2:
+        assert chunk_layout(batch.plan).n_padded == 4  # one padding member was integrated
     for b in range(3):
         single = single_run(None, depths[b], batch.plan.initial_offsets[b], steps,
                             jaxslip.Free())
@@ -208,24 +214,36 @@ def test_parameter_batch_equals_loop(rng):
     assert not np.allclose(batch.final_positions[0], batch.final_positions[3], atol=1e-6)
 
 
-def test_wide_batch_on_blocks_major_kernel_equals_loop():
+def test_wide_batch_on_blocks_major_kernel_equals_loop(monkeypatch):
     # 32 realizations on two devices: 16 chains per device, so the batch runs on the blocks-major
-    # kernel (_blocks_major.py) while each member alone runs on the vmapped path. Their
-    # arithmetic differs only in fused multiply-adds; over 4000 steps (measured: over 50000 steps
-    # of N = 50 too) the positions agree to ~1e-14 and the events are the same.
-    from jaxslip._integration import _chunk
+    # kernel (_blocks_major.py), while each member alone is made to run on the vmapped path.
+    # Their arithmetic differs only in fused multiply-adds; over 4000 steps (measured: over 50000
+    # steps of N = 50 too) the positions agree to ~1e-14 and the events are the same.
+    from jaxslip._integration import _blocks_major, _chunk
 
+    calls = []
+    real = _blocks_major.advance_blocks_major
+
+    def counted(*args, **kwargs):
+        calls.append(args[2].u.shape[0])  # chains in the chunk
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(_blocks_major, "advance_blocks_major", counted)
     n_blocks, steps = 12, 4000
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
     reruns = len(_chunk.WINDOW_RERUNS)
     batch = jaxslip.simulate(chain=chain, steps=steps, burn_steps=0, realizations=32, seed=11)
+    assert calls and all(width >= 16 for width in calls), "the kernel should have run"
     assert len(_chunk.WINDOW_RERUNS) == reruns, "the kernel should not have fallen back"
+    calls.clear()
+    monkeypatch.setattr(_blocks_major, "applies", lambda *args: False)
     for b in (0, 13, 31):
         single = single_run(None, batch.plan.depths[b], batch.plan.initial_offsets[b], steps,
                             jaxslip.Free())
         assert_same_events(batch.events_of(b), single.events)
         np.testing.assert_allclose(batch.final_positions[b], single.final_positions[0],
                                    rtol=0, atol=1e-11)
+    assert not calls  # the single runs took the vmapped path
 
 
 # ------------------------------------------------------------------------------ no retracing

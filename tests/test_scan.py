@@ -1,22 +1,30 @@
 """Parameter scans: equal to separate runs, netCDF round trip, resume after kills, Dask, CLI."""
 
 import concurrent.futures
+import errno
+import io
 import json
 import os
-import random
+import shutil
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 import xarray as xr
 
 import jaxslip
+from jaxslip._atomic import DiskFullError
 from jaxslip._cli import main
+from jaxslip._scans import _tasks
+from jaxslip._scans._executor import ScanTaskError
 from jaxslip._scans._scan import scan
+from jaxslip._scans._workers import WorkerLostError
 from jaxslip._scans._options import ScanBatching, ScanStatistics
 from jaxslip._scans._store import ScanConfigurationError, store_path
 
@@ -122,21 +130,71 @@ def test_dataset_round_trip_through_netcdf_with_xarray_alone(tmp_path):
 
 KILL_GRID = {"k": [250.0, 300.0, 350.0], "gamma": [3.0, 4.0]}
 KILL_RUN = dict(steps=6000, burn_steps=500, seed=11, realizations=2)
+KILL_ARGV = ["scan", "--N", "8", "--k", "250,300,350", "--gamma", "3,4", "--steps", "6000",
+             "--burn-steps", "500", "--seed", "11", "--realizations", "2", "--n-bootstrap", "20",
+             "--keep-events", "--members-per-task", "2", "--quiet"]  # the same scan from the CLI
+
+# Deterministic stops: imported by a test's script, its worker processes or Dask workers, this
+# module holds the first arrival at each task named in JAXSLIP_TEST_HOLD (writing its process id
+# to held-<task> in JAXSLIP_TEST_HOOK_DIR) until it is killed; later arrivals run the task.
+HOOK = """
+import os, pathlib, time
+import jaxslip._scans._tasks as tasks
+
+# Dask imports a preload and then reloads it: keep the original through both.
+real_run_task = tasks.__dict__.setdefault("_unhooked_run_task", tasks.run_task)
+
+
+def run_task(task):  # also what tasks.run_task names from now on (Dask sends it by name)
+    if str(task.index) in os.environ.get("JAXSLIP_TEST_HOLD", "").split(","):
+        held = pathlib.Path(os.environ["JAXSLIP_TEST_HOOK_DIR"]) / f"held-{task.index}"
+        try:
+            descriptor = os.open(held, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            return real_run_task(task)
+        os.write(descriptor, str(os.getpid()).encode())
+        os.close(descriptor)
+        time.sleep(600)  # until killed
+    return real_run_task(task)
+
+
+tasks.run_task = run_task
+"""
+
+
+def write_hook(folder, hold: str) -> dict:
+    """The hook module in `folder`, and the environment that arms it."""
+    (folder / "jaxslip_test_hook.py").write_text(HOOK)
+    return {**os.environ, "JAXSLIP_TEST_HOLD": hold, "JAXSLIP_TEST_HOOK_DIR": str(folder),
+            "PYTHONPATH": os.pathsep.join([str(folder), os.environ.get("PYTHONPATH", "")])}
+
+
+def wait_for(predicate, what: str, process=None, timeout: float = 240.0):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if process is not None and process.poll() is not None:
+            raise AssertionError(f"the process ended before {what}: {process.communicate()}")
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.02)
+
+
+def held_pid(folder, task: int, process=None) -> int:
+    path = folder / f"held-{task}"
+    wait_for(lambda: path.is_file() and path.read_text(), f"task {task} to be held", process)
+    return int(path.read_text())
+
+
 SCRIPT = """
-import io, os, signal, sys, time
+import io, os, signal, sys
 import jaxslip
 import jaxslip._scans._executor as executor
 import jaxslip._scans._store as store
+import jaxslip_test_hook
 from jaxslip._atomic import temporary_name
 from jaxslip._scans._scan import scan
 from jaxslip._scans._options import ScanBatching, ScanStatistics
 
-real_task, real_write, writes = executor.run_task, store.write_atomically, []
-
-
-def slow_task(task):  # tasks this small finish too fast to be killed at random moments
-    time.sleep(0.25)
-    return real_task(task)
+real_write, writes = store.write_atomically, []
 
 
 def torn_write(path, write):  # the kill in the middle of writing the n-th task file
@@ -150,10 +208,10 @@ def torn_write(path, write):  # the kill in the middle of writing the n-th task 
     return real_write(path, write)
 
 
-executor.run_task, store.write_atomically = slow_task, torn_write
+executor.run_task, store.write_atomically = jaxslip_test_hook.run_task, torn_write
 scan({grid!r}, chain=jaxslip.Chain(n_blocks=8), **{run!r}, keep_events=True,
      statistics=ScanStatistics(n_bootstrap=20), batching=ScanBatching(members_per_task=2),
-     out=sys.argv[1])
+     out=sys.argv[1], executor=None)
 """
 
 
@@ -161,12 +219,25 @@ scan({grid!r}, chain=jaxslip.Chain(n_blocks=8), **{run!r}, keep_events=True,
 def uninterrupted(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference") / "scan.nc"
     return scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
-                batching=ScanBatching(members_per_task=2), out=out)
+                batching=ScanBatching(members_per_task=2), out=out, executor=None)
 
 
-def _start(script, out, tear_at: int = 0):
-    return subprocess.Popen([sys.executable, str(script), str(out), str(tear_at)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+@pytest.fixture(scope="module")
+def on_workers(tmp_path_factory):
+    """The same scan on two pinned worker processes (one device each)."""
+    with jaxslip.CpuWorkers(2) as pool:
+        return scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
+                    batching=ScanBatching(members_per_task=2), executor=pool)
+
+
+def assert_same_scan_on_other_devices(ds, reference):
+    """One device per worker, two here: the same events and counts, moments to rounding."""
+    mine, reference = without_run_info(ds), without_run_info(reference)
+    for name in ("n_events", "n_events_realization", "n_small", "n_large", "event_step_start",
+                 "event_point", "event_realization", "status"):
+        np.testing.assert_array_equal(mine[name].values, reference[name].values, err_msg=name)
+    xr.testing.assert_allclose(mine, reference, rtol=1e-9)
+    assert mine.attrs == reference.attrs
 
 
 def test_resume_after_sigkill_equals_uninterrupted(tmp_path, uninterrupted):
@@ -174,28 +245,28 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path, uninterrupted):
     script.write_text(SCRIPT.format(grid=KILL_GRID, run=KILL_RUN))
     out = tmp_path / "killed.nc"
     store = store_path(out)
+
+    def start(tear_at, hold):
+        return subprocess.Popen([sys.executable, str(script), str(out), str(tear_at)],
+                                env=write_hook(tmp_path, hold), stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True)
+
     # 1. killed in the middle of writing the second task file: a torn temporary file remains
-    process = _start(script, out, tear_at=2)
-    assert process.wait(timeout=180) == -signal.SIGKILL, process.stderr.read()
+    process = start(tear_at=2, hold="")
+    assert process.wait(timeout=240) == -signal.SIGKILL, process.stderr.read()
     assert [p.name for p in store.glob("task-*.npz")] == ["task-00000.npz"]
     assert len(list(store.glob(".task-00001.npz.*.tmp"))) == 1
-    # 2. killed at a random moment once three tasks are stored (in a task, a write, or between)
-    process = _start(script, out)
-    rng = random.Random(int(os.environ.get("JAXSLIP_TEST_SEED", "1234")))
-    deadline = time.monotonic() + 180
-    while len(list(store.glob("task-*.npz"))) < 3 and time.monotonic() < deadline:
-        assert process.poll() is None, process.stderr.read()
-        time.sleep(0.01)
-    time.sleep(rng.uniform(0.0, 0.5))
-    process.send_signal(signal.SIGKILL)
-    assert process.wait(timeout=60) == -signal.SIGKILL, "the scan ended before the kill"
-    finished = len(list(store.glob("task-*.npz")))
-    assert 3 <= finished < 6
+    # 2. killed inside task 3 (held there), after tasks 1 and 2 were stored
+    process = start(tear_at=0, hold="3")
+    os.kill(held_pid(tmp_path, 3, process), signal.SIGKILL)
+    assert process.wait(timeout=60) == -signal.SIGKILL
+    assert sorted(p.name for p in store.glob("task-*.npz")) == [f"task-0000{i}.npz"
+                                                               for i in range(3)]
     assert not list(store.glob(".task-00001.npz.*.tmp"))  # the second start cleared it
     # 3. the same call again finishes the scan: the dataset of an uninterrupted scan
     resumed = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
-                   batching=ScanBatching(members_per_task=2), out=out)
-    assert json.loads(resumed.attrs["run_info"])["tasks_resumed"] == finished
+                   batching=ScanBatching(members_per_task=2), out=out, executor=None)
+    assert json.loads(resumed.attrs["run_info"])["tasks_resumed"] == 3
     assert not store.exists()
     xr.testing.assert_identical(without_run_info(resumed), without_run_info(uninterrupted))
     with xr.open_dataset(out) as opened:
@@ -220,7 +291,7 @@ def test_resume_ignores_a_corrupt_task_file_and_refuses_other_settings(tmp_path,
     monkeypatch.setattr(executor, "run_task", stop_after_two)
     with pytest.raises(KeyboardInterrupt):
         scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
-             batching=ScanBatching(members_per_task=2), out=out)
+             batching=ScanBatching(members_per_task=2), out=out, executor=None)
     monkeypatch.setattr(executor, "run_task", real)
     store = store_path(out)
     assert sorted(p.name for p in store.glob("task-*.npz")) == ["task-00000.npz",
@@ -228,14 +299,114 @@ def test_resume_ignores_a_corrupt_task_file_and_refuses_other_settings(tmp_path,
     # other settings are refused, naming what differs
     with pytest.raises(ScanConfigurationError, match=r"different configuration.*length\.steps"):
         scan(KILL_GRID, chain=CHAIN, **{**KILL_RUN, "steps": 5000}, keep_events=True,
-             statistics=STATS, batching=ScanBatching(members_per_task=2), out=out)
+             statistics=STATS, batching=ScanBatching(members_per_task=2), out=out,
+             executor=None)
     # a damaged task file (cut in half) is dropped with a warning and its task runs again
     damaged = store / "task-00001.npz"
     damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])
     with pytest.warns(UserWarning, match="task-00001.npz"):
         resumed = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
-                       batching=ScanBatching(members_per_task=2), out=out)
+                       batching=ScanBatching(members_per_task=2), out=out, executor=None)
     assert json.loads(resumed.attrs["run_info"])["tasks_resumed"] == 1
+    xr.testing.assert_identical(without_run_info(resumed), without_run_info(uninterrupted))
+
+
+def _fill_the_disk_at(write_atomically, n: int, calls: list):
+    """`write_atomically` whose n-th call finds the disk full half-way through the file."""
+    def write(path, fill):
+        calls.append(path)
+        if len(calls) != n:
+            return write_atomically(path, fill)
+
+        def half_then_full(file):
+            buffer = io.BytesIO()
+            fill(buffer)
+            file.write(buffer.getvalue()[: len(buffer.getvalue()) // 2])
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        return write_atomically(path, half_then_full)
+    return write
+
+
+def test_a_full_disk_stops_the_scan_keeps_the_finished_tasks_and_resumes(
+        tmp_path, uninterrupted, monkeypatch, capsys):
+    import jaxslip._scans._store as store_module
+
+    out = tmp_path / "scan.nc"
+    store = store_path(out)
+    real = store_module.write_atomically
+    monkeypatch.setattr(store_module, "write_atomically", _fill_the_disk_at(real, 3, []))
+    with pytest.raises(DiskFullError) as info:
+        scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
+             batching=ScanBatching(members_per_task=2), out=out, executor=None)
+    message = str(info.value)
+    assert message.startswith(f"no space left on the device of {store} to write task-00002.npz")
+    assert f"the 2 finished task(s) of 6 are kept in {store}: run the same command again" in message
+    assert info.value.errno == errno.ENOSPC and not out.exists()
+    # the task being written left nothing, the earlier ones are intact
+    assert sorted(p.name for p in store.iterdir()) == ["manifest.json", "task-00000.npz",
+                                                       "task-00001.npz"]
+    # the command line says the same in one line (status 2)
+    monkeypatch.setattr(store_module, "write_atomically", _fill_the_disk_at(real, 1, []))
+    assert main([*KILL_ARGV, "--out", str(out)]) == 2
+    assert "no space left on the device" in one_error_line(capsys)
+    # the final file cannot be written: every task is kept, nothing runs again
+    monkeypatch.setattr(store_module, "write_atomically", real)
+
+    def full_netcdf(self, path, **kwargs):
+        Path(path).write_bytes(b"\x89HDF" + bytes(100))
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(xr.Dataset, "to_netcdf", full_netcdf)
+        with pytest.raises(DiskFullError, match="the 6 finished task.s. of 6 are kept.*only the "
+                                                "file is left to write"):
+            scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
+                 batching=ScanBatching(members_per_task=2), out=out, executor=None)
+    assert not out.exists() and not list(tmp_path.glob(".scan.nc.*.tmp"))
+    assert len(list(store.glob("task-*.npz"))) == 6
+    # space is back: the same call writes the uninterrupted scan's file
+    resumed = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
+                   batching=ScanBatching(members_per_task=2), out=out, executor=None)
+    assert json.loads(resumed.attrs["run_info"])["tasks_resumed"] == 6
+    xr.testing.assert_identical(without_run_info(resumed), without_run_info(uninterrupted))
+    assert not store.exists()
+
+
+def _fails_at_task_3(task):
+    if task.index == 3:
+        raise FloatingPointError("something went wrong\non two lines")
+    return _tasks.run_task(task)
+
+
+def test_a_task_that_raises_names_its_points_and_keeps_every_finished_task(
+        tmp_path, uninterrupted, monkeypatch, capsys):
+    import jaxslip._scans._executor as executor
+
+    out = tmp_path / "scan.nc"
+    monkeypatch.setattr(executor, "run_task", _fails_at_task_3)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool, \
+            pytest.raises(ScanTaskError) as info:
+        scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
+             batching=ScanBatching(members_per_task=2), out=out, executor=pool)
+    # Tasks 0-2 finished before; task 4 too if the pool's thread had taken it already (a task
+    # running when another fails is awaited and kept), 5 was cancelled.
+    kept = sorted(p.name for p in store_path(out).glob("task-*.npz"))
+    assert kept in ([f"task-0000{i}.npz" for i in (0, 1, 2)],
+                    [f"task-0000{i}.npz" for i in (0, 1, 2, 4)])
+    assert str(info.value) == (
+        "task 3 of 6 (scan point(s) 3 (k=300, gamma=4)) failed: FloatingPointError: something "
+        f"went wrong on two lines; the {len(kept)} finished task(s) of 6 are kept in "
+        f"{store_path(out)}: run the same command again to resume (the failed task runs again)")
+    assert isinstance(info.value.__cause__, FloatingPointError)
+    # in this process too, and from the command line as one line with status 1
+    assert main([*KILL_ARGV, "--out", str(out)]) == 1
+    line = one_error_line(capsys)
+    assert "task 3 of 6 (scan point(s) 3 (k=300, gamma=4)" in line and "resume" in line
+    monkeypatch.undo()
+    resumed = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
+                   batching=ScanBatching(members_per_task=2), out=out, executor=None)
+    assert json.loads(resumed.attrs["run_info"])["tasks_resumed"] >= len(kept)
     xr.testing.assert_identical(without_run_info(resumed), without_run_info(uninterrupted))
 
 
@@ -243,49 +414,186 @@ def test_resume_ignores_a_corrupt_task_file_and_refuses_other_settings(tmp_path,
 # Executors
 
 
-def test_dask_local_cluster_equals_local(uninterrupted):
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None,
-                                  env={"JAXSLIP_CPU_DEVICES": "1"}) as cluster, \
-            distributed.Client(cluster) as client:
-        ds = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
-                  batching=ScanBatching(members_per_task=2), executor=client)
-        ran_there = client.run(lambda: "jaxslip._scans._tasks" in sys.modules)
-    info = json.loads(ds.attrs["run_info"])
-    assert info["executor"] == "distributed.Client" and any(ran_there.values())
-    # Workers use one device, this process two: the same events, moments to rounding.
-    reference = without_run_info(uninterrupted)
-    mine = without_run_info(ds)
-    for name in ("n_events", "n_events_realization", "n_small", "n_large", "event_step_start",
-                 "event_point", "event_realization", "status"):
-        np.testing.assert_array_equal(mine[name].values, reference[name].values, err_msg=name)
-    xr.testing.assert_allclose(mine, reference, rtol=1e-9)
-    assert mine.attrs == reference.attrs
+def test_dask_cluster_started_by_hand_survives_losing_a_worker(tmp_path, uninterrupted):
+    # As a user would: `dask scheduler` and two `dask worker` processes on loopback, found
+    # through a scheduler file, and `jaxslip scan --scheduler-file`. The first worker to reach
+    # task 1 is held there (the test hook, preloaded) and killed with SIGKILL: Dask gives the
+    # lost task to a worker again, and the scan is the undisturbed one.
+    pytest.importorskip("distributed")
+    dask = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
+    assert dask is not None, "dask[distributed] installs the dask command"
+    env = write_hook(tmp_path, "1")
+    env["JAXSLIP_CPU_DEVICES"] = "1"
+    scheduler_file = tmp_path / "scheduler.json"
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    cluster = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                 "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                                **quiet)]
+    try:
+        wait_for(scheduler_file.is_file, "the scheduler file", cluster[0], timeout=60)
+        for _ in range(2):
+            cluster.append(subprocess.Popen(
+                [dask, "worker", "--scheduler-file", str(scheduler_file), "--host", "127.0.0.1",
+                 "--nthreads", "1", "--no-dashboard", "--preload",
+                 str(tmp_path / "jaxslip_test_hook.py")], **quiet))
+        out = tmp_path / "scan.nc"
+        scan_process = subprocess.Popen(
+            [sys.executable, "-m", "jaxslip", *KILL_ARGV, "--scheduler-file",
+             str(scheduler_file), "--out", str(out)], stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True)
+        cluster.append(scan_process)
+        os.kill(held_pid(tmp_path, 1, scan_process), signal.SIGKILL)
+        printed, err = scan_process.communicate(timeout=300)
+        assert scan_process.returncode == 0, err
+        assert f"wrote {out}" in printed
+    finally:
+        for process in reversed(cluster):
+            process.kill()
+            process.wait(timeout=30)
+    with xr.open_dataset(out) as opened:
+        ds = opened.load()
+    assert json.loads(ds.attrs["run_info"])["executor"] == "distributed.Client"
+    assert_same_scan_on_other_devices(ds, uninterrupted)
 
 
-def test_cpu_workers_equal_local_and_default_to_one_task_per_worker(uninterrupted):
-    # One pinned worker process per core, one device each (jaxslip.CpuWorkers).
+def _kill_own_worker(task):
+    """Run the task, unless this is task 1's first (or, with KILL_TWICE, second) arrival: then
+    the worker process is killed with SIGKILL, as the out-of-memory killer would."""
+    if task.index == 1:
+        marks = Path(os.environ["JAXSLIP_TEST_HOOK_DIR"])
+        arrivals = len(list(marks.glob("arrival-*")))
+        (marks / f"arrival-{arrivals}").touch()
+        if arrivals < int(os.environ["JAXSLIP_TEST_KILLS"]):
+            os.kill(os.getpid(), signal.SIGKILL)
+    return _tasks.run_task(task)
+
+
+def test_cpu_workers_retry_a_task_whose_worker_was_killed_once_then_say_so(
+        tmp_path, on_workers, uninterrupted, monkeypatch):
+    import jaxslip._scans._executor as executor
+
+    monkeypatch.setattr(executor, "run_task", _kill_own_worker)
+    monkeypatch.setenv("JAXSLIP_TEST_HOOK_DIR", str(tmp_path))
+    monkeypatch.setenv("JAXSLIP_TEST_KILLS", "1")
     with jaxslip.CpuWorkers(2) as pool:
         ds = scan(KILL_GRID, chain=CHAIN, **KILL_RUN, keep_events=True, statistics=STATS,
                   batching=ScanBatching(members_per_task=2), executor=pool)
+        assert len(list(tmp_path.glob("arrival-*"))) == 2  # killed, then run again
+        xr.testing.assert_identical(without_run_info(ds), without_run_info(on_workers))
+        # killed on each of its two tries: a clear error, and the pool still works after it
+        monkeypatch.setenv("JAXSLIP_TEST_KILLS", "2")
+        for mark in tmp_path.glob("arrival-*"):
+            mark.unlink()
+        pool.terminate()  # new workers, which see the new environment
+        out = tmp_path / "scan.nc"
+        with pytest.raises(ScanTaskError) as info:
+            scan({"k": [250.0, 300.0]}, chain=CHAIN, **KILL_RUN, statistics=STATS,
+                 batching=ScanBatching(members_per_task=2), executor=pool, out=out)
+        assert str(info.value).startswith(
+            "task 1 of 2 (scan point(s) 1 (k=300)) failed: WorkerLostError: the worker "
+            "process running this call was killed by SIGKILL (from outside: the out-of-memory "
+            "killer, or kill -9), 2 time(s) (retried 1 time(s))")
+        assert "are kept in" in str(info.value)
+        assert pool.submit(os.getpid).result() in pool.worker_pids()
+
+
+def _slow_square(x, seconds):
+    time.sleep(seconds)
+    return x * x
+
+
+def _kill_self():
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_cpu_workers_resend_the_calls_beside_a_lost_worker_and_terminate_at_once(tmp_path):
+    with jaxslip.CpuWorkers(2, retries=0) as pool:
+        assert pool.submit(_slow_square, 3, 0).result() == 9
+        slow = pool.submit(_slow_square, 4, 2.0)
+        lost = pool.submit(_kill_self)
+        with pytest.raises(WorkerLostError, match=r"killed by SIGKILL .*1 time\(s\) \(retried 0"):
+            lost.result(timeout=120)
+        assert slow.result(timeout=120) == 16  # its worker was stopped with the pool: sent again
+        running = [pool.submit(_slow_square, k, 600) for k in range(3)]
+        wait_for(lambda: len(pool.worker_pids()) == 2, "two workers")
+        pids = pool.worker_pids()
+        begin = time.monotonic()
+        pool.terminate()
+        assert time.monotonic() - begin < 30
+        for future in running:  # two were running (they fail), one waited (it is cancelled)
+            with pytest.raises(concurrent.futures.CancelledError):
+                future.result(timeout=5)
+        assert sum(future.cancelled() for future in running) == 1
+        assert not [pid for pid in pids if psutil.pid_exists(pid)
+                    and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE]
+        assert pool.submit(_slow_square, 5, 0).result() == 25  # new workers
+    with pytest.raises(ValueError, match="n_workers must be at least 1"):
+        jaxslip.CpuWorkers(0)
+    with pytest.raises(ValueError, match="retries=-1 must be >= 0"):
+        jaxslip.CpuWorkers(retries=-1)
+
+
+CLI_SCRIPT = """
+import sys
+import jaxslip._scans._executor as executor
+import jaxslip_test_hook
+from jaxslip._cli import main
+
+if __name__ == "__main__":  # worker processes are spawned: they import this file
+    executor.run_task = jaxslip_test_hook.run_task
+    sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_cli_on_workers_killed_or_interrupted_leaves_no_orphans_and_resumes_identically(
+        tmp_path, on_workers):
+    # The command (the parent of the workers) is stopped while both workers are held in tasks:
+    # first killed with SIGKILL in tasks 2 and 3 (0 and 1 stored), then, started again, stopped
+    # with SIGINT in tasks 4 and 5 (2 and 3 stored too). Then the same command finishes it.
+    out = tmp_path / "scan.nc"
+    argv = [*KILL_ARGV, "--workers", "2", "--out", str(out)]
+    script = tmp_path / "cli.py"
+    script.write_text(CLI_SCRIPT)
+    for stop, held in ((signal.SIGKILL, (2, 3)), (signal.SIGINT, (4, 5))):
+        process = subprocess.Popen([sys.executable, str(script), *argv],
+                                   env=write_hook(tmp_path, ",".join(map(str, held))),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        workers = {held_pid(tmp_path, task, process) for task in held}
+        children = psutil.Process(process.pid).children(recursive=True)
+        assert workers <= {child.pid for child in children}
+        process.send_signal(stop)
+        _, err = process.communicate(timeout=60)
+        if stop == signal.SIGINT:
+            assert process.returncode == 130, err
+            assert err.strip().splitlines() == [
+                f"jaxslip: interrupted; the finished points are kept in {store_path(out)}: run "
+                "the same command again to resume"]
+        else:
+            assert process.returncode == -signal.SIGKILL
+        _, alive = psutil.wait_procs(children, timeout=15)  # workers, multiprocessing's helper
+        assert not alive, f"orphaned processes after {stop.name}: {alive}"
+        assert sorted(p.name for p in store_path(out).glob("task-*.npz")) == [
+            f"task-0000{i}.npz" for i in range(held[0])]
+    assert main(argv) == 0  # the same command
+    with xr.open_dataset(out) as ds:
+        xr.testing.assert_identical(without_run_info(ds.load()), without_run_info(on_workers))
+
+
+def test_cpu_workers_equal_local_and_default_to_one_task_per_worker(on_workers, uninterrupted):
+    # One pinned worker process per core, one device each (jaxslip.CpuWorkers).
+    with jaxslip.CpuWorkers(2) as pool:
         pids = {pool.submit(os.getpid).result() for _ in range(4)}
         pinned = pool.submit(os.sched_getaffinity, 0).result()
         devices = pool.submit(_device_count).result()
         default = scan(GRID, chain=CHAIN, **RUN, executor=pool)
     assert os.getpid() not in pids and len(pinned) == 1 and devices == 1
-    info = json.loads(ds.attrs["run_info"])
+    info = json.loads(on_workers.attrs["run_info"])
     assert info["executor"] == "jaxslip.CpuWorkers(2 workers x 1 CPU device)"
-    reference, mine = without_run_info(uninterrupted), without_run_info(ds)
-    for name in ("n_events", "n_events_realization", "event_step_start", "event_point"):
-        np.testing.assert_array_equal(mine[name].values, reference[name].values, err_msg=name)
-    xr.testing.assert_allclose(mine, reference, rtol=1e-9)
+    assert_same_scan_on_other_devices(on_workers, uninterrupted)
     # Without members_per_task, a task holds 64 chains (one worker's device), not 64 per device
     # of this process.
     layout = json.loads(default.attrs["run_info"])["task_layout"]
-    assert [len(task) for task in layout] == [4]  # 4 points x 1 realization < 64
-    with pytest.raises(ValueError, match="n_workers must be at least 1"):
-        jaxslip.CpuWorkers(0)
+    assert [len(task) for task in layout] == [4]  # 4 points x 2 realizations < 64
 
 
 def _device_count():
@@ -401,47 +709,3 @@ def test_cli_plot_scan_and_resume_errors(tmp_path, capsys):
     assert main(["scan", *TINY, "--k", "250,300", "--out", str(partial)]) == 2
     line = one_error_line(capsys)
     assert "different configuration" in line and "seed (99 there, 0 now)" in line
-
-
-CLI_SCRIPT = """
-import sys, time
-import jaxslip._scans._executor as executor
-from jaxslip._cli import main
-
-real_task = executor.run_task
-
-
-def slow_task(task):  # tasks this small finish too fast to be interrupted at random moments
-    time.sleep(0.25)
-    return real_task(task)
-
-
-executor.run_task = slow_task
-sys.exit(main(sys.argv[1:]))
-"""
-
-
-def test_cli_sigint_keeps_finished_points_and_the_same_command_resumes(tmp_path, uninterrupted):
-    out = tmp_path / "scan.nc"
-    argv = ["scan", "--N", "8", "--k", "250,300,350", "--gamma", "3,4", "--steps", "6000",
-            "--burn-steps", "500", "--seed", "11", "--realizations", "2", "--n-bootstrap", "20",
-            "--keep-events", "--members-per-task", "2", "--quiet", "--out", str(out)]
-    script = tmp_path / "cli.py"
-    script.write_text(CLI_SCRIPT)
-    process = subprocess.Popen([sys.executable, str(script), *argv], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    store = store_path(out)
-    deadline = time.monotonic() + 180
-    while len(list(store.glob("task-*.npz"))) < 2 and time.monotonic() < deadline:
-        assert process.poll() is None, process.communicate()
-        time.sleep(0.01)
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
-    assert process.returncode == 130, err
-    assert err.strip().splitlines()[-1] == (
-        f"jaxslip: interrupted; the finished points are kept in {store}: run the same command "
-        "again to resume")
-    assert 2 <= len(list(store.glob("task-*.npz"))) < 6 and not out.exists()
-    assert main(argv) == 0
-    with xr.open_dataset(out) as ds:
-        xr.testing.assert_identical(without_run_info(ds.load()), without_run_info(uninterrupted))

@@ -22,7 +22,15 @@ from .._integration import SOLVERS
 from .._io import BOUNDARIES, boundary_from_name
 from .._model import PRESETS
 from .._plotting import save_figure
-from .._scans import CpuWorkers, ScanBatching, ScanStatistics, plot_scan, scan, store_path
+from .._scans import (
+    CpuWorkers,
+    ScanBatching,
+    ScanStatistics,
+    ScanTaskError,
+    plot_scan,
+    scan,
+    store_path,
+)
 from . import _common as base
 
 _SCANNED = {
@@ -260,6 +268,9 @@ def _scan(args) -> int:
         print(f"jaxslip: interrupted; the finished points are kept in {store_path(out)}: run the "
               "same command again to resume", file=sys.stderr)
         return 130
+    except ScanTaskError as error:  # a task failed (here or on a worker): the run failed
+        print(f"jaxslip: error: {' '.join(str(error).split())}", file=sys.stderr)
+        return 1
     finally:
         if client is not None:
             client.close() if hasattr(client, "close") else client.shutdown()

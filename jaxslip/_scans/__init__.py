@@ -10,7 +10,8 @@ from ._options import (
     ScanRegimes as ScanRegimes,
     ScanStatistics as ScanStatistics,
 )
+from ._executor import ScanTaskError as ScanTaskError
 from ._plot import plot_scan as plot_scan
 from ._scan import scan as scan
 from ._store import ScanConfigurationError as ScanConfigurationError, store_path as store_path
-from ._workers import CpuWorkers as CpuWorkers
+from ._workers import CpuWorkers as CpuWorkers, WorkerLostError as WorkerLostError

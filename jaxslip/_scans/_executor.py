@@ -77,19 +77,27 @@ def run_tasks(tasks: Iterable[ScanTask], executor,
             yield result
         return
     futures = {pool.submit(run_task, task): task for task in tasks}
+    pending = set(futures)
     failure = None
     complete = False
     try:
-        for future in concurrent.futures.as_completed(futures):
-            if future.cancelled():
-                continue
-            error = future.exception()
-            if error is None:
-                yield future.result()
-            elif failure is None:  # the first failure is reported; the others are cancelled
-                failure = (futures[future], error)
-                for other in futures:
-                    other.cancel()
+        while pending:
+            # Not `as_completed`: a future cancelled here is never reported to it by executors
+            # that do not take it from a queue afterwards (Dask's), so cancelled ones are dropped.
+            done, pending = concurrent.futures.wait(
+                pending, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in done:
+                if future.cancelled():
+                    continue
+                error = future.exception()
+                if error is None:
+                    yield future.result()
+                elif failure is None:  # the first failure is reported; the others cancelled
+                    failure = (futures[future], error)
+                    for other in pending:
+                        other.cancel()
+            if failure is not None:
+                pending = {future for future in pending if not future.cancelled()}
         complete = True
     finally:
         for future in futures:

@@ -25,6 +25,7 @@ interrupted); the pool starts new ones when next given work.
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
 import dataclasses
 import itertools
@@ -73,6 +74,11 @@ def _start_worker(slots, running, pids, parent: int) -> None:
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
                      name="jaxslip-parent-watch").start()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # tqdm's default lock is a multiprocessing lock, registered with multiprocessing's resource
+    # tracker; a worker killed (by us or from outside) would leave it "leaked" in a warning.
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
     if cpu is not None and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {cpu})
     os.environ["JAXSLIP_CPU_DEVICES"] = "1"
@@ -105,16 +111,21 @@ def _how_it_ended(exitcode: int | None) -> str:
 
 
 class _CallFuture(concurrent.futures.Future):
-    """The future of a call: cancelled only while the pool can still cancel the call (not yet
-    handed to a worker), as a `ProcessPoolExecutor`'s future."""
+    """The future of a call. As with a `ProcessPoolExecutor`, it can be cancelled while it waits
+    for a worker; a cancelled call tells its waiters (`as_completed`, `wait`) at once."""
 
-    inner: concurrent.futures.Future | None = None
+    lock: threading.RLock | None = None
+    notified: bool = False
 
     def cancel(self) -> bool:
-        inner = self.inner
-        if inner is not None and not inner.cancel():
-            return False
-        return super().cancel()
+        with self.lock:
+            if self.notified:
+                return True
+            if not super().cancel():
+                return False
+            self.notified = True
+            self.set_running_or_notify_cancel()
+            return True
 
 
 @dataclasses.dataclass
@@ -123,7 +134,7 @@ class _Call:
     fn: object
     args: tuple
     kwargs: dict
-    future: concurrent.futures.Future
+    future: _CallFuture
     ends: list = dataclasses.field(default_factory=list)  # exit codes of the workers it lost
 
 
@@ -171,7 +182,8 @@ class CpuWorkers(concurrent.futures.Executor):
         self._context = multiprocessing.get_context("spawn")
         self._lock = threading.RLock()
         self._ids = itertools.count()
-        self._calls: dict[int, _Call] = {}
+        self._waiting: collections.deque[_Call] = collections.deque()  # not yet handed over
+        self._handed: dict[int, _Call] = {}  # handed to the pool of the moment
         self._generation: _Generation | None = None
         self._closed = False
 
@@ -196,35 +208,46 @@ class CpuWorkers(concurrent.futures.Executor):
         with self._lock:
             if self._closed:
                 raise RuntimeError("cannot schedule new futures after shutdown")
-            call = _Call(next(self._ids), fn, args, kwargs, _CallFuture())
-            self._calls[call.id] = call
-            self._send(call)
-        return call.future
+            future = _CallFuture()
+            future.lock = self._lock
+            call = _Call(next(self._ids), fn, args, kwargs, future)
+            self._waiting.append(call)
+            self._hand_over()
+        return future
 
-    def _send(self, call: _Call) -> None:
-        generation = self._pool()
-        try:
-            inner = generation.pool.submit(_run_call, call.id, call.fn, call.args, call.kwargs)
-        except BrokenProcessPool:  # broke a moment ago; its callbacks wait for our lock
-            if self._generation is generation:
-                self._generation = None
+    def _hand_over(self) -> None:
+        """Give waiting calls to the pool, one per worker (the rest wait here, cancellable)."""
+        while self._waiting and len(self._handed) < self.n_workers:
+            call = self._waiting.popleft()
+            if call.future.cancelled():
+                continue
+            if not call.future.running() and not call.future.set_running_or_notify_cancel():
+                continue
             generation = self._pool()
-            inner = generation.pool.submit(_run_call, call.id, call.fn, call.args, call.kwargs)
-        call.future.inner = inner
-        inner.add_done_callback(lambda done: self._finished(call, generation, done))
+            try:
+                inner = generation.pool.submit(_run_call, call.id, call.fn, call.args,
+                                               call.kwargs)
+            except BrokenProcessPool:  # broke a moment ago; its callbacks wait for our lock
+                if self._generation is generation:
+                    self._generation = None
+                generation = self._pool()
+                inner = generation.pool.submit(_run_call, call.id, call.fn, call.args,
+                                               call.kwargs)
+            self._handed[call.id] = call
+            inner.add_done_callback(lambda done, call=call, generation=generation:
+                                    self._finished(call, generation, done))
 
     def _finished(self, call: _Call, generation: _Generation, inner) -> None:
         outer = call.future
         with self._lock:
-            if outer.done():  # cancelled by its caller
-                self._calls.pop(call.id, None)
-                return
+            self._handed.pop(call.id, None)
             error = None if inner.cancelled() else inner.exception()
-            if isinstance(error, BrokenProcessPool) and not generation.terminated:
+            if generation.terminated:
+                error = concurrent.futures.CancelledError("the workers were terminated")
+            elif isinstance(error, BrokenProcessPool):
                 lost = self._lost(generation)
                 if self._generation is generation:
-                    self._generation = None  # the next send starts a fresh pool (the broken
-                    # one ends its workers and threads by itself)
+                    self._generation = None  # the next call starts a fresh pool
                 if call.id in lost:
                     call.ends.append(lost[call.id])
                 elif not lost and generation.completed == 0:
@@ -232,19 +255,18 @@ class CpuWorkers(concurrent.futures.Executor):
                     # charge every call, or they would be sent again forever.
                     call.ends.append(generation.first_end)
                 if len(call.ends) <= self.retries and not self._closed:
-                    self._send(call)  # lost with its worker, or beside it: send it again
+                    self._waiting.appendleft(call)  # lost with its worker, or beside it
+                    self._hand_over()
                     return
                 if call.ends:
                     error = WorkerLostError(
                         f"the worker process running this call {_how_it_ended(call.ends[-1])}, "
                         f"{len(call.ends)} time(s) (retried {self.retries} time(s)); if memory "
                         "is short, give it less work (smaller tasks, fewer workers)")
-            self._calls.pop(call.id, None)
-            if error is None and not inner.cancelled():
+            elif error is None:
                 generation.completed += 1
-        if inner.cancelled() or generation.terminated:
-            concurrent.futures.Future.cancel(outer)  # not the override: `inner` is done
-        elif error is not None:
+            self._hand_over()
+        if error is not None:
             outer.set_exception(error)
         else:
             outer.set_result(inner.result())
@@ -280,13 +302,17 @@ class CpuWorkers(concurrent.futures.Executor):
         return [pid for pid in generation.pids if pid > 0]
 
     def terminate(self) -> None:
-        """Kill every worker now; calls waiting or running are cancelled. The pool starts new
-        workers when it is given work again."""
+        """Kill every worker now: calls running fail with `CancelledError`, calls waiting are
+        cancelled. The pool starts new workers when it is given work again."""
         with self._lock:
             generation, self._generation = self._generation, None
-            if generation is None:
-                return
-            generation.terminated = True
+            waiting, self._waiting = list(self._waiting), collections.deque()
+            if generation is not None:
+                generation.terminated = True
+        for call in waiting:
+            call.future.cancel()
+        if generation is None:
+            return
         processes = getattr(generation.pool, "_processes", None) or {}
         for process in list(processes.values()):
             process.kill()
@@ -295,6 +321,18 @@ class CpuWorkers(concurrent.futures.Executor):
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         with self._lock:
             self._closed = True
+            if cancel_futures:
+                waiting, self._waiting = list(self._waiting), collections.deque()
+                for call in waiting:
+                    call.future.cancel()
+        if wait:
+            while True:  # the calls waiting here are handed over as workers free up
+                with self._lock:
+                    pending = [c.future for c in (*self._waiting, *self._handed.values())]
+                if not pending:
+                    break
+                concurrent.futures.wait(pending)
+        with self._lock:
             generation = self._generation
         if generation is not None:
-            generation.pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+            generation.pool.shutdown(wait=wait)
