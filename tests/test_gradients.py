@@ -1,6 +1,7 @@
 """Gradients of event statistics: the AD plumbing, the differentiable statistics, the estimators
 and the fit, on small systems (N = 8-16, a few thousand steps)."""
 
+import decimal
 import math
 
 import jax
@@ -82,12 +83,41 @@ def test_mle_b_matches_host_fit_and_its_analytic_gradient(rng):
     assert float(np.dot(np.asarray(grad), direction)) == pytest.approx(fd, rel=1e-6)
 
 
-def test_mle_b_near_zero_slope_uses_the_series(rng):
-    mu = rng.uniform(-5.0, -1.0, 2000)  # b ~ 0: the removable singularity of h(t)
-    b, grad = jax.value_and_grad(ss.b_maximum_likelihood)(jnp.asarray(mu), (-5.0, -1.0))
-    host = jaxslip.fit_b_maximum_likelihood(mu, (-5.0, -1.0), n_bootstrap=0).b
-    assert abs(float(b) - host) < 1e-10
-    assert np.all(np.isfinite(np.asarray(grad)))
+def exact_scaled_variance(t: float) -> float:
+    """q(t) = 1/t^2 - e^t/(e^t - 1)^2 in 60-digit decimal arithmetic (float64's closed form loses
+    ~1e-16 / t^2 to cancellation near t = 0)."""
+    with decimal.localcontext() as context:
+        context.prec = 60
+        x = decimal.Decimal(t)
+        e = x.exp()
+        return float(1 / x**2 - e / (e - 1) ** 2)
+
+
+def test_mle_b_near_zero_slope_uses_the_series():
+    # Events spread evenly over the window, shifted a little: t = b L = 4e-3, inside the
+    # series branch of h and q (|t| < _SERIES_BELOW), where the closed forms cancel.
+    lo, hi = -5.0, -1.0
+    length = hi - lo
+    mu = lo + length * (np.linspace(0.0, 1.0, 2001) - 3e-4).clip(0, 1)
+    b, grad = jax.value_and_grad(ss.b_maximum_likelihood)(jnp.asarray(mu), (lo, hi))
+    t = float(b) * length
+    assert 1e-3 < abs(t) < ss._SERIES_BELOW
+    host = jaxslip.fit_b_maximum_likelihood(mu, (lo, hi), n_bootstrap=0).b
+    assert float(b) == pytest.approx(host, rel=1e-9)
+    # Implicit function theorem: db/dmu_e = -1 / (n L^2 q(t)) for every event (all inside).
+    expected = -1 / (mu.size * length**2 * exact_scaled_variance(t))
+    np.testing.assert_allclose(np.asarray(grad), expected, rtol=1e-10)
+    # ... and a finite difference of the host estimator (brentq) along a direction that keeps
+    # the events on the window's edges in place (moved out, they would leave the window).
+    interior = (mu > lo) & (mu < hi)
+    direction = np.random.default_rng(3).standard_normal(mu.size) * interior
+    h = 1e-6
+
+    def host_b(x):
+        return jaxslip.fit_b_maximum_likelihood(x, (lo, hi), n_bootstrap=0).b
+
+    fd = (host_b(mu + h * direction) - host_b(mu - h * direction)) / (2 * h)
+    assert float(np.dot(np.asarray(grad), direction)) == pytest.approx(fd, rel=1e-5)
 
 
 def test_smoothed_histogram_mass_is_exact_and_tends_to_the_histogram(rng):
@@ -292,6 +322,11 @@ def test_default_estimator_agrees_with_the_reference(small_ensembles):
         Smoothed(scale=0.15, n_directions=8).estimate(b, estimator_ensemble, names),
         FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names))
     assert all(abs(c.z) < 3 for c in checks), checks
+    # ... which says something only while the noise is bounded: measured combined errors 0.28
+    # (k) and 0.38 (gamma) in d b / d ln theta, so |z| < 3 rules out errors above ~1; a noisier
+    # estimator (fewer directions, a broken error estimate) fails here instead of passing.
+    assert all(math.hypot(c.stderr, c.reference_stderr) < 0.6 for c in checks), checks
+    assert all(c.stderr > 0 and c.reference_stderr > 0 for c in checks), checks
 
 
 def test_windows_continue_the_recorded_run(small_ensembles):

@@ -48,12 +48,26 @@ def test_matches_numba_reference(reference_loop, boundary, burn_steps, rng):
         burn_steps + steps, 0.0, boundary.periodic)[burn_steps:]
     assert run.positions.shape == reference.shape
     assert np.max(np.abs(run.positions - reference)) < 1e-9
-    assert len(run.events) > 0  # blocks slipped: the potential's force was exercised
+    # The events found while integrating (chunk by chunk, from the slip summary of each
+    # sample) are those of the whole saved trajectory, found afterwards by `detect_events`;
+    # and those of the independent trajectory too.
+    threshold = 2 * 0.015 * PAPER_DT
+    for positions in (run.positions, reference):
+        expected = jaxslip.detect_events(np.diff(positions, axis=0), threshold,
+                                         periodic=boundary.periodic)
+        assert len(expected) > 5  # blocks slipped: the potential's force was exercised
+        for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
+            np.testing.assert_array_equal(getattr(run.events, name), getattr(expected, name),
+                                          err_msg=name)
+        # dx from differences of absolute positions ~10 loses ~1e-15 of each dx ~1e-4
+        np.testing.assert_allclose(run.events.moment, expected.moment, rtol=1e-9)
 
 
 def test_float32_stays_close_to_float64(rng):
-    # Co-moving coordinates keep the floats O(1), so float32 tracks float64 to ~1e-7 here
-    # (measured 4e-8); absolute float32 positions near x = 8 alone would be off by ~5e-7.
+    # Co-moving coordinates keep the floats O(1), so float32 tracks float64 to a few 1e-7 here
+    # (measured 1.2e-7 to 4.3e-7 over four seeds). Absolute float32 positions near x = 8 are
+    # rounded by up to 4.8e-7 at every step, which against a step's creep v dt = 2e-4 adds up
+    # to ~1e-5 over 3000 steps (a random walk; more if systematic): 2e-6 tells the two apart.
     n_blocks, steps = 8, 3000
     depths = rng.random(40)
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
@@ -62,8 +76,8 @@ def test_float32_stays_close_to_float64(rng):
                                     integrator=jaxslip.Integrator(dtype=dtype))
             for dtype in (jnp.float32, jnp.float64)}
     difference = np.max(np.abs(runs[jnp.float32].positions - runs[jnp.float64].positions))
-    assert difference < 1e-4
-    assert difference > 1e-12  # the float32 run really ran in float32
+    assert difference < 2e-6
+    assert difference > 1e-9  # the float32 run really ran in float32
 
 
 # ------------------------------------------------------------------------- refused inputs

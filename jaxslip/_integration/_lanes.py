@@ -24,7 +24,8 @@ from typing import Any
 class _Lane(threading.Thread):
     def __init__(self, index: int, integrate: Callable, carry: Any, chunks: Sequence,
                  stop: threading.Event, depth: int):
-        super().__init__(name=f"jaxslip-lane-{index}")
+        # A daemon: a lane whose `Lanes` was never closed must not keep the process alive.
+        super().__init__(name=f"jaxslip-lane-{index}", daemon=True)
         self.index, self._integrate, self._carry, self._chunks = index, integrate, carry, chunks
         self._stop_event = stop
         self.outputs: queue.Queue = queue.Queue(maxsize=depth)
