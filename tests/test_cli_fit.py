@@ -2,13 +2,15 @@
 fitted values under "params" with their errors and the loss history beside them) and its plot."""
 
 import json
+import math
 
 import pytest
 
 from jaxslip._cli import main
 from jaxslip._fit._targets import write_target_curve
 
-TINY = ["--N", "8", "--realizations", "4", "--cycles", "0.5", "--burn-cycles", "0.5",
+# One cycle (not half of one): enough events that no step of the fit is skipped, so it moves.
+TINY = ["--N", "8", "--realizations", "4", "--cycles", "1", "--burn-cycles", "0.5",
         "--relax-cycles", "0.25", "--directions", "3", "--quiet"]
 
 
@@ -43,4 +45,18 @@ def test_tiny_fit_writes_json_and_plot(tmp_path):
     assert payload["init"] == {"k": 250.0, "gamma": 3.0}
     assert payload["best_step"] in (0, 1) and set(payload["best_params"]) == {"k", "gamma"}
     assert payload["target"]["mu"] == [-5.0, -4.0, -3.0]
+    # The fitted values follow the documented rule: the mean of the last half of the iterates in
+    # ln theta (here the last one of two), started at --init and kept inside the bounds.
+    history = payload["history"]
+    assert not any(h.get("skipped") for h in history), history
+    assert history[0]["theta"] == pytest.approx([250.0, 3.0], rel=1e-12)
+    assert [payload["params"]["k"], payload["params"]["gamma"]] == pytest.approx(
+        history[-1]["theta"], rel=1e-12)
+    assert payload["loss_history"] == pytest.approx([h["loss"] for h in history], rel=1e-12)
+    assert payload["best_params"] == pytest.approx(
+        dict(zip(("k", "gamma"), history[payload["best_step"]]["theta"])), rel=1e-12)
+    for name, (lo, hi) in payload["bounds"].items():
+        assert lo < payload["params"][name] < hi
+    assert history[-1]["theta"] != history[0]["theta"]  # the optimizer moved
+    assert len(payload["fitted_value"]) == 3 and all(map(math.isfinite, payload["fitted_value"]))
     assert (tmp_path / "fit.png").stat().st_size > 10_000

@@ -1,6 +1,5 @@
 """The quickstart notebook runs top to bottom (quick mode) and its numbers come out."""
 
-import os
 from pathlib import Path
 
 import nbformat

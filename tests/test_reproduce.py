@@ -167,7 +167,8 @@ def test_trend_claim_compares_the_two_curves(rng):
 # End to end
 
 
-def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys):
+def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys, monkeypatch):
+    import jaxslip._paper._jobs as jobs_module
     from jaxslip._cli import main
     from jaxslip._paper._figures import FIGURES
     from jaxslip._paper._jobs import paper_jobs
@@ -183,9 +184,21 @@ def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys):
     assert "| fig5a | standard, k320_gamma5 | 50 |" in text
     assert f"| {len(saved.events)} |" in text  # the runs table counts the stored events
     assert text.count("\n| ") >= len(report.CLAIMS) + len(paper_jobs(True))
-    # a second call reuses every stored run
+    capsys.readouterr()
+    # a second call reuses every stored run: it simulates nothing and says so for each job
+    simulated = []
+    monkeypatch.setattr(jobs_module, "run_job",
+                        lambda job, data, progress=False: simulated.append(job.name) or 0.0)
+    assert main(["reproduce", "--out", str(out), "--quick", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    names = [job.name for job in paper_jobs(True)]
+    assert simulated == [] and err.count(": stored (") == len(names), err
+    # --rerun simulates every job again, stored or not
+    assert main(["reproduce", "--out", str(out), "--quick", "--quiet", "--rerun"]) == 0
+    assert simulated == names and ": stored (" not in capsys.readouterr().err
+    # --no-simulate does not even look
     assert main(["reproduce", "--out", str(out), "--quick", "--quiet", "--no-simulate"]) == 0
-    assert "stored" not in capsys.readouterr().err  # --no-simulate does not even look
+    assert "stored" not in capsys.readouterr().err and simulated == names
 
 
 def test_reproduce_refuses_contradictory_flags(tmp_path, capsys):
