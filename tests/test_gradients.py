@@ -264,6 +264,8 @@ def test_smoothed_gradient_is_unbiased_for_the_smoothed_objective():
         mean = estimates.mean(axis=0)
         se = estimates.std(axis=0, ddof=1) / math.sqrt(trials)
         assert np.all(np.abs(mean - truth) < 4 * se), (control, mean, truth, se)
+        # ... a check with teeth: measured se 0.006-0.009, so a bias above ~0.04 would show
+        assert np.all(se < 0.015), se
     # Exact on a linear objective with the control variate, whatever the directions.
     g = np.array([0.3, -1.2, 2.0])
     direction = rng.standard_normal((m, 3))

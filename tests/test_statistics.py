@@ -346,9 +346,17 @@ def test_summary_with_threshold_incomplete_low_end():
     assert summary.mu_max == mu.max()
     assert summary.fraction_positive == pytest.approx(np.mean(mu > 0))
     ml = summary.maximum_likelihood
-    assert abs(ml.b - 1.0) < 3 * ml.stderr and ml.n_groups == 30
-    assert abs(summary.least_squares.b - 1.0) < 3 * summary.least_squares.stderr
-    assert abs(summary.crossover.mu_0 + 1.0) < 3 * summary.crossover.stderr_mu_0
+    # Within the noise, and the noise bounded (measured errors 0.017 for both b, so 3 sigma is
+    # 0.05): an error bar grown large would otherwise pass anything.
+    assert abs(ml.b - 1.0) < 3 * ml.stderr < 0.1 and ml.n_groups == 30
+    ls = summary.least_squares
+    assert 0 < ls.stderr < 0.035
+    # Least squares on ln P of 0.25-wide bins is biased low here (measured b = 0.949): a bound
+    # on the answer itself, not on 3 of its errors, which it only just meets.
+    assert abs(ls.b - 1.0) < 0.08
+    # The crossover's bootstrap error is large here (measured 0.74: the low end is incomplete),
+    # so 3 of it says nothing; the estimate itself is within two bins of the truth.
+    assert abs(summary.crossover.mu_0 + 1.0) < 0.5 and summary.crossover.stderr_mu_0 > 0
     text = str(summary)
     assert "b (natural-log magnitude; seismic log10 b = 1.5 x this)" in text
     assert f"{ml.b:.3f} +/- {ml.stderr:.3f}" in text and "30 groups" in text

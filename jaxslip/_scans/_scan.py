@@ -150,11 +150,13 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     - `out`: a netCDF file to write. Finished tasks are stored as they complete in
       `<out>.partial/`; the same call after a kill resumes from there and gives the same dataset.
       If `out` already holds this scan (same settings), it is read and returned.
-    - `executor`: `None` (run here, sharded over the local devices), a
+    - `executor`: `None` (the default: run here, sharded over the local devices), a
       `concurrent.futures.Executor` such as `jaxslip.CpuWorkers()` (one pinned worker process
-      per CPU core: the fastest on a multi-core CPU, 1.85x one core on two against 1.65x for
-      two devices in one process, `benchmarks/scan_scaling.py`), or a `distributed.Client`;
-      see `docs/scans.md`.
+      per CPU core: the fastest on idle cores for a long scan, 1.85x one core on two against
+      1.65x for two devices in one process, `benchmarks/scan_scaling.py`; not the default, since
+      starting the workers costs seconds and a pinned worker waits for a busy core, see
+      `docs/scans.md`), or a `distributed.Client`. A task that raises stops the scan with
+      `ScanTaskError` naming its points, the finished tasks kept for the resume.
     - `progress`: show a progress bar (points done, events per second, time remaining).
 
     **Returns:** an `xarray.Dataset` (layout: `jaxslip._scans._dataset`; readable without jaxslip).
