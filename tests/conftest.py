@@ -46,3 +46,14 @@ def tree_allclose(a, b, *, rtol=None, atol=None):
         if not np.allclose(x, y, rtol=r, atol=t):
             return False
     return True
+
+
+def unregister_duration_listener(listener) -> None:
+    """`jax.monitoring.unregister_event_duration_listener`, public from jax 0.8 on; before, the
+    same function under a private name (the suite also runs with the lowest jax allowed)."""
+    unregister = getattr(jax.monitoring, "unregister_event_duration_listener", None)
+    if unregister is None:
+        from jax._src import monitoring
+
+        unregister = monitoring._unregister_event_duration_listener_by_callback
+    unregister(listener)

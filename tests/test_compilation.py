@@ -15,6 +15,7 @@ import jax
 import numpy as np
 import pytest
 
+from conftest import unregister_duration_listener
 import jaxslip
 from jaxslip._simulation import member_bucket, site_bucket
 
@@ -34,7 +35,7 @@ class CompileCounter:
         return self
 
     def __exit__(self, *exc):
-        jax.monitoring.unregister_event_duration_listener(self)
+        unregister_duration_listener(self)
 
 
 def _events_equal(a, b):
@@ -134,8 +135,10 @@ def test_a_second_process_loads_its_programs_from_the_cache(tmp_path):
     first = json.loads(_python(CACHE_PROBE, env).stdout.splitlines()[-1])
     second = json.loads(_python(CACHE_PROBE, env).stdout.splitlines()[-1])
     assert first["dir"] == second["dir"] == str(tmp_path / "cache")
-    assert first["misses"] > 0 and first["hits"] == 0
-    assert second["misses"] == 0 and second["hits"] == first["misses"]
+    # Every program the first process looked up, the second finds (jax < 0.8 compiles one of
+    # them twice in the first process, the second time from the cache: a hit there).
+    assert first["misses"] > 0 and first["hits"] <= 1
+    assert second["misses"] == 0 and second["hits"] == first["misses"] + first["hits"]
     assert any((tmp_path / "cache").iterdir())
 
 

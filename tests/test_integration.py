@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import jaxslip
+from conftest import unregister_duration_listener
 import jaxslip._integration._chunk
 from jaxslip._integration import has_tableau_fast_path, tableau_step
 from jaxslip._model import ChainField, Frame
@@ -278,7 +279,7 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
         second = jaxslip.simulate(chain=chain, steps=2000, burn_steps=0, seed=2,
                                   integrator=jaxslip.Integrator(dt=0.01))
     finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
+        unregister_duration_listener(listener)
     assert eqx.debug.get_num_traces(limited) == 1
     assert compiles == []  # nothing at all was compiled again
     assert not np.allclose(first.final_positions, second.final_positions)
@@ -286,7 +287,7 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
     try:
         third = jaxslip.simulate(chain=chain, steps=1234, burn_steps=0, seed=2)
     finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
+        unregister_duration_listener(listener)
     assert eqx.debug.get_num_traces(limited) == 1 and compiles == []
     assert third.n_solver_steps.tolist() == [1234]
     with pytest.raises(RuntimeError, match="can only be traced 1 times"):
