@@ -47,9 +47,12 @@ _API: dict[str, tuple[str, ...]] = {
         "MaximumLikelihoodB", "PathwiseForward", "PathwiseGrowth", "PathwiseReverse", "Smoothed",
         "SmoothedLogDensity", "Snapshot", "compare_to_reference", "default_estimator",
         "differentiable_statistic", "estimate_value", "pathwise_growth", "tail_diagnostics"),
-    # Fits: targets, the optax fit and its plot.
-    "_fit": ("AbstractTarget", "BTarget", "CurveTarget", "FitResult", "fit", "load_target_curve",
-        "plot_fit", "write_target_curve"),
+    # Fits: targets (curves with their magnitude unit and normalization, b values), one ensemble
+    # per setting, the optax fit, its loss profiles and plots.
+    "_fit": ("AbstractNormalization", "AbstractTarget", "AllEvents", "BTarget", "CurveTarget",
+        "FitProfile", "FitResult", "FreeOffset", "ObservedEvents", "TargetFit", "fit", "lab_curve",
+        "load_target_curve", "plot_fit", "plot_fit_profile", "prepare_ensembles", "profile_fit",
+        "write_target_curve"),
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": ("CpuWorkers", "ScanBatching", "ScanConfigurationError", "ScanRegimes",
         "ScanStatistics", "plot_scan", "scan"),

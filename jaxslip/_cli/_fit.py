@@ -1,11 +1,15 @@
-"""`jaxslip fit`: fit parameters to a target b or ln P(mu) curve (a thin shell over `jaxslip.fit`).
+"""`jaxslip fit`: fit parameters to target b values or ln P(mu) curves (a thin shell over
+`jaxslip.fit`).
 
     jaxslip fit --target curve.csv --params k,gamma [--init k=250,gamma=3] --out fit.json
+    jaxslip fit --target low.csv@gamma=3 --target high.csv@gamma=5 --params k \
+        --magnitude-offset free --normalized-over observed --profile
     jaxslip fit --target-b 0.65 --params gamma --out fit.json
 
 Model, numerics and event flags are those of `jaxslip run` (the subcommand is built with the run
 parser as a parent); `--init` here sets the starting parameters, so the run's initial *chain*
-state is chosen with `--initial-state`. Strings map to objects only here.
+state is chosen with `--initial-state`. Strings map to objects only here and in
+`_fit_targets.py` (the target specs, the offset, the normalization).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from ._common import (
     _potential,
     _UsageError,
 )
+from ._fit_targets import NORMALIZATIONS, build_targets
 
 # optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
 OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
@@ -52,18 +57,37 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
                     "--realizations the ensemble size (default 8), --burn-cycles the burn-in at "
                     "the initial parameters (default 20).",
     )
-    target = fit.add_argument_group("target (one of)")
+    target = fit.add_argument_group("targets (curves or b values)")
     which = target.add_mutually_exclusive_group(required=True)
-    which.add_argument("--target", metavar="curve.csv",
-                       help="CSV with columns mu, lnP and optionally sigma (header row)")
-    which.add_argument("--target-b", type=float, metavar="B",
-                       help="a b value (maximum likelihood on --window, natural-log magnitude)")
+    which.add_argument("--target", metavar="curve.csv[@gamma=3]", action="append",
+                       help="CSV with columns mu, lnP and optionally sigma (header row); "
+                            "repeat for several curves, each with its fixed settings after @ "
+                            "(e.g. --target low.csv@gamma=3 --target high.csv@gamma=5); the "
+                            "fitted parameters are shared, the loss is the sum")
+    which.add_argument("--target-b", metavar="B[@gamma=3]", action="append",
+                       help="a b value (maximum likelihood on --window, natural-log magnitude), "
+                            "repeatable with settings after @ as for --target")
     target.add_argument("--window", type=float, nargs=2, metavar=("LO", "HI"),
                         default=(-5.5, -1.0), help="mu window of b (default -5.5 -1)")
     target.add_argument("--target-sigma", type=float, default=None,
                         help="uncertainty of --target-b (sets the loss units and the errors)")
     target.add_argument("--bin-width", type=float, default=0.25,
-                        help="width of the smoothed bins around each target mu (default 0.25)")
+                        help="width of the bins the curves were made with, and of the model's "
+                             "smoothed bins around each target mu (default 0.25)")
+    target.add_argument("--magnitude-offset", default="0", metavar="free|VALUE",
+                        help="c in mu_target = mu_model + c (the curves' magnitude unit): a "
+                             "number (default 0) or free, fitted with the parameters (reported "
+                             "as magnitude_offset, with its error)")
+    target.add_argument("--offset-bounds", type=float, nargs=2, metavar=("LO", "HI"),
+                        default=None, help="bounds of a free offset (default: wherever the "
+                                           "curves overlap the model's events)")
+    target.add_argument("--normalized-over", choices=NORMALIZATIONS, default="all",
+                        help="all: P normalized by all the model's events (the paper's, default);"
+                             " observed: by its events inside the curve's mu range after the "
+                             "offset, as a lab that divides by the events it saw")
+    target.add_argument("--observed-range", type=float, nargs=2, metavar=("LO", "HI"),
+                        default=None, help="the mu range (curve units; HI may be inf) of the "
+                                           "observed events (default: the curve's bins)")
     opt = fit.add_argument_group("fit")
     opt.add_argument("--params", required=True, metavar="k,gamma",
                      help="comma-separated parameters to fit (from s1, s2, k, gamma, d)")
@@ -93,7 +117,12 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
                      help="results file (JSON; default fit.json)")
     out.add_argument("--plot", metavar="fit.png", default=None,
                      help="plot of target vs fit (default: the --out name with .png)")
-    out.add_argument("--no-plot", action="store_true", help="do not write the plot")
+    out.add_argument("--no-plot", action="store_true", help="do not write the plots")
+    out.add_argument("--profile", action="store_true",
+                     help="also measure the loss along each fitted parameter (one batched run "
+                          "per setting) and plot it (the --out name with _profile.png)")
+    out.add_argument("--profile-points", type=int, default=7,
+                     help="grid points per parameter of --profile (odd, default 7)")
     out.add_argument("--quiet", action="store_true", help="no progress bar")
     return fit
 
@@ -125,8 +154,8 @@ def _fit(args) -> int:
     # The fit machinery loads here, when the command runs (the other commands skip it).
     import optax
 
-    from .._fit import BTarget, fit, load_target_curve, plot_fit
-    from .._gradients import DIFFERENTIABLE, Ensemble, FiniteDifferences, PathwiseForward, Smoothed
+    from .._fit import fit, plot_fit, plot_fit_profile, prepare_ensembles, profile_fit
+    from .._gradients import DIFFERENTIABLE, FiniteDifferences, PathwiseForward, Smoothed
     from .._plotting import save_figure
 
     names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
@@ -138,13 +167,12 @@ def _fit(args) -> int:
     if not (args.iterations >= 1 and math.isfinite(args.learning_rate)
             and args.learning_rate > 0):
         raise _UsageError("--iterations must be >= 1 and --learning-rate positive")
+    if args.profile and not (args.profile_points >= 3 and args.profile_points % 2 == 1):
+        raise _UsageError("--profile-points must be an odd number >= 3")
     init = {} if args.init is None else _name_values(args.init, "--init", names, float)
     bounds = None if args.bounds is None else _name_values(args.bounds, "--bounds", names,
                                                            _bounds)
-    if args.target is not None:
-        target = load_target_curve(args.target, bin_width=args.bin_width)
-    else:
-        target = BTarget(b=args.target_b, window=tuple(args.window), sigma=args.target_sigma)
+    targets = build_targets(args, names)  # every file and setting checked before any run
 
     args.init = args.initial_state  # `jaxslip run`'s meaning of --init, for its helper
     params = _params(args)
@@ -159,8 +187,9 @@ def _fit(args) -> int:
     cycles = args.cycles if args.steps is None else args.steps * dt * float(params.v)
     burn_cycles = (args.burn_cycles if args.burn_steps is None
                    else args.burn_steps * dt * float(params.v))
-    ensemble = Ensemble.prepare(
-        params, chain,
+    # One ensemble per distinct setting, all on the potentials of --seed (common random numbers).
+    ensembles = prepare_ensembles(
+        targets, params, chain,
         realizations=args.realizations or _FIT_DEFAULTS["realizations"],
         burn_cycles=_FIT_DEFAULTS["burn_cycles"] if burn_cycles is None else burn_cycles,
         relax_cycles=args.relax_cycles,
@@ -175,34 +204,68 @@ def _fit(args) -> int:
                  "pathwise": PathwiseForward}[args.estimator]()
     optimizer = getattr(optax, args.optimizer)(args.learning_rate)
     try:
-        result = fit(target, ensemble, names, init=init or None, optimizer=optimizer,
+        result = fit(targets, ensembles, names, init=init or None, optimizer=optimizer,
                      estimator=estimator, steps=args.iterations, bounds=bounds,
                      seed=args.fit_seed, progress=not args.quiet)
+        profile = (profile_fit(result, points=args.profile_points) if args.profile else None)
     except jaxslip.SimulationError as error:
         print(f"jaxslip: error: the fit's runs failed, nothing was written: "
               f"{_one_line(error)}", file=sys.stderr)
         return 1
     payload = result.as_dict()
     payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
-    payload["ensemble"] = {"N": args.N, "realizations": ensemble.realizations,
-                           "cycles_per_estimate": ensemble.steps / ensemble.cycle_steps,
-                           "relax_cycles": ensemble.relax_steps / ensemble.cycle_steps,
-                           "seed": args.seed, "base_params": ensemble.params.as_dict()}
+    first = ensembles[0]
+    payload["ensemble"] = {"N": args.N, "realizations": first.realizations,
+                           "cycles_per_estimate": first.steps / first.cycle_steps,
+                           "relax_cycles": first.relax_steps / first.cycle_steps,
+                           "seed": args.seed, "base_params": params.as_dict(),
+                           "settings": [dict(t.settings) for t in targets]}
+    if profile is not None:
+        payload["profile"] = profile.as_dict()
     payload["version"] = jaxslip.__version__
     out.write_text(json.dumps(payload, indent=1))
-    fitted = ", ".join(f"{n} = {v:.4g} +/- {result.stderr[n]:.2g}"
-                       for n, v in result.params.items())
-    print(f"fitted {fitted} (target {target.label}; final loss {result.loss_history[-1]:.3g})")
-    best = ", ".join(f"{n} = {v:.4g}" for n, v in result.best_params.items())
-    print(f"lowest loss {result.loss_history[result.best_step]:.3g} at step {result.best_step}: "
-          f"{best}")
-    if result.notes:
-        print(f"notes: {result.notes}")
+    _report(result, profile)
     print(f"wrote {out}")
     if not args.no_plot:
         plot_path = Path(args.plot) if args.plot else out.with_suffix(".png")
         print(f"wrote {save_figure(plot_fit(result), plot_path)}")
+        if profile is not None:
+            profile_path = plot_path.with_name(plot_path.stem + "_profile.png")
+            print(f"wrote {save_figure(plot_fit_profile(profile), profile_path)}")
     return 0
+
+
+def _report(result, profile) -> None:
+    """The fitted values with both errors, correlations, the chi^2, and every warning."""
+    print("fitted (standard error from the loss's curvature; spread of the averaged iterates):")
+    for n, v in result.params.items():
+        se, sd = result.stderr[n], result.iterate_sd[n]
+        error = f"+/- {se:.2g}" if math.isfinite(se) else "(not determined)"
+        spread = f"; iterate spread {sd:.2g}" if math.isfinite(sd) else ""
+        extra = ""
+        if profile is not None:
+            p = profile[n]
+            extra = ("; profile flat" if p.flat else f"; profile +/- {p.profile_stderr:.2g}"
+                     if math.isfinite(p.profile_stderr) else "; profile not convex")
+        print(f"  {n} = {v:.5g} {error}{spread}{extra}")
+    if len(result.names) > 1:
+        pairs = [f"{a}/{b} {result.correlations[i, j]:+.2f}"
+                 for i, a in enumerate(result.names) for j, b in enumerate(result.names)
+                 if i < j and math.isfinite(result.correlations[i, j])]
+        if pairs:
+            print("correlations: " + ", ".join(pairs))
+    if result.dof > 0 and math.isfinite(result.chi2_probability):
+        print(f"chi2 = {result.chi2:.1f} for {result.dof} degrees of freedom (probability "
+              f"{result.chi2_probability:.2g}); {len(result.targets)} target(s)")
+    best = ", ".join(f"{n} = {v:.4g}" for n, v in result.best_params.items())
+    if result.history:
+        print(f"lowest loss {result.loss_history[result.best_step]:.3g} at step "
+              f"{result.best_step}: {best}")
+    for warning in list(result.warnings) + list(profile.warnings if profile else ()):
+        print(f"warning: {warning}")
+    others = [n for n in result.notes.split("; ") if n and n not in result.warnings]
+    if others:
+        print("notes: " + "; ".join(others))
 
 
 FIT_COMMANDS = {"fit": _fit}

@@ -1,9 +1,30 @@
-"""Fits of the model to a target: the targets (a b value or an ln P(mu) curve, `_targets.py`),
-the optax fit on ln(theta) with the validated gradient estimators (`_fit.py`) and its plot
-(`_plot.py`)."""
+"""Fits of the model to targets: b values and ln P(mu) curves, measured (an unknown magnitude
+unit, a detection limit, several settings) or made by jaxslip.
 
-from ._fit import FitResult as FitResult, fit as fit
+- `_comparison.py`: the magnitude offset (`FreeOffset`) and the normalization (`AllEvents`,
+  `ObservedEvents`) of a curve's comparison with the model;
+- `_curve_statistic.py`: the model's ln P at a curve's magnitudes for any offset, on fixed events;
+- `_targets.py`: the targets (`BTarget`, `CurveTarget`) and curve files; `_lab_curve.py`: a curve
+  binned from magnitudes as a lab bins it (its unit, its detection limit);
+- `_ensembles.py`: one ensemble per fixed setting (`prepare_ensembles`);
+- `_offset.py`: the best offset on fixed events; `_evaluation.py`: targets against events;
+- `_fit.py`: the optax loop; `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
+- `_profile.py`: the loss along each parameter; `_plot.py`, `_profile_plot.py`: their plots.
+"""
+
+from ._comparison import (
+    AbstractNormalization as AbstractNormalization,
+    AllEvents as AllEvents,
+    FreeOffset as FreeOffset,
+    ObservedEvents as ObservedEvents,
+)
+from ._ensembles import prepare_ensembles as prepare_ensembles
+from ._fit import fit as fit
+from ._lab_curve import lab_curve as lab_curve
 from ._plot import plot_fit as plot_fit
+from ._profile import FitProfile as FitProfile, profile_fit as profile_fit
+from ._profile_plot import plot_fit_profile as plot_fit_profile
+from ._result import FitResult as FitResult, TargetFit as TargetFit
 from ._targets import (
     AbstractTarget as AbstractTarget,
     BTarget as BTarget,

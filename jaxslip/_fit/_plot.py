@@ -1,25 +1,86 @@
-r"""Plot of a fit: the target against the fitted model, and the loss history.
+r"""Plot of a fit: every target against the fitted model, and the loss history.
 
 Matplotlib is imported here (and in `_plotting.py`) only, and only when a plot is drawn.
 
-- Curve targets: the target ln P(mu) (with its sigma), the model's smoothed ln P at the initial and
-  at the fitted parameters (with the fitted curve's sampling error), and the fitted run's histogram.
+- Curve targets, in the curve's own magnitude units: the target ln P(mu) with its sigma, the
+  model's smoothed ln P at the initial and at the fitted parameters (with the fitted curve's
+  sampling error), and the fitted run's histogram, shifted by the offset and normalized as the
+  comparison is (all events, or those in the observed range).
 - b targets: the estimated b at every step with its error, and the target line.
-- Right panel: the loss at every step.
+- Last panel: the loss (chi^2) at every step.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from .._plotting import LOG_P_LABEL, MU_LABEL, _pyplot, save_figure
 from .._statistics import magnitude_distribution
-from ._fit import FitResult
-from ._targets import CurveTarget
+from ._comparison import OFFSET_NAME
+from ._result import FitResult, TargetFit
+from ._targets import CurveTarget, describe_settings
+
+
+def _describe(result: FitResult) -> str:
+    parts = []
+    for n, v in result.params.items():
+        se = result.stderr[n]
+        name = "c" if n == OFFSET_NAME else n
+        parts.append(f"{name} = {v:.4g} +/- {se:.2g}" if math.isfinite(se)
+                     else f"{name} = {v:.4g} (undetermined)")
+    return ", ".join(parts)
+
+
+def _draw_curve(ax, fit: TargetFit, result: FitResult, init_label: str):
+    target = fit.target
+    mu = np.asarray(target.mu)
+    offset = fit.offset or 0.0
+    ax.errorbar(mu, target.log_density, yerr=target.sigmas, fmt="o", color="k", markersize=4,
+                label="target", zorder=3)
+    ax.plot(mu, np.asarray(fit.initial_value), "--", color="0.5", label=init_label)
+    value = np.asarray(fit.fitted_value)
+    err = np.asarray(fit.fitted_value_stderr)
+    ax.plot(mu, value, "-", color="C3", linewidth=1.8, label="model at fit")
+    ax.fill_between(mu, value - err, value + err, color="C3", alpha=0.2)
+    if fit.fitted_mu.size:
+        shifted = np.asarray(fit.fitted_mu) + offset
+        dist = magnitude_distribution(shifted, bin_width=target.bin_width)
+        observed = target.normalization.range_for(target.mu, target.bin_width)
+        shift = 0.0
+        if observed is not None:  # normalize by the events in the observed range
+            seen = np.sum((shifted >= observed[0]) & (shifted <= observed[1]))
+            shift = math.log(shifted.size / seen) if seen else math.nan
+        filled = dist.counts > 0
+        ax.plot(dist.centers[filled], dist.log_density[filled] + shift, ".", color="C3",
+                alpha=0.5, label=f"fitted run's histogram ({fit.fitted_mu.size} events)")
+    shown = np.concatenate([np.asarray(target.log_density), value])
+    shown = shown[np.isfinite(shown)]
+    if shown.size:  # the initial curve may lie far off: frame the target and the fit
+        ax.set_ylim(shown.min() - 1.0, shown.max() + 0.5)
+        ax.set_xlim(mu.min() - 1.0, mu.max() + 1.0)
+    unit = "" if fit.offset in (None, 0.0) else f" (the curve's unit: model + {offset:.3g})"
+    ax.set_xlabel(MU_LABEL + unit)
+    ax.set_ylabel(LOG_P_LABEL + f" ({target.normalization.label})")
+
+
+def _draw_b(ax, fit: TargetFit, index: int, result: FitResult):
+    target = fit.target
+    steps = np.arange(len(result.history))
+    values = np.array([np.ravel(h["values"][index])[0] for h in result.history], float)
+    errors = np.array([np.ravel(h["value_stderr"][index])[0] for h in result.history], float)
+    ax.errorbar(steps, values, yerr=errors, fmt="o-", markersize=3, label="estimated b")
+    ax.axhline(target.b, color="k", linestyle="--", label=f"target b = {target.b:g}")
+    b_fit = float(np.ravel(fit.fitted_value)[0])
+    ax.axhline(b_fit, color="C3", linestyle=":", label=f"b at fit = {b_fit:.3f} +/- "
+               f"{float(np.ravel(fit.fitted_value_stderr)[0]):.3f}")
+    ax.set_xlabel("optimizer step")
+    ax.set_ylabel("b (natural-log magnitude)")
 
 
 def plot_fit(result: FitResult, *, title: str | None = None):
-    """Target vs fitted model (left) and loss history (right).
+    """Every target against the fitted model, and the loss history (last panel).
 
     **Arguments:** `result`: a `jaxslip.FitResult`; `title`: figure title (default: the fitted
     parameters with their errors).
@@ -34,57 +95,38 @@ def plot_fit(result: FitResult, *, title: str | None = None):
     ```
     """
     plt = _pyplot()
-    figure, (left, right) = plt.subplots(1, 2, figsize=(11.0, 4.4), layout="constrained")
-    target = result.target
-    fitted = ", ".join(f"{n} = {v:.4g} +/- {result.stderr[n]:.2g}"
-                       for n, v in result.params.items())
-    if isinstance(target, CurveTarget):
-        mu = np.asarray(target.mu)
-        order = np.argsort(mu)
-        sigma = None if target.sigma is None else np.asarray(target.sigma)
-        left.errorbar(mu, target.log_density, yerr=sigma, fmt="o", color="k", markersize=4,
-                      label="target", zorder=3)
-        left.plot(mu[order], np.asarray(result.initial_value)[order], "--", color="0.5",
-                  label="model at init: " + ", ".join(f"{n} = {v:.4g}"
-                                                      for n, v in result.init.items()))
-        value = np.asarray(result.fitted_value)[order]
-        err = np.asarray(result.fitted_value_stderr)[order]
-        left.plot(mu[order], value, "-", color="C3", linewidth=1.8, label="model at fit")
-        left.fill_between(mu[order], value - err, value + err, color="C3", alpha=0.2)
-        if result.fitted_mu.size:
-            dist = magnitude_distribution(result.fitted_mu, bin_width=target.bin_width)
-            filled = dist.counts > 0
-            left.plot(dist.centers[filled], dist.log_density[filled], ".", color="C3", alpha=0.5,
-                      label=f"fitted run's histogram ({result.fitted_mu.size} events)")
-        shown = np.concatenate([np.asarray(target.log_density), value])
-        shown = shown[np.isfinite(shown)]
-        if shown.size:  # the initial curve may lie far off: frame the target and the fit
-            left.set_ylim(shown.min() - 1.0, shown.max() + 0.5)
-        left.set_xlabel(MU_LABEL)
-        left.set_ylabel(LOG_P_LABEL)
-    else:
-        steps = np.arange(len(result.history))
-        values = np.array([h["value"] for h in result.history], float)
-        errors = np.array([h["value_stderr"] for h in result.history], float)
-        left.errorbar(steps, values, yerr=errors, fmt="o-", markersize=3, label="estimated b")
-        left.axhline(target.b, color="k", linestyle="--", label=f"target b = {target.b:g}")
-        left.axhline(float(result.fitted_value), color="C3", linestyle=":",
-                     label=f"b at fit = {float(result.fitted_value):.3f} +/- "
-                           f"{float(result.fitted_value_stderr):.3f}")
-        left.set_xlabel("optimizer step")
-        left.set_ylabel("b (natural-log magnitude)")
-    left.grid(True, alpha=0.3)
-    left.legend(fontsize="small")
-    left.set_title(target.label, fontsize="medium")
+    n = len(result.targets) + 1
+    columns = min(n, 3)
+    rows = math.ceil(n / columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(5.5 * columns, 4.4 * rows),
+                                layout="constrained", squeeze=False)
+    axes = axes.ravel()
+    init = ", ".join(f"{'c' if k == OFFSET_NAME else k} = {v:.4g}"
+                     for k, v in result.init.items())
+    for index, (ax, fit) in enumerate(zip(axes, result.targets)):
+        if isinstance(fit.target, CurveTarget):
+            _draw_curve(ax, fit, result, "model at init" + (f": {init}" if init else ""))
+        elif result.history and hasattr(fit.target, "b"):
+            _draw_b(ax, fit, index, result)
+        label = fit.target.label
+        if fit.settings and describe_settings(tuple(fit.settings.items())) not in label:
+            label += f" at {describe_settings(tuple(fit.settings.items()))}"
+        ax.set_title(f"{label}\nchi2 = {fit.chi2:.1f} for {fit.n_points} points",
+                     fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    ax = axes[len(result.targets)]
     losses = np.asarray(result.loss_history, float)
-    right.plot(np.arange(losses.size), losses, "o-", markersize=3)
-    if np.all(losses[np.isfinite(losses)] > 0):
-        right.set_yscale("log")
-    right.set_xlabel("optimizer step")
-    right.set_ylabel("loss")
-    right.grid(True, alpha=0.3)
-    right.set_title("loss history", fontsize="medium")
-    figure.suptitle(title if title else f"fit: {fitted}", fontsize="medium")
+    ax.plot(np.arange(losses.size), losses, "o-", markersize=3)
+    if losses.size and np.all(losses[np.isfinite(losses)] > 0):
+        ax.set_yscale("log")
+    ax.set_xlabel("optimizer step")
+    ax.set_ylabel("loss (chi2)")
+    ax.grid(True, alpha=0.3)
+    ax.set_title("loss history", fontsize="medium")
+    for extra in axes[n:]:
+        extra.set_visible(False)
+    figure.suptitle(title if title else f"fit: {_describe(result)}", fontsize="medium")
     return figure
 
 

@@ -29,6 +29,7 @@ from ._estimators import (
     Smoothed as Smoothed,
     check_names as check_names,
     estimate_value as estimate_value,
+    parameter_sets as parameter_sets,
     resolve_theta as resolve_theta,
 )
 from ._gradient_check import (

@@ -48,6 +48,9 @@ class GradientEstimate:
     - `member_steps`: chain-steps integrated, tangents of forward mode counted as extra chains.
     - `wall_time`: seconds.
     - `snapshot`: the state at theta at the end (a warm start for the next estimate), or None.
+    - `run`: the `EnsembleRun` behind the estimate (the events of every parameter set; set 0 is
+      theta itself), or None: a statistic of the same events at other settings (a fit's
+      magnitude offset) needs no new simulation.
     """
 
     names: tuple[str, ...]
@@ -62,6 +65,7 @@ class GradientEstimate:
     member_steps: int
     wall_time: float
     snapshot: Snapshot | None = None
+    run: EnsembleRun | None = None
 
     def of(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """`(gradient, stderr)` with respect to one parameter."""

@@ -146,5 +146,5 @@ class FiniteDifferences(AbstractGradientEstimator):
             names=names, theta=theta0, value=values[0], value_stderr=nan_std(boot[:, 0]),
             gradient=gradient, stderr=stderr, estimator=self.description, diagnostics=diagnostics,
             n_events=count_events(run, 0), member_steps=member_steps,
-            wall_time=time.perf_counter() - start, snapshot=run.snapshot_of(0),
+            wall_time=time.perf_counter() - start, snapshot=run.snapshot_of(0), run=run,
         )

@@ -196,7 +196,7 @@ class AbstractPathwise(AbstractGradientEstimator):
             names=names, theta=theta0, value=value, value_stderr=value_se, gradient=gradient,
             stderr=stderr, estimator=self.description, diagnostics=diagnostics,
             n_events=count_events(run, 0), member_steps=int(member_steps),
-            wall_time=time.perf_counter() - start, snapshot=run.snapshot_of(0),
+            wall_time=time.perf_counter() - start, snapshot=run.snapshot_of(0), run=run,
         )
 
 

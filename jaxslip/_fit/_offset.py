@@ -1,0 +1,137 @@
+r"""The magnitude offset c that minimizes the loss on fixed events, and the overlap checks.
+
+Every curve with a free offset shares one c. At fixed events (one run per curve), the loss
+
+$$\chi^2(c) = \sum_i \sum_j \frac{(\ln P_{ij}(c) - y_{ij})^2}{\sigma_{ij}^2 + v_{ij}}$$
+
+is a smooth function of c alone (`_curve_statistic.py`), so it is minimized exactly, with no
+simulation: over every c at which each curve has at least two points inside the range of its
+model events (and inside `FreeOffset.bounds`), on a grid of step min(0.05, w/5), then by a bounded
+1-D refinement around the best grid point. The weights hold the model's variance v at a
+reference offset (fixed while c moves, as in iteratively reweighted least squares: a c that
+merely inflates the model's noise must not look better); the search is run twice, the second time
+with the weights at the first answer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._curve_statistic import EventGroups, curve_values
+from ._targets import CurveTarget
+
+_GRID_STEP = 0.05
+_MAX_GRID = 4096
+_BUCKET = 256  # grid lengths are padded to multiples of this: few compiled shapes
+
+
+@dataclasses.dataclass(frozen=True)
+class OffsetCurve:
+    """A curve with a free offset and the model events it is compared with (one parameter set)."""
+
+    target: CurveTarget
+    groups: EventGroups
+
+    def weights(self, offset: float | None) -> np.ndarray:
+        """1 / (sigma^2 + v(offset)) per point (v = 0 when offset is None; ones without sigma)."""
+        sigma = self.target.sigmas
+        if sigma is None:
+            return np.ones(len(self.target.mu))
+        variance = 0.0 if offset is None else curve_values(
+            self.target.statistic_at(0.0), self.groups, [offset])[1][0]
+        return 1.0 / (sigma**2 + variance)
+
+    def chi2(self, offsets, weights: np.ndarray) -> np.ndarray:
+        values, _ = curve_values(self.target.statistic_at(0.0), self.groups, offsets)
+        return np.sum((values - np.asarray(self.target.log_density)) ** 2 * weights, axis=-1)
+
+
+def model_range(groups: EventGroups) -> tuple[float, float]:
+    """The model's magnitude range: from the smallest possible event (ln dx_min, where known,
+    else the smallest seen) to the largest event seen."""
+    lo, hi = groups.mu_range()
+    return (groups.floor if math.isfinite(groups.floor) else lo), hi
+
+
+def points_inside(target: CurveTarget, groups: EventGroups, offset: float) -> int:
+    """How many of the curve's points lie inside the model's magnitude range after the offset."""
+    lo, hi = model_range(groups)
+    if not math.isfinite(hi):
+        return 0
+    mu = np.asarray(target.mu)
+    return int(np.sum((mu >= lo + offset) & (mu <= hi + offset)))
+
+
+def describe_overlap(target: CurveTarget, groups: EventGroups, offset: float) -> str:
+    lo, hi = model_range(groups)
+    name = target.name or "the target curve"
+    floor = " (ln dx_min)" if math.isfinite(groups.floor) else ""
+    return (f"{name} spans mu = {min(target.mu):g} .. {max(target.mu):g}; the model's "
+            f"magnitudes span {lo:.3g}{floor} .. {hi:.3g} (its largest of {groups.n_events} "
+            f"events) in its own units, {lo + offset:.3g} .. {hi + offset:.3g} after the "
+            f"magnitude offset {offset:+g}")
+
+
+def feasible_range(curves: list[OffsetCurve], bounds) -> tuple[float, float]:
+    """The offsets at which every curve has >= 2 points inside its model events' range."""
+    lo, hi = (-math.inf, math.inf) if bounds is None else bounds
+    for curve in curves:
+        m_lo, m_hi = curve.groups.mu_range()
+        if not math.isfinite(m_lo):
+            raise ValueError(f"the model made no events to compare "
+                             f"{curve.target.name or 'the target curve'} with; use more "
+                             "realizations or cycles")
+        mu = np.asarray(curve.target.mu)
+        lo, hi = max(lo, mu[1] - m_hi), min(hi, mu[-2] - m_lo)
+    if not lo <= hi:
+        described = "; ".join(describe_overlap(c.target, c.groups, 0.0) for c in curves)
+        where = "" if bounds is None else f" inside the offset bounds {bounds}"
+        raise ValueError(f"no magnitude offset{where} puts two points of every curve inside the "
+                         f"range of the model's events: {described}")
+    return lo, hi
+
+
+def _padded(grid: np.ndarray) -> np.ndarray:
+    size = _BUCKET * math.ceil(grid.size / _BUCKET)
+    return np.concatenate([grid, np.full(size - grid.size, grid[-1])])
+
+
+def _search(curves, lo, hi, reference, weights=None) -> float:
+    from scipy.optimize import minimize_scalar
+
+    weights = [c.weights(reference) for c in curves] if weights is None else weights
+
+    def chi2(offsets):
+        return sum(c.chi2(offsets, w) for c, w in zip(curves, weights))
+
+    step = min(_GRID_STEP, curves[0].target.bin_width / 5)
+    count = int(min(_MAX_GRID, max(3, math.ceil((hi - lo) / step) + 1)))
+    grid = np.linspace(lo, hi, count) if hi > lo else np.array([lo])
+    values = chi2(_padded(grid))[: grid.size]
+    best = int(np.nanargmin(values))
+    if grid.size == 1:
+        return float(grid[0])
+    a, b = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
+    found = minimize_scalar(lambda c: float(chi2(np.array([c]))[0]), bounds=(a, b),
+                            method="bounded", options={"xatol": 1e-7})
+    return float(found.x) if found.fun <= values[best] else float(grid[best])
+
+
+def best_offset(curves: list[OffsetCurve], bounds=None, reference: float | None = None,
+                weights: list[np.ndarray] | None = None) -> float:
+    """The shared offset c that minimizes the chi^2 of `curves` at fixed events.
+
+    **Arguments:** `curves`; `bounds` (`FreeOffset.bounds` or None); `reference`: the offset whose
+    model variance weighs the first search (None: the targets' sigma alone); `weights`: fixed
+    weights per curve instead (one search).
+
+    **Returns:** c (raises ValueError when no offset gives every curve an overlap).
+    """
+    lo, hi = feasible_range(curves, bounds)
+    if weights is not None:
+        return _search(curves, lo, hi, None, weights)
+    first = _search(curves, lo, hi, reference)
+    return _search(curves, lo, hi, first)

@@ -1,0 +1,172 @@
+r"""Standard errors from the curvature of the loss, parameter correlations, and warnings in plain
+words when the data do not determine a parameter.
+
+**Gauss-Newton.** With the residuals `r_ij = S_ij(p) - y_ij` of every target i, weights
+`w_ij = 1 / (sigma_ij^2 + v_ij)` (the target's variance plus the model's sampling variance at the
+fit) and the Jacobian `J_i = dS_i / dp` in the fit's coordinates p = (ln theta, c), the loss
+`chi^2 = sum_ij w_ij r_ij^2` has the curvature `2 F` with
+
+$$F = \sum_i J_i^T W_i J_i, \qquad \mathrm{Cov}(p) = F^{-1}$$
+
+(`Delta chi^2 = 1` at one standard deviation). The theta columns of J are the validated gradient
+estimator's (averaged over the last steps of the fit); the offset's column is exact
+(`_curve_statistic.py`).
+
+**The estimator's noise.** A noisy Jacobian makes F too large on average: for an estimate
+`J + e`, `E[(J + e)^T W (J + e)] = J^T W J + E[e^T W e]`. The diagonal of the second term,
+`sum_ij w_ij var(e_ijp)`, is known from the estimator's own standard errors and is subtracted (the
+cross terms between parameters are not: the estimator reports no covariance). Its share of the
+curvature is reported as `noise_share`; where it leaves no curvature, that parameter is not
+determined above the estimator's noise.
+
+Weights for targets without sigma: a curve's from the scatter of its residuals,
+`s^2 = max(RSS / (n - p n / N), mean v)` (N points in all, p parameters); a b without sigma (or a
+user's own target) from the model's variance alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._comparison import OFFSET_NAME
+
+# A parameter is reported as not determined when its error exceeds these (ln-theta units for the
+# model's parameters: 0.5 is about +/- 50 %; magnitude units for the offset: a factor e of moment).
+RELATIVE_ERROR_LIMIT = 0.5
+OFFSET_ERROR_LIMIT = 1.0
+CORRELATION_LIMIT = 0.95
+NOISE_SHARE_LIMIT = 0.3
+_INVOLVED = 0.01  # weight in the flat directions above which a parameter is not determined
+
+
+@dataclasses.dataclass(frozen=True)
+class Curvature:
+    """The Gauss-Newton covariance of the fit's coordinates (ln theta, then the offset).
+
+    **Fields:** `names`; `covariance` (P x P; inf rows/columns where not determined);
+    `fisher`, `noise` (the curvature F before the correction, and the subtracted diagonal);
+    `determined` (per parameter).
+    """
+
+    names: tuple[str, ...]
+    covariance: np.ndarray
+    fisher: np.ndarray
+    noise: np.ndarray
+    determined: np.ndarray
+
+    @property
+    def stderr(self) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(np.diag(self.covariance))
+
+    @property
+    def correlations(self) -> np.ndarray:
+        se = self.stderr
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = self.covariance / np.outer(se, se)
+        out[~np.isfinite(out)] = np.nan
+        np.fill_diagonal(out, 1.0)
+        return out
+
+    @property
+    def noise_share(self) -> np.ndarray:
+        diagonal = np.diag(self.fisher)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(diagonal > 0, self.noise / diagonal, np.nan)
+
+
+def gauss_newton(names, jacobians, weights, jacobian_variances) -> Curvature:
+    """`Cov = (sum_i J_i^T W_i J_i - noise)^{-1}` (module docstring).
+
+    **Arguments:** `names`; per target: `jacobians` (n_i, P), `weights` (n_i,),
+    `jacobian_variances` (n_i, P): the variance of each Jacobian entry (0 where exact).
+    """
+    size = len(names)
+    fisher = np.zeros((size, size))
+    noise = np.zeros(size)
+    for jac, w, var in zip(jacobians, weights, jacobian_variances):
+        jac = np.asarray(jac, float).reshape(-1, size)
+        w = np.asarray(w, float).reshape(-1)
+        fisher += jac.T @ (jac * w[:, None])
+        noise += np.sum(np.asarray(var, float).reshape(-1, size) * w[:, None], axis=0)
+    determined = np.ones(size, bool)
+    if not (np.all(np.isfinite(fisher)) and np.all(np.isfinite(noise))):
+        return Curvature(tuple(names), np.full((size, size), np.nan), fisher, noise, determined)
+    corrected = fisher - np.diag(noise)
+    scale = max(float(np.abs(fisher).max()), 1e-300)
+    values, vectors = np.linalg.eigh(corrected)
+    flat = values <= 1e-10 * scale
+    if flat.any():  # the parameters in the flat directions are not determined
+        weight = np.sum(vectors[:, flat] ** 2, axis=1)
+        determined = weight < _INVOLVED
+        covariance = np.full((size, size), np.inf)
+        keep = np.flatnonzero(determined)
+        if keep.size:
+            sub = corrected[np.ix_(keep, keep)]
+            if np.all(np.linalg.eigvalsh(sub) > 1e-10 * scale):
+                covariance[np.ix_(keep, keep)] = np.linalg.inv(sub)
+        return Curvature(tuple(names), covariance, fisher, noise, determined)
+    return Curvature(tuple(names), np.linalg.inv(corrected), fisher, noise, determined)
+
+
+def chi2_probability(chi2: float, dof: int) -> float:
+    """P(chi^2_dof >= chi2): the chance of a misfit this large if the model and the errors are
+    right (nan without degrees of freedom)."""
+    if dof < 1 or not math.isfinite(chi2):
+        return math.nan
+    from scipy.stats import chi2 as distribution
+
+    return float(distribution.sf(chi2, dof))
+
+
+def determinacy_warnings(curvature: Curvature, values: dict) -> list[str]:
+    """Plain-word warnings: a parameter the data do not determine (no curvature, a huge error,
+    a curvature lost in the estimator's noise, a degenerate combination) and nearly degenerate
+    pairs."""
+    out = []
+    se = curvature.stderr
+    share = curvature.noise_share
+    names = curvature.names
+    undetermined = [n for n, ok in zip(names, curvature.determined) if not ok]
+    for i, name in enumerate(names):
+        label = "the magnitude offset" if name == OFFSET_NAME else name
+        if not np.isfinite(se[i]):
+            if not curvature.fisher[i, i] > 0:
+                why = "the loss does not change along it"
+            elif np.isfinite(share[i]) and share[i] >= 1:
+                why = "its curvature is not distinguishable from the gradient estimator's noise"
+            else:
+                others = [n for n in undetermined if n != name]
+                why = (f"only a combination of it with {', '.join(others)} is determined"
+                       if others else "the curvature is not positive along it")
+            fix = "--magnitude-offset VALUE" if name == OFFSET_NAME else "--params"
+            out.append(f"{label} is not determined by the data: {why}; fix it ({fix}), or add "
+                       "data that depend on it")
+            continue
+        if name == OFFSET_NAME:
+            if se[i] > OFFSET_ERROR_LIMIT:
+                out.append(f"the magnitude offset is poorly determined: +/- {se[i]:.2g} "
+                           f"(a factor {math.exp(se[i]):.2g} in the moment's unit)")
+        elif se[i] > RELATIVE_ERROR_LIMIT:
+            out.append(f"{name} is not determined by the data: its standard error is "
+                       f"{100 * (math.exp(se[i]) - 1):.0f}% of its value "
+                       f"({values[name]:.4g} +/- {values[name] * se[i]:.2g})")
+        elif np.isfinite(share[i]) and share[i] > NOISE_SHARE_LIMIT:
+            out.append(f"the error of {name} is uncertain: the gradient estimator's noise makes "
+                       f"up {100 * share[i]:.0f}% of the curvature along it (more directions or "
+                       "steps would sharpen it)")
+    if undetermined and len(undetermined) < len(names):
+        held = [n for n in names if n not in undetermined]
+        out.append(f"the errors of {', '.join(held)} hold {', '.join(undetermined)} at their "
+                   "fitted values (conditional errors)")
+    rho = curvature.correlations
+    for i in range(len(curvature.names)):
+        for j in range(i + 1, len(curvature.names)):
+            if np.isfinite(rho[i, j]) and abs(rho[i, j]) > CORRELATION_LIMIT:
+                a, b = curvature.names[i], curvature.names[j]
+                out.append(f"{a} and {b} are nearly degenerate (correlation {rho[i, j]:+.2f}): "
+                           "the data determine one combination of them, not each")
+    return out
