@@ -168,7 +168,7 @@ def main(argv=None):
          "version": version}, indent=1))
     report = render(settings, recovery, b_fits, scan, out_dir, wall, cpu, load, args.quick,
                     version)
-    Path(args.report).write_text(report)
+    write_report(Path(args.report), report)
     log(f"wrote {args.report} ({wall:.1f} min wall, {cpu:.1f} min CPU)")
 
 
@@ -180,10 +180,20 @@ def rerender(out_dir: Path, report: Path) -> None:
               for b in (0.65, 1.0)}
     scan = (np.asarray(saved["b"]), np.asarray(saved["stderr"]), np.asarray(saved["events"]))
     settings = QUICK if saved["quick"] else FULL
-    report.write_text(render(settings, recovery, b_fits, scan, out_dir, saved["wall_min"],
+    write_report(report, render(settings, recovery, b_fits, scan, out_dir, saved["wall_min"],
                              saved["cpu_min"], saved["load"], saved["quick"],
                              saved.get("version", "unrecorded")))
     log(f"rewrote {report}")
+
+
+def write_report(path: Path, report: str) -> None:
+    """Write FITS.md, keeping the section `fit_lab.py` writes (between its markers)."""
+    begin, end = "<!-- fit_lab.py: begin -->", "<!-- fit_lab.py: end -->"
+    old = path.read_text() if path.exists() else ""
+    if begin in old and end in old:
+        report = report.rstrip("\n") + "\n\n" + begin + old.split(begin, 1)[1].split(end, 1)[0] \
+            + end + "\n"
+    path.write_text(report)
 
 
 def render(settings, recovery, b_fits, scan, out_dir, wall, cpu, load, quick, version) -> str:
@@ -217,7 +227,7 @@ def render(settings, recovery, b_fits, scan, out_dir, wall, cpu, load, quick, ve
     lines += ["", (f"Relative error of the fit: k {100 * err['k']:+.1f} %, gamma "
               f"{100 * err['gamma']:+.1f} %. Loss {fmt(losses[0])} at the start, "
               f"{fmt(np.mean([x for x in losses[-5:] if x is not None]))} over the last 5 steps "
-              "(mean square residual in units of the target's sigma"
+              "(chi^2: squared residuals over sigma^2 plus the model's sampling variance, summed"
               + ("; the start is already near the noise floor of one step's ensemble, so the "
                  "loss history is flat and the gradient carries the fit"
                  if np.mean([x for x in losses[-5:] if x is not None]) > 0.7 * losses[0]

@@ -123,6 +123,9 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
                           "per setting) and plot it (the --out name with _profile.png)")
     out.add_argument("--profile-points", type=int, default=7,
                      help="grid points per parameter of --profile (odd, default 7)")
+    out.add_argument("--profile-cycles", type=float, default=None,
+                     help="collected cycles per run of --profile (default: --cycles); the "
+                          "model's own noise in the loss falls with it")
     out.add_argument("--quiet", action="store_true", help="no progress bar")
     return fit
 
@@ -169,6 +172,9 @@ def _fit(args) -> int:
         raise _UsageError("--iterations must be >= 1 and --learning-rate positive")
     if args.profile and not (args.profile_points >= 3 and args.profile_points % 2 == 1):
         raise _UsageError("--profile-points must be an odd number >= 3")
+    if args.profile_cycles is not None and not (math.isfinite(args.profile_cycles)
+                                                and args.profile_cycles > 0):
+        raise _UsageError("--profile-cycles must be a positive number of cycles")
     init = {} if args.init is None else _name_values(args.init, "--init", names, float)
     bounds = None if args.bounds is None else _name_values(args.bounds, "--bounds", names,
                                                            _bounds)
@@ -207,7 +213,8 @@ def _fit(args) -> int:
         result = fit(targets, ensembles, names, init=init or None, optimizer=optimizer,
                      estimator=estimator, steps=args.iterations, bounds=bounds,
                      seed=args.fit_seed, progress=not args.quiet)
-        profile = (profile_fit(result, points=args.profile_points) if args.profile else None)
+        profile = (profile_fit(result, points=args.profile_points, cycles=args.profile_cycles)
+                   if args.profile else None)
     except jaxslip.SimulationError as error:
         print(f"jaxslip: error: the fit's runs failed, nothing was written: "
               f"{_one_line(error)}", file=sys.stderr)

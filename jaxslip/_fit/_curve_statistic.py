@@ -36,9 +36,9 @@ from .._gradients import AbstractStatistic, Ensemble, EnsembleRun
 _MAP_BATCH = 8  # offsets evaluated together (bounds the memory of the (events x points) kernels)
 
 
-def _mass_between(a, b):
-    """Phi(b) - Phi(a) for a <= b, accurate in both tails (b may be +inf)."""
-    return jnp.where(a > 0, ndtr(-a) - ndtr(-b), ndtr(b) - ndtr(a))
+def _plain_floats(values) -> tuple[float, ...]:
+    """Python floats (a static field must hold no array, not even a NumPy scalar)."""
+    return tuple(float(x) for x in values)
 
 
 class CurveStatistic(AbstractStatistic):
@@ -54,11 +54,12 @@ class CurveStatistic(AbstractStatistic):
     None to normalize by every event), `offset` (c).
     """
 
-    points: tuple[float, ...] = eqx.field(static=True)
-    bin_width: float = eqx.field(static=True)
+    points: tuple[float, ...] = eqx.field(static=True, converter=_plain_floats)
+    bin_width: float = eqx.field(static=True, converter=float)
     bandwidth: float | None = eqx.field(static=True, default=None)
     pseudo_count: float = eqx.field(static=True, default=0.5)
-    observed: tuple[float, float] | None = eqx.field(static=True, default=None)
+    observed: tuple[float, float] | None = eqx.field(
+        static=True, default=None, converter=lambda r: None if r is None else _plain_floats(r))
     offset: Array = eqx.field(default=0.0, converter=lambda c: jnp.asarray(c, float))
 
     def __check_init__(self):
@@ -71,19 +72,33 @@ class CurveStatistic(AbstractStatistic):
     def kernel_width(self) -> float:
         return 0.5 * self.bin_width if self.bandwidth is None else float(self.bandwidth)
 
+    def _edges(self):
+        """The distinct bin edges (and observed-range ends), and where each bin's lie."""
+        n = len(self.points)
+        lower = np.asarray(self.points) - 0.5 * self.bin_width
+        edges = [lower, lower + self.bin_width]
+        if self.observed is not None:
+            edges.append(np.asarray(self.observed))
+        edges = np.concatenate(edges)
+        finite = np.isfinite(edges)
+        edges[finite] = np.round(edges[finite], 9)  # adjacent bins share their edge
+        unique, index = np.unique(edges, return_inverse=True)
+        return unique, index[:n], index[n:2 * n], index[2 * n:]
+
     def summaries(self, mu, weights, cycles):
-        x = jnp.asarray(self.points)
+        # sum_e Phi((edge - mu_e - c) / h) at each distinct edge, then differences: one normal
+        # CDF per event and edge (a bin's kernel mass is the difference at its two edges).
+        unique, lower, upper, observed = self._edges()
         h = self.kernel_width
-        shifted = mu + self.offset
-        half = 0.5 * self.bin_width
-        z_lo = (x[None, :] - half - shifted[:, None]) / h
-        z_hi = (x[None, :] + half - shifted[:, None]) / h
-        counts = jnp.sum(_mass_between(z_lo, z_hi) * weights[:, None], axis=0)
-        if self.observed is None:
-            seen = jnp.sum(weights)
-        else:
-            lo, hi = self.observed
-            seen = jnp.sum(_mass_between((lo - shifted) / h, (hi - shifted) / h) * weights)
+        finite = np.isfinite(unique)
+        z = (jnp.asarray(np.where(finite, unique, 0.0))[None, :]
+             - (mu + self.offset)[:, None]) / h
+        cdf = jnp.where(jnp.asarray(finite)[None, :], ndtr(z),
+                        jnp.asarray((unique > 0).astype(float))[None, :])
+        below = jnp.sum(cdf * weights[:, None], axis=0)  # weighted events below each edge
+        counts = below[upper] - below[lower]
+        seen = (jnp.sum(weights) if self.observed is None
+                else below[observed[1]] - below[observed[0]])
         return jnp.concatenate([jnp.sum(weights)[None], seen[None], counts])
 
     def finalize(self, totals):

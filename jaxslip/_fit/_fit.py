@@ -19,9 +19,10 @@ throughout, the estimator's directions change with every step (`seed + step`) an
 every ensemble of a step (common random numbers across the settings too).
 
 **Result.** The fitted parameters are the average of the iterates over the last `average_last`
-fraction of the steps (in z); a final run per ensemble at that average gives the model's curves
-and the offset. Standard errors and correlations come from the curvature of the loss
-(`_uncertainty.py`), beside the spread of the averaged iterates.
+fraction of the steps (in z); a final run per ensemble at that average, as long as the averaged
+steps together, gives the model's curves, the offset and the model's sampling variance. Standard
+errors and correlations come from the curvature of the loss (`_uncertainty.py`), beside the
+spread of the averaged iterates.
 """
 
 from __future__ import annotations
@@ -93,12 +94,13 @@ class _Groups:
                          if isinstance(target, CurveTarget) else target.statistic)
         return stack(parts)
 
-    def run(self, names, theta) -> list[EventGroups]:
-        """One run per ensemble at theta (warm-starting each from its end); the events of each
-        target."""
+    def run(self, names, theta, cycles: float | None = None) -> list[EventGroups]:
+        """One run per ensemble at theta (warm-starting each from its end; `cycles` collected,
+        default the ensemble's); the events of each target."""
         groups_of = [None] * len(self.targets)
         for g, ensemble in enumerate(self.ensembles):
-            run = ensemble.run(parameter_sets(ensemble, names, np.asarray(theta)[None]))
+            sized = ensemble if cycles is None else ensemble.with_lengths(cycles=cycles)
+            run = sized.run(parameter_sets(ensemble, names, np.asarray(theta)[None]))
             self.ensembles[g] = ensemble.with_snapshot(run.snapshot_of(0))
             events = EventGroups.of_run(run, ensemble)
             for i in self.members[g]:
@@ -115,8 +117,9 @@ class _Groups:
 def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         optimizer: optax.GradientTransformation | None = None,
         estimator: AbstractGradientEstimator | None = None, steps: int = 30,
-        bounds: dict | None = None, average_last: float = 0.5, seed: int = 0,
-        progress: bool = True, callback=None) -> FitResult:
+        bounds: dict | None = None, average_last: float = 0.5,
+        final_cycles: float | None = None, seed: int = 0, progress: bool = True,
+        callback=None) -> FitResult:
     r"""Fit the named parameters so that the ensembles' statistics match the targets.
 
     **Arguments:**
@@ -135,6 +138,9 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
     - `steps`: optimizer steps (each one gradient estimate per ensemble).
     - `bounds`: `{name: (lo, hi)}` (default `DEFAULT_BOUNDS`: physical and RK4-stable).
     - `average_last`: fraction of the last steps whose iterates are averaged into the result.
+    - `final_cycles`: collected cycles of the final run at the averaged parameters (its events
+      give the fitted curves, the offset and the model's sampling variance in the errors);
+      default: as many as the averaged steps saw together.
     - `seed`: the estimator's randomness (step i uses seed + i).
     - `progress`: a progress bar with the loss and the parameters.
     - `callback`: called as `callback(step, theta_dict, loss, estimate)` after every step
@@ -167,6 +173,8 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         raise ValueError(f"steps={steps!r} must be a positive integer")
     if not 0 < average_last <= 1:
         raise ValueError(f"average_last={average_last} must lie in (0, 1]")
+    if final_cycles is not None and not (math.isfinite(final_cycles) and final_cycles > 0):
+        raise ValueError(f"final_cycles={final_cycles} must be a positive number of cycles")
     estimator = default_estimator() if estimator is None else estimator
     if not isinstance(estimator, AbstractGradientEstimator):
         raise TypeError(f"estimator must be a jaxslip gradient estimator, got {estimator!r}")
@@ -254,7 +262,10 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
     averaged = finite[-n_avg:] if n_avg else []
     if averaged:
         z_fit = np.mean(np.asarray([iterates[i] for i in averaged]), axis=0)
-        final_groups = groups.run(names, np.exp(z_fit))
+        first = groups.ensembles[0]
+        if final_cycles is None:  # as much model data as the averaged iterates saw
+            final_cycles = len(averaged) * first.steps / first.cycle_steps
+        final_groups = groups.run(names, np.exp(z_fit), final_cycles)
         offset = fit_offset(targets, final_groups, offset_bounds, offset)
     else:  # only the offset is fitted: the start's run is the fit's
         z_fit, final_groups = z, start_groups

@@ -10,10 +10,12 @@ Given magnitudes mu_e (one array, or one per realization), a shift c (the lab's 
 3. `P_j = n_j / (N w)` with N the events inside the kept bins' range (a lab divides by the events
    it saw; this is `jaxslip.ObservedEvents()`'s default range) -- or, without a detection limit,
    N = every event (`jaxslip.AllEvents()`, the paper's);
-4. sigma of ln P_j: Poisson, `sigma_j^2 = phi / n_j`, with the overdispersion phi = 1 for one
-   array, and for several realizations the mean over bins of `n_j var_j`, `var_j` the delta-method
-   variance of ln P_j over the realizations (events are clustered in time and share each
-   realization's potential, so their counts scatter more than Poisson's).
+4. sigma of ln P_j: Poisson, `sigma_j^2 = 1 / n_j`, for one array. For several realizations,
+   `sigma_j^2 = a / n_j + tau^2`, fitted (non-negative least squares) to the delta-method
+   variances `var_j` of ln P_j over the realizations: events cluster in time (a > 1) and each
+   realization's potential has its own density (tau^2, the same relative scatter in every bin),
+   so counts scatter more than Poisson's; the two-parameter model smooths the per-bin estimates,
+   which with few realizations are noisy.
 """
 
 from __future__ import annotations
@@ -88,13 +90,21 @@ def lab_curve(mu, *, shift: float = 0.0, detection_limit: float | None = None,
     n_total = per_group_n.sum()
     centers = edges[kept] + 0.5 * bin_width
     log_p = np.log(total[kept] / (n_total * bin_width))
-    phi = 1.0
     r = len(groups)
-    if r >= 2:  # overdispersion from the realizations' scatter (delta method)
+    sigma = np.sqrt(1.0 / total[kept])
+    if r >= 2:  # the scatter between realizations (delta method), smoothed by a/n + tau^2
+        from scipy.optimize import nnls
+
         relative = counts[:, kept] / total[kept] - (per_group_n / n_total)[:, None]
         variance = np.sum((relative - relative.mean(axis=0)) ** 2, axis=0) * r / (r - 1)
-        phi = float(np.mean(variance * total[kept]))
-    sigma = np.sqrt(phi / total[kept])
+        design = np.column_stack([1.0 / total[kept], np.ones(kept.size)])
+        expected = 1.0 / total[kept]
+        for _ in range(3):  # weighted by the model's variance (var_j scatters in proportion)
+            (a, tau2), _ = nnls(design / expected[:, None], variance / expected)
+            if not a + tau2 > 0:
+                break
+            expected = a / total[kept] + tau2
+            sigma = np.sqrt(expected)
     return CurveTarget(mu=centers, log_density=log_p, sigma=sigma, bin_width=bin_width,
                        magnitude_offset=magnitude_offset, normalization=normalization,
                        settings=settings, name=name)

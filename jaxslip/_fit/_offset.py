@@ -6,11 +6,13 @@ $$\chi^2(c) = \sum_i \sum_j \frac{(\ln P_{ij}(c) - y_{ij})^2}{\sigma_{ij}^2 + v_
 
 is a smooth function of c alone (`_curve_statistic.py`), so it is minimized exactly, with no
 simulation: over every c at which each curve has at least two points inside the range of its
-model events (and inside `FreeOffset.bounds`), on a grid of step min(0.05, w/5), then by a bounded
-1-D refinement around the best grid point. The weights hold the model's variance v at a
-reference offset (fixed while c moves, as in iteratively reweighted least squares: a c that
-merely inflates the model's noise must not look better); the search is run twice, the second time
-with the weights at the first answer.
+model events (and inside `FreeOffset.bounds`), on a coarse grid of one bin width (the kernel
+smooths chi^2 on that scale), then on a fine grid of step min(0.05, w/5) around each of the
+three lowest coarse minima, then by Gauss-Newton steps on the exact slope, kept between the best
+fine point's neighbours and accepted while they lower the loss. The weights hold the model's
+variance v at a reference offset (fixed while c moves, as in iteratively reweighted least
+squares: a c that merely inflates the model's noise must not look better); the search is run
+twice, the second time, around the first answer, with the weights there.
 """
 
 from __future__ import annotations
@@ -20,12 +22,12 @@ import math
 
 import numpy as np
 
-from ._curve_statistic import EventGroups, curve_values
+from ._curve_statistic import EventGroups, curve_value_and_slope, curve_values
 from ._targets import CurveTarget
 
 _GRID_STEP = 0.05
-_MAX_GRID = 4096
-_BUCKET = 256  # grid lengths are padded to multiples of this: few compiled shapes
+_NEWTON_STEPS = 8
+_CANDIDATES = 3  # the lowest minima of the coarse grid that are refined
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,29 +97,75 @@ def feasible_range(curves: list[OffsetCurve], bounds) -> tuple[float, float]:
 
 
 def _padded(grid: np.ndarray) -> np.ndarray:
-    size = _BUCKET * math.ceil(grid.size / _BUCKET)
+    """A power-of-two length (at least 16), repeating the last offset: few compiled shapes."""
+    size = max(16, 1 << (grid.size - 1).bit_length())
     return np.concatenate([grid, np.full(size - grid.size, grid[-1])])
 
 
-def _search(curves, lo, hi, reference, weights=None) -> float:
-    from scipy.optimize import minimize_scalar
+class _Loss:
+    """chi^2(c) of the curves at fixed weights, on a grid or at one offset with its slope."""
 
-    weights = [c.weights(reference) for c in curves] if weights is None else weights
+    def __init__(self, curves, weights):
+        self.curves, self.weights = curves, weights
 
-    def chi2(offsets):
-        return sum(c.chi2(offsets, w) for c, w in zip(curves, weights))
+    def on(self, grid: np.ndarray) -> np.ndarray:
+        return sum(c.chi2(_padded(grid), w) for c, w in zip(self.curves, self.weights))[
+            : grid.size]
 
-    step = min(_GRID_STEP, curves[0].target.bin_width / 5)
-    count = int(min(_MAX_GRID, max(3, math.ceil((hi - lo) / step) + 1)))
-    grid = np.linspace(lo, hi, count) if hi > lo else np.array([lo])
-    values = chi2(_padded(grid))[: grid.size]
-    best = int(np.nanargmin(values))
-    if grid.size == 1:
-        return float(grid[0])
-    a, b = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
-    found = minimize_scalar(lambda c: float(chi2(np.array([c]))[0]), bounds=(a, b),
-                            method="bounded", options={"xatol": 1e-7})
-    return float(found.x) if found.fun <= values[best] else float(grid[best])
+    def at(self, c: float) -> tuple[float, float, float]:
+        """chi^2 at c, its slope and its Gauss-Newton curvature in c."""
+        value = gradient = curvature = 0.0
+        for curve, w in zip(self.curves, self.weights):
+            s, _, slope = curve_value_and_slope(curve.target.statistic_at(c), curve.groups)
+            r = s - np.asarray(curve.target.log_density)
+            value += float(np.sum(w * r**2))
+            gradient += 2 * float(np.sum(w * r * slope))
+            curvature += 2 * float(np.sum(w * slope**2))
+        return value, gradient, curvature
+
+    def newton(self, c: float, value: float, a: float, b: float) -> tuple[float, float]:
+        """Gauss-Newton steps on the exact slope, kept inside [a, b], while they lower chi^2."""
+        _, gradient, curvature = self.at(c)
+        for _ in range(_NEWTON_STEPS):
+            if not curvature > 0:
+                break
+            trial = float(np.clip(c - gradient / curvature, a, b))
+            trial_value, trial_gradient, trial_curvature = self.at(trial)
+            if not trial_value <= value:
+                break
+            done = abs(trial - c) < 1e-9
+            c, value, gradient, curvature = trial, trial_value, trial_gradient, trial_curvature
+            if done:
+                break
+        return c, value
+
+    def refine(self, lo: float, hi: float) -> tuple[float, float]:
+        """The best offset in [lo, hi]: a fine grid, then Newton between its neighbours."""
+        step = min(_GRID_STEP, self.curves[0].target.bin_width / 5)
+        grid = np.linspace(lo, hi, max(3, math.ceil((hi - lo) / step) + 1))
+        values = self.on(grid)
+        best = int(np.nanargmin(values))
+        return self.newton(float(grid[best]), float(values[best]), grid[max(best - 1, 0)],
+                           grid[min(best + 1, grid.size - 1)])
+
+
+def _search(curves, lo, hi, reference, weights=None, around=None) -> float:
+    """Coarse grid (one bin width) over [lo, hi], fine grids around its lowest minima, Newton;
+    with `around`, only the neighbourhood of that offset."""
+    loss = _Loss(curves, [c.weights(reference) for c in curves] if weights is None else weights)
+    if hi <= lo:
+        return float(lo)
+    width = curves[0].target.bin_width
+    if around is not None:
+        return loss.refine(max(lo, around - width), min(hi, around + width))[0]
+    coarse = np.linspace(lo, hi, max(3, math.ceil((hi - lo) / width) + 1))
+    values = loss.on(coarse)
+    interior = np.r_[True, values[1:] <= values[:-1]] & np.r_[values[:-1] <= values[1:], True]
+    minima = np.flatnonzero(interior)
+    minima = minima[np.argsort(values[minima])][:_CANDIDATES]
+    found = [loss.refine(coarse[max(k - 1, 0)], coarse[min(k + 1, coarse.size - 1)])
+             for k in minima]
+    return min(found, key=lambda cv: cv[1])[0]
 
 
 def best_offset(curves: list[OffsetCurve], bounds=None, reference: float | None = None,
@@ -134,4 +182,4 @@ def best_offset(curves: list[OffsetCurve], bounds=None, reference: float | None 
     if weights is not None:
         return _search(curves, lo, hi, None, weights)
     first = _search(curves, lo, hi, reference)
-    return _search(curves, lo, hi, first)
+    return _search(curves, lo, hi, first, around=first)

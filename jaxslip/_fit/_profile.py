@@ -16,7 +16,9 @@ simulation); its own profile moves c on a grid centred on its best value on the 
 
 From the profile (the slice where the covariance is not finite) a parabola gives
 `profile_stderr`, beside the curvature's. A profile whose `Delta chi^2` stays below 1 over the
-whole grid is *flat*: the data do not determine that parameter over that range.
+whole grid, or whose curvature is within two standard deviations of zero (the model's own
+sampling noise, by a bootstrap over realizations paired across the grid), is *flat*: the data do
+not determine that parameter over that range, at this budget.
 """
 
 from __future__ import annotations
@@ -44,9 +46,12 @@ class ParameterProfile:
 
     **Fields:** `name`, `fitted`; `centre` (the grid's middle: the fit, or for the offset its
     best value on the profile's runs); `grid` (the parameter's values); `slice`, `profile`
-    (Delta chi^2 at each grid value; `profile` None where the covariance is not finite);
+    (Delta chi^2 at each grid value; `profile` None where the covariance is not finite) and
+    `slice_error`, `profile_error` (their standard deviations from the model's sampling noise: a
+    bootstrap over realizations, paired across the grid, the offset held at each point's best);
     `stderr` (the fit's curvature error), `profile_stderr` (from the parabola through the
-    profile); `flat` (Delta chi^2 < 1 over the whole grid).
+    profile); `flat` (Delta chi^2 stays below 1, or its curvature is within 2 standard
+    deviations of 0).
     """
 
     name: str
@@ -54,7 +59,9 @@ class ParameterProfile:
     centre: float
     grid: np.ndarray
     slice: np.ndarray
+    slice_error: np.ndarray
     profile: np.ndarray | None
+    profile_error: np.ndarray | None
     stderr: float
     profile_stderr: float
     flat: bool
@@ -62,8 +69,10 @@ class ParameterProfile:
     def as_dict(self) -> dict:
         return {"name": self.name, "fitted": self.fitted, "centre": self.centre,
                 "grid": self.grid.tolist(),
-                "slice": self.slice.tolist(),
+                "slice": self.slice.tolist(), "slice_error": self.slice_error.tolist(),
                 "profile": None if self.profile is None else self.profile.tolist(),
+                "profile_error": None if self.profile_error is None
+                else self.profile_error.tolist(),
                 "stderr": self.stderr, "profile_stderr": self.profile_stderr, "flat": self.flat}
 
 
@@ -101,17 +110,21 @@ def _covariance(result: FitResult) -> np.ndarray:
     return cov
 
 
-def _parabola_stderr(t: np.ndarray, delta: np.ndarray) -> float:
-    """s from the least-squares fit `Delta chi^2 = a + b t + t^2 / s^2` (inf if not convex)."""
+def _curvature(t: np.ndarray, delta: np.ndarray) -> float:
+    """q of the least-squares fit `Delta chi^2 = a + b t + q t^2`."""
     ok = np.isfinite(delta)
-    if ok.sum() < 3:
-        return math.nan
-    q = np.polyfit(t[ok], delta[ok], 2)[0]
-    return 1.0 / math.sqrt(q) if q > 0 else math.inf
+    return float(np.polyfit(t[ok], delta[ok], 2)[0]) if ok.sum() >= 3 else math.nan
+
+
+def _parabola_stderr(t: np.ndarray, delta: np.ndarray) -> float:
+    """s = 1 / sqrt(q) of `_curvature` (inf if not convex)."""
+    q = _curvature(t, delta)
+    return 1.0 / math.sqrt(q) if q > 0 else (math.nan if math.isnan(q) else math.inf)
 
 
 def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
-                cycles: float | None = None) -> FitProfile:
+                cycles: float | None = None, n_bootstrap: int = 100,
+                seed: int = 0) -> FitProfile:
     r"""The chi^2 along each fitted parameter (module docstring).
 
     **Arguments:**
@@ -120,7 +133,10 @@ def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
     - `points`: grid points per parameter (odd, >= 3; the fit itself is the middle one).
     - `span`: half-width of the grid in standard errors (at most a factor e in theta; +/- 30 %
       where the error is not finite; +/- 1 in magnitude for an offset without an error).
-    - `cycles`: collected cycles per run (default: the ensembles').
+    - `cycles`: collected cycles per run (default: the ensembles'). The model's own noise in
+      chi^2 falls with it: for Delta chi^2 = 1 to be resolved, the runs need many more events
+      than the curves hold.
+    - `n_bootstrap`, `seed`: the paired bootstrap of the error bars.
 
     **Returns:** a `FitProfile`; `jaxslip.plot_fit_profile` draws it.
 
@@ -195,48 +211,67 @@ def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
                 groups_of[s][i] = groups
 
     bounds = shared_offset_bounds(targets)
-    centre = [evaluate(t, groups_of[0][i], c_hat) for i, t in enumerate(targets)]
-    weights = covariance_weights(targets, centre, len(names))
+    at_fit = [evaluate(t, groups_of[0][i], c_hat) for i, t in enumerate(targets)]
+    weights = covariance_weights(targets, at_fit, len(names))
+    realizations = result.ensembles[0].realizations
+    picks = np.random.default_rng(seed).integers(0, realizations, (n_bootstrap, realizations))
+    resample = np.stack([np.bincount(p, minlength=realizations) for p in picks]).astype(float)
 
     def chi2(s, offset=None):
+        """chi^2 of set s (the offset re-fitted unless given) and its paired bootstrap
+        replicates over realizations (the same resamples for every set)."""
         if free and offset is None:
             offset = fit_offset(targets, groups_of[s], bounds, c_hat, weights)
-        total = 0.0
+        total, replicates = 0.0, np.zeros(n_bootstrap)
         for i, t in enumerate(targets):
-            e = evaluate(t, groups_of[s][i], offset)
-            if isinstance(t, (CurveTarget, BTarget)):
-                y = np.asarray(t.log_density) if isinstance(t, CurveTarget) else t.b
-                total += float(np.sum((e.value - y) ** 2 * weights[i]))
-            else:
-                total += e.chi2(t)
-        return total
+            groups = groups_of[s][i]
+            if not isinstance(t, (CurveTarget, BTarget)):
+                total += evaluate(t, groups, offset).chi2(t)
+                continue
+            statistic = t.statistic_at(offset if t.free_offset else t.magnitude_offset) \
+                if isinstance(t, CurveTarget) else t.statistic
+            rows = [groups.mu[r, groups.weights[r] > 0] for r in range(realizations)]
+            summaries = statistic.group_summaries(rows, groups.cycles)
+            y = np.asarray(t.log_density) if isinstance(t, CurveTarget) else t.b
+            value = statistic.finalize_many(summaries.sum(axis=0)[None]).reshape(1, -1)
+            boot = statistic.finalize_many(resample @ summaries).reshape(n_bootstrap, -1)
+            total += float(np.sum((value - y) ** 2 * weights[i]))
+            replicates += np.sum((boot - y) ** 2 * weights[i], axis=1)
+        return total, replicates
+
+    def relative(values):
+        """Delta chi^2 and its paired-bootstrap replicates, against the centre."""
+        chi2s, boots = zip(*values)
+        return np.asarray(chi2s) - chi2_hat, np.asarray(boots) - boot_hat
 
     # The offset re-fitted on the profile's own runs, as at every point; its own grid is centred
     # there (the fit's c came from another run of the same ensembles).
     c_centre = fit_offset(targets, groups_of[0], bounds, c_hat, weights) if free else None
-    chi2_hat = chi2(0, c_centre)
+    chi2_hat, boot_hat = chi2(0, c_centre)
     profiles, warnings = [], []
     for p, (name, t, slice_sets, ridge_sets) in enumerate(plan):
         if name == OFFSET_NAME:
             grid = c_centre + t
-            sliced = np.array([chi2(0, c) for c in grid]) - chi2_hat
+            sliced = relative([chi2(0, c) for c in grid])
             ridge = (None if ridge_sets is None else
-                     np.array([chi2(s, c) for s, c in zip(ridge_sets, grid)]) - chi2_hat)
+                     relative([chi2(s, c) for s, c in zip(ridge_sets, grid)]))
             fitted = c_hat
         else:
             fitted = result.params[name]
             grid = fitted * np.exp(t)
-            sliced = np.array([chi2(s) for s in slice_sets]) - chi2_hat
-            ridge = None if ridge_sets is None else np.array([chi2(s) for s in ridge_sets]) \
-                - chi2_hat
-        along = sliced if ridge is None else ridge
-        s = _parabola_stderr(t, along)
-        profile_se = s if name == OFFSET_NAME else fitted * s
-        flat = bool(np.nanmax(along) < 1.0)
+            sliced = relative([chi2(s) for s in slice_sets])
+            ridge = None if ridge_sets is None else relative([chi2(s) for s in ridge_sets])
+        along, along_boot = sliced if ridge is None else ridge
+        scale = 1.0 if name == OFFSET_NAME else fitted
+        profile_se = scale * _parabola_stderr(t, along)
+        curvature = _curvature(t, along)
+        spread = np.nanstd([_curvature(t, b) for b in along_boot.T], ddof=1)
+        flat = bool(np.nanmax(along) < 1.0 or not curvature > 2 * spread)
         stderr = result.stderr[name]
         if flat:
-            warnings.append(f"the profile of {name} is flat: the loss changes by less than 1 over "
-                            f"{name} = {grid[0]:.4g} .. {grid[-1]:.4g}; the data do not "
+            warnings.append(f"the profile of {name} is flat: over {name} = {grid[0]:.4g} .. "
+                            f"{grid[-1]:.4g} the loss does not rise by more than its own noise "
+                            f"(curvature {curvature:.3g} +/- {spread:.2g}); the data do not "
                             f"determine {name} there")
         elif (math.isfinite(stderr) and math.isfinite(profile_se) and stderr > 0
               and not 1 / _MISMATCH <= profile_se / stderr <= _MISMATCH):
@@ -244,10 +279,16 @@ def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
                             f"(+/- {profile_se:.2g}) differ by more than a factor {_MISMATCH:g}: "
                             "the loss is not quadratic there, or the gradient estimate is noisy; "
                             "the profile is the more direct measure")
-        profiles.append(ParameterProfile(name=name, fitted=float(fitted),
-                                         centre=float(grid[len(grid) // 2]), grid=np.asarray(grid),
-                                         slice=np.asarray(sliced), profile=ridge,
-                                         stderr=float(stderr), profile_stderr=float(profile_se),
-                                         flat=flat))
+        profiles.append(ParameterProfile(
+            name=name, fitted=float(fitted), centre=float(grid[len(grid) // 2]),
+            grid=np.asarray(grid), slice=sliced[0], slice_error=_spread(sliced[1]),
+            profile=None if ridge is None else ridge[0],
+            profile_error=None if ridge is None else _spread(ridge[1]),
+            stderr=float(stderr), profile_stderr=float(profile_se), flat=flat))
     return FitProfile(profiles=tuple(profiles), chi2=float(chi2_hat), warnings=tuple(warnings),
                       wall_time=time.perf_counter() - start_time)
+
+
+def _spread(replicates: np.ndarray) -> np.ndarray:
+    """Standard deviation over the bootstrap replicates (rows: grid points)."""
+    return np.std(replicates, axis=1, ddof=1)

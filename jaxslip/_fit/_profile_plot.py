@@ -1,5 +1,6 @@
-r"""Plot of a fit's loss profiles: Delta chi^2 along each fitted parameter (`_profile.py`), with
-the parabola its curvature error predicts and the line Delta chi^2 = 1 (one standard deviation).
+r"""Plot of a fit's loss profiles: Delta chi^2 along each fitted parameter (`_profile.py`) with
+its error bars (the model's own sampling noise), the parabola the curvature error predicts and
+the line Delta chi^2 = 1 (one standard deviation).
 
 Matplotlib is imported only when a plot is drawn.
 """
@@ -38,9 +39,10 @@ def plot_fit_profile(profile: FitProfile, *, truth: dict | None = None,
     for ax, p in zip(axes[0], profile.profiles):
         label = "magnitude offset c" if p.name == OFFSET_NAME else p.name
         if p.profile is not None:
-            ax.plot(p.grid, p.profile, "o-", color="C0", label="profile (others re-fitted)")
-        ax.plot(p.grid, p.slice, "s--", color="C1", markersize=4, alpha=0.8,
-                label="slice (others at the fit)")
+            ax.errorbar(p.grid, p.profile, yerr=p.profile_error, fmt="o-", color="C0",
+                        capsize=2, label="profile (others re-fitted)")
+        ax.errorbar(p.grid, p.slice, yerr=p.slice_error, fmt="s--", color="C1", markersize=4,
+                    capsize=2, alpha=0.8, label="slice (others at the fit)")
         if math.isfinite(p.stderr) and p.stderr > 0:
             fine = np.linspace(p.grid[0], p.grid[-1], 200)
             if p.name == OFFSET_NAME:

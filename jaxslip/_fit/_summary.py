@@ -20,6 +20,7 @@ from ._targets import BTarget, CurveTarget
 from ._uncertainty import chi2_probability, determinacy_warnings, gauss_newton
 
 _MISFIT_PROBABILITY = 1e-3
+_SCATTER_STEPS = 4  # from this many averaged steps on, their scatter measures the Jacobian noise
 
 
 def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, final_groups,
@@ -40,9 +41,13 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
     for i, e in enumerate(evaluations):
         size = e.value.size
         if n_avg:
-            theta_part = np.mean([j[i] for j in jacobians], axis=0).reshape(size, len(names))
-            theta_var = np.sum([v[i] for v in jacobian_vars], axis=0).reshape(
-                size, len(names)) / n_avg**2
+            per_step = np.asarray([j[i] for j in jacobians]).reshape(n_avg, size, len(names))
+            theta_part = per_step.mean(axis=0)
+            if n_avg >= _SCATTER_STEPS:  # the noise of the mean from the steps' own scatter
+                theta_var = per_step.var(axis=0, ddof=1) / n_avg
+            else:  # from the estimator's bootstrap errors
+                theta_var = np.sum([v[i] for v in jacobian_vars], axis=0).reshape(
+                    size, len(names)) / n_avg**2
         else:
             theta_part = np.zeros((size, len(names)))
             theta_var = np.zeros((size, len(names)))

@@ -14,8 +14,10 @@ estimator's (averaged over the last steps of the fit); the offset's column is ex
 
 **The estimator's noise.** A noisy Jacobian makes F too large on average: for an estimate
 `J + e`, `E[(J + e)^T W (J + e)] = J^T W J + E[e^T W e]`. The diagonal of the second term,
-`sum_ij w_ij var(e_ijp)`, is known from the estimator's own standard errors and is subtracted (the
-cross terms between parameters are not: the estimator reports no covariance). Its share of the
+`sum_ij w_ij var(e_ijp)`, is measured and subtracted: var(e) is the scatter of the averaged
+steps' Jacobians over their number (from 4 steps on; the estimator's own bootstrap errors below,
+which with few directions overstate it), so any drift of J along the last steps counts as noise
+too. The cross terms between parameters are not subtracted. Its share of the
 curvature is reported as `noise_share`; where it leaves no curvature, that parameter is not
 determined above the estimator's noise.
 
