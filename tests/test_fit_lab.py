@@ -317,7 +317,8 @@ def test_offset_only_fit_recovers_a_known_shift(tiny_ensemble):
     # A fixed offset far off: refused in one line, saying what to do.
     wrong = jaxslip.lab_curve(groups, shift=40.0, min_count=5)
     with pytest.raises(ValueError, match="does not overlap the model's range after the offset"):
-        jaxslip.fit(wrong, tiny_ensemble, names=("k",), steps=1, progress=False)
+        jaxslip.fit(wrong, tiny_ensemble.with_lengths(cycles=0.25), names=("k",), steps=1,
+                    estimator=jaxslip.Smoothed(n_directions=2), progress=False)
 
 
 def test_ensembles_per_setting_share_their_potentials():
@@ -343,8 +344,8 @@ def test_two_curves_at_one_setting_share_one_run_and_one_offset(tiny_ensemble):
     second = jaxslip.lab_curve(groups[3:], shift=1.0, detection_limit=-2.0, min_count=3,
                                magnitude_offset=jaxslip.FreeOffset())
     seen = []
-    result = jaxslip.fit([first, second], tiny_ensemble, names=("k",), steps=2,
-                         estimator=jaxslip.Smoothed(n_directions=3), progress=False,
+    result = jaxslip.fit([first, second], tiny_ensemble.with_lengths(cycles=0.5), names=("k",),
+                         steps=2, estimator=jaxslip.Smoothed(n_directions=2), progress=False,
                          callback=lambda *args: seen.append(args[-1]))
     assert len(result.targets) == 2 and result.names == ("k", "magnitude_offset")
     assert all(isinstance(e, jaxslip.GradientEstimate) for e in seen)  # one run per step
@@ -368,17 +369,17 @@ def _write_lab_curves(folder, ensembles):
 
 def test_cli_fits_two_lab_curves_with_a_free_offset(tmp_path, capsys):
     chain = jaxslip.Chain(n_blocks=N_SMALL)
-    truth = [jaxslip.Ensemble.prepare(jaxslip.Params(k=270.0, gamma=g), chain, realizations=4,
-                                      burn_cycles=2.0, relax_cycles=0.5, cycles=2.0, seed=40,
+    truth = [jaxslip.Ensemble.prepare(jaxslip.Params(k=270.0, gamma=g), chain, realizations=3,
+                                      burn_cycles=1.0, relax_cycles=0.25, cycles=2.0, seed=40,
                                       horizon_cycles=20.0) for g in (3.0, 4.0)]
     low, high = _write_lab_curves(tmp_path, truth)
     out = tmp_path / "fit.json"
     status = main(["fit", "--target", f"{low}@gamma=3", "--target", f"{high}@gamma=4",
                    "--params", "k", "--magnitude-offset", "free", "--normalized-over",
-                   "observed", "--profile", "--profile-points", "3", "--N", str(N_SMALL),
-                   "--realizations", "4", "--cycles", "1", "--burn-cycles", "1",
-                   "--relax-cycles", "0.25", "--directions", "3", "--iterations", "2",
-                   "--quiet", "--out", str(out)])
+                   "observed", "--profile", "--profile-points", "3", "--profile-cycles",
+                   "0.5", "--N", str(N_SMALL), "--realizations", "3", "--cycles", "0.5",
+                   "--burn-cycles", "1", "--relax-cycles", "0.25", "--directions", "2",
+                   "--iterations", "2", "--quiet", "--out", str(out)])
     printed = capsys.readouterr().out
     assert status == 0, printed
     payload = json.loads(out.read_text())
