@@ -1,4 +1,5 @@
-"""Helpers shared by the speed-against-accuracy benchmarks (work_precision, economy, peers, scaling).
+"""Helpers shared by the speed-against-accuracy benchmarks (work_precision, economy, peers,
+scaling).
 
 Run the benchmarks as scripts (`python benchmarks/work_precision.py`): Python puts this folder on
 `sys.path`, so `import _common` works without path manipulation.

@@ -139,7 +139,8 @@ def in_session() -> dict:
 def import_times(repeats: int) -> dict:
     times = {}
     for module in ("jax", "jaxslip"):
-        code = f"import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
+        code = (f"import time; t = time.perf_counter(); import {module}; "
+                "print(time.perf_counter() - t)")
         runs = [float(subprocess.run([sys.executable, "-c", code], capture_output=True,
                                      text=True, check=True).stdout) for _ in range(repeats)]
         times[module] = statistics.median(runs)

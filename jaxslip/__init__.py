@@ -24,7 +24,8 @@ from importlib.metadata import PackageNotFoundError, version as _version  # noqa
 _API: dict[str, tuple[str, ...]] = {
     # The model: the chain, its ends and initial state, the parameters and the random potential.
     "_model": ("AbstractBoundary", "AbstractInitialCondition", "Chain", "Free", "FreeLiteral",
-        "Given", "Params", "Periodic", "Potential", "RandomOffsets", "Uniform", "truncation_bound", "wells_per_side"),
+        "Given", "Params", "Periodic", "Potential", "RandomOffsets", "Uniform", "truncation_bound",
+        "wells_per_side"),
     # Integration: the options, the solvers and the stability limit of a constant step.
     "_integration": ("RK4", "Integrator", "OnUnstableDt", "SymplecticEuler",
         "UnstableStepWarning", "VelocityVerlet", "predict_stable_dt"),

@@ -21,10 +21,9 @@ def add_reproduce_command(commands) -> None:
                     "and claims, draw the figures into DIR/figures and write the reproduction "
                     "report (DIR/REPRODUCTION.md unless --report is given). Paper scale is 8 "
                     "realizations x 250 loading cycles per curve after 100 burn-in cycles "
-                    "(about 75 minutes of simulation on 2 shared CPU cores); --quick shortens "
-                    "every run to a few cycles (about a minute). Finished runs are stored and "
-                    "reused, so an "
-                    "interrupted reproduction resumes where it stopped.",
+                    "(about 40 minutes of simulation on 2 shared CPU cores, measured); --quick "
+                    "shortens every run to a few cycles (about a minute). Finished runs are "
+                    "stored and reused, so an interrupted reproduction resumes where it stopped.",
     )
     reproduce.add_argument("--out", required=True, metavar="DIR",
                            help="folder for data/, figures/ and the report")
