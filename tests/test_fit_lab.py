@@ -377,11 +377,12 @@ def test_cli_fits_two_lab_curves_with_a_free_offset(tmp_path, capsys):
     status = main(["fit", "--target", f"{low}@gamma=3", "--target", f"{high}@gamma=4",
                    "--params", "k", "--magnitude-offset", "free", "--normalized-over",
                    "observed", "--profile", "--profile-points", "3", "--profile-cycles",
-                   "0.5", "--N", str(N_SMALL), "--realizations", "3", "--cycles", "0.5",
+                   "1", "--N", str(N_SMALL), "--realizations", "4", "--cycles", "1",
                    "--burn-cycles", "1", "--relax-cycles", "0.25", "--directions", "2",
                    "--iterations", "2", "--quiet", "--out", str(out)])
-    printed = capsys.readouterr().out
-    assert status == 0, printed
+    captured = capsys.readouterr()
+    printed = captured.out
+    assert status == 0, captured.err
     payload = json.loads(out.read_text())
     assert set(payload["params"]) == {"k", "magnitude_offset"}
     assert set(payload["stderr"]) == {"k", "magnitude_offset"}
