@@ -39,7 +39,7 @@ REFERENCE = HERE / "reference_loop.py"
 # (label, jaxslip run flags, reference_loop run flags)
 CASES = {
     "one realization, 200 cycles": (
-        ["--cycles", "200", "--burn-cycles", "0"],
+        ["--realizations", "1", "--cycles", "200", "--burn-cycles", "0"],
         ["--cycles", "200"]),
     "16 realizations x 40 cycles": (
         ["--realizations", "16", "--cycles", "40", "--burn-cycles", "0"],

@@ -221,11 +221,13 @@ def test_interrupted_save_keeps_the_old_file(single_run, tmp_path, monkeypatch):
     path = jaxslip.save_run(single_run, tmp_path / "run.npz")
     before = path.read_bytes()
 
-    def interrupted(file, **arrays):
+    def interrupted(file, arrays):
         file.write(b"PK\x03\x04 half an archive")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(np, "savez_compressed", interrupted)
+    from jaxslip._io import _save as save_module
+
+    monkeypatch.setattr(save_module, "_write_npz", interrupted)
     with pytest.raises(KeyboardInterrupt):
         jaxslip.save_run(single_run, path)
     assert path.read_bytes() == before
