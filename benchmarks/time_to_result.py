@@ -8,6 +8,9 @@ the run, the statistics and the results file. In the same run, for the same work
   `python reference_loop.py run --cycles 200` (numba, streaming events, one process);
 - `jaxslip run --realizations 16 --cycles 40 --burn-cycles 0`, against the same on two numba
   processes (`--processes 2`);
+- the README's main job, `jaxslip run` on its defaults (16 realizations x 40 cycles after 100
+  burn-in cycles, statistics and results file included; target: at most 30 s), against the same
+  simulation on two numba processes;
 
 each with a cold cache (a fresh, empty folder for jaxslip's compilation cache and for numba's
 cache) and a warm one (the same folder again, as for a user's second command). Then, inside
@@ -44,6 +47,9 @@ CASES = {
     "16 realizations x 40 cycles": (
         ["--realizations", "16", "--cycles", "40", "--burn-cycles", "0"],
         ["--realizations", "16", "--cycles", "40", "--processes", "2"]),
+    "the main job: jaxslip run (defaults)": (
+        [],
+        ["--realizations", "16", "--cycles", "40", "--burn-cycles", "100", "--processes", "2"]),
 }
 
 SESSION = r"""
@@ -74,12 +80,16 @@ print(json.dumps(out))
 """
 
 
+LAST_OUTPUT = {}  # the stdout of the last run of each command, for the statistics it printed
+
+
 def _wall(command: list[str], env: dict) -> float:
     start = time.perf_counter()
     done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
+    LAST_OUTPUT[tuple(command)] = done.stdout
     return elapsed
 
 
@@ -96,6 +106,8 @@ def whole_processes(repeats: int, out_dir: Path) -> dict:
     for label, (jax_flags, numba_flags) in CASES.items():
         jax_cmd = [sys.executable, "-m", "jaxslip", "run", *jax_flags, "--quiet",
                    "--out", str(out_dir / "run.npz")]
+        # What `jaxslip run` printed (its b and the error of b), for the main job's target.
+        entry_output = lambda: LAST_OUTPUT.get(tuple(jax_cmd), "")  # noqa: E731
         numba_cmd = [sys.executable, str(REFERENCE), "run", *numba_flags]
         cold = {"jaxslip": [], "numba": []}
         warm = {"jaxslip": [], "numba": []}
@@ -115,6 +127,11 @@ def whole_processes(repeats: int, out_dir: Path) -> dict:
                             "jaxslip_all": times["jaxslip"], "numba_all": times["numba"]}
             print(f"{label:32s} {cache} cache: jaxslip {jax_s:6.2f} s, numba {numba_s:6.2f} s, "
                   f"ratio {jax_s / numba_s:.2f}", flush=True)
+        ml = [line.strip() for line in entry_output().splitlines()
+              if line.strip().startswith("maximum likelihood")]
+        if ml:
+            entry["printed_b"] = ml[0]
+            print(f"{'':32s} printed: {ml[0]}", flush=True)
         results[label] = entry
     return results
 
