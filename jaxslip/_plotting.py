@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._statistics import BFit, EventSummary, magnitude_distribution
+from ._statistics import BFit, EventSummary, format_error, magnitude_distribution
 
 DPI = 120
 MU_LABEL = r"$\mu = \ln M$"
@@ -104,12 +104,16 @@ def plot_magnitude_distribution(events_or_mu, *, bin_width: float = 0.25, fit=No
             continue
         lo, hi = line.window
         x = np.linspace(lo, hi, 50)
-        error = f" $\\pm$ {line.stderr:.2f}" if math.isfinite(line.stderr) else ""
+        shown = format_error(line.stderr, decimals=2)
+        error = f" $\\pm$ {shown}" if shown != "n/a" else " (no error bar)"
         ax.plot(x, line.intercept - line.b * x, "-" if "likelihood" in name else "--",
                 linewidth=1.6, label=f"{name}: b = {line.b:.2f}{error}")
-    if isinstance(fit, EventSummary) and math.isfinite(fit.crossover.mu_0):
-        ax.axvline(fit.crossover.mu_0, color="0.5", linestyle=":", linewidth=1.0,
-                   label=f"$\\mu_0$ = {fit.crossover.mu_0:.2f}")
+    # The crossover is drawn only where it is determined: not at an end of its search range, not
+    # split between two distant bootstrap modes (the summary's warnings say why).
+    cross = fit.crossover if isinstance(fit, EventSummary) else None
+    if cross is not None and math.isfinite(cross.mu_0) and not (cross.at_edge or cross.bimodal):
+        ax.axvline(cross.mu_0, color="0.5", linestyle=":", linewidth=1.0,
+                   label=f"$\\mu_0$ = {cross.mu_0:.2f}")
     ax.set_xlabel(MU_LABEL)
     ax.set_ylabel(LOG_P_LABEL)
     if title:

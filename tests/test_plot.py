@@ -106,3 +106,32 @@ def test_png_at_dpi_120(events, tmp_path):
     path = _plotting.save_figure(figure, tmp_path / "events.png")
     image = matplotlib.image.imread(path)
     assert image.shape[:2] == (round(height * 120), round(width * 120))
+
+
+def test_legend_never_shows_a_zero_error_and_mu_0_only_where_determined(events):
+    import dataclasses
+
+    fit = jaxslip.fit_b_maximum_likelihood(events.mu, (-5.0, -2.0), n_bootstrap=0)
+
+    def label_of(f):
+        figure = jaxslip.plot_magnitude_distribution(events, fit=f)
+        (line,) = [ln for ln in figure.axes[0].get_lines() if ln.get_marker() != "o"]
+        return line.get_label()
+
+    # An error that two decimals would round to 0.00 keeps its digits; none says so in words.
+    assert label_of(dataclasses.replace(fit, stderr=0.0041)).endswith("$\\pm$ 0.0041")
+    assert label_of(dataclasses.replace(fit, stderr=float("nan"))).endswith("(no error bar)")
+    assert "0.00" not in label_of(dataclasses.replace(fit, stderr=0.0))
+
+    summary = jaxslip.summarize(events.mu, window=(-5.0, -2.5), n_bootstrap=0)
+
+    def has_mu_0(s):
+        figure = jaxslip.plot_magnitude_distribution(events, fit=s)
+        return any(ln.get_label().startswith("$\\mu_0$") for ln in figure.axes[0].get_lines())
+
+    cross = dataclasses.replace(summary.crossover, mu_0=-3.0, at_edge=False, modes=())
+    assert has_mu_0(dataclasses.replace(summary, crossover=cross))
+    assert not has_mu_0(dataclasses.replace(summary, crossover=dataclasses.replace(
+        cross, at_edge=True)))
+    assert not has_mu_0(dataclasses.replace(summary, crossover=dataclasses.replace(
+        cross, modes=((-3.0, 0.6), (1.0, 0.4)))))
