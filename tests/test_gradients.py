@@ -418,3 +418,26 @@ def test_target_curve_round_trip(tmp_path):
     (tmp_path / "bad.csv").write_text("x,y\n1,2\n")
     with pytest.raises(ValueError, match="columns mu and lnP"):
         load_target_curve(tmp_path / "bad.csv")
+
+
+def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles):
+    ensemble = small_ensembles[1].with_lengths(cycles=0.5)
+    names = ("k", "gamma")
+    growth = jaxslip.pathwise_growth(MaximumLikelihoodB(), ensemble, names,
+                                     window_cycles=(0.5, 0.25), n_tangent_windows=3)
+    np.testing.assert_array_equal(growth.window_cycles, [0.25, 0.5])  # sorted
+    assert growth.names == names and growth.gradient.shape == (2, 2)
+    # Each length is PathwiseForward at that length over the same stretch of the same run.
+    for i, length in enumerate((0.25, 0.5)):
+        est = PathwiseForward(window_cycles=length).estimate(MaximumLikelihoodB(), ensemble,
+                                                             names)
+        g, s = est.relative()
+        np.testing.assert_allclose(growth.gradient[i], np.ravel(g), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(growth.stderr[i], np.ravel(s), rtol=1e-12, atol=1e-15)
+    # The state tangent starts at zero at each window start and is driven away from it: the
+    # first sample's norm is a small fraction of the largest along the window; the max over
+    # windows bounds the median; the time axis is in loading cycles up to the longest window.
+    assert np.all(growth.tangent_max >= growth.tangent_median)
+    assert growth.tangent_median[0] < 0.05 * growth.tangent_median.max()
+    assert 0 < growth.tangent_time[0] < growth.tangent_time[-1] <= 0.5 + 1e-12
+    assert math.isfinite(growth.growth_rate)

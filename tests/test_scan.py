@@ -446,14 +446,24 @@ def test_dask_cluster_started_by_hand_survives_losing_a_worker(tmp_path, uninter
         printed, err = scan_process.communicate(timeout=300)
         assert scan_process.returncode == 0, err
         assert f"wrote {out}" in printed
+        # The same cluster by its address (`--scheduler`), as a user who started it elsewhere
+        # would give it: the same scan again (the held task now runs: the hook holds only a
+        # task's first arrival).
+        address = json.loads(scheduler_file.read_text())["address"]
+        by_address = tmp_path / "scan_by_address.nc"
+        again = subprocess.run(
+            [sys.executable, "-m", "jaxslip", *KILL_ARGV, "--scheduler", address, "--out",
+             str(by_address)], capture_output=True, text=True, timeout=300)
+        assert again.returncode == 0, again.stderr
     finally:
         for process in reversed(cluster):
             process.kill()
             process.wait(timeout=30)
-    with xr.open_dataset(out) as opened:
-        ds = opened.load()
-    assert json.loads(ds.attrs["run_info"])["executor"] == "distributed.Client"
-    assert_same_scan_on_other_devices(ds, uninterrupted)
+    for path in (out, by_address):
+        with xr.open_dataset(path) as opened:
+            ds = opened.load()
+        assert json.loads(ds.attrs["run_info"])["executor"] == "distributed.Client"
+        assert_same_scan_on_other_devices(ds, uninterrupted)
 
 
 def _kill_own_worker(task):
