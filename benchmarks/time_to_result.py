@@ -64,18 +64,26 @@ def timed(**kwargs):
     return time.perf_counter() - start
 
 out = {"import_s": t1 - t0}
+
+def first_and_repeated(**kwargs):
+    # (first call, best of two repeats) for a call not made before in this session: the
+    # difference is what being new costs (compilation, if any), the run's own length aside.
+    first = timed(**kwargs)
+    return first, min(timed(**kwargs) for _ in range(2))
+
 timed(cycles=5, burn_cycles=0)               # compiles (or loads) the chunk programs
 out["repeated_s"] = min(timed(cycles=5, burn_cycles=0) for _ in range(3))
-out["new_length_s"] = {f"cycles={c}": timed(cycles=c, burn_cycles=0) for c in (10, 13, 7.5)}
 timed(cycles=5, burn_cycles=1)               # the burn-in chunk program, once
-out["new_length_s"]["burn_cycles=50"] = timed(cycles=5, burn_cycles=50)
-# A batch count in the bucket of an earlier one (5 and 6 chains: 4 per device with 2 devices)
+out["new_length_s"] = {f"cycles={c}": first_and_repeated(cycles=c, burn_cycles=0)
+                       for c in (10, 13, 7.5)}
+out["new_length_s"]["burn_cycles=50"] = first_and_repeated(cycles=5, burn_cycles=50)
+# Batch counts: 7 chains first (4 per device with 2 devices), then others in the same bucket
+# (5, 6, 8) and in new buckets (2, 20), which compile
 timed(cycles=5, burn_cycles=0, realizations=7)
-out["repeated_batch_s"] = timed(cycles=5, burn_cycles=0, realizations=7)
-out["new_batch_in_bucket_s"] = {f"realizations={r}": timed(cycles=5, burn_cycles=0,
-                                                           realizations=r) for r in (5, 6, 8)}
-out["new_batch_new_bucket_s"] = {f"realizations={r}": timed(cycles=5, burn_cycles=0,
-                                                            realizations=r) for r in (2, 20)}
+out["new_batch_in_bucket_s"] = {f"realizations={r}": first_and_repeated(
+    cycles=5, burn_cycles=0, realizations=r) for r in (5, 6, 8)}
+out["new_batch_new_bucket_s"] = {f"realizations={r}": first_and_repeated(
+    cycles=5, burn_cycles=0, realizations=r) for r in (2, 20)}
 print(json.dumps(out))
 """
 
@@ -142,14 +150,14 @@ def in_session() -> dict:
         done = subprocess.run([sys.executable, "-c", SESSION], env=env, capture_output=True,
                               text=True, check=True)
     out = json.loads(done.stdout.strip().splitlines()[-1])
-    repeated = out["repeated_s"]
-    print(f"in one session: repeated call {repeated:.3f} s; new run lengths: " + ", ".join(
-        f"{k} +{v - repeated:.3f} s" for k, v in out["new_length_s"].items()), flush=True)
-    print(f"  batch counts (repeated {out['repeated_batch_s']:.3f} s): in an earlier bucket "
-          + ", ".join(f"{k} {v:.3f} s" for k, v in out["new_batch_in_bucket_s"].items())
-          + "; new bucket (compiles) "
-          + ", ".join(f"{k} {v:.3f} s" for k, v in out["new_batch_new_bucket_s"].items()),
-          flush=True)
+    def extra(entries):
+        return ", ".join(f"{k} +{first - again:.3f} s (run {again:.3f} s)"
+                         for k, (first, again) in entries.items())
+
+    print(f"in one session (first call minus a repeat of the same call): new run lengths: "
+          f"{extra(out['new_length_s'])}", flush=True)
+    print(f"  batch counts in an earlier bucket: {extra(out['new_batch_in_bucket_s'])}; in a new "
+          f"bucket (compiles): {extra(out['new_batch_new_bucket_s'])}", flush=True)
     return out
 
 
