@@ -2,7 +2,8 @@
 advances a batch of chains over a stretch of a run (`advance`), on the vmapped one-chain path
 (`_chunk.py`, `_constant_steps.py`, `_adaptive_steps.py`) or on the blocks-major kernel
 (`_blocks_major.py`), split over the devices (`_devices.py`) and driven by one thread per device
-(`_lanes.py`).
+(`_lanes.py`); stick-slip chains (the Carlson-Langer model) are stepped by `_stick_slip/`, RK4
+with every transition located inside the step.
 
 Solver names (for the CLI and results files) live in `_registry.py`.
 """
@@ -25,6 +26,15 @@ from ._solvers import (
     predict_stable_dt as predict_stable_dt,
     tableau_step as tableau_step,
     uses_constant_step as uses_constant_step,
+)
+from ._stick_slip import (
+    COUNT_NAMES as COUNT_NAMES,
+    DONE as DONE,
+    StickSlipCarry as StickSlipCarry,
+    StickSlipChunk as StickSlipChunk,
+    StickSlipState as StickSlipState,
+    Targets as Targets,
+    advance_stick_slip as advance_stick_slip,
 )
 from ._stability import (
     OnUnstableDt as OnUnstableDt,

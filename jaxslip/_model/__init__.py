@@ -14,6 +14,7 @@ from ._initial import AbstractInitialCondition as AbstractInitialCondition
 from ._initial import Given as Given
 from ._initial import RandomOffsets as RandomOffsets
 from ._initial import Uniform as Uniform
+from ._stick_slip import AbstractStickSlipField as AbstractStickSlipField
 from ._random_potential import DEFAULT_TOLERANCE as DEFAULT_TOLERANCE
 from ._random_potential import PARAMETER_NAMES as PARAMETER_NAMES
 from ._random_potential import PRESETS as PRESETS
@@ -29,3 +30,11 @@ from ._random_potential import truncation_bound as truncation_bound
 from ._random_potential import well_force as well_force
 from ._random_potential import wells_per_side as wells_per_side
 from ._random_potential import window_force as window_force
+from ._carlson_langer import CARLSON_LANGER_NAMES as CARLSON_LANGER_NAMES
+from ._carlson_langer import LAWS as LAWS
+from ._carlson_langer import AbstractFrictionLaw as AbstractFrictionLaw
+from ._carlson_langer import CarlsonLangerField as CarlsonLangerField
+from ._carlson_langer import CarlsonLangerParams as CarlsonLangerParams
+from ._carlson_langer import Law1989 as Law1989
+from ._carlson_langer import Law1991 as Law1991
+from ._carlson_langer import chain_energy as chain_energy

@@ -1,10 +1,11 @@
 """Checkpoints of a long single run: the state of `execute_plan`'s chunk loop, saved every so often
 and restored by the same call after a kill.
 
-The loop state between two chunks is small and complete: the integrator's carry (co-moving
-positions and velocities of every member), the last sampled positions (for the next chunk's
-displacements), the event detectors (their open events and the runs of the last row), the events
-found so far, the solver-step counters, the saved positions (if any) and the index of the next
+The loop state between two chunks is small and complete: the model's host state (for the random
+potential: the integrator's carry, co-moving positions and velocities of every member, the last
+sampled positions, the solver-step counters and the saved positions, if any; for the
+Carlson-Langer chain: its stick-slip carry and per-member diagnostics), the event detector (its
+open events and the runs of the last row), the events found so far and the index of the next
 chunk. Restoring it and running the remaining chunks repeats exactly what the uninterrupted run
 computes (the same compiled chunks on the same inputs), so the result is the same, bit for bit, on
 the same machine and device count.
@@ -43,7 +44,9 @@ import numpy as np
 from .._atomic import remove_temporaries, write_atomically
 
 FORMAT = "jaxslip.checkpoint"
-FORMAT_VERSION = 2  # 2: one EnsembleEventDetector for all members (was one detector each)
+# 2: one EnsembleEventDetector for all members (was one detector each); 3: the model's state
+# as a dict (the Carlson-Langer chain beside the random potential)
+FORMAT_VERSION = 3
 
 
 class CheckpointError(ValueError):
@@ -52,33 +55,27 @@ class CheckpointError(ValueError):
 
 @dataclasses.dataclass
 class LoopState:
-    """The chunk loop's state after `next_chunk - 1` chunks (see the module docstring)."""
+    """The chunk loop's state after `next_chunk - 1` chunks (see the module docstring): the
+    model's host state (`AbstractModelRun.state`: its carry, last positions, counters, ...), the
+    event detector, the events found and the progress made."""
 
     next_chunk: int
-    carry_u: np.ndarray
-    carry_w: np.ndarray
-    u_last: np.ndarray
-    u_end: np.ndarray
-    w_end: np.ndarray
-    n_solver_steps: np.ndarray
+    model: dict
     detector: object  # _events.EnsembleEventDetector
     found: list  # (Events, member) per push
-    positions: list | None
-    steps_done: int
+    progress: float
 
 
-def _fingerprint(plan, layout: dict) -> str:
+def _fingerprint(parts: list) -> str:
+    """A digest of the strings and arrays that identify a run (`AbstractModelRun.fingerprint`)."""
     digest = hashlib.sha256()
-    for part in (repr(plan.params.as_dict()), repr(plan.chain), repr(plan.integrator),
-                 repr(plan.event_options), repr((plan.dt, plan.steps, plan.burn_steps,
-                                                 plan.wells_per_side, plan.seed,
-                                                 plan.n_param_sets)),
-                 repr(sorted(layout.items()))):
-        digest.update(part.encode())
-    for array in (plan.depths, plan.initial_offsets):
-        array = np.ascontiguousarray(array, dtype=np.float64)
-        digest.update(repr(array.shape).encode())
-        digest.update(array.tobytes())
+    for part in parts:
+        if isinstance(part, np.ndarray):
+            array = np.ascontiguousarray(part, dtype=np.float64)
+            digest.update(repr(array.shape).encode())
+            digest.update(array.tobytes())
+        else:
+            digest.update(str(part).encode())
     return digest.hexdigest()[:32]
 
 
@@ -88,13 +85,14 @@ class Checkpoint:
     **Arguments:**
 
     - `path`: the checkpoint file (its folder must exist).
-    - `plan`: the run's `Plan`; `layout`: what else fixes the chunks (devices, padded batch, chunk
-      length), part of the fingerprint.
+    - `fingerprint`: the strings and arrays that identify the run and its chunks
+      (`AbstractModelRun.fingerprint`: parameters, options, potentials or initial state, seed,
+      devices, chunk length).
     - `every`: seconds of wall time between checkpoints (0: after every chunk). Positive and finite
       or zero.
     """
 
-    def __init__(self, path: str | os.PathLike, plan, layout: dict, every: float):
+    def __init__(self, path: str | os.PathLike, fingerprint: list, every: float):
         every = float(every)
         if not (math.isfinite(every) and every >= 0):
             raise ValueError(f"checkpoint_every={every!r} must be a number of seconds >= 0 "
@@ -106,7 +104,7 @@ class Checkpoint:
             raise ValueError(f"the folder {self.path.parent} of checkpoint={self.path} does not "
                              "exist; create it first")
         self.every = every
-        self.fingerprint = _fingerprint(plan, layout)
+        self.fingerprint = _fingerprint(fingerprint)
         self._last_save = time.monotonic()
         self.saves = 0
 

@@ -18,6 +18,7 @@ from .._integration import (
     uses_constant_step,
 )
 from .._model import (
+    CarlsonLangerParams,
     Chain,
     Given,
     Params,
@@ -27,6 +28,7 @@ from .._model import (
     sites_needed,
     wells_per_side,
 )
+from ._carlson_langer_plan import CarlsonLangerPlan, make_carlson_langer_plan
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,8 +79,15 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
               seed: int | None = 0, realizations: int | None = None,
               potential: Potential | None = None,
               integrator: Integrator | None = None,
-              events: EventOptions | None = None) -> Plan:
-    """Resolve the arguments of `simulate` into a `Plan` (validating everything up front)."""
+              events: EventOptions | None = None) -> Plan | CarlsonLangerPlan:
+    """Resolve the arguments of `simulate` into a `Plan` (validating everything up front); for
+    `jaxslip.CarlsonLangerParams`, into a `CarlsonLangerPlan` (`make_carlson_langer_plan`)."""
+    if isinstance(params, CarlsonLangerParams):
+        return make_carlson_langer_plan(params, chain, steps=steps, cycles=cycles,
+                                        burn_steps=burn_steps, burn_cycles=burn_cycles,
+                                        seed=seed, realizations=realizations,
+                                        potential=potential, integrator=integrator,
+                                        events=events)
     params = Params.standard() if params is None else params
     chain = Chain() if chain is None else chain
     integrator = Integrator() if integrator is None else integrator
@@ -87,7 +96,10 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
                             (integrator, Integrator, "integrator"),
                             (events, EventOptions, "events")):
         if not isinstance(obj, kind):
-            raise ValueError(f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
+            raise ValueError(f"{name} must be a jaxslip.{kind.__name__} (or the parameters a "
+                             f"jaxslip.CarlsonLangerParams), got {type(obj).__name__}"
+                             if name == "params" else
+                             f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
     dt = integrator.dt if integrator.dt is not None else params.default_dt()
     v_all = np.atleast_1d(np.asarray(params.v, float))
     cycle_steps = 1.0 / (float(np.max(v_all)) * dt)

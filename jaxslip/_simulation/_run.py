@@ -31,7 +31,15 @@ class Run:
       end of burn-in.
     - `status`: "ok", or why the run stopped ("unstable", "left_potential", "solver_failed");
       `message` says more.
-    - `n_solver_steps`: solver steps per member (adaptive controllers vary), `wall_time` seconds.
+    - `n_solver_steps`: solver steps per member (adaptive controllers vary; RK4 trials of the
+      collection for the Carlson-Langer chain), `wall_time` seconds.
+    - `diagnostics`: what a model measures besides events, per member (None for the random
+      potential). The Carlson-Langer chain: `plate_work`, `dissipation`, `energy_start`,
+      `energy_end` (springs and kinetic energy), `plate_travel`, `block_travel` (members, N),
+      over the collection; `final_mode` (0 stuck), `event_plate` (the plate at each event's
+      first row), the counters `rows`, `quiet_rows`, `cells`, `trials`, `onsets`, `stops`,
+      `restarts`, `reversals`, `locate_failures`, `max_substeps`, and `iterations`,
+      `chunk_rows` (see `_simulation/_carlson_langer_run.py`).
     """
 
     events: Events
@@ -44,6 +52,7 @@ class Run:
     message: str
     n_solver_steps: np.ndarray
     wall_time: float
+    diagnostics: dict | None = None
 
     @property
     def realization(self) -> np.ndarray:

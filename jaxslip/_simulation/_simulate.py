@@ -13,13 +13,13 @@ import os
 
 from .._events import EventOptions
 from .._integration import Integrator
-from .._model import Chain, Params, Potential
+from .._model import CarlsonLangerParams, Chain, Params, Potential
 from ._chunk_loop import execute_plan
 from ._plan import make_plan
 from ._run import Run
 
 
-def simulate(params: Params | None = None, chain: Chain | None = None, *,
+def simulate(params: Params | CarlsonLangerParams | None = None, chain: Chain | None = None, *,
              steps: int | None = None, cycles: float | None = None,
              burn_steps: int | None = None, burn_cycles: float | None = None,
              seed: int | None = 0, realizations: int | None = None,
@@ -34,6 +34,11 @@ def simulate(params: Params | None = None, chain: Chain | None = None, *,
 
     - `params`: `jaxslip.Params` (default: the paper's standard set); batched fields run every
       parameter set, each with the same `realizations` potentials (common random numbers).
+      The parameters' type selects the model: `jaxslip.CarlsonLangerParams` runs the
+      Carlson-Langer chain (velocity-weakening friction, stuck blocks exactly at rest; its
+      `cycles` are plate travel, its `steps` rows of the event lattice, its default burn-in 20
+      plate units, its default chain 50 blocks from `RandomOffsets(0.002)`; see
+      `jaxslip.CarlsonLangerParams` and `_simulation/_carlson_langer_plan.py`).
     - `chain`: `jaxslip.Chain` (N, boundary, initial configuration); default N=50, free, uniform.
     - `steps` or `cycles`: length of the collected part (a cycle is 1/v, 5000 steps at the
       default dt); `burn_steps` or `burn_cycles`: discarded before it (default 100 cycles).

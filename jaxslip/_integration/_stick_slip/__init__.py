@@ -1,0 +1,20 @@
+"""Stepping of stick-slip chains (the Carlson-Langer chain, or any `AbstractStickSlipField`):
+piecewise-smooth RK4 with every transition (a slipping block's velocity zero, a stuck block's
+force reaching threshold) located inside the step, so the event moments keep fourth order; a
+batch of chains advances by one trial each per iteration (`_iteration.py`), rows of the event
+lattice come out as the shared slip summary (`_chunk.py`)."""
+
+from ._chunk import ITERATIONS_PER_ROW as ITERATIONS_PER_ROW
+from ._chunk import StickSlipChunk as StickSlipChunk
+from ._chunk import advance_stick_slip as advance_stick_slip
+from ._iteration import TOLERANCE as TOLERANCE
+from ._state import BURN as BURN
+from ._state import COLLECT as COLLECT
+from ._state import COUNT_NAMES as COUNT_NAMES
+from ._state import DONE as DONE
+from ._state import Bracket as Bracket
+from ._state import StickSlipCarry as StickSlipCarry
+from ._state import StickSlipState as StickSlipState
+from ._state import Targets as Targets
+from ._trial import event_functions as event_functions
+from ._trial import rk4_trial as rk4_trial

@@ -1,0 +1,94 @@
+r"""One chunk of a stick-slip run: `n_rows` rows of the event lattice for a batch of chains.
+
+The iterations of `_iteration.py` run in one `lax.while_loop` until every chain has its
+`n_valid` rows (or is done), each iteration `jax.vmap`ped over the chains, so a chain never
+waits for another inside a row: a chunk costs as many iterations as its busiest chain needs,
+about 1.2-1.7 per row in the literature's runs. The loop's condition is taken over the whole
+batch (the loop is not itself vmapped, which would select every buffer of every chain at every
+iteration), and each chain writes its finished rows into its own rows of the output: the slip
+summary of `_recording.py` (`slip_words`, `run_sums`, read by
+`EnsembleEventDetector.push_summary`), and the plate at the end of each row.
+
+What is compiled: the field (ends and law), whether the plate is frozen (`nu = 0`), the number of
+chains, blocks and rows; `dt`, the parameters, the targets and `n_valid` are runtime values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float, Int
+
+from ._iteration import iteration
+from ._state import DONE, StickSlipCarry, Targets
+
+# Iterations a chunk may take per row of its busiest chain before it is declared stalled
+# (the literature's runs need 1.2-1.7 on average, at most ~45 for one row).
+ITERATIONS_PER_ROW = 64
+
+
+class StickSlipChunk(eqx.Module):
+    """What a stick-slip chunk returns for a batch of chains (leading axis).
+
+    **Fields:** `carry` (to continue from), `slip_words` (chains, rows, words) and `run_sums`
+    (chains, rows, blocks): the slip summary; `plate` (chains, rows): the plate at the end of
+    each row; `iterations`: the loop's iterations; `stalled`: chains that did not finish their
+    rows within `ITERATIONS_PER_ROW` iterations per row.
+    """
+
+    carry: StickSlipCarry
+    slip_words: Int[Array, "chains rows words"]
+    run_sums: Float[Array, "chains rows blocks"]
+    plate: Float[Array, "chains rows"]
+    iterations: Int[Array, ""]
+    stalled: Int[Array, " chains"]
+
+
+def _write(buffers, emission, n_rows):
+    (row, words, sums, plate), (quiet_row, quiet_plate) = emission
+    out_words, out_sums, out_plate = buffers
+    row = jnp.where(row < 0, n_rows, row)
+    quiet_row = jnp.where(quiet_row < 0, n_rows, quiet_row)
+    out_plate = out_plate.at[quiet_row].set(quiet_plate)
+    return (out_words.at[row].set(words), out_sums.at[row].set(sums),
+            out_plate.at[row].set(plate))
+
+
+@eqx.filter_jit
+def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
+                       targets: Targets, n_rows: int, n_valid=None) -> StickSlipChunk:
+    """Run `n_valid` (default `n_rows`) rows of every chain (leading axis of `carry`, `params`,
+    `targets`); `frozen` and `n_rows` are static (see the module docstring)."""
+    dt = jnp.asarray(dt, jnp.float64)
+    n_valid = jnp.asarray(n_rows if n_valid is None else n_valid, jnp.int32)
+    n_chains, n_blocks = carry.state.u.shape
+    n_words = -(-n_blocks // 64)
+    carry = dataclasses.replace(carry, row=jnp.zeros_like(carry.row),
+                                sums=jnp.zeros_like(carry.sums))
+    buffers = (jnp.zeros((n_chains, n_rows + 1, n_words), jnp.uint64),
+               jnp.zeros((n_chains, n_rows + 1, n_blocks)),
+               jnp.zeros((n_chains, n_rows + 1)))
+    limit = ITERATIONS_PER_ROW * n_valid + 16
+
+    def pending(c):
+        return (c.phase != DONE) & (c.row < n_valid)
+
+    def cond(loop):
+        count, c, _ = loop
+        return jnp.any(pending(c)) & (count < limit)
+
+    def body(loop):
+        count, c, buffers = loop
+        c, emission = jax.vmap(lambda c, p, t: iteration(field, frozen, dt, n_valid, c, p, t))(
+            c, params, targets)
+        buffers = jax.vmap(lambda b, e: _write(b, e, n_rows))(buffers, emission)
+        return count + 1, c, buffers
+
+    count, carry, (words, sums, plate) = jax.lax.while_loop(
+        cond, body, (jnp.zeros((), jnp.int32), carry, buffers))
+    return StickSlipChunk(carry=carry, slip_words=words[:, :n_rows], run_sums=sums[:, :n_rows],
+                          plate=plate[:, :n_rows], iterations=count,
+                          stalled=pending(carry).astype(jnp.int32))

@@ -1,0 +1,42 @@
+r"""What a stick-slip chain must provide to be stepped by `jaxslip/_integration/_stick_slip/`:
+the spring force that loads every block, the acceleration and friction power of slipping blocks,
+how fast a stuck block's force grows, and the friction law that says when a block sticks and
+starts (`_carlson_langer/_laws.py`).
+
+A block is stuck (`mode == 0`, exactly at rest) or slips forward or backward (`mode = +1, -1`).
+The plate `P` enters the force linearly with unit weight (`f = g(U) + P`): the limit nu -> 0
+moves the plate between events by exactly the gap of the most loaded block.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import equinox as eqx
+
+
+class AbstractStickSlipField(eqx.Module):
+    """The piecewise-smooth equations of motion of ONE chain (see the module docstring).
+
+    **Fields:** `periodic` (block N neighbours block 1; the event lattice needs it), `law` (an
+    `AbstractFrictionLaw`: `gap`, `gap_sign`, `start_direction`, `mode_at_rest`, `ftol`).
+    """
+
+    periodic: eqx.AbstractVar[bool]
+    law: eqx.AbstractVar[object]
+
+    @abc.abstractmethod
+    def force(self, u, plate, params):
+        """The force `f_j` of the springs and the plate on every block (before friction)."""
+
+    @abc.abstractmethod
+    def friction(self, v, mode, params):
+        """The slipping friction magnitude `phi` of every block (any value where stuck)."""
+
+    @abc.abstractmethod
+    def acceleration(self, u, v, plate, mode, params):
+        """`(U'', friction power)` of every block, both exactly zero where stuck."""
+
+    @abc.abstractmethod
+    def force_rate(self, v, params):
+        """`df_j/dt` of the stuck blocks, from the velocities (zero on stuck blocks)."""
