@@ -24,7 +24,9 @@ from importlib.metadata import PackageNotFoundError, version as _version  # noqa
 _API: dict[str, tuple[str, ...]] = {
     # The model: the chain, its ends and initial state, the parameters and the random potential.
     "_model": ("AbstractBoundary", "AbstractInitialCondition", "Chain", "Free", "Given", "Params",
-        "Periodic", "Potential", "RandomOffsets", "Uniform", "truncation_bound", "wells_per_side"),
+        "Periodic", "Potential", "RandomOffsets", "Uniform", "truncation_bound", "wells_per_side",
+        # the Carlson-Langer chain: its parameters and friction laws
+        "AbstractFrictionLaw", "CarlsonLangerParams", "Law1989", "Law1991"),
     # Integration: the options, the solvers and the stability limit of a constant step.
     "_integration": ("RK4", "Integrator", "OnUnstableDt", "SymplecticEuler",
         "UnstableStepWarning", "VelocityVerlet", "predict_stable_dt"),
@@ -36,7 +38,8 @@ _API: dict[str, tuple[str, ...]] = {
         "bootstrap_groups", "bootstrap_groups_from_time", "fit_b_least_squares",
         "fit_b_maximum_likelihood", "fit_crossover", "magnitude_distribution", "summarize"),
     # Simulation: `simulate`, its resolved `Plan` and its `Run`, checkpoints of long runs.
-    "_simulation": ("CheckpointError", "Plan", "Run", "SimulationError", "make_plan", "simulate"),
+    "_simulation": ("CarlsonLangerPlan", "CheckpointError", "Plan", "Run", "SimulationError",
+        "make_plan", "simulate"),
     # Results files: save, load and replay a run.
     "_io": ("SavedRun", "load_run", "replay", "save_run"),
     # Plots of a run.

@@ -20,14 +20,18 @@ import pytest
 import jaxslip
 
 # `sorted(n for n in dir(jaxslip) if not n.startswith("_"))` before the restructuring (no
-# submodule among them). `PackageNotFoundError` came in with `__version__`'s import and stays.
+# submodule among them). `PackageNotFoundError` came in with `__version__`'s import and stays;
+# the Carlson-Langer chain (issue 17) added AbstractFrictionLaw, CarlsonLangerParams,
+# CarlsonLangerPlan, Law1989 and Law1991.
 PUBLIC_API = [
-    "AbstractBoundary", "AbstractGradientEstimator", "AbstractInitialCondition",
-    "AbstractStatistic", "AbstractTarget", "BFit", "BTarget", "Chain", "CheckpointError",
+    "AbstractBoundary", "AbstractFrictionLaw", "AbstractGradientEstimator",
+    "AbstractInitialCondition", "AbstractStatistic", "AbstractTarget", "BFit", "BTarget",
+    "CarlsonLangerParams", "CarlsonLangerPlan", "Chain", "CheckpointError",
     "CpuWorkers", "CrossoverFit", "CurveTarget", "Ensemble", "EnsembleEventDetector",
     "EnsembleRun", "EventDetector", "EventOptions", "EventRate", "EventSummary", "Events",
     "FiniteDifferences", "FitResult", "Free", "Given", "GradientCheck", "GradientEstimate",
-    "Integrator", "Job", "LeastSquaresB", "MagnitudeDistribution", "MaximumLikelihoodB",
+    "Integrator", "Job", "Law1989", "Law1991", "LeastSquaresB", "MagnitudeDistribution",
+    "MaximumLikelihoodB",
     "OnUnstableDt", "PackageNotFoundError", "Params", "PathwiseForward", "PathwiseGrowth",
     "PathwiseReverse", "Periodic", "Plan", "Potential", "RK4", "RandomOffsets", "Run", "SavedRun",
     "ScanBatching", "ScanConfigurationError", "ScanRegimes", "ScanStatistics", "SimulationError",

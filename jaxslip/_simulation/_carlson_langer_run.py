@@ -10,9 +10,9 @@ on until every member is done, so their number is not known in advance.
 with `nu = 0` the row in which the plate is moved to the next onset between two episodes (it
 takes no time), with `nu > 0` the stretch of whole steps skipped while every block is stuck.
 `Events.step_start` and `duration` count rows, `step_start` from the member's first collected row.
-To put events on a time axis, `Run.diagnostics["event_plate"]` is the plate position `P` at each
-event's first row (its time is `P / nu` when `nu > 0`): the host keeps, per member, the rows at
-which the plate moved other than by `nu dt` per row.
+To put events on a time axis, `Run.diagnostics["event_plate"]` is the plate position `P` at the
+start of each event's first row (its time is `P / nu` when `nu > 0`): the host keeps, per member,
+the rows at which the plate moved other than by `nu dt` per row.
 """
 
 from __future__ import annotations
@@ -205,13 +205,13 @@ class CarlsonLangerRun(AbstractModelRun):
                 repr((self.n_devices, self.n_padded, self.rows)), plan.initial_offsets]
 
     def _event_plate(self, events: Events, member: np.ndarray) -> np.ndarray:
-        """The plate at each event's first row (see the module docstring)."""
+        """The plate at the start of each event's first row (see the module docstring)."""
         out = np.zeros(len(events))
         for b, chosen in enumerate(split_by_member(events, member, self.n_members)):
             index = np.flatnonzero(member == b)
             rows = np.concatenate([[-1]] + self.plate_rows[b])
             values = np.concatenate([[0.0]] + self.plate_values[b])
-            start = chosen.step_start
+            start = chosen.step_start - 1  # the plate at the end of the row before
             k = np.searchsorted(rows, start, side="right") - 1
             nu = 0.0 if self.plan.frozen_plate else float(np.asarray(self.params.nu[b]))
             out[index] = values[k] + nu * self.plan.dt * (start - rows[k])

@@ -121,9 +121,11 @@ def _phase_change(c, targets):
     reached (plate travel and rows in the phase)."""
     st = c.state
     travel = st.plate - c.phase_plate
-    start = ((c.phase == BURN) & (travel >= targets.burn_travel)
+    # a target of 0 is no target (a loading may move the plate back by a rounding error)
+    start = ((c.phase == BURN) & ((travel >= targets.burn_travel) | (targets.burn_travel <= 0))
              & (c.phase_rows >= targets.burn_rows))
-    finish = ((c.phase == COLLECT) & (travel >= targets.collect_travel)
+    finish = ((c.phase == COLLECT)
+              & ((travel >= targets.collect_travel) | (targets.collect_travel <= 0))
               & (c.phase_rows >= targets.collect_rows))
     zero = jnp.zeros_like(c.work)
     started = _with(c, {"phase": jnp.full_like(c.phase, COLLECT), "collect_row": c.row,
