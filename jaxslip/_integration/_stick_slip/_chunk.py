@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from ._iteration import iteration
+from ._iteration import commit_located, locate, quiet_needed, quiet_stage, trial_stage
 from ._state import DONE, StickSlipCarry, Targets
 
 # Iterations a chunk may take per row of its busiest chain before it is declared stalled
@@ -45,6 +45,13 @@ class StickSlipChunk(eqx.Module):
     plate: Float[Array, "chains rows"]
     iterations: Int[Array, ""]
     stalled: Int[Array, " chains"]
+
+
+def _empty_row(c):
+    """The (words, sums, plate) of no row, for every chain."""
+    n_chains, n_blocks = c.state.u.shape
+    return (jnp.zeros((n_chains, -(-n_blocks // 64)), jnp.uint64),
+            jnp.zeros((n_chains, n_blocks)), jnp.zeros(n_chains))
 
 
 def _write(buffers, emission, n_rows):
@@ -80,11 +87,34 @@ def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
         count, c, _ = loop
         return jnp.any(pending(c)) & (count < limit)
 
+    def lanes(fn, *args):
+        return jax.vmap(fn)(*args)
+
     def body(loop):
         count, c, buffers = loop
-        c, emission = jax.vmap(lambda c, p, t: iteration(field, frozen, dt, n_valid, c, p, t))(
-            c, params, targets)
-        buffers = jax.vmap(lambda b, e: _write(b, e, n_rows))(buffers, emission)
+        commit, failed, aim = lanes(lambda c: locate(dt, n_valid, c), c)
+        # Stages a chain needs in some iterations only run when one chain needs them (the loop
+        # is outside vmap, so these are real branches): most iterations commit nothing located
+        # and load nothing.
+        no_row = -jnp.ones_like(c.row)
+        skipped_a = (c, jnp.zeros_like(commit), (no_row,) + _empty_row(c))
+        c, ended, emission_a = jax.lax.cond(
+            jnp.any(commit),
+            lambda c: lanes(lambda c, p, k, f: commit_located(field, p, frozen, dt, c, k, f),
+                            c, params, commit, failed),
+            lambda c: skipped_a, c)
+        quiet = lanes(lambda c, e: quiet_needed(n_valid, c, e), c, ended)
+        c, emission_q = jax.lax.cond(
+            jnp.any(quiet),
+            lambda c: lanes(lambda c, p, t, q: quiet_stage(field, p, frozen, dt, c, t, q),
+                            c, params, targets, quiet),
+            lambda c: (c, (no_row, c.state.plate)), c)
+        c, emission_f = lanes(lambda c, p, e, a: trial_stage(field, p, frozen, dt, n_valid, c,
+                                                             e, a), c, params, ended, aim)
+        emission = jax.tree.map(lambda a, f: jnp.where(
+            (ended if a.ndim == 1 else ended[:, None]), a, f), emission_a, emission_f)
+        buffers = jax.vmap(lambda b, e, q: _write(b, (e, q), n_rows))(buffers, emission,
+                                                                     emission_q)
         return count + 1, c, buffers
 
     count, carry, (words, sums, plate) = jax.lax.while_loop(

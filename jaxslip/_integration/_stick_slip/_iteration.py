@@ -67,14 +67,16 @@ def plate_at(params, state, s, dt, frozen: bool):
     return params.nu * (state.time_rows.astype(s.dtype) * dt + s)
 
 
-def _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, h, located):
-    """The carry with the sub-step `[s, s + span]` committed and its transitions applied."""
+def _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, h, located,
+            f=None):
+    """The carry with the sub-step `[s, s + span]` committed and its transitions applied (`f`:
+    the spring force there, if known; it only matters for the blocks that switch)."""
     st, law = c.state, field.law
     slipping, collecting = st.mode != 0, c.phase == COLLECT
     fresh = st.fresh & slipping
     s = jnp.where(span == h, dt, c.s + span)
     plate = plate_at(params, st, s, dt, frozen)
-    f = field.force(u1, plate, params)
+    f = field.force(u1, plate, params) if f is None else f
     hit = located & (g1 <= 0) & ~fresh
     onset = hit & ~slipping
     stop = (hit & slipping) | (fresh & (g1 < 0))
@@ -184,78 +186,85 @@ def _quiet(field, params, frozen, dt, c, targets):
     return _phase_change(c, targets), skip
 
 
-def iteration(field, frozen: bool, dt, n_valid, c, params, targets):
-    """`(carry, emission)`: one iteration of one chain (see the module docstring).
-
-    `emission = ((row, words, sums, plate) of a finished row or None-row, (row, plate) of a
-    quiet row)`, with the row index `n_valid`-independent sentinel -1 when nothing was emitted.
-    """
-    tol = TOLERANCE * dt
-    active = (c.phase != DONE) & (c.row < n_valid)
-    never = -jnp.ones_like(c.row)
-
-    # 1. commit a located transition
+def locate(dt, n_valid, c):
+    """Stage 1a, for every chain: `(commit?, failed?, aim)` of a chain locating a transition
+    (its bracket has converged, or 100 aims were spent; else the next trial's span)."""
     br = c.bracket
     fresh = c.state.fresh & (c.state.mode != 0)
-    converged, failed, aim = next_aim(br, earliest_root(br, fresh), tol)
-    commit = active & br.active & (converged | failed)
+    converged, failed, aim = next_aim(br, earliest_root(br, fresh), TOLERANCE * dt)
+    active = (c.phase != DONE) & (c.row < n_valid)
+    return active & br.active & (converged | failed), failed & ~converged, aim
+
+
+def commit_located(field, params, frozen: bool, dt, c, commit, failed):
+    """Stage 1b: `(carry, ended?, emission)`: a converged transition committed (and the row
+    emitted if that ended it)."""
+    br = c.bracket
     done = _commit(field, params, frozen, dt, c, br.ub, br.vb, br.dissipation_b, br.work_b,
                    br.gb, br.b, br.h, True)
     done = _with(done, {"counts": _add(done.counts, "locate_failures", 1,
-                                                   failed & ~converged
-                                                   & (c.phase == COLLECT))})
+                                       failed & (c.phase == COLLECT))})
     ended = commit & (done.s == dt)
-    finished, emission_a = _end_row(params, frozen, dt, done)
-    c = _select(commit, _select(ended, finished, done), c)
-    locating = c.bracket.active
+    finished, emission = _end_row(params, frozen, dt, done)
+    row = jnp.where(ended, emission[0], -1)
+    return _select(commit, _select(ended, finished, done), c), ended, (row,) + emission[1:]
 
-    # 2. every block stuck at the start of a row
-    quiet = active & ~ended & ~locating & (c.s == 0) & jnp.all(c.state.mode == 0)
+
+def quiet_needed(n_valid, c, ended):
+    """Stage 2a: whether a chain has every block stuck at the start of a row."""
+    active = (c.phase != DONE) & (c.row < n_valid)
+    return (active & ~ended & ~c.bracket.active & (c.s == 0)
+            & jnp.all(c.state.mode == 0))
+
+
+def quiet_stage(field, params, frozen: bool, dt, c, targets, quiet):
+    """Stage 2b: `(carry, (row, plate))`: a quiet row (or a skip) where `quiet`."""
     row0 = c.row
-    after, quiet_emitted = _quiet(field, params, frozen, dt, c, targets)
+    after, emitted = _quiet(field, params, frozen, dt, c, targets)
     c = _select(quiet, after, c)
-    quiet_emission = (jnp.where(quiet & quiet_emitted, row0, never), c.state.plate)
+    return c, (jnp.where(quiet & emitted, row0, -1), c.state.plate)
 
-    # 3. one trial
-    trial = active & ~ended & (c.phase != DONE) & (c.row < n_valid)
+
+def trial_stage(field, params, frozen: bool, dt, n_valid, c, ended, aim):
+    """Stage 3: `(carry, emission)`: one trial of every chain that is still busy (see the
+    module docstring), and the row it finished, if any."""
+    locating = c.bracket.active
+    trial = (c.phase != DONE) & (c.row < n_valid) & ~ended
     st, law = c.state, field.law
     plate0 = plate_at(params, st, c.s, dt, frozen)
     f0 = field.force(st.u, plate0, params)
     starts = trial & ~locating & (st.mode == 0) & (law.gap(f0) <= 0)
     mode = jnp.where(starts, law.start_direction(f0).astype(st.mode.dtype), st.mode)
     st = _with(st, {"mode": mode, "fresh": st.fresh | starts,
-                     "v": jnp.where(starts, 0.0, st.v)})
+                    "v": jnp.where(starts, 0.0, st.v)})
     row_start = trial & ~locating & (c.s == 0)
     in_row = jnp.where(row_start, mode != 0, c.in_row | starts)
     counts = _add(c.counts, "onsets", jnp.sum(starts), c.phase == COLLECT)
     counts = _add(counts, "trials", 1, trial & (c.phase == COLLECT))
     c = _with(c, {"state": st, "in_row": in_row, "counts": counts,
-                   "u_row": jnp.where(row_start, st.u, c.u_row)})
+                  "u_row": jnp.where(row_start, st.u, c.u_row)})
     fresh = st.fresh & (st.mode != 0)
-    g0, gp0, _ = event_functions(field, params, st.u, st.v, st.mode, plate0)
-    h = dt - c.s
-    span = jnp.where(locating, aim, h)
+    g0, gp0 = event_functions(field, params, st.u, st.v, st.mode, plate0, f0)
+    span = jnp.where(locating, aim, dt - c.s)
     u1, v1, dissipation, work = rk4_trial(field, params, st.u, st.v, st.mode, plate0, span,
-                                           frozen)
-    g1, gp1, _ = event_functions(field, params, u1, v1, st.mode, plate0 + params.nu * span)
+                                          frozen)
+    f1 = field.force(u1, plate0 + params.nu * span, params)
+    g1, gp1 = event_functions(field, params, u1, v1, st.mode, plate0 + params.nu * span, f1)
     hit = jnp.any(crossed(g1, fresh))
 
     br = c.bracket
-    to_b = Bracket(active=jnp.ones((), bool), a=br.a, b=span, h=br.h, ga=br.ga, gpa=br.gpa,
-                   gb=g1, gpb=gp1, ub=u1, vb=v1, dissipation_b=dissipation, work_b=work,
-                   aims=br.aims + 1)
-    to_a = Bracket(**{**vars(br), "a": span, "ga": g1, "gpa": gp1, "aims": br.aims + 1})
-    opened = Bracket(active=jnp.ones((), bool), a=jnp.zeros_like(span), b=span, h=span,
-                     ga=g0, gpa=gp0, gb=g1, gpb=gp1, ub=u1, vb=v1, dissipation_b=dissipation,
-                     work_b=work, aims=jnp.zeros_like(br.aims))
+    one = jnp.ones((), bool)
+    to_b = Bracket(active=one, a=br.a, b=span, h=br.h, ga=br.ga, gpa=br.gpa, gb=g1, gpb=gp1,
+                   ub=u1, vb=v1, dissipation_b=dissipation, work_b=work, aims=br.aims + 1)
+    to_a = _with(br, {"a": span, "ga": g1, "gpa": gp1, "aims": br.aims + 1})
+    opened = Bracket(active=one, a=jnp.zeros_like(span), b=span, h=span, ga=g0, gpa=gp0,
+                     gb=g1, gpb=gp1, ub=u1, vb=v1, dissipation_b=dissipation, work_b=work,
+                     aims=jnp.zeros_like(br.aims))
     bracket = _select(locating, _select(hit, to_b, to_a), opened)
+    # committed whole, nothing crossed: no block switches, whatever the force at the end
     whole = _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, span,
-                    False)
-    finished, emission_f = _end_row(params, frozen, dt, whole)
+                    False, f1)
+    finished, emission = _end_row(params, frozen, dt, whole)
     stepped = _select(~locating & ~hit, finished, _with(c, {"bracket": bracket}))
-    c = _select(trial, stepped, c)
-
-    emitted_f = trial & ~locating & ~hit
-    emission = jax.tree.map(lambda a, b: jnp.where(ended, a, b), emission_a, emission_f)
-    row = jnp.where(ended | emitted_f, emission[0], never)
-    return c, ((row,) + tuple(emission[1:]), quiet_emission)
+    row = jnp.where(trial & ~locating & ~hit, emission[0], -1)
+    return _select(trial, stepped, c), (row,) + emission[1:]

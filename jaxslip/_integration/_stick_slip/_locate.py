@@ -46,10 +46,11 @@ def earliest_root(bracket, fresh):
     fall = bracket.ga - bracket.gb
     secant = jnp.where(hit, a + (b - a) * bracket.ga / jnp.where(fall > 0, fall, 1.0), jnp.inf)
     picks = []
+    blocks = jnp.arange(secant.shape[0])
     for _ in range(SHORTLIST):
         k = jnp.argmin(secant)
         picks.append((k, jnp.isfinite(secant[k])))
-        secant = secant.at[k].set(jnp.inf)
+        secant = jnp.where(blocks == k, jnp.inf, secant)  # not a scatter, which vmap copies
     index = jnp.stack([k for k, _ in picks])
     valid = jnp.stack([ok for _, ok in picks])
     roots = hermite_root(a, b, bracket.ga[index], bracket.gpa[index], bracket.gb[index],

@@ -59,16 +59,17 @@ def rk4_trial(field, params, u, v, mode, plate0, h, frozen: bool = False):
     return u1, v1, dissipation, work
 
 
-def event_functions(field, params, u, v, mode, plate):
-    """`(g, g', f)` of every block at a state (see the module docstring)."""
+def event_functions(field, params, u, v, mode, plate, f=None):
+    """`(g, g')` of every block at a state (see the module docstring); `f`: the spring force
+    there, if already computed."""
     law = field.law
-    f = field.force(u, plate, params)
+    f = field.force(u, plate, params) if f is None else f
     d = mode.astype(v.dtype)
     slipping = mode != 0
     g = jnp.where(slipping, d * v, law.gap(f))
     gp = jnp.where(slipping, d * f - field.friction(v, mode, params),
                    law.gap_sign(f) * field.force_rate(v, params))
-    return g, gp, f
+    return g, gp
 
 
 def crossed(g, fresh):
