@@ -15,6 +15,7 @@ import numpy as np
 import jaxslip
 
 from .._integration import solver_from_name
+from .._io import law_from_name
 from .._model import PRESETS
 
 
@@ -26,6 +27,15 @@ _PARAMETERS = {
     "v": "pulling speed (a loading cycle is 1/v)",
     "gamma": "viscous damping",
 }
+# The Carlson-Langer chain's parameters (`--model carlson-langer`) and their defaults, the
+# literature's 1991 set (Carlson, Langer, Shaw & Tang 1991).
+_CARLSON_LANGER = {
+    "l": ("the coupling (l^2 between neighbouring blocks, 1 to the plate)", 6.0),
+    "alpha": ("the velocity-weakening rate of the friction", 3.0),
+    "sigma": ("the drop from static to dynamic friction (1991 law)", 0.01),
+    "nu": ("the plate speed; 0 is the limit nu -> 0 (1991 law only)", 0.0),
+}
+MODEL_NAMES = ("random-potential", "carlson-langer")
 _DEFAULT_CYCLES = 20.0  # of `scan` and `fit` (per point / per estimate); `run` has its own below
 _DEFAULT_BURN_CYCLES = 100.0
 # `jaxslip run` with no flags gives the standard set's statistics, not noise: 16 realizations
@@ -87,6 +97,16 @@ def _params(args) -> jaxslip.Params:
     values.update({name: getattr(args, name) for name in _PARAMETERS
                    if getattr(args, name) is not None})
     return jaxslip.Params(**values)
+
+
+def _carlson_langer_params(args, **overrides) -> jaxslip.CarlsonLangerParams:
+    """`--law`, `--l`, `--alpha`, `--sigma`, `--nu` (the literature's 1991 set by default) as a
+    `jaxslip.CarlsonLangerParams`; `overrides` (name -> value or array) take precedence."""
+    values = {name: default if getattr(args, name, None) is None else getattr(args, name)
+              for name, (_, default) in _CARLSON_LANGER.items()}
+    values.update(overrides)
+    return jaxslip.CarlsonLangerParams(**values, law=law_from_name(getattr(args, "law", None)
+                                                                   or "1991"))
 
 
 def _initial(args):
@@ -153,6 +173,11 @@ def _describe(meta: dict) -> str:
     text = ", ".join(f"{name}={value:g}" for name, value in params[0].items())
     if len(params) > 1:
         text = f"{len(params)} parameter sets"
+    if meta.get("model") == "carlson-langer":
+        return (f"Carlson-Langer chain ({meta['law']} law), N={meta['N']} ({meta['boundary']} "
+                f"ends), {text}; {meta['realizations']} realization(s), {meta['cycles']:g} "
+                f"plate units collected (mean) after {meta['burn_cycles']:g} of burn-in, seed "
+                f"{meta['seed']}")
     return (f"N={meta['N']} ({meta['boundary']} ends), {text}; {meta['realizations']} "
             f"realization(s) of {meta['cycles']:g} cycles after {meta['burn_cycles']:g} burn-in "
             f"cycles, seed {meta['seed']}")

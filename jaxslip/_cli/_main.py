@@ -18,7 +18,7 @@ from ._common import _one_line, _Parser, _UsageError
 from ._fit import FIT_COMMANDS, add_fit_command
 from ._plot import PLOT_COMMANDS, add_plot_command
 from ._reproduce import REPRODUCE_COMMANDS, add_reproduce_command
-from ._run import RUN_COMMANDS, add_run_command
+from ._run import RUN_COMMANDS, add_model_flags, add_run_command
 from ._scan import SCAN_COMMANDS, add_scan_commands
 from ._summary import SUMMARY_COMMANDS, add_summary_command
 
@@ -37,6 +37,7 @@ def _build_parser() -> argparse.ArgumentParser:
     add_scan_commands(commands)
     add_reproduce_command(commands)
     add_fit_command(commands)
+    add_model_flags(commands.choices["run"])  # after fit copied run's flags: fits are for RP
     return parser
 
 

@@ -10,12 +10,15 @@ from .._integration import SOLVERS
 from .._io import BOUNDARIES, boundary_from_name, run_meta
 from .._model import PRESETS
 from ._common import (
+    _CARLSON_LANGER,
     _DEFAULT_BURN_CYCLES,
+    MODEL_NAMES,
     _RUN_CYCLES,
     _RUN_REALIZATIONS,
     _PARAMETERS,
     _PRECISIONS,
     _UsageError,
+    _carlson_langer_params,
     _check_counts,
     _describe,
     _initial,
@@ -101,30 +104,60 @@ def add_run_command(commands) -> None:
     output.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _run(args) -> int:
-    _check_counts(args)
-    if args.save_positions and args.realizations is not None and args.realizations > 1:
-        raise _UsageError(f"--save-positions keeps every step of one chain, but "
-                          f"--realizations is {args.realizations}; drop one of the two")
-    if not 0 <= args.seed < 2**63:
-        raise _UsageError(f"--seed {args.seed} must be an integer in 0 .. 2**63 - 1")
-    if args.N < 2:
-        raise _UsageError(f"--N {args.N} blocks is too few; a chain needs N >= 2 (the paper "
-                          "uses 50)")
-    out = _output_path(args.out)
-    params = _params(args)
+def add_model_flags(run) -> None:
+    """Add `--model` and the Carlson-Langer chain's flags to `run` (after `fit` has copied the
+    run parser: fits exist for the random potential only)."""
+    model = run.add_argument_group("the model (default: the paper's random potential)")
+    model.add_argument("--model", choices=MODEL_NAMES, default="random-potential",
+                       help="random-potential (paper Eq. 5, default) or carlson-langer (the "
+                            "Burridge-Knopoff chain with velocity-weakening friction)")
+    model.add_argument("--law", choices=["1991", "1989"], default=None,
+                       help="Carlson-Langer friction law: 1991 (stuck while f < 1, default) or "
+                            "1989 (stuck while |f| < 1, needs --nu > 0)")
+    for name, (meaning, default) in _CARLSON_LANGER.items():
+        model.add_argument(f"--{name}", type=float, default=None,
+                           help=f"Carlson-Langer: {meaning} (default {default:g})")
+
+
+# `jaxslip run --model carlson-langer` with no length flags: 8 realizations of 20 plate units
+# after 20 of burn-in (about a minute at N = 50 on two cores).
+_CL_REALIZATIONS, _CL_CYCLES = 8, 20.0
+# Flags of the random potential and their defaults: set with --model carlson-langer, refused.
+_RANDOM_POTENTIAL_ONLY = {"preset": "standard", "potential": None, "solver": "rk4",
+                          "rtol": None, "atol": None, "sample_every": 1, "precision": "float64",
+                          "threshold_factor": 2.0, "save_positions": False,
+                          **{name: None for name in _PARAMETERS}}
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _run_carlson_langer(args) -> int:
+    given = [_flag(name) for name, default in _RANDOM_POTENTIAL_ONLY.items()
+             if getattr(args, name) != default]
+    if given:
+        raise _UsageError(f"{', '.join(given)} belong(s) to the random-potential model; drop "
+                          "it with --model carlson-langer (its flags: --law, --l, --alpha, "
+                          "--sigma, --nu)")
+    if args.init is None and args.positions is None:
+        args.init = "random"
+        args.delta = 0.002 if args.delta is None else args.delta
     chain = jaxslip.Chain(n_blocks=args.N, boundary=boundary_from_name(args.boundary),
                           initial=_initial(args))
-    potential = _potential(args)
-    integrator = _integrator(args)
-    events = jaxslip.EventOptions(threshold_factor=args.threshold_factor,
-                                  connectivity=args.connectivity)
-    cycles = _RUN_CYCLES if args.cycles is None and args.steps is None else args.cycles
-    burn_cycles = (_DEFAULT_BURN_CYCLES if args.burn_cycles is None and args.burn_steps is None
-                   else args.burn_cycles)
-    realizations = args.realizations
-    if realizations is None and potential is None and not args.save_positions:
-        realizations = _RUN_REALIZATIONS
+    integrator = jaxslip.Integrator(dt=args.dt)
+    events = jaxslip.EventOptions(connectivity=args.connectivity)
+    cycles = _CL_CYCLES if args.cycles is None and args.steps is None else args.cycles
+    realizations = _CL_REALIZATIONS if args.realizations is None else args.realizations
+    params = _carlson_langer_params(args)
+    return _simulate_and_save(args, params, chain, cycles=cycles, burn_cycles=args.burn_cycles,
+                              realizations=realizations, potential=None,
+                              integrator=integrator, events=events)
+
+
+def _simulate_and_save(args, params, chain, *, cycles, burn_cycles, realizations, potential,
+                       integrator, events) -> int:
+    out = _output_path(args.out)
     try:
         run = jaxslip.simulate(params, chain, steps=args.steps, cycles=cycles,
                                burn_steps=args.burn_steps, burn_cycles=burn_cycles,
@@ -140,6 +173,41 @@ def _run(args) -> int:
     print(run.summary())
     print(f"wrote {out} ({len(run.events)} events, {run.wall_time:.1f} s)")
     return 0
+
+
+def _run(args) -> int:
+    _check_counts(args)
+    if args.save_positions and args.realizations is not None and args.realizations > 1:
+        raise _UsageError(f"--save-positions keeps every step of one chain, but "
+                          f"--realizations is {args.realizations}; drop one of the two")
+    if not 0 <= args.seed < 2**63:
+        raise _UsageError(f"--seed {args.seed} must be an integer in 0 .. 2**63 - 1")
+    if args.N < 2:
+        raise _UsageError(f"--N {args.N} blocks is too few; a chain needs N >= 2 (the paper "
+                          "uses 50)")
+    if args.model == "carlson-langer":
+        return _run_carlson_langer(args)
+    given = [f"--{name}" for name in ("law", *_CARLSON_LANGER) if getattr(args, name) is not None]
+    if given:
+        raise _UsageError(f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add "
+                          "--model carlson-langer")
+    _output_path(args.out)
+    params = _params(args)
+    chain = jaxslip.Chain(n_blocks=args.N, boundary=boundary_from_name(args.boundary),
+                          initial=_initial(args))
+    potential = _potential(args)
+    integrator = _integrator(args)
+    events = jaxslip.EventOptions(threshold_factor=args.threshold_factor,
+                                  connectivity=args.connectivity)
+    cycles = _RUN_CYCLES if args.cycles is None and args.steps is None else args.cycles
+    burn_cycles = (_DEFAULT_BURN_CYCLES if args.burn_cycles is None and args.burn_steps is None
+                   else args.burn_cycles)
+    realizations = args.realizations
+    if realizations is None and potential is None and not args.save_positions:
+        realizations = _RUN_REALIZATIONS
+    return _simulate_and_save(args, params, chain, cycles=cycles, burn_cycles=burn_cycles,
+                              realizations=realizations, potential=potential,
+                              integrator=integrator, events=events)
 
 
 RUN_COMMANDS = {"run": _run}

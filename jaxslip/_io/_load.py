@@ -17,8 +17,9 @@ import numpy as np
 from .._events import EventOptions, Events
 from .._integration import Integrator, controller_from_dict, solver_from_name
 from .._model import Chain, Params
-from .._simulation import Plan, Run, execute_plan
+from .._simulation import CarlsonLangerPlan, Plan, Run, execute_plan
 from ._format import _EVENT_FIELDS, _REQUIRED, FORMAT, FORMAT_VERSION
+from ._models import carlson_langer_plan, diagnostics_of, model_of
 from ._names import boundary_from_name, initial_from_dict
 
 
@@ -31,8 +32,10 @@ class SavedRun:
     - `path`, `meta` (the JSON metadata as a dict), `events` (a `jaxslip.Events`).
     - per event: `moment`, `mu`, `step_start`, `duration`, `n_points`, `first_block`, `last_block`,
       `n_blocks`, `member`, `realization`, `param_index`.
-    - `depths` (realizations, L), `initial_offsets` (realizations, N), `final_positions`,
-      `final_velocities` (batch, N), `n_solver_steps` (batch,), `positions` (or `None`).
+    - `depths` (realizations, L; no sites for the Carlson-Langer chain), `initial_offsets`
+      (realizations, N), `final_positions`, `final_velocities` (batch, N), `n_solver_steps`
+      (batch,), `positions` (or `None`), `diagnostics` (the Carlson-Langer chain's
+      `Run.diagnostics`, or `None`); `model`, from the metadata.
 
     `plan()` rebuilds the `jaxslip.Plan` that repeats the run; `as_run()` gives a `jaxslip.Run` of
     the stored results (no integration), and `summary()` its statistics.
@@ -51,6 +54,12 @@ class SavedRun:
     final_velocities: np.ndarray
     n_solver_steps: np.ndarray
     positions: np.ndarray | None
+    diagnostics: dict | None = None
+
+    @property
+    def model(self) -> str:
+        """The model of the stored run: "random-potential" or "carlson-langer"."""
+        return model_of(self.meta)
 
     @property
     def moment(self) -> np.ndarray:
@@ -88,11 +97,14 @@ class SavedRun:
     def __len__(self) -> int:
         return len(self.events)
 
-    def plan(self) -> Plan:
-        """The `jaxslip.Plan` of the stored run: parameters and options from `meta`, the stored
-        depths and initial offsets, the solver and controller rebuilt by name."""
+    def plan(self) -> Plan | CarlsonLangerPlan:
+        """The `jaxslip.Plan` (or `jaxslip.CarlsonLangerPlan`) of the stored run: parameters and
+        options from `meta`, the stored depths and initial offsets, the solver and controller
+        rebuilt by name."""
         meta = self.meta
         try:
+            if self.model == "carlson-langer":
+                return carlson_langer_plan(meta, self.initial_offsets)
             params = Params(**meta["params"])
             chain = Chain(n_blocks=int(meta["N"]), boundary=boundary_from_name(meta["boundary"]),
                           initial=initial_from_dict(meta["initial"]))
@@ -128,7 +140,7 @@ class SavedRun:
                    final_positions=self.final_positions, final_velocities=self.final_velocities,
                    positions=self.positions, status=self.meta["status"],
                    message=self.meta["message"], n_solver_steps=self.n_solver_steps,
-                   wall_time=float(self.meta["wall_time"]))
+                   wall_time=float(self.meta["wall_time"]), diagnostics=self.diagnostics)
 
     def summary(self, **kwargs):
         """`Run.summary` of the stored events (bootstrap over realizations or time blocks)."""
@@ -216,7 +228,7 @@ def load_run(path: str | os.PathLike) -> SavedRun:
                     depths=arrays["depths"], initial_offsets=arrays["initial_offsets"],
                     final_positions=arrays["final_positions"],
                     final_velocities=arrays["final_velocities"], n_solver_steps=n_solver_steps,
-                    positions=arrays.get("positions"))
+                    positions=arrays.get("positions"), diagnostics=diagnostics_of(arrays))
 
 
 def replay(path: str | os.PathLike, *, save_positions: bool | None = None,

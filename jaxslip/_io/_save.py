@@ -15,8 +15,9 @@ import numpy as np
 
 from .. import _jax_configuration
 from .._integration import controller_to_dict, solver_name
-from .._simulation import Run
+from .._simulation import CarlsonLangerPlan, Run
 from ._format import _EVENT_FIELDS, FORMAT, FORMAT_VERSION
+from ._models import carlson_langer_arrays, carlson_langer_meta
 from ._names import boundary_name, initial_to_dict
 
 
@@ -36,17 +37,39 @@ def _finite_or_none(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+_HEAD = {"format": FORMAT, "format_version": FORMAT_VERSION}
+
+
+def _shared_meta(run: Run) -> dict:
+    """What every model's metadata ends with: the outcome, the versions."""
+    return {
+        "n_events": len(run.events),
+        "saved_positions": run.positions is not None,
+        "status": run.status,
+        "message": run.message,
+        "wall_time": float(run.wall_time),
+        "versions": _versions(),
+        # What sets the exact trajectory but not the statistics: the device count fixes how the
+        # members are split and so each run's chunk length; compiling loops whole lets XLA
+        # contract multiply-adds differently (last bits of positions; the same events, tested).
+        "execution": {"cpu_devices": jax.local_device_count(),
+                      "whole_loops": _jax_configuration.whole_loops()},
+    }
+
+
 def run_meta(run: Run) -> dict:
-    """Every parameter and option of a run, as plain JSON-able values."""
+    """Every parameter and option of a run, as plain JSON-able values (the model's own, see
+    `_models.py`, and what every model records)."""
     plan = run.plan
+    if isinstance(plan, CarlsonLangerPlan):
+        return {**_HEAD, **carlson_langer_meta(run), **_shared_meta(run)}
     integ = plan.integrator
     v_max = float(np.max(np.asarray(plan.params.v)))
     cycle_steps = 1.0 / (v_max * plan.dt)
     param_sets = [plan.params.broadcast(plan.n_param_sets).member(i).as_dict()
                   for i in range(plan.n_param_sets)]
     return {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
+        **_HEAD,
         "params": plan.params.as_dict(),
         "param_sets": param_sets,
         "n_param_sets": plan.n_param_sets,
@@ -73,17 +96,7 @@ def run_meta(run: Run) -> dict:
         "cycles": plan.steps / cycle_steps,
         "burn_cycles": plan.burn_steps / cycle_steps,
         "stable_dt": _finite_or_none(plan.stable_dt),
-        "n_events": len(run.events),
-        "saved_positions": run.positions is not None,
-        "status": run.status,
-        "message": run.message,
-        "wall_time": float(run.wall_time),
-        "versions": _versions(),
-        # What sets the exact trajectory but not the statistics: the device count fixes how the
-        # members are split and so each run's chunk length; compiling loops whole lets XLA
-        # contract multiply-adds differently (last bits of positions; the same events, tested).
-        "execution": {"cpu_devices": jax.local_device_count(),
-                      "whole_loops": _jax_configuration.whole_loops()},
+        **_shared_meta(run),
     }
 
 
@@ -118,13 +131,16 @@ def save_run(run: Run, path: str | os.PathLike) -> Path:
         member=run.member,
         realization=run.realization,
         param_index=run.param_index,
-        depths=np.asarray(run.plan.depths, float),
+        depths=(np.zeros((run.plan.realizations, 0)) if isinstance(run.plan, CarlsonLangerPlan)
+                else np.asarray(run.plan.depths, float)),
         initial_offsets=np.asarray(run.plan.initial_offsets, float),
         final_positions=np.asarray(run.final_positions, float),
         final_velocities=np.asarray(run.final_velocities, float),
         n_solver_steps=np.asarray(run.n_solver_steps, np.int64),
         meta=np.asarray(meta),
     )
+    if isinstance(run.plan, CarlsonLangerPlan):
+        arrays.update(carlson_langer_arrays(run))
     if run.positions is not None:
         arrays["positions"] = np.asarray(run.positions, float)
     temporary = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")

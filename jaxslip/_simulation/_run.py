@@ -8,6 +8,8 @@ import numpy as np
 
 from .._events import Events
 from .._statistics import summarize_run
+from ._carlson_langer_plan import CarlsonLangerPlan
+from ._carlson_langer_statistics import summarize_carlson_langer
 from ._plan import Plan
 
 
@@ -44,7 +46,7 @@ class Run:
 
     events: Events
     member: np.ndarray
-    plan: Plan
+    plan: Plan | CarlsonLangerPlan
     final_positions: np.ndarray
     final_velocities: np.ndarray
     positions: np.ndarray | None
@@ -70,5 +72,9 @@ class Run:
         return self.events.select(self.member == member)
 
     def summary(self, **kwargs):
-        """`jaxslip.summarize` of all events, bootstrapped over realizations (or time blocks)."""
+        """`jaxslip.summarize` of all events, bootstrapped over realizations (or time blocks);
+        for the Carlson-Langer chain in its default window above the single-block spike
+        (`_carlson_langer_statistics.py`) unless `window=` is given."""
+        if isinstance(self.plan, CarlsonLangerPlan):
+            return summarize_carlson_langer(self, **kwargs)
         return summarize_run(self, **kwargs)
