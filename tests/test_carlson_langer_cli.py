@@ -80,3 +80,31 @@ def test_bad_input_is_refused(argv, message, tmp_path, capsys):
 def test_carlson_langer_flags_need_the_model(tmp_path, capsys):
     assert main(["run", "--alpha", "3", "--out", str(tmp_path / "x.npz")]) == 2
     assert "add --model carlson-langer" in one_error_line(capsys)
+
+
+def test_scan_over_alpha(tmp_path, capsys):
+    # A scan of the Carlson-Langer chain is one batched simulate per task: here both points in
+    # one, exactly the batched run below (a narrower batch compiles other code, whose last bits
+    # chaos amplifies within a plate unit: test_carlson_langer_runs checks that to 1e-12).
+    chain = jaxslip.Chain(n_blocks=12, initial=jaxslip.RandomOffsets(0.002))
+    length = {"cycles": 0.5, "burn_cycles": 0.5, "seed": 2, "realizations": 2}
+    ds = jaxslip.scan({"alpha": [1.0, 3.0]}, params=jaxslip.CarlsonLangerParams(), chain=chain,
+                      **length)
+    batch = jaxslip.simulate(jaxslip.CarlsonLangerParams(alpha=np.array([1.0, 3.0])), chain,
+                             **length)
+    for p, alpha in enumerate((1.0, 3.0)):
+        assert int(ds.n_events.sel(alpha=alpha)) == int(np.sum(batch.param_index == p))
+        summary = batch.summary(param_index=p)
+        np.testing.assert_allclose(float(ds.b_least_squares.sel(alpha=alpha)),
+                                   summary.least_squares.b, rtol=1e-12)
+    assert json.loads(ds.attrs["settings"])["base"]["law"] == "1991"
+    with pytest.raises(ValueError, match="cannot scan k for the Carlson-Langer chain"):
+        jaxslip.scan({"k": [250.0, 300.0]}, params=jaxslip.CarlsonLangerParams(), cycles=1.0)
+    out = tmp_path / "scan.nc"
+    assert main(["scan", "--model", "carlson-langer", "--alpha", "1,3", "--N", "12", "--cycles",
+                 "0.5", "--burn-cycles", "0.5", "--seed", "2", "--realizations", "2", "--out",
+                 str(out), "--quiet"]) == 0
+    assert "2 point(s) over alpha (2)" in capsys.readouterr().out
+    assert main(["scan", "--model", "carlson-langer", "--gamma", "3,4", "--out",
+                 str(tmp_path / "x.nc")]) == 2
+    assert "--gamma belong(s) to the random-potential model" in one_error_line(capsys)

@@ -78,10 +78,20 @@ def add_scan_commands(commands) -> None:
     for name, meaning in _SCANNED.items():
         physics.add_argument(f"--{name}", type=_value_list(name), default=None, metavar="LIST",
                              help=f"{meaning} (default: the preset's)")
+    model = scan.add_argument_group("the model (default: the paper's random potential)")
+    model.add_argument("--model", choices=base.MODEL_NAMES, default="random-potential",
+                       help="random-potential (default) or carlson-langer (then cycles are "
+                            "plate travel)")
+    model.add_argument("--law", choices=["1991", "1989"], default=None,
+                       help="Carlson-Langer friction law (default 1991)")
+    for name, (meaning, default) in base._CARLSON_LANGER.items():
+        model.add_argument(f"--{name}", type=_value_list(name), default=None, metavar="LIST",
+                           help=f"Carlson-Langer: {meaning} (default {default:g})")
     physics.add_argument("--boundary", choices=list(BOUNDARIES), default="free",
                          help="free or periodic ends (default free)")
     physics.add_argument("--init", choices=["uniform", "random"], default=None,
-                         help="initial state: uniform (default) or random (Eq. 7)")
+                         help="initial state: uniform (default; random with --delta 0.002 for "
+                              "carlson-langer) or random (Eq. 7)")
     physics.add_argument("--delta", type=float, default=None,
                          help="width of the random initial offsets (with --init random)")
 
@@ -167,7 +177,7 @@ def add_scan_commands(commands) -> None:
 def _grid(args) -> tuple[dict, dict]:
     """(grid axes, fixed values): lists of two or more values are scanned, single values set."""
     grid, fixed = {}, {}
-    for name in (*_SCANNED, "N", "threshold_factor"):
+    for name in (*_SCANNED, *base._CARLSON_LANGER, "N", "threshold_factor"):
         values = getattr(args, name)
         if values is None:
             continue
@@ -232,8 +242,32 @@ def _scan(args) -> int:
         raise ValueError(f"--n-bootstrap {args.n_bootstrap} must be >= 0")
     out = base._output_path(args.out)
     grid, fixed = _grid(args)
-    values = dict(PRESETS[args.preset])
-    values.update({n: v for n, v in fixed.items() if n in _SCANNED})
+    if args.model == "carlson-langer":
+        given = [f"--{n}" for n in _SCANNED if getattr(args, n) is not None]
+        given += [flag for flag, value, default in (
+            ("--preset", args.preset, "standard"), ("--solver", args.solver, "rk4"),
+            ("--rtol", args.rtol, None), ("--atol", args.atol, None),
+            ("--sample-every", args.sample_every, 1), ("--precision", args.precision, "float64"),
+            ("--threshold-factor", args.threshold_factor, (2.0,))) if value != default]
+        if given:
+            raise ValueError(f"{', '.join(given)} belong(s) to the random-potential model; drop "
+                             "it with --model carlson-langer")
+        if args.init is None:
+            args.init, args.delta = "random", 0.002 if args.delta is None else args.delta
+        # the defaults and the single values; the lists are the grid
+        params = base._carlson_langer_params(
+            argparse.Namespace(law=args.law),
+            **{n: v for n, v in fixed.items() if n in base._CARLSON_LANGER})
+        integrator = jaxslip.Integrator(dt=args.dt)
+    else:
+        given = [f"--{n}" for n in ("law", *base._CARLSON_LANGER) if getattr(args, n) is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add "
+                             "--model carlson-langer")
+        values = dict(PRESETS[args.preset])
+        values.update({n: v for n, v in fixed.items() if n in _SCANNED})
+        params = jaxslip.Params(**values)
+        integrator = base._integrator(args)
     n_blocks = fixed.get("N", min(args.N))
     if min(args.N) < 2:
         raise ValueError(f"--N {min(args.N)} blocks is too few; a chain needs N >= 2")
@@ -250,10 +284,10 @@ def _scan(args) -> int:
     batching = ScanBatching(members_per_task=args.members_per_task)
     client = _client(args)
     try:
-        ds = scan(grid, params=jaxslip.Params(**values), chain=chain, steps=args.steps,
+        ds = scan(grid, params=params, chain=chain, steps=args.steps,
                   cycles=cycles, burn_steps=args.burn_steps, burn_cycles=burn_cycles,
                   seed=args.seed, realizations=args.realizations,
-                  integrator=base._integrator(args), events=events, statistics=statistics,
+                  integrator=integrator, events=events, statistics=statistics,
                   batching=batching, keep_events=args.keep_events, out=out, executor=client,
                   progress=not args.quiet)
     except KeyboardInterrupt:

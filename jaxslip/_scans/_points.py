@@ -1,8 +1,9 @@
 """The points of a parameter scan: a product grid or an explicit list of parameter sets.
 
 A point fixes every setting that may be scanned: the six physical parameters of paper Eq. 5
-(`s1`, `s2`, `k`, `d`, `v`, `gamma`), the number of blocks `N` and the threshold factor
-`threshold_factor` (c in `dx_min = c v dt`). What a point does not name comes from the base
+(`s1`, `s2`, `k`, `d`, `v`, `gamma`) or, for the Carlson-Langer chain, its four (`l`, `alpha`,
+`sigma`, `nu`), the number of blocks `N` and the threshold factor `threshold_factor` (c in
+`dx_min = c v dt`). What a point does not name comes from the base
 `Params`, `Chain` and `EventOptions` of the scan.
 
 A grid keeps its axes as dimensions (`k` x `gamma`, last axis fastest, like `Params.grid`); a list
@@ -18,9 +19,11 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .._model import PARAMETER_NAMES
+from .._model import CARLSON_LANGER_NAMES, PARAMETER_NAMES
 
-SCANNABLE = (*PARAMETER_NAMES, "N", "threshold_factor")
+# The random potential's six parameters and the Carlson-Langer chain's four (a scan's base
+# parameters say which model it runs; `_tasks.py` refuses the other model's names).
+SCANNABLE = (*PARAMETER_NAMES, *CARLSON_LANGER_NAMES, "N", "threshold_factor")
 _INTEGER = ("N",)
 
 

@@ -26,7 +26,7 @@ import numpy as np
 from .._events import EventOptions
 from .._integration import Integrator, controller_to_dict, solver_name
 from .._io import boundary_name, initial_to_dict
-from .._model import Chain, Params
+from .._model import CarlsonLangerParams, Chain, Params, RandomOffsets
 from ._dataset import (
     FORMAT,
     FORMAT_VERSION,
@@ -94,14 +94,17 @@ def settings_hash(settings: dict) -> str:
 
 def _check_inputs(params, chain, integrator, events, statistics, regimes, batching, seed,
                   realizations):
-    for obj, kind, name in ((params, Params, "params"), (chain, Chain, "chain"),
+    for obj, kind, name in ((params, (Params, CarlsonLangerParams), "params"),
+                            (chain, Chain, "chain"),
                             (integrator, Integrator, "integrator"),
                             (events, EventOptions, "events"),
                             (statistics, ScanStatistics, "statistics"),
                             (regimes, ScanRegimes, "regimes"),
                             (batching, ScanBatching, "batching")):
         if not isinstance(obj, kind):
-            raise ValueError(f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
+            names = " or jaxslip.".join(k.__name__ for k in (kind if isinstance(kind, tuple)
+                                                             else (kind,)))
+            raise ValueError(f"{name} must be a jaxslip.{names}, got {type(obj).__name__}")
     if params.batch_size is not None:
         raise ValueError("params must hold one parameter set (the values not scanned); put the "
                          "scanned values into grid= (a product) or points= (a list)")
@@ -139,7 +142,9 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
       (paper Eq. 5), `N` (blocks) and `threshold_factor` (c in dx_min = c v dt).
     - `points`: instead of `grid`, a list of parameter sets, e.g. `[{"k": 250, "s2": 100}, ...]`.
     - `params`, `chain`, `events`: the settings not scanned (default: standard set, N = 50, free
-      ends, uniform start, c = 2, 4-connectivity).
+      ends, uniform start, c = 2, 4-connectivity). `jaxslip.CarlsonLangerParams` scans the
+      Carlson-Langer chain instead (its `l`, `alpha`, `sigma`, `nu` in the grid; cycles are plate
+      travel; default start `RandomOffsets(0.002)`).
     - `steps`/`cycles`, `burn_steps`/`burn_cycles`, `seed`, `realizations`, `integrator`: as
       for `jaxslip.simulate`, the same for every point.
     - `statistics`: `jaxslip.ScanStatistics` (bin width, b window, bootstrap).
@@ -168,7 +173,9 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     ```
     """
     params = Params.standard() if params is None else params
-    chain = Chain() if chain is None else chain
+    if chain is None:  # the Carlson-Langer chain cannot start uniform (`make_plan` says why)
+        chain = (Chain(initial=RandomOffsets(0.002)) if isinstance(params, CarlsonLangerParams)
+                 else Chain())
     integrator = Integrator() if integrator is None else integrator
     events = EventOptions() if events is None else events
     statistics = ScanStatistics() if statistics is None else statistics

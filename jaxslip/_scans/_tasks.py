@@ -28,7 +28,16 @@ import numpy as np
 
 from .._events import EventOptions
 from .._integration import Integrator
-from .._model import PARAMETER_NAMES, Chain, Params, sites_needed, wells_per_side
+from .._model import (
+    CARLSON_LANGER_NAMES,
+    PARAMETER_NAMES,
+    AbstractFrictionLaw,
+    CarlsonLangerParams,
+    Chain,
+    Params,
+    sites_needed,
+    wells_per_side,
+)
 from .._simulation import CHUNK_BYTES, make_plan, simulate
 from ._options import ScanBatching, ScanStatistics
 from ._points import ScanPoints
@@ -60,10 +69,11 @@ class RunLength:
 class ScanTask:
     """One `simulate` call of a scan (picklable; see the module docstring).
 
-    **Fields:** `index` (task number), `points` (global point indices), `params` (the six
+    **Fields:** `index` (task number), `points` (global point indices), `params` (the model's
     parameters, one value per point), `n_blocks`, `threshold_factor`, `chain` (boundary and
     initial state, N from `n_blocks`), `integrator`, `connectivity`, `length`, `seed`,
-    `realizations`, `statistics`, `keep_events`.
+    `realizations`, `statistics`, `keep_events`, `law` (the Carlson-Langer chain's friction
+    law; None for the random potential).
     """
 
     index: int
@@ -79,10 +89,14 @@ class ScanTask:
     realizations: int
     statistics: ScanStatistics
     keep_events: bool
+    law: AbstractFrictionLaw | None = None  # the Carlson-Langer chain's; None: random potential
 
-    def batched_params(self, which=None) -> Params:
+    def batched_params(self, which=None) -> Params | CarlsonLangerParams:
         which = slice(None) if which is None else which
-        return Params(**{n: np.asarray(self.params[n], float)[which] for n in PARAMETER_NAMES})
+        values = {n: np.asarray(self.params[n], float)[which] for n in self.params}
+        if self.law is None:
+            return Params(**values)
+        return CarlsonLangerParams(**values, law=self.law)
 
     def make_chain(self) -> Chain:
         return Chain(n_blocks=self.n_blocks, boundary=self.chain.boundary,
@@ -97,15 +111,31 @@ class ScanTask:
 # Layout
 
 
-def _point_settings(points: ScanPoints, index: int, base: Params, chain: Chain,
+def model_names(base) -> tuple[str, ...]:
+    """The scannable parameters of the base parameters' model."""
+    return CARLSON_LANGER_NAMES if isinstance(base, CarlsonLangerParams) else PARAMETER_NAMES
+
+
+def _point_settings(points: ScanPoints, index: int, base, chain: Chain,
                     events: EventOptions) -> dict:
-    settings = {n: float(np.asarray(getattr(base, n))) for n in PARAMETER_NAMES}
+    names = model_names(base)
+    other = [n for n in points.point(index) if n not in (*names, "N", "threshold_factor")]
+    if other:
+        model = ("the Carlson-Langer chain" if isinstance(base, CarlsonLangerParams)
+                 else "the random potential")
+        raise ValueError(f"cannot scan {', '.join(other)} for {model}; its parameters are "
+                         f"{', '.join(names)} (the base params choose the model)")
+    settings = {n: float(np.asarray(getattr(base, n))) for n in names}
     settings.update(N=chain.n_blocks, threshold_factor=float(events.threshold_factor))
     settings.update(points.point(index))
     return settings
 
 
 def _group_key(settings: dict, integrator: Integrator) -> tuple:
+    if "l" in settings:  # the Carlson-Langer chain: N, dt and a frozen plate are compiled
+        dt = (integrator.dt if integrator.dt is not None
+              else CarlsonLangerParams(l=settings["l"]).default_dt())
+        return (settings["N"], 0.0, dt, settings["threshold_factor"], settings["nu"] == 0)
     dt = integrator.dt if integrator.dt is not None else 0.0002 / settings["v"]
     wells = wells_per_side(settings["k"], settings["d"], 1.0, integrator.potential_tolerance)
     return (settings["N"], settings["v"], dt, settings["threshold_factor"], wells)
@@ -154,6 +184,14 @@ def plan_layout(points: ScanPoints, base: Params, chain: Chain, events: EventOpt
     budget = batching.memory_bytes or _default_memory()
     layout = []
     for (n_blocks, v, dt, _, wells), indices in groups.items():
+        if v == 0.0:  # the Carlson-Langer chain: no potential; cycles are plate travel
+            per_task = max(1, members // realizations)
+            while per_task > 1 and task_memory(per_task * realizations, n_blocks, 0,
+                                               integrator.chunk_samples, length.cycles or 1.0,
+                                               keep_events) > budget:
+                per_task //= 2
+            layout += [indices[i:i + per_task] for i in range(0, len(indices), per_task)]
+            continue
         cycle_steps = 1.0 / (v * dt)
         collect = length.steps if length.steps is not None else (length.cycles or 0) * cycle_steps
         burn = (length.burn_steps if length.burn_steps is not None
@@ -179,10 +217,11 @@ def make_tasks(layout: list[list[int]], points: ScanPoints, base: Params, chain:
         rows = [_point_settings(points, i, base, chain, events) for i in indices]
         task = ScanTask(
             index=number, points=tuple(indices),
-            params={n: np.array([row[n] for row in rows], float) for n in PARAMETER_NAMES},
+            params={n: np.array([row[n] for row in rows], float) for n in model_names(base)},
             n_blocks=rows[0]["N"], threshold_factor=rows[0]["threshold_factor"], chain=chain,
             integrator=integrator, connectivity=events.connectivity, length=length, seed=seed,
-            realizations=realizations, statistics=statistics, keep_events=keep_events)
+            realizations=realizations, statistics=statistics, keep_events=keep_events,
+            law=base.law if isinstance(base, CarlsonLangerParams) else None)
         _validate(task, points)
         tasks.append(task)
     return tasks
@@ -282,11 +321,16 @@ def run_task(task: ScanTask) -> dict:
         runs = [(_simulate(task, [j]), 0) for j in range(len(task.points))]
     results = [_point_result(r, j, task) for r, j in runs]
     plan = run.plan
-    block_steps = (len(task.points) * task.realizations * task.n_blocks
-                   * (plan.steps + plan.burn_steps))
+    if task.law is None:
+        steps, burn_steps = plan.steps, plan.burn_steps
+        block_steps = (len(task.points) * task.realizations * task.n_blocks
+                       * (plan.steps + plan.burn_steps))
+    else:  # rows of the Carlson-Langer chain's lattice: the collected ones are counted
+        steps, burn_steps = plan.collect_rows, plan.burn_rows
+        block_steps = task.n_blocks * int(np.sum(run.diagnostics["rows"]))
     out = {"index": task.index, "points": np.asarray(task.points, np.int64),
-           "block_steps": int(block_steps), "dt": float(plan.dt), "steps": int(plan.steps),
-           "burn_steps": int(plan.burn_steps)}
+           "block_steps": int(block_steps), "dt": float(plan.dt), "steps": int(steps),
+           "burn_steps": int(burn_steps)}
     for name in COUNTS:
         out[name] = np.array([r[name] for r in results], np.int64)
     for name in STATISTICS:
