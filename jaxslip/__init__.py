@@ -23,8 +23,9 @@ from importlib.metadata import PackageNotFoundError, version as _version  # noqa
 # Subpackage -> the public names it defines.
 _API: dict[str, tuple[str, ...]] = {
     # The model: the chain, its ends and initial state, the parameters and the random potential.
-    "_model": ("AbstractBoundary", "AbstractInitialCondition", "Chain", "Free", "Given", "Params",
-        "Periodic", "Potential", "RandomOffsets", "Uniform", "truncation_bound", "wells_per_side",
+    "_model": ("AbstractBoundary", "AbstractInitialCondition", "Chain", "Free", "FreeLiteral",
+        "Given", "Params", "Periodic", "Potential", "RandomOffsets", "Uniform", "truncation_bound",
+        "wells_per_side",
         # the Carlson-Langer chain: its parameters and friction laws
         "AbstractFrictionLaw", "CarlsonLangerParams", "Law1989", "Law1991"),
     # Integration: the options, the solvers and the stability limit of a constant step.
@@ -50,9 +51,12 @@ _API: dict[str, tuple[str, ...]] = {
         "MaximumLikelihoodB", "PathwiseForward", "PathwiseGrowth", "PathwiseReverse", "Smoothed",
         "SmoothedLogDensity", "Snapshot", "compare_to_reference", "default_estimator",
         "differentiable_statistic", "estimate_value", "pathwise_growth", "tail_diagnostics"),
-    # Fits: targets, the optax fit and its plot.
-    "_fit": ("AbstractTarget", "BTarget", "CurveTarget", "FitResult", "fit", "load_target_curve",
-        "plot_fit", "write_target_curve"),
+    # Fits: targets (curves with their magnitude unit and normalization, b values), one ensemble
+    # per setting, the optax fit, its loss profiles and plots.
+    "_fit": ("AbstractNormalization", "AbstractTarget", "AllEvents", "BTarget", "CurveTarget",
+        "FitProfile", "FitResult", "FreeOffset", "ObservedEvents", "TargetFit", "fit", "lab_curve",
+        "load_target_curve", "plot_fit", "plot_fit_profile", "prepare_ensembles", "profile_fit",
+        "write_target_curve"),
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": ("CpuWorkers", "ScanBatching", "ScanConfigurationError", "ScanRegimes",
         "ScanStatistics", "plot_scan", "scan"),

@@ -21,30 +21,35 @@ import jaxslip
 
 # `sorted(n for n in dir(jaxslip) if not n.startswith("_"))` before the restructuring (no
 # submodule among them). `PackageNotFoundError` came in with `__version__`'s import and stays;
-# the Carlson-Langer chain (issue 17) added AbstractFrictionLaw, CarlsonLangerParams,
-# CarlsonLangerPlan, Law1989 and Law1991.
+# `FreeLiteral` (the literal reading of the free ends) was added since. Issue 14 (fits to lab
+# curves) added AbstractNormalization, AllEvents, FitProfile, FreeOffset, ObservedEvents,
+# TargetFit, lab_curve, plot_fit_profile, prepare_ensembles and profile_fit. The Carlson-Langer
+# chain (issue 17) added AbstractFrictionLaw, CarlsonLangerParams, CarlsonLangerPlan, Law1989 and
+# Law1991.
 PUBLIC_API = [
     "AbstractBoundary", "AbstractFrictionLaw", "AbstractGradientEstimator",
-    "AbstractInitialCondition", "AbstractStatistic", "AbstractTarget", "BFit", "BTarget",
-    "CarlsonLangerParams", "CarlsonLangerPlan", "Chain", "CheckpointError",
-    "CpuWorkers", "CrossoverFit", "CurveTarget", "Ensemble", "EnsembleEventDetector",
-    "EnsembleRun", "EventDetector", "EventOptions", "EventRate", "EventSummary", "Events",
-    "FiniteDifferences", "FitResult", "Free", "Given", "GradientCheck", "GradientEstimate",
-    "Integrator", "Job", "Law1989", "Law1991", "LeastSquaresB", "MagnitudeDistribution",
-    "MaximumLikelihoodB",
-    "OnUnstableDt", "PackageNotFoundError", "Params", "PathwiseForward", "PathwiseGrowth",
-    "PathwiseReverse", "Periodic", "Plan", "Potential", "RK4", "RandomOffsets", "Run", "SavedRun",
-    "ScanBatching", "ScanConfigurationError", "ScanRegimes", "ScanStatistics", "SimulationError",
-    "Smoothed", "SmoothedLogDensity", "Snapshot", "SymplecticEuler", "Uniform",
-    "UnstableStepWarning", "VelocityVerlet", "bootstrap_groups", "bootstrap_groups_from_time",
-    "compare_to_reference", "default_estimator", "detect_events", "differentiable_statistic",
-    "estimate_value", "fit", "fit_b_least_squares", "fit_b_maximum_likelihood", "fit_crossover",
-    "label_points", "load_run", "load_target_curve", "magnitude_distribution", "make_plan",
-    "paper_jobs", "pathwise_growth", "plot_block_displacements", "plot_cumulative_displacement",
-    "plot_distribution_comparison", "plot_event_times", "plot_fit", "plot_magnitude_distribution",
-    "plot_magnitude_time", "plot_scan", "plot_velocity_map", "predict_stable_dt", "replay",
-    "reproduce", "save_run", "scan", "simulate", "summarize", "tail_diagnostics",
-    "truncation_bound", "wells_per_side", "write_target_curve",
+    "AbstractInitialCondition", "AbstractNormalization", "AbstractStatistic", "AbstractTarget",
+    "AllEvents", "BFit", "BTarget", "CarlsonLangerParams", "CarlsonLangerPlan", "Chain",
+    "CheckpointError", "CpuWorkers", "CrossoverFit", "CurveTarget", "Ensemble",
+    "EnsembleEventDetector", "EnsembleRun", "EventDetector", "EventOptions", "EventRate",
+    "EventSummary", "Events", "FiniteDifferences", "FitProfile", "FitResult", "Free",
+    "FreeLiteral", "FreeOffset", "Given", "GradientCheck", "GradientEstimate", "Integrator", "Job",
+    "Law1989", "Law1991", "LeastSquaresB", "MagnitudeDistribution", "MaximumLikelihoodB",
+    "ObservedEvents", "OnUnstableDt", "PackageNotFoundError", "Params", "PathwiseForward",
+    "PathwiseGrowth", "PathwiseReverse", "Periodic", "Plan", "Potential", "RK4", "RandomOffsets",
+    "Run", "SavedRun", "ScanBatching", "ScanConfigurationError", "ScanRegimes", "ScanStatistics",
+    "SimulationError", "Smoothed", "SmoothedLogDensity", "Snapshot", "SymplecticEuler",
+    "TargetFit", "Uniform", "UnstableStepWarning", "VelocityVerlet", "bootstrap_groups",
+    "bootstrap_groups_from_time", "compare_to_reference", "default_estimator",
+    "detect_events",
+    "differentiable_statistic", "estimate_value", "fit", "fit_b_least_squares",
+    "fit_b_maximum_likelihood", "fit_crossover", "lab_curve", "label_points", "load_run",
+    "load_target_curve", "magnitude_distribution", "make_plan", "paper_jobs", "pathwise_growth",
+    "plot_block_displacements", "plot_cumulative_displacement", "plot_distribution_comparison",
+    "plot_event_times", "plot_fit", "plot_fit_profile", "plot_magnitude_distribution",
+    "plot_magnitude_time", "plot_scan", "plot_velocity_map", "predict_stable_dt",
+    "prepare_ensembles", "profile_fit", "replay", "reproduce", "save_run", "scan", "simulate",
+    "summarize", "tail_diagnostics", "truncation_bound", "wells_per_side", "write_target_curve",
 ]
 
 

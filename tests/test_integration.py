@@ -2,6 +2,7 @@
 vmap against a Python loop, no retracing, and chunking."""
 
 import dataclasses
+import os
 
 import diffrax
 import equinox as eqx
@@ -11,9 +12,11 @@ import numpy as np
 import pytest
 
 import jaxslip
+from conftest import unregister_duration_listener
 import jaxslip._integration._chunk
 from jaxslip._integration import has_tableau_fast_path, tableau_step
 from jaxslip._model import ChainField, Frame
+from jaxslip._simulation._layout import chunk_layout
 
 N_BLOCKS = 6
 HORIZON = 1.0
@@ -170,14 +173,18 @@ def single_run(params, depths, offsets, steps, boundary):
 
 
 def test_realizations_batch_equals_loop(rng):
-    # Three realizations on two CPU devices: the batch is padded to four, which must not leak.
-    assert jax.local_device_count() == 2, "conftest imports jaxslip, which asks for 2 devices"
+    # Three realizations on the suite's two CPU devices (conftest sets JAXSLIP_CPU_DEVICES=2,
+    # whatever the machine's core count): the batch is padded to four, which must not leak.
+    devices = jax.local_device_count()
+    assert devices == int(os.environ["JAXSLIP_CPU_DEVICES"])
     n_blocks, steps = 8, 3000
     depths = rng.random((3, 40))
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
     batch = jaxslip.simulate(chain=chain, potential=jaxslip.Potential(depths), steps=steps,
                              burn_steps=0, seed=5)
     assert batch.plan.batch == 3
+    if devices == 2:
+        assert chunk_layout(batch.plan).n_padded == 4  # one padding member was integrated
     for b in range(3):
         single = single_run(None, depths[b], batch.plan.initial_offsets[b], steps,
                             jaxslip.Free())
@@ -208,24 +215,36 @@ def test_parameter_batch_equals_loop(rng):
     assert not np.allclose(batch.final_positions[0], batch.final_positions[3], atol=1e-6)
 
 
-def test_wide_batch_on_blocks_major_kernel_equals_loop():
+def test_wide_batch_on_blocks_major_kernel_equals_loop(monkeypatch):
     # 32 realizations on two devices: 16 chains per device, so the batch runs on the blocks-major
-    # kernel (_blocks_major.py) while each member alone runs on the vmapped path. Their
-    # arithmetic differs only in fused multiply-adds; over 4000 steps (measured: over 50000 steps
-    # of N = 50 too) the positions agree to ~1e-14 and the events are the same.
-    from jaxslip._integration import _chunk
+    # kernel (_blocks_major.py), while each member alone is made to run on the vmapped path.
+    # Their arithmetic differs only in fused multiply-adds; over 4000 steps (measured: over 50000
+    # steps of N = 50 too) the positions agree to ~1e-14 and the events are the same.
+    from jaxslip._integration import _blocks_major, _chunk
 
+    calls = []
+    real = _blocks_major.advance_blocks_major
+
+    def counted(*args, **kwargs):
+        calls.append(args[2].u.shape[0])  # chains in the chunk
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(_blocks_major, "advance_blocks_major", counted)
     n_blocks, steps = 12, 4000
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
     reruns = len(_chunk.WINDOW_RERUNS)
     batch = jaxslip.simulate(chain=chain, steps=steps, burn_steps=0, realizations=32, seed=11)
+    assert calls and all(width >= 16 for width in calls), "the kernel should have run"
     assert len(_chunk.WINDOW_RERUNS) == reruns, "the kernel should not have fallen back"
+    calls.clear()
+    monkeypatch.setattr(_blocks_major, "applies", lambda *args: False)
     for b in (0, 13, 31):
         single = single_run(None, batch.plan.depths[b], batch.plan.initial_offsets[b], steps,
                             jaxslip.Free())
         assert_same_events(batch.events_of(b), single.events)
         np.testing.assert_allclose(batch.final_positions[b], single.final_positions[0],
                                    rtol=0, atol=1e-11)
+    assert not calls  # the single runs took the vmapped path
 
 
 # ------------------------------------------------------------------------------ no retracing
@@ -260,7 +279,7 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
         second = jaxslip.simulate(chain=chain, steps=2000, burn_steps=0, seed=2,
                                   integrator=jaxslip.Integrator(dt=0.01))
     finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
+        unregister_duration_listener(listener)
     assert eqx.debug.get_num_traces(limited) == 1
     assert compiles == []  # nothing at all was compiled again
     assert not np.allclose(first.final_positions, second.final_positions)
@@ -268,7 +287,7 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
     try:
         third = jaxslip.simulate(chain=chain, steps=1234, burn_steps=0, seed=2)
     finally:
-        jax.monitoring.unregister_event_duration_listener(listener)
+        unregister_duration_listener(listener)
     assert eqx.debug.get_num_traces(limited) == 1 and compiles == []
     assert third.n_solver_steps.tolist() == [1234]
     with pytest.raises(RuntimeError, match="can only be traced 1 times"):
@@ -279,8 +298,8 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
 # --------------------------------------------------------------------------------- chunking
 
 
-@pytest.mark.parametrize("boundary", [jaxslip.Free(), jaxslip.Periodic()],
-                         ids=["free", "periodic"])
+@pytest.mark.parametrize("boundary", [jaxslip.Free(), jaxslip.Periodic(), jaxslip.FreeLiteral()],
+                         ids=["free", "periodic", "free-literal"])
 def test_chunking_does_not_change_events(boundary, rng):
     # 97-sample chunks (burn-in 2 chunks, collection 30 chunks and a remainder of 90) against
     # one chunk each: the frame offsets, the carry and the event stitching across chunk

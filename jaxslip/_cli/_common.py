@@ -109,6 +109,35 @@ def _carlson_langer_params(args, **overrides) -> jaxslip.CarlsonLangerParams:
                                                                    or "1991"))
 
 
+def _scan_model(args, fixed: dict, scanned) -> tuple:
+    """`jaxslip scan`'s base parameters and integrator for `--model`: the defaults with the
+    single values of `fixed` (the lists are the grid); the other model's flags are refused.
+    `scanned` names the random potential's scannable flags. Sets `--init random --delta 0.002`
+    for the Carlson-Langer chain when no `--init` is given."""
+    if args.model == "carlson-langer":
+        given = [f"--{n}" for n in scanned if getattr(args, n) is not None]
+        given += [flag for flag, value, default in (
+            ("--preset", args.preset, "standard"), ("--solver", args.solver, "rk4"),
+            ("--rtol", args.rtol, None), ("--atol", args.atol, None),
+            ("--sample-every", args.sample_every, 1), ("--precision", args.precision, "float64"),
+            ("--threshold-factor", args.threshold_factor, (2.0,))) if value != default]
+        if given:
+            raise ValueError(f"{', '.join(given)} belong(s) to the random-potential model; drop "
+                             "it with --model carlson-langer")
+        if args.init is None:
+            args.init, args.delta = "random", 0.002 if args.delta is None else args.delta
+        params = _carlson_langer_params(
+            argparse.Namespace(law=args.law),
+            **{n: v for n, v in fixed.items() if n in _CARLSON_LANGER})
+        return params, jaxslip.Integrator(dt=args.dt)
+    given = [f"--{n}" for n in ("law", *_CARLSON_LANGER) if getattr(args, n) is not None]
+    if given:
+        raise ValueError(f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add "
+                         "--model carlson-langer")
+    values = dict(PRESETS[args.preset])
+    values.update({n: v for n, v in fixed.items() if n in scanned})
+    return jaxslip.Params(**values), _integrator(args)
+
 def _initial(args):
     if args.positions is not None:
         if args.init is not None or args.delta is not None:

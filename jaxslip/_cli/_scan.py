@@ -14,6 +14,7 @@ import argparse
 import json
 import math
 import sys
+import textwrap
 from pathlib import Path
 
 import jaxslip
@@ -22,7 +23,16 @@ from .._integration import SOLVERS
 from .._io import BOUNDARIES, boundary_from_name
 from .._model import PRESETS
 from .._plotting import save_figure
-from .._scans import CpuWorkers, ScanBatching, ScanStatistics, plot_scan, scan, store_path
+from .._scans import (
+    CpuWorkers,
+    ScanBatching,
+    ScanStatistics,
+    ScanTaskError,
+    plot_scan,
+    scan,
+    store_path,
+)
+from .._statistics import MIN_GROUPS, format_error
 from . import _common as base
 
 _SCANNED = {
@@ -88,7 +98,9 @@ def add_scan_commands(commands) -> None:
         model.add_argument(f"--{name}", type=_value_list(name), default=None, metavar="LIST",
                            help=f"Carlson-Langer: {meaning} (default {default:g})")
     physics.add_argument("--boundary", choices=list(BOUNDARIES), default="free",
-                         help="free or periodic ends (default free)")
+                         help="free ends at natural length, free-literal (Eq. 5 read "
+                              "literally: x_0 = x_1, the end blocks pulled inward by s1) or "
+                              "periodic ends (default free)")
     physics.add_argument("--init", choices=["uniform", "random"], default=None,
                          help="initial state: uniform (default; random with --delta 0.002 for "
                               "carlson-langer) or random (Eq. 7)")
@@ -207,14 +219,51 @@ def _client(args):
         raise ValueError(f"cannot reach the Dask scheduler {where}: {error}") from None
 
 
+def _b_cell(value: float, stderr: float) -> str:
+    return f"{value:>7.3f}+-{format_error(stderr):<6}"
+
+
+def _mu_0_cell(p) -> str:
+    """mu_0, or why one value would mislead: at the edge of its range, or two distant modes."""
+    if bool(p.mu_0_bimodal):
+        return "bimodal"
+    if bool(p.mu_0_at_edge):
+        return f"{float(p.mu_0):.2f} edge"
+    return f"{float(p.mu_0):.2f}"
+
+
+def _point_warnings(p) -> list[str]:
+    """Short words for the warnings of one point (the dataset's `warnings` has the full text)."""
+    out = []
+    if bool(p.b_too_few_events):
+        out.append("few events for b")
+    if bool(p.b_too_few_groups) or bool(p.mu_0_too_few_groups):
+        groups = int(p.n_groups)
+        out.append(f"{groups} group(s)" if 0 <= groups < MIN_GROUPS else "few groups in a fit")
+    if bool(p.mu_0_too_few_events):
+        out.append("few events for mu_0")
+    if bool(p.mu_0_bimodal):
+        modes = [(float(v), float(f)) for v, f in zip(p.mu_0_modes.values,
+                                                      p.mu_0_mode_shares.values) if f == f]
+        out.append("mu_0 modes " + " / ".join(f"{v:.2f} ({f:.0%})" for v, f in sorted(modes)))
+    return out
+
+
+_LEGEND = ("b +- n/a: no error (nan in the file, *_stderr_flag says why); mu_0 'edge': at the end "
+           "of its search range, not determined; 'bimodal': two distant values (mu_0_modes); "
+           "'few events': < 100 in the fit; 'N group(s)': < 5 independent groups, so the errors "
+           "are rough guesses. The full text is in the file's `warnings` variable.")
+
+
 def _table(ds) -> str:
     dims = [d for d in ds.n_events.dims]
     flat = ds.stack(_point=dims) if dims != ["point"] else ds.rename({"point": "_point"})
     names = json.loads(ds.attrs.get("scanned", "[]"))
     header = " ".join(f"{n:>9}" for n in names) + (
-        f" {'events':>8} {'b (ML)':>15} {'b (LS)':>15} {'mu_0':>7} {'mu_max':>7} "
-        f"{'frac>0':>7}  regime")
+        f" {'events':>8} {'b (ML)':>15} {'b (LS)':>15} {'mu_0':>9} {'mu_max':>7} "
+        f"{'frac>0':>7}  regime, warnings")
     lines = [header]
+    warned = False
     for i in range(flat.sizes["_point"]):
         p = flat.isel(_point=i)
         regime = []
@@ -224,13 +273,18 @@ def _table(ds) -> str:
             regime.append("instability lost")
         if str(p.status.values) != "ok":
             regime = [f"FAILED: {p.status.values}"]
+        else:
+            regime += _point_warnings(p)
+        warned = warned or bool(str(p.warnings.values))
         cells = " ".join(f"{float(p[n]):>9g}" for n in names)
         lines.append(
             f"{cells} {int(p.n_events):>8d} "
-            f"{float(p.b_maximum_likelihood):>7.3f}+-{float(p.b_maximum_likelihood_stderr):<6.3f}"
-            f" {float(p.b_least_squares):>7.3f}+-{float(p.b_least_squares_stderr):<6.3f}"
-            f" {float(p.mu_0):>7.2f} {float(p.mu_max):>7.2f} {float(p.fraction_positive):>7.3f}"
+            f"{_b_cell(float(p.b_maximum_likelihood), float(p.b_maximum_likelihood_stderr))}"
+            f" {_b_cell(float(p.b_least_squares), float(p.b_least_squares_stderr))}"
+            f" {_mu_0_cell(p):>9} {float(p.mu_max):>7.2f} {float(p.fraction_positive):>7.3f}"
             f"  {', '.join(regime)}")
+    if warned:
+        lines += textwrap.wrap(_LEGEND, width=100)
     return "\n".join(lines)
 
 
@@ -242,32 +296,7 @@ def _scan(args) -> int:
         raise ValueError(f"--n-bootstrap {args.n_bootstrap} must be >= 0")
     out = base._output_path(args.out)
     grid, fixed = _grid(args)
-    if args.model == "carlson-langer":
-        given = [f"--{n}" for n in _SCANNED if getattr(args, n) is not None]
-        given += [flag for flag, value, default in (
-            ("--preset", args.preset, "standard"), ("--solver", args.solver, "rk4"),
-            ("--rtol", args.rtol, None), ("--atol", args.atol, None),
-            ("--sample-every", args.sample_every, 1), ("--precision", args.precision, "float64"),
-            ("--threshold-factor", args.threshold_factor, (2.0,))) if value != default]
-        if given:
-            raise ValueError(f"{', '.join(given)} belong(s) to the random-potential model; drop "
-                             "it with --model carlson-langer")
-        if args.init is None:
-            args.init, args.delta = "random", 0.002 if args.delta is None else args.delta
-        # the defaults and the single values; the lists are the grid
-        params = base._carlson_langer_params(
-            argparse.Namespace(law=args.law),
-            **{n: v for n, v in fixed.items() if n in base._CARLSON_LANGER})
-        integrator = jaxslip.Integrator(dt=args.dt)
-    else:
-        given = [f"--{n}" for n in ("law", *base._CARLSON_LANGER) if getattr(args, n) is not None]
-        if given:
-            raise ValueError(f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add "
-                             "--model carlson-langer")
-        values = dict(PRESETS[args.preset])
-        values.update({n: v for n, v in fixed.items() if n in _SCANNED})
-        params = jaxslip.Params(**values)
-        integrator = base._integrator(args)
+    params, integrator = base._scan_model(args, fixed, _SCANNED)
     n_blocks = fixed.get("N", min(args.N))
     if min(args.N) < 2:
         raise ValueError(f"--N {min(args.N)} blocks is too few; a chain needs N >= 2")
@@ -294,6 +323,9 @@ def _scan(args) -> int:
         print(f"jaxslip: interrupted; the finished points are kept in {store_path(out)}: run the "
               "same command again to resume", file=sys.stderr)
         return 130
+    except ScanTaskError as error:  # a task failed (here or on a worker): the run failed
+        print(f"jaxslip: error: {' '.join(str(error).split())}", file=sys.stderr)
+        return 1
     finally:
         if client is not None:
             client.close() if hasattr(client, "close") else client.shutdown()

@@ -83,7 +83,10 @@ CONVENTIONS_TEXT = f"""## Conventions and verdict rules
 - **Intervals**: b, mu_0 and b' +/- 1.96 bootstrap standard errors, resampling whole
   realizations (200 resamples); per-realization statistics: mean +/- t(0.975, R - 1) standard
   errors over the R realizations. A difference of two curves gets the quadrature sum of their
-  half-widths (conservative: the curves share their potentials).
+  half-widths (conservative: the curves share their potentials). "(no spread)": every resample
+  or realization gave the same value (a statistic on a grid: bins of 0.25, lags of whole cycles),
+  so the spread is no error bar; "(no interval)": there is none (one realization, or a fit that
+  gave no error).
 - **Verdicts**: reproduced when our interval meets the paper's value +/- {B_TOLERANCE} (b),
   {MU0_TOLERANCE} (mu_0), {RISE_TOLERANCE} (b'), {PERIOD_TOLERANCE} cycles (period); partly within
   twice that, or when one of two parts of a claim holds; "unchanged" means the interval of the
@@ -148,8 +151,12 @@ def _method_text(jobs: dict[str, Job]) -> str:
     base, positions = jobs["fig5a"], jobs["fig2_positions"]
     n100, n150 = jobs["size_n100"], jobs["size_n150"]
     return (
-        f"How the runs were made: N = {base.n_blocks} free blocks at rest at x_i = i unless "
-        "stated; RK4 with the paper's step dt = 0.0002/v (5000 steps per loading cycle 1/v, "
+        f"How the runs were made: N = {base.n_blocks} blocks at rest at x_i = i with free ends "
+        "unless stated, read at natural length (the missing neighbour of an end block one "
+        "spacing away, x_0 = x_1 - 1 and x_{N+1} = x_N + 1, so the ends exert no force at rest; "
+        "Eq. 5 read literally, x_0 = x_1, pulls each end block inward by s1 and is a convention "
+        "of the sensitivity study, `free-literal` in the table of runs); RK4 with the paper's "
+        "step dt = 0.0002/v (5000 steps per loading cycle 1/v, "
         f"DESIGN.md's reading of the paper); dx_min = {base.threshold_factor:g} v dt on the "
         f"lattice of single steps; {base.connectivity}-connected clusters. Each distribution "
         f"curve is {base.realizations} independent realizations of the potential (seed "

@@ -72,8 +72,9 @@ class Run:
         return self.events.select(self.member == member)
 
     def summary(self, **kwargs):
-        """`jaxslip.summarize` of all events, bootstrapped over realizations (or time blocks);
-        for the Carlson-Langer chain in its default window above the single-block spike
+        """`jaxslip.summarize` of all events, bootstrapped over realizations (or, with fewer than
+        5, realizations x time blocks of >= N cycles: `jaxslip.bootstrap_groups`); for the
+        Carlson-Langer chain in its default window above the single-block spike
         (`_carlson_langer_statistics.py`) unless `window=` is given."""
         if isinstance(self.plan, CarlsonLangerPlan):
             return summarize_carlson_langer(self, **kwargs)
