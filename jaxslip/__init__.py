@@ -60,9 +60,10 @@ _API: dict[str, tuple[str, ...]] = {
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": ("CpuWorkers", "ScanBatching", "ScanConfigurationError", "ScanRegimes",
         "ScanStatistics", "plot_scan", "scan"),
-    # The paper's reproduction: its runs, its figures and `reproduce`.
+    # The paper's reproduction: its runs, its figures and `reproduce`; the two models compared.
     "_paper": ("Job", "paper_jobs", "plot_block_displacements", "plot_cumulative_displacement",
-        "plot_distribution_comparison", "plot_magnitude_time", "plot_velocity_map", "reproduce"),
+        "plot_distribution_comparison", "plot_magnitude_time", "plot_velocity_map", "reproduce",
+        "compare_models"),
 }
 _HOME = {name: module for module, names in _API.items() for name in names}
 __all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])

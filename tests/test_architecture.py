@@ -24,8 +24,8 @@ import jaxslip
 # `FreeLiteral` (the literal reading of the free ends) was added since. Issue 14 (fits to lab
 # curves) added AbstractNormalization, AllEvents, FitProfile, FreeOffset, ObservedEvents,
 # TargetFit, lab_curve, plot_fit_profile, prepare_ensembles and profile_fit. The Carlson-Langer
-# chain (issue 17) added AbstractFrictionLaw, CarlsonLangerParams, CarlsonLangerPlan, Law1989 and
-# Law1991.
+# chain (issue 17) added AbstractFrictionLaw, CarlsonLangerParams, CarlsonLangerPlan, Law1989,
+# Law1991 and compare_models.
 PUBLIC_API = [
     "AbstractBoundary", "AbstractFrictionLaw", "AbstractGradientEstimator",
     "AbstractInitialCondition", "AbstractNormalization", "AbstractStatistic", "AbstractTarget",
@@ -40,7 +40,7 @@ PUBLIC_API = [
     "Run", "SavedRun", "ScanBatching", "ScanConfigurationError", "ScanRegimes", "ScanStatistics",
     "SimulationError", "Smoothed", "SmoothedLogDensity", "Snapshot", "SymplecticEuler",
     "TargetFit", "Uniform", "UnstableStepWarning", "VelocityVerlet", "bootstrap_groups",
-    "bootstrap_groups_from_time", "compare_to_reference", "default_estimator",
+    "bootstrap_groups_from_time", "compare_models", "compare_to_reference", "default_estimator",
     "detect_events",
     "differentiable_statistic", "estimate_value", "fit", "fit_b_least_squares",
     "fit_b_maximum_likelihood", "fit_crossover", "lab_curve", "label_points", "load_run",

@@ -1,7 +1,7 @@
 """The `jaxslip` command line: the parser and `main`. A thin shell over the public API, one module
 per command: `run` (`_run.py`), `summary` (`_summary.py`), `plot` (`_plot.py`), `scan` and
-`plot-scan` (`_scan.py`), `reproduce` (`_reproduce.py`), `fit` (`_fit.py`); what they share is
-`_common.py`.
+`plot-scan` (`_scan.py`), `reproduce` (`_reproduce.py`), `compare-models` (`_compare.py`), `fit`
+(`_fit.py`); what they share is `_common.py`.
 
 Every bad input is refused with one line on stderr, `jaxslip: error: ...`, and exit status 2; a
 run that fails numerically (`jaxslip.SimulationError`) exits 1 and writes nothing.
@@ -15,6 +15,7 @@ import sys
 import jaxslip
 
 from ._common import _one_line, _Parser, _UsageError
+from ._compare import COMPARE_COMMANDS, add_compare_command
 from ._fit import FIT_COMMANDS, add_fit_command
 from ._plot import PLOT_COMMANDS, add_plot_command
 from ._reproduce import REPRODUCE_COMMANDS, add_reproduce_command
@@ -30,12 +31,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"jaxslip {jaxslip.__version__}")
     commands = parser.add_subparsers(dest="command",
-                                     metavar="{run,summary,plot,scan,plot-scan,reproduce}")
+                                     metavar="{run,summary,plot,scan,plot-scan,reproduce,"
+                                             "compare-models,fit}")
     add_run_command(commands)
     add_summary_command(commands)
     add_plot_command(commands)
     add_scan_commands(commands)
     add_reproduce_command(commands)
+    add_compare_command(commands)
     add_fit_command(commands)
     add_model_flags(commands.choices["run"])  # after fit copied run's flags: fits are for RP
     return parser
@@ -50,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command is None:
             raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
         commands = {**RUN_COMMANDS, **SUMMARY_COMMANDS, **PLOT_COMMANDS, **SCAN_COMMANDS,
-                    **REPRODUCE_COMMANDS, **FIT_COMMANDS}
+                    **REPRODUCE_COMMANDS, **COMPARE_COMMANDS, **FIT_COMMANDS}
         return commands[args.command](args)
     except SystemExit as done:  # --help and --version
         return int(done.code or 0)
