@@ -180,3 +180,22 @@ def test_bad_runs_are_refused():
                           integrator=jaxslip.Integrator(dtype=np.float32))
     with pytest.raises(ValueError, match="stability limit"):
         jaxslip.make_plan(params, cycles=1.0, integrator=jaxslip.Integrator(dt=0.5))
+
+
+def test_another_step_size_compiles_nothing():
+    # dt is a runtime value of the stick-slip chunk: a run at a second dt reuses the program of
+    # the first (a Python float passed to eqx.filter_jit would compile once per value).
+    from test_compilation import CompileCounter
+
+    params = jaxslip.CarlsonLangerParams()
+    chain = jaxslip.Chain(n_blocks=12, initial=jaxslip.RandomOffsets(0.002))
+
+    def run(dt):
+        return jaxslip.simulate(params, chain, cycles=0.3, burn_cycles=0.7, seed=2,
+                                integrator=jaxslip.Integrator(dt=dt, chunk_samples=64))
+
+    first = run(0.02)
+    with CompileCounter() as counter:
+        second = run(0.015)
+    assert counter.count == 0
+    assert len(first.events) > 0 and len(second.events) > 0

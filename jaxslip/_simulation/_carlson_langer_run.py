@@ -110,8 +110,11 @@ class CarlsonLangerRun(AbstractModelRun):
 
     def integrate(self, lane, chunk, carry):
         params, targets = self.lane_inputs[lane]
-        out = advance_stick_slip(self.field, self.plan.frozen_plate, self.plan.dt, carry,
-                                 params, targets, self.rows)
+        # dt as an array: a Python float would be static under eqx.filter_jit (one
+        # compilation per step size)
+        out = advance_stick_slip(self.field, self.plan.frozen_plate,
+                                 np.asarray(self.plan.dt, np.float64), carry, params, targets,
+                                 self.rows)
         host = {"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
                 "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
                 "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)}

@@ -68,7 +68,8 @@ def _write(buffers, emission, n_rows):
 def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
                        targets: Targets, n_rows: int, n_valid=None) -> StickSlipChunk:
     """Run `n_valid` (default `n_rows`) rows of every chain (leading axis of `carry`, `params`,
-    `targets`); `frozen` and `n_rows` are static (see the module docstring)."""
+    `targets`); `frozen` and `n_rows` are static (see the module docstring). Pass `dt` as an
+    array: `eqx.filter_jit` takes a Python float as static and compiles once per value."""
     dt = jnp.asarray(dt, jnp.float64)
     n_valid = jnp.asarray(n_rows if n_valid is None else n_valid, jnp.int32)
     n_chains, n_blocks = carry.state.u.shape
