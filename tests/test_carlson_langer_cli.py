@@ -64,6 +64,9 @@ def test_load_replay_summary_and_plot(tiny_file, tmp_path, capsys):
     (["--solver", "tsit5"], "--solver belong"),
     (["--precision", "float32"], "--precision belong"),
     (["--sigma", "1.5"], "sigma=1.5 .* inside \\(0, 1\\)"),
+    (["--sigma", "1"], "sigma=1.0 .* inside \\(0, 1\\)"),
+    (["--nu", "nan"], "nu=nan .* must be finite"),
+    (["--boundary", "free-literal"], "supports free .* or periodic ends, not FreeLiteral"),
     (["--alpha", "-1"], "alpha=-1.0 .* non-negative"),
     (["--l", "-2"], "l=-2.0 .* non-negative"),
     (["--nu", "-0.1"], "nu=-0.1 .* non-negative"),
@@ -108,3 +111,12 @@ def test_scan_over_alpha(tmp_path, capsys):
     assert main(["scan", "--model", "carlson-langer", "--gamma", "3,4", "--out",
                  str(tmp_path / "x.nc")]) == 2
     assert "--gamma belong(s) to the random-potential model" in one_error_line(capsys)
+
+
+def test_scan_refuses_a_bad_grid_value(tmp_path, capsys):
+    argv = ["scan", "--model", "carlson-langer", "--sigma", "0.01,1.5", "--N", "8", "--cycles",
+            "1", "--burn-cycles", "1", "--realizations", "2", "--out", str(tmp_path / "s.nc")]
+    assert main(argv) == 2
+    line = one_error_line(capsys)
+    assert "scan point 1 (sigma=1.5)" in line and "inside (0, 1)" in line
+    assert not (tmp_path / "s.nc").exists()

@@ -96,7 +96,7 @@ def make_carlson_langer_plan(params: CarlsonLangerParams, chain: Chain | None = 
     if not isinstance(chain.boundary, (Free, Periodic)):
         raise ValueError(f"the Carlson-Langer chain supports free (U_0 = U_1, U_N+1 = U_N) or "
                          f"periodic ends, not {type(chain.boundary).__name__}; use "
-                         "jaxslip.Free() or jaxslip.Periodic()")
+                         "jaxslip.Free() or jaxslip.Periodic() (--boundary free or periodic)")
     if isinstance(chain.initial, Uniform):
         raise ValueError("a uniform initial state puts every block at the same force, and the "
                          "chain then moves in step forever; start from small random "
