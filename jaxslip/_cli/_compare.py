@@ -22,8 +22,9 @@ def add_compare_command(commands) -> None:
                     "both on the same axes and b against dissipation for each "
                     "(DIR/figures/model_comparison.png), and write DIR/MODEL_COMPARISON.md: "
                     "which model behaves like the rubber-sheet experiment (b falls as "
-                    "dissipation rises), with 95%% intervals. About 10 minutes of runs on 2 "
-                    "shared cores; --quick about a minute.",
+                    "dissipation rises), with 95%% intervals. The full comparison took about 50 "
+                    "minutes on 2 shared cores (most of it the Carlson-Langer chain at "
+                    "alpha = 1); --quick about a minute.",
     )
     compare.add_argument("--out", required=True, metavar="DIR",
                          help="folder for data/, figures/ and the report")

@@ -240,11 +240,15 @@ def _report(rp, cl, stored, rp_job: Job, cl_job: CarlsonLangerJob, figure: Path,
     like = [name for name, verdict in (("the random-potential chain", rp_verdict),
                                        ("the Carlson-Langer chain", cl_verdict))
             if verdict.startswith("like")]
+    undecided = [v for v in (rp_verdict, cl_verdict) if v.startswith("undecided")]
     if like:
         paragraph += f"So {' and '.join(like)} behave(s) like the experiment in this respect."
+    elif not undecided:
+        paragraph += ("So neither model behaves like the experiment: in both, b rises with "
+                      "dissipation.")
     else:
-        paragraph += ("So neither model shows the experiment's direction at these run lengths "
-                      "(a verdict 'undecided' says the intervals are too wide to tell).")
+        paragraph += ("So neither model shows the experiment's direction at these run lengths; "
+                      "where the verdict is 'undecided' the intervals are too wide to tell.")
     return "\n".join(lines + [paragraph, ""])
 
 
@@ -257,7 +261,8 @@ def compare_models(out: str | Path, *, quick: bool = False, reproduction: str | 
 
     - `out`: folder for `data/` (the runs, reused when stored), `figures/model_comparison.png`
       and `MODEL_COMPARISON.md`.
-    - `quick`: a few cycles per run (a minute; for CI), instead of about 10 minutes of runs.
+    - `quick`: a few cycles per run (about a minute; for CI). The full comparison took 3 min
+      (random potential) and 49 min (Carlson-Langer chain) on 2 shared cores at load 5-8.
     - `reproduction`: a reproduction's data folder (`jaxslip reproduce --out DIR` writes
       `DIR/data`): its paper-scale random-potential runs at gamma = 3 and 7 are added.
     - `rerun`: simulate again even where results are stored.

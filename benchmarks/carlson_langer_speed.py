@@ -1,0 +1,175 @@
+"""Speed of the Carlson-Langer chain (issue 17, item 6): jaxslip's vmapped ensemble against the
+event-driven numba reference (`carlson_langer_reference.py`) on two cores, in the same run, and
+the peak memory of a paper-size chain.
+
+    python benchmarks/carlson_langer_speed.py [--N 256] [--chains 8] [--travel 4] [--burn 2]
+        [--memory-N 4000] [--repeats 2] [--json FILE]
+
+The work: `--chains` chains of the 1991 law (l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02),
+each from small random displacements, `--burn` plate units of burn-in and `--travel` collected.
+- numba: two processes (one per core, one numba thread each), each running half of the chains
+  one after another; timed from a barrier after their JIT warm-up to the last one's end.
+- jaxslip: one `jaxslip.simulate` call with `realizations=chains` (the chains vmapped, split
+  over the two CPU devices), after a warm-up call of the same shapes (compilation excluded).
+Both count their slipping block-steps (the cells of the event lattice, burn-in included) and
+events; the figure of merit is plate units x chains per second, the ratio jaxslip / numba
+(target: >= 1.5). Each contender runs `--repeats` times; the best is kept (the shared machine
+only ever slows a call). The load average is printed beside.
+
+Memory: a subprocess runs jaxslip on one paper-size chain per device (`--memory-N` blocks, one
+plate unit after one of burn-in) and reports its peak RSS (target: within 2 GB).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PHYSICS = {"l": 6.0, "alpha": 3.0, "sigma": 0.01, "dt": 0.02}
+
+
+def _numba_worker(seeds, n_blocks, burn, travel, barrier, results):
+    sys.path.insert(0, str(HERE))
+    import numba
+
+    import carlson_langer_reference as ref
+
+    numba.set_num_threads(1)
+    ref.simulate(16, max_events=20, burn_travel=0.5, **PHYSICS)  # JIT warm-up
+    barrier.wait()
+    start = time.perf_counter()
+    cells = events = 0
+    for seed in seeds:
+        run = ref.simulate(n_blocks, seed=seed, burn_travel=burn, collect_travel=travel,
+                           max_events=10**8, **PHYSICS)
+        cells += run.counts["cells_total"]
+        events += len(run.events)
+    results.put((time.perf_counter() - start, cells, events))
+
+
+def run_numba(n_blocks, chains, burn, travel) -> dict:
+    ctx = mp.get_context("spawn")
+    barrier, results = ctx.Barrier(3), ctx.Queue()
+    seeds = list(range(1, chains + 1))
+    procs = [ctx.Process(target=_numba_worker, args=(seeds[i::2], n_blocks, burn, travel,
+                                                     barrier, results)) for i in range(2)]
+    for p in procs:
+        p.start()
+    barrier.wait()
+    start = time.perf_counter()
+    parts = [results.get() for _ in procs]
+    wall = time.perf_counter() - start
+    for p in procs:
+        p.join()
+    return {"wall": wall, "cells": sum(p[1] for p in parts), "events": sum(p[2] for p in parts),
+            "process_walls": [p[0] for p in parts]}
+
+
+def run_jaxslip(n_blocks, chains, burn, travel, repeats) -> list[dict]:
+    import jax
+
+    import jaxslip
+
+    params = jaxslip.CarlsonLangerParams(l=PHYSICS["l"], alpha=PHYSICS["alpha"],
+                                         sigma=PHYSICS["sigma"], nu=0.0)
+    chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002))
+    common = {"realizations": chains, "integrator": jaxslip.Integrator(dt=PHYSICS["dt"]),
+              "progress": False}
+    jaxslip.simulate(params, chain, cycles=0.2, burn_cycles=0.2, seed=99, **common)  # compile
+    out = []
+    for r in range(repeats):
+        start = time.perf_counter()
+        run = jaxslip.simulate(params, chain, cycles=travel, burn_cycles=burn, seed=1 + r,
+                               **common)
+        wall = time.perf_counter() - start
+        d = run.diagnostics
+        out.append({"wall": wall, "events": len(run.events),
+                    "collected_cells": int(sum(d["cells"])), "collected_rows": int(sum(d["rows"])),
+                    "collected_trials": int(sum(d["trials"])),
+                    "iterations": int(d["iterations"]), "devices": jax.device_count()})
+    return out
+
+
+def _memory_child(n_blocks):
+    import resource
+
+    import jaxslip
+
+    params = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=0.01, nu=0.0)
+    chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002))
+    start = time.perf_counter()
+    run = jaxslip.simulate(params, chain, cycles=1.0, burn_cycles=1.0, realizations=2,
+                           integrator=jaxslip.Integrator(dt=0.02), progress=False)
+    print(json.dumps({"wall": time.perf_counter() - start, "events": len(run.events),
+                      "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+
+
+def run_memory(n_blocks) -> dict:
+    result = subprocess.run([sys.executable, __file__, "--memory-child", str(n_blocks)],
+                            capture_output=True, text=True, check=True)
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--N", type=int, default=256)
+    parser.add_argument("--chains", type=int, default=8)
+    parser.add_argument("--travel", type=float, default=4.0)
+    parser.add_argument("--burn", type=float, default=2.0)
+    parser.add_argument("--memory-N", type=int, default=4000)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--json", default=None)
+    parser.add_argument("--memory-child", type=int, default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.memory_child is not None:
+        return _memory_child(args.memory_child)
+    if args.chains < 2 or args.chains % 2:
+        parser.error("--chains must be even (half per numba process)")
+    load = os.getloadavg()[0]
+    print(f"1991 law, l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02; N = {args.N}, "
+          f"{args.chains} chains x ({args.burn:g} + {args.travel:g}) plate units; load average "
+          f"{load:.2f} at the start", flush=True)
+    numba_runs, jax_runs = [], []
+    for r in range(args.repeats):  # interleaved, so that both see the same machine
+        numba_runs.append(run_numba(args.N, args.chains, args.burn, args.travel))
+        print(f"  numba, 2 processes: {numba_runs[-1]['wall']:.2f} s, "
+              f"{numba_runs[-1]['events']} events, {numba_runs[-1]['cells']} slipping "
+              f"block-steps", flush=True)
+        jax_runs += run_jaxslip(args.N, args.chains, args.burn, args.travel, 1)
+        print(f"  jaxslip, vmapped on {jax_runs[-1]['devices']} devices: "
+              f"{jax_runs[-1]['wall']:.2f} s, {jax_runs[-1]['events']} events", flush=True)
+    j = min(jax_runs, key=lambda r: r["wall"])
+    print(f"  jaxslip's work (collection): {j['collected_rows']} rows, {j['collected_trials']} "
+          f"RK4 trials of whole chains, {j['collected_cells']} slipping block-steps "
+          f"({j['collected_cells'] / max(j['collected_rows'], 1):.2f} per row of {args.N} "
+          f"blocks); {j['iterations']} loop iterations in all (each one trial of every chain of "
+          f"a device), {j['wall'] / max(j['iterations'], 1) * 1e6:.0f} us each", flush=True)
+    best_numba = min(r["wall"] for r in numba_runs)
+    best_jax = min(r["wall"] for r in jax_runs)
+    units = args.chains * (args.burn + args.travel)
+    ratio = best_numba / best_jax
+    print(f"best: numba {units / best_numba:.2f}, jaxslip {units / best_jax:.2f} chain plate "
+          f"units/s; jaxslip / numba = {ratio:.2f} (target >= 1.5: "
+          f"{'met' if ratio >= 1.5 else f'missed by {1.5 / ratio:.2f}x'}); load average "
+          f"{os.getloadavg()[0]:.2f} at the end", flush=True)
+    memory = run_memory(args.memory_N) if args.memory_N else None
+    if memory:
+        print(f"memory: N = {args.memory_N}, 2 chains, 1 + 1 plate units: peak RSS "
+              f"{memory['peak_rss_mb']:.0f} MB (target < 2048: "
+              f"{'met' if memory['peak_rss_mb'] < 2048 else 'missed'}), {memory['wall']:.1f} s, "
+              f"{memory['events']} events", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "args": vars(args), "numba": numba_runs, "jaxslip": jax_runs, "ratio": ratio,
+            "memory": memory, "load_start": load}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
