@@ -5,13 +5,13 @@ of the event moments and of b.
         [--measurements DIR/measurements.json] [--json FILE]
 
 Moments: one chain (1991 law, l = 6, alpha = 3, sigma = 0.01, nu -> 0) from the same small random
-displacements, no burn-in, `--travel` plate units (the first onset comes after about 0.7), at
-dt = 0.04, 0.02, 0.01, 0.005, against dt = 0.0025. The events of a deterministic chain are the same sequence at every step until the
-chaos separates them, so the first events are compared one to one: those whose block spans agree
-with the reference's, up to the first disagreement; the error is the largest relative error of
-their moments (and the median beside it). Cost: the wall time of the run (compiled beforehand by
-a short run at the same dt: a new dt compiles anew) and its RK4 trials. The observed
-order is log2 of the ratio of successive errors.
+displacements, no burn-in, `--travel` plate units (the first onset comes after about 0.7), at dt =
+0.04, 0.02, 0.01, 0.005, against dt = 0.0025. The events of a deterministic chain are the same
+sequence at every step until the chaos separates them, so the first events are compared one to one:
+those whose block spans agree with the reference's, up to the first disagreement; the error is the
+largest relative error of their moments (and the median beside it). Cost: the wall time of the run
+(compiled beforehand by a short run at the same dt: a new dt compiles anew) and its RK4 trials. The
+observed order is log2 of the ratio of successive errors.
 
 b: from the measurement sets of `carlson_langer_measurements.py` at dt = 0.01, 0.02 and 0.04
 (`--measurements`): b (least squares, mean over realizations with its 95% t interval) and its
