@@ -10,7 +10,7 @@ displacements, no burn-in, `--travel` plate units (the first onset comes after a
 sequence at every step until the chaos separates them, so the first events are compared one to one:
 those whose block spans agree with the reference's, up to the first disagreement; the error is the
 largest relative error of their moments (and the median beside it). Cost: the wall time of the run
-(compiled beforehand by a short run at the same dt: a new dt compiles anew) and its RK4 trials. The
+(after a short warm-up run at the same dt, so no compilation is timed) and its RK4 trials. The
 observed order is log2 of the ratio of successive errors.
 
 b: from the measurement sets of `carlson_langer_measurements.py` at dt = 0.01, 0.02 and 0.04
