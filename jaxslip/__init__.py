@@ -25,7 +25,9 @@ _API: dict[str, tuple[str, ...]] = {
     # The model: the chain, its ends and initial state, the parameters and the random potential.
     "_model": ("AbstractBoundary", "AbstractInitialCondition", "Chain", "Free", "FreeLiteral",
         "Given", "Params", "Periodic", "Potential", "RandomOffsets", "Uniform", "truncation_bound",
-        "wells_per_side"),
+        "wells_per_side",
+        # the Carlson-Langer chain: its parameters and friction laws
+        "AbstractFrictionLaw", "CarlsonLangerParams", "Law1989", "Law1991"),
     # Integration: the options, the solvers and the stability limit of a constant step.
     "_integration": ("RK4", "Integrator", "OnUnstableDt", "SymplecticEuler",
         "UnstableStepWarning", "VelocityVerlet", "predict_stable_dt"),
@@ -37,7 +39,8 @@ _API: dict[str, tuple[str, ...]] = {
         "bootstrap_groups", "bootstrap_groups_from_time", "fit_b_least_squares",
         "fit_b_maximum_likelihood", "fit_crossover", "magnitude_distribution", "summarize"),
     # Simulation: `simulate`, its resolved `Plan` and its `Run`, checkpoints of long runs.
-    "_simulation": ("CheckpointError", "Plan", "Run", "SimulationError", "make_plan", "simulate"),
+    "_simulation": ("CarlsonLangerPlan", "CheckpointError", "Plan", "Run", "SimulationError",
+        "make_plan", "simulate"),
     # Results files: save, load and replay a run.
     "_io": ("SavedRun", "load_run", "replay", "save_run"),
     # Plots of a run.
@@ -57,9 +60,10 @@ _API: dict[str, tuple[str, ...]] = {
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": ("CpuWorkers", "ScanBatching", "ScanConfigurationError", "ScanRegimes",
         "ScanStatistics", "plot_scan", "scan"),
-    # The paper's reproduction: its runs, its figures and `reproduce`.
+    # The paper's reproduction: its runs, its figures and `reproduce`; the two models compared.
     "_paper": ("Job", "paper_jobs", "plot_block_displacements", "plot_cumulative_displacement",
-        "plot_distribution_comparison", "plot_magnitude_time", "plot_velocity_map", "reproduce"),
+        "plot_distribution_comparison", "plot_magnitude_time", "plot_velocity_map", "reproduce",
+        "compare_models"),
 }
 _HOME = {name: module for module, names in _API.items() for name in names}
 __all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])

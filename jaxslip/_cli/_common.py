@@ -15,6 +15,7 @@ import numpy as np
 import jaxslip
 
 from .._integration import solver_from_name
+from .._io import law_from_name
 from .._model import PRESETS
 
 
@@ -26,6 +27,15 @@ _PARAMETERS = {
     "v": "pulling speed (a loading cycle is 1/v)",
     "gamma": "viscous damping",
 }
+# The Carlson-Langer chain's parameters (`--model carlson-langer`) and their defaults, the
+# literature's 1991 set (Carlson, Langer, Shaw & Tang 1991).
+_CARLSON_LANGER = {
+    "l": ("the coupling (l^2 between neighbouring blocks, 1 to the plate)", 6.0),
+    "alpha": ("the velocity-weakening rate of the friction", 3.0),
+    "sigma": ("the drop from static to dynamic friction (1991 law)", 0.01),
+    "nu": ("the plate speed; 0 is the limit nu -> 0 (1991 law only)", 0.0),
+}
+MODEL_NAMES = ("random-potential", "carlson-langer")
 _DEFAULT_CYCLES = 20.0  # of `scan` and `fit` (per point / per estimate); `run` has its own below
 _DEFAULT_BURN_CYCLES = 100.0
 # `jaxslip run` with no flags gives the standard set's statistics, not noise: 16 realizations
@@ -88,6 +98,45 @@ def _params(args) -> jaxslip.Params:
                    if getattr(args, name) is not None})
     return jaxslip.Params(**values)
 
+
+def _carlson_langer_params(args, **overrides) -> jaxslip.CarlsonLangerParams:
+    """`--law`, `--l`, `--alpha`, `--sigma`, `--nu` (the literature's 1991 set by default) as a
+    `jaxslip.CarlsonLangerParams`; `overrides` (name -> value or array) take precedence."""
+    values = {name: default if getattr(args, name, None) is None else getattr(args, name)
+              for name, (_, default) in _CARLSON_LANGER.items()}
+    values.update(overrides)
+    return jaxslip.CarlsonLangerParams(**values, law=law_from_name(getattr(args, "law", None)
+                                                                   or "1991"))
+
+
+def _scan_model(args, fixed: dict, scanned) -> tuple:
+    """`jaxslip scan`'s base parameters and integrator for `--model`: the defaults with the
+    single values of `fixed` (the lists are the grid); the other model's flags are refused.
+    `scanned` names the random potential's scannable flags. Sets `--init random --delta 0.002`
+    for the Carlson-Langer chain when no `--init` is given."""
+    if args.model == "carlson-langer":
+        given = [f"--{n}" for n in scanned if getattr(args, n) is not None]
+        given += [flag for flag, value, default in (
+            ("--preset", args.preset, "standard"), ("--solver", args.solver, "rk4"),
+            ("--rtol", args.rtol, None), ("--atol", args.atol, None),
+            ("--sample-every", args.sample_every, 1), ("--precision", args.precision, "float64"),
+            ("--threshold-factor", args.threshold_factor, (2.0,))) if value != default]
+        if given:
+            raise ValueError(f"{', '.join(given)} belong(s) to the random-potential model; drop "
+                             "it with --model carlson-langer")
+        if args.init is None:
+            args.init, args.delta = "random", 0.002 if args.delta is None else args.delta
+        params = _carlson_langer_params(
+            argparse.Namespace(law=args.law),
+            **{n: v for n, v in fixed.items() if n in _CARLSON_LANGER})
+        return params, jaxslip.Integrator(dt=args.dt)
+    given = [f"--{n}" for n in ("law", *_CARLSON_LANGER) if getattr(args, n) is not None]
+    if given:
+        raise ValueError(f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add "
+                         "--model carlson-langer")
+    values = dict(PRESETS[args.preset])
+    values.update({n: v for n, v in fixed.items() if n in scanned})
+    return jaxslip.Params(**values), _integrator(args)
 
 def _initial(args):
     if args.positions is not None:
@@ -153,6 +202,11 @@ def _describe(meta: dict) -> str:
     text = ", ".join(f"{name}={value:g}" for name, value in params[0].items())
     if len(params) > 1:
         text = f"{len(params)} parameter sets"
+    if meta.get("model") == "carlson-langer":
+        return (f"Carlson-Langer chain ({meta['law']} law), N={meta['N']} ({meta['boundary']} "
+                f"ends), {text}; {meta['realizations']} realization(s), {meta['cycles']:g} "
+                f"plate units collected (mean) after {meta['burn_cycles']:g} of burn-in, seed "
+                f"{meta['seed']}")
     return (f"N={meta['N']} ({meta['boundary']} ends), {text}; {meta['realizations']} "
             f"realization(s) of {meta['cycles']:g} cycles after {meta['burn_cycles']:g} burn-in "
             f"cycles, seed {meta['seed']}")

@@ -88,12 +88,22 @@ def add_scan_commands(commands) -> None:
     for name, meaning in _SCANNED.items():
         physics.add_argument(f"--{name}", type=_value_list(name), default=None, metavar="LIST",
                              help=f"{meaning} (default: the preset's)")
+    model = scan.add_argument_group("the model (default: the paper's random potential)")
+    model.add_argument("--model", choices=base.MODEL_NAMES, default="random-potential",
+                       help="random-potential (default) or carlson-langer (then cycles are "
+                            "plate travel)")
+    model.add_argument("--law", choices=["1991", "1989"], default=None,
+                       help="Carlson-Langer friction law (default 1991)")
+    for name, (meaning, default) in base._CARLSON_LANGER.items():
+        model.add_argument(f"--{name}", type=_value_list(name), default=None, metavar="LIST",
+                           help=f"Carlson-Langer: {meaning} (default {default:g})")
     physics.add_argument("--boundary", choices=list(BOUNDARIES), default="free",
                          help="free ends at natural length, free-literal (Eq. 5 read "
                               "literally: x_0 = x_1, the end blocks pulled inward by s1) or "
                               "periodic ends (default free)")
     physics.add_argument("--init", choices=["uniform", "random"], default=None,
-                         help="initial state: uniform (default) or random (Eq. 7)")
+                         help="initial state: uniform (default; random with --delta 0.002 for "
+                              "carlson-langer) or random (Eq. 7)")
     physics.add_argument("--delta", type=float, default=None,
                          help="width of the random initial offsets (with --init random)")
 
@@ -179,7 +189,7 @@ def add_scan_commands(commands) -> None:
 def _grid(args) -> tuple[dict, dict]:
     """(grid axes, fixed values): lists of two or more values are scanned, single values set."""
     grid, fixed = {}, {}
-    for name in (*_SCANNED, "N", "threshold_factor"):
+    for name in (*_SCANNED, *base._CARLSON_LANGER, "N", "threshold_factor"):
         values = getattr(args, name)
         if values is None:
             continue
@@ -286,8 +296,7 @@ def _scan(args) -> int:
         raise ValueError(f"--n-bootstrap {args.n_bootstrap} must be >= 0")
     out = base._output_path(args.out)
     grid, fixed = _grid(args)
-    values = dict(PRESETS[args.preset])
-    values.update({n: v for n, v in fixed.items() if n in _SCANNED})
+    params, integrator = base._scan_model(args, fixed, _SCANNED)
     n_blocks = fixed.get("N", min(args.N))
     if min(args.N) < 2:
         raise ValueError(f"--N {min(args.N)} blocks is too few; a chain needs N >= 2")
@@ -304,10 +313,10 @@ def _scan(args) -> int:
     batching = ScanBatching(members_per_task=args.members_per_task)
     client = _client(args)
     try:
-        ds = scan(grid, params=jaxslip.Params(**values), chain=chain, steps=args.steps,
+        ds = scan(grid, params=params, chain=chain, steps=args.steps,
                   cycles=cycles, burn_steps=args.burn_steps, burn_cycles=burn_cycles,
                   seed=args.seed, realizations=args.realizations,
-                  integrator=base._integrator(args), events=events, statistics=statistics,
+                  integrator=integrator, events=events, statistics=statistics,
                   batching=batching, keep_events=args.keep_events, out=out, executor=client,
                   progress=not args.quiet)
     except KeyboardInterrupt:

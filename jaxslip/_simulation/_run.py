@@ -8,6 +8,8 @@ import numpy as np
 
 from .._events import Events
 from .._statistics import summarize_run
+from ._carlson_langer_plan import CarlsonLangerPlan
+from ._carlson_langer_statistics import summarize_carlson_langer
 from ._plan import Plan
 
 
@@ -31,12 +33,20 @@ class Run:
       end of burn-in.
     - `status`: "ok", or why the run stopped ("unstable", "left_potential", "solver_failed");
       `message` says more.
-    - `n_solver_steps`: solver steps per member (adaptive controllers vary), `wall_time` seconds.
+    - `n_solver_steps`: solver steps per member (adaptive controllers vary; RK4 trials of the
+      collection for the Carlson-Langer chain), `wall_time` seconds.
+    - `diagnostics`: what a model measures besides events, per member (None for the random
+      potential). The Carlson-Langer chain: `plate_work`, `dissipation`, `energy_start`,
+      `energy_end` (springs and kinetic energy), `plate_travel`, `block_travel` (members, N),
+      over the collection; `final_mode` (0 stuck), `event_plate` (the plate at each event's
+      first row), the counters `rows`, `quiet_rows`, `cells`, `trials`, `onsets`, `stops`,
+      `restarts`, `reversals`, `locate_failures`, `max_substeps`, and `iterations`,
+      `chunk_rows` (see `_simulation/_carlson_langer_run.py`).
     """
 
     events: Events
     member: np.ndarray
-    plan: Plan
+    plan: Plan | CarlsonLangerPlan
     final_positions: np.ndarray
     final_velocities: np.ndarray
     positions: np.ndarray | None
@@ -44,6 +54,7 @@ class Run:
     message: str
     n_solver_steps: np.ndarray
     wall_time: float
+    diagnostics: dict | None = None
 
     @property
     def realization(self) -> np.ndarray:
@@ -62,5 +73,9 @@ class Run:
 
     def summary(self, **kwargs):
         """`jaxslip.summarize` of all events, bootstrapped over realizations (or, with fewer than
-        5, realizations x time blocks of >= N cycles: `jaxslip.bootstrap_groups`)."""
+        5, realizations x time blocks of >= N cycles: `jaxslip.bootstrap_groups`); for the
+        Carlson-Langer chain in its default window above the single-block spike
+        (`_carlson_langer_statistics.py`) unless `window=` is given."""
+        if isinstance(self.plan, CarlsonLangerPlan):
+            return summarize_carlson_langer(self, **kwargs)
         return summarize_run(self, **kwargs)
