@@ -232,3 +232,23 @@ def test_interrupted_save_keeps_the_old_file(single_run, tmp_path, monkeypatch):
         jaxslip.save_run(single_run, path)
     assert path.read_bytes() == before
     assert os.listdir(tmp_path) == ["run.npz"]  # no temporary file left behind
+
+
+def test_a_full_disk_keeps_the_old_file_and_says_so(single_run, tmp_path, monkeypatch, capsys):
+    import errno
+
+    from jaxslip._atomic import DiskFullError
+    from jaxslip._io import _save as save_module
+
+    path = jaxslip.save_run(single_run, tmp_path / "run.npz")
+    before = path.read_bytes()
+
+    def full(file, arrays):
+        file.write(b"PK\x03\x04 part of an archive")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(save_module, "_write_npz", full)
+    with pytest.raises(DiskFullError, match=f"no space left on the device of {tmp_path} to "
+                                            f"write run.npz .*{path} was left as it was"):
+        jaxslip.save_run(single_run, path)
+    assert path.read_bytes() == before and os.listdir(tmp_path) == ["run.npz"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import uuid
 import zipfile
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -15,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _jax_configuration
+from .._atomic import replacing
 from .._integration import controller_to_dict, solver_name
 from .._simulation import CarlsonLangerPlan, Run
 from ._format import _EVENT_FIELDS, FORMAT, FORMAT_VERSION
@@ -144,16 +144,12 @@ def save_run(run: Run, path: str | os.PathLike) -> Path:
         arrays.update(carlson_langer_arrays(run))
     if run.positions is not None:
         arrays["positions"] = np.asarray(run.positions, float)
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
+    # Written beside `path` and moved over it once complete; on a full disk a `DiskFullError`
+    # says so and the file that was there stays as it was.
+    with replacing(path) as temporary:
         with open(temporary, "xb") as file:
             _write_npz(file, arrays)
             file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
     return path
 
 
