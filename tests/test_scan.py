@@ -544,13 +544,24 @@ def test_cpu_workers_resend_the_calls_beside_a_lost_worker_and_terminate_at_once
 
 
 CLI_SCRIPT = """
-import sys
+import sys, time
 import jaxslip._scans._executor as executor
+import jaxslip._scans._store as store
 import jaxslip_test_hook
 from jaxslip._cli import main
 
+real_write = store.ScanStore.write
+
+
+def slow_write(self, result):  # the parent is still storing task 3 when it is stopped
+    if int(result["index"]) == 3:
+        time.sleep(2.0)
+    return real_write(self, result)
+
+
 if __name__ == "__main__":  # worker processes are spawned: they import this file
     executor.run_task = jaxslip_test_hook.run_task
+    store.ScanStore.write = slow_write
     sys.exit(main(sys.argv[1:]))
 """
 
@@ -560,6 +571,8 @@ def test_cli_on_workers_killed_or_interrupted_leaves_no_orphans_and_resumes_iden
     # The command (the parent of the workers) is stopped while both workers are held in tasks:
     # first killed with SIGKILL in tasks 2 and 3 (0 and 1 stored), then, started again, stopped
     # with SIGINT in tasks 4 and 5 (2 and 3 stored too). Then the same command finishes it.
+    # Storing task 3 takes 2 s here, so that the SIGINT comes while the parent is still
+    # storing task 3, whose worker has gone on to task 5: a result that came back is kept.
     out = tmp_path / "scan.nc"
     argv = [*KILL_ARGV, "--workers", "2", "--out", str(out)]
     script = tmp_path / "cli.py"

@@ -19,7 +19,7 @@ Each task is a picklable `ScanTask` and returns plain NumPy arrays; workers need
 from __future__ import annotations
 
 import concurrent.futures
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 
 from ._tasks import ScanTask, run_task
 
@@ -56,16 +56,16 @@ def _failure(task: ScanTask, error: BaseException, name: Callable[[ScanTask], st
     return ScanTaskError(f"{name(task)} failed: {type(error).__name__}: {text}")
 
 
-def run_tasks(tasks: Iterable[ScanTask], executor,
-              name: Callable[[ScanTask], str] = lambda task: f"task {task.index}"
-              ) -> Iterator[dict]:
-    """Results of the tasks in the order they finish.
+def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
+              name: Callable[[ScanTask], str] = lambda task: f"task {task.index}") -> None:
+    """Run the tasks and give each result to `keep` as it finishes (in the order they finish).
 
     A task that raises stops the scan: the tasks not yet started are cancelled, those already
-    running are awaited and their results yielded (so that the caller keeps them), then
-    `ScanTaskError` says which task failed (`name(task)`) and how. Leaving the loop early (an
-    exception of the caller, Ctrl-C) cancels the tasks not yet started and, on `CpuWorkers`, kills
-    the workers still running tasks (their results would be dropped anyway)."""
+    running are awaited and their results kept, then `ScanTaskError` says which task failed
+    (`name(task)`) and how. Leaving early (an exception of `keep`, Ctrl-C) cancels the tasks not
+    yet started and, on `CpuWorkers`, kills the workers still running tasks; on Ctrl-C the results
+    that had already come back are kept first (also one that `keep` was given when it came), so
+    that no finished computation is lost to the interruption."""
     tasks = list(tasks)
     pool = as_executor(executor)
     if pool is None:
@@ -74,10 +74,15 @@ def run_tasks(tasks: Iterable[ScanTask], executor,
                 result = run_task(task)
             except Exception as error:  # noqa: BLE001 - named and re-raised with its cause
                 raise _failure(task, error, name) from error
-            yield result
+            try:
+                keep(result)
+            except KeyboardInterrupt:  # while it was being kept: keep it, then stop
+                keep(result)
+                raise
         return
     futures = {pool.submit(run_task, task): task for task in tasks}
     pending = set(futures)
+    kept: set = set()
     failure = None
     complete = False
     try:
@@ -91,7 +96,8 @@ def run_tasks(tasks: Iterable[ScanTask], executor,
                     continue
                 error = future.exception()
                 if error is None:
-                    yield future.result()
+                    keep(future.result())
+                    kept.add(future)
                 elif failure is None:  # the first failure is reported; the others cancelled
                     failure = (futures[future], error)
                     for other in pending:
@@ -99,6 +105,12 @@ def run_tasks(tasks: Iterable[ScanTask], executor,
             if failure is not None:
                 pending = {future for future in pending if not future.cancelled()}
         complete = True
+    except KeyboardInterrupt:
+        for future in futures:  # what came back before the interrupt (a second one stops this)
+            if (future not in kept and future.done() and not future.cancelled()
+                    and future.exception() is None):
+                keep(future.result())
+        raise
     finally:
         for future in futures:
             future.cancel()

@@ -229,6 +229,7 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     bar = ScanProgress(scan_points.size, sum(len(layout[i]) for i in results), progress)
     compute = 0.0
     block_steps = 0
+
     def name(task) -> str:
         shown = "; ".join(f"{i} ({_describe_point(scan_points, i)})" for i in task.points[:4])
         more = f"; and {len(task.points) - 4} more" if len(task.points) > 4 else ""
@@ -240,18 +241,24 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
         return (f"the {len(results)} finished task(s) of {len(tasks)} are kept in {store.folder}:"
                 " run the same command again to resume")
 
+    def keep(result: dict) -> None:
+        nonlocal compute, block_steps
+        if store is not None:
+            try:
+                store.write(result)
+            except DiskFullError as error:
+                raise DiskFullError(error.errno, f"{error.strerror}; {kept()} once there "
+                                    "is space") from error
+        index = int(result["index"])
+        if index in results:
+            return
+        results[index] = result
+        compute += float(result["wall_time"])
+        block_steps += int(result["block_steps"])
+        bar.update(len(result["points"]), int(np.sum(result["n_events"])))
+
     try:
-        for result in run_tasks([t for t in tasks if t.index not in results], executor, name):
-            if store is not None:
-                try:
-                    store.write(result)
-                except DiskFullError as error:
-                    raise DiskFullError(error.errno, f"{error.strerror}; {kept()} once there "
-                                        "is space") from error
-            results[int(result["index"])] = result
-            compute += float(result["wall_time"])
-            block_steps += int(result["block_steps"])
-            bar.update(len(result["points"]), int(np.sum(result["n_events"])))
+        run_tasks([t for t in tasks if t.index not in results], executor, keep, name)
     except ScanTaskError as error:
         raise ScanTaskError(f"{error}; {kept()} (the failed task runs again)") from error.__cause__
     finally:

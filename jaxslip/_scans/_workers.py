@@ -265,11 +265,14 @@ class CpuWorkers(concurrent.futures.Executor):
                         "is short, give it less work (smaller tasks, fewer workers)")
             elif error is None:
                 generation.completed += 1
-            self._hand_over()
+        # The result first, then the next call: whoever sees a worker start its next call can
+        # count on the result of its last one having been delivered.
         if error is not None:
             outer.set_exception(error)
         else:
             outer.set_result(inner.result())
+        with self._lock:
+            self._hand_over()
 
     def _lost(self, generation: _Generation) -> dict:
         """Call id -> exit code, for the calls whose worker died: read once per broken pool,
