@@ -584,6 +584,9 @@ def test_cli_on_workers_killed_or_interrupted_leaves_no_orphans_and_resumes_iden
         workers = {held_pid(tmp_path, task, process) for task in held}
         children = psutil.Process(process.pid).children(recursive=True)
         assert workers <= {child.pid for child in children}
+        if stop == signal.SIGKILL:  # nothing can be kept after a SIGKILL: let it store 0 and 1
+            wait_for(lambda: all((store_path(out) / f"task-0000{i}.npz").is_file()
+                                 for i in range(held[0])), "tasks 0 and 1 to be stored", process)
         process.send_signal(stop)
         _, err = process.communicate(timeout=60)
         if stop == signal.SIGINT:
