@@ -3,7 +3,10 @@ devices whatever the machine's core count (the device split and the padding of b
 then tested everywhere, and tests that count devices or chains per device do not depend on the
 machine), unless JAXSLIP_CPU_DEVICES says otherwise."""
 
+import dataclasses
+import json
 import os
+from pathlib import Path
 
 os.environ.setdefault("JAXSLIP_CPU_DEVICES", "2")  # before jaxslip starts JAX's backends
 
@@ -57,3 +60,54 @@ def unregister_duration_listener(listener) -> None:
 
         unregister = monitoring._unregister_event_duration_listener_by_callback
     unregister(listener)
+
+
+def one_error_line(capsys) -> str:
+    """What a refused command printed: exactly one line `jaxslip: error: ...` on stderr and no
+    traceback anywhere."""
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("jaxslip: error: "), lines[0]
+    assert "Traceback" not in captured.err + captured.out
+    return lines[0]
+
+
+NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+
+
+@dataclasses.dataclass(frozen=True)
+class ExecutedNotebook:
+    notebook: dict
+    outputs: list
+    text: str  # every stream output, joined
+
+    @property
+    def images(self) -> list:
+        return [out for out in self.outputs if "image/png" in out.get("data", {})]
+
+    @property
+    def size(self) -> int:
+        return len(json.dumps(self.notebook))
+
+
+def execute_notebook(name: str, folder, monkeypatch, *, quick: bool = True, inline: bool = True,
+                     timeout: int = 600) -> ExecutedNotebook:
+    """Run `notebooks/<name>` top to bottom in `folder` (its working directory), in quick mode,
+    and check that no cell raised."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    if quick:
+        monkeypatch.setenv("JAXSLIP_NOTEBOOK_QUICK", "1")
+    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline" if inline
+                       else "Agg")
+    nb = nbformat.read(NOTEBOOKS / name, as_version=4)
+    NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                   resources={"metadata": {"path": str(folder)}}).execute()
+    outputs = [out for cell in nb.cells if cell.cell_type == "code"
+               for out in cell.get("outputs", [])]
+    errors = [out for out in outputs if out.get("output_type") == "error"]
+    assert not errors, "\n".join(f"{e.get('ename')}: {e.get('evalue')}" for e in errors)
+    text = "\n".join(out.get("text", "") for out in outputs if out.get("output_type") == "stream")
+    return ExecutedNotebook(nb, outputs, text)

@@ -7,21 +7,13 @@ import re
 
 import numpy as np
 import pytest
+from conftest import one_error_line
 
 import jaxslip
 from jaxslip._cli import main
 
 TINY = ["--model", "carlson-langer", "--N", "12", "--cycles", "1", "--burn-cycles", "0.5",
         "--realizations", "2", "--quiet"]
-
-
-def one_error_line(capsys) -> str:
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("jaxslip: error: "), lines[0]
-    assert "Traceback" not in captured.err + captured.out
-    return lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import one_error_line
 
 import jaxslip
 from jaxslip._cli import main
@@ -20,15 +21,6 @@ def read(path):
     with np.load(path) as data:
         arrays = {name: data[name] for name in data.files}
     return arrays, json.loads(str(arrays["meta"]))
-
-
-def one_error_line(capsys) -> str:
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("jaxslip: error: "), lines[0]
-    assert "Traceback" not in captured.err + captured.out
-    return lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -19,6 +19,7 @@ import pytest
 import xarray as xr
 
 import jaxslip
+from conftest import one_error_line
 from jaxslip._atomic import DiskFullError
 from jaxslip._cli import main
 from jaxslip._scans import _tasks
@@ -657,15 +658,6 @@ def test_scan_refuses_bad_input():
 # Command line
 
 TINY = ["--N", "8", "--steps", "3000", "--burn-steps", "500", "--n-bootstrap", "20", "--quiet"]
-
-
-def one_error_line(capsys) -> str:
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1, captured.err
-    assert lines[0].startswith("jaxslip: error: "), lines[0]
-    assert "Traceback" not in captured.err + captured.out
-    return lines[0]
 
 
 def test_cli_scan_is_the_product_of_the_lists_and_plots(tmp_path, capsys):
