@@ -1,8 +1,10 @@
 """The `jaxslip` command line, in-process through `main(argv)` and once as the console script."""
 
 import json
+import os
 import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -302,7 +304,9 @@ def test_help_exits_0(capsys):
 
 
 def test_console_script(tmp_path):
-    script = shutil.which("jaxslip")
+    # The script beside this interpreter (a virtual environment need not be on PATH), else PATH's.
+    script = (shutil.which("jaxslip", path=os.path.dirname(sys.executable))
+              or shutil.which("jaxslip"))
     assert script is not None, "the jaxslip console script is not installed (pip install -e .)"
     out = tmp_path / "script.npz"
     done = subprocess.run([script, "run", "--N", "8", "--steps", "2000", "--burn-steps", "0",
