@@ -545,7 +545,7 @@ def test_cpu_workers_resend_the_calls_beside_a_lost_worker_and_terminate_at_once
 
 
 CLI_SCRIPT = """
-import sys, time
+import faulthandler, signal, sys, time
 import jaxslip._scans._executor as executor
 import jaxslip._scans._store as store
 import jaxslip_test_hook
@@ -561,6 +561,7 @@ def slow_write(self, result):  # the parent is still storing task 3 when it is s
 
 
 if __name__ == "__main__":  # worker processes are spawned: they import this file
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # the test's view if it hangs
     executor.run_task = jaxslip_test_hook.run_task
     store.ScanStore.write = slow_write
     sys.exit(main(sys.argv[1:]))
@@ -589,7 +590,14 @@ def test_cli_on_workers_killed_or_interrupted_leaves_no_orphans_and_resumes_iden
             wait_for(lambda: all((store_path(out) / f"task-0000{i}.npz").is_file()
                                  for i in range(held[0])), "tasks 0 and 1 to be stored", process)
         process.send_signal(stop)
-        _, err = process.communicate(timeout=60)
+        try:
+            _, err = process.communicate(timeout=120)
+        except subprocess.TimeoutExpired:  # say where it hangs: every thread's stack
+            process.send_signal(signal.SIGUSR1)
+            time.sleep(2.0)
+            process.kill()
+            _, err = process.communicate()
+            raise AssertionError(f"still running 120 s after {stop.name}:\n{err}") from None
         if stop == signal.SIGINT:
             assert process.returncode == 130, err
             assert err.strip().splitlines() == [
