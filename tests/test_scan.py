@@ -415,6 +415,33 @@ def test_a_task_that_raises_names_its_points_and_keeps_every_finished_task(
 # Executors
 
 
+def test_ctrl_c_with_an_executor_lets_the_result_being_kept_finish_and_keeps_what_came_back(
+        monkeypatch):
+    # Ctrl-C (a real SIGINT to this process) while the first result is being stored: the store
+    # is not cut short, every result that had come back is kept, then KeyboardInterrupt; Python's
+    # own handler is back afterwards.
+    import jaxslip._scans._executor as executor
+
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip("SIGINT is not Python's default handler in this process")
+    monkeypatch.setattr(executor, "run_task", lambda task: {"index": task})
+    started, kept = [], []
+
+    def keep(result):
+        started.append(result["index"])
+        if len(started) == 1:
+            signal.raise_signal(signal.SIGINT)
+        time.sleep(0.05)  # storing: a KeyboardInterrupt raised here would cut it short
+        kept.append(result["index"])
+
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        with pytest.raises(KeyboardInterrupt):
+            executor.run_tasks(range(6), pool, keep)
+    assert started == kept  # no store was cut short (and none repeated)
+    assert sorted(kept) == list(range(6))  # the tasks are instant: all had come back
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_dask_cluster_started_by_hand_survives_losing_a_worker(tmp_path, uninterrupted):
     # As a user would: `dask scheduler` and two `dask worker` processes on loopback, found
     # through a scheduler file, and `jaxslip scan --scheduler-file`. The first worker to reach

@@ -19,7 +19,10 @@ Each task is a picklable `ScanTask` and returns plain NumPy arrays; workers need
 from __future__ import annotations
 
 import concurrent.futures
-from collections.abc import Callable, Iterable
+import contextlib
+import signal
+import threading
+from collections.abc import Callable, Iterable, Iterator
 
 from ._tasks import ScanTask, run_task
 
@@ -56,6 +59,36 @@ def _failure(task: ScanTask, error: BaseException, name: Callable[[ScanTask], st
     return ScanTaskError(f"{name(task)} failed: {type(error).__name__}: {text}")
 
 
+_POLL_SECONDS = 0.2
+
+
+@contextlib.contextmanager
+def _deferred_interrupt() -> Iterator[threading.Event]:
+    """While the tasks run elsewhere, the first Ctrl-C (SIGINT) sets the yielded event instead of
+    raising `KeyboardInterrupt` wherever the main thread happens to be: inside the locks of
+    `concurrent.futures` (an exception between a lock's acquire and its release would leave it
+    held, and the pool's thread that delivers results would wait on it for ever, and the
+    shutdown with it), or halfway through storing a result. The loop stops at
+    its next check, after keeping what has come back. A second Ctrl-C raises at once. Installed
+    only in the main thread, over Python's own handler (any other handler is left alone)."""
+    flag = threading.Event()
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield flag
+        return
+
+    def handler(signum, frame):
+        if flag.is_set():
+            raise KeyboardInterrupt
+        flag.set()
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
               name: Callable[[ScanTask], str] = lambda task: f"task {task.index}") -> None:
     """Run the tasks and give each result to `keep` as it finishes (in the order they finish).
@@ -63,9 +96,11 @@ def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
     A task that raises stops the scan: the tasks not yet started are cancelled, those already
     running are awaited and their results kept, then `ScanTaskError` says which task failed
     (`name(task)`) and how. Leaving early (an exception of `keep`, Ctrl-C) cancels the tasks not
-    yet started and, on `CpuWorkers`, kills the workers still running tasks; on Ctrl-C the results
-    that had already come back are kept first (also one that `keep` was given when it came), so
-    that no finished computation is lost to the interruption."""
+    yet started and, on `CpuWorkers`, kills the workers still running tasks. On Ctrl-C the results
+    that had already come back are kept first, so that no finished computation is lost to the
+    interruption: with an executor the interrupt waits for the loop's next check
+    (`_deferred_interrupt`); in this process it stops the running task at once, and a result it
+    cut short while being kept is kept again."""
     tasks = list(tasks)
     pool = as_executor(executor)
     if pool is None:
@@ -85,31 +120,41 @@ def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
     kept: set = set()
     failure = None
     complete = False
-    try:
-        while pending:
-            # Not `as_completed`: a future cancelled here is never reported to it by executors
-            # that do not take it from a queue afterwards (Dask's), so cancelled ones are dropped.
-            done, pending = concurrent.futures.wait(
-                pending, return_when=concurrent.futures.FIRST_COMPLETED)
-            for future in done:
-                if future.cancelled():
-                    continue
-                error = future.exception()
-                if error is None:
-                    keep(future.result())
-                    kept.add(future)
-                elif failure is None:  # the first failure is reported; the others cancelled
-                    failure = (futures[future], error)
-                    for other in pending:
-                        other.cancel()
-            if failure is not None:
-                pending = {future for future in pending if not future.cancelled()}
-        complete = True
-    except KeyboardInterrupt:
-        for future in futures:  # what came back before the interrupt (a second one stops this)
+
+    def keep_arrived():  # what came back and is not kept yet
+        for future in futures:
             if (future not in kept and future.done() and not future.cancelled()
                     and future.exception() is None):
                 keep(future.result())
+                kept.add(future)
+
+    try:
+        with _deferred_interrupt() as interrupted:
+            while pending:
+                # Not `as_completed`: a future cancelled here is never reported to it by
+                # executors that do not take it from a queue afterwards (Dask's), so cancelled
+                # ones are dropped. The timeout lets a deferred Ctrl-C be seen.
+                done, pending = concurrent.futures.wait(
+                    pending, timeout=_POLL_SECONDS, return_when=concurrent.futures.FIRST_COMPLETED)
+                for future in done:
+                    if future.cancelled():
+                        continue
+                    error = future.exception()
+                    if error is None:
+                        keep(future.result())
+                        kept.add(future)
+                    elif failure is None:  # the first failure is reported; the others cancelled
+                        failure = (futures[future], error)
+                        for other in pending:
+                            other.cancel()
+                if failure is not None:
+                    pending = {future for future in pending if not future.cancelled()}
+                if interrupted.is_set():
+                    keep_arrived()
+                    raise KeyboardInterrupt
+        complete = True
+    except KeyboardInterrupt:
+        keep_arrived()  # (a second Ctrl-C raises here at once and stops this too)
         raise
     finally:
         for future in futures:
