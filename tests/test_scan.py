@@ -434,9 +434,8 @@ def test_ctrl_c_with_an_executor_lets_the_result_being_kept_finish_and_keeps_wha
         time.sleep(0.05)  # storing: a KeyboardInterrupt raised here would cut it short
         kept.append(result["index"])
 
-    with concurrent.futures.ThreadPoolExecutor(2) as pool:
-        with pytest.raises(KeyboardInterrupt):
-            executor.run_tasks(range(6), pool, keep)
+    with concurrent.futures.ThreadPoolExecutor(2) as pool, pytest.raises(KeyboardInterrupt):
+        executor.run_tasks(range(6), pool, keep)
     assert started == kept  # no store was cut short (and none repeated)
     assert sorted(kept) == list(range(6))  # the tasks are instant: all had come back
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
