@@ -422,8 +422,7 @@ def test_ctrl_c_with_an_executor_lets_the_result_being_kept_finish_and_keeps_wha
     # own handler is back afterwards.
     import jaxslip._scans._executor as executor
 
-    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        pytest.skip("SIGINT is not Python's default handler in this process")
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # whatever the runner set
     monkeypatch.setattr(executor, "run_task", lambda task: {"index": task})
     started, kept = [], []
 
@@ -434,11 +433,14 @@ def test_ctrl_c_with_an_executor_lets_the_result_being_kept_finish_and_keeps_wha
         time.sleep(0.05)  # storing: a KeyboardInterrupt raised here would cut it short
         kept.append(result["index"])
 
-    with concurrent.futures.ThreadPoolExecutor(2) as pool, pytest.raises(KeyboardInterrupt):
-        executor.run_tasks(range(6), pool, keep)
+    try:
+        with concurrent.futures.ThreadPoolExecutor(2) as pool, pytest.raises(KeyboardInterrupt):
+            executor.run_tasks(range(6), pool, keep)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert started == kept  # no store was cut short (and none repeated)
     assert sorted(kept) == list(range(6))  # the tasks are instant: all had come back
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_dask_cluster_started_by_hand_survives_losing_a_worker(tmp_path, uninterrupted):
