@@ -150,8 +150,7 @@ def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
                 if failure is not None:
                     pending = {future for future in pending if not future.cancelled()}
                 if interrupted.is_set():
-                    keep_arrived()
-                    raise KeyboardInterrupt
+                    raise KeyboardInterrupt  # kept below, like an immediate one
         complete = True
     except KeyboardInterrupt:
         keep_arrived()  # (a second Ctrl-C raises here at once and stops this too)
