@@ -145,14 +145,14 @@ def main(argv=None):
     version = source_version()
     curve = make_target(settings, out_dir)
     run_cli(["fit", "--target", str(curve), "--params", "k,gamma", "--init", "k=250,gamma=3",
-             "--directions", "4", "--scale", "0.1", "--seed", "1",
+             "--directions", "4", "--scale", "0.1", "--seed", "1", "--optimizer", "adam",
              "--out", str(out_dir / "recovery.json"),
              *common_flags(settings, settings["recovery_iterations"])])
     b_fits = {}
     for b in (0.65, 1.0):
         name = f"b{round(100 * b):03d}"
         run_cli(["fit", "--target-b", str(b), "--params", "s1,s2,k,gamma", "--directions", "5",
-                 "--scale", "0.1", "--seed", "2", "--learning-rate", "0.1",
+                 "--scale", "0.1", "--seed", "2", "--optimizer", "adam", "--learning-rate", "0.1",
                  "--out", str(out_dir / f"{name}.json"),
                  *common_flags(settings, settings["b_iterations"])])
         b_fits[b] = json.loads((out_dir / f"{name}.json").read_text())

@@ -52,11 +52,11 @@ _API: dict[str, tuple[str, ...]] = {
         "SmoothedLogDensity", "Snapshot", "compare_to_reference", "default_estimator",
         "differentiable_statistic", "estimate_value", "pathwise_growth", "tail_diagnostics"),
     # Fits: targets (curves with their magnitude unit and normalization, b values), one ensemble
-    # per setting, the optax fit, its loss profiles and plots.
+    # per setting, the fit (Gauss-Newton or optax), its loss profiles and plots.
     "_fit": ("AbstractNormalization", "AbstractTarget", "AllEvents", "BTarget", "CurveTarget",
-        "FitProfile", "FitResult", "FreeOffset", "ObservedEvents", "TargetFit", "fit", "lab_curve",
-        "load_target_curve", "plot_fit", "plot_fit_profile", "prepare_ensembles", "profile_fit",
-        "write_target_curve"),
+        "FitProfile", "FitResult", "FreeOffset", "GaussNewton", "ObservedEvents", "TargetFit",
+        "fit", "lab_curve", "load_target_curve", "plot_fit", "plot_fit_profile",
+        "prepare_ensembles", "profile_fit", "write_target_curve"),
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": ("CpuWorkers", "ScanBatching", "ScanConfigurationError", "ScanRegimes",
         "ScanStatistics", "plot_scan", "scan"),

@@ -37,6 +37,7 @@ from ._fit_targets import NORMALIZATIONS, build_targets
 
 # optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
 OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
+GAUSS_NEWTON = "gauss-newton"  # jaxslip.GaussNewton
 ESTIMATORS = ("smoothed", "finite-differences", "pathwise")
 _FIT_DEFAULTS = {"realizations": 8, "cycles": 3.0, "burn_cycles": 20.0}
 
@@ -51,7 +52,8 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
         allow_abbrev=False,
         help="fit parameters to a target b or ln P(mu) curve",
         description="Fit the named parameters so that the ensemble's b (or smoothed ln P(mu)) "
-                    "matches a target, with an optax optimizer on ln(theta) and the validated "
+                    "matches a target, with Gauss-Newton steps (or an optax optimizer) on ln(theta) "
+                    "and the validated "
                     "gradient estimator. Model/numerics/event flags as for `jaxslip run`; "
                     "--cycles/--steps are collected per gradient estimate (default 3 cycles), "
                     "--realizations the ensemble size (default 8), --burn-cycles the burn-in at "
@@ -96,10 +98,16 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     opt.add_argument("--bounds", default=None, metavar="k=100:600,gamma=1:10",
                      help="bounds lo:hi per parameter (default: physical, RK4-stable)")
     opt.add_argument("--iterations", type=int, default=30, help="optimizer steps (default 30)")
-    opt.add_argument("--optimizer", choices=sorted(OPTIMIZERS), default="adam",
-                     help="optax optimizer on ln(theta) (default adam)")
+    opt.add_argument("--optimizer", choices=[GAUSS_NEWTON, *sorted(OPTIMIZERS)],
+                     default=GAUSS_NEWTON,
+                     help="damped Gauss-Newton on a median of the recent Jacobians (default), "
+                          "or an optax optimizer on ln(theta)")
     opt.add_argument("--learning-rate", type=float, default=0.05,
-                     help="learning rate in ln(theta) (default 0.05: ~5%% steps)")
+                     help="learning rate in ln(theta) of an optax optimizer (default 0.05: ~5%% "
+                          "steps)")
+    opt.add_argument("--max-step", type=float, default=0.15,
+                     help="gauss-newton: the largest change of ln(theta) in one step (default "
+                          "0.15)")
     opt.add_argument("--estimator", choices=ESTIMATORS, default="smoothed",
                      help="gradient estimator (default smoothed, the validated one; see "
                           "GRADIENTS.md)")
@@ -155,8 +163,6 @@ def _bounds(text: str):
 def _fit(args) -> int:
     """Run `jaxslip fit` with parsed arguments; returns the exit status."""
     # The fit machinery loads here, when the command runs (the other commands skip it).
-    import optax
-
     from .._fit import fit, plot_fit, plot_fit_profile, prepare_ensembles, profile_fit
     from .._gradients import DIFFERENTIABLE, FiniteDifferences, PathwiseForward, Smoothed
     from .._plotting import save_figure
@@ -170,6 +176,8 @@ def _fit(args) -> int:
     if not (args.iterations >= 1 and math.isfinite(args.learning_rate)
             and args.learning_rate > 0):
         raise _UsageError("--iterations must be >= 1 and --learning-rate positive")
+    if not (math.isfinite(args.max_step) and args.max_step > 0):
+        raise _UsageError(f"--max-step {args.max_step:g} must be a positive change of ln(theta)")
     if args.profile and not (args.profile_points >= 3 and args.profile_points % 2 == 1):
         raise _UsageError("--profile-points must be an odd number >= 3")
     if args.profile_cycles is not None and not (math.isfinite(args.profile_cycles)
@@ -208,7 +216,14 @@ def _fit(args) -> int:
     estimator = {"smoothed": lambda: Smoothed(scale=args.scale, n_directions=args.directions),
                  "finite-differences": FiniteDifferences,
                  "pathwise": PathwiseForward}[args.estimator]()
-    optimizer = getattr(optax, args.optimizer)(args.learning_rate)
+    if args.optimizer == GAUSS_NEWTON:
+        from .._fit import GaussNewton
+
+        optimizer = GaussNewton(max_step=args.max_step)
+    else:
+        import optax
+
+        optimizer = getattr(optax, args.optimizer)(args.learning_rate)
     try:
         result = fit(targets, ensembles, names, init=init or None, optimizer=optimizer,
                      estimator=estimator, steps=args.iterations, bounds=bounds,
@@ -220,7 +235,8 @@ def _fit(args) -> int:
               f"{_one_line(error)}", file=sys.stderr)
         return 1
     payload = result.as_dict()
-    payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
+    if args.optimizer != GAUSS_NEWTON:
+        payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
     first = ensembles[0]
     payload["ensemble"] = {"N": args.N, "realizations": first.realizations,
                            "cycles_per_estimate": first.steps / first.cycle_steps,

@@ -8,7 +8,7 @@ unit, a detection limit, several settings) or made by jaxslip.
   binned from magnitudes as a lab bins it (its unit, its detection limit);
 - `_ensembles.py`: one ensemble per fixed setting (`prepare_ensembles`);
 - `_offset.py`: the best offset on fixed events; `_evaluation.py`: targets against events;
-- `_fit.py`: the optax loop; `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
+- `_fit.py`: the fit's loop, with `_gauss_newton.py`'s steps or an optax optimizer; `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
 - `_profile.py`: the loss along each parameter; `_plot.py`, `_profile_plot.py`: their plots.
 """
 
@@ -20,6 +20,7 @@ from ._comparison import (
 )
 from ._ensembles import prepare_ensembles as prepare_ensembles
 from ._fit import fit as fit
+from ._gauss_newton import GaussNewton as GaussNewton
 from ._lab_curve import lab_curve as lab_curve
 from ._plot import plot_fit as plot_fit
 from ._profile import FitProfile as FitProfile, profile_fit as profile_fit

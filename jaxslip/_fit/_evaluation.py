@@ -40,6 +40,22 @@ class Evaluation:
         return np.asarray(jax.grad(lambda v: _chi2(target, self.shape, v, self.variance))(
             jnp.asarray(self.value)))
 
+    def least_squares(self, target: AbstractTarget) -> tuple[np.ndarray, np.ndarray]:
+        """The residuals `r` and weights `w` with `chi2 = sum w r^2` (flattened); a target
+        that is not a sum of squares (a user's own `loss`) raises TypeError."""
+        if isinstance(target, CurveTarget):
+            residual = self.value - np.asarray(target.log_density, float)
+            weight = (np.ones_like(residual) if target.sigma is None else
+                      1.0 / (np.asarray(target.sigmas, float) ** 2 + self.variance))
+        elif isinstance(target, BTarget):
+            residual = self.value - target.b
+            weight = (np.ones_like(residual) if target.sigma is None else
+                      1.0 / (target.sigma**2 + self.variance))
+        else:
+            raise TypeError(f"{type(target).__name__} is not a least-squares target (a b or a "
+                            "curve); fit it with an optax optimizer instead of GaussNewton")
+        return np.asarray(residual, float).reshape(-1), np.asarray(weight, float).reshape(-1)
+
 
 def _chi2(target, shape, value, variance):
     return jnp.sum(target_chi2(target, jnp.reshape(value, shape), jnp.reshape(variance, shape)))

@@ -49,9 +49,10 @@ from ._comparison import OFFSET_NAME
 from ._curve_statistic import EventGroups
 from ._ensembles import as_targets, match_ensembles, stack
 from ._evaluation import check_overlap, evaluate, fit_offset, shared_offset_bounds
+from ._gauss_newton import GaussNewton
 from ._result import FitResult
 from ._summary import summarize_fit
-from ._targets import CurveTarget
+from ._targets import BTarget, CurveTarget
 
 DEFAULT_BOUNDS = {"s1": (1.0, 400.0), "s2": (1.0, 200.0), "k": (10.0, 2000.0),
                   "gamma": (0.2, 20.0), "d": (5.0, 500.0)}
@@ -115,7 +116,7 @@ class _Groups:
 
 
 def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
-        optimizer: optax.GradientTransformation | None = None,
+        optimizer: optax.GradientTransformation | GaussNewton | None = None,
         estimator: AbstractGradientEstimator | None = None, steps: int = 30,
         bounds: dict | None = None, average_last: float = 0.5,
         final_cycles: float | None = None, seed: int = 0, progress: bool = True,
@@ -132,8 +133,9 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
       ensemble's base values). May be empty when a curve's offset is free: then only the offset
       is fitted, at the ensembles' parameters, from one run each.
     - `init`: starting values `{name: value}` (default: the first ensemble's base parameters).
-    - `optimizer`: any optax optimizer acting on z = ln theta (default `optax.adam(0.05)`: steps of
-      about 5 % of theta).
+    - `optimizer`: `jaxslip.GaussNewton()` (the default: damped Gauss-Newton steps on a median
+      of the recent Jacobians, `_gauss_newton.py`), or any optax optimizer acting on
+      z = ln theta (`optax.adam(0.05)`: steps of about 5 % of theta whatever the gradient).
     - `estimator`: the gradient estimator (default: the validated one, `jaxslip.Smoothed()`).
     - `steps`: optimizer steps (each one gradient estimate per ensemble).
     - `bounds`: `{name: (lo, hi)}` (default `DEFAULT_BOUNDS`: physical and RK4-stable).
@@ -161,6 +163,15 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
     """
     start_time = time.perf_counter()
     targets = as_targets(targets)
+    optimizer = GaussNewton() if optimizer is None else optimizer
+    newton = isinstance(optimizer, GaussNewton)
+    if newton:
+        bad = [t for t in targets if not isinstance(t, (CurveTarget, BTarget))]
+        if bad:
+            raise TypeError(f"GaussNewton needs least-squares targets (b values, curves); "
+                            f"{type(bad[0]).__name__} is not one: pass an optax optimizer")
+    else:
+        import optax  # here: importing optax costs about a second, and `import jaxslip` skips it
     names = tuple(names)
     free = any(isinstance(t, CurveTarget) and t.free_offset for t in targets)
     if OFFSET_NAME in names:
@@ -178,9 +189,6 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
     estimator = default_estimator() if estimator is None else estimator
     if not isinstance(estimator, AbstractGradientEstimator):
         raise TypeError(f"estimator must be a jaxslip gradient estimator, got {estimator!r}")
-    import optax  # here: importing optax costs about a second, and `import jaxslip` skips it
-
-    optimizer = optax.adam(0.05) if optimizer is None else optimizer
     box = _bounds(names, bounds)
     offset_bounds = shared_offset_bounds(targets)
     theta0 = resolve_theta(ensembles[0], names, init) if names else np.zeros(0)
@@ -201,7 +209,7 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
 
     history, iterates, offsets, jacobians, jacobian_vars, losses = [], [], [], [], [], []
     skipped = 0
-    state = optimizer.init(z) if names else None
+    state = optimizer.init(z) if names and not newton else None
     bar = Progress(total=steps if names else 0, enabled=progress and bool(names), unit="step")
     for step in range(steps if names else 0):
         theta = np.exp(z)
@@ -237,8 +245,17 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         jacobians.append(jac_of)
         jacobian_vars.append(jac_var_of)
         if np.all(np.isfinite(grad)) and math.isfinite(loss):
-            updates, state = optimizer.update(np.asarray(grad), state, z)
-            z = np.clip(np.asarray(optax.apply_updates(z, updates)), lo, hi)
+            if newton:
+                squares = [e.least_squares(t) for e, t in zip(evaluations, targets)]
+                slopes = ([e.offset_slope for e in evaluations] if offset is not None
+                          else None)
+                delta = optimizer.step([r for r, _ in squares], [w for _, w in squares],
+                                       [j for j, h in zip(jacobians, history)
+                                        if not h.get("skipped")], slopes)
+                z = np.clip(z + delta, lo, hi)
+            else:
+                updates, state = optimizer.update(np.asarray(grad), state, z)
+                z = np.clip(np.asarray(optax.apply_updates(z, updates)), lo, hi)
         else:  # the statistic could not be computed here (too few events): keep theta
             skipped += 1
             history[-1]["skipped"] = True
@@ -277,7 +294,8 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         offsets=[offsets[i] for i in averaged], jacobians=[jacobians[i] for i in averaged],
         jacobian_vars=[jacobian_vars[i] for i in averaged], finite=finite, skipped=skipped,
         estimator=estimator.description if names else "none (only the offset is fitted)",
-        optimizer=_optimizer_name(optimizer) if names else "none", steps=steps if names else 0,
+        optimizer=(optimizer.description if newton else _optimizer_name(optimizer))
+        if names else "none", steps=steps if names else 0,
         ensembles=groups.per_target(groups.ensembles), start_time=start_time)
 
 

@@ -20,7 +20,7 @@ from ._targets import BTarget, CurveTarget
 from ._uncertainty import chi2_probability, determinacy_warnings, gauss_newton
 
 _MISFIT_PROBABILITY = 1e-3
-_SCATTER_STEPS = 4  # from this many averaged steps on, their scatter measures the Jacobian noise
+_SCATTER_STEPS = 4  # from this many averaged steps on: their median, its noise from their scatter
 
 
 def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, final_groups,
@@ -42,10 +42,10 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
         size = e.value.size
         if n_avg:
             per_step = np.asarray([j[i] for j in jacobians]).reshape(n_avg, size, len(names))
-            theta_part = per_step.mean(axis=0)
-            if n_avg >= _SCATTER_STEPS:  # the noise of the mean from the steps' own scatter
-                theta_var = per_step.var(axis=0, ddof=1) / n_avg
-            else:  # from the estimator's bootstrap errors
+            if n_avg >= _SCATTER_STEPS:
+                theta_part, theta_var = robust_mean(per_step)
+            else:  # the mean, its noise from the estimator's bootstrap errors
+                theta_part = per_step.mean(axis=0)
                 theta_var = np.sum([v[i] for v in jacobian_vars], axis=0).reshape(
                     size, len(names)) / n_avg**2
         else:
@@ -120,6 +120,20 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
         best_params=best_params, estimator=estimator, optimizer=optimizer, steps=steps,
         warnings=tuple(warnings), notes="; ".join(warnings + notes),
         wall_time=time.perf_counter() - start_time, ensembles=tuple(ensembles))
+
+
+def robust_mean(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The elementwise median over the first axis and its variance, `(pi / 2) s^2 / n` with s the
+    normal-equivalent scatter from the median absolute deviation (1.4826 MAD).
+
+    The gradient estimator's errors are heavy-tailed (one step's entry can be off by orders of
+    magnitude): the mean and the variance of the steps follow such an outlier, and then the
+    Jacobian's noise swamps the curvature. The median and the MAD ignore it; for errors that are
+    normal after all, they cost a factor pi / 2 in variance."""
+    n = samples.shape[0]
+    centre = np.median(samples, axis=0)
+    scatter = 1.4826 * np.median(np.abs(samples - centre), axis=0)
+    return centre, (math.pi / 2) * scatter**2 / n
 
 
 def _target_values(target) -> np.ndarray:

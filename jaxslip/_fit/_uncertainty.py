@@ -9,15 +9,16 @@ fit) and the Jacobian `J_i = dS_i / dp` in the fit's coordinates p = (ln theta, 
 $$F = \sum_i J_i^T W_i J_i, \qquad \mathrm{Cov}(p) = F^{-1}$$
 
 (`Delta chi^2 = 1` at one standard deviation). The theta columns of J are the validated gradient
-estimator's (averaged over the last steps of the fit); the offset's column is exact
-(`_curve_statistic.py`).
+estimator's: the elementwise median of the last steps' estimates (`_summary.robust_mean`: the
+estimator's errors are heavy-tailed, and a mean follows its outliers); the offset's column is
+exact (`_curve_statistic.py`).
 
 **The estimator's noise.** A noisy Jacobian makes F too large on average: for an estimate
 `J + e`, `E[(J + e)^T W (J + e)] = J^T W J + E[e^T W e]`. The diagonal of the second term,
-`sum_ij w_ij var(e_ijp)`, is measured and subtracted: var(e) is the scatter of the averaged
-steps' Jacobians over their number (from 4 steps on; the estimator's own bootstrap errors below,
-which with few directions overstate it), so any drift of J along the last steps counts as noise
-too. The cross terms between parameters are not subtracted. Its share of the
+`sum_ij w_ij var(e_ijp)`, is measured and subtracted: var(e) is the median's variance from the
+averaged steps' scatter (1.4826 MAD, times pi / 2 over their number; from 4 steps on; below that
+the mean and the estimator's own bootstrap errors, which with few directions overstate it), so
+any drift of J along the last steps counts as noise too. The cross terms between parameters are not subtracted. Its share of the
 curvature is reported as `noise_share`; where it leaves no curvature, that parameter is not
 determined above the estimator's noise.
 

@@ -1,0 +1,101 @@
+r"""Damped Gauss-Newton steps for a loss that is a sum of squares measured with noise.
+
+The loss of a fit is `chi^2 = sum_ij w_ij r_ij^2` (residuals `r = S(p) - y`, weights from the
+target's and the model's variances), and every step of a fit has an estimate of the Jacobian
+`J = dS/dp` in p = (ln theta, c). Adam follows the sign of a noisy gradient with steps of a fixed
+size (a random walk where the gradient is mostly noise); Gauss-Newton takes the step to the
+minimum of the local quadratic model instead,
+
+$$(F + \lambda\,\mathrm{diag} F)\,\delta = -J^T W r, \qquad F = J^T W J,$$
+
+whose size follows the residuals. Two things make it robust to the estimator's noise:
+
+- the Jacobian is the **elementwise median of the last `window` steps' estimates** (the gradient
+  estimator's errors are heavy-tailed: one step's entry can be off by orders of magnitude, and a
+  median ignores it where a mean follows it), while the residuals are the current step's;
+- the step is **clipped to `max_step`** in ln theta (a trust region, the direction kept), so a
+  parameter the data barely determine (small F) cannot jump across the box.
+
+A free magnitude offset is a column of J with its exact slope: the joint solve moves theta along
+the profile `min_c chi^2` (the offset itself is re-fitted exactly on every step's events).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class GaussNewton:
+    r"""The fit's Gauss-Newton optimizer (pass as `jaxslip.fit(..., optimizer=GaussNewton())`).
+
+    **Fields:**
+
+    - `max_step`: the largest change of any ln theta in one step (0.15: 16 %).
+    - `damping`: the Levenberg-Marquardt factor lambda (`F + lambda diag F`).
+    - `window`: the Jacobian is the elementwise median of the last `window` steps' estimates.
+    """
+
+    max_step: float = 0.15
+    damping: float = 0.1
+    window: int = 6
+
+    __name__ = "gauss-newton"
+
+    def __post_init__(self):
+        if not (math.isfinite(self.max_step) and self.max_step > 0):
+            raise ValueError(f"GaussNewton(max_step={self.max_step}) must be positive")
+        if not (math.isfinite(self.damping) and self.damping >= 0):
+            raise ValueError(f"GaussNewton(damping={self.damping}) must be >= 0")
+        if not (isinstance(self.window, int) and self.window >= 1):
+            raise ValueError(f"GaussNewton(window={self.window!r}) must be a positive integer")
+
+    @property
+    def description(self) -> str:
+        return (f"gauss-newton(max_step={self.max_step:g}, damping={self.damping:g}, "
+                f"window={self.window})")
+
+    def step(self, residuals, weights, jacobian_history, offset_slopes) -> np.ndarray:
+        """The step in ln theta.
+
+        **Arguments:** per target, `residuals` (n_i,) and `weights` (n_i,) at the current step;
+        `jacobian_history`: one entry per past step (the newest last), each a list over targets
+        of (n_i, P) Jacobians in ln theta; `offset_slopes`: per target (n_i,) d value / dc, or
+        None when no offset is free.
+        """
+        recent = jacobian_history[-self.window:]
+        n_theta = np.asarray(recent[-1][0]).reshape(len(residuals[0]), -1).shape[1]
+        size = n_theta + (offset_slopes is not None)
+        fisher = np.zeros((size, size))
+        gradient = np.zeros(size)
+        for i, (r, w) in enumerate(zip(residuals, weights)):
+            r = np.asarray(r, float).reshape(-1)
+            w = np.asarray(w, float).reshape(-1)
+            stacked = np.stack([np.asarray(step[i], float).reshape(r.size, n_theta)
+                                for step in recent])
+            jac = np.median(stacked, axis=0)
+            if offset_slopes is not None:
+                jac = np.concatenate([jac, np.asarray(offset_slopes[i], float).reshape(-1, 1)],
+                                     axis=1)
+            good = np.isfinite(r) & np.isfinite(w) & np.all(np.isfinite(jac), axis=1)
+            jac, r, w = jac[good], r[good], w[good]
+            fisher += jac.T @ (jac * w[:, None])
+            gradient += jac.T @ (w * r)
+        diagonal = np.diag(fisher).copy()
+        scale = max(float(diagonal.max(initial=0.0)), 1e-300)
+        # damping, and a floor for a column that is all zeros (that parameter does not move)
+        lhs = fisher + np.diag(self.damping * diagonal + 1e-12 * scale)
+        try:
+            delta = -np.linalg.solve(lhs, gradient)
+        except np.linalg.LinAlgError:
+            return np.zeros(n_theta)
+        delta = delta[:n_theta]
+        if not np.all(np.isfinite(delta)):
+            return np.zeros(n_theta)
+        largest = float(np.max(np.abs(delta), initial=0.0))
+        if largest > self.max_step:
+            delta = delta * (self.max_step / largest)
+        return delta

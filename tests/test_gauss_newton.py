@@ -1,0 +1,115 @@
+"""The fit's Gauss-Newton step (`jaxslip/_fit/_gauss_newton.py`) against numpy's least squares:
+exact on a linear problem, the offset column profiled, robust to an outlying Jacobian, clipped to
+its trust region."""
+
+import numpy as np
+import pytest
+
+import jaxslip
+from jaxslip._fit._gauss_newton import GaussNewton
+
+
+def _problem(seed=0, n=(7, 5), p=2):
+    rng = np.random.default_rng(seed)
+    jacobians = [rng.normal(size=(m, p)) for m in n]
+    weights = [rng.uniform(0.5, 2.0, size=m) for m in n]
+    residuals = [rng.normal(size=m) for m in n]
+    return jacobians, weights, residuals
+
+
+def _lstsq(jacobians, weights, residuals):
+    """The minimizer of sum w (r + J delta)^2 by numpy (an independent route: QR, not the normal
+    equations)."""
+    a = np.concatenate([j * np.sqrt(w)[:, None] for j, w in zip(jacobians, weights)])
+    b = np.concatenate([r * np.sqrt(w) for r, w in zip(residuals, weights)])
+    return np.linalg.lstsq(a, -b, rcond=None)[0]
+
+
+def test_one_undamped_step_is_the_least_squares_solution_of_a_linear_problem():
+    jac, w, r = _problem()
+    step = GaussNewton(max_step=1e9, damping=0.0).step(r, w, [jac], None)
+    np.testing.assert_allclose(step, _lstsq(jac, w, r), rtol=1e-7, atol=1e-12)
+
+
+def test_a_free_offset_is_solved_jointly_and_only_theta_is_returned():
+    jac, w, r = _problem(1)
+    slopes = [np.full(len(x), -1.0) for x in r]  # d lnP / dc of a shift
+    full = _lstsq([np.column_stack([j, s]) for j, s in zip(jac, slopes)], w, r)
+    step = GaussNewton(max_step=1e9, damping=0.0).step(r, w, [jac], slopes)
+    assert step.shape == (2,)
+    np.testing.assert_allclose(step, full[:2], rtol=1e-7, atol=1e-12)
+    # and it differs from the step with the offset held fixed (the offset matters here)
+    fixed = _lstsq(jac, w, r)
+    assert np.max(np.abs(step - fixed)) > 1e-3
+
+
+def test_the_median_of_the_window_ignores_one_outlying_jacobian():
+    jac, w, r = _problem(2)
+    wild = [j.copy() for j in jac]
+    wild[0][3, 1] = 3.0e4  # one entry off by orders of magnitude, as the estimator's can be
+    history = [jac, jac, wild, jac, jac]
+    optimizer = GaussNewton(max_step=1e9, damping=0.0, window=5)
+    np.testing.assert_allclose(optimizer.step(r, w, history, None), _lstsq(jac, w, r),
+                               rtol=1e-7)
+    # only the last `window` steps count: an old, different Jacobian is forgotten
+    old = [2.0 * j for j in jac]
+    np.testing.assert_allclose(optimizer.step(r, w, [old] * 4 + history, None),
+                               _lstsq(jac, w, r), rtol=1e-7)
+
+
+def test_a_long_step_is_clipped_to_the_trust_region_keeping_its_direction():
+    jac, w, r = _problem(3)
+    r = [100.0 * x for x in r]
+    free = _lstsq(jac, w, r)
+    step = GaussNewton(max_step=0.15, damping=0.0).step(r, w, [jac], None)
+    assert np.max(np.abs(step)) == pytest.approx(0.15)
+    np.testing.assert_allclose(step / np.linalg.norm(step), free / np.linalg.norm(free),
+                               rtol=1e-7)
+
+
+def test_damping_shortens_the_step_towards_the_gradient_direction():
+    jac, w, r = _problem(4)
+    plain = GaussNewton(max_step=1e9, damping=0.0).step(r, w, [jac], None)
+    damped = GaussNewton(max_step=1e9, damping=10.0).step(r, w, [jac], None)
+    assert np.linalg.norm(damped) < np.linalg.norm(plain)
+    gradient = sum(j.T @ (wi * ri) for j, wi, ri in zip(jac, w, r))
+    assert float(damped @ gradient) < 0  # still downhill
+
+
+def test_non_finite_points_are_left_out_and_a_parameter_without_data_does_not_move():
+    jac, w, r = _problem(5)
+    r_bad = [x.copy() for x in r]
+    r_bad[0][2] = np.nan
+    keep = [np.delete(jac[0], 2, axis=0), jac[1]]
+    expect = _lstsq(keep, [np.delete(w[0], 2), w[1]], [np.delete(r[0], 2), r[1]])
+    step = GaussNewton(max_step=1e9, damping=0.0).step(r_bad, w, [jac], None)
+    np.testing.assert_allclose(step, expect, rtol=1e-7)
+    flat = [np.column_stack([j[:, 0], np.zeros(len(j))]) for j in jac]
+    step = GaussNewton(max_step=1e9, damping=0.0).step(r, w, [flat], None)
+    assert step[1] == 0.0 and np.isfinite(step[0])
+
+
+@pytest.mark.parametrize("bad", [{"max_step": 0.0}, {"max_step": float("nan")},
+                                 {"damping": -1.0}, {"window": 0}, {"window": 2.5}])
+def test_bad_settings_are_refused_at_construction(bad):
+    with pytest.raises(ValueError, match="GaussNewton"):
+        GaussNewton(**bad)
+
+
+def test_it_is_public_and_the_fit_refuses_a_target_that_is_not_least_squares():
+    assert jaxslip.GaussNewton is GaussNewton
+
+    class Own(jaxslip.AbstractTarget):
+        @property
+        def statistic(self):
+            return jaxslip.EventRate()
+
+        @property
+        def label(self):
+            return "my own loss"
+
+        def loss(self, value):
+            return value**2
+
+    with pytest.raises(TypeError, match="least-squares"):
+        jaxslip.fit(Own(), None, names=("gamma",))
