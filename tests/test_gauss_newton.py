@@ -113,3 +113,28 @@ def test_it_is_public_and_the_fit_refuses_a_target_that_is_not_least_squares():
 
     with pytest.raises(TypeError, match="least-squares"):
         jaxslip.fit(Own(), None, names=("gamma",))
+
+
+def test_residuals_measured_elsewhere_are_moved_to_the_current_point_with_the_jacobian():
+    # on a linear model S(z) = S0 + J z the residual at z_bar moved by J (z - z_bar) is the
+    # residual at z, so the step from there lands on the same minimum
+    jac, w, r_here = _problem(6)
+    shift = np.array([0.03, -0.02])
+    r_there = [r - j @ shift for r, j in zip(r_here, jac)]
+    optimizer = GaussNewton(max_step=1e9, damping=0.0)
+    np.testing.assert_allclose(optimizer.step(r_there, w, [jac], None, shift),
+                               _lstsq(jac, w, r_here), rtol=1e-7)
+
+
+def test_pooled_event_groups_hold_every_event_of_each_realization_and_add_the_cycles():
+    from jaxslip._fit._curve_statistic import EventGroups
+
+    rng = np.random.default_rng(7)
+    runs = [[rng.normal(size=rng.integers(0, 9)) for _ in range(3)] for _ in range(4)]
+    groups = [EventGroups.of_groups(run, cycles=2.0, floor=-9.0) for run in runs]
+    pooled = EventGroups.pool(groups)
+    assert pooled.mu.shape[0] == 3 and pooled.cycles == 8.0 and pooled.floor == -9.0
+    for r in range(3):
+        expect = np.sort(np.concatenate([run[r] for run in runs]))
+        np.testing.assert_array_equal(np.sort(pooled.mu[r, pooled.weights[r] > 0]), expect)
+    assert pooled.n_events == sum(g.n_events for g in groups)

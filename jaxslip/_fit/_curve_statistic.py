@@ -150,6 +150,15 @@ class EventGroups:
             weights[i, : len(g)] = 1.0
         return cls(mu, weights, float(cycles), float(floor))
 
+    @classmethod
+    def pool(cls, items) -> EventGroups:
+        """The events of several runs of the same realizations together (each realization's
+        events of every run in its row; the cycles add up)."""
+        items = list(items)
+        rows = [np.concatenate([g.mu[r, g.weights[r] > 0] for g in items])
+                for r in range(items[0].mu.shape[0])]
+        return cls.of_groups(rows, sum(g.cycles for g in items), min(g.floor for g in items))
+
     @property
     def n_events(self) -> int:
         return int(self.weights.sum())

@@ -208,6 +208,7 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         check_overlap(targets, start_groups, offset, start)
 
     history, iterates, offsets, jacobians, jacobian_vars, losses = [], [], [], [], [], []
+    recent = []  # Gauss-Newton: (z, events of each target) of the finite steps
     skipped = 0
     state = optimizer.init(z) if names and not newton else None
     bar = Progress(total=steps if names else 0, enabled=progress and bool(names), unit="step")
@@ -246,12 +247,10 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         jacobian_vars.append(jac_var_of)
         if np.all(np.isfinite(grad)) and math.isfinite(loss):
             if newton:
-                squares = [e.least_squares(t) for e, t in zip(evaluations, targets)]
-                slopes = ([e.offset_slope for e in evaluations] if offset is not None
-                          else None)
-                delta = optimizer.step([r for r, _ in squares], [w for _, w in squares],
-                                       [j for j, h in zip(jacobians, history)
-                                        if not h.get("skipped")], slopes)
+                recent.append((z.copy(), groups_of))
+                delta = _newton_step(optimizer, targets, recent[-optimizer.window:],
+                                     [j for j, h in zip(jacobians, history)
+                                      if not h.get("skipped")], z, offset_bounds, offset)
                 z = np.clip(z + delta, lo, hi)
             else:
                 updates, state = optimizer.update(np.asarray(grad), state, z)
@@ -297,6 +296,21 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         optimizer=(optimizer.description if newton else _optimizer_name(optimizer))
         if names else "none", steps=steps if names else 0,
         ensembles=groups.per_target(groups.ensembles), start_time=start_time)
+
+
+def _newton_step(optimizer: GaussNewton, targets, recent, jacobian_history, z, offset_bounds,
+                 offset) -> np.ndarray:
+    """A Gauss-Newton step from the events of the `recent` steps pooled (`_gauss_newton.py`)."""
+    pooled = [EventGroups.pool([groups[i] for _, groups in recent])
+              for i in range(len(targets))]
+    if offset is not None:
+        offset = fit_offset(targets, pooled, offset_bounds, offset)
+    evaluations = [evaluate(t, pooled[i], offset) for i, t in enumerate(targets)]
+    squares = [e.least_squares(t) for e, t in zip(evaluations, targets)]
+    slopes = [e.offset_slope for e in evaluations] if offset is not None else None
+    shift = z - np.mean([past for past, _ in recent], axis=0)
+    return optimizer.step([r for r, _ in squares], [w for _, w in squares], jacobian_history,
+                          slopes, shift)
 
 
 def _optimizer_name(optimizer) -> str:

@@ -8,7 +8,13 @@ minimum of the local quadratic model instead,
 
 $$(F + \lambda\,\mathrm{diag} F)\,\delta = -J^T W r, \qquad F = J^T W J,$$
 
-whose size follows the residuals. Two things make it robust to the estimator's noise:
+whose size follows the residuals. Three things make it robust to the estimator's noise:
+
+- the residuals are those of the model's events of the last `window` steps together (the fit's
+  realizations over all those steps' cycles, `EventGroups.pool`), moved from the steps' mean
+  ln theta to the current one with the Jacobian (`r + J (z - mean z)`): one step's ensemble
+  holds few events in the tail of a curve, where ln of a small count is biased (and the
+  pseudo-count with it) and noisy, and a fit to single steps inherits that bias;
 
 - the Jacobian is the **elementwise median of the last `window` steps' estimates** (the gradient
   estimator's errors are heavy-tailed: one step's entry can be off by orders of magnitude, and a
@@ -58,13 +64,15 @@ class GaussNewton:
         return (f"gauss-newton(max_step={self.max_step:g}, damping={self.damping:g}, "
                 f"window={self.window})")
 
-    def step(self, residuals, weights, jacobian_history, offset_slopes) -> np.ndarray:
+    def step(self, residuals, weights, jacobian_history, offset_slopes,
+             shift=None) -> np.ndarray:
         """The step in ln theta.
 
-        **Arguments:** per target, `residuals` (n_i,) and `weights` (n_i,) at the current step;
-        `jacobian_history`: one entry per past step (the newest last), each a list over targets
-        of (n_i, P) Jacobians in ln theta; `offset_slopes`: per target (n_i,) d value / dc, or
-        None when no offset is free.
+        **Arguments:** per target, `residuals` (n_i,) and `weights` (n_i,); `jacobian_history`:
+        one entry per past step (the newest last), each a list over targets of (n_i, P)
+        Jacobians in ln theta; `offset_slopes`: per target (n_i,) d value / dc, or None when no
+        offset is free; `shift` (P,): where the current ln theta lies from the point the
+        residuals were measured at (they are moved there with the Jacobian, `r + J shift`).
         """
         recent = jacobian_history[-self.window:]
         n_theta = np.asarray(recent[-1][0]).reshape(len(residuals[0]), -1).shape[1]
@@ -77,6 +85,8 @@ class GaussNewton:
             stacked = np.stack([np.asarray(step[i], float).reshape(r.size, n_theta)
                                 for step in recent])
             jac = np.median(stacked, axis=0)
+            if shift is not None:
+                r = r + jac @ np.asarray(shift, float)
             if offset_slopes is not None:
                 jac = np.concatenate([jac, np.asarray(offset_slopes[i], float).reshape(-1, 1)],
                                      axis=1)
