@@ -18,7 +18,7 @@ The first fit of each part also writes its loss profile (`--profile`). Writes th
 fits' JSON and plots into `--out-dir` (default docs/fits/lab) and the section "Lab curves" of
 FITS.md (between its markers; the rest of FITS.md is fit_demo.py's).
 Usage: `python benchmarks/fit_lab.py [--quick] [--out-dir DIR] [--report FITS.md]`
-Full run: about 25-35 minutes of CPU on 2 cores; --quick: N = 16, a few steps (a smoke test).
+Full run: about 20-30 minutes of CPU on 2 cores; --quick: N = 16, a few steps (a smoke test).
 """
 
 from __future__ import annotations
@@ -44,8 +44,8 @@ INIT = {"k": 250.0, "gamma": 3.0}
 DAMPING = (3.0, 5.0)  # the two curves of part 2
 BEGIN, END = "<!-- fit_lab.py: begin -->", "<!-- fit_lab.py: end -->"
 FULL = {"N": 50, "target_realizations": 16, "target_cycles": 8.0, "burn": 15.0,
-        "realizations": 8, "cycles": 2.0, "relax": 1.0, "directions": 3, "iterations": 24,
-        "replicates": 3, "profile_cycles": 4.0, "profile_points": 5, "min_count": 10}
+        "realizations": 8, "cycles": 2.0, "relax": 1.0, "directions": 6, "iterations": 24,
+        "replicates": 5, "profile_cycles": 4.0, "profile_points": 5, "min_count": 10}
 QUICK = {"N": 16, "target_realizations": 4, "target_cycles": 2.0, "burn": 2.0,
          "realizations": 4, "cycles": 0.5, "relax": 0.25, "directions": 3, "iterations": 2,
          "replicates": 1, "profile_cycles": 0.5, "profile_points": 3, "min_count": 3}

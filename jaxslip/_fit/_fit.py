@@ -295,7 +295,8 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         estimator=estimator.description if names else "none (only the offset is fitted)",
         optimizer=(optimizer.description if newton else _optimizer_name(optimizer))
         if names else "none", steps=steps if names else 0,
-        ensembles=groups.per_target(groups.ensembles), start_time=start_time)
+        ensembles=groups.per_target(groups.ensembles), start_time=start_time,
+        correlated_steps=optimizer.window if newton else 1)
 
 
 def _newton_step(optimizer: GaussNewton, targets, recent, jacobian_history, z, offset_bounds,

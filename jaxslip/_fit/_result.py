@@ -73,8 +73,10 @@ class FitResult:
 
     - `names`: the fitted parameters, `"magnitude_offset"` last when a target's offset is free;
       `params`, `stderr`: fitted values and their standard errors from the curvature of the loss
-      (Gauss-Newton, `_uncertainty.py`); `iterate_sd`: the spread of the averaged iterates (the
-      optimizer's noise), by name; `total_stderr` (property) combines the two.
+      (Gauss-Newton, `_uncertainty.py`); `iterate_sd`: the optimizer's noise in their mean (the
+      averaged iterates' spread over the root of their number of independent ones: with
+      `GaussNewton`, whose residuals pool `window` steps, one per `window` steps), by name;
+      `total_stderr` (property) combines the two.
     - `correlations`: the parameters' correlation matrix (in `names` order).
     - `init`, `bounds`: where the fit started, and the box it was kept in.
     - `loss_history`: chi^2 at every step (at the step's parameters, before its update);

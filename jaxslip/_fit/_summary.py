@@ -26,8 +26,9 @@ _SCATTER_STEPS = 4  # from this many averaged steps on: their median, its noise 
 def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, final_groups,
                   start, start_offset, history, losses, iterates, offsets, jacobians,
                   jacobian_vars, finite, skipped, estimator, optimizer, steps, ensembles,
-                  start_time) -> FitResult:
-    """Assemble the `FitResult` (see `_fit.py` for what each argument holds)."""
+                  start_time, correlated_steps: int = 1) -> FitResult:
+    """Assemble the `FitResult` (see `_fit.py` for what each argument holds;
+    `correlated_steps`: over how many consecutive steps the iterates share their data)."""
     free = offset is not None
     all_names = tuple(names) + ((OFFSET_NAME,) if free else ())
     fitted = np.exp(z_fit)
@@ -58,8 +59,11 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
         jac_var.append(theta_var)
     curvature = gauss_newton(all_names, jac, weights, jac_var)
     se = curvature.stderr
-    z_sd = (np.std(np.asarray(iterates), axis=0, ddof=1) / math.sqrt(n_avg) if n_avg >= 2
-            else np.full(len(names), np.nan))
+    # the error of the iterates' mean: consecutive iterates that share `correlated_steps` steps'
+    # events (Gauss-Newton's pooled residuals) count as one independent iterate per that many
+    independent = max(1.0, n_avg / correlated_steps)
+    z_sd = (np.std(np.asarray(iterates), axis=0, ddof=1) / math.sqrt(independent)
+            if n_avg >= 2 else np.full(len(names), np.nan))
     params = dict(zip(names, fitted.tolist()))
     stderr = dict(zip(names, (fitted * se[: len(names)]).tolist()))
     iterate_sd = dict(zip(names, (fitted * z_sd).tolist()))
@@ -68,7 +72,7 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
     if free:
         params[OFFSET_NAME] = float(offset)
         stderr[OFFSET_NAME] = float(se[-1])
-        iterate_sd[OFFSET_NAME] = (float(np.std(offsets, ddof=1) / math.sqrt(len(offsets)))
+        iterate_sd[OFFSET_NAME] = (float(np.std(offsets, ddof=1) / math.sqrt(independent))
                                    if len(offsets) >= 2 else math.nan)
         init[OFFSET_NAME] = float(start_offset)
         bounds[OFFSET_NAME] = offset_bounds or (-math.inf, math.inf)
