@@ -138,3 +138,34 @@ def test_pooled_event_groups_hold_every_event_of_each_realization_and_add_the_cy
         expect = np.sort(np.concatenate([run[r] for run in runs]))
         np.testing.assert_array_equal(np.sort(pooled.mu[r, pooled.weights[r] > 0]), expect)
     assert pooled.n_events == sum(g.n_events for g in groups)
+
+
+def test_the_sandwich_matches_the_spread_of_fits_whose_noise_is_correlated_between_points():
+    # a linear model y = J p + e, e with a realization-like correlated part (a common tilt and
+    # shift) on top of independent errors; fitted by weighted least squares with the diagonal
+    # weights the loss uses. Reference: the spread of 20000 such fits (its own error ~1 %).
+    from jaxslip._fit._uncertainty import gauss_newton, with_correlated_noise
+
+    rng = np.random.default_rng(11)
+    n = 30
+    x = np.linspace(-1.0, 1.0, n)
+    jac = np.column_stack([np.ones(n), x, x**2])
+    sigma = np.full(n, 0.1)
+    shape = np.column_stack([np.ones(n), x])  # correlated: a shift and a tilt
+    model_cov = shape @ np.diag([0.05**2, 0.08**2]) @ shape.T + np.diag(np.full(n, 0.03**2))
+    weights = 1.0 / (sigma**2 + np.diag(model_cov))
+    names = ("a", "b", "c")
+    plain = gauss_newton(names, [jac], [weights], [np.zeros_like(jac)])
+    sandwich = with_correlated_noise(plain, [jac], [weights], [model_cov])
+    draws = 20000
+    noise = (rng.normal(size=(draws, n)) * sigma
+             + rng.multivariate_normal(np.zeros(n), model_cov, size=draws))
+    a = jac * np.sqrt(weights)[:, None]
+    fits = np.linalg.lstsq(a, (noise * np.sqrt(weights)).T, rcond=None)[0].T
+    spread = np.std(fits, axis=0)
+    np.testing.assert_allclose(sandwich.stderr, spread, rtol=0.04)
+    assert np.all(plain.stderr[:2] < 0.8 * spread[:2])  # shift and tilt: the curvature alone is too small
+    # independent errors: the sandwich is the curvature's covariance
+    same = with_correlated_noise(plain, [jac], [weights], [np.diag(np.diag(model_cov))])
+    np.testing.assert_allclose(same.covariance, plain.covariance, rtol=1e-10,
+                               atol=1e-12 * np.abs(plain.covariance).max())

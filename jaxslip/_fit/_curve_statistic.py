@@ -184,6 +184,33 @@ def _value_and_variance(statistic: CurveStatistic, mu, weights, cycles):
 
 
 @eqx.filter_jit
+def _covariance(statistic: CurveStatistic, mu, weights, cycles):
+    """The delta-method covariance of ln P between the curve's points (the diagonal is
+    `_value_and_variance`'s variance): a realization whose potential has its own density
+    shifts or tilts many points at once, so the model's errors are correlated."""
+    per_group = jax.vmap(lambda m, w: statistic.summaries(m, w, cycles))(mu, weights)
+    gradient = jax.jacfwd(statistic.finalize)(per_group.sum(axis=0))
+    r = mu.shape[0]
+    deviation = (per_group - per_group.mean(axis=0)) @ gradient.T  # (R, n)
+    return deviation.T @ deviation * r / max(r - 1, 1)
+
+
+def model_covariance(statistic: AbstractStatistic, groups: EventGroups) -> np.ndarray:
+    """The covariance (n, n) of a statistic of the groups' events between its values, from the
+    scatter of the realizations (delta method, as `value_and_variance`)."""
+    if isinstance(statistic, CurveStatistic):
+        return np.asarray(_covariance(statistic, jnp.asarray(groups.mu),
+                                      jnp.asarray(groups.weights), jnp.asarray(groups.cycles)))
+    rows = [groups.mu[r, groups.weights[r] > 0] for r in range(groups.mu.shape[0])]
+    per_group = statistic.group_summaries(rows, groups.cycles)
+    value, jacobian = statistic.finalize_with_jacobian(per_group.sum(axis=0))
+    jacobian = np.asarray(jacobian).reshape(np.atleast_1d(value).size, -1)
+    r = per_group.shape[0]
+    deviation = (per_group - per_group.mean(axis=0)) @ jacobian.T
+    return deviation.T @ deviation * r / max(r - 1, 1)
+
+
+@eqx.filter_jit
 def _values_at(statistic, offsets, mu, weights, cycles):
     def one(offset):
         return _value_and_variance(statistic.at(offset), mu, weights, cycles)

@@ -17,7 +17,13 @@ from ._evaluation import (
 )
 from ._result import FitResult, TargetFit, target_settings
 from ._targets import BTarget, CurveTarget
-from ._uncertainty import chi2_probability, determinacy_warnings, gauss_newton
+from ._curve_statistic import model_covariance
+from ._uncertainty import (
+    chi2_probability,
+    determinacy_warnings,
+    gauss_newton,
+    with_correlated_noise,
+)
 
 _MISFIT_PROBABILITY = 1e-3
 _SCATTER_STEPS = 4  # from this many averaged steps on: their median, its noise from their scatter
@@ -57,7 +63,10 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
             theta_var = np.column_stack([theta_var, np.zeros(size)])
         jac.append(theta_part)
         jac_var.append(theta_var)
-    curvature = gauss_newton(all_names, jac, weights, jac_var)
+    curvature = with_correlated_noise(gauss_newton(all_names, jac, weights, jac_var), jac,
+                                      weights, [model_covariance(_statistic_of(t, e), g)
+                                                for t, e, g in zip(targets, evaluations,
+                                                                   final_groups)])
     se = curvature.stderr
     # the error of the iterates' mean: consecutive iterates that share `correlated_steps` steps'
     # events (Gauss-Newton's pooled residuals) count as one independent iterate per that many
@@ -138,6 +147,13 @@ def robust_mean(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     centre = np.median(samples, axis=0)
     scatter = 1.4826 * np.median(np.abs(samples - centre), axis=0)
     return centre, (math.pi / 2) * scatter**2 / n
+
+
+def _statistic_of(target, evaluation):
+    """The statistic a target was evaluated with (a curve's at the evaluation's offset)."""
+    if isinstance(target, CurveTarget):
+        return target.statistic_at(evaluation.offset)
+    return target.statistic
 
 
 def _target_values(target) -> np.ndarray:

@@ -8,7 +8,9 @@ fit) and the Jacobian `J_i = dS_i / dp` in the fit's coordinates p = (ln theta, 
 
 $$F = \sum_i J_i^T W_i J_i, \qquad \mathrm{Cov}(p) = F^{-1}$$
 
-(`Delta chi^2 = 1` at one standard deviation). The theta columns of J are the validated gradient
+(`Delta chi^2 = 1` at one standard deviation), widened where the model's errors are correlated
+between points (`with_correlated_noise`: a sandwich with the realizations' covariance). The
+theta columns of J are the validated gradient
 estimator's: the elementwise median of the last steps' estimates (`_summary.robust_mean`: the
 estimator's errors are heavy-tailed, and a mean follows its outliers); the offset's column is
 exact (`_curve_statistic.py`).
@@ -113,6 +115,42 @@ def gauss_newton(names, jacobians, weights, jacobian_variances) -> Curvature:
                 covariance[np.ix_(keep, keep)] = np.linalg.inv(sub)
         return Curvature(tuple(names), covariance, fisher, noise, determined)
     return Curvature(tuple(names), np.linalg.inv(corrected), fisher, noise, determined)
+
+
+def with_correlated_noise(curvature: Curvature, jacobians, weights, covariances) -> Curvature:
+    """The covariance with the model's errors correlated between points (a sandwich).
+
+    The loss weighs each point by `w = 1 / (sigma^2 + v)` as if the errors were independent, but
+    the model's errors at a curve's points share each realization's potential: their covariance
+    `V` (`model_covariance`) has off-diagonal terms. Then
+    `Cov = C (F + sum_i J_i^T W_i (V_i - diag V_i) W_i J_i) C` with `C` the curvature's covariance
+    and `F` its (noise-corrected) curvature; with independent errors it is `C` again.
+
+    **Arguments:** `curvature` (`gauss_newton`'s); per target: `jacobians` (n_i, P),
+    `weights` (n_i,), `covariances` (n_i, n_i) of the model's values.
+    """
+    size = len(curvature.names)
+    keep = np.flatnonzero(curvature.determined & np.isfinite(np.diag(curvature.covariance)))
+    if keep.size == 0:
+        return curvature
+    extra = np.zeros((size, size))
+    for jac, w, cov in zip(jacobians, weights, covariances):
+        jac = np.asarray(jac, float).reshape(-1, size)
+        w = np.asarray(w, float).reshape(-1)
+        cov = np.asarray(cov, float).reshape(w.size, w.size)
+        off = cov - np.diag(np.diag(cov))
+        weighted = jac * w[:, None]
+        extra += weighted.T @ off @ weighted
+    if not np.all(np.isfinite(extra)):
+        return curvature
+    c = curvature.covariance[np.ix_(keep, keep)]
+    corrected = curvature.fisher - np.diag(curvature.noise)
+    meat = corrected[np.ix_(keep, keep)] + extra[np.ix_(keep, keep)]
+    values, vectors = np.linalg.eigh(0.5 * (meat + meat.T))
+    meat = (vectors * np.clip(values, 0.0, None)) @ vectors.T  # a covariance is never negative
+    covariance = curvature.covariance.copy()
+    covariance[np.ix_(keep, keep)] = c @ meat @ c
+    return dataclasses.replace(curvature, covariance=covariance)
 
 
 def chi2_probability(chi2: float, dof: int) -> float:
