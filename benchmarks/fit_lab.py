@@ -197,12 +197,14 @@ def render(saved: dict, out: Path) -> str:
               f"then per step {s['relax']:g} relaxation and {s['cycles']:g} collected cycles; "
               f"`Smoothed` gradients ({s['directions']} antithetic pairs, scale 0.1), "
               f"`{saved['single'][0]['fit']['optimizer']}` on ln theta (damped Gauss-Newton "
-              "steps on the median of the last steps' Jacobians, `jaxslip.GaussNewton`), "
+              "steps, `jaxslip.GaussNewton`: the residuals of the last 6 steps' events pooled, "
+              "the median of their Jacobians), "
               f"{s['iterations']} steps, the last half averaged; the offset "
               "re-fitted exactly on every step's events; a final run as long as the averaged "
-              "steps together. Errors: the curvature of the loss (Gauss-Newton on the averaged "
-              "Jacobian, the estimator's noise subtracted), beside the iterate spread; "
-              "`total` combines the two. z = (fit - truth) / total."), "",
+              "steps together. Errors: the curvature of the loss (Gauss-Newton on the median "
+              "Jacobian, the estimator's noise subtracted), beside the iterates' error (their "
+              "spread, one independent iterate per 6 steps); `total` combines the two. "
+              "z = (fit - truth) / total."), "",
              "### One curve: k, gamma and the offset", "",
              "| replicate | points | k (truth 300) | gamma (3.5) | offset c (2.3) | z: k, gamma, "
              "c | chi2 / dof | warnings |", "|---|---|---|---|---|---|---|---|"]
