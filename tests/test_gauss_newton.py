@@ -164,7 +164,8 @@ def test_the_sandwich_matches_the_spread_of_fits_whose_noise_is_correlated_betwe
     fits = np.linalg.lstsq(a, (noise * np.sqrt(weights)).T, rcond=None)[0].T
     spread = np.std(fits, axis=0)
     np.testing.assert_allclose(sandwich.stderr, spread, rtol=0.04)
-    assert np.all(plain.stderr[:2] < 0.8 * spread[:2])  # shift and tilt: the curvature alone is too small
+    # the shift and the tilt: the curvature alone is too small
+    assert np.all(plain.stderr[:2] < 0.8 * spread[:2])
     # independent errors: the sandwich is the curvature's covariance
     same = with_correlated_noise(plain, [jac], [weights], [np.diag(np.diag(model_cov))])
     np.testing.assert_allclose(same.covariance, plain.covariance, rtol=1e-10,

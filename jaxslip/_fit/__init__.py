@@ -8,8 +8,9 @@ unit, a detection limit, several settings) or made by jaxslip.
   binned from magnitudes as a lab bins it (its unit, its detection limit);
 - `_ensembles.py`: one ensemble per fixed setting (`prepare_ensembles`);
 - `_offset.py`: the best offset on fixed events; `_evaluation.py`: targets against events;
-- `_fit.py`: the fit's loop, with `_gauss_newton.py`'s steps or an optax optimizer; `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
-- `_profile.py`: the loss along each parameter; `_plot.py`, `_profile_plot.py`: their plots.
+- `_fit.py`: the fit's loop, with `_gauss_newton.py`'s steps or an optax optimizer;
+  `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
+- `_profile.py`: the loss along each parameter; `_plot.py`: the plots.
 """
 
 from ._comparison import (
@@ -22,9 +23,8 @@ from ._ensembles import prepare_ensembles as prepare_ensembles
 from ._fit import fit as fit
 from ._gauss_newton import GaussNewton as GaussNewton
 from ._lab_curve import lab_curve as lab_curve
-from ._plot import plot_fit as plot_fit
+from ._plot import plot_fit as plot_fit, plot_fit_profile as plot_fit_profile
 from ._profile import FitProfile as FitProfile, profile_fit as profile_fit
-from ._profile_plot import plot_fit_profile as plot_fit_profile
 from ._result import FitResult as FitResult, TargetFit as TargetFit
 from ._targets import (
     AbstractTarget as AbstractTarget,

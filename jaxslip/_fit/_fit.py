@@ -27,10 +27,9 @@ spread of the averaged iterates.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import math
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 

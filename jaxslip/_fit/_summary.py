@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from ._comparison import OFFSET_NAME
+from ._curve_statistic import model_covariance
 from ._evaluation import (
     check_overlap,
     covariance_weights,
@@ -17,7 +18,6 @@ from ._evaluation import (
 )
 from ._result import FitResult, TargetFit, target_settings
 from ._targets import BTarget, CurveTarget
-from ._curve_statistic import model_covariance
 from ._uncertainty import (
     chi2_probability,
     determinacy_warnings,

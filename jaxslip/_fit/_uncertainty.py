@@ -20,9 +20,9 @@ exact (`_curve_statistic.py`).
 `sum_ij w_ij var(e_ijp)`, is measured and subtracted: var(e) is the median's variance from the
 averaged steps' scatter (1.4826 MAD, times pi / 2 over their number; from 4 steps on; below that
 the mean and the estimator's own bootstrap errors, which with few directions overstate it), so
-any drift of J along the last steps counts as noise too. The cross terms between parameters are not subtracted. Its share of the
-curvature is reported as `noise_share`; where it leaves no curvature, that parameter is not
-determined above the estimator's noise.
+any drift of J along the last steps counts as noise too. The cross terms between parameters are
+not subtracted. Its share of the curvature is reported as `noise_share`; where it leaves no
+curvature, that parameter is not determined above the estimator's noise.
 
 Weights for targets without sigma: a curve's from the scatter of its residuals,
 `s^2 = max(RSS / (n - p n / N), mean v)` (N points in all, p parameters); a b without sigma (or a
