@@ -23,7 +23,10 @@ from ._ensembles import prepare_ensembles as prepare_ensembles
 from ._fit import fit as fit
 from ._gauss_newton import GaussNewton as GaussNewton
 from ._lab_curve import lab_curve as lab_curve
-from ._plot import plot_fit as plot_fit, plot_fit_profile as plot_fit_profile
+from ._plot import (
+    plot_fit as plot_fit,
+    plot_fit_profile as plot_fit_profile,
+)
 from ._profile import FitProfile as FitProfile, profile_fit as profile_fit
 from ._result import FitResult as FitResult, TargetFit as TargetFit
 from ._targets import (
