@@ -30,10 +30,15 @@ from ._solvers import (
 from ._stick_slip import (
     COUNT_NAMES as COUNT_NAMES,
     DONE as DONE,
+    LEFT_SLIPS as LEFT_SLIPS,
+    ONSET as ONSET,
+    RIGHT_SLIPS as RIGHT_SLIPS,
+    STOP as STOP,
     StickSlipCarry as StickSlipCarry,
     StickSlipChunk as StickSlipChunk,
     StickSlipState as StickSlipState,
     Targets as Targets,
+    Transitions as Transitions,
     advance_stick_slip as advance_stick_slip,
 )
 from ._stability import (

@@ -13,6 +13,13 @@ takes no time), with `nu > 0` the stretch of whole steps skipped while every blo
 To put events on a time axis, `Run.diagnostics["event_plate"]` is the plate position `P` at the
 start of each event's first row (its time is `P / nu` when `nu > 0`): the host keeps, per member,
 the rows at which the plate moved other than by `nu dt` per row.
+
+**The reading of events.** By default the events are the lattice reading's (connected clusters of
+slipping cells, `EnsembleEventDetector` on the chunks' slip summary). With
+`EventOptions(reading="carlson-langer")` every chunk also records the onsets and stops of its
+collecting members (a buffer of `transitions` entries per member; a chunk that overflows it is
+run again, on its lane, with a buffer large enough, and the larger buffer is kept), and the
+events are the Carlson-Langer reading of them (`CarlsonLangerDetector`), on the same rows.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import itertools
 import jax
 import numpy as np
 
-from .._events import Events, split_by_member
+from .._events import CarlsonLangerDetector, Events, split_by_member
 from .._integration import (COUNT_NAMES, DONE, StickSlipCarry, StickSlipState, Targets,
                             advance_stick_slip)
 from .._model import CarlsonLangerField, chain_energy
@@ -32,6 +39,7 @@ from ._model_run import AbstractModelRun
 from ._run import Run
 
 _ROWS_MIN, _ROWS_MAX = 64, 4096
+_TRANSITION_FIELDS = ("row", "block", "u", "kind", "count")
 
 
 class _Unbounded:
@@ -57,6 +65,20 @@ def _host(tree):
     return jax.tree.map(np.asarray, tree)
 
 
+def transition_capacity(rows: int, n_blocks: int, needed: int = 0) -> int:
+    """Entries of a chunk's transitions buffer per member: a power of two holding `needed`, and
+    at least 2 per row plus 4 per block (a chunk of the 1989 law at alpha 2.5, N = 100, has about
+    0.6 per row on average and 2 N in its busiest stretches)."""
+    return 1 << (max(needed, 2 * rows + 4 * n_blocks) - 1).bit_length()
+
+
+def _padded(part: np.ndarray, capacity: int) -> np.ndarray:
+    """A (members, capacity') transitions field padded to (members, capacity)."""
+    if part.ndim == 1 or part.shape[1] == capacity:
+        return part
+    return np.pad(part, ((0, 0), (0, capacity - part.shape[1])))
+
+
 class CarlsonLangerRun(AbstractModelRun):
     """One resolved run of the Carlson-Langer chain (see the module docstring)."""
 
@@ -75,6 +97,9 @@ class CarlsonLangerRun(AbstractModelRun):
         self.devices = jax.local_devices()[:self.n_devices] if self.n_devices > 1 else [None]
         self.lane_members = [slice(i * width, (i + 1) * width) for i in range(self.n_devices)]
         self.rows = chunk_rows(plan, width)
+        self.reading = plan.event_options.reading
+        self.capacity = (transition_capacity(self.rows, self.n_blocks)
+                         if self.reading == "carlson-langer" else 0)
         self.field = CarlsonLangerField(periodic=self.periodic, law=plan.params.law)
         members = np.minimum(np.arange(self.n_padded), plan.batch - 1)
         p_index, r_index = members // plan.realizations, members % plan.realizations
@@ -108,16 +133,29 @@ class CarlsonLangerRun(AbstractModelRun):
         return [jax.device_put(jax.tree.map(lambda a, m=m: a[m], self.carry), device)
                 for m, device in zip(self.lane_members, self.devices)]
 
-    def integrate(self, lane, chunk, carry):
+    def _advance(self, lane, carry, capacity):
         params, targets = self.lane_inputs[lane]
         # dt as an array: a Python float would be static under eqx.filter_jit (one
         # compilation per step size)
-        out = advance_stick_slip(self.field, self.plan.frozen_plate,
-                                 np.asarray(self.plan.dt, np.float64), carry, params, targets,
-                                 self.rows)
-        host = {"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
-                "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
-                "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)}
+        return advance_stick_slip(self.field, self.plan.frozen_plate,
+                                  np.asarray(self.plan.dt, np.float64), carry, params, targets,
+                                  self.rows, transitions=capacity)
+
+    def integrate(self, lane, chunk, carry):
+        capacity = self.capacity
+        out = self._advance(lane, carry, capacity)
+        host = {}
+        if capacity:
+            needed = int(np.max(out.transitions.count))
+            if needed > capacity:  # overflowed: the same chunk again with room for all
+                capacity = transition_capacity(self.rows, self.n_blocks, needed)
+                self.capacity = max(self.capacity, capacity)
+                out = self._advance(lane, carry, capacity)
+            host["transitions"] = {name: np.asarray(getattr(out.transitions, name))
+                                   for name in _TRANSITION_FIELDS}
+        host.update({"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
+                     "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
+                     "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)})
         return host, out.carry
 
     def merge(self, outputs):
@@ -126,7 +164,17 @@ class CarlsonLangerRun(AbstractModelRun):
         for name in ("carry", "slip_words", "plate", "stalled"):
             merged[name] = jax.tree.map(lambda *parts: np.concatenate(parts),
                                         *[out[name] for out in outputs])
+        if self.reading == "carlson-langer":  # lanes that overflowed have larger buffers
+            capacity = max(out["transitions"]["row"].shape[1] for out in outputs)
+            merged["transitions"] = {name: np.concatenate([
+                _padded(out["transitions"][name], capacity) for out in outputs])
+                for name in _TRANSITION_FIELDS}
         return merged
+
+    def make_detector(self):
+        if self.reading == "carlson-langer":
+            return CarlsonLangerDetector(self.n_members, self.n_blocks, periodic=self.periodic)
+        return super().make_detector()
 
     def failure(self, out, chunk):
         n, state = self.n_members, out["carry"].state
@@ -146,6 +194,10 @@ class CarlsonLangerRun(AbstractModelRun):
         return None
 
     def push(self, detector, out, chunk):
+        if self.reading == "carlson-langer":
+            found = out["transitions"]
+            return detector.push_transitions(*(found[name] for name in _TRANSITION_FIELDS),
+                                             row_offset=chunk * self.rows)
         return detector.push_summary(out["slip_words"][: self.n_members], out["run_sums"],
                                      chunk * self.rows)
 
@@ -193,7 +245,7 @@ class CarlsonLangerRun(AbstractModelRun):
     def state(self, carries):
         return {name: getattr(self, name) for name in
                 ("carry", "chunks_done", "collect_row", "phase", "iterations", "plate_rows",
-                 "plate_values", "last_plate", "_progress")}
+                 "plate_values", "last_plate", "_progress", "capacity")}
 
     def restore(self, state):
         for name, value in state.items():

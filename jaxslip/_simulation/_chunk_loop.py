@@ -4,9 +4,9 @@ The plan's model (`model_run`: `RandomPotentialRun` for a `Plan`, `CarlsonLanger
 `CarlsonLangerPlan`, both `AbstractModelRun`s, `_model_run.py`) fixes the members, the lanes and
 the chunks; one lane per device (`_integration/_lanes.py`) integrates its slice of the members
 chunk after chunk, ahead of this host loop, which takes the chunks of all lanes in order, checks
-them (`AbstractModelRun.failure`), detects their events (`_events/`) and saves a checkpoint now and
-then (`_checkpoint.py`): event detection overlaps integration and memory does not grow with the
-number of steps.
+them (`AbstractModelRun.failure`), detects their events (`_events/`, with the model's detector,
+`AbstractModelRun.make_detector`) and saves a checkpoint now and then (`_checkpoint.py`): event
+detection overlaps integration and memory does not grow with the number of steps.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 import time
 
-from .._events import EnsembleEventDetector, Events, by_member
+from .._events import Events, by_member
 from .._integration import Lanes
 from ._carlson_langer_plan import CarlsonLangerPlan
 from ._carlson_langer_run import CarlsonLangerRun
@@ -44,8 +44,7 @@ def execute_plan(plan: Plan | CarlsonLangerPlan, *, save_positions: bool = False
     """Run a resolved plan (see `simulate`; `checkpoint`: `_checkpoint.py`)."""
     start_time = time.perf_counter()
     model = model_run(plan, save_positions)
-    detector = EnsembleEventDetector(model.n_members, model.n_blocks,
-                                     connectivity=model.connectivity, periodic=model.periodic)
+    detector = model.make_detector()
     found: list[tuple[Events, object]] = []  # (events, member) per chunk
     n_found = 0
     status, message = "ok", ""

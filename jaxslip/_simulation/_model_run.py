@@ -5,7 +5,8 @@ implementation from the plan's type.
 The chunk loop owns what every model shares: the lanes (one thread per device integrating ahead
 of the host loop, `_integration/_lanes.py`), the streaming event detector (every chunk's slip
 summary, `slip_words` and `run_sums` as `_integration/_recording.py` makes them, goes to
-`EnsembleEventDetector.push_summary`), checkpoints, the progress bar, and the failure policy
+`EnsembleEventDetector.push_summary`; a model may bring its own detector, as the Carlson-Langer
+chain does for its reading of events), checkpoints, the progress bar, and the failure policy
 (`throw`). A model supplies the rest: the members and their inputs per lane, the initial carry,
 one chunk's integration, the per-chunk failure check, what it keeps of each chunk on the host
 (final state, positions, per-member diagnostics), when the run is over, and the `Run` it
@@ -22,6 +23,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+from .._events import EnsembleEventDetector
 
 
 class AbstractModelRun(abc.ABC):
@@ -61,6 +64,13 @@ class AbstractModelRun(abc.ABC):
     @abc.abstractmethod
     def failure(self, output, chunk) -> tuple[str, str] | None:
         """`(status, message)` if the chunk went wrong for a member, else None."""
+
+    def make_detector(self):
+        """The streaming event detector of the run: the lattice reading's
+        `EnsembleEventDetector` (a model with another reading returns its own, with the same
+        `finish`)."""
+        return EnsembleEventDetector(self.n_members, self.n_blocks,
+                                     connectivity=self.connectivity, periodic=self.periodic)
 
     @abc.abstractmethod
     def push(self, detector, output, chunk) -> tuple | None:

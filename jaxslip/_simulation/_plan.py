@@ -100,6 +100,10 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
                              f"jaxslip.CarlsonLangerParams), got {type(obj).__name__}"
                              if name == "params" else
                              f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
+    if events.reading != "lattice":
+        raise ValueError(f"EventOptions(reading={events.reading!r}) applies to the Carlson-Langer "
+                         "chain only (--model carlson-langer): the random-potential model has no "
+                         "stuck and slipping modes; use reading='lattice'")
     dt = integrator.dt if integrator.dt is not None else params.default_dt()
     v_all = np.atleast_1d(np.asarray(params.v, float))
     cycle_steps = 1.0 / (float(np.max(v_all)) * dt)

@@ -2,7 +2,8 @@
 piecewise-smooth RK4 with every transition (a slipping block's velocity zero, a stuck block's
 force reaching threshold) located inside the step, so the event moments keep fourth order; a
 batch of chains advances by one trial each per iteration (`_iteration.py`), rows of the event
-lattice come out as the shared slip summary (`_chunk.py`)."""
+lattice come out as the shared slip summary (`_chunk.py`), and, for the Carlson-Langer reading of
+events, the onsets and stops themselves (`_transitions.py`)."""
 
 from ._chunk import ITERATIONS_PER_ROW as ITERATIONS_PER_ROW
 from ._chunk import StickSlipChunk as StickSlipChunk
@@ -18,3 +19,8 @@ from ._state import StickSlipState as StickSlipState
 from ._state import Targets as Targets
 from ._trial import event_functions as event_functions
 from ._trial import rk4_trial as rk4_trial
+from ._transitions import LEFT_SLIPS as LEFT_SLIPS
+from ._transitions import ONSET as ONSET
+from ._transitions import RIGHT_SLIPS as RIGHT_SLIPS
+from ._transitions import STOP as STOP
+from ._transitions import Transitions as Transitions

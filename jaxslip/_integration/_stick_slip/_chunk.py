@@ -9,8 +9,13 @@ iteration), and each chain writes its finished rows into its own rows of the out
 summary of `_recording.py` (`slip_words`, `run_sums`, read by
 `EnsembleEventDetector.push_summary`), and the plate at the end of each row.
 
+With `transitions > 0` (the Carlson-Langer reading of events) the chunk also records every onset
+and stop of its collecting chains, up to that many per chain (`_transitions.py`); with 0 (the
+lattice reading) nothing of that is compiled, and the chunk is the same computation as without it.
+
 What is compiled: the field (ends and law), whether the plate is frozen (`nu = 0`), the number of
-chains, blocks and rows; `dt`, the parameters, the targets and `n_valid` are runtime values.
+chains, blocks and rows, the transitions' capacity; `dt`, the parameters, the targets and `n_valid`
+are runtime values.
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
 from ._iteration import commit_located, locate, quiet_needed, quiet_stage, trial_stage
-from ._state import DONE, StickSlipCarry, Targets
+from ._state import COLLECT, DONE, StickSlipCarry, Targets
+from ._transitions import Transitions, record
 
 # Iterations a chunk may take per row of its busiest chain before it is declared stalled
 # (the literature's runs need 1.2-1.7 on average, at most ~45 for one row).
@@ -36,7 +42,8 @@ class StickSlipChunk(eqx.Module):
     **Fields:** `carry` (to continue from), `slip_words` (chains, rows, words) and `run_sums`
     (chains, rows, blocks): the slip summary; `plate` (chains, rows): the plate at the end of
     each row; `iterations`: the loop's iterations; `stalled`: chains that did not finish their
-    rows within `ITERATIONS_PER_ROW` iterations per row.
+    rows within `ITERATIONS_PER_ROW` iterations per row; `transitions`: the onsets and stops of
+    the collecting chains (`Transitions`), or None when not recorded.
     """
 
     carry: StickSlipCarry
@@ -45,6 +52,7 @@ class StickSlipChunk(eqx.Module):
     plate: Float[Array, "chains rows"]
     iterations: Int[Array, ""]
     stalled: Int[Array, " chains"]
+    transitions: Transitions | None = None
 
 
 def _empty_row(c):
@@ -66,10 +74,12 @@ def _write(buffers, emission, n_rows):
 
 @eqx.filter_jit
 def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
-                       targets: Targets, n_rows: int, n_valid=None) -> StickSlipChunk:
+                       targets: Targets, n_rows: int, n_valid=None,
+                       transitions: int = 0) -> StickSlipChunk:
     """Run `n_valid` (default `n_rows`) rows of every chain (leading axis of `carry`, `params`,
-    `targets`); `frozen` and `n_rows` are static (see the module docstring). Pass `dt` as an
-    array: `eqx.filter_jit` takes a Python float as static and compiles once per value."""
+    `targets`); `frozen`, `n_rows` and `transitions` (the capacity of the transitions' buffer per
+    chain; 0: none recorded) are static (see the module docstring). Pass `dt` as an array:
+    `eqx.filter_jit` takes a Python float as static and compiles once per value."""
     dt = jnp.asarray(dt, jnp.float64)
     n_valid = jnp.asarray(n_rows if n_valid is None else n_valid, jnp.int32)
     n_chains, n_blocks = carry.state.u.shape
@@ -85,14 +95,15 @@ def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
         return (c.phase != DONE) & (c.row < n_valid)
 
     def cond(loop):
-        count, c, _ = loop
+        count, c = loop[:2]
         return jnp.any(pending(c)) & (count < limit)
 
     def lanes(fn, *args):
         return jax.vmap(fn)(*args)
 
     def body(loop):
-        count, c, buffers = loop
+        count, c, buffers = loop[:3]
+        c_commit = c
         commit, failed, aim = lanes(lambda c: locate(dt, n_valid, c), c)
         # Stages a chain needs in some iterations only run when one chain needs them (the loop
         # is outside vmap, so these are real branches): most iterations commit nothing located
@@ -104,22 +115,41 @@ def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
             lambda c: lanes(lambda c, p, k, f: commit_located(field, p, frozen, dt, c, k, f),
                             c, params, commit, failed),
             lambda c: skipped_a, c)
+        c_quiet = c
         quiet = lanes(lambda c, e: quiet_needed(n_valid, c, e), c, ended)
         c, emission_q = jax.lax.cond(
             jnp.any(quiet),
             lambda c: lanes(lambda c, p, t, q: quiet_stage(field, p, frozen, dt, c, t, q),
                             c, params, targets, quiet),
             lambda c: (c, (no_row, c.state.plate)), c)
+        c_trial = c
         c, emission_f = lanes(lambda c, p, e, a: trial_stage(field, p, frozen, dt, n_valid, c,
                                                              e, a), c, params, ended, aim)
         emission = jax.tree.map(lambda a, f: jnp.where(
             (ended if a.ndim == 1 else ended[:, None]), a, f), emission_a, emission_f)
         buffers = jax.vmap(lambda b, e, q: _write(b, (e, q), n_rows))(buffers, emission,
                                                                      emission_q)
-        return count + 1, c, buffers
+        if not transitions:
+            return count + 1, c, buffers
+        return count + 1, c, buffers, _record(loop[3], (c_commit, c_quiet, c_trial, c))
 
-    count, carry, (words, sums, plate) = jax.lax.while_loop(
-        cond, body, (jnp.zeros((), jnp.int32), carry, buffers))
+    def _record(recorded, stages):
+        """The transitions of this iteration's stages appended, in their order: the located
+        commit (its row the one it ends in), the quiet stage (a loading's onsets are in the
+        row after its quiet row) and the trial (its onsets at the start of its sub-step)."""
+        commit, quiet, trial, end = stages
+        periodic = field.periodic
+        recorded = record(recorded, commit, quiet, commit.row, commit.phase == COLLECT,
+                          periodic)
+        recorded = record(recorded, quiet, trial, trial.row, trial.phase == COLLECT, periodic)
+        return record(recorded, trial, end, trial.row, trial.phase == COLLECT, periodic)
+
+    loop = (jnp.zeros((), jnp.int32), carry, buffers)
+    if transitions:
+        loop += (Transitions.empty(n_chains, transitions),)
+    loop = jax.lax.while_loop(cond, body, loop)
+    count, carry, (words, sums, plate) = loop[:3]
     return StickSlipChunk(carry=carry, slip_words=words[:, :n_rows], run_sums=sums[:, :n_rows],
                           plate=plate[:, :n_rows], iterations=count,
-                          stalled=pending(carry).astype(jnp.int32))
+                          stalled=pending(carry).astype(jnp.int32),
+                          transitions=loop[3] if transitions else None)
