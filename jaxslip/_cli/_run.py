@@ -6,6 +6,7 @@ import sys
 
 import jaxslip
 
+from .._events import READINGS
 from .._integration import SOLVERS
 from .._io import BOUNDARIES, boundary_from_name, run_meta
 from .._model import PRESETS
@@ -119,6 +120,11 @@ def add_model_flags(run) -> None:
     for name, (meaning, default) in _CARLSON_LANGER.items():
         model.add_argument(f"--{name}", type=float, default=None,
                            help=f"Carlson-Langer: {meaning} (default {default:g})")
+    model.add_argument("--event-reading", choices=list(READINGS), default=None,
+                       help="Carlson-Langer: how slip becomes events: lattice (connected "
+                            "clusters of slipping cells, default) or carlson-langer (from the "
+                            "onsets and stops: a block starting beside a slipping one joins "
+                            "its event)")
 
 
 # `jaxslip run --model carlson-langer` with no length flags: 8 realizations of 20 plate units
@@ -148,7 +154,8 @@ def _run_carlson_langer(args) -> int:
     chain = jaxslip.Chain(n_blocks=args.N, boundary=boundary_from_name(args.boundary),
                           initial=_initial(args))
     integrator = jaxslip.Integrator(dt=args.dt)
-    events = jaxslip.EventOptions(connectivity=args.connectivity)
+    events = jaxslip.EventOptions(connectivity=args.connectivity,
+                                  reading=args.event_reading or "lattice")
     cycles = _CL_CYCLES if args.cycles is None and args.steps is None else args.cycles
     realizations = _CL_REALIZATIONS if args.realizations is None else args.realizations
     params = _carlson_langer_params(args)
@@ -189,7 +196,8 @@ def _run(args) -> int:
                           "uses 50)")
     if args.model == "carlson-langer":
         return _run_carlson_langer(args)
-    given = [f"--{name}" for name in ("law", *_CARLSON_LANGER) if getattr(args, name) is not None]
+    given = [_flag(name) for name in ("law", *_CARLSON_LANGER, "event_reading")
+             if getattr(args, name) is not None]
     if given:
         raise _UsageError(f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add "
                           "--model carlson-langer")

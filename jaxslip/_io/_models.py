@@ -3,7 +3,8 @@
 A file's `meta["model"]` names its model (`MODELS`; files written before the Carlson-Langer chain
 have none and hold the random potential). The random potential's part is `_save.run_meta`'s body;
 the Carlson-Langer chain records its parameters (`l`, `alpha`, `sigma`, `nu`), its law by name
-(`meta["law"]`), its run targets (plate travel and rows of burn-in and collection), and its
+(`meta["law"]`), its reading of events (`meta["event_reading"]`: "lattice" or "carlson-langer"),
+its run targets (plate travel and rows of burn-in and collection), and its
 per-member diagnostics as arrays `diagnostics_<name>` (`Run.diagnostics`). It has no potential:
 its `depths` array has no sites.
 """
@@ -72,6 +73,7 @@ def carlson_langer_meta(run) -> dict:
         "chunk_samples": integ.chunk_samples,
         "check_stability": bool(integ.check_stability),
         "connectivity": plan.event_options.connectivity,
+        "event_reading": plan.event_options.reading,
         "threshold_factor": float(plan.event_options.threshold_factor),
         "burn_travel": plan.burn_travel, "burn_rows": plan.burn_rows,
         "collect_travel": plan.collect_travel, "collect_rows": plan.collect_rows,
@@ -99,8 +101,10 @@ def carlson_langer_plan(meta: dict, initial_offsets: np.ndarray) -> CarlsonLange
                   initial=initial_from_dict(meta["initial"]))
     integrator = Integrator(dt=float(meta["dt"]), chunk_samples=meta["chunk_samples"],
                             check_stability=bool(meta["check_stability"]))
+    # (files written before the Carlson-Langer reading hold the lattice reading)
     events = EventOptions(threshold_factor=float(meta["threshold_factor"]),
-                          connectivity=int(meta["connectivity"]))
+                          connectivity=int(meta["connectivity"]),
+                          reading=str(meta.get("event_reading", "lattice")))
     stable_dt = math.inf if meta["stable_dt"] is None else float(meta["stable_dt"])
     return CarlsonLangerPlan(params=params, chain=chain, integrator=integrator,
                              event_options=events, dt=float(meta["dt"]),

@@ -19,7 +19,9 @@ slipping cells, `EnsembleEventDetector` on the chunks' slip summary). With
 `EventOptions(reading="carlson-langer")` every chunk also records the onsets and stops of its
 collecting members (a buffer of `transitions` entries per member; a chunk that overflows it is
 run again, on its lane, with a buffer large enough, and the larger buffer is kept), and the
-events are the Carlson-Langer reading of them (`CarlsonLangerDetector`), on the same rows.
+events are the Carlson-Langer reading of them (`CarlsonLangerDetector`), on the same rows; the
+lattice reading of the same trajectory is kept beside them in `Run.diagnostics["lattice_*"]`
+(`_carlson_langer_readings.py`).
 """
 
 from __future__ import annotations
@@ -29,17 +31,18 @@ import itertools
 import jax
 import numpy as np
 
-from .._events import CarlsonLangerDetector, Events, split_by_member
+from .._events import Events, split_by_member
 from .._integration import (COUNT_NAMES, DONE, StickSlipCarry, StickSlipState, Targets,
                             advance_stick_slip)
 from .._model import CarlsonLangerField, chain_energy
 from ._carlson_langer_plan import CarlsonLangerPlan
+from ._carlson_langer_readings import (TRANSITION_FIELDS, TwoReadings, lattice_diagnostics,
+                                       merge_transitions, transition_capacity)
 from ._layout import CHUNK_BYTES, padded_members
 from ._model_run import AbstractModelRun
 from ._run import Run
 
 _ROWS_MIN, _ROWS_MAX = 64, 4096
-_TRANSITION_FIELDS = ("row", "block", "u", "kind", "count")
 
 
 class _Unbounded:
@@ -65,20 +68,6 @@ def _host(tree):
     return jax.tree.map(np.asarray, tree)
 
 
-def transition_capacity(rows: int, n_blocks: int, needed: int = 0) -> int:
-    """Entries of a chunk's transitions buffer per member: a power of two holding `needed`, and
-    at least 2 per row plus 4 per block (a chunk of the 1989 law at alpha 2.5, N = 100, has about
-    0.6 per row on average and 2 N in its busiest stretches)."""
-    return 1 << (max(needed, 2 * rows + 4 * n_blocks) - 1).bit_length()
-
-
-def _padded(part: np.ndarray, capacity: int) -> np.ndarray:
-    """A (members, capacity') transitions field padded to (members, capacity)."""
-    if part.ndim == 1 or part.shape[1] == capacity:
-        return part
-    return np.pad(part, ((0, 0), (0, capacity - part.shape[1])))
-
-
 class CarlsonLangerRun(AbstractModelRun):
     """One resolved run of the Carlson-Langer chain (see the module docstring)."""
 
@@ -100,6 +89,7 @@ class CarlsonLangerRun(AbstractModelRun):
         self.reading = plan.event_options.reading
         self.capacity = (transition_capacity(self.rows, self.n_blocks)
                          if self.reading == "carlson-langer" else 0)
+        self.lattice = None  # the lattice reading beside the Carlson-Langer one, at the end
         self.field = CarlsonLangerField(periodic=self.periodic, law=plan.params.law)
         members = np.minimum(np.arange(self.n_padded), plan.batch - 1)
         p_index, r_index = members // plan.realizations, members % plan.realizations
@@ -152,7 +142,7 @@ class CarlsonLangerRun(AbstractModelRun):
                 self.capacity = max(self.capacity, capacity)
                 out = self._advance(lane, carry, capacity)
             host["transitions"] = {name: np.asarray(getattr(out.transitions, name))
-                                   for name in _TRANSITION_FIELDS}
+                                   for name in TRANSITION_FIELDS}
         host.update({"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
                      "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
                      "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)})
@@ -164,17 +154,21 @@ class CarlsonLangerRun(AbstractModelRun):
         for name in ("carry", "slip_words", "plate", "stalled"):
             merged[name] = jax.tree.map(lambda *parts: np.concatenate(parts),
                                         *[out[name] for out in outputs])
-        if self.reading == "carlson-langer":  # lanes that overflowed have larger buffers
-            capacity = max(out["transitions"]["row"].shape[1] for out in outputs)
-            merged["transitions"] = {name: np.concatenate([
-                _padded(out["transitions"][name], capacity) for out in outputs])
-                for name in _TRANSITION_FIELDS}
+        if self.reading == "carlson-langer":
+            merged["transitions"] = merge_transitions([out["transitions"] for out in outputs])
         return merged
 
     def make_detector(self):
         if self.reading == "carlson-langer":
-            return CarlsonLangerDetector(self.n_members, self.n_blocks, periodic=self.periodic)
+            return TwoReadings(self.n_members, self.n_blocks, self.periodic)
         return super().make_detector()
+
+    def finish(self, detector):
+        if self.reading == "carlson-langer":
+            events = detector.finish()
+            self.lattice = detector.lattice_events()
+            return events
+        return detector.finish()
 
     def failure(self, out, chunk):
         n, state = self.n_members, out["carry"].state
@@ -195,9 +189,7 @@ class CarlsonLangerRun(AbstractModelRun):
 
     def push(self, detector, out, chunk):
         if self.reading == "carlson-langer":
-            found = out["transitions"]
-            return detector.push_transitions(*(found[name] for name in _TRANSITION_FIELDS),
-                                             row_offset=chunk * self.rows)
+            return detector.push(out, self.n_members, chunk * self.rows)
         return detector.push_summary(out["slip_words"][: self.n_members], out["run_sums"],
                                      chunk * self.rows)
 
@@ -272,13 +264,22 @@ class CarlsonLangerRun(AbstractModelRun):
             out[index] = values[k] + nu * self.plan.dt * (start - rows[k])
         return out
 
+    def _collected(self, events: Events, member: np.ndarray) -> Events:
+        """Events with `step_start` counted from the member's first collected row."""
+        return Events(**{**{f: getattr(events, f) for f in
+                            ("moment", "duration", "first_block", "last_block", "n_blocks",
+                             "n_points")},
+                         "step_start": events.step_start - self.collect_row[member]})
+
     def make_run(self, events, member, status, message, wall_time):
         plan, n, carry = self.plan, self.n_members, self.carry
         plate = self._event_plate(events, member)
-        start = self.collect_row[member]
-        events = Events(**{**{f: getattr(events, f) for f in
-                              ("moment", "duration", "first_block", "last_block", "n_blocks",
-                               "n_points")}, "step_start": events.step_start - start})
+        events = self._collected(events, member)
+        lattice = {}
+        if self.lattice is not None:
+            found, of = self.lattice
+            lattice = lattice_diagnostics(self._collected(found, of), of,
+                                          self._event_plate(found, of))
         state = carry.state
         l = np.asarray(self.params.l[:n])
         counts = {name: np.asarray(carry.counts[:n, i]) for i, name in enumerate(COUNT_NAMES)}
@@ -296,6 +297,7 @@ class CarlsonLangerRun(AbstractModelRun):
             "iterations": np.asarray(self.iterations),
             "chunk_rows": np.asarray(self.rows),
             **counts,
+            **lattice,
         }
         return Run(events=events, member=member, plan=plan, final_positions=np.asarray(
                    state.u[:n]), final_velocities=np.asarray(state.v[:n]), positions=None,

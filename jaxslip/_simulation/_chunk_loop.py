@@ -88,7 +88,7 @@ def execute_plan(plan: Plan | CarlsonLangerPlan, *, save_positions: bool = False
         saver.remove()
 
     if status == "ok":
-        found.append(detector.finish())
+        found.append(model.finish(detector))
     events, member = by_member(found)
     run = model.make_run(events, member, status, message, time.perf_counter() - start_time)
     if status != "ok" and throw:

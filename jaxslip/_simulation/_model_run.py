@@ -72,6 +72,10 @@ class AbstractModelRun(abc.ABC):
         return EnsembleEventDetector(self.n_members, self.n_blocks,
                                      connectivity=self.connectivity, periodic=self.periodic)
 
+    def finish(self, detector) -> tuple:
+        """The detector's last `(events, member)` at the end of a run that went well."""
+        return detector.finish()
+
     @abc.abstractmethod
     def push(self, detector, output, chunk) -> tuple | None:
         """Hand the chunk's slip summary to the detector; its `(events, member)`, or None."""

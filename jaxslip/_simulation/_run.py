@@ -41,7 +41,10 @@ class Run:
       over the collection; `final_mode` (0 stuck), `event_plate` (the plate at each event's
       first row), the counters `rows`, `quiet_rows`, `cells`, `trials`, `onsets`, `stops`,
       `restarts`, `reversals`, `locate_failures`, `max_substeps`, and `iterations`,
-      `chunk_rows` (see `_simulation/_carlson_langer_run.py`).
+      `chunk_rows` (see `_simulation/_carlson_langer_run.py`); in the Carlson-Langer reading of
+      events (`EventOptions(reading="carlson-langer")`), the lattice reading of the same
+      trajectory as `lattice_<Events field>`, `lattice_member` and `lattice_event_plate` (per
+      lattice event; `_simulation/_carlson_langer_readings.py`).
     """
 
     events: Events
