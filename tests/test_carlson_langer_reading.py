@@ -7,7 +7,9 @@ option refused where it does not apply, and the command-line flag through a resu
 import json
 import pickle
 import re
+from types import SimpleNamespace
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from carlson_langer_exact import reference
@@ -18,7 +20,8 @@ import jaxslip._simulation._carlson_langer_run as cl_run
 import jaxslip._simulation._checkpoint as checkpoint
 from jaxslip._cli import main
 from jaxslip._events import CarlsonLangerDetector
-from jaxslip._integration import LEFT_SLIPS, ONSET, RIGHT_SLIPS, STOP
+from jaxslip._integration import LEFT_SLIPS, ONSET, RIGHT_SLIPS, STOP, Transitions
+from jaxslip._integration._stick_slip._transitions import record
 from jaxslip._io._models import carlson_langer_plan
 from jaxslip._simulation import execute_plan
 from jaxslip._simulation._carlson_langer_readings import lattice_reading
@@ -102,6 +105,35 @@ def test_periodic_neighbours_and_arc():
     events, _ = _push(detector, [(0, 0, 0.0, ONSET), (0, 5, 0.0, ONSET | RIGHT_SLIPS),
                                  (1, 0, 1.0, STOP), (1, 5, 1.0, STOP)])
     assert (int(events.first_block[0]), int(events.last_block[0]), len(events)) == (5, 0, 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The stepping's record of one stage
+
+
+def _stage(modes, u):
+    return SimpleNamespace(state=SimpleNamespace(mode=jnp.asarray(modes, jnp.int32),
+                                                 u=jnp.asarray(u, float)))
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_record_of_a_stage(periodic):
+    # Chain 0: block 0 stops while block 1 starts beside it (its left neighbour counts as
+    # slipping: it slipped up to this instant), block 4 starts beside the slipping block 3 (and,
+    # on a ring, beside block 0); block 3 reverses (neither). Chain 1 is not collecting. The
+    # stage's onsets come first, then its stops; a buffer of 3 keeps 3 of the 4 of two stages.
+    before = _stage([[1, 0, 0, 1, 0], [0, 0, 0, 0, 0]], [[10, 11, 12, 13, 14], [0] * 5])
+    after = _stage([[0, 1, 0, -1, 1], [1, 1, 0, 0, 0]], [[20, 21, 22, 23, 24], [0] * 5])
+    empty = Transitions.empty(2, 3)
+    row, collecting = jnp.asarray([7, 7]), jnp.asarray([True, False])
+    out = record(empty, before, after, row, collecting, periodic)
+    right = RIGHT_SLIPS if periodic else 0
+    assert out.count.tolist() == [3, 0]
+    assert out.block[0].tolist() == [1, 4, 0] and out.row[0].tolist() == [7, 7, 7]
+    assert out.kind[0].tolist() == [ONSET | LEFT_SLIPS, ONSET | LEFT_SLIPS | right, STOP]
+    assert out.u[0].tolist() == [11.0, 14.0, 20.0]  # the onset's U before, the stop's after
+    again = record(out, before, after, row, collecting, periodic)
+    assert again.count.tolist() == [6, 0] and again.block[0].tolist() == [1, 4, 0]
 
 
 # ---------------------------------------------------------------------------------------------
