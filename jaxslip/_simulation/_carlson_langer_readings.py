@@ -27,8 +27,8 @@ PREFIX = "lattice_"
 
 def transition_capacity(rows: int, n_blocks: int, needed: int = 0) -> int:
     """Entries of a chunk's transitions buffer per member: a power of two holding `needed`, and
-    at least 2 per row plus 4 per block (enough for the 1989 law at alpha 2.5, N = 100, whose
-    chunks hold about ... per row)."""
+    at least 2 per row plus 4 per block (the 1989 law at alpha 2.5, N = 100 makes 0.77 per row
+    on average, and a system-size event 2 per block and more within a few hundred rows)."""
     return 1 << (max(needed, 2 * rows + 4 * n_blocks) - 1).bit_length()
 
 
