@@ -4,6 +4,7 @@
 the moment budget in both readings, a transitions buffer that overflows, a resumed checkpoint, the
 option refused where it does not apply, and the command-line flag through a results file."""
 
+import dataclasses
 import json
 import pickle
 import re
@@ -325,3 +326,23 @@ def test_flag_round_trips_through_the_results_file(tmp_path, capsys):
     lattice_file = tmp_path / "lattice.npz"
     assert main([*TINY, "--seed", "4", "--out", str(lattice_file)]) == 0
     assert jaxslip.load_run(lattice_file).meta["event_reading"] == "lattice"
+
+
+def test_scan_in_the_carlson_langer_reading(capsys, tmp_path):
+    # A scan point is one batched simulate: in the Carlson-Langer reading, its events are those
+    # of the batched run in that reading, and the scan's settings record the reading.
+    chain = jaxslip.Chain(n_blocks=12, initial=jaxslip.RandomOffsets(0.002))
+    length = {"cycles": 1.0, "burn_cycles": 0.5, "seed": 2, "realizations": 2}
+    events = jaxslip.EventOptions(reading="carlson-langer")
+    ds = jaxslip.scan({"alpha": [2.5, 3.0]}, params=LAW_1989, chain=chain, events=events,
+                      **length)
+    batch = jaxslip.simulate(dataclasses.replace(LAW_1989, alpha=np.array([2.5, 3.0])), chain,
+                             events=events, **length)
+    lattice, member = lattice_reading(batch.diagnostics)
+    assert len(batch.events) != len(lattice)  # the readings differ on this run
+    for p, alpha in enumerate((2.5, 3.0)):
+        assert int(ds.n_events.sel(alpha=alpha)) == int(np.sum(batch.param_index == p))
+    assert json.loads(ds.attrs["settings"])["event_reading"] == "carlson-langer"
+    assert main(["scan", "--k", "250,300", "--event-reading", "carlson-langer", "--out",
+                 str(tmp_path / "x.nc")]) == 2
+    assert "Carlson-Langer chain only" in one_error_line(capsys)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import jaxslip
 
+from .._events import READINGS
 from .._integration import SOLVERS
 from .._io import BOUNDARIES, boundary_from_name
 from .._model import PRESETS
@@ -138,6 +139,9 @@ def add_scan_commands(commands) -> None:
                         help="c in dx_min = c v dt (default 2)")
     events.add_argument("--connectivity", type=int, choices=[4, 8], default=4,
                         help="4 (default) or 8")
+    events.add_argument("--event-reading", choices=list(READINGS), default="lattice",
+                        help="lattice (default) or carlson-langer (--model carlson-langer only: "
+                             "events from the onsets and stops)")
     events.add_argument("--bin-width", type=float, default=0.25, help="bin width in mu")
     events.add_argument("--window", type=float, nargs=2, metavar=("LO", "HI"), default=None,
                         help="mu window of the b fits (default: automatic, per point)")
@@ -303,7 +307,7 @@ def _scan(args) -> int:
     chain = jaxslip.Chain(n_blocks=int(n_blocks), boundary=boundary_from_name(args.boundary),
                           initial=base._initial(args))
     events = jaxslip.EventOptions(threshold_factor=fixed.get("threshold_factor", 2.0),
-                                  connectivity=args.connectivity)
+                                  connectivity=args.connectivity, reading=args.event_reading)
     cycles = base._DEFAULT_CYCLES if args.cycles is None and args.steps is None else args.cycles
     burn_cycles = (base._DEFAULT_BURN_CYCLES if args.burn_cycles is None
                    and args.burn_steps is None else args.burn_cycles)

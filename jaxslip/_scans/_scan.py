@@ -80,6 +80,8 @@ def scan_settings(points: ScanPoints, params: Params, chain: Chain, events: Even
                   "initial": initial_to_dict(chain.initial)},
         "integrator": _integrator_settings(integrator),
         "connectivity": events.connectivity,
+        # only when not the default, so that the settings (and hash) of earlier scans stay
+        **({"event_reading": events.reading} if events.reading != "lattice" else {}),
         "length": length.kwargs(),
         "seed": seed,
         "realizations": realizations,
@@ -106,6 +108,10 @@ def _check_inputs(params, chain, integrator, events, statistics, regimes, batchi
             names = " or jaxslip.".join(k.__name__ for k in (kind if isinstance(kind, tuple)
                                                              else (kind,)))
             raise ValueError(f"{name} must be a jaxslip.{names}, got {type(obj).__name__}")
+    if events.reading != "lattice" and not isinstance(params, CarlsonLangerParams):
+        raise ValueError(f"EventOptions(reading={events.reading!r}) applies to the Carlson-Langer "
+                         "chain only (--model carlson-langer): the random-potential model has no "
+                         "stuck and slipping modes; use reading='lattice'")
     if params.batch_size is not None:
         raise ValueError("params must hold one parameter set (the values not scanned); put the "
                          "scanned values into grid= (a product) or points= (a list)")

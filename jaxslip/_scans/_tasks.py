@@ -71,7 +71,7 @@ class ScanTask:
     parameters, one value per point), `n_blocks`, `threshold_factor`, `chain` (boundary and
     initial state, N from `n_blocks`), `integrator`, `connectivity`, `length`, `seed`,
     `realizations`, `statistics`, `keep_events`, `law` (the Carlson-Langer chain's friction
-    law; None for the random potential).
+    law; None for the random potential), `reading` (of events: `EventOptions.reading`).
     """
 
     index: int
@@ -88,6 +88,7 @@ class ScanTask:
     statistics: ScanStatistics
     keep_events: bool
     law: AbstractFrictionLaw | None = None  # the Carlson-Langer chain's; None: random potential
+    reading: str = "lattice"  # of events (`EventOptions.reading`)
 
     def batched_params(self, which=None) -> Params | CarlsonLangerParams:
         which = slice(None) if which is None else which
@@ -102,7 +103,7 @@ class ScanTask:
 
     def event_options(self) -> EventOptions:
         return EventOptions(threshold_factor=self.threshold_factor,
-                            connectivity=self.connectivity)
+                            connectivity=self.connectivity, reading=self.reading)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -219,7 +220,8 @@ def make_tasks(layout: list[list[int]], points: ScanPoints, base: Params, chain:
             n_blocks=rows[0]["N"], threshold_factor=rows[0]["threshold_factor"], chain=chain,
             integrator=integrator, connectivity=events.connectivity, length=length, seed=seed,
             realizations=realizations, statistics=statistics, keep_events=keep_events,
-            law=base.law if isinstance(base, CarlsonLangerParams) else None)
+            law=base.law if isinstance(base, CarlsonLangerParams) else None,
+            reading=events.reading)
         _validate(task, points)
         tasks.append(task)
     return tasks
