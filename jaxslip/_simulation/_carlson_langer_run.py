@@ -18,7 +18,7 @@ the rows at which the plate moved other than by `nu dt` per row.
 slipping cells, `EnsembleEventDetector` on the chunks' slip summary). With
 `EventOptions(reading="carlson-langer")` every chunk also records the onsets and stops of its
 collecting members (a buffer of `transitions` entries per member; a chunk that overflows it is
-run again, on its lane, with a buffer large enough, and the larger buffer is kept), and the
+run again, on its lane, with a buffer large enough, which that lane keeps), and the
 events are the Carlson-Langer reading of them (`CarlsonLangerDetector`), on the same rows; the
 lattice reading of the same trajectory is kept beside them in `Run.diagnostics["lattice_*"]`
 (`_carlson_langer_readings.py`).
@@ -87,8 +87,12 @@ class CarlsonLangerRun(AbstractModelRun):
         self.lane_members = [slice(i * width, (i + 1) * width) for i in range(self.n_devices)]
         self.rows = chunk_rows(plan, width)
         self.reading = plan.event_options.reading
-        self.capacity = (transition_capacity(self.rows, self.n_blocks)
-                         if self.reading == "carlson-langer" else 0)
+        # The transitions' buffer per member, per lane: `lane_capacity` as the lanes integrate
+        # ahead, `capacity` as of the chunks observed (what a checkpoint resumes with), so that
+        # a lane's sequence of buffers, hence of compiled chunks, is its own and repeatable.
+        self.capacity = [transition_capacity(self.rows, self.n_blocks)
+                         if self.reading == "carlson-langer" else 0] * self.n_devices
+        self.lane_capacity = list(self.capacity)
         self.lattice = None  # the lattice reading beside the Carlson-Langer one, at the end
         self.field = CarlsonLangerField(periodic=self.periodic, law=plan.params.law)
         members = np.minimum(np.arange(self.n_padded), plan.batch - 1)
@@ -132,15 +136,16 @@ class CarlsonLangerRun(AbstractModelRun):
                                   self.rows, transitions=capacity)
 
     def integrate(self, lane, chunk, carry):
-        capacity = self.capacity
+        capacity = self.lane_capacity[lane]
         out = self._advance(lane, carry, capacity)
-        host = {}
+        host = {"capacity": capacity}
         if capacity:
             needed = int(np.max(out.transitions.count))
-            if needed > capacity:  # overflowed: the same chunk again with room for all
+            while needed > capacity:  # overflowed: the same chunk again with room for all
                 capacity = transition_capacity(self.rows, self.n_blocks, needed)
-                self.capacity = max(self.capacity, capacity)
                 out = self._advance(lane, carry, capacity)
+                needed = int(np.max(out.transitions.count))
+            self.lane_capacity[lane] = host["capacity"] = capacity
             host["transitions"] = {name: np.asarray(getattr(out.transitions, name))
                                    for name in TRANSITION_FIELDS}
         host.update({"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
@@ -150,7 +155,8 @@ class CarlsonLangerRun(AbstractModelRun):
 
     def merge(self, outputs):
         merged = {"run_sums": [out["run_sums"] for out in outputs],
-                  "iterations": max(out["iterations"] for out in outputs)}
+                  "iterations": max(out["iterations"] for out in outputs),
+                  "capacity": [out["capacity"] for out in outputs]}
         for name in ("carry", "slip_words", "plate", "stalled"):
             merged[name] = jax.tree.map(lambda *parts: np.concatenate(parts),
                                         *[out[name] for out in outputs])
@@ -212,6 +218,7 @@ class CarlsonLangerRun(AbstractModelRun):
             self.plate_values[b].append(plates[b, rows])
         self.last_plate = plates[:, -1].copy()
         self.carry = carry
+        self.capacity = out["capacity"]
         self.chunks_done = chunk + 1
         self.iterations += out["iterations"]
         progress = self._travel()
@@ -242,6 +249,7 @@ class CarlsonLangerRun(AbstractModelRun):
     def restore(self, state):
         for name, value in state.items():
             setattr(self, name, value)
+        self.lane_capacity = list(self.capacity)
 
     def fingerprint(self):
         plan = self.plan
