@@ -338,7 +338,7 @@ def test_scan_in_the_carlson_langer_reading(capsys, tmp_path):
                       **length)
     batch = jaxslip.simulate(dataclasses.replace(LAW_1989, alpha=np.array([2.5, 3.0])), chain,
                              events=events, **length)
-    lattice, member = lattice_reading(batch.diagnostics)
+    lattice, _ = lattice_reading(batch.diagnostics)
     assert len(batch.events) != len(lattice)  # the readings differ on this run
     for p, alpha in enumerate((2.5, 3.0)):
         assert int(ds.n_events.sel(alpha=alpha)) == int(np.sum(batch.param_index == p))

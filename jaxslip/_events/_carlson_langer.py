@@ -43,8 +43,8 @@ _WORD = (1 << 64) - 1
 class _Event:
     """The accumulators of one open event (a root of the union-find)."""
 
-    __slots__ = ("moment", "n_points", "start_row", "start_col", "last_row", "bits", "active",
-                 "merged")
+    __slots__ = ("active", "bits", "last_row", "merged", "moment", "n_points", "start_col",
+                 "start_row")
 
     def __init__(self, row: int, block: int):
         self.moment, self.n_points = 0.0, 0
@@ -55,8 +55,8 @@ class _Event:
         """Take in the accumulators of `other` (merged into this one)."""
         self.moment += other.moment
         self.n_points += other.n_points
-        if (other.start_row, other.start_col) < (self.start_row, self.start_col):
-            self.start_row, self.start_col = other.start_row, other.start_col
+        self.start_row, self.start_col = min((self.start_row, self.start_col),
+                                             (other.start_row, other.start_col))
         self.last_row = max(self.last_row, other.last_row)
         self.bits |= other.bits
         self.active += other.active
@@ -166,6 +166,8 @@ class CarlsonLangerDetector:
         event = self._open[root]
         event.active += 1
         event.bits |= 1 << j
+        if row == event.start_row:  # the lowest block of the first row: the order's tie-breaker
+            event.start_col = min(event.start_col, j)
         last = m.last_event[j]
         m.overlap[j] = int(m.last_row[j] == row and last in self._parent
                            and self._find(last) == root)

@@ -17,10 +17,10 @@ from ._state import Bracket as Bracket
 from ._state import StickSlipCarry as StickSlipCarry
 from ._state import StickSlipState as StickSlipState
 from ._state import Targets as Targets
-from ._trial import event_functions as event_functions
-from ._trial import rk4_trial as rk4_trial
 from ._transitions import LEFT_SLIPS as LEFT_SLIPS
 from ._transitions import ONSET as ONSET
 from ._transitions import RIGHT_SLIPS as RIGHT_SLIPS
 from ._transitions import STOP as STOP
 from ._transitions import Transitions as Transitions
+from ._trial import event_functions as event_functions
+from ._trial import rk4_trial as rk4_trial

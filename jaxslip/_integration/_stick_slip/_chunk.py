@@ -28,8 +28,8 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
 from ._iteration import commit_located, locate, quiet_needed, quiet_stage, trial_stage
-from ._state import COLLECT, DONE, StickSlipCarry, Targets
-from ._transitions import Transitions, record
+from ._state import DONE, StickSlipCarry, Targets
+from ._transitions import Transitions, record_iteration
 
 # Iterations a chunk may take per row of its busiest chain before it is declared stalled
 # (the literature's runs need 1.2-1.7 on average, at most ~45 for one row).
@@ -131,18 +131,8 @@ def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
                                                                      emission_q)
         if not transitions:
             return count + 1, c, buffers
-        return count + 1, c, buffers, _record(loop[3], (c_commit, c_quiet, c_trial, c))
-
-    def _record(recorded, stages):
-        """The transitions of this iteration's stages appended, in their order: the located
-        commit (its row the one it ends in), the quiet stage (a loading's onsets are in the
-        row after its quiet row) and the trial (its onsets at the start of its sub-step)."""
-        commit, quiet, trial, end = stages
-        periodic = field.periodic
-        recorded = record(recorded, commit, quiet, commit.row, commit.phase == COLLECT,
-                          periodic)
-        recorded = record(recorded, quiet, trial, trial.row, trial.phase == COLLECT, periodic)
-        return record(recorded, trial, end, trial.row, trial.phase == COLLECT, periodic)
+        return count + 1, c, buffers, record_iteration(loop[3], (c_commit, c_quiet, c_trial, c),
+                                                       field.periodic)
 
     loop = (jnp.zeros((), jnp.int32), carry, buffers)
     if transitions:

@@ -24,6 +24,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from ._state import COLLECT
+
 # `Transitions.kind` bits
 ONSET, STOP, LEFT_SLIPS, RIGHT_SLIPS = 1, 2, 4, 8
 
@@ -79,14 +81,14 @@ def _append(buffer, mode0, mode1, u0, u1, row, on, periodic: bool):
             count + n_onsets + jnp.sum(stop, dtype=jnp.int32))
 
 
-def record(transitions: Transitions, before, after, row, collecting, periodic: bool,
-           u_onset=None) -> Transitions:
+def record(transitions: Transitions, before, after, row, collecting,
+           periodic: bool) -> Transitions:
     """`transitions` with those of one stage appended, for every chain: `before`/`after` the
     carries around the stage, `row` (chains) the row it happened in, `collecting` (chains) where
-    to record; `u_onset`: the displacements at its onsets (default `before`'s). Skipped (a real
-    branch: the loop is not vmapped) when no block of any chain switched."""
+    to record. Skipped (a real branch: the loop is not vmapped) when no block of any chain
+    switched."""
     mode0, mode1 = before.state.mode, after.state.mode
-    u0 = before.state.u if u_onset is None else u_onset
+    u0 = before.state.u
     fields = (transitions.row, transitions.block, transitions.u, transitions.kind,
               transitions.count)
 
@@ -97,3 +99,16 @@ def record(transitions: Transitions, before, after, row, collecting, periodic: b
     fields = jax.lax.cond(jnp.any((mode0 != mode1) & collecting[:, None]), append,
                           lambda fields: fields, fields)
     return Transitions(*fields)
+
+
+def record_iteration(transitions: Transitions, stages, periodic: bool) -> Transitions:
+    """`transitions` with those of one iteration of `_chunk.py` appended, stage by stage in their
+    order. `stages`: the carries before the located commit, before the quiet stage, before the
+    trial and after it. A commit's transitions are in the row it commits in (before the row may
+    end there), a loading's onsets in the row after its quiet row, a trial's onsets (blocks at
+    threshold at the start of its sub-step) in its row."""
+    commit, quiet, trial, end = stages
+    transitions = record(transitions, commit, quiet, commit.row, commit.phase == COLLECT,
+                         periodic)
+    transitions = record(transitions, quiet, trial, trial.row, trial.phase == COLLECT, periodic)
+    return record(transitions, trial, end, trial.row, trial.phase == COLLECT, periodic)
