@@ -62,9 +62,11 @@ def _same(ours, theirs, compared, rtol):
 
 
 def _push(detector, transitions, row_offset=0):
-    """Push (row, block, u, kind) tuples of one member (member 0 of a one-member detector)."""
+    """Push (row, block, u, kind) tuples of one member (member 0 of a one-member detector),
+    `kind` as the stepping records it."""
     row, block, u, kind = (np.array([[t[i] for t in transitions]]) for i in range(4))
-    return detector.push_transitions(row, block, u.astype(float), kind,
+    return detector.push_transitions(row, block, u.astype(float), (kind & ONSET) != 0,
+                                     (kind & LEFT_SLIPS) != 0, (kind & RIGHT_SLIPS) != 0,
                                      np.array([len(transitions)]), row_offset=row_offset)
 
 
@@ -93,8 +95,9 @@ def test_detector_links_merges_and_counts_points():
 def test_detector_refuses_an_overflowed_buffer_and_a_stop_without_onset():
     detector = CarlsonLangerDetector(1, 4)
     with pytest.raises(ValueError, match="overflowed"):
+        flags = np.ones((1, 2), bool)
         detector.push_transitions(np.zeros((1, 2)), np.zeros((1, 2), int), np.zeros((1, 2)),
-                                  np.full((1, 2), ONSET), np.array([3]))
+                                  flags, flags, flags, np.array([3]))
     with pytest.raises(RuntimeError, match="without its onset"):
         _push(detector, [(0, 1, 0.0, STOP)])
 

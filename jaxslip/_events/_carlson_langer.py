@@ -20,7 +20,7 @@ these are:
 
 The stepping records the transitions in order (`_integration/_stick_slip/_transitions.py`: per
 instant, the onsets before the stops, each onset with whether its neighbours slip), chunk by
-chunk; the detector's state between chunks is per member and block the open segment (its event,
+chunk, and the run hands them over as plain arrays (`_simulation/_carlson_langer_readings.py`); the detector's state between chunks is per member and block the open segment (its event,
 U and row at the onset) and the last stop, and per open event its accumulators. It is plain
 Python and picklable (checkpoints). With `nu -> 0` every onset but a loading's first is caused by
 a slipping neighbour, and the two readings agree event for event.
@@ -32,7 +32,6 @@ import operator
 
 import numpy as np
 
-from .._integration import LEFT_SLIPS, ONSET, RIGHT_SLIPS, STOP
 from ._bits import _block_span
 from ._clusters import _event_order
 from ._events import Events
@@ -98,12 +97,14 @@ class CarlsonLangerDetector:
         """Number of events still open (with a slipping block)."""
         return len(self._open)
 
-    def push_transitions(self, row, block, u, kind, count,
+    def push_transitions(self, row, block, u, onset, left, right, count,
                          row_offset: int = 0) -> tuple[Events, np.ndarray]:
-        """Add the transitions of the next chunk: `row`, `block`, `u`, `kind` (B, capacity) and
-        `count` (B,), as `Transitions` holds them (members beyond B ignored), rows counted from
-        `row_offset`. **Returns:** `(events, member)`: the events closed in this chunk, sorted by
-        member, then `step_start`, first block and the block of their first onset."""
+        """Add the transitions of the next chunk, in order: `row`, `block`, `u` (the
+        displacement at the transition), `onset` (else a stop), `left` and `right` (an onset's
+        neighbours slip), each (B, capacity), the first `count` (B,) of each member valid
+        (members beyond B ignored); rows counted from `row_offset`. **Returns:**
+        `(events, member)`: the events closed in this chunk, sorted by member, then
+        `step_start`, first block and the lowest block of their first row."""
         count = np.asarray(count)[: self.n_members]
         if np.any(count > np.shape(row)[1]):
             bad = int(np.flatnonzero(count > np.shape(row)[1])[0])
@@ -114,7 +115,7 @@ class CarlsonLangerDetector:
         for b in range(self.n_members):
             n = int(count[b])
             columns = (np.asarray(row[b, :n], np.int64) + row_offset, block[b, :n], u[b, :n],
-                       kind[b, :n])
+                       onset[b, :n], left[b, :n], right[b, :n])
             self._member_transitions(b, *(c.tolist() for c in columns), closed)
         return self._events(closed)
 
@@ -152,10 +153,10 @@ class CarlsonLangerDetector:
         kept.merged.append(b)
         return a
 
-    def _onset(self, m: _Member, j: int, row: int, u: float, kind: int) -> None:
+    def _onset(self, m: _Member, j: int, row: int, u: float, slipping: tuple) -> None:
         root = -1
-        for side, flag in zip(self._neighbours(j), (LEFT_SLIPS, RIGHT_SLIPS)):
-            if side < 0 or not kind & flag or m.segment[side] < 0:
+        for side, slips in zip(self._neighbours(j), slipping):
+            if side < 0 or not slips or m.segment[side] < 0:
                 continue  # (a neighbour starting later at this instant links on its own onset)
             other = self._find(m.segment[side])
             root = other if root < 0 else root if other == root else self._merge(root, other)
@@ -189,15 +190,14 @@ class CarlsonLangerDetector:
                 del self._parent[i]
             closed.append((b, self._open.pop(root)))
 
-    def _member_transitions(self, b: int, rows, blocks, us, kinds, closed: list) -> None:
+    def _member_transitions(self, b: int, rows, blocks, us, onsets, lefts, rights,
+                            closed: list) -> None:
         m = self._members[b]
-        for row, j, u, kind in zip(rows, blocks, us, kinds):
-            if kind & ONSET:
-                self._onset(m, j, row, u, kind)
-            elif kind & STOP:
-                self._stop(m, b, j, row, u, closed)
+        for row, j, u, onset, left, right in zip(rows, blocks, us, onsets, lefts, rights):
+            if onset:
+                self._onset(m, j, row, u, (left, right))
             else:
-                raise ValueError(f"transition kind {kind} is neither an onset nor a stop")
+                self._stop(m, b, j, row, u, closed)
 
     def _events(self, closed: list) -> tuple[Events, np.ndarray]:
         """The closed events as `Events` in the detector's order, and their members."""

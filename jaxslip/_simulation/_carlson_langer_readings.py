@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._events import CarlsonLangerDetector, EnsembleEventDetector, Events, by_member
+from .._integration import LEFT_SLIPS, ONSET, RIGHT_SLIPS
 
 TRANSITION_FIELDS = ("row", "block", "u", "kind", "count")
 _EVENT_FIELDS = ("moment", "step_start", "duration", "first_block", "last_block", "n_blocks",
@@ -63,9 +64,12 @@ class TwoReadings:
                                           row_offset)
         if len(found[0]):
             self.lattice_found.append(found)
-        transitions = out["transitions"]
+        found = out["transitions"]
+        kind = found["kind"]
         return self.carlson_langer.push_transitions(
-            *(transitions[name] for name in TRANSITION_FIELDS), row_offset=row_offset)
+            found["row"], found["block"], found["u"], (kind & ONSET) != 0,
+            (kind & LEFT_SLIPS) != 0, (kind & RIGHT_SLIPS) != 0, found["count"],
+            row_offset=row_offset)
 
     def finish(self) -> tuple[Events, np.ndarray]:
         """The end of the stream: both detectors closed; the Carlson-Langer reading's last
