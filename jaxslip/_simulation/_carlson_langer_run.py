@@ -13,6 +13,15 @@ takes no time), with `nu > 0` the stretch of whole steps skipped while every blo
 To put events on a time axis, `Run.diagnostics["event_plate"]` is the plate position `P` at the
 start of each event's first row (its time is `P / nu` when `nu > 0`): the host keeps, per member,
 the rows at which the plate moved other than by `nu dt` per row.
+
+**The reading of events.** By default the events are the lattice reading's (connected clusters of
+slipping cells, `EnsembleEventDetector` on the chunks' slip summary). With
+`EventOptions(reading="carlson-langer")` every chunk also records the onsets and stops of its
+collecting members (a buffer of `transitions` entries per member; a chunk that overflows it is
+run again, on its lane, with a buffer large enough, which that lane keeps), and the
+events are the Carlson-Langer reading of them (`CarlsonLangerDetector`), on the same rows; the
+lattice reading of the same trajectory is kept beside them in `Run.diagnostics["lattice_*"]`
+(`_carlson_langer_readings.py`).
 """
 
 from __future__ import annotations
@@ -27,6 +36,8 @@ from .._integration import (COUNT_NAMES, DONE, StickSlipCarry, StickSlipState, T
                             advance_stick_slip)
 from .._model import CarlsonLangerField, chain_energy
 from ._carlson_langer_plan import CarlsonLangerPlan
+from ._carlson_langer_readings import (TRANSITION_FIELDS, TwoReadings, lattice_diagnostics,
+                                       merge_transitions, transition_capacity)
 from ._layout import CHUNK_BYTES, padded_members
 from ._model_run import AbstractModelRun
 from ._run import Run
@@ -75,6 +86,14 @@ class CarlsonLangerRun(AbstractModelRun):
         self.devices = jax.local_devices()[:self.n_devices] if self.n_devices > 1 else [None]
         self.lane_members = [slice(i * width, (i + 1) * width) for i in range(self.n_devices)]
         self.rows = chunk_rows(plan, width)
+        self.reading = plan.event_options.reading
+        # The transitions' buffer per member, per lane: `lane_capacity` as the lanes integrate
+        # ahead, `capacity` as of the chunks observed (what a checkpoint resumes with), so that
+        # a lane's sequence of buffers, hence of compiled chunks, is its own and repeatable.
+        self.capacity = [transition_capacity(self.rows, self.n_blocks)
+                         if self.reading == "carlson-langer" else 0] * self.n_devices
+        self.lane_capacity = list(self.capacity)
+        self.lattice = None  # the lattice reading beside the Carlson-Langer one, at the end
         self.field = CarlsonLangerField(periodic=self.periodic, law=plan.params.law)
         members = np.minimum(np.arange(self.n_padded), plan.batch - 1)
         p_index, r_index = members // plan.realizations, members % plan.realizations
@@ -108,25 +127,54 @@ class CarlsonLangerRun(AbstractModelRun):
         return [jax.device_put(jax.tree.map(lambda a, m=m: a[m], self.carry), device)
                 for m, device in zip(self.lane_members, self.devices)]
 
-    def integrate(self, lane, chunk, carry):
+    def _advance(self, lane, carry, capacity):
         params, targets = self.lane_inputs[lane]
         # dt as an array: a Python float would be static under eqx.filter_jit (one
         # compilation per step size)
-        out = advance_stick_slip(self.field, self.plan.frozen_plate,
-                                 np.asarray(self.plan.dt, np.float64), carry, params, targets,
-                                 self.rows)
-        host = {"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
-                "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
-                "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)}
+        return advance_stick_slip(self.field, self.plan.frozen_plate,
+                                  np.asarray(self.plan.dt, np.float64), carry, params, targets,
+                                  self.rows, transitions=capacity)
+
+    def integrate(self, lane, chunk, carry):
+        capacity = self.lane_capacity[lane]
+        out = self._advance(lane, carry, capacity)
+        host = {"capacity": capacity}
+        if capacity:
+            needed = int(np.max(out.transitions.count))
+            while needed > capacity:  # overflowed: the same chunk again with room for all
+                capacity = transition_capacity(self.rows, self.n_blocks, needed)
+                out = self._advance(lane, carry, capacity)
+                needed = int(np.max(out.transitions.count))
+            self.lane_capacity[lane] = host["capacity"] = capacity
+            host["transitions"] = {name: np.asarray(getattr(out.transitions, name))
+                                   for name in TRANSITION_FIELDS}
+        host.update({"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
+                     "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
+                     "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)})
         return host, out.carry
 
     def merge(self, outputs):
         merged = {"run_sums": [out["run_sums"] for out in outputs],
-                  "iterations": max(out["iterations"] for out in outputs)}
+                  "iterations": max(out["iterations"] for out in outputs),
+                  "capacity": [out["capacity"] for out in outputs]}
         for name in ("carry", "slip_words", "plate", "stalled"):
             merged[name] = jax.tree.map(lambda *parts: np.concatenate(parts),
                                         *[out[name] for out in outputs])
+        if self.reading == "carlson-langer":
+            merged["transitions"] = merge_transitions([out["transitions"] for out in outputs])
         return merged
+
+    def make_detector(self):
+        if self.reading == "carlson-langer":
+            return TwoReadings(self.n_members, self.n_blocks, self.periodic)
+        return super().make_detector()
+
+    def finish(self, detector):
+        if self.reading == "carlson-langer":
+            events = detector.finish()
+            self.lattice = detector.lattice_events()
+            return events
+        return detector.finish()
 
     def failure(self, out, chunk):
         n, state = self.n_members, out["carry"].state
@@ -146,6 +194,8 @@ class CarlsonLangerRun(AbstractModelRun):
         return None
 
     def push(self, detector, out, chunk):
+        if self.reading == "carlson-langer":
+            return detector.push(out, self.n_members, chunk * self.rows)
         return detector.push_summary(out["slip_words"][: self.n_members], out["run_sums"],
                                      chunk * self.rows)
 
@@ -168,6 +218,7 @@ class CarlsonLangerRun(AbstractModelRun):
             self.plate_values[b].append(plates[b, rows])
         self.last_plate = plates[:, -1].copy()
         self.carry = carry
+        self.capacity = out["capacity"]
         self.chunks_done = chunk + 1
         self.iterations += out["iterations"]
         progress = self._travel()
@@ -193,11 +244,12 @@ class CarlsonLangerRun(AbstractModelRun):
     def state(self, carries):
         return {name: getattr(self, name) for name in
                 ("carry", "chunks_done", "collect_row", "phase", "iterations", "plate_rows",
-                 "plate_values", "last_plate", "_progress")}
+                 "plate_values", "last_plate", "_progress", "capacity")}
 
     def restore(self, state):
         for name, value in state.items():
             setattr(self, name, value)
+        self.lane_capacity = list(self.capacity)
 
     def fingerprint(self):
         plan = self.plan
@@ -220,13 +272,22 @@ class CarlsonLangerRun(AbstractModelRun):
             out[index] = values[k] + nu * self.plan.dt * (start - rows[k])
         return out
 
+    def _collected(self, events: Events, member: np.ndarray) -> Events:
+        """Events with `step_start` counted from the member's first collected row."""
+        return Events(**{**{f: getattr(events, f) for f in
+                            ("moment", "duration", "first_block", "last_block", "n_blocks",
+                             "n_points")},
+                         "step_start": events.step_start - self.collect_row[member]})
+
     def make_run(self, events, member, status, message, wall_time):
         plan, n, carry = self.plan, self.n_members, self.carry
         plate = self._event_plate(events, member)
-        start = self.collect_row[member]
-        events = Events(**{**{f: getattr(events, f) for f in
-                              ("moment", "duration", "first_block", "last_block", "n_blocks",
-                               "n_points")}, "step_start": events.step_start - start})
+        events = self._collected(events, member)
+        lattice = {}
+        if self.lattice is not None:
+            found, of = self.lattice
+            lattice = lattice_diagnostics(self._collected(found, of), of,
+                                          self._event_plate(found, of))
         state = carry.state
         l = np.asarray(self.params.l[:n])
         counts = {name: np.asarray(carry.counts[:n, i]) for i, name in enumerate(COUNT_NAMES)}
@@ -244,6 +305,7 @@ class CarlsonLangerRun(AbstractModelRun):
             "iterations": np.asarray(self.iterations),
             "chunk_rows": np.asarray(self.rows),
             **counts,
+            **lattice,
         }
         return Run(events=events, member=member, plan=plan, final_positions=np.asarray(
                    state.u[:n]), final_velocities=np.asarray(state.v[:n]), positions=None,
