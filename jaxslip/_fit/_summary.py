@@ -26,6 +26,9 @@ from ._uncertainty import (
 )
 
 _MISFIT_PROBABILITY = 1e-3
+# Below this many realizations the model's quenched noise is not trusted (FITS.md, "Lab curves":
+# with 8, the errors came out too small by about 1.5x; 16 was not measured)
+_TRUSTED_REALIZATIONS = 16
 _SCATTER_STEPS = 4  # from this many averaged steps on: their median, its noise from their scatter
 
 
@@ -104,6 +107,13 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
     if any(not has_uncertainty(t) for t in targets):
         notes.append("a target without sigma: its errors come from the scatter of its residuals "
                      "(curves) or the model's sampling noise alone (b)")
+    fewest = min(e.realizations for e in ensembles)
+    if names and fewest < _TRUSTED_REALIZATIONS:
+        notes.append(
+            f"the errors count the model's noise from the scatter between the fit's {fewest} "
+            "realizations; with 8, benchmarks/fit_lab.py found them too small by a factor of "
+            "about 1.5 (FITS.md, 'Lab curves'): read them as lower bounds, or use more "
+            "realizations")
     if skipped:
         notes.append(f"{skipped} step(s) skipped: their estimate was not finite")
     if finite and n_avg and np.mean(np.asarray(losses)[finite][-n_avg:]) > losses[finite[0]]:
