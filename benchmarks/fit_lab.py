@@ -44,7 +44,7 @@ INIT = {"k": 250.0, "gamma": 3.0}
 DAMPING = (3.0, 5.0)  # the two curves of part 2
 BEGIN, END = "<!-- fit_lab.py: begin -->", "<!-- fit_lab.py: end -->"
 FULL = {"N": 50, "target_realizations": 16, "target_cycles": 8.0, "burn": 15.0,
-        "realizations": 8, "cycles": 2.0, "relax": 1.0, "directions": 6, "iterations": 24,
+        "realizations": 16, "cycles": 2.0, "relax": 1.0, "directions": 6, "iterations": 24,
         "replicates": 5, "profile_cycles": 4.0, "profile_points": 5, "min_count": 10}
 QUICK = {"N": 16, "target_realizations": 4, "target_cycles": 2.0, "burn": 2.0,
          "realizations": 4, "cycles": 0.5, "relax": 0.25, "directions": 3, "iterations": 2,
