@@ -27,7 +27,8 @@ from ._uncertainty import (
 
 _MISFIT_PROBABILITY = 1e-3
 # Below this many realizations the model's quenched noise is not trusted (FITS.md, "Lab curves":
-# with 8, the errors came out too small by about 1.5x; 16 was not measured)
+# with 8 the offset's spread between seeds was 0.053 against 0.02-0.034 reported; with 16,
+# 0.017 against 0.03-0.045)
 _TRUSTED_REALIZATIONS = 16
 _SCATTER_STEPS = 4  # from this many averaged steps on: their median, its noise from their scatter
 
@@ -111,9 +112,8 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
     if names and fewest < _TRUSTED_REALIZATIONS:
         notes.append(
             f"the errors count the model's noise from the scatter between the fit's {fewest} "
-            "realizations; with 8, benchmarks/fit_lab.py found them too small by a factor of "
-            "about 1.5 (FITS.md, 'Lab curves'): read them as lower bounds, or use more "
-            "realizations")
+            "realizations; with 8, benchmarks/fit_lab.py found that scatter too small (FITS.md, "
+            "'Lab curves'): read the errors as lower bounds, or use more realizations")
     if skipped:
         notes.append(f"{skipped} step(s) skipped: their estimate was not finite")
     if finite and n_avg and np.mean(np.asarray(losses)[finite][-n_avg:]) > losses[finite[0]]:
