@@ -201,12 +201,8 @@ def model_covariance(statistic: AbstractStatistic, groups: EventGroups) -> np.nd
     if isinstance(statistic, CurveStatistic):
         return np.asarray(_covariance(statistic, jnp.asarray(groups.mu),
                                       jnp.asarray(groups.weights), jnp.asarray(groups.cycles)))
-    rows = [groups.mu[r, groups.weights[r] > 0] for r in range(groups.mu.shape[0])]
-    per_group = statistic.group_summaries(rows, groups.cycles)
-    value, jacobian = statistic.finalize_with_jacobian(per_group.sum(axis=0))
-    jacobian = np.asarray(jacobian).reshape(np.atleast_1d(value).size, -1)
-    r = per_group.shape[0]
-    deviation = (per_group - per_group.mean(axis=0)) @ jacobian.T
+    _, deviation = _realization_deviations(statistic, groups)
+    r = deviation.shape[0]
     return deviation.T @ deviation * r / max(r - 1, 1)
 
 
@@ -249,11 +245,18 @@ def value_and_variance(statistic: AbstractStatistic,
                        groups: EventGroups) -> tuple[np.ndarray, np.ndarray]:
     """Any statistic of the groups' events (pooled) and its delta-method sampling variance over
     realizations (module docstring), both flattened."""
+    value, deviation = _realization_deviations(statistic, groups)
+    r = deviation.shape[0]
+    return value, np.sum(deviation**2, axis=0) * r / max(r - 1, 1)
+
+
+def _realization_deviations(statistic: AbstractStatistic,
+                            groups: EventGroups) -> tuple[np.ndarray, np.ndarray]:
+    """The statistic of the pooled events (flattened) and each realization's linearized
+    deviation from it, (R, n): the delta method's ingredients."""
     rows = [groups.mu[r, groups.weights[r] > 0] for r in range(groups.mu.shape[0])]
     per_group = statistic.group_summaries(rows, groups.cycles)  # (R, k)
     value, jacobian = statistic.finalize_with_jacobian(per_group.sum(axis=0))
     value = np.atleast_1d(value).reshape(-1)
     jacobian = np.asarray(jacobian).reshape(value.size, -1)
-    r = per_group.shape[0]
-    deviation = (per_group - per_group.mean(axis=0)) @ jacobian.T
-    return value, np.sum(deviation**2, axis=0) * r / max(r - 1, 1)
+    return value, (per_group - per_group.mean(axis=0)) @ jacobian.T
