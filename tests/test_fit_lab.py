@@ -9,6 +9,7 @@ from a curve made, shifted, cut and renormalized from the same events, one ensem
 the same potentials, and the command line (`tests/test_cli_fit.py` has the older fit checks).
 """
 
+import dataclasses
 import json
 import math
 
@@ -25,10 +26,16 @@ from jaxslip._fit._curve_statistic import (
     EventGroups,
     curve_value_and_slope,
     curve_values,
+    model_covariance,
 )
 from jaxslip._fit._ensembles import stack
 from jaxslip._fit._evaluation import covariance_weights, evaluate, fit_offset
-from jaxslip._fit._uncertainty import determinacy_warnings, gauss_newton
+from jaxslip._fit._uncertainty import (
+    determinacy_warnings,
+    gauss_newton,
+    target_covariance,
+    with_correlated_noise,
+)
 
 N_SMALL = 16
 
@@ -148,6 +155,48 @@ def test_offset_error_matches_the_spread_of_fits_to_noisy_curves(rng):
     # includes the model's small variance (a few % larger).
     assert 0.8 < spread / error < 1.2, (spread, error)
     assert abs(fitted.mean() - c_true) < 4 * error / math.sqrt(fitted.size), fitted.mean()
+
+
+def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
+    # Each group (realization) has its own centre, so the model's curve errors are correlated
+    # between points, and the noisy curves share that correlation (a curve made from other
+    # realizations of the same system). The model's events are fixed here (no model noise), so
+    # the weights are the curve's alone: with correlation="as-model" the sandwich must give the
+    # spread of the fitted offsets; one independent sigma per point understates it.
+    centres = -3.0 + 0.4 * rng.standard_normal(40)
+    events = EventGroups.of_groups([rng.normal(c, 1.2, rng.poisson(400)) for c in centres])
+    c_true, sigma, bounds = 2.0, 0.1, (1.0, 3.0)
+    points = np.arange(-2.75, 0.8, 0.25)
+    exact = CurveStatistic(points=tuple(points), bin_width=0.25, observed=(-2.875, 0.875),
+                           offset=c_true)
+    truth, _ = curve_values(exact, events, [c_true])
+    model_cov = model_covariance(exact, events)
+    scale = np.sqrt(np.diag(model_cov))
+    rho = model_cov / np.outer(scale, scale)
+    # strongly correlated (a shifted group raises one end of the curve and lowers the other)
+    assert np.median(np.abs(rho[np.triu_indices(points.size, 2)])) > 0.3
+    factor = np.linalg.cholesky(rho * sigma**2 + 1e-12 * np.eye(points.size))
+    weights = [np.full(points.size, sigma**-2)]
+    fitted, as_model, independent = [], [], []
+    for _ in range(150):
+        noisy = truth[0] + factor @ rng.standard_normal(points.size)
+        target = jaxslip.CurveTarget(mu=points, log_density=noisy, sigma=sigma,
+                                     magnitude_offset=jaxslip.FreeOffset(bounds=bounds),
+                                     normalization=jaxslip.ObservedEvents())
+        c = fit_offset([target], [events], bounds, None, weights)
+        jac = [evaluate(target, events, c).offset_slope[:, None]]
+        base = gauss_newton(("magnitude_offset",), jac, weights, [np.zeros((points.size, 1))])
+        own = target_covariance(target, model_cov)
+        np.testing.assert_allclose(np.diag(own), sigma**2)
+        assert target_covariance(dataclasses.replace(target, correlation="independent"),
+                                 model_cov) is None
+        as_model.append(float(with_correlated_noise(base, jac, weights, [own]).stderr[0]))
+        independent.append(float(base.stderr[0]))
+        fitted.append(c)
+    spread = float(np.std(fitted, ddof=1))
+    # 150 fits: the sample sd is within about 6 % (1 sd) of the true one.
+    assert 0.82 < spread / np.median(as_model) < 1.18, (spread, np.median(as_model))
+    assert spread / np.median(independent) > 1.3, (spread, np.median(independent))
 
 
 # ------------------------------------------------------------------------------------------------

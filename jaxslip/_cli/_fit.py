@@ -90,6 +90,12 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     target.add_argument("--observed-range", type=float, nargs=2, metavar=("LO", "HI"),
                         default=None, help="the mu range (curve units; HI may be inf) of the "
                                            "observed events (default: the curve's bins)")
+    target.add_argument("--target-correlation", choices=("as-model", "independent"),
+                        default="as-model",
+                        help="how the errors of a curve's points are correlated, for the "
+                             "standard errors: as-model (default: as the model's realizations "
+                             "correlate them, each potential shifting and tilting a curve) or "
+                             "independent (one sigma per point)")
     opt = fit.add_argument_group("fit")
     opt.add_argument("--params", required=True, metavar="k,gamma",
                      help="comma-separated parameters to fit (from s1, s2, k, gamma, d)")

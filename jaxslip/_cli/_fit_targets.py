@@ -88,7 +88,7 @@ def build_targets(args, fitted: tuple[str, ...]) -> list:
             path, settings = split_spec(spec, "--target")
             targets.append(jaxslip.load_target_curve(
                 path, bin_width=args.bin_width, magnitude_offset=offset, normalization=norm,
-                settings=settings))
+                settings=settings, correlation=args.target_correlation))
     else:
         if str(args.magnitude_offset).strip() not in ("0", "0.0") or args.offset_bounds:
             raise _UsageError("--magnitude-offset applies to curves (--target), not to b")

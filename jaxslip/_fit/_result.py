@@ -52,7 +52,8 @@ class TargetFit:
                        bin_width=target.bin_width,
                        magnitude_offset=str(offset) if isinstance(offset, FreeOffset)
                        else float(offset),
-                       normalization=target.normalization.label)
+                       normalization=target.normalization.label,
+                       correlation=target.correlation)
         elif isinstance(target, BTarget):
             out.update(kind="b", b=target.b, window=list(target.window), sigma=target.sigma)
         else:

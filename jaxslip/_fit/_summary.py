@@ -22,6 +22,7 @@ from ._uncertainty import (
     chi2_probability,
     determinacy_warnings,
     gauss_newton,
+    target_covariance,
     with_correlated_noise,
 )
 
@@ -67,10 +68,16 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
             theta_var = np.column_stack([theta_var, np.zeros(size)])
         jac.append(theta_part)
         jac_var.append(theta_var)
+    # The sandwich: the model's errors correlated between a curve's points (each realization's
+    # potential), and the target's, assumed to share that correlation unless it says otherwise.
+    covariances, assumed = [], False
+    for t, e, g in zip(targets, evaluations, final_groups):
+        model_cov = model_covariance(_statistic_of(t, e), g)
+        own = target_covariance(t, model_cov)
+        assumed |= own is not None
+        covariances.append(model_cov if own is None else model_cov + own)
     curvature = with_correlated_noise(gauss_newton(all_names, jac, weights, jac_var), jac,
-                                      weights, [model_covariance(_statistic_of(t, e), g)
-                                                for t, e, g in zip(targets, evaluations,
-                                                                   final_groups)])
+                                      weights, covariances)
     se = curvature.stderr
     # the error of the iterates' mean: consecutive iterates that share `correlated_steps` steps'
     # events (Gauss-Newton's pooled residuals) count as one independent iterate per that many
@@ -105,6 +112,11 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
         warnings.append(f"the model does not fit the data within their errors (chi2 = "
                         f"{chi2:.1f} for {dof} degrees of freedom, probability {probability:.1g});"
                         " the standard errors assume it does: read them as lower bounds")
+    if assumed:
+        notes.append("the errors assume that a curve's points are correlated as the model's "
+                     "realizations make them (each potential shifts and tilts a curve); with "
+                     "independent errors per point, set correlation='independent' "
+                     "(--target-correlation independent)")
     if any(not has_uncertainty(t) for t in targets):
         notes.append("a target without sigma: its errors come from the scatter of its residuals "
                      "(curves) or the model's sampling noise alone (b)")

@@ -120,6 +120,9 @@ class BTarget(AbstractTarget):
         return f"b = {self.b:g} on mu in [{self.window[0]:g}, {self.window[1]:g}]{at}"
 
 
+CORRELATIONS = ("as-model", "independent")  # of a curve's errors between its points
+
+
 class CurveTarget(AbstractTarget):
     r"""Fit to a ln P(mu) curve: measured (in a lab's magnitude unit, above its detection limit)
     or made by jaxslip.
@@ -138,6 +141,14 @@ class CurveTarget(AbstractTarget):
       (by the model's events inside the curve's range after the offset).
     - `settings`: fixed model parameters this curve was measured at, e.g. `{"gamma": 3.0}`.
     - `name`: a label for reports (the file name, say).
+    - `correlation`: how the errors of the curve's points are correlated, for the fit's standard
+      errors (the fit itself weighs every point by its own sigma either way):
+      `"as-model"` (default) assumes the correlation between points that the model's own
+      realizations show at the fit (each realization's potential shifts and tilts many points
+      of a curve at once, and a curve made from a few realizations shares that); `"independent"`
+      takes one independent sigma per point. A curve of one sigma per point cannot say which is
+      right; benchmarks/fit_lab.py measured that independent errors understate the offset's
+      error by about 1.3x on lab curves of 16 realizations (FITS.md, "Lab curves").
 
     **Example:**
 
@@ -162,9 +173,13 @@ class CurveTarget(AbstractTarget):
     settings: tuple[tuple[str, float], ...] = eqx.field(static=True, default=(),
                                                         converter=_settings)
     name: str = eqx.field(static=True, default="")
+    correlation: str = eqx.field(static=True, default="as-model")
 
     def __check_init__(self):
         n = len(self.mu)
+        if self.correlation not in CORRELATIONS:
+            raise ValueError(f"correlation={self.correlation!r}: use one of "
+                             f"{', '.join(repr(c) for c in CORRELATIONS)}")
         if n < 2 or len(self.log_density) != n:
             raise ValueError(f"a target curve needs >= 2 points with one lnP per mu; got {n} mu "
                              f"and {len(self.log_density)} lnP values")
@@ -288,7 +303,8 @@ def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, dict]]]:
 def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None = None,
                       magnitude_offset: float | FreeOffset = 0.0,
                       normalization: AbstractNormalization | None = None,
-                      settings: dict | None = None) -> CurveTarget:
+                      settings: dict | None = None,
+                      correlation: str = "as-model") -> CurveTarget:
     """Read a target curve from a CSV file with columns `mu`, `lnP` and optionally `sigma`.
 
     **Arguments:** `path`; the other arguments are those of `jaxslip.CurveTarget` (the curve's
@@ -350,7 +366,7 @@ def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None 
                        bin_width=bin_width, bandwidth=bandwidth,
                        magnitude_offset=magnitude_offset,
                        normalization=AllEvents() if normalization is None else normalization,
-                       settings=settings, name=path.name)
+                       settings=settings, name=path.name, correlation=correlation)
 
 
 def write_target_curve(path, mu, log_density, sigma=None) -> Path:

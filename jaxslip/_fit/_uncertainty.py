@@ -153,6 +153,27 @@ def with_correlated_noise(curvature: Curvature, jacobians, weights, covariances)
     return dataclasses.replace(curvature, covariance=covariance)
 
 
+def target_covariance(target, model_cov: np.ndarray) -> np.ndarray | None:
+    """The covariance of a curve target's values between its points, for the sandwich of
+    `with_correlated_noise`, or None (independent, or not a curve with sigma).
+
+    With `correlation="as-model"` the target's points are assumed correlated as the model's are
+    at the fit: `V_jk = sigma_j sigma_k rho_jk` with `rho` the correlation of `model_cov` (the
+    delta-method covariance over the fit's realizations, `model_covariance`). Points where the
+    model has no variance get no correlation.
+    """
+    if getattr(target, "correlation", "independent") != "as-model" or target.sigma is None:
+        return None
+    model_cov = np.asarray(model_cov, float)
+    scale = np.sqrt(np.clip(np.diag(model_cov), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = model_cov / np.outer(scale, scale)
+    rho[~np.isfinite(rho)] = 0.0
+    np.fill_diagonal(rho, 1.0)
+    sigma = target.sigmas
+    return np.clip(rho, -1.0, 1.0) * np.outer(sigma, sigma)
+
+
 def chi2_probability(chi2: float, dof: int) -> float:
     """P(chi^2_dof >= chi2): the chance of a misfit this large if the model and the errors are
     right (nan without degrees of freedom)."""
