@@ -202,8 +202,11 @@ def render(saved: dict, out: Path) -> str:
               f"{s['iterations']} steps, the last half averaged; the offset "
               "re-fitted exactly on every step's events; a final run as long as the averaged "
               "steps together. Errors: the curvature of the loss (Gauss-Newton on the median "
-              "Jacobian, the estimator's noise subtracted), beside the iterates' error (their "
-              "spread, one independent iterate per 6 steps); `total` combines the two. "
+              "Jacobian, the estimator's noise subtracted; a sandwich with the covariance "
+              "between a curve's points of the model's values and of the curve's own, assumed "
+              "correlated as the model's, `--target-correlation as-model`), beside the "
+              "iterates' error (their spread, one independent iterate per 6 steps); `total` "
+              "combines the two. "
               "z = (fit - truth) / total."), "",
              "### One curve: k, gamma and the offset", "",
              "| replicate | points | k (truth 300) | gamma (3.5) | offset c (2.3) | z: k, gamma, "
