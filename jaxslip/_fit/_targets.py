@@ -147,8 +147,9 @@ class CurveTarget(AbstractTarget):
       realizations show at the fit (each realization's potential shifts and tilts many points
       of a curve at once, and a curve made from a few realizations shares that); `"independent"`
       takes one independent sigma per point. A curve of one sigma per point cannot say which is
-      right; benchmarks/fit_lab.py measured that independent errors understate the offset's
-      error by about 1.3x on lab curves of 16 realizations (FITS.md, "Lab curves").
+      right. Between independent 16-realization ensembles at the same parameters, independent
+      errors understated the spread of the fitted offsets by 1.3-1.5x, and the curve's own
+      correlation brought the error up to it (FITS.md, "Lab curves").
 
     **Example:**
 
