@@ -33,7 +33,7 @@ from ._common import (
     _potential,
     _UsageError,
 )
-from ._fit_targets import NORMALIZATIONS, build_targets
+from ._fit_targets import CORRELATIONS, NORMALIZATIONS, build_targets
 
 # optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
 OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
@@ -90,7 +90,7 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     target.add_argument("--observed-range", type=float, nargs=2, metavar=("LO", "HI"),
                         default=None, help="the mu range (curve units; HI may be inf) of the "
                                            "observed events (default: the curve's bins)")
-    target.add_argument("--target-correlation", choices=("as-model", "independent"),
+    target.add_argument("--target-correlation", choices=CORRELATIONS,
                         default="as-model",
                         help="how the errors of a curve's points are correlated, for the "
                              "standard errors: as-model (default: as the model's realizations "

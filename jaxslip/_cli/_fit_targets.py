@@ -20,6 +20,9 @@ from .._model import PARAMETER_NAMES
 from ._common import _UsageError
 
 NORMALIZATIONS = ("all", "observed")
+# jaxslip.CurveTarget's `correlation` values (`_fit/_targets.CORRELATIONS`; not imported here, so that
+# building the parser loads no JAX)
+CORRELATIONS = ("as-model", "independent")
 
 
 def split_spec(text: str, flag: str) -> tuple[str, dict]:
