@@ -144,6 +144,41 @@ def test_chunk_whose_block_leaves_the_window_is_rerun(rng, monkeypatch):
     _assert_outputs_close(out, plain, atol=0)
 
 
+def test_blocks_stuck_in_their_wells_while_the_driver_travels_stay_on_the_kernel(rng):
+    # Deep wells hold every block while the driver moves 1.6 sites in one chunk: u falls by as
+    # much, yet no block leaves its window. The check is on the position the wells are looked up
+    # at (u + v tau), so the chunk is not rerun (a check on min u rejected it).
+    field, stepping, carry, frame = _chunk_inputs(rng, 1, 10, Free())
+    frame = Frame(params=jaxslip.Params(s1=frame.params.s1, s2=frame.params.s2,
+                                        k=jnp.full(1, 5000.0), d=frame.params.d,
+                                        v=frame.params.v, gamma=frame.params.gamma),
+                  depths=jnp.ones_like(frame.depths), base=frame.base, frac=frame.frac)
+    carry = Carry(jnp.zeros((1, 10)) - frame.frac[:, None], jnp.zeros((1, 10)))  # at rest
+    n_before = len(_chunk.WINDOW_RERUNS)
+    out = advance(field, stepping, carry, frame, 8192, True, 1)
+    assert len(_chunk.WINDOW_RERUNS) == n_before, "no block left its window"
+    fell = np.asarray(out.u_min - carry.u).min()
+    assert fell < -1.5, f"u should fall with the driver's travel (fell {fell:.2f} sites)"
+    q = np.asarray(out.u_samples)[0] + float(frame.params.v[0]) * float(stepping.dt) * \
+        np.arange(1, 8193)[:, None]
+    assert np.ptp(q) < 0.2, "the blocks should have stayed in their wells"
+    _assert_outputs_close(out, _advance_vmapped(field, stepping, carry, frame, 8192, True, 1),
+                          atol=1e-12)
+
+
+def test_block_that_travels_out_of_its_window_is_caught(rng):
+    # Blocks launched at 30 sites per time unit (damped at gamma = 3: about 10 sites of travel):
+    # the check must see it, and the chunk comes from the vmapped path.
+    field, stepping, carry, frame = _chunk_inputs(rng, 16, 10, Free())
+    carry = Carry(carry.u, carry.w + 30.0)
+    n_before = len(_chunk.WINDOW_RERUNS)
+    out = advance(field, stepping, carry, frame, 600, True, 1)
+    assert _chunk.WINDOW_RERUNS[n_before:] == [16]
+    assert np.asarray(out.u_max - carry.u).max() > 3.0
+    _assert_outputs_close(out, _advance_vmapped(field, stepping, carry, frame, 600, True, 1),
+                          atol=0)
+
+
 @pytest.mark.parametrize("whole", [True, False])
 def test_narrow_batches_and_adaptive_steps_use_the_vmapped_path(whole, monkeypatch):
     monkeypatch.setattr(_jax_configuration, "whole_loops", lambda: whole)

@@ -7,8 +7,6 @@ import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ._bits import _block_span, _interval_bits
 from ._events import Events
@@ -122,6 +120,11 @@ def _components(n_nodes: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndar
     """Connected-component labels 0..n-1 of an undirected graph given by edge lists."""
     if src.size == 0:
         return np.arange(n_nodes), n_nodes
+    # SciPy loads here, on first use: `import jaxslip` and the run path before detection skip it
+    # (0.17 s of a process's start, issue 12 item 4).
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     graph = coo_matrix((np.ones(src.size, np.int32), (src, dst)), shape=(n_nodes, n_nodes))
     n_labels, labels = connected_components(graph, directed=False)
     return labels.astype(np.int64), int(n_labels)

@@ -103,16 +103,20 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
                    frac=frame.frac, window=window, threshold=frame.threshold)
     tableau = stepping.solver.tableau
 
+    v = frame.params.v
+
     def one_step(s, c):
-        # Extremes over every step for the window check (with one step per sample they are the
-        # sampled extremes, tracked below).
+        # Extremes over every step, for the window check, of the position the wells are looked
+        # up at, q - frac = u + v tau (not of u alone: a block at rest in its well has a falling
+        # u, and a check on min u, or on max u plus the driver's whole travel, rejected chunks
+        # whose blocks never left their windows: 1-4 reruns of a 16 x 40-cycle run, each on the
+        # slower vmapped path and the first also tracing it, 1.2-1.4 s; issue 12).
         y, qlo, qhi = c
         y = tableau_step(tableau, field, s.astype(dtype) * h, y, tframe, h)
-        if m == 1:
-            return y, qlo, qhi
-        return y, jnp.minimum(qlo, y[0]), jnp.maximum(qhi, y[0])
+        q = y[0] + v * ((s + 1).astype(dtype) * h)
+        return y, jnp.minimum(qlo, q), jnp.maximum(qhi, q)
 
-    drive = frame.params.v * h * m
+    drive = v * h * m
 
     def sample(c, n):
         y, qlo, qhi, lo, hi, sums = c
@@ -131,13 +135,10 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     init = (y0, u0, u0, u0, u0, initial_sums(collect, u0))
     (y, qlo, qhi, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(
         only_valid(sample, n_valid), init, jnp.arange(n_samples))
-    if m == 1:
-        qlo, qhi = lo, hi
     # Did every block stay inside its window, stages included?
     steps = steps_taken(n_samples, m, n_valid)
-    travel = frame.params.v * steps.astype(dtype) * h
     low = jnp.floor(qlo + frame.frac - STAGE_MARGIN).astype(window.offset.dtype)
-    high = jnp.floor(qhi + frame.frac + travel + STAGE_MARGIN).astype(window.offset.dtype)
+    high = jnp.floor(qhi + frame.frac + STAGE_MARGIN).astype(window.offset.dtype)
     inside = (low - (wells - 1) - window.offset >= 0) & (high + wells - window.offset <= rows - 1)
     leading = (lambda a: None if a is None else jnp.transpose(a, (2, 0, 1)))  # noqa: E731
     return ChunkOutput(Carry(y[0].T, y[1].T), leading(us), leading(dx), lo.T, hi.T,
