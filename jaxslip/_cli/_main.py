@@ -10,7 +10,10 @@ run that fails numerically (`jaxslip.SimulationError`) exits 1 and writes nothin
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import sys
+import threading
 
 import jaxslip
 
@@ -67,3 +70,28 @@ def main(argv: list[str] | None = None) -> int:
         print("jaxslip: interrupted", file=sys.stderr)
         return 130
 
+
+
+def console_main() -> None:
+    """The console script and `python -m jaxslip`: `main`, then the exit without the
+    interpreter's teardown.
+
+    Python's teardown after a run (freeing the thousands of modules and objects of JAX, XLA and
+    the run) took 0.7-0.9 s of every `jaxslip` process, on top of 0.35 s for `import jax` alone
+    (2-core VM, 2026-12-17; benchmarks/README.md, "Time to a result"). Once `main` has returned,
+    every results file is written and closed, so the process flushes its streams, runs the
+    `atexit` handlers (JAX's, multiprocessing's, logging's) and leaves with `os._exit`. Where a
+    non-daemon thread is still running, it exits the ordinary way, which waits for it.
+    """
+    code = main()
+    workers = [t for t in threading.enumerate()
+               if t is not threading.main_thread() and t.is_alive() and not t.daemon]
+    if workers:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing left to write to
+            pass
+    os._exit(code)
