@@ -27,8 +27,10 @@ Usage: `python benchmarks/time_to_result.py [--repeats 3] [--json FILE]`
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -101,9 +103,34 @@ def _wall(command: list[str], env: dict) -> float:
     return elapsed
 
 
+# Python's bytecode: by default Python writes `__pycache__` the first time it imports a module
+# and reads it afterwards. This VM's environment sets PYTHONDONTWRITEBYTECODE=1, so that every
+# process compiled jaxslip's ~150 modules (an editable install) from source again: 0.7-1.0 s of
+# each start (2026-12-17), a cost no user with Python's defaults pays after the first command.
+# The contenders' processes run with Python's default (the variable removed), and a cold run
+# starts without jaxslip's bytecode as well as without compiled programs; `--no-bytecode` keeps
+# the variable for both (numba's script, one file run as `__main__`, is compiled every time
+# either way).
+KEEP_NO_BYTECODE = False
+
+
+def _package_bytecode() -> list[Path]:
+    """jaxslip's `__pycache__` folders (of the installed or editable package)."""
+    spec = importlib.util.find_spec("jaxslip")
+    return list(Path(spec.origin).parent.rglob("__pycache__"))
+
+
+def _forget_bytecode() -> None:
+    """A fresh install's state for a cold run: no bytecode of jaxslip's modules."""
+    for folder in _package_bytecode():
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def _environments(root: Path) -> tuple[dict, dict]:
     """Environments of the two contenders, each with its own cache folder under `root`."""
     base = dict(os.environ)
+    if not KEEP_NO_BYTECODE:
+        base.pop("PYTHONDONTWRITEBYTECODE", None)
     jax_env = base | {"JAXSLIP_CACHE_DIR": str(root / "jaxslip")}
     numba_env = base | {"NUMBA_CACHE_DIR": str(root / "numba"), "REFERENCE_LOOP_CACHE": "1"}
     return jax_env, numba_env
@@ -124,6 +151,7 @@ def whole_processes(repeats: int, out_dir: Path) -> dict:
                 jax_env, numba_env = _environments(Path(root))
                 # Cold then warm, alternating contenders, so that drifts of a shared machine hit
                 # both alike.
+                _forget_bytecode()
                 cold["jaxslip"].append(_wall(jax_cmd, jax_env))
                 cold["numba"].append(_wall(numba_cmd, numba_env))
                 warm["jaxslip"].append(_wall(jax_cmd, jax_env))
@@ -146,7 +174,7 @@ def whole_processes(repeats: int, out_dir: Path) -> dict:
 
 def in_session() -> dict:
     with tempfile.TemporaryDirectory() as root:
-        env = dict(os.environ) | {"JAXSLIP_CACHE_DIR": str(Path(root) / "jaxslip")}
+        env = _environments(Path(root))[0]
         done = subprocess.run([sys.executable, "-c", SESSION], env=env, capture_output=True,
                               text=True, check=True)
     out = json.loads(done.stdout.strip().splitlines()[-1])
@@ -166,7 +194,8 @@ def import_times(repeats: int) -> dict:
     for module in ("jax", "jaxslip"):
         code = (f"import time; t = time.perf_counter(); import {module}; "
                 "print(time.perf_counter() - t)")
-        runs = [float(subprocess.run([sys.executable, "-c", code], capture_output=True,
+        env = _environments(Path(tempfile.gettempdir()))[0]
+        runs = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, env=env,
                                      text=True, check=True).stdout) for _ in range(repeats)]
         times[module] = statistics.median(runs)
     extra = times["jaxslip"] - times["jax"]
@@ -175,18 +204,38 @@ def import_times(repeats: int) -> dict:
     return times | {"extra_s": extra}
 
 
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", type=Path, default=HERE / "results" / "time_to_result.json")
+    parser.add_argument("--no-bytecode", action="store_true",
+                        help="keep PYTHONDONTWRITEBYTECODE from this environment for both "
+                             "contenders (every process compiles jaxslip's sources again)")
     args = parser.parse_args()
+    global KEEP_NO_BYTECODE
+    KEEP_NO_BYTECODE = args.no_bytecode
+    bytecode = ("not written (PYTHONDONTWRITEBYTECODE kept)" if args.no_bytecode
+                else "Python's default (written on first import, then read)")
+    print(f"bytecode: {bytecode}; this environment has PYTHONDONTWRITEBYTECODE="
+          f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '(unset)')}", flush=True)
     started = time.strftime("%Y-%m-%d %H:%M:%S")
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as out_dir:
         results = {"whole_process": whole_processes(args.repeats, Path(out_dir))}
     results["session"] = in_session()
     results["import"] = import_times(max(args.repeats, 5))
-    results["machine"] = {"cores": os.cpu_count(), "started": started,
+    results["machine"] = {"cores": os.cpu_count(), "started": started, "bytecode": bytecode,
+                          "cpu": _cpu_name(),
                           "load_start": load, "load_end": os.getloadavg()}
     args.json.parent.mkdir(exist_ok=True)
     args.json.write_text(json.dumps(results, indent=1))

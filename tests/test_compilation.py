@@ -169,3 +169,16 @@ def test_import_does_not_load_heavy_modules(module):
         print({module!r} in sys.modules)
     """, _clean_env())
     assert done.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_command_line_start_loads_no_scipy_or_plotting():
+    # What `jaxslip run` imports before its first step: SciPy (its optimizer is for the
+    # statistics at the end, its sparse graphs for the Carlson-Langer events), matplotlib and
+    # xarray load when first used.
+    done = _python("""
+        import sys
+        import jaxslip._cli._main
+        print(sorted(m for m in ("scipy", "matplotlib", "xarray", "h5netcdf")
+                     if m in sys.modules))
+    """, _clean_env())
+    assert done.stdout.strip().splitlines()[-1] == "[]"

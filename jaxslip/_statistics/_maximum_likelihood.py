@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.optimize
 
 from ._b_fit import BFit, _fit_b, _groups_with, _Line
 from ._bootstrap import _Resamples, _resamples
@@ -48,6 +47,8 @@ def _solve_scaled_rate(scaled_mean: float) -> float:
     """t = b L from the score equation h(t) = mean(mu - lo) / L, for 0 < scaled_mean < 1."""
     # h is strictly decreasing; since 1 - 1/|t| < h(t) < 1/t on either side of 0,
     # [-1 / (1 - r), 1 / r] always brackets the root.
+    import scipy.optimize  # here, on first use: it costs 0.35 s of every process's start
+
     return scipy.optimize.brentq(
         lambda s: _scaled_mean(s) - scaled_mean,
         -1.0 / (1.0 - scaled_mean),
