@@ -84,19 +84,35 @@ def chunk_samples(plan: Plan, n_padded: int, n_devices: int, stepping: Stepping)
     return samples
 
 
-def frame_at(plan, params, depths, step0: int, dtype, threshold=None, device=None) -> Frame:
+def frame_at(plan, params, depths, step0: int, dtype, threshold=None, device=None,
+             constants: Frame | None = None) -> Frame:
     """The `Frame` of a chunk that starts at step `step0`: the driver's offset `v t_0` split
     into an integer shift of every block's site and an O(1) fraction (see `ChainField`), put on
-    `device` (default: JAX's default device)."""
+    `device` (default: JAX's default device).
+
+    `constants`: the parts that do not change from chunk to chunk (parameters, depths,
+    threshold), already on `device` (`frame_constants`); then only the shift and the fraction are
+    put there (putting the whole frame took 1.7 ms of every one-chain chunk of 25-35 ms, on the
+    lane's path between two chunks)."""
     v = np.asarray(params.v, float)
     drive = v * (step0 * plan.dt)
     shift = np.floor(drive)
     base = np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)
     # Built from NumPy arrays and put on the device in one transfer: a cast, or a copy between
     # devices, done by JAX compiles a small program once per shape (batch bucket).
+    if constants is None:
+        constants = frame_constants(params, depths, dtype, threshold, device)
+    base, frac = jax.device_put((base.astype(np.int32), np.asarray(drive - shift, dtype)),
+                                device)
+    return dataclasses.replace(constants, base=base, frac=frac)
+
+
+def frame_constants(params, depths, dtype, threshold=None, device=None) -> Frame:
+    """The parts of a chunk's `Frame` that stay the same over a run, on `device` (its `base`
+    and `frac` are placeholders that `frame_at` replaces)."""
     cast = lambda a: np.asarray(a, dtype)  # noqa: E731
     frame = Frame(params=jax.tree.map(cast, params), depths=cast(depths),
-                  base=base.astype(np.int32), frac=cast(drive - shift),
+                  base=np.zeros(1, np.int32), frac=np.zeros((), dtype),
                   threshold=None if threshold is None else np.asarray(threshold, np.float64))
     return jax.device_put(frame, device)
 

@@ -19,7 +19,7 @@ import numpy as np
 from .._events import Events
 from .._integration import Carry, ChunkOutput, advance, classify_blow_up, solver_name
 from .._model import flung_below
-from ._layout import chunk_layout, frame_at, site_range
+from ._layout import chunk_layout, frame_at, frame_constants, site_range
 from ._model_run import AbstractModelRun
 from ._plan import Plan
 from ._run import Run
@@ -53,6 +53,7 @@ class RandomPotentialRun(AbstractModelRun):
         self.n_solver_steps = np.zeros(layout.n_padded, np.int64)
         self.positions = [] if save_positions else None
         self.steps_done = 0
+        self._frame_constants = {}  # (lane, without threshold?) -> `frame_constants` on its device
 
     def chunks(self, start: int):
         return self.layout.chunks[start:]
@@ -69,8 +70,13 @@ class RandomPotentialRun(AbstractModelRun):
         # every displacement and position when positions are saved.
         record = (True if self.save_positions else "runs") if collect else False
         lane_params, lane_depths, lane_threshold = layout.lane_inputs[lane]
+        threshold = lane_threshold if record == "runs" else None
+        key = (lane, threshold is None)
+        if key not in self._frame_constants:  # put on the lane's device once per run
+            self._frame_constants[key] = frame_constants(lane_params, lane_depths, layout.dtype,
+                                                         threshold, self.devices[lane])
         frame = frame_at(plan, lane_params, lane_depths, first * self.m, layout.dtype,
-                         lane_threshold if record == "runs" else None, self.devices[lane])
+                         threshold, self.devices[lane], self._frame_constants[key])
         # Every chunk is compiled at `chunk_samples` and runs `count` of them (a runtime value),
         # so that no run length compiles a chunk of its own.
         out = advance(layout.field, layout.stepping, carry, frame, layout.chunk_samples, record,
