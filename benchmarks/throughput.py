@@ -124,6 +124,54 @@ def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
     return out
 
 
+def _reference_call(batch: int, steps: int):
+    """The reference's run of the same work as `jaxslip_rate(batch, steps)`: one core for one
+    chain, `numba.prange` over two threads for a batch."""
+    import numba
+
+    ref = _reference()
+    p = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)
+    dt = ref.default_dt(p["v"])
+    sites = N + 16 + int(np.ceil(p["v"] * steps * dt))
+    rng = np.random.default_rng(0)
+    x0s = np.tile(np.arange(1, N + 1, dtype=float), (batch, 1))
+    rs = rng.random((batch, sites))
+    args = (p["s1"], p["s2"], p["k"], p["d"], p["v"], p["gamma"], dt, steps)
+    if batch == 1:
+        return lambda: ref.rk4_run(x0s[0], np.zeros(N), rs[0], *args)
+
+    def go():
+        numba.set_num_threads(2)
+        ref.rk4_batch(x0s, np.zeros_like(x0s), rs, *args)
+    return go
+
+
+def paired_ratios(batch: int, steps: int, pairs: int) -> dict:
+    """jaxslip end to end against the reference, timed in alternating pairs (the order swapped
+    every pair): the ratio of each pair's two times, so that the VM's drifts over minutes, which
+    moved single contenders by 30-50 % between the blocks of the table above, hit both alike."""
+    import jaxslip
+
+    def ours():
+        assert jaxslip.simulate(steps=steps, burn_steps=0, realizations=batch,
+                                seed=batch).status == "ok"
+
+    theirs = _reference_call(batch, steps)
+    ours(), theirs()  # warm up
+    ratios = []
+    for i in range(pairs):
+        order = (ours, theirs) if i % 2 == 0 else (theirs, ours)
+        times = {}
+        for fn in order:
+            start = time.perf_counter()
+            fn()
+            times[fn] = time.perf_counter() - start
+        ratios.append(times[theirs] / times[ours])
+    q = np.percentile(ratios, [0, 25, 50, 75, 100])
+    return {"batch": batch, "steps": steps, "pairs": pairs, "ratios": ratios,
+            "min": q[0], "q1": q[1], "median": q[2], "q3": q[3], "max": q[4]}
+
+
 _PAPER_SCRIPT = """
 import re, time, jaxslip
 start = time.perf_counter()
@@ -148,6 +196,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer steps and repeats")
     parser.add_argument("--no-paper-scale", action="store_true")
     parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument("--pairs", type=int, default=10,
+                        help="alternating pairs for the ratios of 1 and 16 chains (0: none)")
     args = parser.parse_args(argv)
     repeats = 1 if args.quick else 5
     budget = 2_000_000 if args.quick else 20_000_000  # block-steps... per batch size
@@ -186,6 +236,18 @@ def main(argv=None) -> int:
                 verdicts.append((f"batch {row['batch']} >= 1.5x reference on 2 cores ({what}: "
                                  f"{ratio:.2f}x)", ratio >= 1.5))
     result = {"rows": rows}
+    if args.pairs:
+        result["paired"] = []
+        for batch, target in ((1, 1.3), (16, 1.5)):
+            steps = max(2000, budget // (batch * N))
+            paired = paired_ratios(batch, steps, args.pairs)
+            result["paired"].append(paired)
+            print(f"batch {batch:4d}, {args.pairs} alternating pairs: jaxslip end to end / "
+                  f"reference {'1 core' if batch == 1 else '2 cores'}: median "
+                  f"{paired['median']:.2f} (quartiles {paired['q1']:.2f}-{paired['q3']:.2f}, "
+                  f"range {paired['min']:.2f}-{paired['max']:.2f})", flush=True)
+            verdicts.append((f"batch {batch}: median paired ratio {paired['median']:.2f} >= "
+                             f"{target} (issue 12)", paired["median"] >= target))
     if not args.no_paper_scale:
         steps, burn = (1_000_000, 50_000) if args.quick else (10_000_000, 500_000)
         paper = paper_scale(steps, burn)
