@@ -182,26 +182,3 @@ def test_command_line_start_loads_no_scipy_or_plotting():
                      if m in sys.modules))
     """, _clean_env())
     assert done.stdout.strip().splitlines()[-1] == "[]"
-
-
-def test_lanes_trace_a_chunk_program_once(tmp_path):
-    # Two lanes (one per CPU device) start their first chunk at the same moment: the chunk
-    # program is traced once, not once per lane (`_chunk._DISPATCH`).
-    done = _python("""
-        import logging
-        import jax, jaxslip
-        traced = []
-        class Catch(logging.Handler):
-            def emit(self, record):
-                message = record.getMessage()
-                if message.startswith("Finished tracing advance_blocks_major"):
-                    traced.append(message)
-        logging.getLogger("jax").addHandler(Catch())
-        logging.getLogger("jax").setLevel(logging.DEBUG)
-        jax.config.update("jax_log_compiles", True)
-        assert jax.local_device_count() == 2
-        run = jaxslip.simulate(steps=3000, burn_steps=0, realizations=16, seed=0,
-                               progress=False)
-        print(len(traced))
-    """, _clean_env(JAXSLIP_CPU_DEVICES="2", JAXSLIP_CACHE_DIR=str(tmp_path / "cache")))
-    assert done.stdout.strip().splitlines()[-1] == "1"

@@ -13,8 +13,6 @@ constant step run on the blocks-major kernel instead (`_blocks_major.py`).
 
 from __future__ import annotations
 
-import threading
-
 import equinox as eqx
 import jax
 import numpy as np
@@ -64,25 +62,14 @@ def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
         rows = _blocks_major.rows_for(field, stepping, frame, n_samples)
         if rows is not None:
             kernel_field = _blocks_major.kernel_field(field, carry.u.shape[0], n_devices)
-            with _DISPATCH:
-                out = _blocks_major.advance_blocks_major(kernel_field, stepping, carry, frame,
-                                                         n_samples, collect, n_devices, rows,
-                                                         n_valid)
+            out = _blocks_major.advance_blocks_major(kernel_field, stepping, carry, frame,
+                                                     n_samples, collect, n_devices, rows,
+                                                     n_valid)
             if bool(np.all(np.asarray(out.window_ok))):
                 return out
             WINDOW_RERUNS.append(int(np.sum(np.asarray(out.window_ok) == 0)))
-    with _DISPATCH:
-        return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices,
-                                n_valid)
-
-
-# Held while a chunk is traced (the first time), lowered, loaded and dispatched, not while it
-# runs (dispatch is asynchronous): the lanes of a run (`_lanes.py`, one thread per device) call
-# `advance` at the same moment, and without it each traced the same chunk program at once,
-# the GIL interleaving them (0.31-0.32 s each for two lanes, issue 12); now the second finds
-# the first one's trace and lowering in JAX's caches. Re-entrant: a trace that reached
-# `advance` again would not deadlock.
-_DISPATCH = threading.RLock()
+    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices,
+                            n_valid)
 
 
 # Chunks rerun on the vmapped path because a block left its depth window (number of chains
