@@ -51,14 +51,18 @@ def _best_time(fn, repeats: int) -> float:
     return min(times)
 
 
-def jaxslip_rate(batch: int, steps: int, repeats: int) -> float:
+def _jaxslip_call(batch: int, steps: int):
+    """One `jaxslip.simulate` of `batch` realizations over `steps` steps, end to end."""
     import jaxslip
 
     def go():
         run = jaxslip.simulate(steps=steps, burn_steps=0, realizations=batch, seed=batch)
         assert run.status == "ok"
+    return go
 
-    return batch * N * steps / _best_time(go, repeats)
+
+def jaxslip_rate(batch: int, steps: int, repeats: int) -> float:
+    return batch * N * steps / _best_time(_jaxslip_call(batch, steps), repeats)
 
 
 def simulate_chunk(batch: int, steps: int) -> int:
@@ -98,35 +102,9 @@ def integration_rate(batch: int, steps: int, repeats: int) -> float:
     return batch * N * steps / _best_time(go, repeats)
 
 
-def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
-    import numba
-
-    ref = _reference()
-    p = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)
-    dt = ref.default_dt(p["v"])
-    sites = N + 16 + int(np.ceil(p["v"] * steps * dt))
-    rng = np.random.default_rng(0)
-    x0 = np.arange(1, N + 1, dtype=float)
-    rs = rng.random((batch, sites))
-    x0s = np.tile(x0, (batch, 1))
-    zeros = np.zeros_like(x0s)
-    args = (p["s1"], p["s2"], p["k"], p["d"], p["v"], p["gamma"], dt, steps)
-    out = {}
-    if batch == 1:
-        out["1 core"] = N * steps / _best_time(
-            lambda: ref.rk4_run(x0, zeros[0], rs[0], *args), repeats)
-        return out
-    for threads in (1, 2):
-        numba.set_num_threads(threads)
-        out[f"{threads} core{'s' if threads > 1 else ''}"] = batch * N * steps / _best_time(
-            lambda: ref.rk4_batch(x0s, zeros, rs, *args), repeats)
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    return out
-
-
-def _reference_call(batch: int, steps: int):
-    """The reference's run of the same work as `jaxslip_rate(batch, steps)`: one core for one
-    chain, `numba.prange` over two threads for a batch."""
+def _reference_call(batch: int, steps: int, threads: int = 2):
+    """The reference's run of the same work as `_jaxslip_call(batch, steps)`: `rk4_run` on one
+    core for one chain, `rk4_batch` (`numba.prange`) over `threads` threads for a batch."""
     import numba
 
     ref = _reference()
@@ -136,27 +114,35 @@ def _reference_call(batch: int, steps: int):
     rng = np.random.default_rng(0)
     x0s = np.tile(np.arange(1, N + 1, dtype=float), (batch, 1))
     rs = rng.random((batch, sites))
+    zeros = np.zeros_like(x0s)
     args = (p["s1"], p["s2"], p["k"], p["d"], p["v"], p["gamma"], dt, steps)
     if batch == 1:
-        return lambda: ref.rk4_run(x0s[0], np.zeros(N), rs[0], *args)
+        return lambda: ref.rk4_run(x0s[0], zeros[0], rs[0], *args)
 
     def go():
-        numba.set_num_threads(2)
-        ref.rk4_batch(x0s, np.zeros_like(x0s), rs, *args)
+        numba.set_num_threads(threads)
+        ref.rk4_batch(x0s, zeros, rs, *args)
     return go
+
+
+def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
+    import numba
+
+    if batch == 1:
+        return {"1 core": N * steps / _best_time(_reference_call(1, steps), repeats)}
+    out = {}
+    for threads in (1, 2):
+        out[f"{threads} core{'s' if threads > 1 else ''}"] = batch * N * steps / _best_time(
+            _reference_call(batch, steps, threads), repeats)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    return out
 
 
 def paired_ratios(batch: int, steps: int, pairs: int) -> dict:
     """jaxslip end to end against the reference, timed in alternating pairs (the order swapped
     every pair): the ratio of each pair's two times, so that the VM's drifts over minutes, which
     moved single contenders by 30-50 % between the blocks of the table above, hit both alike."""
-    import jaxslip
-
-    def ours():
-        assert jaxslip.simulate(steps=steps, burn_steps=0, realizations=batch,
-                                seed=batch).status == "ok"
-
-    theirs = _reference_call(batch, steps)
+    ours, theirs = _jaxslip_call(batch, steps), _reference_call(batch, steps)
     ours(), theirs()  # warm up
     ratios = []
     for i in range(pairs):

@@ -71,7 +71,6 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-
 def console_main() -> None:
     """The console script and `python -m jaxslip`: `main`, then the exit without the
     interpreter's teardown.

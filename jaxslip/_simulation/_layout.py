@@ -92,8 +92,8 @@ def frame_at(plan, params, depths, step0: int, dtype, threshold=None, device=Non
 
     `constants`: the parts that do not change from chunk to chunk (parameters, depths,
     threshold), already on `device` (`frame_constants`); then only the shift and the fraction are
-    put there (putting the whole frame took 1.7 ms of every one-chain chunk of 25-35 ms, on the
-    lane's path between two chunks)."""
+    put there: 0.43 ms of host work per chunk instead of 1.09 ms (measured in isolation; a
+    one-chain chunk takes 25-35 ms, and this runs on the lane's path between two chunks)."""
     v = np.asarray(params.v, float)
     drive = v * (step0 * plan.dt)
     shift = np.floor(drive)
