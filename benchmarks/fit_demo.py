@@ -144,7 +144,8 @@ def main(argv=None):
     load = os.getloadavg()[0]
     version = source_version()
     curve = make_target(settings, out_dir)
-    run_cli(["fit", "--target", str(curve), "--params", "k,gamma", "--init", "k=250,gamma=3",
+    run_cli(["fit", "--target", str(curve), "--curve-binning", "smoothed", "--params", "k,gamma",
+             "--init", "k=250,gamma=3",
              "--directions", "4", "--scale", "0.1", "--seed", "1", "--optimizer", "adam",
              "--out", str(out_dir / "recovery.json"),
              *common_flags(settings, settings["recovery_iterations"])])

@@ -96,6 +96,50 @@ def test_offset_slope_is_exact(rng):
     assert np.all(np.abs(slope) > 1e-3)  # the check is not of zeros
 
 
+def test_narrow_kernel_takes_its_offset_slope_from_the_wide_one(rng):
+    # A hard histogram's kernel (h = w/32) gives the values; the slope in c is the exact one of
+    # the same statistic with h = w/2 (smooth on the scale of the offset's error).
+    groups = EventGroups.of_groups(_groups(rng, n_groups=6))
+    narrow = CurveStatistic(points=tuple(np.arange(-1.5, 1.6, 0.5)), bin_width=0.25,
+                            bandwidth=0.25 / 32, observed=(-1.75, 1.75), offset=2.6)
+    wide = narrow.for_slope()
+    assert wide.kernel_width == 0.125 and wide.for_slope() is wide
+    value, variance, slope = curve_value_and_slope(narrow, groups)
+    expected_value, expected_variance = curve_values(narrow, groups, [2.6])
+    np.testing.assert_allclose(value, expected_value[0], rtol=1e-12)
+    np.testing.assert_allclose(variance, expected_variance[0], rtol=1e-12)
+    np.testing.assert_allclose(slope, curve_value_and_slope(wide, groups)[2], rtol=1e-12)
+    assert not np.allclose(value, curve_values(wide, groups, [2.6])[0][0], rtol=1e-3)
+
+
+def _peaked(rng, n, peak_at):
+    """Exponential magnitudes with a sharp peak (5 % of the events, sd 0.03) at `peak_at`, in
+    the units of the curve below: a system-spanning event size, as an N-block chain makes."""
+    return np.concatenate([-6.0 + rng.exponential(1.5, n), rng.normal(peak_at - 2.0, 0.03,
+                                                                      n // 20)])
+
+
+@pytest.mark.parametrize("binning", ["histogram", "smoothed"])
+def test_hard_binned_curve_gives_the_true_offset_on_its_own_events(rng, binning):
+    # The model compared with a lab curve made from the very same events (no noise at all):
+    # the right offset reproduces every count, so the fit must return it. A kernel as wide as
+    # half a bin smears a peak 0.04 above a bin edge across that edge, which the fit can undo
+    # only by moving the peak away from it: the offset comes out biased, the other way when
+    # the peak lies 0.04 below an edge (FITS.md, "Lab curves").
+    c_true = 2.0
+    for peak_at, sign in ((-1.46, 1), (-1.54, -1)):  # edges at -3 + k/4, lab units
+        groups = [_peaked(rng, 7500, peak_at) for _ in range(8)]
+        target = jaxslip.lab_curve(groups, shift=c_true, detection_limit=-3.0, min_count=200,
+                                   magnitude_offset=jaxslip.FreeOffset(bounds=(1.5, 2.5)))
+        assert target.binning == "histogram" and target.kernel_width == 0.25 / 32
+        target = dataclasses.replace(target, binning=binning)
+        c = fit_offset([target], [EventGroups.of_groups(groups)], (1.5, 2.5), c_true)
+        if binning == "smoothed":
+            assert sign * (c - c_true) > 0.05, (peak_at, c)
+        else:
+            assert abs(c - c_true) < 0.004, (peak_at, c)
+
+
 def test_delta_method_variance_matches_the_bootstrap(rng):
     groups = _groups(rng, n_groups=40, per_group=100)
     events = EventGroups.of_groups(groups)
@@ -141,7 +185,7 @@ def test_offset_error_matches_the_spread_of_fits_to_noisy_curves(rng):
         noisy = truth[0] + sigma * rng.standard_normal(points.size)
         target = jaxslip.CurveTarget(mu=points, log_density=noisy, sigma=sigma,
                                      magnitude_offset=jaxslip.FreeOffset(bounds=bounds),
-                                     normalization=jaxslip.ObservedEvents())
+                                     normalization=jaxslip.ObservedEvents(), binning="smoothed")
         c = fit_offset([target], [events], bounds, None, weights)
         e = evaluate(target, events, c)
         curvature = gauss_newton(("magnitude_offset",), [e.offset_slope[:, None]],
@@ -182,7 +226,7 @@ def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
         noisy = truth[0] + factor @ rng.standard_normal(points.size)
         target = jaxslip.CurveTarget(mu=points, log_density=noisy, sigma=sigma,
                                      magnitude_offset=jaxslip.FreeOffset(bounds=bounds),
-                                     normalization=jaxslip.ObservedEvents())
+                                     normalization=jaxslip.ObservedEvents(), binning="smoothed")
         c = fit_offset([target], [events], bounds, None, weights)
         jac = [evaluate(target, events, c).offset_slope[:, None]]
         base = gauss_newton(("magnitude_offset",), jac, weights, [np.zeros((points.size, 1))])
@@ -487,3 +531,12 @@ def test_cli_refuses_a_curve_outside_the_model(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "does not overlap the model's range after the offset" in err and err.count("\n") == 1
     assert "--magnitude-offset free" in err and not (tmp_path / "fit.json").exists()
+
+
+def test_command_line_binnings_are_the_library_s():
+    from jaxslip._cli._fit_targets import BINNINGS as command_line
+    from jaxslip._fit._targets import BINNINGS
+
+    assert command_line == BINNINGS
+    with pytest.raises(ValueError, match="binning='hard'"):
+        jaxslip.CurveTarget(mu=[-1.0, 0.0], log_density=[-1.0, -1.5], binning="hard")

@@ -33,7 +33,7 @@ from ._common import (
     _potential,
     _UsageError,
 )
-from ._fit_targets import CORRELATIONS, NORMALIZATIONS, build_targets
+from ._fit_targets import BINNINGS, CORRELATIONS, NORMALIZATIONS, build_targets
 
 # optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
 OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
@@ -76,6 +76,11 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     target.add_argument("--bin-width", type=float, default=0.25,
                         help="width of the bins the curves were made with, and of the model's "
                              "smoothed bins around each target mu (default 0.25)")
+    target.add_argument("--curve-binning", choices=BINNINGS, default="histogram",
+                        help="how the curves were binned: histogram (default: events counted "
+                             "in hard bins, as a lab counts them; the model's bins are then "
+                             "nearly hard too) or smoothed (jaxslip's kernel-smoothed ln P, "
+                             "the same kernel); a mismatch biases the fit")
     target.add_argument("--magnitude-offset", default="0", metavar="free|VALUE",
                         help="c in mu_target = mu_model + c (the curves' magnitude unit): a "
                              "number (default 0) or free, fitted with the parameters (reported "

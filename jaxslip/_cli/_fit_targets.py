@@ -20,9 +20,10 @@ from .._model import PARAMETER_NAMES
 from ._common import _UsageError
 
 NORMALIZATIONS = ("all", "observed")
-# jaxslip.CurveTarget's `correlation` values (`_fit/_targets.CORRELATIONS`; not imported here, so that
-# building the parser loads no JAX)
+# jaxslip.CurveTarget's `correlation` and `binning` values (`_fit/_targets.CORRELATIONS`,
+# `BINNINGS`; not imported here, so that building the parser loads no JAX)
 CORRELATIONS = ("as-model", "independent")
+BINNINGS = ("histogram", "smoothed")
 
 
 def split_spec(text: str, flag: str) -> tuple[str, dict]:
@@ -90,7 +91,8 @@ def build_targets(args, fitted: tuple[str, ...]) -> list:
         for spec in args.target:
             path, settings = split_spec(spec, "--target")
             targets.append(jaxslip.load_target_curve(
-                path, bin_width=args.bin_width, magnitude_offset=offset, normalization=norm,
+                path, bin_width=args.bin_width, binning=args.curve_binning,
+                magnitude_offset=offset, normalization=norm,
                 settings=settings, correlation=args.target_correlation))
     else:
         if str(args.magnitude_offset).strip() not in ("0", "0.0") or args.offset_bounds:

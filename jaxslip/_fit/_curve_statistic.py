@@ -114,6 +114,19 @@ class CurveStatistic(AbstractStatistic):
         """The same statistic at another offset."""
         return eqx.tree_at(lambda s: s.offset, self, jnp.asarray(offset, float))
 
+    def for_slope(self) -> CurveStatistic:
+        """The statistic whose derivative in the offset stands for this one's: the same, with a
+        kernel at least `bin_width / 2` wide. A narrow kernel (a hard histogram's, `CurveTarget`'s
+        `binning="histogram"`) makes ln P nearly a step function of c, whose exact derivative
+        counts only the few events within h of a bin edge; the wider kernel's derivative is that
+        of the curve smoothed over c on the scale of the offset's error, and it is what the
+        Newton steps of the offset search and the offset's Gauss-Newton error use."""
+        if self.kernel_width >= 0.5 * self.bin_width:
+            return self
+        return CurveStatistic(points=self.points, bin_width=self.bin_width, bandwidth=None,
+                              pseudo_count=self.pseudo_count, observed=self.observed,
+                              offset=self.offset)
+
 
 @dataclasses.dataclass(frozen=True)
 class EventGroups:
@@ -216,10 +229,14 @@ def _values_at(statistic, offsets, mu, weights, cycles):
 
 @eqx.filter_jit
 def _value_slope(statistic, mu, weights, cycles):
+    smooth = statistic.for_slope()
+
     def value(offset):
-        return _value_and_variance(statistic.at(offset), mu, weights, cycles)
+        return _value_and_variance(smooth.at(offset), mu, weights, cycles)
 
     (v, var), (slope, _) = jax.jvp(value, (statistic.offset,), (jnp.ones_like(statistic.offset),))
+    if smooth is not statistic:
+        v, var = _value_and_variance(statistic, mu, weights, cycles)
     return v, var, slope
 
 
@@ -234,7 +251,9 @@ def curve_values(statistic: CurveStatistic, groups: EventGroups,
 
 def curve_value_and_slope(statistic: CurveStatistic,
                           groups: EventGroups) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ln P at the statistic's offset, its sampling variance and the exact `d ln P / dc`."""
+    """ln P at the statistic's offset, its sampling variance and `d ln P / dc`: exact, of the
+    statistic itself, or of its `for_slope()` version where its kernel is narrower than
+    `bin_width / 2`."""
     value, variance, slope = _value_slope(statistic, jnp.asarray(groups.mu),
                                           jnp.asarray(groups.weights),
                                           jnp.asarray(groups.cycles))

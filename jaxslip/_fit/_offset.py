@@ -4,15 +4,16 @@ Every curve with a free offset shares one c. At fixed events (one run per curve)
 
 $$\chi^2(c) = \sum_i \sum_j \frac{(\ln P_{ij}(c) - y_{ij})^2}{\sigma_{ij}^2 + v_{ij}}$$
 
-is a smooth function of c alone (`_curve_statistic.py`), so it is minimized exactly, with no
-simulation: over every c at which each curve has at least two points inside the range of its
-model events (and inside `FreeOffset.bounds`), on a coarse grid of one bin width (the kernel
-smooths chi^2 on that scale), then on a fine grid of step min(0.05, w/5) around each of the
-three lowest coarse minima, then by Gauss-Newton steps on the exact slope, kept between the best
-fine point's neighbours and accepted while they lower the loss. The weights hold the model's
-variance v at a reference offset (fixed while c moves, as in iteratively reweighted least
-squares: a c that merely inflates the model's noise must not look better); the search is run
-twice, the second time, around the first answer, with the weights there.
+is a function of c alone (`_curve_statistic.py`), smooth on the scale of the kernel width h,
+so it is minimized exactly, with no simulation: over every c at which each curve has at least
+two points inside the range of its model events (and inside `FreeOffset.bounds`), on a coarse
+grid of one bin width, then on a fine grid of step min(0.05, w/10) around each of the three
+lowest coarse minima, zoomed twice (16 points between the best point's neighbours) and finished
+by a parabola through the best point and its neighbours. Values only: with the narrow kernel of
+a hard-binned curve (h = w/32), chi^2 can change on a scale that no slope follows. The weights
+hold the model's variance v at a reference offset (fixed while c moves, as in iteratively
+reweighted least squares: a c that merely inflates the model's noise must not look better);
+the search is run twice, the second time, around the first answer, with the weights there.
 """
 
 from __future__ import annotations
@@ -22,11 +23,12 @@ import math
 
 import numpy as np
 
-from ._curve_statistic import EventGroups, curve_value_and_slope, curve_values
+from ._curve_statistic import EventGroups, curve_values
 from ._targets import CurveTarget
 
 _GRID_STEP = 0.05
-_NEWTON_STEPS = 8
+_ZOOMS = 2  # zooms of the fine grid around its best point
+_ZOOM_POINTS = 16  # points of each zoom (a compiled grid size)
 _CANDIDATES = 3  # the lowest minima of the coarse grid that are refined
 
 
@@ -103,7 +105,7 @@ def _padded(grid: np.ndarray) -> np.ndarray:
 
 
 class _Loss:
-    """chi^2(c) of the curves at fixed weights, on a grid or at one offset with its slope."""
+    """chi^2(c) of the curves at fixed weights, on a grid of offsets."""
 
     def __init__(self, curves, weights):
         self.curves, self.weights = curves, weights
@@ -112,45 +114,40 @@ class _Loss:
         return sum(c.chi2(_padded(grid), w) for c, w in zip(self.curves, self.weights))[
             : grid.size]
 
-    def at(self, c: float) -> tuple[float, float, float]:
-        """chi^2 at c, its slope and its Gauss-Newton curvature in c."""
-        value = gradient = curvature = 0.0
-        for curve, w in zip(self.curves, self.weights):
-            s, _, slope = curve_value_and_slope(curve.target.statistic_at(c), curve.groups)
-            r = s - np.asarray(curve.target.log_density)
-            value += float(np.sum(w * r**2))
-            gradient += 2 * float(np.sum(w * r * slope))
-            curvature += 2 * float(np.sum(w * slope**2))
-        return value, gradient, curvature
-
-    def newton(self, c: float, value: float, a: float, b: float) -> tuple[float, float]:
-        """Gauss-Newton steps on the exact slope, kept inside [a, b], while they lower chi^2."""
-        _, gradient, curvature = self.at(c)
-        for _ in range(_NEWTON_STEPS):
-            if not curvature > 0:
-                break
-            trial = float(np.clip(c - gradient / curvature, a, b))
-            trial_value, trial_gradient, trial_curvature = self.at(trial)
-            if not trial_value <= value:
-                break
-            done = abs(trial - c) < 1e-9
-            c, value, gradient, curvature = trial, trial_value, trial_gradient, trial_curvature
-            if done:
-                break
-        return c, value
-
     def refine(self, lo: float, hi: float) -> tuple[float, float]:
-        """The best offset in [lo, hi]: a fine grid, then Newton between its neighbours."""
-        step = min(_GRID_STEP, self.curves[0].target.bin_width / 5)
+        """The best offset in [lo, hi]: a fine grid, two zooms around its best point (16
+        points between its neighbours each), then the vertex of the parabola through the best
+        point and its neighbours, kept if it lowers chi^2. Values only: with a narrow kernel
+        chi^2 may change on a scale (a sharp peak of events crossing a bin edge) that no
+        derivative from a smoother kernel follows."""
+        target = self.curves[0].target
+        step = min(_GRID_STEP, target.bin_width / 10)
         grid = np.linspace(lo, hi, max(3, math.ceil((hi - lo) / step) + 1))
         values = self.on(grid)
         best = int(np.nanargmin(values))
-        return self.newton(float(grid[best]), float(values[best]), grid[max(best - 1, 0)],
-                           grid[min(best + 1, grid.size - 1)])
+        for _ in range(_ZOOMS):
+            a, b = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
+            if not b > a:
+                break
+            grid = np.linspace(a, b, _ZOOM_POINTS)
+            values = self.on(grid)
+            best = int(np.nanargmin(values))
+        c, value = float(grid[best]), float(values[best])
+        if 0 < best < grid.size - 1:
+            (x0, x1, x2), (y0, y1, y2) = grid[best - 1: best + 2], values[best - 1: best + 2]
+            denominator = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0)
+            if denominator != 0:
+                vertex = x1 - 0.5 * ((x1 - x0) ** 2 * (y1 - y2) - (x1 - x2) ** 2 * (y1 - y0)) \
+                    / denominator
+                vertex = float(np.clip(vertex, x0, x2))
+                trial = float(self.on(np.array([vertex]))[0])
+                if trial < value:
+                    c, value = vertex, trial
+        return c, value
 
 
 def _search(curves, lo, hi, reference, weights=None, around=None) -> float:
-    """Coarse grid (one bin width) over [lo, hi], fine grids around its lowest minima, Newton;
+    """Coarse grid (one bin width) over [lo, hi], fine grids around its lowest minima, zooms;
     with `around`, only the neighbourhood of that offset."""
     loss = _Loss(curves, [c.weights(reference) for c in curves] if weights is None else weights)
     if hi <= lo:

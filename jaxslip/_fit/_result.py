@@ -49,7 +49,8 @@ class TargetFit:
             out.update(kind="curve", name=target.name, mu=list(target.mu),
                        lnP=list(target.log_density),
                        sigma=None if target.sigma is None else plain(target.sigmas),
-                       bin_width=target.bin_width,
+                       bin_width=target.bin_width, binning=target.binning,
+                       kernel_width=target.kernel_width,
                        magnitude_offset=str(offset) if isinstance(offset, FreeOffset)
                        else float(offset),
                        normalization=target.normalization.label,

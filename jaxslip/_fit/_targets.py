@@ -121,6 +121,8 @@ class BTarget(AbstractTarget):
 
 
 CORRELATIONS = ("as-model", "independent")  # of a curve's errors between its points
+BINNINGS = ("histogram", "smoothed")  # how a curve was binned (CurveTarget.binning)
+_KERNEL_OF_BINNING = {"histogram": 1 / 32, "smoothed": 1 / 2}  # kernel width / bin width
 
 
 class CurveTarget(AbstractTarget):
@@ -133,8 +135,22 @@ class CurveTarget(AbstractTarget):
       empty bins).
     - `sigma`: per point, positive (default: none given; the loss is then in units of ln P and the
       errors come from the scatter of the residuals).
-    - `bin_width`: width of the bins the curve was made with, and of the model's smoothed bins
-      around each mu (default 0.25); `bandwidth`: kernel width (default bin_width / 2).
+    - `bin_width`: width of the bins the curve was made with, and of the model's bins around
+      each mu (default 0.25).
+    - `binning`: how the curve was binned, which sets the width h of the kernel that smooths the
+      model's bin edges so that they match it:
+      `"histogram"` (default): events counted in hard bins, as a lab counts them
+      (`jaxslip.lab_curve` too): h = bin_width / 32, nearly hard bins;
+      `"smoothed"`: jaxslip's own kernel-smoothed ln P (`jaxslip.SmoothedLogDensity`):
+      h = bin_width / 2, the same kernel.
+      A kernel wider than the curve's biases the fit wherever the events' density has structure
+      on the scale of h. Measured (FITS.md, "Lab curves"): the sharp peak of system-spanning
+      events of a 50-block chain, 0.03-0.05 above a bin edge, moved the offset fitted between
+      independent ensembles by +0.03 with h = bin_width / 2, by -0.03 with the edge half a bin
+      lower, and by +0.002 +/- 0.002 and -0.001 +/- 0.002 with h = bin_width / 16. The offset's
+      derivative, for its error, always comes from a kernel of at least bin_width / 2
+      (`CurveStatistic.for_slope`).
+    - `bandwidth`: the kernel width h itself, overriding `binning`'s.
     - `magnitude_offset`: c in `mu_target = mu_model + c`: a number (default 0) or
       `jaxslip.FreeOffset()` to fit it.
     - `normalization`: `jaxslip.AllEvents()` (default, the paper's) or `jaxslip.ObservedEvents()`
@@ -167,6 +183,7 @@ class CurveTarget(AbstractTarget):
         static=True, default=None, converter=lambda s: None if s is None else _floats(s))
     bin_width: float = eqx.field(static=True, default=0.25)
     bandwidth: float | None = eqx.field(static=True, default=None)
+    binning: str = eqx.field(static=True, default="histogram")
     magnitude_offset: float | FreeOffset = eqx.field(
         static=True, default=0.0,
         converter=lambda c: c if isinstance(c, FreeOffset) else float(c))
@@ -178,6 +195,9 @@ class CurveTarget(AbstractTarget):
 
     def __check_init__(self):
         n = len(self.mu)
+        if self.binning not in BINNINGS:
+            raise ValueError(f"binning={self.binning!r}: use one of "
+                             f"{', '.join(repr(b) for b in BINNINGS)}")
         if self.correlation not in CORRELATIONS:
             raise ValueError(f"correlation={self.correlation!r}: use one of "
                              f"{', '.join(repr(c) for c in CORRELATIONS)}")
@@ -229,9 +249,17 @@ class CurveTarget(AbstractTarget):
     def free_offset(self) -> bool:
         return isinstance(self.magnitude_offset, FreeOffset)
 
+    @property
+    def kernel_width(self) -> float:
+        """h of the model's bins: `bandwidth`, or the width `binning` calls for."""
+        if self.bandwidth is not None:
+            return float(self.bandwidth)
+        return _KERNEL_OF_BINNING[self.binning] * self.bin_width
+
     def statistic_at(self, offset: float) -> CurveStatistic:
         """The model's ln P at the curve's mu for magnitudes shifted by `offset`."""
-        return CurveStatistic(points=self.mu, bin_width=self.bin_width, bandwidth=self.bandwidth,
+        return CurveStatistic(points=self.mu, bin_width=self.bin_width,
+                              bandwidth=self.kernel_width,
                               observed=self.normalization.range_for(self.mu, self.bin_width),
                               offset=offset)
 
@@ -302,7 +330,7 @@ def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, dict]]]:
 
 
 def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None = None,
-                      magnitude_offset: float | FreeOffset = 0.0,
+                      binning: str = "histogram", magnitude_offset: float | FreeOffset = 0.0,
                       normalization: AbstractNormalization | None = None,
                       settings: dict | None = None,
                       correlation: str = "as-model") -> CurveTarget:
@@ -364,7 +392,7 @@ def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None 
                          f"mu={mu[i]:g} of line {lines[i]}; the rows must be sorted by mu, each "
                          "magnitude once")
     return CurveTarget(mu=mu, log_density=values["lnP"], sigma=values.get("sigma"),
-                       bin_width=bin_width, bandwidth=bandwidth,
+                       bin_width=bin_width, bandwidth=bandwidth, binning=binning,
                        magnitude_offset=magnitude_offset,
                        normalization=AllEvents() if normalization is None else normalization,
                        settings=settings, name=path.name, correlation=correlation)
