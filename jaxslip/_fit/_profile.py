@@ -277,8 +277,13 @@ def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
               and not 1 / _MISMATCH <= profile_se / stderr <= _MISMATCH):
             warnings.append(f"the curvature error of {name} (+/- {stderr:.2g}) and its profile "
                             f"(+/- {profile_se:.2g}) differ by more than a factor {_MISMATCH:g}: "
-                            "the loss is not quadratic there, or the gradient estimate is noisy; "
-                            "the profile is the more direct measure")
+                            "the loss is not quadratic there, or the gradient estimate is noisy"
+                            + ("; a profile narrower than the curvature error can also come "
+                               "from errors correlated between a curve's points (the model's "
+                               "own, each realization's potential moving many points at once), "
+                               "which the curvature error counts and the profile, on fixed "
+                               "potentials with each point weighed alone, does not"
+                               if profile_se < stderr else ""))
         profiles.append(ParameterProfile(
             name=name, fitted=float(fitted), centre=float(grid[len(grid) // 2]),
             grid=np.asarray(grid), slice=sliced[0], slice_error=_spread(sliced[1]),
