@@ -135,21 +135,13 @@ class CurveTarget(AbstractTarget):
       empty bins).
     - `sigma`: per point, positive (default: none given; the loss is then in units of ln P and the
       errors come from the scatter of the residuals).
-    - `bin_width`: width of the bins the curve was made with, and of the model's bins around
-      each mu (default 0.25).
-    - `binning`: how the curve was binned, which sets the width h of the kernel that smooths the
-      model's bin edges so that they match it:
-      `"histogram"` (default): events counted in hard bins, as a lab counts them
-      (`jaxslip.lab_curve` too): h = bin_width / 32, nearly hard bins;
-      `"smoothed"`: jaxslip's own kernel-smoothed ln P (`jaxslip.SmoothedLogDensity`):
-      h = bin_width / 2, the same kernel.
-      A kernel wider than the curve's biases the fit wherever the events' density has structure
-      on the scale of h. Measured (FITS.md, "Lab curves"): the sharp peak of system-spanning
-      events of a 50-block chain, 0.03-0.05 above a bin edge, moved the offset fitted between
-      independent ensembles by +0.03 with h = bin_width / 2, by -0.03 with the edge half a bin
-      lower, and by +0.002 +/- 0.002 and -0.001 +/- 0.002 with h = bin_width / 16. The offset's
-      derivative, for its error, always comes from a kernel of at least bin_width / 2
-      (`CurveStatistic.for_slope`).
+    - `bin_width`: width of the curve's bins, and of the model's around each mu (default 0.25).
+    - `binning`: how the curve was binned, which sets the width h of the kernel on the model's
+      bin edges: `"histogram"` (default: hard bins, as a lab counts them, and as
+      `jaxslip.lab_curve` makes them): h = bin_width / 32; `"smoothed"` (jaxslip's own
+      `jaxslip.SmoothedLogDensity`): h = bin_width / 2. A wider kernel than the curve's biases
+      the fit where the events' density is sharp on the scale of h (FITS.md, "Lab curves": 0.03
+      in the offset). The offset's slope, for its error, comes from a kernel >= bin_width / 2.
     - `bandwidth`: the kernel width h itself, overriding `binning`'s.
     - `magnitude_offset`: c in `mu_target = mu_model + c`: a number (default 0) or
       `jaxslip.FreeOffset()` to fit it.
@@ -195,12 +187,10 @@ class CurveTarget(AbstractTarget):
 
     def __check_init__(self):
         n = len(self.mu)
-        if self.binning not in BINNINGS:
-            raise ValueError(f"binning={self.binning!r}: use one of "
-                             f"{', '.join(repr(b) for b in BINNINGS)}")
-        if self.correlation not in CORRELATIONS:
-            raise ValueError(f"correlation={self.correlation!r}: use one of "
-                             f"{', '.join(repr(c) for c in CORRELATIONS)}")
+        for field, allowed in (("binning", BINNINGS), ("correlation", CORRELATIONS)):
+            if getattr(self, field) not in allowed:
+                raise ValueError(f"{field}={getattr(self, field)!r}: use one of "
+                                 f"{', '.join(repr(a) for a in allowed)}")
         if n < 2 or len(self.log_density) != n:
             raise ValueError(f"a target curve needs >= 2 points with one lnP per mu; got {n} mu "
                              f"and {len(self.log_density)} lnP values")
