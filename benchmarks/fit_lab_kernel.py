@@ -18,7 +18,8 @@ counted in hard bins). Prints one row per (kind, L, h): the mean of c - 2.3 with
 error over the trials.
 
 Usage: `python benchmarks/fit_lab_kernel.py [--realizations 128] [--cycles 48] [--trials 4]
-[--out benchmarks/results/fit_lab_kernel.json]`. About 10 minutes on 2 cores.
+[--out benchmarks/results/fit_lab_kernel.json]`. With `--trials 2`: 26.5 minutes on 2
+shared cores (FITS.md, "Lab curves").
 """
 
 from __future__ import annotations
