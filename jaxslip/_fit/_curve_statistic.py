@@ -119,8 +119,9 @@ class CurveStatistic(AbstractStatistic):
         kernel at least `bin_width / 2` wide. A narrow kernel (a hard histogram's, `CurveTarget`'s
         `binning="histogram"`) makes ln P nearly a step function of c, whose exact derivative
         counts only the few events within h of a bin edge; the wider kernel's derivative is that
-        of the curve smoothed over c on the scale of the offset's error, and it is what the
-        Newton steps of the offset search and the offset's Gauss-Newton error use."""
+        of the curve smoothed over c on the scale of the offset's error, and it is the offset's
+        column of the Jacobian in the fit's Gauss-Newton steps and errors (the offset search
+        itself uses values only, `_offset.py`)."""
         if self.kernel_width >= 0.5 * self.bin_width:
             return self
         return CurveStatistic(points=self.points, bin_width=self.bin_width, bandwidth=None,

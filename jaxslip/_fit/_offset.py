@@ -120,8 +120,7 @@ class _Loss:
         point and its neighbours, kept if it lowers chi^2. Values only: with a narrow kernel
         chi^2 may change on a scale (a sharp peak of events crossing a bin edge) that no
         derivative from a smoother kernel follows."""
-        target = self.curves[0].target
-        step = min(_GRID_STEP, target.bin_width / 10)
+        step = min(_GRID_STEP, self.curves[0].target.bin_width / 10)
         grid = np.linspace(lo, hi, max(3, math.ceil((hi - lo) / step) + 1))
         values = self.on(grid)
         best = int(np.nanargmin(values))
