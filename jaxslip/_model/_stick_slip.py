@@ -40,3 +40,20 @@ class AbstractStickSlipField(eqx.Module):
     @abc.abstractmethod
     def force_rate(self, v, params):
         """`df_j/dt` of the stuck blocks, from the velocities (zero on stuck blocks)."""
+
+    # The nearest-neighbour form, which the active-set stepping (`_integration/_stick_slip/
+    # _active.py`) uses to step a few blocks of a long chain: the same quantities from the
+    # differences to the left and right neighbours (`x_{j-1} - x_j`, `x_{j+1} - x_j`, zero
+    # beyond a free end), computed by the caller.
+
+    @abc.abstractmethod
+    def coupled_force(self, left, right, u, plate, params):
+        """`force` from the neighbour differences of the displacements."""
+
+    @abc.abstractmethod
+    def acceleration_at(self, f, v, mode, params):
+        """`acceleration` given the force `f`."""
+
+    @abc.abstractmethod
+    def coupled_force_rate(self, left, right, params):
+        """`force_rate` from the neighbour differences of the velocities."""

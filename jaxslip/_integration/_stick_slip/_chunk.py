@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from .._recording import pack_bits
 from ._iteration import commit_located, locate, quiet_needed, quiet_stage, trial_stage
 from ._state import DONE, StickSlipCarry, Targets
 from ._transitions import Transitions, record_iteration
@@ -56,14 +57,15 @@ class StickSlipChunk(eqx.Module):
 
 
 def _empty_row(c):
-    """The (words, sums, plate) of no row, for every chain."""
+    """The (cells, sums, plate) of no row, for every chain."""
     n_chains, n_blocks = c.state.u.shape
-    return (jnp.zeros((n_chains, -(-n_blocks // 64)), jnp.uint64),
-            jnp.zeros((n_chains, n_blocks)), jnp.zeros(n_chains))
+    return (jnp.zeros((n_chains, n_blocks), bool), jnp.zeros((n_chains, n_blocks)),
+            jnp.zeros(n_chains))
 
 
 def _write(buffers, emission, n_rows):
-    (row, words, sums, plate), (quiet_row, quiet_plate) = emission
+    (row, cells, sums, plate), (quiet_row, quiet_plate) = emission
+    words = pack_bits(cells)
     out_words, out_sums, out_plate = buffers
     row = jnp.where(row < 0, n_rows, row)
     quiet_row = jnp.where(quiet_row < 0, n_rows, quiet_row)

@@ -40,7 +40,6 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from .._recording import pack_bits
 from ._locate import earliest_root, next_aim
 from ._state import BURN, COLLECT, DONE, Bracket, count_index
 from ._trial import crossed, event_functions, rk4_trial
@@ -100,13 +99,14 @@ def _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, h
 
 
 def _end_row(params, frozen, dt, c):
-    """`(carry, emission)`: the finished row emitted, the next one begun."""
+    """`(carry, emission)`: the finished row emitted (its row, slipping cells, run sums and
+    plate), the next one begun."""
     st, collecting = c.state, c.phase == COLLECT
     cells = c.in_row
     sums = jnp.where(cells, c.sums + (st.u - c.u_row), 0.0)
     n = st.time_rows + 1
     plate = st.plate if frozen else params.nu * (n.astype(c.s.dtype) * dt)
-    emission = (c.row, pack_bits(cells & collecting), jnp.where(collecting, sums, 0.0), plate)
+    emission = (c.row, cells & collecting, jnp.where(collecting, sums, 0.0), plate)
     counts = _add(c.counts, "rows", 1, collecting)
     counts = _add(counts, "cells", jnp.sum(cells), collecting)
     counts = counts.at[count_index("max_substeps")].max(

@@ -47,7 +47,10 @@ class CarlsonLangerField(AbstractStickSlipField):
 
     def force(self, u: Float[Array, " blocks"], plate, params: CarlsonLangerParams):
         """The spring force `f_j` on every block."""
-        left, right = _neighbour_differences(u, self.periodic)
+        return self.coupled_force(*_neighbour_differences(u, self.periodic), u, plate, params)
+
+    def coupled_force(self, left, right, u, plate, params: CarlsonLangerParams):
+        """`f_j` from the neighbour differences `U_{j-1} - U_j`, `U_{j+1} - U_j`."""
         return params.l * params.l * (left + right) + (plate - u)
 
     def friction(self, v, mode: Int[Array, " blocks"], params: CarlsonLangerParams):
@@ -57,16 +60,23 @@ class CarlsonLangerField(AbstractStickSlipField):
 
     def acceleration(self, u, v, plate, mode, params: CarlsonLangerParams):
         """`(U'', friction power phi d U')`: zero for stuck blocks."""
+        return self.acceleration_at(self.force(u, plate, params), v, mode, params)
+
+    def acceleration_at(self, f, v, mode, params: CarlsonLangerParams):
+        """`acceleration` given the spring force `f`."""
         d = mode.astype(v.dtype)
         phi = self.friction(v, mode, params)
-        accel = jnp.where(mode != 0, self.force(u, plate, params) - d * phi, 0.0)
+        accel = jnp.where(mode != 0, f - d * phi, 0.0)
         return accel, jnp.where(mode != 0, phi * d * v, 0.0)
 
     def force_rate(self, v, params: CarlsonLangerParams):
         """`df_j/dt` of a stuck block (its own velocity is zero): `l^2 (U'_{j-1} + U'_{j+1}) +
         nu`, where `v` is zero on stuck blocks."""
-        left, right = _neighbour_differences(v, self.periodic)
         # With v_j = 0 the differences are the neighbours' velocities.
+        return self.coupled_force_rate(*_neighbour_differences(v, self.periodic), params)
+
+    def coupled_force_rate(self, left, right, params: CarlsonLangerParams):
+        """`force_rate` from the neighbour differences of the velocities."""
         return params.l * params.l * (left + right) + params.nu
 
 

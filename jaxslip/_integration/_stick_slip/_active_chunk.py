@@ -1,0 +1,135 @@
+r"""One chunk of a frozen-plate run stepped on the active set (`_active.py`): the same rows,
+slip summary and carry as `advance_stick_slip`, at a cost per trial of the set's `capacity`
+slots instead of the chain's N blocks.
+
+The loop is `_chunk.py`'s, with the set's upkeep between its stages: a chunk starts from the
+whole carry (`activate`), the quiet stage of a loading runs on the whole chain (`active_quiet`),
+`rebalance` precedes every trial, and the chunk ends with the whole carry again (`deactivate`),
+so that the host, checkpoints and the next chunk see what the dense stepping gives them. A row's
+cells and run sums are written at the blocks of their slots.
+
+A chain whose set would need more than `capacity` slots stops (`overflow`); the caller runs the
+chunk again from the same carry with a larger capacity (`advance_active_growing`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._active import ActiveCarry, active_field, active_quiet, activate, deactivate, rebalance
+from ._chunk import ITERATIONS_PER_ROW, StickSlipChunk, advance_stick_slip
+from ._iteration import commit_located, locate, quiet_needed, trial_stage
+from ._state import DONE
+
+# The smallest capacity tried, and the chain size from which the active set pays (measured:
+# `benchmarks/carlson_langer_speed.py`); below it, and once a capacity reaches half the chain,
+# the dense stepping runs.
+FIRST_CAPACITY = 32
+MIN_BLOCKS = 4 * FIRST_CAPACITY
+
+
+def _write(buffers, emission, quiet, index, n_rows):
+    """A chain's emitted row written at the blocks of its slots."""
+    (row, cells, sums, plate), (quiet_row, quiet_plate) = emission, quiet
+    out_words, out_sums, out_plate = buffers
+    n_blocks = out_sums.shape[1]
+    row = jnp.where(row < 0, n_rows, row)
+    quiet_row = jnp.where(quiet_row < 0, n_rows, quiet_row)
+    out_plate = out_plate.at[quiet_row].set(quiet_plate).at[row].set(plate)
+    valid = cells & (index < n_blocks)
+    bits = jnp.where(valid, jnp.left_shift(jnp.uint64(1), (index % 64).astype(jnp.uint64)),
+                     jnp.uint64(0))
+    out_words = out_words.at[row, jnp.where(valid, index // 64, out_words.shape[1])].add(
+        bits, mode="drop")
+    out_sums = out_sums.at[row, jnp.where(index < n_blocks, index, n_blocks)].set(
+        sums, mode="drop")
+    return out_words, out_sums, out_plate
+
+
+@eqx.filter_jit
+def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int,
+                   n_valid=None):
+    """`(chunk, overflow)`: `advance_stick_slip` with a frozen plate, on active sets of
+    `capacity` slots (static; see the module docstring). `overflow` (chains): chains that
+    stopped for want of a slot; where any did, the chunk must be run again."""
+    dt = jnp.asarray(dt, jnp.float64)
+    n_valid = jnp.asarray(n_rows if n_valid is None else n_valid, jnp.int32)
+    n_chains, n_blocks = carry.state.u.shape
+    n_words = -(-n_blocks // 64)
+    carry = dataclasses.replace(carry, row=jnp.zeros_like(carry.row),
+                                sums=jnp.zeros_like(carry.sums))
+    ac = jax.vmap(lambda p, c: activate(field, p, c, capacity))(params, carry)
+    buffers = (jnp.zeros((n_chains, n_rows + 1, n_words), jnp.uint64),
+               jnp.zeros((n_chains, n_rows + 1, n_blocks)),
+               jnp.zeros((n_chains, n_rows + 1)))
+    limit = ITERATIONS_PER_ROW * n_valid + 16
+
+    def pending(ac):
+        c = ac.carry
+        return (c.phase != DONE) & (c.row < n_valid) & ~ac.overflow
+
+    def body(loop):
+        count, ac, buffers = loop
+        c = ac.carry
+        fields = jax.vmap(lambda a: active_field(field, a))(ac)
+        commit, failed, aim = jax.vmap(lambda c: locate(dt, n_valid, c))(c)
+        commit = commit & ~ac.overflow
+        no_row = -jnp.ones_like(c.row)
+        capacity_ = ac.index.shape[1]
+        empty = (jnp.zeros((n_chains, capacity_), bool), jnp.zeros((n_chains, capacity_)),
+                 jnp.zeros(n_chains))
+        c, ended, emission_a = jax.lax.cond(
+            jnp.any(commit),
+            lambda c: jax.vmap(lambda f, c, p, k, e: commit_located(f, p, True, dt, c, k, e))(
+                fields, c, params, commit, failed),
+            lambda c: (c, jnp.zeros_like(commit), (no_row,) + empty), c)
+        ac = dataclasses.replace(ac, carry=c)
+        quiet = jax.vmap(lambda c, e: quiet_needed(n_valid, c, e))(c, ended) & ~ac.overflow
+        ac, emission_q = jax.lax.cond(
+            jnp.any(quiet),
+            lambda ac: jax.vmap(lambda p, a, t, q: active_quiet(field, p, True, dt, a, t, q,
+                                                                capacity))(
+                params, ac, targets, quiet),
+            lambda ac: (ac, (no_row, ac.carry.state.plate)), ac)
+        ac = jax.vmap(lambda p, a, e: rebalance(field, p, n_valid, a, e))(params, ac, ended)
+        fields = jax.vmap(lambda a: active_field(field, a))(ac)
+        trial_ok = ended | ac.overflow
+        c, emission_f = jax.vmap(lambda f, c, p, e, a: trial_stage(f, p, True, dt, n_valid, c,
+                                                                   e, a))(
+            fields, ac.carry, params, trial_ok, aim)
+        ac = dataclasses.replace(ac, carry=c)
+        emission = jax.tree.map(lambda a, f: jnp.where(
+            (ended if a.ndim == 1 else ended[:, None]), a, f), emission_a, emission_f)
+        buffers = jax.vmap(lambda b, e, q, i: _write(b, e, q, i, n_rows))(
+            buffers, emission, emission_q, ac.index)
+        return count + 1, ac, buffers
+
+    loop = (jnp.zeros((), jnp.int32), ac, buffers)
+    loop = jax.lax.while_loop(
+        lambda loop: jnp.any(pending(loop[1])) & (loop[0] < limit), body, loop)
+    count, ac, (words, sums, plate) = loop
+    whole = jax.vmap(deactivate)(ac)
+    chunk = StickSlipChunk(carry=whole, slip_words=words[:, :n_rows], run_sums=sums[:, :n_rows],
+                           plate=plate[:, :n_rows], iterations=count,
+                           stalled=pending(ac).astype(jnp.int32))
+    return chunk, ac.overflow
+
+
+def advance_active_growing(field, dt, carry, params, targets, n_rows: int, capacity: int,
+                           n_valid=None):
+    """`(chunk, capacity)`: the chunk on the active set, run again with twice the capacity
+    while a chain overflowed, and on the dense stepping once the capacity would reach half the
+    chain (the capacity then returned is the chain's size)."""
+    n_blocks = carry.state.u.shape[-1]
+    while 2 * capacity <= n_blocks:
+        chunk, overflow = advance_active(field, dt, carry, params, targets, n_rows, capacity,
+                                         n_valid)
+        if not np.any(np.asarray(overflow)):
+            return chunk, capacity
+        capacity *= 2
+    return advance_stick_slip(field, True, dt, carry, params, targets, n_rows, n_valid), n_blocks
