@@ -28,7 +28,9 @@ from ._solvers import (
     uses_constant_step as uses_constant_step,
 )
 from ._stick_slip import (
+    ACTIVE_MIN_BLOCKS as ACTIVE_MIN_BLOCKS,
     COUNT_NAMES as COUNT_NAMES,
+    FIRST_CAPACITY as FIRST_CAPACITY,
     DONE as DONE,
     LEFT_SLIPS as LEFT_SLIPS,
     ONSET as ONSET,
@@ -39,6 +41,7 @@ from ._stick_slip import (
     StickSlipState as StickSlipState,
     Targets as Targets,
     Transitions as Transitions,
+    advance_active_growing as advance_active_growing,
     advance_stick_slip as advance_stick_slip,
 )
 from ._stability import (

@@ -32,7 +32,8 @@ import jax
 import numpy as np
 
 from .._events import Events, split_by_member
-from .._integration import (COUNT_NAMES, DONE, StickSlipCarry, StickSlipState, Targets,
+from .._integration import (ACTIVE_MIN_BLOCKS, COUNT_NAMES, DONE, FIRST_CAPACITY,
+                            StickSlipCarry, StickSlipState, Targets, advance_active_growing,
                             advance_stick_slip)
 from .._model import CarlsonLangerField, chain_energy
 from ._carlson_langer_plan import CarlsonLangerPlan
@@ -93,6 +94,12 @@ class CarlsonLangerRun(AbstractModelRun):
         self.capacity = [transition_capacity(self.rows, self.n_blocks)
                          if self.reading == "carlson-langer" else 0] * self.n_devices
         self.lane_capacity = list(self.capacity)
+        # The active set's capacity per lane (0: the dense stepping), likewise: a lane whose
+        # chunk overflowed its set keeps the larger capacity it was run again with.
+        active = (plan.frozen_plate and self.reading == "lattice"
+                  and self.n_blocks >= ACTIVE_MIN_BLOCKS)
+        self.active_capacity = [FIRST_CAPACITY if active else 0] * self.n_devices
+        self.lane_active = list(self.active_capacity)
         self.lattice = None  # the lattice reading beside the Carlson-Langer one, at the end
         self.field = CarlsonLangerField(periodic=self.periodic, law=plan.params.law)
         members = np.minimum(np.arange(self.n_padded), plan.batch - 1)
@@ -131,9 +138,15 @@ class CarlsonLangerRun(AbstractModelRun):
         params, targets = self.lane_inputs[lane]
         # dt as an array: a Python float would be static under eqx.filter_jit (one
         # compilation per step size)
-        return advance_stick_slip(self.field, self.plan.frozen_plate,
-                                  np.asarray(self.plan.dt, np.float64), carry, params, targets,
-                                  self.rows, transitions=capacity)
+        dt = np.asarray(self.plan.dt, np.float64)
+        if self.lane_active[lane] and not capacity:
+            out, self.lane_active[lane] = advance_active_growing(
+                self.field, dt, carry, params, targets, self.rows, self.lane_active[lane])
+            if self.lane_active[lane] >= self.n_blocks:
+                self.lane_active[lane] = 0  # the dense stepping from now on
+            return out
+        return advance_stick_slip(self.field, self.plan.frozen_plate, dt, carry, params,
+                                  targets, self.rows, transitions=capacity)
 
     def integrate(self, lane, chunk, carry):
         capacity = self.lane_capacity[lane]
@@ -148,6 +161,7 @@ class CarlsonLangerRun(AbstractModelRun):
             self.lane_capacity[lane] = host["capacity"] = capacity
             host["transitions"] = {name: np.asarray(getattr(out.transitions, name))
                                    for name in TRANSITION_FIELDS}
+        host["active_capacity"] = self.lane_active[lane]
         host.update({"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
                      "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
                      "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)})
@@ -156,7 +170,8 @@ class CarlsonLangerRun(AbstractModelRun):
     def merge(self, outputs):
         merged = {"run_sums": [out["run_sums"] for out in outputs],
                   "iterations": max(out["iterations"] for out in outputs),
-                  "capacity": [out["capacity"] for out in outputs]}
+                  "capacity": [out["capacity"] for out in outputs],
+                  "active_capacity": [out["active_capacity"] for out in outputs]}
         for name in ("carry", "slip_words", "plate", "stalled"):
             merged[name] = jax.tree.map(lambda *parts: np.concatenate(parts),
                                         *[out[name] for out in outputs])
@@ -219,6 +234,7 @@ class CarlsonLangerRun(AbstractModelRun):
         self.last_plate = plates[:, -1].copy()
         self.carry = carry
         self.capacity = out["capacity"]
+        self.active_capacity = out["active_capacity"]
         self.chunks_done = chunk + 1
         self.iterations += out["iterations"]
         progress = self._travel()
@@ -244,12 +260,13 @@ class CarlsonLangerRun(AbstractModelRun):
     def state(self, carries):
         return {name: getattr(self, name) for name in
                 ("carry", "chunks_done", "collect_row", "phase", "iterations", "plate_rows",
-                 "plate_values", "last_plate", "_progress", "capacity")}
+                 "plate_values", "last_plate", "_progress", "capacity", "active_capacity")}
 
     def restore(self, state):
         for name, value in state.items():
             setattr(self, name, value)
         self.lane_capacity = list(self.capacity)
+        self.lane_active = list(self.active_capacity)
 
     def fingerprint(self):
         plan = self.plan
@@ -304,6 +321,7 @@ class CarlsonLangerRun(AbstractModelRun):
             "event_plate": plate,
             "iterations": np.asarray(self.iterations),
             "chunk_rows": np.asarray(self.rows),
+            "active_capacity": np.asarray(self.active_capacity),
             **counts,
             **lattice,
         }

@@ -3,8 +3,14 @@ piecewise-smooth RK4 with every transition (a slipping block's velocity zero, a 
 force reaching threshold) located inside the step, so the event moments keep fourth order; a
 batch of chains advances by one trial each per iteration (`_iteration.py`), rows of the event
 lattice come out as the shared slip summary (`_chunk.py`), and, for the Carlson-Langer reading of
-events, the onsets and stops themselves (`_transitions.py`)."""
+events, the onsets and stops themselves (`_transitions.py`). A long chain with a frozen plate
+is stepped on its active set (`_active.py`, `_active_chunk.py`): the same rows, at a cost per trial
+of the few blocks that can move."""
 
+from ._active_chunk import FIRST_CAPACITY as FIRST_CAPACITY
+from ._active_chunk import MIN_BLOCKS as ACTIVE_MIN_BLOCKS
+from ._active_chunk import advance_active as advance_active
+from ._active_chunk import advance_active_growing as advance_active_growing
 from ._chunk import ITERATIONS_PER_ROW as ITERATIONS_PER_ROW
 from ._chunk import StickSlipChunk as StickSlipChunk
 from ._chunk import advance_stick_slip as advance_stick_slip

@@ -196,31 +196,69 @@ def deactivate(ac: ActiveCarry) -> StickSlipCarry:
     return _map_blocks(ac.carry, scatter)
 
 
-def active_quiet(base, params, frozen: bool, dt, ac: ActiveCarry, targets, quiet,
-                 capacity: int):
-    """The quiet stage (`_iteration.quiet_stage`) of a chain whose slots are all stuck: on the
-    whole chain, then its new active set. `(carry, (row, plate))` as `quiet_stage`."""
-    whole, emission = quiet_stage(base, params, frozen, dt, deactivate(ac), targets, quiet)
-    after = activate(base, params, whole, capacity)
-    after = dataclasses.replace(after, overflow=after.overflow | ac.overflow)
-    return jax.tree.map(lambda x, y: jnp.where(quiet, x, y), after, ac), emission
+def active_quiet(base, params, dt, ac: ActiveCarry, targets, capacity: int):
+    """The quiet stage (`_iteration.quiet_stage`) of a chain whose slots are all stuck, on the
+    whole chain, and its new active set: `(carry, (row, plate))` as `quiet_stage`. The stage
+    reads the displacements of all blocks (all stuck: no velocities) and writes the modes of
+    those that start; everything else of the slots passes through it."""
+    st, n = ac.carry.state, ac.u.shape[0]
+    u = ac.u.at[ac.index].set(st.u, mode="drop")
+    whole = dataclasses.replace(ac.carry, collect_u=ac.collect_u, state=dataclasses.replace(
+        st, u=u, mode=jnp.zeros(n, st.mode.dtype), fresh=jnp.zeros(n, bool)))
+    after, emission = quiet_stage(base, params, True, dt, whole, targets, jnp.ones((), bool))
+    started = after.state.mode != 0
+    left, right, left_end, right_end = _neighbours(jnp.arange(n), n, base.periodic)
+    member = started | (started[left] & ~left_end) | (started[right] & ~right_end)
+    index = jnp.nonzero(member, size=capacity, fill_value=n)[0].astype(jnp.int32)
+    used, take = index < n, jnp.minimum(index, n - 1)
+    slot = jnp.full(n, -1, jnp.int32).at[index].set(jnp.arange(capacity, dtype=jnp.int32),
+                                                    mode="drop")
+    u_slots = jnp.where(used, u[take], 0.0)
+    state = dataclasses.replace(
+        after.state, u=u_slots, v=jnp.zeros(capacity),
+        mode=jnp.where(used, after.state.mode[take], 0).astype(st.mode.dtype),
+        fresh=jnp.where(used, after.state.fresh[take], False))
+    slots = dataclasses.replace(after, state=state, in_row=jnp.zeros(capacity, bool),
+                                u_row=u_slots, sums=jnp.zeros(capacity),
+                                collect_u=jnp.zeros(capacity))
+    return ActiveCarry(carry=slots, index=index, slot=slot, u=u, collect_u=after.collect_u,
+                       overflow=ac.overflow | (jnp.sum(member) > capacity)), emission
+
+
+def _candidates(base, params, n_valid, ac: ActiveCarry, ended):
+    """`(field, active?, ready, need_left, need_right, shrink?)` of a chain before a trial."""
+    c = ac.carry
+    field = active_field(base, ac)
+    active = ((c.phase != DONE) & (c.row < n_valid) & ~ended & ~c.bracket.active
+              & ~ac.overflow)
+    ready = field.used & _ready(field, params, c)
+    need_right = active & ready & ~field.right_end & (field.right_slot < 0)
+    need_left = active & ready & ~field.left_end & (field.left_slot < 0)
+    # Shrinking is lazy: at a row start, once more than half the slots are taken.
+    shrink = active & (c.s == 0) & (2 * jnp.sum(field.used) > ac.index.shape[0])
+    return field, active, ready, need_left, need_right, shrink
+
+
+def rebalance_needed(base, params, n_valid, ac: ActiveCarry, ended):
+    """Whether `rebalance` would change a chain's set."""
+    _, _, _, need_left, need_right, shrink = _candidates(base, params, n_valid, ac, ended)
+    return jnp.any(need_left | need_right) | shrink
 
 
 def rebalance(base, params, n_valid, ac: ActiveCarry, ended) -> ActiveCarry:
-    """Before a trial: shrink the set (at a row start) and grow it (see the module docstring).
+    """Before a trial: shrink the set (at a row start, once more than half full) and grow it
+    (see the module docstring).
     Not while a transition is being located, nor for a chain that ended a row this iteration
     (it makes no trial)."""
     c = ac.carry
     st = c.state
     n, capacity = ac.u.shape[0], ac.index.shape[0]
-    field = active_field(base, ac)
-    active = ((c.phase != DONE) & (c.row < n_valid) & ~ended & ~c.bracket.active
-              & ~ac.overflow)
+    field, active, ready, need_left, need_right, shrink = _candidates(base, params, n_valid, ac,
+                                                                      ended)
     used = field.used
-    ready = used & _ready(field, params, c)
     left_ready = (field.left_slot >= 0) & ready[jnp.maximum(field.left_slot, 0)]
     right_ready = (field.right_slot >= 0) & ready[jnp.maximum(field.right_slot, 0)]
-    drop = active & (c.s == 0) & used & ~ready & ~left_ready & ~right_ready
+    drop = shrink & used & ~ready & ~left_ready & ~right_ready
     gone = jnp.where(drop, ac.index, n)
     u_outside = ac.u.at[gone].set(st.u, mode="drop")
     slot = ac.slot.at[gone].set(-1, mode="drop")
@@ -230,8 +268,6 @@ def rebalance(base, params, n_valid, ac: ActiveCarry, ended) -> ActiveCarry:
     # have no ready neighbour, so a ready block's neighbours are what they were).
     index_ok = jnp.minimum(ac.index, n - 1)
     left, right, _, _ = _neighbours(index_ok, n, base.periodic)
-    need_right = active & ready & ~field.right_end & (field.right_slot < 0)
-    need_left = active & ready & ~field.left_end & (field.left_slot < 0)
     # A block between two ready blocks is asked for twice: keep the request of its left one.
     left_of_wanted = _neighbours(left, n, base.periodic)[0]
     asker = slot[left_of_wanted]

@@ -21,7 +21,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._active import ActiveCarry, active_field, active_quiet, activate, deactivate, rebalance
+from .._recording import pack_bits
+from ._active import (active_field, active_quiet, activate, deactivate, rebalance,
+                      rebalance_needed)
 from ._chunk import ITERATIONS_PER_ROW, StickSlipChunk, advance_stick_slip
 from ._iteration import commit_located, locate, quiet_needed, trial_stage
 from ._state import DONE
@@ -31,24 +33,41 @@ from ._state import DONE
 # the dense stepping runs.
 FIRST_CAPACITY = 32
 MIN_BLOCKS = 4 * FIRST_CAPACITY
+# Chains whose loading (O(N)) one iteration runs at most.
+QUIET_CHAINS = 2
 
 
 def _write(buffers, emission, quiet, index, n_rows):
-    """A chain's emitted row written at the blocks of its slots."""
+    """A chain's emitted row written as its slots (`_expand` places them at their blocks)."""
     (row, cells, sums, plate), (quiet_row, quiet_plate) = emission, quiet
-    out_words, out_sums, out_plate = buffers
-    n_blocks = out_sums.shape[1]
+    out_index, out_cells, out_sums, out_plate = buffers
     row = jnp.where(row < 0, n_rows, row)
     quiet_row = jnp.where(quiet_row < 0, n_rows, quiet_row)
-    out_plate = out_plate.at[quiet_row].set(quiet_plate).at[row].set(plate)
-    valid = cells & (index < n_blocks)
-    bits = jnp.where(valid, jnp.left_shift(jnp.uint64(1), (index % 64).astype(jnp.uint64)),
-                     jnp.uint64(0))
-    out_words = out_words.at[row, jnp.where(valid, index // 64, out_words.shape[1])].add(
-        bits, mode="drop")
-    out_sums = out_sums.at[row, jnp.where(index < n_blocks, index, n_blocks)].set(
-        sums, mode="drop")
-    return out_words, out_sums, out_plate
+    return (out_index.at[row].set(index), out_cells.at[row].set(cells),
+            out_sums.at[row].set(sums), out_plate.at[quiet_row].set(quiet_plate).at[row].set(plate))
+
+
+def _expand(out_index, out_cells, out_sums, n_blocks: int):
+    """The slip summary `(words, run sums)` of a chunk's rows from its slots (one scatter per
+    chunk instead of one per iteration)."""
+    n_chains, n_rows, capacity = out_index.shape
+    chain = jnp.arange(n_chains)[:, None, None]
+    row = jnp.arange(n_rows)[None, :, None]
+    block = jnp.where(out_index < n_blocks, out_index, n_blocks)
+    cells = jnp.zeros((n_chains, n_rows, n_blocks), bool).at[
+        chain, row, jnp.where(out_cells, block, n_blocks)].set(True, mode="drop")
+    sums = jnp.zeros((n_chains, n_rows, n_blocks)).at[chain, row, block].set(out_sums,
+                                                                             mode="drop")
+    words = pack_bits(jnp.moveaxis(cells, 2, 0))
+    return jnp.moveaxis(words, 0, 2), sums
+
+
+def _take(tree, who):
+    return jax.tree.map(lambda x: x[who], tree)
+
+
+def _put(tree, who, part):
+    return jax.tree.map(lambda x, y: x.at[who].set(y, mode="drop"), tree, part)
 
 
 @eqx.filter_jit
@@ -56,22 +75,40 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
                    n_valid=None):
     """`(chunk, overflow)`: `advance_stick_slip` with a frozen plate, on active sets of
     `capacity` slots (static; see the module docstring). `overflow` (chains): chains that
-    stopped for want of a slot; where any did, the chunk must be run again."""
+    stopped for want of a slot; where any did, the chunk must be run again.
+
+    The loadings of an iteration run on at most `QUIET_CHAINS` chains gathered from the batch
+    (they cost O(N) each); a chain that needs one beyond those waits an iteration."""
     dt = jnp.asarray(dt, jnp.float64)
     n_valid = jnp.asarray(n_rows if n_valid is None else n_valid, jnp.int32)
     n_chains, n_blocks = carry.state.u.shape
-    n_words = -(-n_blocks // 64)
+    n_quiet = min(n_chains, QUIET_CHAINS)
     carry = dataclasses.replace(carry, row=jnp.zeros_like(carry.row),
                                 sums=jnp.zeros_like(carry.sums))
     ac = jax.vmap(lambda p, c: activate(field, p, c, capacity))(params, carry)
-    buffers = (jnp.zeros((n_chains, n_rows + 1, n_words), jnp.uint64),
-               jnp.zeros((n_chains, n_rows + 1, n_blocks)),
+    buffers = (jnp.full((n_chains, n_rows + 1, capacity), n_blocks, jnp.int32),
+               jnp.zeros((n_chains, n_rows + 1, capacity), bool),
+               jnp.zeros((n_chains, n_rows + 1, capacity)),
                jnp.zeros((n_chains, n_rows + 1)))
     limit = ITERATIONS_PER_ROW * n_valid + 16
+    no_row = -jnp.ones(n_chains, jnp.int32)
+    empty = (jnp.zeros((n_chains, capacity), bool), jnp.zeros((n_chains, capacity)),
+             jnp.zeros(n_chains))
 
     def pending(ac):
         c = ac.carry
         return (c.phase != DONE) & (c.row < n_valid) & ~ac.overflow
+
+    def loadings(ac, quiet):
+        who = jnp.nonzero(quiet, size=n_quiet, fill_value=n_chains)[0]
+        take = jnp.minimum(who, n_chains - 1)
+        part, (row, plate) = jax.vmap(
+            lambda p, a, t: active_quiet(field, p, dt, a, t, capacity))(
+            _take(params, take), _take(ac, take), _take(targets, take))
+        ac = _put(ac, who, part)
+        served = jnp.zeros(n_chains, bool).at[who].set(True, mode="drop")
+        rows = no_row.at[who].set(row, mode="drop")
+        return ac, (rows, ac.carry.state.plate), served
 
     def body(loop):
         count, ac, buffers = loop
@@ -79,10 +116,6 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
         fields = jax.vmap(lambda a: active_field(field, a))(ac)
         commit, failed, aim = jax.vmap(lambda c: locate(dt, n_valid, c))(c)
         commit = commit & ~ac.overflow
-        no_row = -jnp.ones_like(c.row)
-        capacity_ = ac.index.shape[1]
-        empty = (jnp.zeros((n_chains, capacity_), bool), jnp.zeros((n_chains, capacity_)),
-                 jnp.zeros(n_chains))
         c, ended, emission_a = jax.lax.cond(
             jnp.any(commit),
             lambda c: jax.vmap(lambda f, c, p, k, e: commit_located(f, p, True, dt, c, k, e))(
@@ -90,18 +123,21 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
             lambda c: (c, jnp.zeros_like(commit), (no_row,) + empty), c)
         ac = dataclasses.replace(ac, carry=c)
         quiet = jax.vmap(lambda c, e: quiet_needed(n_valid, c, e))(c, ended) & ~ac.overflow
-        ac, emission_q = jax.lax.cond(
-            jnp.any(quiet),
-            lambda ac: jax.vmap(lambda p, a, t, q: active_quiet(field, p, True, dt, a, t, q,
-                                                                capacity))(
-                params, ac, targets, quiet),
-            lambda ac: (ac, (no_row, ac.carry.state.plate)), ac)
-        ac = jax.vmap(lambda p, a, e: rebalance(field, p, n_valid, a, e))(params, ac, ended)
+        ac, emission_q, served = jax.lax.cond(
+            jnp.any(quiet), loadings,
+            lambda ac, q: (ac, (no_row, ac.carry.state.plate), jnp.zeros_like(q)), ac, quiet)
+        skip = ended | ac.overflow | (quiet & ~served)  # no trial in this iteration
+        need = jax.vmap(lambda p, a, e: rebalance_needed(field, p, n_valid, a, e))(
+            params, ac, skip)
+        ac = jax.lax.cond(
+            jnp.any(need),
+            lambda ac: jax.vmap(lambda p, a, e: rebalance(field, p, n_valid, a, e))(
+                params, ac, skip | ~need),
+            lambda ac: ac, ac)
         fields = jax.vmap(lambda a: active_field(field, a))(ac)
-        trial_ok = ended | ac.overflow
         c, emission_f = jax.vmap(lambda f, c, p, e, a: trial_stage(f, p, True, dt, n_valid, c,
                                                                    e, a))(
-            fields, ac.carry, params, trial_ok, aim)
+            fields, ac.carry, params, skip, aim)
         ac = dataclasses.replace(ac, carry=c)
         emission = jax.tree.map(lambda a, f: jnp.where(
             (ended if a.ndim == 1 else ended[:, None]), a, f), emission_a, emission_f)
@@ -112,9 +148,10 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
     loop = (jnp.zeros((), jnp.int32), ac, buffers)
     loop = jax.lax.while_loop(
         lambda loop: jnp.any(pending(loop[1])) & (loop[0] < limit), body, loop)
-    count, ac, (words, sums, plate) = loop
+    count, ac, (index, cells, sums, plate) = loop
+    words, sums = _expand(index[:, :n_rows], cells[:, :n_rows], sums[:, :n_rows], n_blocks)
     whole = jax.vmap(deactivate)(ac)
-    chunk = StickSlipChunk(carry=whole, slip_words=words[:, :n_rows], run_sums=sums[:, :n_rows],
+    chunk = StickSlipChunk(carry=whole, slip_words=words, run_sums=sums,
                            plate=plate[:, :n_rows], iterations=count,
                            stalled=pending(ac).astype(jnp.int32))
     return chunk, ac.overflow
