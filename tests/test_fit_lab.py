@@ -207,8 +207,8 @@ def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
     # realizations of the same system). The model's events are fixed here (no model noise), so
     # the weights are the curve's alone: with correlation="as-model" the sandwich must give the
     # spread of the fitted offsets; one independent sigma per point understates it.
-    centres = -3.0 + 0.4 * rng.standard_normal(40)
-    events = EventGroups.of_groups([rng.normal(c, 1.2, rng.poisson(400)) for c in centres])
+    centres = -3.0 + 0.5 * rng.standard_normal(40)
+    events = EventGroups.of_groups([rng.normal(c, 1.2, rng.poisson(100)) for c in centres])
     c_true, sigma, bounds = 2.0, 0.1, (1.0, 3.0)
     points = np.arange(-2.75, 0.8, 0.25)
     exact = CurveStatistic(points=tuple(points), bin_width=0.25, observed=(-2.875, 0.875),
