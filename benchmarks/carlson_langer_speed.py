@@ -3,14 +3,19 @@ event-driven numba reference (`carlson_langer_reference.py`) on two cores, in th
 the peak memory of a paper-size chain.
 
     python benchmarks/carlson_langer_speed.py [--N 256] [--chains 8] [--travel 4] [--burn 2]
-        [--memory-N 4000] [--repeats 2] [--json FILE]
+        [--memory-N 4000] [--repeats 2] [--compare-dense] [--json FILE]
 
 The work: `--chains` chains of the 1991 law (l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02),
 each from small random displacements, `--burn` plate units of burn-in and `--travel` collected.
 - numba: two processes (one per core, one numba thread each), each running half of the chains
   one after another; timed from a barrier after their JIT warm-up to the last one's end.
 - jaxslip: one `jaxslip.simulate` call with `realizations=chains` (the chains vmapped, split
-  over the two CPU devices), after a warm-up call of the same shapes (compilation excluded).
+  over the two CPU devices), after a warm-up call of the same shapes (its time, compilation
+  included, is printed: what a new process waits for before the first result). From
+  `ACTIVE_MIN_BLOCKS` (512) blocks jaxslip steps the active set of slipping blocks and their
+  margins; a set that outgrows its capacity reruns its chunk with twice the slots (a new
+  compilation, which the first repeat may include). `--compare-dense` also runs the stepping of
+  every block at the same N, interleaved, for the gain of the active set.
 Both count their slipping block-steps (the cells of the event lattice, burn-in included) and
 events; the figure of merit is plate units x chains per second, the ratio jaxslip / numba
 (target: >= 1.5). Each contender runs `--repeats` times; the best is kept (the shared machine
@@ -72,17 +77,26 @@ def run_numba(n_blocks, chains, burn, travel) -> dict:
             "process_walls": [p[0] for p in parts]}
 
 
-def run_jaxslip(n_blocks, chains, burn, travel, repeats) -> list[dict]:
+def run_jaxslip(n_blocks, chains, burn, travel, repeats, dense=False) -> list[dict]:
     import jax
 
     import jaxslip
+    import jaxslip._simulation._carlson_langer_run as carlson_langer_run
+
+    # the stepping of the whole chain at any N (the design choice the active set is measured
+    # against), or the default: the active set from ACTIVE_MIN_BLOCKS blocks
+    default = getattr(run_jaxslip, "default_min_blocks", carlson_langer_run.ACTIVE_MIN_BLOCKS)
+    run_jaxslip.default_min_blocks = default
+    carlson_langer_run.ACTIVE_MIN_BLOCKS = 10**9 if dense else default
 
     params = jaxslip.CarlsonLangerParams(l=PHYSICS["l"], alpha=PHYSICS["alpha"],
                                          sigma=PHYSICS["sigma"], nu=0.0)
     chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002))
     common = {"realizations": chains, "integrator": jaxslip.Integrator(dt=PHYSICS["dt"]),
               "progress": False}
+    start = time.perf_counter()
     jaxslip.simulate(params, chain, cycles=0.2, burn_cycles=0.2, seed=99, **common)  # compile
+    first = time.perf_counter() - start
     out = []
     for r in range(repeats):
         start = time.perf_counter()
@@ -93,7 +107,9 @@ def run_jaxslip(n_blocks, chains, burn, travel, repeats) -> list[dict]:
         out.append({"wall": wall, "events": len(run.events),
                     "collected_cells": int(sum(d["cells"])), "collected_rows": int(sum(d["rows"])),
                     "collected_trials": int(sum(d["trials"])),
-                    "iterations": int(d["iterations"]), "devices": jax.device_count()})
+                    "iterations": int(d["iterations"]), "devices": jax.device_count(),
+                    "first_call": first, "dense": dense,
+                    "active_capacity": [int(c) for c in d["active_capacity"]]})
     return out
 
 
@@ -125,6 +141,9 @@ def main():
     parser.add_argument("--burn", type=float, default=2.0)
     parser.add_argument("--memory-N", type=int, default=4000)
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--compare-dense", action="store_true",
+                        help="also run jaxslip with the dense stepping of every block (where "
+                             "the default steps the active set)")
     parser.add_argument("--json", default=None)
     parser.add_argument("--memory-child", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -136,15 +155,21 @@ def main():
     print(f"1991 law, l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02; N = {args.N}, "
           f"{args.chains} chains x ({args.burn:g} + {args.travel:g}) plate units; load average "
           f"{load:.2f} at the start", flush=True)
-    numba_runs, jax_runs = [], []
+    numba_runs, jax_runs, dense_runs = [], [], []
     for r in range(args.repeats):  # interleaved, so that both see the same machine
         numba_runs.append(run_numba(args.N, args.chains, args.burn, args.travel))
         print(f"  numba, 2 processes: {numba_runs[-1]['wall']:.2f} s, "
               f"{numba_runs[-1]['events']} events, {numba_runs[-1]['cells']} slipping "
               f"block-steps", flush=True)
-        jax_runs += run_jaxslip(args.N, args.chains, args.burn, args.travel, 1)
-        print(f"  jaxslip, vmapped on {jax_runs[-1]['devices']} devices: "
-              f"{jax_runs[-1]['wall']:.2f} s, {jax_runs[-1]['events']} events", flush=True)
+        for dense, runs in [(False, jax_runs)] + [(True, dense_runs)] * args.compare_dense:
+            runs += run_jaxslip(args.N, args.chains, args.burn, args.travel, 1, dense)
+            stepping = "dense stepping" if dense else (
+                f"active set, capacity {runs[-1]['active_capacity']} per device"
+                if max(runs[-1]["active_capacity"]) else "dense stepping (the default here)")
+            print(f"  jaxslip, vmapped on {runs[-1]['devices']} devices, {stepping}: "
+                  f"{runs[-1]['wall']:.2f} s, {runs[-1]['events']} events (first call in "
+                  f"this process, 0.2 + 0.2 plate units with compilation: "
+                  f"{runs[-1]['first_call']:.1f} s)", flush=True)
     j = min(jax_runs, key=lambda r: r["wall"])
     print(f"  jaxslip's work (collection): {j['collected_rows']} rows, {j['collected_trials']} "
           f"RK4 trials of whole chains, {j['collected_cells']} slipping block-steps "
@@ -159,6 +184,10 @@ def main():
           f"units/s; jaxslip / numba = {ratio:.2f} (target >= 1.5: "
           f"{'met' if ratio >= 1.5 else f'missed by {1.5 / ratio:.2f}x'}); load average "
           f"{os.getloadavg()[0]:.2f} at the end", flush=True)
+    if dense_runs:
+        best_dense = min(r["wall"] for r in dense_runs)
+        print(f"jaxslip's dense stepping: {units / best_dense:.2f} chain plate units/s; the "
+              f"default {best_dense / best_jax:.2f}x as fast", flush=True)
     memory = run_memory(args.memory_N) if args.memory_N else None
     if memory:
         print(f"memory: N = {args.memory_N}, 2 chains, 1 + 1 plate units: peak RSS "
@@ -167,7 +196,8 @@ def main():
               f"{memory['events']} events", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps({
-            "args": vars(args), "numba": numba_runs, "jaxslip": jax_runs, "ratio": ratio,
+            "args": vars(args), "numba": numba_runs, "jaxslip": jax_runs,
+            "jaxslip_dense": dense_runs, "ratio": ratio,
             "memory": memory, "load_start": load}, indent=1))
 
 

@@ -16,8 +16,13 @@ import jaxslip._simulation._checkpoint as _checkpoint
 from jaxslip._simulation import execute_plan
 
 PARAMS = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=SIGMA, nu=0.0)
-N = 160  # above the size from which the active set is used (128)
+N = 160  # the active set is used on this chain (the fixture below); by default from 512 blocks
 EVENT_FIELDS = ("step_start", "duration", "first_block", "last_block", "n_blocks", "n_points")
+
+
+@pytest.fixture(autouse=True)
+def _active_from_128_blocks(monkeypatch):
+    monkeypatch.setattr(_carlson_langer_run, "ACTIVE_MIN_BLOCKS", 128)
 
 
 def _dense(monkeypatch):

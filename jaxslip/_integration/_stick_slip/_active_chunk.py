@@ -28,11 +28,13 @@ from ._chunk import ITERATIONS_PER_ROW, StickSlipChunk, advance_stick_slip
 from ._iteration import commit_located, locate, quiet_needed, trial_stage
 from ._state import DONE
 
-# The smallest capacity tried, and the chain size from which the active set pays (measured:
-# `benchmarks/carlson_langer_speed.py`); below it, and once a capacity reaches half the chain,
-# the dense stepping runs.
+# The smallest capacity tried, and the chain size from which the active set pays; below it,
+# and once a capacity reaches half the chain, the dense stepping runs. Measured (MODELS.md,
+# "Speed"; 1991 law, l = 6, 8 chains on 2 devices, compilation excluded): dense / active wall
+# time 0.74 at N = 256 (the large events grow the set to 128 slots, half the chain), 1.32 at
+# N = 512, 2.1 at N = 1024.
 FIRST_CAPACITY = 32
-MIN_BLOCKS = 4 * FIRST_CAPACITY
+MIN_BLOCKS = 512
 # Chains whose loading (O(N)) one iteration runs at most.
 QUIET_CHAINS = 2
 
