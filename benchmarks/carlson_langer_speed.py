@@ -21,8 +21,9 @@ events; the figure of merit is plate units x chains per second, the ratio jaxsli
 (target: >= 1.5). Each contender runs `--repeats` times; the best is kept (the shared machine
 only ever slows a call). The load average is printed beside.
 
-Memory: a subprocess runs jaxslip on one paper-size chain per device (`--memory-N` blocks, one
-plate unit after one of burn-in) and reports its peak RSS (target: within 2 GB).
+Memory: a subprocess with an empty compilation cache runs jaxslip on one paper-size chain per
+device (`--memory-N` blocks, one plate unit after one of burn-in) and reports its peak RSS,
+compilation included (target: within 2 GB).
 """
 
 from __future__ import annotations
@@ -128,8 +129,14 @@ def _memory_child(n_blocks):
 
 
 def run_memory(n_blocks) -> dict:
-    result = subprocess.run([sys.executable, __file__, "--memory-child", str(n_blocks)],
-                            capture_output=True, text=True, check=True)
+    """The child with an empty compilation cache: the peak includes XLA's compilation (700 MB
+    more than a warm cache's at N = 4000), as a new user meets it."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, JAXSLIP_CACHE_DIR=cache)
+        result = subprocess.run([sys.executable, __file__, "--memory-child", str(n_blocks)],
+                                capture_output=True, text=True, check=True, env=env)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
@@ -190,7 +197,8 @@ def main():
               f"default {best_dense / best_jax:.2f}x as fast", flush=True)
     memory = run_memory(args.memory_N) if args.memory_N else None
     if memory:
-        print(f"memory: N = {args.memory_N}, 2 chains, 1 + 1 plate units: peak RSS "
+        print(f"memory: N = {args.memory_N}, 2 chains, 1 + 1 plate units, empty compilation "
+              f"cache: peak RSS "
               f"{memory['peak_rss_mb']:.0f} MB (target < 2048: "
               f"{'met' if memory['peak_rss_mb'] < 2048 else 'missed'}), {memory['wall']:.1f} s, "
               f"{memory['events']} events", flush=True)

@@ -22,7 +22,9 @@ EVENT_FIELDS = ("step_start", "duration", "first_block", "last_block", "n_blocks
 
 @pytest.fixture(autouse=True)
 def _active_from_128_blocks(monkeypatch):
+    # and 32 slots first (by default 128, which is dense stepping at N < 256)
     monkeypatch.setattr(_carlson_langer_run, "ACTIVE_MIN_BLOCKS", 128)
+    monkeypatch.setattr(_carlson_langer_run, "FIRST_CAPACITY", 32)
 
 
 def _dense(monkeypatch):
