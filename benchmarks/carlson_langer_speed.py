@@ -3,7 +3,7 @@ event-driven numba reference (`carlson_langer_reference.py`) on two cores, in th
 the peak memory of a paper-size chain.
 
     python benchmarks/carlson_langer_speed.py [--N 256] [--chains 8] [--travel 4] [--burn 2]
-        [--memory-N 4000] [--repeats 2] [--compare-dense] [--json FILE]
+        [--memory-N 4000] [--repeats 2] [--compare-dense] [--first-call] [--json FILE]
 
 The work: `--chains` chains of the 1991 law (l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02),
 each from small random displacements, `--burn` plate units of burn-in and `--travel` collected.
@@ -15,7 +15,8 @@ each from small random displacements, `--burn` plate units of burn-in and `--tra
   `ACTIVE_MIN_BLOCKS` (512) blocks jaxslip steps the active set of slipping blocks and their
   margins; a set that outgrows its capacity reruns its chunk with twice the slots (a new
   compilation, which the first repeat may include). `--compare-dense` also runs the stepping of
-  every block at the same N, interleaved, for the gain of the active set.
+  every block at the same N, interleaved, for the gain of the active set; `--first-call` times
+  a new process's first call (import and compilation with an empty cache included) with each.
 Both count their slipping block-steps (the cells of the event lattice, burn-in included) and
 events; the figure of merit is plate units x chains per second, the ratio jaxslip / numba
 (target: >= 1.5). Each contender runs `--repeats` times; the best is kept (the shared machine
@@ -128,16 +129,39 @@ def _memory_child(n_blocks):
                       "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
 
-def run_memory(n_blocks) -> dict:
-    """The child with an empty compilation cache: the peak includes XLA's compilation (700 MB
-    more than a warm cache's at N = 4000), as a new user meets it."""
+def _first_call_child(spec):
+    """A new user's first call: N, chains, stepping; 0.5 + 1 plate units, timed from before
+    `import jaxslip` to the result."""
+    start = time.perf_counter()
+    import jaxslip
+    import jaxslip._simulation._carlson_langer_run as carlson_langer_run
+
+    n_blocks, chains, stepping = spec.split(",")
+    if stepping == "dense":
+        carlson_langer_run.ACTIVE_MIN_BLOCKS = 10**9
+    params = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=0.01, nu=0.0)
+    chain = jaxslip.Chain(n_blocks=int(n_blocks), initial=jaxslip.RandomOffsets(0.002))
+    run = jaxslip.simulate(params, chain, cycles=1.0, burn_cycles=0.5, realizations=int(chains),
+                           integrator=jaxslip.Integrator(dt=0.02), progress=False)
+    print(json.dumps({"wall": time.perf_counter() - start, "events": len(run.events),
+                      "active_capacity": [int(c) for c in run.diagnostics["active_capacity"]]}))
+
+
+def run_child(flag, spec) -> dict:
+    """A child process with an empty compilation cache, as a new user meets it."""
     import tempfile
 
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, JAXSLIP_CACHE_DIR=cache)
-        result = subprocess.run([sys.executable, __file__, "--memory-child", str(n_blocks)],
-                                capture_output=True, text=True, check=True, env=env)
+        result = subprocess.run([sys.executable, __file__, flag, spec], capture_output=True,
+                                text=True, check=True, env=env)
     return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def run_memory(n_blocks) -> dict:
+    """The child with an empty compilation cache: the peak includes XLA's compilation (700 MB
+    more than a warm cache's at N = 4000), as a new user meets it."""
+    return run_child("--memory-child", str(n_blocks))
 
 
 def main():
@@ -152,10 +176,17 @@ def main():
                         help="also run jaxslip with the dense stepping of every block (where "
                              "the default steps the active set)")
     parser.add_argument("--json", default=None)
+    parser.add_argument("--first-call", action="store_true",
+                        help="also time a new process's first call (import, compilation with an "
+                             "empty cache, 0.5 + 1 plate units) with the default and the dense "
+                             "stepping")
     parser.add_argument("--memory-child", type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--first-call-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.memory_child is not None:
         return _memory_child(args.memory_child)
+    if args.first_call_child is not None:
+        return _first_call_child(args.first_call_child)
     if args.chains < 2 or args.chains % 2:
         parser.error("--chains must be even (half per numba process)")
     load = os.getloadavg()[0]
@@ -195,6 +226,13 @@ def main():
         best_dense = min(r["wall"] for r in dense_runs)
         print(f"jaxslip's dense stepping: {units / best_dense:.2f} chain plate units/s; the "
               f"default {best_dense / best_jax:.2f}x as fast", flush=True)
+    first_calls = {}
+    for stepping in ("default", "dense") if args.first_call else ():
+        first_calls[stepping] = run_child("--first-call-child",
+                                          f"{args.N},{args.chains},{stepping}")
+        print(f"first call of a new process, {stepping} stepping (import, compilation with an "
+              f"empty cache, 0.5 + 1 plate units): {first_calls[stepping]['wall']:.1f} s, "
+              f"capacity {first_calls[stepping]['active_capacity']}", flush=True)
     memory = run_memory(args.memory_N) if args.memory_N else None
     if memory:
         print(f"memory: N = {args.memory_N}, 2 chains, 1 + 1 plate units, empty compilation "
@@ -205,7 +243,7 @@ def main():
     if args.json:
         Path(args.json).write_text(json.dumps({
             "args": vars(args), "numba": numba_runs, "jaxslip": jax_runs,
-            "jaxslip_dense": dense_runs, "ratio": ratio,
+            "jaxslip_dense": dense_runs, "first_calls": first_calls, "ratio": ratio,
             "memory": memory, "load_start": load}, indent=1))
 
 
