@@ -21,7 +21,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._recording import pack_bits
 from ._active import (active_field, active_quiet, activate, deactivate, rebalance,
                       rebalance_needed)
 from ._chunk import ITERATIONS_PER_ROW, StickSlipChunk, advance_stick_slip
@@ -56,15 +55,20 @@ def _expand(out_index, out_cells, out_sums, n_blocks: int):
     """The slip summary `(words, run sums)` of a chunk's rows from its slots (one scatter per
     chunk instead of one per iteration)."""
     n_chains, n_rows, capacity = out_index.shape
+    n_words = -(-n_blocks // 64)
     chain = jnp.arange(n_chains)[:, None, None]
     row = jnp.arange(n_rows)[None, :, None]
     block = jnp.where(out_index < n_blocks, out_index, n_blocks)
-    cells = jnp.zeros((n_chains, n_rows, n_blocks), bool).at[
-        chain, row, jnp.where(out_cells, block, n_blocks)].set(True, mode="drop")
+    # `pack_bits`'s words, set bit by bit from the slots: a block holds one slot at most, so
+    # the bits added to a word are distinct and their sum is their bitwise or. (Through a
+    # (rows, N) mask and `pack_bits` this took 75 ms a chunk at N = 4096.)
+    word = jnp.where(out_cells & (block < n_blocks), block // 64, n_words)
+    bit = jnp.left_shift(jnp.uint64(1), (block % 64).astype(jnp.uint64))
+    words = jnp.zeros((n_chains, n_rows, n_words), jnp.uint64).at[chain, row, word].add(
+        bit, mode="drop")
     sums = jnp.zeros((n_chains, n_rows, n_blocks)).at[chain, row, block].set(out_sums,
                                                                              mode="drop")
-    words = pack_bits(jnp.moveaxis(cells, 2, 0))
-    return jnp.moveaxis(words, 0, 2), sums
+    return words, sums
 
 
 def _take(tree, who):
