@@ -147,3 +147,33 @@ def test_resumed_checkpoint_gives_the_same_events(tmp_path, monkeypatch):
     np.testing.assert_array_equal(run.final_positions, whole.final_positions)
     np.testing.assert_array_equal(run.diagnostics["active_capacity"],
                                   whole.diagnostics["active_capacity"])
+
+
+@pytest.mark.parametrize("n_blocks", [160, 1000])
+def test_slot_rows_expand_to_the_words_and_sums_of_the_dense_lattice(rng, n_blocks):
+    # `_expand` sets the slip words bit by bit from the slots; the dense way is a (rows, N)
+    # mask through `pack_bits` (N not a multiple of 64 here: the last word is partial).
+    import jax.numpy as jnp
+
+    from jaxslip._integration._recording import pack_bits
+    from jaxslip._integration._stick_slip._active_chunk import _expand
+
+    chains, rows, capacity = 2, 40, 32
+    index = np.full((chains, rows, capacity), n_blocks, np.int32)
+    for c in range(chains):
+        for r in range(rows):
+            k = rng.integers(0, capacity + 1)
+            index[c, r, :k] = rng.choice(n_blocks, k, replace=False)
+    cells = rng.random(index.shape) < 0.7
+    sums = rng.standard_normal(index.shape)
+    words, dense_sums = _expand(jnp.asarray(index), jnp.asarray(cells), jnp.asarray(sums),
+                                n_blocks)
+    mask = np.zeros((chains, rows, n_blocks), bool)
+    expected_sums = np.zeros((chains, rows, n_blocks))
+    for c, r, k in zip(*np.nonzero(index < n_blocks)):
+        mask[c, r, index[c, r, k]] = cells[c, r, k]
+        expected_sums[c, r, index[c, r, k]] = sums[c, r, k]
+    expected = np.moveaxis(np.asarray(pack_bits(jnp.moveaxis(jnp.asarray(mask), 2, 0))), 0, 2)
+    assert mask.sum() > 100
+    np.testing.assert_array_equal(np.asarray(words), expected)
+    np.testing.assert_array_equal(np.asarray(dense_sums), expected_sums)
