@@ -150,30 +150,41 @@ def test_resumed_checkpoint_gives_the_same_events(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("n_blocks", [160, 1000])
-def test_slot_rows_expand_to_the_words_and_sums_of_the_dense_lattice(rng, n_blocks):
-    # `_expand` sets the slip words bit by bit from the slots; the dense way is a (rows, N)
-    # mask through `pack_bits` (N not a multiple of 64 here: the last word is partial).
+def test_slot_rows_give_the_words_and_run_sums_of_the_dense_lattice(rng, n_blocks):
+    # The active chunk sets the slip words bit by bit from the slots (the dense way: a
+    # (rows, N) mask through `pack_bits`; N not a multiple of 64 here, so the last word is
+    # partial) and hands over the run sums as slots (`SlotSums`), read where the detector
+    # reads the dense array: at any flat index, in several groups of members.
     import jax.numpy as jnp
 
+    from jaxslip._events import SlotSums
+    from jaxslip._events._runs import _take_flat
     from jaxslip._integration._recording import pack_bits
-    from jaxslip._integration._stick_slip._active_chunk import _expand
+    from jaxslip._integration._stick_slip._active_chunk import _words
 
-    chains, rows, capacity = 2, 40, 32
+    chains, rows, capacity = 3, 40, 32
     index = np.full((chains, rows, capacity), n_blocks, np.int32)
     for c in range(chains):
         for r in range(rows):
             k = rng.integers(0, capacity + 1)
-            index[c, r, :k] = rng.choice(n_blocks, k, replace=False)
-    cells = rng.random(index.shape) < 0.7
+            index[c, r, rng.permutation(capacity)[:k]] = rng.choice(n_blocks, k, replace=False)
+    cells = (rng.random(index.shape) < 0.7) & (index < n_blocks)
     sums = rng.standard_normal(index.shape)
-    words, dense_sums = _expand(jnp.asarray(index), jnp.asarray(cells), jnp.asarray(sums),
-                                n_blocks)
     mask = np.zeros((chains, rows, n_blocks), bool)
-    expected_sums = np.zeros((chains, rows, n_blocks))
+    dense = np.zeros((chains, rows, n_blocks))
     for c, r, k in zip(*np.nonzero(index < n_blocks)):
         mask[c, r, index[c, r, k]] = cells[c, r, k]
-        expected_sums[c, r, index[c, r, k]] = sums[c, r, k]
-    expected = np.moveaxis(np.asarray(pack_bits(jnp.moveaxis(jnp.asarray(mask), 2, 0))), 0, 2)
+        dense[c, r, index[c, r, k]] = sums[c, r, k]
     assert mask.sum() > 100
+
+    words = _words(jnp.asarray(index), jnp.asarray(cells), n_blocks)
+    expected = np.moveaxis(np.asarray(pack_bits(jnp.moveaxis(jnp.asarray(mask), 2, 0))), 0, 2)
     np.testing.assert_array_equal(np.asarray(words), expected)
-    np.testing.assert_array_equal(np.asarray(dense_sums), expected_sums)
+
+    flat = rng.integers(0, dense.size, 5000)
+    flat[:500] = np.flatnonzero(mask)[:500]  # the run ends the detector reads are cells
+    slots = SlotSums(index, sums, n_blocks)
+    assert slots.shape == dense.shape and slots.size == dense.size
+    np.testing.assert_array_equal(slots.take(flat), dense.ravel()[flat])
+    groups = [SlotSums(index[:1], sums[:1], n_blocks), SlotSums(index[1:], sums[1:], n_blocks)]
+    np.testing.assert_array_equal(_take_flat(groups, flat), dense.ravel()[flat])

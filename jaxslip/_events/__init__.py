@@ -14,4 +14,5 @@ from ._detector import (
 )
 from ._events import Events as Events, by_member as by_member, split_by_member as split_by_member
 from ._options import READINGS as READINGS, EventOptions as EventOptions
+from ._runs import SlotSums as SlotSums
 from ._trajectory import detect_events as detect_events, label_points as label_points

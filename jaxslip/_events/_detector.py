@@ -58,7 +58,7 @@ import numpy as np
 from ._clusters import _carry_edges, _Clusters, _components, _neighbour_edges, _run_clusters
 from ._clusters import _to_events
 from ._events import Events
-from ._runs import _take_flat, _time_runs, _word_runs, _Runs
+from ._runs import SlotSums, _take_flat, _time_runs, _word_runs, _Runs
 
 
 def _check_lattice(n_blocks: int, connectivity: int) -> None:
@@ -151,13 +151,13 @@ class EnsembleEventDetector:
         with the chunk on the device) instead of its displacements: the same events.
 
         **Arguments:** `words`: (B, T, ceil(N / 64)) uint64 slip bits; `run_sums`: (B, T, N) float64
-        sums of dx along each run so far in the chunk, or a list of such arrays for consecutive
-        groups of members (read in place: the lanes of `_integration/_lanes.py` hand over their
-        outputs without a copy), whose members beyond the first B are ignored; `step_offset`: as for
-        `push`.
+        sums of dx along each run so far in the chunk (or their `SlotSums`), or a list of such
+        for consecutive groups of members (read in place: the lanes of `_integration/_lanes.py`
+        hand over their outputs without a copy), whose members beyond the first B are ignored;
+        `step_offset`: as for `push`.
         """
         words = np.ascontiguousarray(words, dtype=np.uint64)
-        groups = [np.asarray(part, dtype=np.float64)
+        groups = [part if isinstance(part, SlotSums) else np.asarray(part, dtype=np.float64)
                   for part in (run_sums if isinstance(run_sums, (list, tuple)) else [run_sums])]
         n_rows = words.shape[1] if words.ndim == 3 else -1
         if (words.shape != (self.n_members, n_rows, self._n_words)

@@ -71,15 +71,50 @@ def _word_runs(words: np.ndarray, n_blocks: int) -> _Runs:
                       n_blocks)
 
 
-def _take_flat(groups: list[np.ndarray], flat: np.ndarray) -> np.ndarray:
-    """`np.concatenate(groups).ravel()[flat]` without the concatenation."""
+@dataclasses.dataclass(frozen=True)
+class SlotSums:
+    """Run sums of a chunk as the slots of each row (the active-set stepping's form): the dense
+    (B, T, N) array is zero except at `sums[b, t, k]`, placed at block `index[b, t, k]` (N: an
+    empty slot; a block holds one slot of a row at most). The detector reads one value per run,
+    so the dense array (33 MB a chunk of 512 rows x 2 chains at N = 4096) is never made."""
+
+    index: np.ndarray  # (B, T, C) int
+    sums: np.ndarray  # (B, T, C) float64
+    n_blocks: int
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.index.shape[:2] + (self.n_blocks,)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    def take(self, flat: np.ndarray) -> np.ndarray:
+        """`dense.ravel()[flat]`."""
+        row, block = np.divmod(flat, self.n_blocks)
+        capacity = self.index.shape[2]
+        slots = self.index.reshape(-1, capacity)[row]
+        hit = slots == block[:, None]
+        k = np.argmax(hit, axis=1)
+        value = self.sums.reshape(-1, capacity)[row, k]
+        return np.where(hit[np.arange(k.size), k], value, 0.0)
+
+
+def _flat_values(part, flat: np.ndarray) -> np.ndarray:
+    return part.take(flat) if isinstance(part, SlotSums) else part.reshape(-1)[flat]
+
+
+def _take_flat(groups: list, flat: np.ndarray) -> np.ndarray:
+    """`np.concatenate(groups).ravel()[flat]` without the concatenation (dense arrays or
+    `SlotSums`)."""
     if len(groups) == 1:
-        return groups[0].reshape(-1)[flat]
+        return _flat_values(groups[0], flat)
     sizes = np.array([part.size for part in groups])
     starts = np.concatenate([[0], np.cumsum(sizes)])
     which = np.searchsorted(starts, flat, side="right") - 1
     taken = np.empty(flat.size, np.float64)
     for index, part in enumerate(groups):
         chosen = which == index
-        taken[chosen] = part.reshape(-1)[flat[chosen] - starts[index]]
+        taken[chosen] = _flat_values(part, flat[chosen] - starts[index])
     return taken

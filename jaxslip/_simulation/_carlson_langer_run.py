@@ -31,7 +31,7 @@ import itertools
 import jax
 import numpy as np
 
-from .._events import Events, split_by_member
+from .._events import Events, SlotSums, split_by_member
 from .._integration import (ACTIVE_MIN_BLOCKS, COUNT_NAMES, DONE, FIRST_CAPACITY,
                             StickSlipCarry, StickSlipState, Targets, advance_active_growing,
                             advance_stick_slip)
@@ -163,7 +163,10 @@ class CarlsonLangerRun(AbstractModelRun):
                                    for name in TRANSITION_FIELDS}
         host["active_capacity"] = self.lane_active[lane]
         host.update({"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
-                     "run_sums": np.asarray(out.run_sums), "plate": np.asarray(out.plate),
+                     "run_sums": (np.asarray(out.run_sums) if out.sum_blocks is None else
+                                  SlotSums(np.asarray(out.sum_blocks), np.asarray(out.run_sums),
+                                           self.n_blocks)),
+                     "plate": np.asarray(out.plate),
                      "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)})
         return host, out.carry
 

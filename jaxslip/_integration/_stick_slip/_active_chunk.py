@@ -51,24 +51,21 @@ def _write(buffers, emission, quiet, index, n_rows):
             out_sums.at[row].set(sums), out_plate.at[quiet_row].set(quiet_plate).at[row].set(plate))
 
 
-def _expand(out_index, out_cells, out_sums, n_blocks: int):
-    """The slip summary `(words, run sums)` of a chunk's rows from its slots (one scatter per
-    chunk instead of one per iteration)."""
-    n_chains, n_rows, capacity = out_index.shape
+def _words(out_index, out_cells, n_blocks: int):
+    """The slip words (`pack_bits`'s) of a chunk's rows from its slots, set bit by bit: a block
+    holds one slot of a row at most, so the bits added to a word are distinct and their sum is
+    their bitwise or. (Through a (rows, N) mask and `pack_bits`, with the dense run sums, this
+    took 75 ms a chunk of 512 rows x 2 chains at N = 4096; the words alone with the dense sums
+    16 ms.)"""
+    n_chains, n_rows, _ = out_index.shape
     n_words = -(-n_blocks // 64)
     chain = jnp.arange(n_chains)[:, None, None]
     row = jnp.arange(n_rows)[None, :, None]
     block = jnp.where(out_index < n_blocks, out_index, n_blocks)
-    # `pack_bits`'s words, set bit by bit from the slots: a block holds one slot at most, so
-    # the bits added to a word are distinct and their sum is their bitwise or. (Through a
-    # (rows, N) mask and `pack_bits` this took 75 ms a chunk at N = 4096.)
     word = jnp.where(out_cells & (block < n_blocks), block // 64, n_words)
     bit = jnp.left_shift(jnp.uint64(1), (block % 64).astype(jnp.uint64))
-    words = jnp.zeros((n_chains, n_rows, n_words), jnp.uint64).at[chain, row, word].add(
+    return jnp.zeros((n_chains, n_rows, n_words), jnp.uint64).at[chain, row, word].add(
         bit, mode="drop")
-    sums = jnp.zeros((n_chains, n_rows, n_blocks)).at[chain, row, block].set(out_sums,
-                                                                             mode="drop")
-    return words, sums
 
 
 def _take(tree, who):
@@ -158,9 +155,10 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
     loop = jax.lax.while_loop(
         lambda loop: jnp.any(pending(loop[1])) & (loop[0] < limit), body, loop)
     count, ac, (index, cells, sums, plate) = loop
-    words, sums = _expand(index[:, :n_rows], cells[:, :n_rows], sums[:, :n_rows], n_blocks)
+    words = _words(index[:, :n_rows], cells[:, :n_rows], n_blocks)
     whole = jax.vmap(deactivate)(ac)
-    chunk = StickSlipChunk(carry=whole, slip_words=words, run_sums=sums,
+    chunk = StickSlipChunk(carry=whole, slip_words=words, run_sums=sums[:, :n_rows],
+                           sum_blocks=index[:, :n_rows],
                            plate=plate[:, :n_rows], iterations=count,
                            stalled=pending(ac).astype(jnp.int32))
     return chunk, ac.overflow

@@ -44,16 +44,19 @@ class StickSlipChunk(eqx.Module):
     (chains, rows, blocks): the slip summary; `plate` (chains, rows): the plate at the end of
     each row; `iterations`: the loop's iterations; `stalled`: chains that did not finish their
     rows within `ITERATIONS_PER_ROW` iterations per row; `transitions`: the onsets and stops of
-    the collecting chains (`Transitions`), or None when not recorded.
+    the collecting chains (`Transitions`), or None when not recorded; `sum_blocks`: None, or
+    (chains, rows, slots) when `run_sums` is given as slots (the active set's chunk: the sum
+    of slot k goes to block `sum_blocks[..., k]`, N for none; `_events.SlotSums`).
     """
 
     carry: StickSlipCarry
     slip_words: Int[Array, "chains rows words"]
-    run_sums: Float[Array, "chains rows blocks"]
+    run_sums: Float[Array, "chains rows blocks_or_slots"]
     plate: Float[Array, "chains rows"]
     iterations: Int[Array, ""]
     stalled: Int[Array, " chains"]
     transitions: Transitions | None = None
+    sum_blocks: Int[Array, "chains rows slots"] | None = None
 
 
 def _empty_row(c):
