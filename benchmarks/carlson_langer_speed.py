@@ -3,7 +3,8 @@ event-driven numba reference (`carlson_langer_reference.py`) on two cores, in th
 the peak memory of a paper-size chain.
 
     python benchmarks/carlson_langer_speed.py [--N 256] [--chains 8] [--travel 4] [--burn 2]
-        [--memory-N 4000] [--repeats 2] [--compare-dense] [--first-call] [--json FILE]
+        [--memory-N 4000] [--repeats 2] [--compare-dense] [--active-from N] [--first-call]
+        [--json FILE]
 
 The work: `--chains` chains of the 1991 law (l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02),
 each from small random displacements, `--burn` plate units of burn-in and `--travel` collected.
@@ -79,7 +80,8 @@ def run_numba(n_blocks, chains, burn, travel) -> dict:
             "process_walls": [p[0] for p in parts]}
 
 
-def run_jaxslip(n_blocks, chains, burn, travel, repeats, dense=False) -> list[dict]:
+def run_jaxslip(n_blocks, chains, burn, travel, repeats, dense=False,
+                active_from=None) -> list[dict]:
     import jax
 
     import jaxslip
@@ -88,6 +90,7 @@ def run_jaxslip(n_blocks, chains, burn, travel, repeats, dense=False) -> list[di
     # the stepping of the whole chain at any N (the design choice the active set is measured
     # against), or the default: the active set from ACTIVE_MIN_BLOCKS blocks
     default = getattr(run_jaxslip, "default_min_blocks", carlson_langer_run.ACTIVE_MIN_BLOCKS)
+    default = default if active_from is None else active_from
     run_jaxslip.default_min_blocks = default
     carlson_langer_run.ACTIVE_MIN_BLOCKS = 10**9 if dense else default
 
@@ -176,6 +179,9 @@ def main():
                         help="also run jaxslip with the dense stepping of every block (where "
                              "the default steps the active set)")
     parser.add_argument("--json", default=None)
+    parser.add_argument("--active-from", type=int, default=None,
+                        help="step the active set from this many blocks (default: jaxslip's "
+                             "ACTIVE_MIN_BLOCKS, 512), to measure the threshold")
     parser.add_argument("--first-call", action="store_true",
                         help="also time a new process's first call (import, compilation with an "
                              "empty cache, 0.5 + 1 plate units) with the default and the dense "
@@ -200,7 +206,8 @@ def main():
               f"{numba_runs[-1]['events']} events, {numba_runs[-1]['cells']} slipping "
               f"block-steps", flush=True)
         for dense, runs in [(False, jax_runs)] + [(True, dense_runs)] * args.compare_dense:
-            runs += run_jaxslip(args.N, args.chains, args.burn, args.travel, 1, dense)
+            runs += run_jaxslip(args.N, args.chains, args.burn, args.travel, 1, dense,
+                                args.active_from)
             stepping = "dense stepping" if dense else (
                 f"active set, capacity {runs[-1]['active_capacity']} per device"
                 if max(runs[-1]["active_capacity"]) else "dense stepping (the default here)")
