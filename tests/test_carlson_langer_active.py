@@ -121,11 +121,13 @@ class _Killed(Exception):
 
 
 def test_resumed_checkpoint_gives_the_same_events(tmp_path, monkeypatch):
-    # Killed after the 4th checkpoint, with a set grown past its first capacity, the same call
-    # resumes with the capacities it had and gives the uninterrupted run's events bit for bit.
-    monkeypatch.setattr(_carlson_langer_run, "FIRST_CAPACITY", 8)
+    # Killed after the 4th checkpoint, with sets grown past their first capacity (16 slots),
+    # the same call resumes with the capacities it had and gives the uninterrupted run's
+    # events bit for bit.
+    monkeypatch.setattr(_carlson_langer_run, "FIRST_CAPACITY", 16)
     plan = _plan(N, PARAMS, seed=5, realizations=2, rows=64, cycles=1.5, burn_cycles=0.5)
     whole = execute_plan(plan)
+    assert np.all(whole.diagnostics["active_capacity"] != 16)  # grown, or dense (0)
     real, saves = _checkpoint.write_atomically, []
 
     def killing(path, write):
