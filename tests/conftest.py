@@ -111,3 +111,32 @@ def execute_notebook(name: str, folder, monkeypatch, *, quick: bool = True, inli
     assert not errors, "\n".join(f"{e.get('ename')}: {e.get('evalue')}" for e in errors)
     text = "\n".join(out.get("text", "") for out in outputs if out.get("output_type") == "stream")
     return ExecutedNotebook(nb, outputs, text)
+
+
+class Killed(Exception):
+    """Raised by `resumed_after_kill` in place of a kill."""
+
+
+def resumed_after_kill(plan, path, after: int, monkeypatch):
+    """`execute_plan(plan)` with a checkpoint at every chunk, killed right after its
+    `after`-th checkpoint was written, then the same call again: the resumed run."""
+    import pickle
+
+    import jaxslip._simulation._checkpoint as checkpoint
+    from jaxslip._simulation import execute_plan
+
+    real, saves = checkpoint.write_atomically, []
+
+    def killing(target, write):
+        saves.append(target)
+        real(target, write)
+        if len(saves) == after:
+            raise Killed
+
+    monkeypatch.setattr(checkpoint, "write_atomically", killing)
+    with pytest.raises(Killed):
+        execute_plan(plan, checkpoint=path, checkpoint_every=0)
+    with open(path, "rb") as file:
+        assert pickle.load(file)["state"].next_chunk == after
+    monkeypatch.setattr(checkpoint, "write_atomically", real)
+    return execute_plan(plan, checkpoint=path, checkpoint_every=0)

@@ -3,16 +3,15 @@ _active.py`): the same events as the dense stepping of every block and as the in
 reference, an overflowing set run again with more slots, and a resumed checkpoint."""
 
 import dataclasses
-import pickle
 
 import numpy as np
 import pytest
 from carlson_langer_exact import reference
+from conftest import resumed_after_kill
 from test_carlson_langer_runs import SIGMA, _lattice, _plan
 
 import jaxslip
 import jaxslip._simulation._carlson_langer_run as _carlson_langer_run
-import jaxslip._simulation._checkpoint as _checkpoint
 from jaxslip._simulation import execute_plan
 
 PARAMS = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=SIGMA, nu=0.0)
@@ -116,10 +115,6 @@ def test_active_set_gives_the_reference_events():
     assert sum(e[3] > e[2] for e in ours) >= 4
 
 
-class _Killed(Exception):
-    pass
-
-
 def test_resumed_checkpoint_gives_the_same_events(tmp_path, monkeypatch):
     # Killed after the 4th checkpoint, with sets grown past their first capacity (16 slots),
     # the same call resumes with the capacities it had and gives the uninterrupted run's
@@ -128,22 +123,7 @@ def test_resumed_checkpoint_gives_the_same_events(tmp_path, monkeypatch):
     plan = _plan(N, PARAMS, seed=5, realizations=2, rows=64, cycles=1.5, burn_cycles=0.5)
     whole = execute_plan(plan)
     assert np.all(whole.diagnostics["active_capacity"] != 16)  # grown, or dense (0)
-    real, saves = _checkpoint.write_atomically, []
-
-    def killing(path, write):
-        saves.append(path)
-        real(path, write)
-        if len(saves) == 4:
-            raise _Killed
-
-    monkeypatch.setattr(_checkpoint, "write_atomically", killing)
-    path = tmp_path / "run.ckpt"
-    with pytest.raises(_Killed):
-        execute_plan(plan, checkpoint=path, checkpoint_every=0)
-    with open(path, "rb") as file:
-        assert pickle.load(file)["state"].next_chunk == 4
-    monkeypatch.setattr(_checkpoint, "write_atomically", real)
-    run = execute_plan(plan, checkpoint=path, checkpoint_every=0)
+    run = resumed_after_kill(plan, tmp_path / "run.ckpt", 4, monkeypatch)
     for name in EVENT_FIELDS + ("moment",):
         np.testing.assert_array_equal(getattr(run.events, name), getattr(whole.events, name))
     np.testing.assert_array_equal(run.final_positions, whole.final_positions)

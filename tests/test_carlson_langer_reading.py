@@ -6,7 +6,6 @@ option refused where it does not apply, and the command-line flag through a resu
 
 import dataclasses
 import json
-import pickle
 import re
 from types import SimpleNamespace
 
@@ -14,11 +13,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from carlson_langer_exact import reference
-from conftest import one_error_line
+from conftest import one_error_line, resumed_after_kill
 
 import jaxslip
 import jaxslip._simulation._carlson_langer_run as cl_run
-import jaxslip._simulation._checkpoint as checkpoint
 from jaxslip._cli import main
 from jaxslip._events import CarlsonLangerDetector
 from jaxslip._integration import LEFT_SLIPS, ONSET, RIGHT_SLIPS, STOP, Transitions
@@ -241,30 +239,12 @@ def test_overflowing_buffer_runs_the_chunk_again(small_1989, monkeypatch):
         np.testing.assert_array_equal(getattr(run.events, name), getattr(small_1989.events, name))
 
 
-class _Killed(Exception):
-    pass
-
-
 def test_resumed_checkpoint_gives_the_same_events(small_1989, tmp_path, monkeypatch):
     # Killed after the 5th checkpoint (open events and segments inside it), the same call again
     # resumes and gives the uninterrupted run's events bit for bit.
-    real, saves = checkpoint.write_atomically, []
-
-    def killing(path, write):
-        saves.append(path)
-        real(path, write)
-        if len(saves) == 5:
-            raise _Killed
-
-    monkeypatch.setattr(checkpoint, "write_atomically", killing)
     path = tmp_path / "run.ckpt"
     plan = _plan(24, LAW_1989, seed=2, realizations=2, rows=64, cycles=6.0, burn_cycles=1.0)
-    with pytest.raises(_Killed):
-        execute_plan(plan, checkpoint=path, checkpoint_every=0)
-    with open(path, "rb") as file:
-        assert pickle.load(file)["state"].next_chunk == 5
-    monkeypatch.setattr(checkpoint, "write_atomically", real)
-    run = execute_plan(plan, checkpoint=path, checkpoint_every=0)
+    run = resumed_after_kill(plan, path, 5, monkeypatch)
     assert not path.exists()
     for name in ("moment", "step_start", "duration", "first_block", "last_block", "n_points"):
         np.testing.assert_array_equal(getattr(run.events, name), getattr(small_1989.events, name))
