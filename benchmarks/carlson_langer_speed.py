@@ -86,13 +86,11 @@ def run_jaxslip(n_blocks, chains, burn, travel, repeats, dense=False,
 
     import jaxslip
     import jaxslip._simulation._carlson_langer_run as carlson_langer_run
+    from jaxslip._integration import ACTIVE_MIN_BLOCKS
 
     # the stepping of the whole chain at any N (the design choice the active set is measured
-    # against), or the default: the active set from ACTIVE_MIN_BLOCKS blocks
-    default = getattr(run_jaxslip, "default_min_blocks", carlson_langer_run.ACTIVE_MIN_BLOCKS)
-    default = default if active_from is None else active_from
-    run_jaxslip.default_min_blocks = default
-    carlson_langer_run.ACTIVE_MIN_BLOCKS = 10**9 if dense else default
+    # against), or the active set from `active_from` (default ACTIVE_MIN_BLOCKS) blocks
+    carlson_langer_run.ACTIVE_MIN_BLOCKS = 10**9 if dense else (active_from or ACTIVE_MIN_BLOCKS)
 
     params = jaxslip.CarlsonLangerParams(l=PHYSICS["l"], alpha=PHYSICS["alpha"],
                                          sigma=PHYSICS["sigma"], nu=0.0)

@@ -1,12 +1,13 @@
 r"""One chunk of a frozen-plate run stepped on the active set (`_active.py`): the same rows,
 slip summary and carry as `advance_stick_slip`, at a cost per trial of the set's `capacity`
-slots instead of the chain's N blocks.
+slots instead of the chain's N blocks. The slip summary comes as slots too: the words are set
+from them (`_words`), and the run sums stay slots (`StickSlipChunk.sum_blocks`, read on the host
+as `_events.SlotSums`).
 
 The loop is `_chunk.py`'s, with the set's upkeep between its stages: a chunk starts from the
 whole carry (`activate`), the quiet stage of a loading runs on the whole chain (`active_quiet`),
 `rebalance` precedes every trial, and the chunk ends with the whole carry again (`deactivate`),
-so that the host, checkpoints and the next chunk see what the dense stepping gives them. A row's
-cells and run sums are written at the blocks of their slots.
+so that the host, checkpoints and the next chunk see what the dense stepping gives them.
 
 A chain whose set would need more than `capacity` slots stops (`overflow`); the caller runs the
 chunk again from the same carry with a larger capacity (`advance_active_growing`).
@@ -42,7 +43,7 @@ QUIET_CHAINS = 2
 
 
 def _write(buffers, emission, quiet, index, n_rows):
-    """A chain's emitted row written as its slots (`_expand` places them at their blocks)."""
+    """A chain's emitted row written as its slots (blocks, cells, run sums)."""
     (row, cells, sums, plate), (quiet_row, quiet_plate) = emission, quiet
     out_index, out_cells, out_sums, out_plate = buffers
     row = jnp.where(row < 0, n_rows, row)
