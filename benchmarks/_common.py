@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import time
@@ -29,6 +30,27 @@ def load_average() -> str:
         return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def vector_units() -> dict:
+    """The CPU's widest vector instructions, and any cap put on them (XLA's `xla_cpu_max_isa`
+    in `XLA_FLAGS`, numba's `NUMBA_CPU_NAME`). jaxslip's batched kernels vectorize over chains
+    and gain from AVX-512 where the numba loop barely does, so the ratios depend on it
+    (benchmarks/README.md, 2026-12-24). Imports nothing heavy (`time_to_result.py` times
+    imports)."""
+    flags = set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+                break
+    except OSError:
+        pass
+    widest = ("AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags
+              else "unknown" if not flags else "SSE")
+    capped = re.search(r"xla_cpu_max_isa=(\S+)", os.environ.get("XLA_FLAGS", ""))
+    return {"vector_isa": widest, "xla_max_isa": capped.group(1) if capped else None,
+            "numba_cpu_name": os.environ.get("NUMBA_CPU_NAME")}
+
+
 def machine() -> dict:
     """What the figures were measured on."""
     import jax
@@ -45,7 +67,7 @@ def machine() -> dict:
     return {"cpu": cpu, "cores": os.cpu_count(), "jax_devices": jax.local_device_count(),
             "jax": jax.__version__, "jaxslip": jaxslip.__version__,
             "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-            "load_start": load_average()}
+            "load_start": load_average(), **vector_units()}
 
 
 def median_time(fn, repeats: int, warmup: bool = True) -> tuple[float, list[float]]:

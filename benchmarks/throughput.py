@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _common import machine, vector_units
 
 HERE = Path(__file__).resolve().parent
 N = 50
@@ -193,6 +194,10 @@ def main(argv=None) -> int:
 
     print(f"jaxslip {jaxslip.__version__}, jax {jax.__version__}, {jax.local_device_count()} CPU "
           f"device(s), {os.cpu_count()} cores, {platform.processor() or platform.machine()}")
+    units = vector_units()
+    print(f"vector instructions: {units['vector_isa']}"
+          + (f", XLA capped at {units['xla_max_isa']}" if units["xla_max_isa"] else "")
+          + (f", numba built for {units['numba_cpu_name']}" if units["numba_cpu_name"] else ""))
     rows = []
     for batch in (1, 16, 64, 256):
         steps = max(2000, budget // (batch * N))
@@ -221,7 +226,7 @@ def main(argv=None) -> int:
                 ratio = row[key] / row["reference 2 cores"]
                 verdicts.append((f"batch {row['batch']} >= 1.5x reference on 2 cores ({what}: "
                                  f"{ratio:.2f}x)", ratio >= 1.5))
-    result = {"rows": rows}
+    result = {"rows": rows, "machine": machine()}
     if args.pairs:
         result["paired"] = []
         for batch, target in ((1, 1.3), (16, 1.5)):

@@ -38,6 +38,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import vector_units
+
 HERE = Path(__file__).resolve().parent
 REFERENCE = HERE / "reference_loop.py"
 
@@ -235,7 +237,7 @@ def main() -> None:
     results["session"] = in_session()
     results["import"] = import_times(max(args.repeats, 5))
     results["machine"] = {"cores": os.cpu_count(), "started": started, "bytecode": bytecode,
-                          "cpu": _cpu_name(),
+                          "cpu": _cpu_name(), **vector_units(),
                           "load_start": load, "load_end": os.getloadavg()}
     args.json.parent.mkdir(exist_ok=True)
     args.json.write_text(json.dumps(results, indent=1))

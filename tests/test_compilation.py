@@ -172,13 +172,31 @@ def test_import_does_not_load_heavy_modules(module):
 
 
 def test_command_line_start_loads_no_scipy_or_plotting():
-    # What `jaxslip run` imports before its first step: SciPy (its optimizer is for the
-    # statistics at the end, its sparse graphs for the Carlson-Langer events), matplotlib and
-    # xarray load when first used.
+    # What `jaxslip run` imports before its first step: no SciPy (the run path does not use it
+    # at all, next test), matplotlib and xarray load when first used.
     done = _python("""
         import sys
         import jaxslip._cli._main
         print(sorted(m for m in ("scipy", "matplotlib", "xarray", "h5netcdf")
                      if m in sys.modules))
+    """, _clean_env())
+    assert done.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_a_whole_run_and_its_summary_load_no_scipy(tmp_path):
+    # The detector's graphs and the maximum-likelihood b are jaxslip's own (0.1-0.25 s of every
+    # command otherwise, issue 12): a run of the random-potential chain and its summary load no
+    # SciPy (nor matplotlib, xarray) from start to end.
+    done = _python(f"""
+        import sys
+        from jaxslip._cli._main import main
+        for argv in (["run", "--realizations", "2", "--cycles", "2", "--burn-cycles", "0",
+                      "--N", "16", "--out", {str(tmp_path / "run.npz")!r}],
+                     ["summary", {str(tmp_path / "run.npz")!r}]):
+            try:
+                main(argv)
+            except SystemExit as stop:
+                assert not stop.code, stop.code
+        print(sorted(m for m in ("scipy", "matplotlib", "xarray") if m in sys.modules))
     """, _clean_env())
     assert done.stdout.strip().splitlines()[-1] == "[]"

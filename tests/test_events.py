@@ -368,3 +368,31 @@ def test_far_apart_step_offsets():
     np.testing.assert_array_equal(events.step_start, [0, 2**61, 2**61 + 1, 2**61 + 1])
     np.testing.assert_array_equal(events.first_block, [3, 1, 0, 4])
     np.testing.assert_array_equal(events.duration, [2, 1, 1, 1])
+
+
+def test_connected_components_match_scipy():
+    # The detector's graph labels (numpy hooking and pointer jumping) are SciPy's, label for
+    # label: random graphs, and shuffled paths and stars (the slowest shapes for hooking).
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from jaxslip._events._clusters import _components
+
+    rng = np.random.default_rng(11)
+    for trial in range(90):
+        n = int(rng.integers(1, 2000))
+        shape = trial % 3
+        if shape == 0:
+            src, dst = rng.integers(0, n, size=(2, int(rng.integers(0, 2 * n))))
+        elif shape == 1:
+            order = rng.permutation(n)
+            src, dst = order[:-1], order[1:]
+        else:
+            src, dst = np.full(n, rng.integers(0, n)), rng.permutation(n)
+        labels, count = _components(n, src, dst)
+        if src.size:
+            graph = coo_matrix((np.ones(src.size), (src, dst)), shape=(n, n))
+            expected_count, expected = connected_components(graph, directed=False)
+        else:
+            expected_count, expected = n, np.arange(n)
+        assert count == expected_count and np.array_equal(labels, expected), trial

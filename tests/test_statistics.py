@@ -217,6 +217,30 @@ def test_maximum_likelihood_near_uniform_limit_solves_the_score_equation(shift):
     )
 
 
+def test_score_equation_solver_matches_brentq_and_covers_large_rates():
+    # jaxslip solves h(t) = r by bracketed Newton steps (no scipy.optimize on the run path);
+    # SciPy's brentq is the reference wherever its bracket [-1/(1 - r), 1/r] works.
+    from jaxslip._statistics._maximum_likelihood import _scaled_mean, _solve_scaled_rate
+
+    failed = []
+    for r in np.linspace(1e-4, 1 - 1e-4, 2001):
+        t = _solve_scaled_rate(r)
+        try:
+            reference = scipy.optimize.brentq(lambda s, r=r: _scaled_mean(s) - r,
+                                              -1 / (1 - r), 1 / r, xtol=1e-14,
+                                              rtol=4 * np.finfo(float).eps)
+        except ValueError:  # h(1/r) rounds to r: the bracket's end does not change sign
+            failed.append((r, t))
+            continue
+        # 1e-10: far above either solver's rounding (~1e-13 relative where h is flat, |t| ~ 1e3)
+        assert t == pytest.approx(reference, rel=1e-10, abs=1e-12), r
+    # Where brentq gives up (t = b L > 68 here), the root still solves the equation, checked with
+    # h in 60-digit arithmetic.
+    assert failed
+    for r, t in failed:
+        assert exact_scaled_mean_and_variance(t)[0] == pytest.approx(r, rel=1e-13)
+
+
 def test_maximum_likelihood_without_a_maximum_reports_instead_of_raising():
     fit = st.fit_b_maximum_likelihood(np.array([-2.0, -2.0, -2.0, 0.5]), (-2.0, -1.0))
     assert math.isnan(fit.b) and math.isnan(fit.stderr)

@@ -117,17 +117,34 @@ def _carry_edges(runs: _Runs, carry: np.ndarray, connectivity: int,
 
 
 def _components(n_nodes: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, int]:
-    """Connected-component labels 0..n-1 of an undirected graph given by edge lists."""
-    if src.size == 0:
-        return np.arange(n_nodes), n_nodes
-    # SciPy loads here, on first use: `import jaxslip` and the run path before detection skip it
-    # (0.17 s of a process's start, issue 12 item 4).
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    """Connected-component labels 0..n-1 of an undirected graph given by edge lists, numbered in
+    the order of each component's lowest node (as `scipy.sparse.csgraph.connected_components`
+    numbers them: the reference in the tests).
 
-    graph = coo_matrix((np.ones(src.size, np.int32), (src, dst)), shape=(n_nodes, n_nodes))
-    n_labels, labels = connected_components(graph, directed=False)
-    return labels.astype(np.int64), int(n_labels)
+    Hooking and pointer jumping: every node points to a node of its component with an index no
+    larger than its own; each round, the root of each edge's larger end is hooked under the
+    other end's root, then every pointer jumps to its root. The roots only ever decrease, so the
+    rounds end, with every node pointing at its component's lowest node. The event graphs (runs
+    of neighbouring blocks) take a few rounds. Written with numpy rather than SciPy's csgraph
+    because importing `scipy.sparse` costs 0.13-0.28 s of every run's time to a result (issue
+    12), and SciPy's graph is not faster here."""
+    root = np.arange(n_nodes)
+    if src.size == 0:
+        return root, n_nodes
+    src, dst = np.asarray(src, np.int64), np.asarray(dst, np.int64)
+    while True:
+        a, b = root[src], root[dst]
+        if np.array_equal(a, b):
+            break
+        low, high = np.minimum(a, b), np.maximum(a, b)
+        np.minimum.at(root, high, low)  # high is a root: hook it under the lower root
+        while True:  # pointer jumping: every node to its root
+            jumped = root[root]
+            if np.array_equal(jumped, root):
+                break
+            root = jumped
+    firsts, labels = np.unique(root, return_inverse=True)
+    return labels.astype(np.int64).reshape(-1), int(firsts.size)
 
 
 def _event_order(member: np.ndarray, step: np.ndarray, first: np.ndarray,

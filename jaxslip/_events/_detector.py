@@ -20,7 +20,8 @@ neighbouring blocks are linked when their row intervals overlap (4-conn) or over
 by one row (8-conn), by a `searchsorted` range join; with periodic ends block N - 1 is joined to a
 copy of block 0. A run that starts in the chunk's first row is linked to the open event of the
 point it touches in the previous chunk's last row (per member and block, the carry).
-`scipy.sparse.csgraph.connected_components` then merges runs and open events, and per-cluster
+Connected components (`_clusters._components`, hooking and pointer jumping in numpy; the labels
+are SciPy's csgraph ones, a test checks) then merge runs and open events, and per-cluster
 sums and a block-occupancy bitset are reduced with `reduceat`. Nothing loops over rows or points
 in Python. The pieces: runs in `_runs.py`, links and components in `_clusters.py`, bitsets in
 `_bits.py`; `_trajectory.py` applies the same steps to a whole trajectory at once.

@@ -44,18 +44,31 @@ def _log_scaled_normalizer(t: float) -> float:
 
 
 def _solve_scaled_rate(scaled_mean: float) -> float:
-    """t = b L from the score equation h(t) = mean(mu - lo) / L, for 0 < scaled_mean < 1."""
-    # h is strictly decreasing; since 1 - 1/|t| < h(t) < 1/t on either side of 0,
-    # [-1 / (1 - r), 1 / r] always brackets the root.
-    import scipy.optimize  # here, on first use: it costs 0.35 s of every process's start
+    """t = b L from the score equation h(t) = mean(mu - lo) / L, for 0 < scaled_mean < 1.
 
-    return scipy.optimize.brentq(
-        lambda s: _scaled_mean(s) - scaled_mean,
-        -1.0 / (1.0 - scaled_mean),
-        1.0 / scaled_mean,
-        xtol=1e-14,
-        rtol=4 * np.finfo(float).eps,
-    )
+    h is strictly decreasing with h' = -q < 0; since 1 - 1/|t| < h(t) < 1/t on either side of 0,
+    [-1 / (1 - r), 1 / r] always brackets the root. Newton steps on h, kept inside a bracket that
+    every step narrows (a step that would leave it bisects instead), to a few ulp of t. Written
+    here rather than `scipy.optimize.brentq` (the reference in the tests) because importing
+    `scipy.optimize` costs 0.1-0.25 s of every command's time to a result (issue 12)."""
+    lo, hi = -1.0 / (1.0 - scaled_mean), 1.0 / scaled_mean
+    t = 1.0 / scaled_mean - 1.0 / (1.0 - scaled_mean)  # inside; the root's limits
+    for _ in range(200):
+        residual = _scaled_mean(t) - scaled_mean
+        if residual == 0.0:
+            return t
+        if residual > 0:  # h decreasing: the root lies right of t
+            lo = t
+        else:
+            hi = t
+        slope = _scaled_variance(t)
+        step = t + residual / slope if slope > 0 else 0.5 * (lo + hi)
+        if not lo < step < hi:
+            step = 0.5 * (lo + hi)
+        if abs(step - t) <= 4 * np.finfo(float).eps * abs(t) + 1e-300 or hi - lo <= 1e-14:
+            return step
+        t = step
+    return t
 
 
 def _window_columns(mu: np.ndarray, window: tuple[float, float]) -> np.ndarray:
