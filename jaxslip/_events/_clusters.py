@@ -127,7 +127,8 @@ def _components(n_nodes: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndar
     rounds end, with every node pointing at its component's lowest node. The event graphs (runs
     of neighbouring blocks) take a few rounds. Written with numpy rather than SciPy's csgraph
     because importing `scipy.sparse` costs 0.13-0.28 s of every run's time to a result (issue
-    12), and SciPy's graph is not faster here."""
+    12). Per call it takes about what csgraph takes with its sparse matrix built: 0.6-1 ms
+    against 0.6-0.7 ms for 30k runs in clusters of 1-20."""
     root = np.arange(n_nodes)
     if src.size == 0:
         return root, n_nodes
@@ -143,8 +144,8 @@ def _components(n_nodes: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndar
             if np.array_equal(jumped, root):
                 break
             root = jumped
-    firsts, labels = np.unique(root, return_inverse=True)
-    return labels.astype(np.int64).reshape(-1), int(firsts.size)
+    is_root = root == np.arange(n_nodes)  # each component's lowest node, in node order
+    return (np.cumsum(is_root) - 1)[root], int(np.count_nonzero(is_root))
 
 
 def _event_order(member: np.ndarray, step: np.ndarray, first: np.ndarray,
