@@ -129,9 +129,10 @@ def _components(n_nodes: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndar
     because importing `scipy.sparse` costs 0.13-0.28 s of every run's time to a result (issue
     12). Per call it takes about what csgraph takes with its sparse matrix built: 0.6-1 ms
     against 0.6-0.7 ms for 30k runs in clusters of 1-20."""
-    root = np.arange(n_nodes)
+    nodes = np.arange(n_nodes)
     if src.size == 0:
-        return root, n_nodes
+        return nodes, n_nodes
+    root = nodes.copy()
     src, dst = np.asarray(src, np.int64), np.asarray(dst, np.int64)
     while True:
         a, b = root[src], root[dst]
@@ -144,7 +145,7 @@ def _components(n_nodes: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndar
             if np.array_equal(jumped, root):
                 break
             root = jumped
-    is_root = root == np.arange(n_nodes)  # each component's lowest node, in node order
+    is_root = root == nodes  # each component's lowest node, in node order
     return (np.cumsum(is_root) - 1)[root], int(np.count_nonzero(is_root))
 
 
