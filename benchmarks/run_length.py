@@ -93,7 +93,8 @@ def in_process(rounds: int, short_steps: int, repeats_short: int) -> dict:
             "long_quarters_ms": [1e3 * float(np.median(part)) for part in q],
         }
         rows.append(row)
-        print(f"round {index}: {repeats_short} x {short_steps} steps {row['short_rate'] / 1e6:5.1f} M"
+        print(f"round {index}: {repeats_short} x {short_steps} steps "
+              f"{row['short_rate'] / 1e6:5.1f} M"
               f" block-steps/s, 1 x {long_steps} steps {row['long_rate'] / 1e6:5.1f} M  "
               f"(long / short {row['long_rate'] / row['short_rate']:.2f}); median chunk "
               f"{row['short_chunk_median_ms']:.1f} vs {row['long_chunk_median_ms']:.1f} ms; "
