@@ -47,7 +47,7 @@ FULL = {"N": 50, "target_realizations": 16, "target_cycles": 8.0, "burn": 15.0,
         "realizations": 16, "cycles": 2.0, "relax": 1.0, "directions": 6, "iterations": 24,
         "replicates": 5, "profile_cycles": 4.0, "profile_points": 5, "min_count": 10}
 QUICK = {"N": 16, "target_realizations": 4, "target_cycles": 2.0, "burn": 2.0,
-         "realizations": 4, "cycles": 0.5, "relax": 0.25, "directions": 3, "iterations": 2,
+         "realizations": 4, "cycles": 2.0, "relax": 0.5, "directions": 3, "iterations": 2,
          "replicates": 1, "profile_cycles": 0.5, "profile_points": 3, "min_count": 3}
 
 
@@ -68,8 +68,9 @@ def source_version() -> str:
         " with local changes to jaxslip/" if dirty else "")
 
 
-def make_curve(settings, params: dict, seed: int, path: Path) -> dict:
-    """A lab curve from an ensemble at `params` (its own potentials), written to `path`."""
+def make_curve(settings, params: dict, seed: int, path: Path, limit: float = LIMIT) -> dict:
+    """A lab curve from an ensemble at `params` (its own potentials), detection limit `limit`
+    (lab units), written to `path`."""
     ensemble = jaxslip.Ensemble.prepare(
         jaxslip.Params(**params), jaxslip.Chain(n_blocks=settings["N"]),
         realizations=settings["target_realizations"], burn_cycles=settings["burn"],
@@ -77,10 +78,10 @@ def make_curve(settings, params: dict, seed: int, path: Path) -> dict:
         horizon_cycles=settings["burn"] + settings["target_cycles"] + 20.0)
     run = ensemble.run()
     groups = [run.mu_of(0, r) for r in range(run.realizations)]
-    curve = jaxslip.lab_curve(groups, shift=OFFSET, detection_limit=LIMIT,
+    curve = jaxslip.lab_curve(groups, shift=OFFSET, detection_limit=limit,
                               min_count=settings["min_count"])
     jaxslip.write_target_curve(path, curve.mu, curve.log_density, curve.sigma)
-    below = sum(int(np.sum(g + OFFSET < LIMIT)) for g in groups)
+    below = sum(int(np.sum(g + OFFSET < limit)) for g in groups)
     log(f"{path.name}: {len(curve.mu)} points from {len(run.events)} events ({below} below the "
         f"detection limit), mu {curve.mu[0]:g} .. {curve.mu[-1]:g}")
     return {"points": len(curve.mu), "events": len(run.events), "below_limit": below}
