@@ -1,0 +1,121 @@
+"""More replicates of `fit_lab.py`'s single-curve fit (issue 14), at a chosen detection limit:
+does the joint fit of k, gamma and the magnitude offset land within its reported errors?
+
+Replicate r is exactly `fit_lab.py`'s replicate r (the same settings, curve seed 500 + r, fit
+ensemble seed 1 + r, fit seed r, the CLI's `jaxslip fit`), except for the detection limit, which
+moves the lab's bin edges against the sharp peak of system-spanning events (`fit_lab_edges.py`):
+L = -2.5 puts it a quarter of a bin above an edge, -2.565 in the middle of its bin, -2.625 at
+three quarters.
+
+Writes one JSON (`--out`) with every replicate's fit and z-scores, rewritten after each
+replicate; a rerun with the same `--out` skips the replicates already there (an interrupted run
+resumes). Prints, per parameter, the mean of the fits, the mean z with its standard error and
+sum z^2 with its chi^2 probability, and the same over all z-scores.
+
+Usage: `python benchmarks/fit_lab_replicates.py --limit -2.565 [--replicates 0:7]
+[--out benchmarks/results/fit_lab_replicates_L-2.565.json]`. About 4-5 minutes per replicate
+on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import chi2
+
+import _common
+import fit_lab
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def chi2_sf(x: float, dof: int) -> float:
+    """P(chi^2_dof > x)."""
+    return float(chi2.sf(x, dof))
+
+
+def summarize(replicates: list[dict]) -> dict:
+    out = {}
+    names = list(replicates[0]["z"]) if replicates else []
+    every = []
+    for name in names:
+        fitted = [r["z"][name]["fitted"] for r in replicates]
+        z = [r["z"][name]["z_total"] for r in replicates if r["z"][name]["z_total"] is not None]
+        every += z
+        out[name] = {"mean": float(np.mean(fitted)), "mean_z": float(np.mean(z)),
+                     "mean_z_stderr": float(np.std(z, ddof=1) / math.sqrt(len(z)))
+                     if len(z) > 1 else None,
+                     "sum_z2": float(np.sum(np.square(z))), "n": len(z),
+                     "p": chi2_sf(float(np.sum(np.square(z))), len(z))}
+    if every:
+        out["all"] = {"rms_z": float(np.sqrt(np.mean(np.square(every)))),
+                      "sum_z2": float(np.sum(np.square(every))), "n": len(every),
+                      "p": chi2_sf(float(np.sum(np.square(every))), len(every))}
+    return out
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--limit", type=float, default=fit_lab.LIMIT,
+                        help="the lab's detection limit, in its units")
+    parser.add_argument("--replicates", default="0:7", help="a range first:last+1")
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args(argv)
+    first, last = (int(x) for x in args.replicates.split(":"))
+    out = Path(args.out or ROOT / "benchmarks" / "results" /
+               f"fit_lab_replicates_L{args.limit:g}.json")
+    saved = json.loads(out.read_text()) if out.exists() else {}
+    if saved and saved["limit"] != args.limit:
+        raise SystemExit(f"{out} holds replicates at L = {saved['limit']}, not {args.limit}")
+    done = {r["replicate"]: r for r in saved.get("replicates", [])}
+    settings = fit_lab.FULL
+    truth = {**fit_lab.TRUTH, "magnitude_offset": fit_lab.OFFSET}
+    machine = _common.machine()
+    with tempfile.TemporaryDirectory(dir=ROOT / "benchmarks" / "results") as scratch:
+        for r in range(first, last):
+            if r in done:
+                continue
+            start = time.perf_counter()
+            curve, result = Path(scratch) / f"single_{r}.csv", Path(scratch) / f"single_{r}.json"
+            info = fit_lab.make_curve(settings, fit_lab.TRUTH, 500 + r, curve, args.limit)
+            fit_lab.run_cli(["fit", "--target", str(curve), "--params", "k,gamma", "--init",
+                             ",".join(f"{n}={v:g}" for n, v in fit_lab.INIT.items()),
+                             "--out", str(result), *fit_lab.fit_flags(settings, 1 + r, r)])
+            fit = json.loads(result.read_text())
+            done[r] = {"replicate": r, "curve": info, "z": fit_lab.z_scores(fit, truth),
+                       "params": fit["params"], "total_stderr": fit["total_stderr"],
+                       "stderr": fit["stderr"], "warnings": fit.get("warnings", []),
+                       "steps": [{k: h.get(k) for k in ("theta", "offset", "loss")}
+                                 for h in fit.get("history", [])],
+                       "wall_s": time.perf_counter() - start}
+            fit_lab.log(f"replicate {r}: " + ", ".join(
+                f"{n} {z['fitted']:.4g} (z {z['z_total']:+.2f})" if z["z_total"] is not None
+                else f"{n} undetermined" for n, z in done[r]["z"].items()))
+            replicates = [done[k] for k in sorted(done)]
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(json.dumps({
+                "limit": args.limit, "settings": settings, "truth": truth, "machine": machine,
+                "version": fit_lab.source_version(), "replicates": replicates,
+                "summary": summarize(replicates)}, indent=1))
+    replicates = [done[k] for k in sorted(done)]
+    summary = summarize(replicates)
+    print(f"\nL = {args.limit:g}, {len(replicates)} replicates ({out})")
+    for name, row in summary.items():
+        if name == "all":
+            print(f"all {row['n']} z-scores: rms z {row['rms_z']:.2f}, sum z^2 "
+                  f"{row['sum_z2']:.1f} (p = {row['p']:.2f})")
+        else:
+            se = "" if row["mean_z_stderr"] is None else f" +/- {row['mean_z_stderr']:.2f}"
+            print(f"{name}: mean {row['mean']:.4g} (truth {truth[name]:g}), mean z "
+                  f"{row['mean_z']:+.2f}{se}, sum z^2 {row['sum_z2']:.1f} for {row['n']} "
+                  f"(p = {row['p']:.2f})")
+
+
+if __name__ == "__main__":
+    main()
