@@ -246,8 +246,11 @@ def main():
               f"{'met' if memory['peak_rss_mb'] < 2048 else 'missed'}), {memory['wall']:.1f} s, "
               f"{memory['events']} events", flush=True)
     if args.json:
+        import _common
+
         Path(args.json).write_text(json.dumps({
-            "args": vars(args), "numba": numba_runs, "jaxslip": jax_runs,
+            "machine": _common.machine(), "args": vars(args), "numba": numba_runs,
+            "jaxslip": jax_runs,
             "jaxslip_dense": dense_runs, "first_calls": first_calls, "ratio": ratio,
             "memory": memory, "load_start": load}, indent=1))
 
