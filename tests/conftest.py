@@ -20,6 +20,14 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "standard")
 
 
+def pytest_xdist_auto_num_workers(config):
+    """`-n auto` (pyproject.toml's addopts): one worker per core, at most 4. Each worker is a JAX
+    process with two CPU devices and its own compiled programs; the suite's work is mostly
+    single-threaded compilation, so more workers than cores only add memory."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(4, cores or 1))
+
+
 @pytest.fixture
 def seed(request):
     """A seed for one test, printed on failure (set JAXSLIP_TEST_SEED to reproduce)."""
