@@ -22,7 +22,7 @@ jax.config.update("jax_numpy_dtype_promotion", "standard")
 
 def pytest_xdist_auto_num_workers(config):
     """`-n auto` (pyproject.toml's addopts): one worker per core, at most 4. Each worker is a JAX
-    process with two CPU devices and its own compiled programs; the suite's work is mostly
+    process with two CPU devices and its own compiled programs; much of the suite's work is
     single-threaded compilation, so more workers than cores only add memory."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return max(1, min(4, cores or 1))
