@@ -38,9 +38,10 @@ OFFSET, WIDTH, N_BLOCKS, BURN = 2.3, 0.25, 50, 15.0
 PEAK = (2.5, 3.0)  # model units: the system-spanning events of a 50-block chain
 
 
-def ensemble_events(seed: int, cycles: float):
+def ensemble_events(seed: int, cycles: float, params: dict = TRUTH):
+    """16 realizations at `params`: their mu per realization, and their `EventGroups`."""
     ensemble = jaxslip.Ensemble.prepare(
-        jaxslip.Params(**TRUTH), jaxslip.Chain(n_blocks=N_BLOCKS), realizations=16,
+        jaxslip.Params(**params), jaxslip.Chain(n_blocks=N_BLOCKS), realizations=16,
         burn_cycles=BURN, relax_cycles=1.0, cycles=cycles, seed=seed,
         horizon_cycles=BURN + cycles + 20.0)
     run = ensemble.run()

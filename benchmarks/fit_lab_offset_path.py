@@ -31,21 +31,10 @@ import numpy as np
 
 import _common
 import jaxslip
-from fit_lab_edges import ensemble_events
-from jaxslip._fit._curve_statistic import EventGroups
+from fit_lab_edges import OFFSET, TRUTH, ensemble_events
 from jaxslip._fit._evaluation import fit_offset
 
 ROOT = Path(__file__).resolve().parent.parent
-OFFSET, N_BLOCKS, BURN = 2.3, 50, 15.0
-TRUTH = {"k": 300.0, "gamma": 3.5}
-
-
-def model_events(params: dict, seed: int, cycles: float):
-    ensemble = jaxslip.Ensemble.prepare(
-        jaxslip.Params(**params), jaxslip.Chain(n_blocks=N_BLOCKS), realizations=16,
-        burn_cycles=BURN, relax_cycles=1.0, cycles=cycles, seed=seed,
-        horizon_cycles=BURN + cycles + 20.0)
-    return EventGroups.of_run(ensemble.run(), ensemble)
 
 
 def main(argv=None):
@@ -69,7 +58,7 @@ def main(argv=None):
         row = {"replicate": r, "fitted": fitted,
                "joint": replicate["params"]["magnitude_offset"]}
         for key, params, cycles in (("a", TRUTH, 12.0), ("b", TRUTH, 24.0), ("c", fitted, 24.0)):
-            row[key] = fit_offset([curve], [model_events(params, 1 + r, cycles)], None, None)
+            row[key] = fit_offset([curve], [ensemble_events(1 + r, cycles, params)[1]], None, None)
         rows.append(row)
         print(f"replicate {r}: a {row['a']:.3f} (truth, 12 cycles), b {row['b']:.3f} (truth, "
               f"24), c {row['c']:.3f} (k {fitted['k']:.4g}, gamma {fitted['gamma']:.4g}, 24), "
