@@ -44,11 +44,21 @@ def vector_units() -> dict:
                 break
     except OSError:
         pass
-    widest = ("AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags
-              else "unknown" if not flags else "SSE")
+    widest = (
+        "AVX-512"
+        if "avx512f" in flags
+        else "AVX2"
+        if "avx2" in flags
+        else "unknown"
+        if not flags
+        else "SSE"
+    )
     capped = re.search(r"xla_cpu_max_isa=(\S+)", os.environ.get("XLA_FLAGS", ""))
-    return {"vector_isa": widest, "xla_max_isa": capped.group(1) if capped else None,
-            "numba_cpu_name": os.environ.get("NUMBA_CPU_NAME")}
+    return {
+        "vector_isa": widest,
+        "xla_max_isa": capped.group(1) if capped else None,
+        "numba_cpu_name": os.environ.get("NUMBA_CPU_NAME"),
+    }
 
 
 def machine() -> dict:
@@ -64,10 +74,17 @@ def machine() -> dict:
                 cpu = line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "jax_devices": jax.local_device_count(),
-            "jax": jax.__version__, "jaxslip": jaxslip.__version__,
-            "python": platform.python_version(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-            "load_start": load_average(), **vector_units()}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "jax_devices": jax.local_device_count(),
+        "jax": jax.__version__,
+        "jaxslip": jaxslip.__version__,
+        "python": platform.python_version(),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "load_start": load_average(),
+        **vector_units(),
+    }
 
 
 def median_time(fn, repeats: int, warmup: bool = True) -> tuple[float, list[float]]:

@@ -87,8 +87,9 @@ def _fits(mu, window, bin_width=0.25):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            ls = float(jaxslip.fit_b_least_squares(mu, window=window, bin_width=bin_width,
-                                                   n_bootstrap=0).b)
+            ls = float(
+                jaxslip.fit_b_least_squares(mu, window=window, bin_width=bin_width, n_bootstrap=0).b
+            )
         except ValueError:
             ls = math.nan
         try:
@@ -104,8 +105,10 @@ CROSSOVER_BIN = 0.5  # 0.25 is too sparse between the branches at these run leng
 
 def crossover(mu, window_end, bin_width=CROSSOVER_BIN):
     """(mu_0, slope of ln P over [mu_0, mu_0 + 2.75)) from the pooled magnitudes, or nans."""
-    edges = np.arange(math.floor(window_end / bin_width),
-                      math.ceil(mu.max() / bin_width) + 2) * bin_width
+    edges = (
+        np.arange(math.floor(window_end / bin_width), math.ceil(mu.max() / bin_width) + 2)
+        * bin_width
+    )
     counts, edges = np.histogram(mu, bins=edges)
     centres = 0.5 * (edges[1:] + edges[:-1])
     if counts.size < 6 or counts.sum() < 50:
@@ -128,10 +131,14 @@ def _bootstrap(mu, member, window, bin_width=0.25):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         out = []
-        for fit in (lambda: jaxslip.fit_b_least_squares(mu, window=window, bin_width=bin_width,
-                                                        groups=member, n_bootstrap=200),
-                    lambda: jaxslip.fit_b_maximum_likelihood(mu, window=window, groups=member,
-                                                             n_bootstrap=200)):
+        for fit in (
+            lambda: jaxslip.fit_b_least_squares(
+                mu, window=window, bin_width=bin_width, groups=member, n_bootstrap=200
+            ),
+            lambda: jaxslip.fit_b_maximum_likelihood(
+                mu, window=window, groups=member, n_bootstrap=200
+            ),
+        ):
             try:
                 result = fit()
                 out += [float(result.b), float(result.stderr)]
@@ -151,19 +158,30 @@ def fit_set(saved, offsets, bin_width=0.25) -> dict:
     d = saved.diagnostics
     budget = d["plate_work"] - d["dissipation"] - (d["energy_end"] - d["energy_start"])
     return {
-        "events": int(mu.size), "mu_1": mu_1, "window": window, "events_in_window": n_window,
-        "single_block_fraction": float(np.mean(saved.events.first_block
-                                               == saved.events.last_block)),
-        "b_ls": b_ls, "b_ls_interval": _interval([p[0] for p in per]),
-        "b_ml": b_ml, "b_ml_interval": _interval([p[1] for p in per]),
+        "events": int(mu.size),
+        "mu_1": mu_1,
+        "window": window,
+        "events_in_window": n_window,
+        "single_block_fraction": float(
+            np.mean(saved.events.first_block == saved.events.last_block)
+        ),
+        "b_ls": b_ls,
+        "b_ls_interval": _interval([p[0] for p in per]),
+        "b_ml": b_ml,
+        "b_ml_interval": _interval([p[1] for p in per]),
         "b_ls_per_realization": [p[0] for p in per],
-        "b_ls_stderr_bootstrap": boot[1], "b_ml_stderr_bootstrap": boot[3],
-        "mu_0": mu_0, "rising_slope": slope,
+        "b_ls_stderr_bootstrap": boot[1],
+        "b_ml_stderr_bootstrap": boot[3],
+        "mu_0": mu_0,
+        "rising_slope": slope,
         "plate_travel": [float(x) for x in d["plate_travel"]],
         "energy_imbalance": float(np.max(np.abs(budget) / d["dissipation"])),
-        "travel_ratio_range": [float(np.min(d["block_travel"] / d["plate_travel"][:, None])),
-                               float(np.max(d["block_travel"] / d["plate_travel"][:, None]))],
-        "rows": [int(x) for x in d["rows"]], "wall_time": float(saved.meta["wall_time"]),
+        "travel_ratio_range": [
+            float(np.min(d["block_travel"] / d["plate_travel"][:, None])),
+            float(np.max(d["block_travel"] / d["plate_travel"][:, None])),
+        ],
+        "rows": [int(x) for x in d["rows"]],
+        "wall_time": float(saved.meta["wall_time"]),
     }
 
 
@@ -178,37 +196,64 @@ def run_set(name, out: Path, scale: float, burn_scale: float = 1.0) -> dict:
         params = jaxslip.CarlsonLangerParams(l=l, alpha=alpha, nu=nu, law=law)
         chain = jaxslip.Chain(n_blocks=n, initial=jaxslip.RandomOffsets(0.002))
         start = time.perf_counter()
-        run = jaxslip.simulate(params, chain, cycles=collect * scale, burn_cycles=burn,
-                               realizations=realizations, seed=1,
-                               integrator=jaxslip.Integrator(dt=dt))
+        run = jaxslip.simulate(
+            params,
+            chain,
+            cycles=collect * scale,
+            burn_cycles=burn,
+            realizations=realizations,
+            seed=1,
+            integrator=jaxslip.Integrator(dt=dt),
+        )
         jaxslip.save_run(run, path)
         now = os.times()
         cpu_file.write_text(f"{now.user + now.system - cpu.user - cpu.system:.1f}\n")
-        print(f"{name}: {len(run.events)} events in {time.perf_counter() - start:.0f} s",
-              flush=True)
+        print(
+            f"{name}: {len(run.events)} events in {time.perf_counter() - start:.0f} s", flush=True
+        )
     saved = jaxslip.load_run(path)
-    result = {"name": name, "law": law.name, "l": l, "alpha": alpha, "nu": nu, "N": n,
-              "realizations": realizations, "dt": dt, "burn_travel": burn,
-              "collect_travel": collect * scale, "scale": scale, "burn_scale": burn_scale,
-              "cpu_seconds": (float(cpu_file.read_text()) if cpu_file.exists() else math.nan),
-              **fit_set(saved, offsets)}
+    result = {
+        "name": name,
+        "law": law.name,
+        "l": l,
+        "alpha": alpha,
+        "nu": nu,
+        "N": n,
+        "realizations": realizations,
+        "dt": dt,
+        "burn_travel": burn,
+        "collect_travel": collect * scale,
+        "scale": scale,
+        "burn_scale": burn_scale,
+        "cpu_seconds": (float(cpu_file.read_text()) if cpu_file.exists() else math.nan),
+        **fit_set(saved, offsets),
+    }
     return result
 
 
 # b of the numba reference (least squares, the same window rule, N = 1000 for the 1991 law; long
 # runs: benchmarks/carlson_langer_reference.py's docstring), for the table.
-REFERENCE_B = {"cl91_l6_a3": "0.915", "cl91_l8_a3": "0.957", "cl91_l12_a3": "0.918",
-               "cl91_l6_a1": "0.364 ([-3.5, 1))", "cl89_a2.5_nu0.01_N100": "0.915",
-               "cl89_a2.5_nu0.001_N100": "1.04", "cl89_a2.5_nu0.001_N400": "1.02",
-               "cl89_a1_nu0.001_N100": "0.24 ([-8, -3)), 0.31 ([-5, 1))",
-               "cl89_a4_nu0.01_N100": "0.96"}
+REFERENCE_B = {
+    "cl91_l6_a3": "0.915",
+    "cl91_l8_a3": "0.957",
+    "cl91_l12_a3": "0.918",
+    "cl91_l6_a1": "0.364 ([-3.5, 1))",
+    "cl89_a2.5_nu0.01_N100": "0.915",
+    "cl89_a2.5_nu0.001_N100": "1.04",
+    "cl89_a2.5_nu0.001_N400": "1.02",
+    "cl89_a1_nu0.001_N100": "0.24 ([-8, -3)), 0.31 ([-5, 1))",
+    "cl89_a4_nu0.01_N100": "0.96",
+}
 
 
 def table(results: dict) -> str:
     """The measurements as a markdown table (`--table`)."""
-    lines = ["| set | N | R | plate units (burn + collected) | events | in window | window | "
-             "b LS pooled [95%] | b LS per realization [95%] | b ML [95%] | mu_0 | rising "
-             "slope | numba reference b | CPU s |", "|" + " --- |" * 14]
+    lines = [
+        "| set | N | R | plate units (burn + collected) | events | in window | window | "
+        "b LS pooled [95%] | b LS per realization [95%] | b ML [95%] | mu_0 | rising "
+        "slope | numba reference b | CPU s |",
+        "|" + " --- |" * 14,
+    ]
 
     def interval(b, stderr):
         if not (math.isfinite(b) and math.isfinite(stderr)):
@@ -217,8 +262,11 @@ def table(results: dict) -> str:
 
     for name, r in results.items():
         mean, half, k = r["b_ls_interval"]
-        per = (f"{mean:.3f} [{mean - half:.3f}, {mean + half:.3f}] ({k} of {r['realizations']})"
-               if math.isfinite(half) else "(no interval)")
+        per = (
+            f"{mean:.3f} [{mean - half:.3f}, {mean + half:.3f}] ({k} of {r['realizations']})"
+            if math.isfinite(half)
+            else "(no interval)"
+        )
         lines.append(
             f"| {name} (law {r['law']}, l = {r['l']:g}, alpha = {r['alpha']:g}, nu = "
             f"{r['nu']:g}, dt = {r['dt']:g}) | {r['N']} | {r['realizations']} | "
@@ -226,7 +274,8 @@ def table(results: dict) -> str:
             f"{r['events_in_window']} | [{r['window'][0]:.2f}, {r['window'][1]:.2f}) | "
             f"{interval(r['b_ls'], r['b_ls_stderr_bootstrap'])} | {per} | "
             f"{interval(r['b_ml'], r['b_ml_stderr_bootstrap'])} | {r['mu_0']:.2f} | "
-            f"{r['rising_slope']:.2f} | {REFERENCE_B.get(name, '')} | {r['cpu_seconds']:.0f} |")
+            f"{r['rising_slope']:.2f} | {REFERENCE_B.get(name, '')} | {r['cpu_seconds']:.0f} |"
+        )
     return "\n".join(lines)
 
 
@@ -234,12 +283,17 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True)
     parser.add_argument("--only", nargs="*", default=None, choices=sorted(SETS))
-    parser.add_argument("--scale", type=float, default=1.0,
-                        help="multiplies every collected plate travel")
-    parser.add_argument("--burn-scale", type=float, default=1.0,
-                        help="multiplies every burn-in plate travel")
-    parser.add_argument("--table", action="store_true",
-                        help="print DIR/measurements.json as a markdown table and stop")
+    parser.add_argument(
+        "--scale", type=float, default=1.0, help="multiplies every collected plate travel"
+    )
+    parser.add_argument(
+        "--burn-scale", type=float, default=1.0, help="multiplies every burn-in plate travel"
+    )
+    parser.add_argument(
+        "--table",
+        action="store_true",
+        help="print DIR/measurements.json as a markdown table and stop",
+    )
     args = parser.parse_args()
     out = Path(args.out)
     if args.table:
@@ -252,13 +306,15 @@ def main():
         results[name] = run_set(name, out, args.scale, args.burn_scale)
         results_file.write_text(json.dumps(results, indent=1))
         r = results[name]
-        print(f"  b (LS) = {r['b_ls']:.3f} +- {1.96 * r['b_ls_stderr_bootstrap']:.3f}; per "
-              f"realization {r['b_ls_interval'][0]:.3f} +- "
-              f"{r['b_ls_interval'][1]:.3f} ({r['b_ls_interval'][2]} of {r['realizations']}); "
-              f"b (ML) = {r['b_ml']:.3f}; mu_1 = {r['mu_1']:.2f}, "
-              f"window {r['window'][0]:.2f} .. {r['window'][1]:.2f} ({r['events_in_window']} "
-              f"events); mu_0 = {r['mu_0']:.2f}, rising slope {r['rising_slope']:.2f}",
-              flush=True)
+        print(
+            f"  b (LS) = {r['b_ls']:.3f} +- {1.96 * r['b_ls_stderr_bootstrap']:.3f}; per "
+            f"realization {r['b_ls_interval'][0]:.3f} +- "
+            f"{r['b_ls_interval'][1]:.3f} ({r['b_ls_interval'][2]} of {r['realizations']}); "
+            f"b (ML) = {r['b_ml']:.3f}; mu_1 = {r['mu_1']:.2f}, "
+            f"window {r['window'][0]:.2f} .. {r['window'][1]:.2f} ({r['events_in_window']} "
+            f"events); mu_0 = {r['mu_0']:.2f}, rising slope {r['rising_slope']:.2f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -76,8 +76,7 @@ def _stepper(iterations: int):
         u_new = u0 + DT / 6 * (v0 + 2 * v1 + 2 * v2 + v3)
         v_new = v0 + DT / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         v_new = jnp.where(v_new < 0, 0.0, v_new)
-        return (u_all.at[chain, block].set(u_new), v_all.at[chain, block].set(v_new), chain,
-                block)
+        return (u_all.at[chain, block].set(u_new), v_all.at[chain, block].set(v_new), chain, block)
 
     @jax.jit
     def run(u_all, v_all, chain, block):
@@ -113,10 +112,18 @@ def _newton_root(span, fa, fpa, fb, fpb, steps: int = 8):
     for _ in range(steps):
         t2 = t * t
         t3 = t2 * t
-        p = (fa * (2 * t3 - 3 * t2 + 1) + span * fpa * (t3 - 2 * t2 + t)
-             + fb * (-2 * t3 + 3 * t2) + span * fpb * (t3 - t2))
-        dp = (fa * (6 * t2 - 6 * t) + span * fpa * (3 * t2 - 4 * t + 1)
-              + fb * (-6 * t2 + 6 * t) + span * fpb * (3 * t2 - 2 * t))
+        p = (
+            fa * (2 * t3 - 3 * t2 + 1)
+            + span * fpa * (t3 - 2 * t2 + t)
+            + fb * (-2 * t3 + 3 * t2)
+            + span * fpb * (t3 - t2)
+        )
+        dp = (
+            fa * (6 * t2 - 6 * t)
+            + span * fpa * (3 * t2 - 4 * t + 1)
+            + fb * (-6 * t2 + 6 * t)
+            + span * fpb * (3 * t2 - 2 * t)
+        )
         t = jnp.clip(t - p / jnp.where(dp != 0, dp, 1.0), 0.0, 1.0)
     return span * t
 
@@ -137,8 +144,15 @@ def _trial_stepper(iterations: int, chains: int, root: str = "bisection"):
         moving = ~stuck
 
         def force(u):  # neighbours inside the pool at the same stage
-            return (L2 * (jnp.where(has_left, u[left_slot], ul) - 2 * u
-                          + jnp.where(has_right, u[right_slot], ur)) - u)
+            return (
+                L2
+                * (
+                    jnp.where(has_left, u[left_slot], ul)
+                    - 2 * u
+                    + jnp.where(has_right, u[right_slot], ur)
+                )
+                - u
+            )
 
         def acceleration(u, v):
             return jnp.where(moving, force(u) - _friction(TWO_ALPHA * jnp.maximum(v, 0.0)), 0.0)
@@ -155,10 +169,19 @@ def _trial_stepper(iterations: int, chains: int, root: str = "bisection"):
 
         def event(u, v):  # (g, g'): the velocity of a slipping slot, the gap of a stuck one
             f = force(u)
-            rate = L2 * (jnp.where(has_left, v[left_slot], vl) - 2 * v
-                         + jnp.where(has_right, v[right_slot], vr)) - v
-            return (jnp.where(moving, v, 1.0 - f),
-                    jnp.where(moving, f - _friction(TWO_ALPHA * jnp.maximum(v, 0.0)), -rate))
+            rate = (
+                L2
+                * (
+                    jnp.where(has_left, v[left_slot], vl)
+                    - 2 * v
+                    + jnp.where(has_right, v[right_slot], vr)
+                )
+                - v
+            )
+            return (
+                jnp.where(moving, v, 1.0 - f),
+                jnp.where(moving, f - _friction(TWO_ALPHA * jnp.maximum(v, 0.0)), -rate),
+            )
 
         ga, gpa = event(u0, v0)
         gb, gpb = event(u1, v1)
@@ -167,13 +190,13 @@ def _trial_stepper(iterations: int, chains: int, root: str = "bisection"):
         secant = jnp.where(hit, h * ga / jnp.where(fall > 0, fall, 1.0), jnp.inf)
         earliest = jax.ops.segment_min(secant, chain, num_segments=chains)
         index = jnp.arange(slots)
-        pick = jax.ops.segment_min(jnp.where(secant == earliest[chain], index, slots), chain,
-                                   num_segments=chains)
+        pick = jax.ops.segment_min(
+            jnp.where(secant == earliest[chain], index, slots), chain, num_segments=chains
+        )
         pick = jnp.minimum(pick, slots - 1)
         found = jnp.isfinite(earliest)
         if root == "bisection":  # jaxslip's own root
-            best = hermite_root(jnp.zeros_like(aim), aim, ga[pick], gpa[pick], gb[pick],
-                                gpb[pick])
+            best = hermite_root(jnp.zeros_like(aim), aim, ga[pick], gpa[pick], gb[pick], gpb[pick])
         else:
             best = _newton_root(aim, ga[pick], gpa[pick], gb[pick], gpb[pick])
         converged = ~found | (aim - best <= tol)
@@ -188,8 +211,9 @@ def _trial_stepper(iterations: int, chains: int, root: str = "bisection"):
         kept = jnp.cumsum(keep)
         place = jnp.where(keep, kept - 1, kept[-1] + jnp.cumsum(~keep) - 1)
         left, right = (jnp.where(x >= 0, place[jnp.maximum(x, 0)], -1) for x in (left, right))
-        chain, block, stuck, left, right = (jnp.zeros_like(x).at[place].set(x)
-                                            for x in (chain, block, stuck, left, right))
+        chain, block, stuck, left, right = (
+            jnp.zeros_like(x).at[place].set(x) for x in (chain, block, stuck, left, right)
+        )
         return u_all, v_all, chain, block, stuck, aim, left, right
 
     @jax.jit
@@ -204,13 +228,20 @@ def main(argv=None):
     parser.add_argument("--variant", choices=("bare", "trial"), default="bare")
     parser.add_argument("--slots", default="8,16,32,64,128,256,512")
     parser.add_argument("--chains", type=int, default=CHAINS, help="chains sharing the pool")
-    parser.add_argument("--root", choices=("bisection", "newton"), default="bisection",
-                        help="--variant trial: the Hermite root by 48 bisections (jaxslip's) "
-                        "or by 8 Newton steps from the secant root")
+    parser.add_argument(
+        "--root",
+        choices=("bisection", "newton"),
+        default="bisection",
+        help="--variant trial: the Hermite root by 48 bisections (jaxslip's) "
+        "or by 8 Newton steps from the secant root",
+    )
     parser.add_argument("--iterations", type=int, default=2000)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--name", default=None, help="the results file's name (default: "
-                        "carlson_langer_pooled_bound[_trial_ROOT])")
+    parser.add_argument(
+        "--name",
+        default=None,
+        help="the results file's name (default: carlson_langer_pooled_bound[_trial_ROOT])",
+    )
     args = parser.parse_args(argv)
     machine = _common.machine()
     rows = []
@@ -229,17 +260,25 @@ def main(argv=None):
         else:
             run = _trial_stepper(args.iterations, args.chains, args.root)
             stuck = jnp.asarray(rng.random(slots) < 0.4)
-            arguments = (u_all, v_all, chain, block, stuck, jnp.full(args.chains, DT), left,
-                         right)
+            arguments = (u_all, v_all, chain, block, stuck, jnp.full(args.chains, DT), left, right)
         jax.block_until_ready(run(*arguments))
         best = min(_timed(run, *arguments) for _ in range(args.repeats))
         per_iteration = best / args.iterations
-        rows.append({"slots": slots, "us_per_iteration": per_iteration * 1e6,
-                     "ns_per_slot": per_iteration / slots * 1e9})
-        print(f"S = {slots:4d}: {per_iteration * 1e6:6.2f} us per iteration, "
-              f"{per_iteration / slots * 1e9:6.1f} ns per slot", flush=True)
+        rows.append(
+            {
+                "slots": slots,
+                "us_per_iteration": per_iteration * 1e6,
+                "ns_per_slot": per_iteration / slots * 1e9,
+            }
+        )
+        print(
+            f"S = {slots:4d}: {per_iteration * 1e6:6.2f} us per iteration, "
+            f"{per_iteration / slots * 1e9:6.1f} ns per slot",
+            flush=True,
+        )
     name = args.name or "carlson_langer_pooled_bound" + (
-        "" if args.variant == "bare" else f"_trial_{args.root}")
+        "" if args.variant == "bare" else f"_trial_{args.root}"
+    )
     path = _common.save_json(name, {"machine": machine, "settings": vars(args), "rows": rows})
     print(f"wrote {path}")
 

@@ -49,16 +49,17 @@ def _mode(mu):
 def _fits(mu, member, window):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ml = jaxslip.fit_b_maximum_likelihood(mu, window=window, groups=member,
-                                              n_bootstrap=200)
-        ls = jaxslip.fit_b_least_squares(mu, window=window, bin_width=BIN, groups=member,
-                                         n_bootstrap=200)
+        ml = jaxslip.fit_b_maximum_likelihood(mu, window=window, groups=member, n_bootstrap=200)
+        ls = jaxslip.fit_b_least_squares(
+            mu, window=window, bin_width=BIN, groups=member, n_bootstrap=200
+        )
     return ml, ls
 
 
 def _paired_difference(a, b, window, n_groups, n_resamples=200, seed=0):
     """b(Carlson-Langer) - b(lattice) and its standard deviation over resamples of the
     realizations, the same resample for both readings. `a`, `b`: (mu, member)."""
+
     def b_of(mu):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -78,9 +79,18 @@ def _paired_difference(a, b, window, n_groups, n_resamples=200, seed=0):
 
 
 def _keys(events, member, start):
-    return {(int(m), int(s), int(d), int(f), int(l), int(p)): float(x)
-            for m, s, d, f, l, p, x in zip(member, start, events.duration, events.first_block,
-                                          events.last_block, events.n_points, events.moment)}
+    return {
+        (int(m), int(s), int(d), int(f), int(l), int(p)): float(x)
+        for m, s, d, f, l, p, x in zip(
+            member,
+            start,
+            events.duration,
+            events.first_block,
+            events.last_block,
+            events.n_points,
+            events.moment,
+        )
+    }
 
 
 def _same_events(a, b):
@@ -100,12 +110,21 @@ def main(argv=None):
     runs = {}
     for reading in ("carlson-langer", "lattice"):
         start = time.perf_counter()
-        runs[reading] = jaxslip.simulate(params, chain, cycles=args.cycles,
-                                         burn_cycles=args.burn, realizations=args.realizations,
-                                         seed=1, integrator=jaxslip.Integrator(dt=0.02),
-                                         events=jaxslip.EventOptions(reading=reading))
-        print(f"run with reading={reading}: {time.perf_counter() - start:.1f} s wall "
-              "(compilation included)", flush=True)
+        runs[reading] = jaxslip.simulate(
+            params,
+            chain,
+            cycles=args.cycles,
+            burn_cycles=args.burn,
+            realizations=args.realizations,
+            seed=1,
+            integrator=jaxslip.Integrator(dt=0.02),
+            events=jaxslip.EventOptions(reading=reading),
+        )
+        print(
+            f"run with reading={reading}: {time.perf_counter() - start:.1f} s wall "
+            "(compilation included)",
+            flush=True,
+        )
     run = runs["carlson-langer"]
     d = run.diagnostics
     lattice, lattice_member = lattice_reading(d)
@@ -117,38 +136,55 @@ def main(argv=None):
     mu_1 = _mode(lattice.mu)
     window = (mu_1 + OFFSETS[0], mu_1 + OFFSETS[1])
     rows, plate = int(np.sum(d["rows"])), float(np.mean(d["plate_travel"]))
-    print(f"\n1989 law, l = 10, alpha = 2.5, nu = 0.01, N = 100, dt = 0.02, seed 1: "
-          f"{args.realizations} realizations of {args.burn:g} + {plate:.3f} (mean) plate units; "
-          f"{rows} rows, {int(np.sum(d['onsets']))} onsets and {int(np.sum(d['stops']))} stops "
-          f"({(np.sum(d['onsets']) + np.sum(d['stops'])) / rows:.2f} transitions per row)")
-    print(f"window mu_1 + 4.5 .. mu_1 + 9.5 = [{window[0]:.2f}, {window[1]:.2f}) "
-          f"(mu_1 = {mu_1:.3f}, of the lattice reading of the same trajectory)\n")
-    print("| reading | events | moment < 0 | in window | b ML +- bootstrap (analytic) | "
-          "b LS +- bootstrap |")
+    print(
+        f"\n1989 law, l = 10, alpha = 2.5, nu = 0.01, N = 100, dt = 0.02, seed 1: "
+        f"{args.realizations} realizations of {args.burn:g} + {plate:.3f} (mean) plate units; "
+        f"{rows} rows, {int(np.sum(d['onsets']))} onsets and {int(np.sum(d['stops']))} stops "
+        f"({(np.sum(d['onsets']) + np.sum(d['stops'])) / rows:.2f} transitions per row)"
+    )
+    print(
+        f"window mu_1 + 4.5 .. mu_1 + 9.5 = [{window[0]:.2f}, {window[1]:.2f}) "
+        f"(mu_1 = {mu_1:.3f}, of the lattice reading of the same trajectory)\n"
+    )
+    print(
+        "| reading | events | moment < 0 | in window | b ML +- bootstrap (analytic) | "
+        "b LS +- bootstrap |"
+    )
     print("| --- | --- | --- | --- | --- | --- |")
     for name, (events, member) in readings.items():
         ml, ls = _fits(events.mu, member, window)
-        print(f"| {name} | {len(events)} | {int(np.sum(events.moment < 0))} | {ml.n_used} | "
-              f"{ml.b:.3f} +- {ml.stderr_bootstrap:.3f} ({ml.stderr_analytic:.3f}) | "
-              f"{ls.b:.3f} +- {ls.stderr_bootstrap:.3f} |")
-    budget = [abs(e.moment.sum() / d["block_travel"].sum() - 1)
-              for e, _ in list(readings.values())[:2]]
-    same = _same_events((run.events, run.member, d["event_plate"]),
-                        (lattice, lattice_member, d["lattice_event_plate"]))
-    diff, spread = _paired_difference((run.events.mu, run.member), (lattice.mu, lattice_member),
-                                      window, args.realizations)
+        print(
+            f"| {name} | {len(events)} | {int(np.sum(events.moment < 0))} | {ml.n_used} | "
+            f"{ml.b:.3f} +- {ml.stderr_bootstrap:.3f} ({ml.stderr_analytic:.3f}) | "
+            f"{ls.b:.3f} +- {ls.stderr_bootstrap:.3f} |"
+        )
+    budget = [
+        abs(e.moment.sum() / d["block_travel"].sum() - 1) for e, _ in list(readings.values())[:2]
+    ]
+    same = _same_events(
+        (run.events, run.member, d["event_plate"]),
+        (lattice, lattice_member, d["lattice_event_plate"]),
+    )
+    diff, spread = _paired_difference(
+        (run.events.mu, run.member), (lattice.mu, lattice_member), window, args.realizations
+    )
     other = runs["lattice"]
-    identical = (np.array_equal(other.member, lattice_member) and all(
+    identical = np.array_equal(other.member, lattice_member) and all(
         np.array_equal(getattr(other.events, f), getattr(lattice, f))
-        for f in ("moment", "step_start", "duration", "first_block", "last_block", "n_points")))
-    print(f"\nsame trajectory: {same} of {len(run.events)} Carlson-Langer events are lattice "
-          f"events too (cells and moment to 1e-9); the other {len(run.events) - same} "
-          f"Carlson-Langer events and {len(lattice) - same} lattice events are the same slip "
-          f"read differently; b(CL) - b(lattice) = {diff:+.4f} +- {spread:.4f} (paired "
-          f"bootstrap over realizations); moment budget |sum M / sum travel - 1| = "
-          f"{budget[0]:.1e} (CL), {budget[1]:.1e} (lattice)")
-    print(f"the lattice-path run's events equal the lattice reading of the Carlson-Langer run, "
-          f"bit for bit: {identical}")
+        for f in ("moment", "step_start", "duration", "first_block", "last_block", "n_points")
+    )
+    print(
+        f"\nsame trajectory: {same} of {len(run.events)} Carlson-Langer events are lattice "
+        f"events too (cells and moment to 1e-9); the other {len(run.events) - same} "
+        f"Carlson-Langer events and {len(lattice) - same} lattice events are the same slip "
+        f"read differently; b(CL) - b(lattice) = {diff:+.4f} +- {spread:.4f} (paired "
+        f"bootstrap over realizations); moment budget |sum M / sum travel - 1| = "
+        f"{budget[0]:.1e} (CL), {budget[1]:.1e} (lattice)"
+    )
+    print(
+        f"the lattice-path run's events equal the lattice reading of the Carlson-Langer run, "
+        f"bit for bit: {identical}"
+    )
 
 
 if __name__ == "__main__":

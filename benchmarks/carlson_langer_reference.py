@@ -226,12 +226,35 @@ import numpy as np
 LAWS = {"1991": 0, "1989": 1}
 
 # Integer diagnostics (Run.counts keys, in this order).
-_COUNT_NAMES = ("events", "events_cl", "rows", "quiet_rows", "cells", "substeps", "trials",
-                "onsets", "stops", "unlocated_stops", "restarts", "truncated", "rows_total",
-                "cells_total", "locate_failures", "reversals", "max_substeps_per_row")
+_COUNT_NAMES = (
+    "events",
+    "events_cl",
+    "rows",
+    "quiet_rows",
+    "cells",
+    "substeps",
+    "trials",
+    "onsets",
+    "stops",
+    "unlocated_stops",
+    "restarts",
+    "truncated",
+    "rows_total",
+    "cells_total",
+    "locate_failures",
+    "reversals",
+    "max_substeps_per_row",
+)
 # Float diagnostics (Run.diagnostics keys, in this order).
-_DIAG_NAMES = ("plate_work", "dissipation", "energy_start", "energy_end", "plate_travel",
-               "plate_final", "time_final")
+_DIAG_NAMES = (
+    "plate_work",
+    "dissipation",
+    "energy_start",
+    "energy_end",
+    "plate_travel",
+    "plate_final",
+    "time_final",
+)
 
 
 # ------------------------------------------------------------------------------ model pieces
@@ -317,8 +340,30 @@ def _energy(U, V, P, l2, N, periodic):
 
 
 @numba.njit
-def _trial(h, P0, nu, act, nact, U, V, mode, Ust, Vst, a1, accU, accV, Unew, Vnew,
-           law, l2, alpha2, sigma, N, periodic, sumU):
+def _trial(
+    h,
+    P0,
+    nu,
+    act,
+    nact,
+    U,
+    V,
+    mode,
+    Ust,
+    Vst,
+    a1,
+    accU,
+    accV,
+    Unew,
+    Vnew,
+    law,
+    l2,
+    alpha2,
+    sigma,
+    N,
+    periodic,
+    sumU,
+):
     """Classical RK4 over the slipping blocks for a sub-step h (stuck blocks held at rest).
 
     Writes Unew/Vnew for the slipping blocks and leaves Ust = Unew for them (so stuck
@@ -396,8 +441,9 @@ def _trial(h, P0, nu, act, nact, U, V, mode, Ust, Vst, a1, accU, accV, Unew, Vne
 
 
 @numba.njit
-def _eval_cands(cand, ctyp, nc, g, gp, mode, Vc, Uc, P1, law, l2, alpha2, sigma, nu, N, periodic,
-                ftol):
+def _eval_cands(
+    cand, ctyp, nc, g, gp, mode, Vc, Uc, P1, law, l2, alpha2, sigma, nu, N, periodic, ftol
+):
     """Event functions and their time derivatives at a state (Uc, Vc; Vc is 0 for stuck blocks):
     slipping candidates g = d U', g' = d U''; onset candidates g = gap(f), g' = -(df/dt) sgn f."""
     for c in range(nc):
@@ -429,8 +475,12 @@ def _hermite_root(a, b, fa, fpa, fb, fpb):
         t = 0.5 * (lo + hi)
         t2 = t * t
         t3 = t2 * t
-        p = (fa * (2 * t3 - 3 * t2 + 1) + H * fpa * (t3 - 2 * t2 + t)
-             + fb * (-2 * t3 + 3 * t2) + H * fpb * (t3 - t2))
+        p = (
+            fa * (2 * t3 - 3 * t2 + 1)
+            + H * fpa * (t3 - 2 * t2 + t)
+            + fb * (-2 * t3 + 3 * t2)
+            + H * fpb * (t3 - t2)
+        )
         if p > 0.0:
             lo = t
         else:
@@ -487,8 +537,29 @@ def _emit(r, fM, iA, outM, outI, cnt, ci, collecting, cnt_flag):
 
 
 @numba.njit
-def _lat_row(n, cells, ncell, dUc, N, periodic, parent, fM, iA, free, inuse, flag_alive,
-             flag_done, cur_lab, prev_lab, prev_cells, lst, outM, outI, cnt, collecting):
+def _lat_row(
+    n,
+    cells,
+    ncell,
+    dUc,
+    N,
+    periodic,
+    parent,
+    fM,
+    iA,
+    free,
+    inuse,
+    flag_alive,
+    flag_done,
+    cur_lab,
+    prev_lab,
+    prev_cells,
+    lst,
+    outM,
+    outI,
+    cnt,
+    collecting,
+):
     """Streaming 4-connected labelling of one lattice row (step n) of slipping cells.
 
     lst: [n_free, n_prev, n_inuse]. A cluster with no cell in this row is closed and emitted."""
@@ -564,8 +635,27 @@ def _lat_row(n, cells, ncell, dUc, N, periodic, parent, fM, iA, free, inuse, fla
 
 
 @numba.njit
-def _cl_onset(j, n, U, mode, seg_id, seg_U0, seg_n0, seg_ovl, last_step, last_id, N, periodic,
-              cpar, cM, cI, cfree, cinuse, clst, cnt):
+def _cl_onset(
+    j,
+    n,
+    U,
+    mode,
+    seg_id,
+    seg_U0,
+    seg_n0,
+    seg_ovl,
+    last_step,
+    last_id,
+    N,
+    periodic,
+    cpar,
+    cM,
+    cI,
+    cfree,
+    cinuse,
+    clst,
+    cnt,
+):
     """Carlson-Langer reading: block j starts; it joins the event(s) of its slipping neighbours."""
     root = -1
     for side in range(2):
@@ -604,8 +694,24 @@ def _cl_onset(j, n, U, mode, seg_id, seg_U0, seg_n0, seg_ovl, last_step, last_id
 
 
 @numba.njit
-def _cl_stop(j, n, U, seg_id, seg_U0, seg_n0, seg_ovl, last_step, last_id, cpar, cM, cI,
-             outM, outI, cnt, collecting):
+def _cl_stop(
+    j,
+    n,
+    U,
+    seg_id,
+    seg_U0,
+    seg_n0,
+    seg_ovl,
+    last_step,
+    last_id,
+    cpar,
+    cM,
+    cI,
+    outM,
+    outI,
+    cnt,
+    collecting,
+):
     """Carlson-Langer reading: block j sticks; its segment is added to its event."""
     if seg_id[j] < 0:
         return
@@ -667,9 +773,34 @@ def _tree_argmax(tree, size):
 
 
 @numba.njit
-def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel, max_events,
-          max_rows_total, ftol, evM, evI, clM, clI, rec_mask, rec_dU, rec_U, rec_step,
-          diag, cnt, travel, final_V, final_mode):
+def _core(
+    U,
+    law,
+    l,
+    alpha,
+    sigma,
+    nu,
+    dt,
+    periodic,
+    burn_travel,
+    collect_travel,
+    max_events,
+    max_rows_total,
+    ftol,
+    evM,
+    evI,
+    clM,
+    clI,
+    rec_mask,
+    rec_dU,
+    rec_U,
+    rec_step,
+    diag,
+    cnt,
+    travel,
+    final_V,
+    final_mode,
+):
     """Run one chain from rest at U (modified in place). See the module docstring."""
     N = U.shape[0]
     l2 = l * l
@@ -753,7 +884,7 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
     for q in range(cnt.shape[0]):
         cnt[q] = 0
 
-    n = 0                      # lattice row (step) index
+    n = 0  # lattice row (step) index
     P = 0.0
     sumU = 0.0
     for j in range(N):
@@ -782,9 +913,29 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                             _tree_set(tree, size, jn, _force(jn, U, 0.0, l2, N, periodic))
                 ntouch = 0
                 # the quiet row of the loading (closes every open cluster)
-                _lat_row(n, row_cells, 0, dUc, N, periodic, lpar, lM, lI, lfree, linuse,
-                         lalive, ldone, cur_lab, prev_lab, prev_cells, lst, evM, evI, cnt,
-                         collecting)
+                _lat_row(
+                    n,
+                    row_cells,
+                    0,
+                    dUc,
+                    N,
+                    periodic,
+                    lpar,
+                    lM,
+                    lI,
+                    lfree,
+                    linuse,
+                    lalive,
+                    ldone,
+                    cur_lab,
+                    prev_lab,
+                    prev_cells,
+                    lst,
+                    evM,
+                    evI,
+                    cnt,
+                    collecting,
+                )
                 if collecting:
                     cnt[3] += 1
                     rows_c += 1
@@ -801,9 +952,29 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                     fmax = max(fmax, f)
                 kq = math.floor(((1.0 - ftol_law) - fmax) / (nu * dt))
                 if kq >= 1:
-                    _lat_row(n, row_cells, 0, dUc, N, periodic, lpar, lM, lI, lfree, linuse,
-                             lalive, ldone, cur_lab, prev_lab, prev_cells, lst, evM, evI, cnt,
-                             collecting)
+                    _lat_row(
+                        n,
+                        row_cells,
+                        0,
+                        dUc,
+                        N,
+                        periodic,
+                        lpar,
+                        lM,
+                        lI,
+                        lfree,
+                        linuse,
+                        lalive,
+                        ldone,
+                        cur_lab,
+                        prev_lab,
+                        prev_cells,
+                        lst,
+                        evM,
+                        evI,
+                        cnt,
+                        collecting,
+                    )
                     P1 = nu * ((n + kq) * dt)
                     if collecting:
                         Wk += (P1 - P) * (N * P - sumU) + 0.5 * N * (P1 - P) * (P1 - P)
@@ -818,9 +989,29 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                     P = P1
             # collection boundaries (only here, with every block stuck)
             if not collecting and P - P_run0 >= burn_travel:
-                _lat_row(n, row_cells, 0, dUc, N, periodic, lpar, lM, lI, lfree, linuse,
-                         lalive, ldone, cur_lab, prev_lab, prev_cells, lst, evM, evI, cnt,
-                         collecting)
+                _lat_row(
+                    n,
+                    row_cells,
+                    0,
+                    dUc,
+                    N,
+                    periodic,
+                    lpar,
+                    lM,
+                    lI,
+                    lfree,
+                    linuse,
+                    lalive,
+                    ldone,
+                    cur_lab,
+                    prev_lab,
+                    prev_cells,
+                    lst,
+                    evM,
+                    evI,
+                    cnt,
+                    collecting,
+                )
                 collecting = True
                 for q in range(cnt.shape[0]):
                     if q != 12 and q != 13:  # rows_total and cells_total span the whole run
@@ -831,8 +1022,12 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                 Wk = 0.0
                 Dk = 0.0
                 rows_c = 0
-            elif collecting and (cnt[0] >= max_events or P - Pc0 >= collect_travel
-                                 or rows_c >= max_rows_total or cnt[11] != 0):
+            elif collecting and (
+                cnt[0] >= max_events
+                or P - Pc0 >= collect_travel
+                or rows_c >= max_rows_total
+                or cnt[11] != 0
+            ):
                 break
             if n >= max_rows_total and not collecting:
                 cnt[11] = 2
@@ -853,8 +1048,27 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                 act[nact] = jm
                 pos[jm] = nact
                 nact += 1
-                _cl_onset(jm, n, U, mode, seg_id, seg_U0, seg_n0, seg_ovl, last_step, last_id,
-                          N, periodic, cpar, cM, cI, cfree, cinuse, clst, cnt)
+                _cl_onset(
+                    jm,
+                    n,
+                    U,
+                    mode,
+                    seg_id,
+                    seg_U0,
+                    seg_n0,
+                    seg_ovl,
+                    last_step,
+                    last_id,
+                    N,
+                    periodic,
+                    cpar,
+                    cM,
+                    cI,
+                    cfree,
+                    cinuse,
+                    clst,
+                    cnt,
+                )
                 cnt[7] += 1
                 if not touched[jm]:
                     touched[jm] = True
@@ -876,9 +1090,27 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                                 act[nact] = jn
                                 pos[jn] = nact
                                 nact += 1
-                                _cl_onset(jn, n, U, mode, seg_id, seg_U0, seg_n0, seg_ovl,
-                                          last_step, last_id, N, periodic, cpar, cM, cI, cfree,
-                                          cinuse, clst, cnt)
+                                _cl_onset(
+                                    jn,
+                                    n,
+                                    U,
+                                    mode,
+                                    seg_id,
+                                    seg_U0,
+                                    seg_n0,
+                                    seg_ovl,
+                                    last_step,
+                                    last_id,
+                                    N,
+                                    periodic,
+                                    cpar,
+                                    cM,
+                                    cI,
+                                    cfree,
+                                    cinuse,
+                                    clst,
+                                    cnt,
+                                )
                                 cnt[7] += 1
                                 if not touched[jn]:
                                     touched[jn] = True
@@ -966,8 +1198,27 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                 for q in range(nst):
                     j = started[q]
                     cnt[7] += 1
-                    _cl_onset(j, n, U, mode, seg_id, seg_U0, seg_n0, seg_ovl, last_step, last_id,
-                              N, periodic, cpar, cM, cI, cfree, cinuse, clst, cnt)
+                    _cl_onset(
+                        j,
+                        n,
+                        U,
+                        mode,
+                        seg_id,
+                        seg_U0,
+                        seg_n0,
+                        seg_ovl,
+                        last_step,
+                        last_id,
+                        N,
+                        periodic,
+                        cpar,
+                        cM,
+                        cI,
+                        cfree,
+                        cinuse,
+                        clst,
+                        cnt,
+                    )
                     if nu == 0.0 and not touched[j]:
                         touched[j] = True
                         tlist[ntouch] = j
@@ -979,13 +1230,69 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                         U0row[j] = U[j]
                 continue
 
-            _eval_cands(cand, ctyp, nc, g0, gp0, mode, V, U, P0, law, l2, alpha2, sigma, nu, N,
-                        periodic, ftol_law)
-            dD, dW = _trial(h, P0, nu, act, nact, U, V, mode, Ust, Vst, a1, accU, accV, Unew,
-                            Vnew, law, l2, alpha2, sigma, N, periodic, sumU)
+            _eval_cands(
+                cand,
+                ctyp,
+                nc,
+                g0,
+                gp0,
+                mode,
+                V,
+                U,
+                P0,
+                law,
+                l2,
+                alpha2,
+                sigma,
+                nu,
+                N,
+                periodic,
+                ftol_law,
+            )
+            dD, dW = _trial(
+                h,
+                P0,
+                nu,
+                act,
+                nact,
+                U,
+                V,
+                mode,
+                Ust,
+                Vst,
+                a1,
+                accU,
+                accV,
+                Unew,
+                Vnew,
+                law,
+                l2,
+                alpha2,
+                sigma,
+                N,
+                periodic,
+                sumU,
+            )
             cnt[6] += 1
-            _eval_cands(cand, ctyp, nc, gb, gpb, mode, Vnew, Ust, P0 + nu * h, law, l2, alpha2,
-                        sigma, nu, N, periodic, ftol_law)
+            _eval_cands(
+                cand,
+                ctyp,
+                nc,
+                gb,
+                gpb,
+                mode,
+                Vnew,
+                Ust,
+                P0 + nu * h,
+                law,
+                l2,
+                alpha2,
+                sigma,
+                nu,
+                N,
+                periodic,
+                ftol_law,
+            )
             target = -1
             for c in range(nc):
                 if gb[c] < 0.0 or (gb[c] == 0.0 and ctyp[c] != 2):
@@ -1019,12 +1326,51 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                         sn = 0.5 * (a + b)
                     if it > 8 and it % 2 == 0:
                         sn = 0.5 * (a + b)  # safeguard: bisect every other try if slow
-                    dD, dW = _trial(sn, P0, nu, act, nact, U, V, mode, Ust, Vst, a1, accU,
-                                    accV, Unew, Vnew, law, l2, alpha2, sigma, N, periodic, sumU)
+                    dD, dW = _trial(
+                        sn,
+                        P0,
+                        nu,
+                        act,
+                        nact,
+                        U,
+                        V,
+                        mode,
+                        Ust,
+                        Vst,
+                        a1,
+                        accU,
+                        accV,
+                        Unew,
+                        Vnew,
+                        law,
+                        l2,
+                        alpha2,
+                        sigma,
+                        N,
+                        periodic,
+                        sumU,
+                    )
                     cnt[6] += 1
                     last = sn
-                    _eval_cands(cand, ctyp, nc, gs, gps, mode, Vnew, Ust, P0 + nu * sn, law, l2,
-                                alpha2, sigma, nu, N, periodic, ftol_law)
+                    _eval_cands(
+                        cand,
+                        ctyp,
+                        nc,
+                        gs,
+                        gps,
+                        mode,
+                        Vnew,
+                        Ust,
+                        P0 + nu * sn,
+                        law,
+                        l2,
+                        alpha2,
+                        sigma,
+                        nu,
+                        N,
+                        periodic,
+                        ftol_law,
+                    )
                     crossed = False
                     for c in range(nc):
                         if gs[c] < 0.0 or (gs[c] == 0.0 and ctyp[c] != 2):
@@ -1043,11 +1389,50 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                 if it >= 100:
                     cnt[14] += 1
                 if last != b:
-                    dD, dW = _trial(b, P0, nu, act, nact, U, V, mode, Ust, Vst, a1, accU, accV,
-                                    Unew, Vnew, law, l2, alpha2, sigma, N, periodic, sumU)
+                    dD, dW = _trial(
+                        b,
+                        P0,
+                        nu,
+                        act,
+                        nact,
+                        U,
+                        V,
+                        mode,
+                        Ust,
+                        Vst,
+                        a1,
+                        accU,
+                        accV,
+                        Unew,
+                        Vnew,
+                        law,
+                        l2,
+                        alpha2,
+                        sigma,
+                        N,
+                        periodic,
+                        sumU,
+                    )
                     cnt[6] += 1
-                    _eval_cands(cand, ctyp, nc, gb, gpb, mode, Vnew, Ust, P0 + nu * b, law, l2,
-                                alpha2, sigma, nu, N, periodic, ftol_law)
+                    _eval_cands(
+                        cand,
+                        ctyp,
+                        nc,
+                        gb,
+                        gpb,
+                        mode,
+                        Vnew,
+                        Ust,
+                        P0 + nu * b,
+                        law,
+                        l2,
+                        alpha2,
+                        sigma,
+                        nu,
+                        N,
+                        periodic,
+                        ftol_law,
+                    )
             # commit the sub-step [s, s + b]
             for i in range(nact):
                 k = act[i]
@@ -1073,7 +1458,7 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                         stopped[nstop] = cand[c]
                         nstop += 1
                         if target < 0 or c != target:
-                            cnt[9] += 1   # a fresh block turned back unlocated (not seen)
+                            cnt[9] += 1  # a fresh block turned back unlocated (not seen)
             if target >= 0:
                 for c in range(nc):
                     if gb[c] <= 0.0 and ctyp[c] != 2:
@@ -1110,8 +1495,27 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                 for q in range(nst):
                     k = started[q]
                     cnt[7] += 1
-                    _cl_onset(k, n, U, mode, seg_id, seg_U0, seg_n0, seg_ovl, last_step,
-                              last_id, N, periodic, cpar, cM, cI, cfree, cinuse, clst, cnt)
+                    _cl_onset(
+                        k,
+                        n,
+                        U,
+                        mode,
+                        seg_id,
+                        seg_U0,
+                        seg_n0,
+                        seg_ovl,
+                        last_step,
+                        last_id,
+                        N,
+                        periodic,
+                        cpar,
+                        cM,
+                        cI,
+                        cfree,
+                        cinuse,
+                        clst,
+                        cnt,
+                    )
                     if nu == 0.0 and not touched[k]:
                         touched[k] = True
                         tlist[ntouch] = k
@@ -1139,8 +1543,24 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
                     act[i] = kk
                     pos[kk] = i
                     pos[k] = -1
-                    _cl_stop(k, n, U, seg_id, seg_U0, seg_n0, seg_ovl, last_step, last_id,
-                             cpar, cM, cI, clM, clI, cnt, collecting)
+                    _cl_stop(
+                        k,
+                        n,
+                        U,
+                        seg_id,
+                        seg_U0,
+                        seg_n0,
+                        seg_ovl,
+                        last_step,
+                        last_id,
+                        cpar,
+                        cM,
+                        cI,
+                        clM,
+                        clI,
+                        cnt,
+                        collecting,
+                    )
                 else:
                     cnt[10 if m == mode[k] else 15] += 1
                     mode[k] = m
@@ -1151,8 +1571,29 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
             k = row_cells[c]
             dUc[c] = U[k] - U0row[k]
             in_row[k] = False
-        _lat_row(n, row_cells, ncell, dUc, N, periodic, lpar, lM, lI, lfree, linuse, lalive,
-                 ldone, cur_lab, prev_lab, prev_cells, lst, evM, evI, cnt, collecting)
+        _lat_row(
+            n,
+            row_cells,
+            ncell,
+            dUc,
+            N,
+            periodic,
+            lpar,
+            lM,
+            lI,
+            lfree,
+            linuse,
+            lalive,
+            ldone,
+            cur_lab,
+            prev_lab,
+            prev_cells,
+            lst,
+            evM,
+            evI,
+            cnt,
+            collecting,
+        )
         _cl_row_end(act, nact, seg_id, cpar, cI, cfree, cinuse, clst)
         cnt[13] += ncell
         cnt[12] += 1
@@ -1177,8 +1618,29 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
             break
 
     # flush the detector (emits clusters still open), final diagnostics
-    _lat_row(n, row_cells, 0, dUc, N, periodic, lpar, lM, lI, lfree, linuse, lalive, ldone,
-             cur_lab, prev_lab, prev_cells, lst, evM, evI, cnt, collecting)
+    _lat_row(
+        n,
+        row_cells,
+        0,
+        dUc,
+        N,
+        periodic,
+        lpar,
+        lM,
+        lI,
+        lfree,
+        linuse,
+        lalive,
+        ldone,
+        cur_lab,
+        prev_lab,
+        prev_cells,
+        lst,
+        evM,
+        evI,
+        cnt,
+        collecting,
+    )
     diag[0] = Wk
     diag[1] = Dk
     diag[2] = E0
@@ -1195,9 +1657,30 @@ def _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel
 
 
 @numba.njit(parallel=True)
-def _core_batch(U0s, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel,
-                max_events, max_rows_total, ftol, evM, evI, clM, clI, diag, cnt, travel,
-                final_V, final_mode):
+def _core_batch(
+    U0s,
+    law,
+    l,
+    alpha,
+    sigma,
+    nu,
+    dt,
+    periodic,
+    burn_travel,
+    collect_travel,
+    max_events,
+    max_rows_total,
+    ftol,
+    evM,
+    evI,
+    clM,
+    clI,
+    diag,
+    cnt,
+    travel,
+    final_V,
+    final_mode,
+):
     B, N = U0s.shape
     for b in numba.prange(B):
         U = U0s[b].copy()
@@ -1205,9 +1688,34 @@ def _core_batch(U0s, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collec
         rec_dU = np.zeros((0, N))
         rec_U = np.zeros((0, N))
         rec_step = np.zeros(0, np.int64)
-        _core(U, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collect_travel,
-              max_events, max_rows_total, ftol, evM[b], evI[b], clM[b], clI[b], rec_mask,
-              rec_dU, rec_U, rec_step, diag[b], cnt[b], travel[b], final_V[b], final_mode[b])
+        _core(
+            U,
+            law,
+            l,
+            alpha,
+            sigma,
+            nu,
+            dt,
+            periodic,
+            burn_travel,
+            collect_travel,
+            max_events,
+            max_rows_total,
+            ftol,
+            evM[b],
+            evI[b],
+            clM[b],
+            clI[b],
+            rec_mask,
+            rec_dU,
+            rec_U,
+            rec_step,
+            diag[b],
+            cnt[b],
+            travel[b],
+            final_V[b],
+            final_mode[b],
+        )
 
 
 # ------------------------------------------------------------------------------ Python API
@@ -1216,6 +1724,7 @@ def _core_batch(U0s, law, l, alpha, sigma, nu, dt, periodic, burn_travel, collec
 @dataclasses.dataclass
 class Events:
     """Events of one run, in the order they closed. moment M = sum of block slips, mu = ln M."""
+
     moment: np.ndarray
     start_step: np.ndarray
     duration: np.ndarray
@@ -1238,15 +1747,15 @@ class Events:
 
 @dataclasses.dataclass
 class Run:
-    events: Events           # 4-connected clusters of the (step, block) lattice
-    events_cl: Events        # Carlson-Langer reading
-    diagnostics: dict        # plate_work, dissipation, energy_start/end, plate_travel, ...
-    counts: dict             # events, rows, cells, onsets, stops, unlocated_stops, truncated, ...
+    events: Events  # 4-connected clusters of the (step, block) lattice
+    events_cl: Events  # Carlson-Langer reading
+    diagnostics: dict  # plate_work, dissipation, energy_start/end, plate_travel, ...
+    counts: dict  # events, rows, cells, onsets, stops, unlocated_stops, truncated, ...
     block_travel: np.ndarray  # displacement of each block over the collection
-    U: np.ndarray            # final state
+    U: np.ndarray  # final state
     V: np.ndarray
     mode: np.ndarray
-    record: dict | None      # with record_rows > 0: step, mask, dU, U (one row per lattice row)
+    record: dict | None  # with record_rows > 0: step, mask, dU, U (one row per lattice row)
     params: dict
 
 
@@ -1257,8 +1766,9 @@ def initial_state(n_blocks, seed, u_scale=1e-3):
 
 
 def _events(M, I):
-    return Events(M.copy(), I[:, 0].copy(), I[:, 1].copy(), I[:, 2].copy(), I[:, 3].copy(),
-                  I[:, 4].copy())
+    return Events(
+        M.copy(), I[:, 0].copy(), I[:, 1].copy(), I[:, 2].copy(), I[:, 3].copy(), I[:, 4].copy()
+    )
 
 
 def _check(law, nu, dt):
@@ -1270,15 +1780,33 @@ def _check(law, nu, dt):
         raise ValueError("need nu >= 0 and dt > 0")
 
 
-def simulate(n_blocks, l, alpha, sigma=0.01, *, law="1991", nu=0.0, dt=0.02, seed=0,
-             u_scale=1e-3, u_init=None, burn_travel=0.0, collect_travel=np.inf,
-             max_events=100_000, max_rows=10**12, periodic=False, record_rows=0, ftol=1e-12):
+def simulate(
+    n_blocks,
+    l,
+    alpha,
+    sigma=0.01,
+    *,
+    law="1991",
+    nu=0.0,
+    dt=0.02,
+    seed=0,
+    u_scale=1e-3,
+    u_init=None,
+    burn_travel=0.0,
+    collect_travel=np.inf,
+    max_events=100_000,
+    max_rows=10**12,
+    periodic=False,
+    record_rows=0,
+    ftol=1e-12,
+):
     """One run. burn_travel / collect_travel are plate travels; collection ends at the first
     moment with every block stuck once max_events events, collect_travel or max_rows (lattice
     rows collected) is reached. Returns a `Run`."""
     _check(law, nu, dt)
-    U = np.array(initial_state(n_blocks, seed, u_scale) if u_init is None else u_init,
-                 dtype=np.float64)
+    U = np.array(
+        initial_state(n_blocks, seed, u_scale) if u_init is None else u_init, dtype=np.float64
+    )
     N = U.shape[0]
     cap = int(max_events) + 4 * N + 16
     evM, clM = np.zeros(cap), np.zeros(cap)
@@ -1288,25 +1816,85 @@ def simulate(n_blocks, l, alpha, sigma=0.01, *, law="1991", nu=0.0, dt=0.02, see
     diag = np.zeros(len(_DIAG_NAMES))
     cnt = np.zeros(len(_COUNT_NAMES), np.int64)
     travel, fV, fmode = np.zeros(N), np.zeros(N), np.zeros(N, np.int64)
-    rec_n = _core(U, LAWS[law], float(l), float(alpha), float(sigma), float(nu), float(dt),
-                  bool(periodic), float(burn_travel), float(collect_travel), int(max_events),
-                  int(max_rows), float(ftol), evM, evI, clM, clI, *rec, diag, cnt, travel, fV,
-                  fmode)
+    rec_n = _core(
+        U,
+        LAWS[law],
+        float(l),
+        float(alpha),
+        float(sigma),
+        float(nu),
+        float(dt),
+        bool(periodic),
+        float(burn_travel),
+        float(collect_travel),
+        int(max_events),
+        int(max_rows),
+        float(ftol),
+        evM,
+        evI,
+        clM,
+        clI,
+        *rec,
+        diag,
+        cnt,
+        travel,
+        fV,
+        fmode,
+    )
     record = None
     if R:
-        record = {"step": rec[3][:rec_n], "mask": rec[0][:rec_n], "dU": rec[1][:rec_n],
-                  "U": rec[2][:rec_n]}
-    params = {"n_blocks": N, "l": l, "alpha": alpha, "sigma": sigma, "law": law, "nu": nu,
-              "dt": dt, "seed": seed, "u_scale": u_scale, "burn_travel": burn_travel,
-              "periodic": periodic, "ftol": ftol}
-    return Run(_events(evM[:cnt[0]], evI[:cnt[0]]), _events(clM[:cnt[1]], clI[:cnt[1]]),
-               dict(zip(_DIAG_NAMES, diag.tolist())), dict(zip(_COUNT_NAMES, cnt.tolist())),
-               travel, U, fV, fmode, record, params)
+        record = {
+            "step": rec[3][:rec_n],
+            "mask": rec[0][:rec_n],
+            "dU": rec[1][:rec_n],
+            "U": rec[2][:rec_n],
+        }
+    params = {
+        "n_blocks": N,
+        "l": l,
+        "alpha": alpha,
+        "sigma": sigma,
+        "law": law,
+        "nu": nu,
+        "dt": dt,
+        "seed": seed,
+        "u_scale": u_scale,
+        "burn_travel": burn_travel,
+        "periodic": periodic,
+        "ftol": ftol,
+    }
+    return Run(
+        _events(evM[: cnt[0]], evI[: cnt[0]]),
+        _events(clM[: cnt[1]], clI[: cnt[1]]),
+        dict(zip(_DIAG_NAMES, diag.tolist())),
+        dict(zip(_COUNT_NAMES, cnt.tolist())),
+        travel,
+        U,
+        fV,
+        fmode,
+        record,
+        params,
+    )
 
 
-def simulate_batch(seeds, n_blocks, l, alpha, sigma=0.01, *, law="1991", nu=0.0, dt=0.02,
-                   u_scale=1e-3, burn_travel=0.0, collect_travel=np.inf, max_events=100_000,
-                   max_rows=10**12, periodic=False, ftol=1e-12):
+def simulate_batch(
+    seeds,
+    n_blocks,
+    l,
+    alpha,
+    sigma=0.01,
+    *,
+    law="1991",
+    nu=0.0,
+    dt=0.02,
+    u_scale=1e-3,
+    burn_travel=0.0,
+    collect_travel=np.inf,
+    max_events=100_000,
+    max_rows=10**12,
+    periodic=False,
+    ftol=1e-12,
+):
     """`simulate` for several seeds at once, numba.prange over the batch (honours
     numba.set_num_threads). Returns a list of `Run` (record None), equal to separate
     `simulate` calls bit for bit."""
@@ -1320,28 +1908,70 @@ def simulate_batch(seeds, n_blocks, l, alpha, sigma=0.01, *, law="1991", nu=0.0,
     diag = np.zeros((B, len(_DIAG_NAMES)))
     cnt = np.zeros((B, len(_COUNT_NAMES)), np.int64)
     travel, fV, fmode = np.zeros((B, N)), np.zeros((B, N)), np.zeros((B, N), np.int64)
-    _core_batch(U0s, LAWS[law], float(l), float(alpha), float(sigma), float(nu), float(dt),
-                bool(periodic), float(burn_travel), float(collect_travel), int(max_events),
-                int(max_rows), float(ftol), evM, evI, clM, clI, diag, cnt, travel, fV, fmode)
+    _core_batch(
+        U0s,
+        LAWS[law],
+        float(l),
+        float(alpha),
+        float(sigma),
+        float(nu),
+        float(dt),
+        bool(periodic),
+        float(burn_travel),
+        float(collect_travel),
+        int(max_events),
+        int(max_rows),
+        float(ftol),
+        evM,
+        evI,
+        clM,
+        clI,
+        diag,
+        cnt,
+        travel,
+        fV,
+        fmode,
+    )
     runs = []
     for b in range(B):
         c = cnt[b]
-        params = {"n_blocks": N, "l": l, "alpha": alpha, "sigma": sigma, "law": law, "nu": nu,
-                  "dt": dt, "seed": seeds[b], "u_scale": u_scale, "burn_travel": burn_travel,
-                  "periodic": periodic, "ftol": ftol}
-        runs.append(Run(_events(evM[b, :c[0]], evI[b, :c[0]]),
-                        _events(clM[b, :c[1]], clI[b, :c[1]]),
-                        dict(zip(_DIAG_NAMES, diag[b].tolist())),
-                        dict(zip(_COUNT_NAMES, c.tolist())), travel[b], None, fV[b], fmode[b],
-                        None, params))
+        params = {
+            "n_blocks": N,
+            "l": l,
+            "alpha": alpha,
+            "sigma": sigma,
+            "law": law,
+            "nu": nu,
+            "dt": dt,
+            "seed": seeds[b],
+            "u_scale": u_scale,
+            "burn_travel": burn_travel,
+            "periodic": periodic,
+            "ftol": ftol,
+        }
+        runs.append(
+            Run(
+                _events(evM[b, : c[0]], evI[b, : c[0]]),
+                _events(clM[b, : c[1]], clI[b, : c[1]]),
+                dict(zip(_DIAG_NAMES, diag[b].tolist())),
+                dict(zip(_COUNT_NAMES, c.tolist())),
+                travel[b],
+                None,
+                fV[b],
+                fmode[b],
+                None,
+                params,
+            )
+        )
     return runs
 
 
 def single_event_moment(u_init, l, alpha, sigma=0.01, *, dt=0.02, periodic=False):
     """Load a chain at rest at u_init (nu -> 0, 1991 law) until its most loaded block reaches
     threshold and return the first event (lattice reading) and the run."""
-    run = simulate(len(u_init), l, alpha, sigma, dt=dt, u_init=u_init, max_events=1,
-                   periodic=periodic)
+    run = simulate(
+        len(u_init), l, alpha, sigma, dt=dt, u_init=u_init, max_events=1, periodic=periodic
+    )
     return run.events, run
 
 
@@ -1425,8 +2055,12 @@ def _cli():
     sb.add_argument("--law", default="1991")
     sb.add_argument("--nu", type=float, default=0.0)
     sb.add_argument("--save", default="")
-    sb.add_argument("--window", action="append", default=[],
-                    help="lo,hi of a fit window in mu (repeatable), e.g. -6,-1")
+    sb.add_argument(
+        "--window",
+        action="append",
+        default=[],
+        help="lo,hi of a fit window in mu (repeatable), e.g. -6,-1",
+    )
     return ap
 
 
@@ -1441,14 +2075,18 @@ def _speed(N, dt, events, burn, batch):
     t2 = time.perf_counter()
     wall = (t2 - t1) - (t1 - t0)
     c = run.counts
-    print(f"1991 law, N={N}, l=6, alpha=3, sigma=0.01, nu->0, dt={dt}, after {burn} plate units "
-          f"of burn-in: {c['events']} events, {c['cells']} slipping block-steps, {c['rows']} "
-          f"rows, {c['trials']} RK4 trials ({c['onsets']} onsets, {c['stops']} stops), "
-          f"{wall:.2f} s")
-    print(f"  slipping block-steps/s {c['cells'] / wall / 1e6:.2f} M (collection); "
-          f"wall per 1e4 events {wall / c['events'] * 1e4:.3f} s; whole run incl. burn-in "
-          f"{c['cells_total'] / (t2 - t1) / 1e6:.2f} M; at most {c['max_substeps_per_row']} "
-          f"sub-steps in a row, {c['substeps'] / c['rows']:.2f} per row")
+    print(
+        f"1991 law, N={N}, l=6, alpha=3, sigma=0.01, nu->0, dt={dt}, after {burn} plate units "
+        f"of burn-in: {c['events']} events, {c['cells']} slipping block-steps, {c['rows']} "
+        f"rows, {c['trials']} RK4 trials ({c['onsets']} onsets, {c['stops']} stops), "
+        f"{wall:.2f} s"
+    )
+    print(
+        f"  slipping block-steps/s {c['cells'] / wall / 1e6:.2f} M (collection); "
+        f"wall per 1e4 events {wall / c['events'] * 1e4:.3f} s; whole run incl. burn-in "
+        f"{c['cells_total'] / (t2 - t1) / 1e6:.2f} M; at most {c['max_substeps_per_row']} "
+        f"sub-steps in a row, {c['substeps'] / c['rows']:.2f} per row"
+    )
     if batch:
         seeds = list(range(1, batch + 1))
         simulate_batch(seeds[:2], max_events=10, **{**par, "n_blocks": 8})
@@ -1460,9 +2098,11 @@ def _speed(N, dt, events, burn, batch):
             runs = simulate_batch(seeds, burn_travel=burn, max_events=events // batch, **par)
             wall = time.perf_counter() - t0
             cells = sum(r.counts["cells_total"] for r in runs)
-            print(f"  batch of {batch} chains, burn-in + {events // batch} events each, "
-                  f"{threads} thread(s): {wall:.2f} s, {cells / wall / 1e6:.2f} M slipping "
-                  f"block-steps/s (burn-in included)")
+            print(
+                f"  batch of {batch} chains, burn-in + {events // batch} events each, "
+                f"{threads} thread(s): {wall:.2f} s, {cells / wall / 1e6:.2f} M slipping "
+                f"block-steps/s (burn-in included)"
+            )
         numba.set_num_threads(1)
 
 
@@ -1471,35 +2111,62 @@ def main(argv=None):
     numba.set_num_threads(1)
     print(f"numba {numba.__version__}, threading layer default, load average {_loadavg():.2f}")
     if args.cmd in (None, "speed"):
-        _speed(getattr(args, "N", 1000), getattr(args, "dt", 0.02),
-               getattr(args, "events", 20_000), getattr(args, "burn", 20.0),
-               getattr(args, "batch", 4))
+        _speed(
+            getattr(args, "N", 1000),
+            getattr(args, "dt", 0.02),
+            getattr(args, "events", 20_000),
+            getattr(args, "burn", 20.0),
+            getattr(args, "batch", 4),
+        )
     if args.cmd == "b":
         t0 = time.perf_counter()
-        run = simulate(args.N, args.l, args.alpha, args.sigma, law=args.law, nu=args.nu,
-                       dt=args.dt, seed=args.seed, burn_travel=args.burn,
-                       collect_travel=args.travel, max_events=args.events)
+        run = simulate(
+            args.N,
+            args.l,
+            args.alpha,
+            args.sigma,
+            law=args.law,
+            nu=args.nu,
+            dt=args.dt,
+            seed=args.seed,
+            burn_travel=args.burn,
+            collect_travel=args.travel,
+            max_events=args.events,
+        )
         wall = time.perf_counter() - t0
         ev = run.events
         mu = ev.mu
-        print(f"law {args.law}, N={args.N}, l={args.l}, alpha={args.alpha}, sigma={args.sigma}, "
-              f"nu={args.nu}, dt={args.dt}, burn-in {args.burn} plate units: {len(mu)} events "
-              f"in {wall:.1f} s, plate travel {run.diagnostics['plate_travel']:.1f}; "
-              f"{run.counts['cells']} slipping block-steps")
+        print(
+            f"law {args.law}, N={args.N}, l={args.l}, alpha={args.alpha}, sigma={args.sigma}, "
+            f"nu={args.nu}, dt={args.dt}, burn-in {args.burn} plate units: {len(mu)} events "
+            f"in {wall:.1f} s, plate travel {run.diagnostics['plate_travel']:.1f}; "
+            f"{run.counts['cells']} slipping block-steps"
+        )
         print(f"  Carlson-Langer reading: {len(run.events_cl)} events")
         for window in args.window:
             lo, hi = (float(x) for x in window.split(","))
             for name, m in (("lattice", mu), ("Carlson-Langer", run.events_cl.mu)):
                 b, _, se, nb, n_in = log_histogram_slope(m, (lo, hi))
                 b_ml, _ = truncated_exponential_mle(m, (lo, hi))
-                print(f"  {name:14s} window [{lo}, {hi}): least-squares b = {b:.3f} +- {se:.3f} "
-                      f"({nb} bins of 0.25, {n_in} events), truncated-exponential MLE "
-                      f"b = {b_ml:.3f}")
+                print(
+                    f"  {name:14s} window [{lo}, {hi}): least-squares b = {b:.3f} +- {se:.3f} "
+                    f"({nb} bins of 0.25, {n_in} events), truncated-exponential MLE "
+                    f"b = {b_ml:.3f}"
+                )
         print(f"  events of one block: {np.mean(ev.first_block == ev.last_block):.3f}")
         if args.save:
-            np.savez(args.save, mu=mu, mu_cl=run.events_cl.mu, start=ev.start_step,
-                     npts=ev.n_points, dur=ev.duration, b0=ev.first_block, b1=ev.last_block,
-                     travel=run.block_travel, diag=np.array(list(run.diagnostics.values())))
+            np.savez(
+                args.save,
+                mu=mu,
+                mu_cl=run.events_cl.mu,
+                start=ev.start_step,
+                npts=ev.n_points,
+                dur=ev.duration,
+                b0=ev.first_block,
+                b1=ev.last_block,
+                travel=run.block_travel,
+                diag=np.array(list(run.diagnostics.values())),
+            )
 
 
 if __name__ == "__main__":

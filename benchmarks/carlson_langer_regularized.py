@@ -74,9 +74,16 @@ def regularized(v_s, alpha, t_end, rtol=1e-9):
     @jax.jit
     def solve(y0):
         return diffrax.diffeqsolve(
-            diffrax.ODETerm(field), diffrax.Kvaerno5(), 0.0, t_end, 1e-6, y0,
+            diffrax.ODETerm(field),
+            diffrax.Kvaerno5(),
+            0.0,
+            t_end,
+            1e-6,
+            y0,
             stepsize_controller=diffrax.PIDController(rtol=rtol, atol=1e-14),
-            max_steps=2_000_000, saveat=diffrax.SaveAt(t1=True))
+            max_steps=2_000_000,
+            saveat=diffrax.SaveAt(t1=True),
+        )
 
     solve(y0)  # compile
     start = time.perf_counter()
@@ -85,9 +92,14 @@ def regularized(v_s, alpha, t_end, rtol=1e-9):
     wall = time.perf_counter() - start
     y = np.asarray(sol.ys[-1])
     du = y[:3] - np.asarray(y0[:3])
-    return {"slip": float(du[1]), "neighbour_creep": float(max(abs(du[0]), abs(du[2]))),
-            "steps": int(sol.stats["num_steps"]), "rejected": int(sol.stats["num_rejected_steps"]),
-            "wall": wall, "ok": bool(sol.result == diffrax.RESULTS.successful)}
+    return {
+        "slip": float(du[1]),
+        "neighbour_creep": float(max(abs(du[0]), abs(du[2]))),
+        "steps": int(sol.stats["num_steps"]),
+        "rejected": int(sol.stats["num_rejected_steps"]),
+        "wall": wall,
+        "ok": bool(sol.result == diffrax.RESULTS.successful),
+    }
 
 
 def stick_slip(alpha):
@@ -99,14 +111,22 @@ def stick_slip(alpha):
 
     from jaxslip._simulation import execute_plan
 
-    plan = jaxslip.make_plan(params, chain, steps=1, burn_cycles=0,
-                             integrator=jaxslip.Integrator(dt=0.02, chunk_samples=64))
+    plan = jaxslip.make_plan(
+        params,
+        chain,
+        steps=1,
+        burn_cycles=0,
+        integrator=jaxslip.Integrator(dt=0.02, chunk_samples=64),
+    )
     plan = dataclasses.replace(plan, initial_offsets=np.asarray(u0, float)[None])
     execute_plan(plan)  # compile
     start = time.perf_counter()
     run = execute_plan(plan)
-    return {"slip": float(run.events.moment[0]), "trials": int(run.diagnostics["trials"][0]),
-            "wall": time.perf_counter() - start}
+    return {
+        "slip": float(run.events.moment[0]),
+        "trials": int(run.diagnostics["trials"][0]),
+        "wall": time.perf_counter() - start,
+    }
 
 
 def main():
@@ -121,10 +141,12 @@ def main():
         exact = SIGMA / omega2 * (1 + math.exp(alpha * math.pi / w))
         t_end = 3 * math.pi / math.sqrt(omega2)
         ss = stick_slip(alpha)
-        print(f"alpha = {alpha:g}: closed form {exact:.4e}"
-              f"{' (linearized)' if alpha else ''}; stick-slip (jaxslip, dt = 0.02) "
-              f"{ss['slip']:.4e} (rel. {ss['slip'] / exact - 1:+.1e}), {ss['trials']} RK4 "
-              f"trials, {ss['wall'] * 1e3:.0f} ms")
+        print(
+            f"alpha = {alpha:g}: closed form {exact:.4e}"
+            f"{' (linearized)' if alpha else ''}; stick-slip (jaxslip, dt = 0.02) "
+            f"{ss['slip']:.4e} (rel. {ss['slip'] / exact - 1:+.1e}), {ss['trials']} RK4 "
+            f"trials, {ss['wall'] * 1e3:.0f} ms"
+        )
         print("| v_s | v_w | slip | rel. error | neighbour creep | steps (rejected) | wall s |")
         print("| --- | --- | --- | --- | --- | --- | --- |")
         rows = []
@@ -132,9 +154,12 @@ def main():
             r = regularized(v_s, alpha, t_end)
             r.update(v_s=v_s, error=r["slip"] / exact - 1)
             rows.append(r)
-            print(f"| {v_s:.0e} | {100 * v_s:.0e} | {r['slip']:.4e} | {r['error']:+.1e} | "
-                  f"{r['neighbour_creep']:.1e} | {r['steps']} ({r['rejected']}) | "
-                  f"{r['wall']:.2f}{'' if r['ok'] else ' FAILED'} |", flush=True)
+            print(
+                f"| {v_s:.0e} | {100 * v_s:.0e} | {r['slip']:.4e} | {r['error']:+.1e} | "
+                f"{r['neighbour_creep']:.1e} | {r['steps']} ({r['rejected']}) | "
+                f"{r['wall']:.2f}{'' if r['ok'] else ' FAILED'} |",
+                flush=True,
+            )
         out[str(alpha)] = {"exact": exact, "stick_slip": ss, "regularized": rows}
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))

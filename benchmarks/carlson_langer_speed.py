@@ -55,8 +55,14 @@ def _numba_worker(seeds, n_blocks, burn, travel, barrier, results):
     start = time.perf_counter()
     cells = events = 0
     for seed in seeds:
-        run = ref.simulate(n_blocks, seed=seed, burn_travel=burn, collect_travel=travel,
-                           max_events=10**8, **PHYSICS)
+        run = ref.simulate(
+            n_blocks,
+            seed=seed,
+            burn_travel=burn,
+            collect_travel=travel,
+            max_events=10**8,
+            **PHYSICS,
+        )
         cells += run.counts["cells_total"]
         events += len(run.events)
     results.put((time.perf_counter() - start, cells, events))
@@ -66,8 +72,12 @@ def run_numba(n_blocks, chains, burn, travel) -> dict:
     ctx = mp.get_context("spawn")
     barrier, results = ctx.Barrier(3), ctx.Queue()
     seeds = list(range(1, chains + 1))
-    procs = [ctx.Process(target=_numba_worker, args=(seeds[i::2], n_blocks, burn, travel,
-                                                     barrier, results)) for i in range(2)]
+    procs = [
+        ctx.Process(
+            target=_numba_worker, args=(seeds[i::2], n_blocks, burn, travel, barrier, results)
+        )
+        for i in range(2)
+    ]
     for p in procs:
         p.start()
     barrier.wait()
@@ -76,12 +86,17 @@ def run_numba(n_blocks, chains, burn, travel) -> dict:
     wall = time.perf_counter() - start
     for p in procs:
         p.join()
-    return {"wall": wall, "cells": sum(p[1] for p in parts), "events": sum(p[2] for p in parts),
-            "process_walls": [p[0] for p in parts]}
+    return {
+        "wall": wall,
+        "cells": sum(p[1] for p in parts),
+        "events": sum(p[2] for p in parts),
+        "process_walls": [p[0] for p in parts],
+    }
 
 
-def run_jaxslip(n_blocks, chains, burn, travel, repeats, dense=False,
-                active_from=None) -> list[dict]:
+def run_jaxslip(
+    n_blocks, chains, burn, travel, repeats, dense=False, active_from=None
+) -> list[dict]:
     import jax
 
     import jaxslip
@@ -92,27 +107,38 @@ def run_jaxslip(n_blocks, chains, burn, travel, repeats, dense=False,
     # against), or the active set from `active_from` (default ACTIVE_MIN_BLOCKS) blocks
     carlson_langer_run.ACTIVE_MIN_BLOCKS = 10**9 if dense else (active_from or ACTIVE_MIN_BLOCKS)
 
-    params = jaxslip.CarlsonLangerParams(l=PHYSICS["l"], alpha=PHYSICS["alpha"],
-                                         sigma=PHYSICS["sigma"], nu=0.0)
+    params = jaxslip.CarlsonLangerParams(
+        l=PHYSICS["l"], alpha=PHYSICS["alpha"], sigma=PHYSICS["sigma"], nu=0.0
+    )
     chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002))
-    common = {"realizations": chains, "integrator": jaxslip.Integrator(dt=PHYSICS["dt"]),
-              "progress": False}
+    common = {
+        "realizations": chains,
+        "integrator": jaxslip.Integrator(dt=PHYSICS["dt"]),
+        "progress": False,
+    }
     start = time.perf_counter()
     jaxslip.simulate(params, chain, cycles=0.2, burn_cycles=0.2, seed=99, **common)  # compile
     first = time.perf_counter() - start
     out = []
     for r in range(repeats):
         start = time.perf_counter()
-        run = jaxslip.simulate(params, chain, cycles=travel, burn_cycles=burn, seed=1 + r,
-                               **common)
+        run = jaxslip.simulate(params, chain, cycles=travel, burn_cycles=burn, seed=1 + r, **common)
         wall = time.perf_counter() - start
         d = run.diagnostics
-        out.append({"wall": wall, "events": len(run.events),
-                    "collected_cells": int(sum(d["cells"])), "collected_rows": int(sum(d["rows"])),
-                    "collected_trials": int(sum(d["trials"])),
-                    "iterations": int(d["iterations"]), "devices": jax.device_count(),
-                    "first_call": first, "dense": dense,
-                    "active_capacity": [int(c) for c in d["active_capacity"]]})
+        out.append(
+            {
+                "wall": wall,
+                "events": len(run.events),
+                "collected_cells": int(sum(d["cells"])),
+                "collected_rows": int(sum(d["rows"])),
+                "collected_trials": int(sum(d["trials"])),
+                "iterations": int(d["iterations"]),
+                "devices": jax.device_count(),
+                "first_call": first,
+                "dense": dense,
+                "active_capacity": [int(c) for c in d["active_capacity"]],
+            }
+        )
     return out
 
 
@@ -124,10 +150,24 @@ def _memory_child(n_blocks):
     params = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=0.01, nu=0.0)
     chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002))
     start = time.perf_counter()
-    run = jaxslip.simulate(params, chain, cycles=1.0, burn_cycles=1.0, realizations=2,
-                           integrator=jaxslip.Integrator(dt=0.02), progress=False)
-    print(json.dumps({"wall": time.perf_counter() - start, "events": len(run.events),
-                      "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+    run = jaxslip.simulate(
+        params,
+        chain,
+        cycles=1.0,
+        burn_cycles=1.0,
+        realizations=2,
+        integrator=jaxslip.Integrator(dt=0.02),
+        progress=False,
+    )
+    print(
+        json.dumps(
+            {
+                "wall": time.perf_counter() - start,
+                "events": len(run.events),
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            }
+        )
+    )
 
 
 def _first_call_child(spec):
@@ -142,10 +182,24 @@ def _first_call_child(spec):
         carlson_langer_run.ACTIVE_MIN_BLOCKS = 10**9
     params = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=0.01, nu=0.0)
     chain = jaxslip.Chain(n_blocks=int(n_blocks), initial=jaxslip.RandomOffsets(0.002))
-    run = jaxslip.simulate(params, chain, cycles=1.0, burn_cycles=0.5, realizations=int(chains),
-                           integrator=jaxslip.Integrator(dt=0.02), progress=False)
-    print(json.dumps({"wall": time.perf_counter() - start, "events": len(run.events),
-                      "active_capacity": [int(c) for c in run.diagnostics["active_capacity"]]}))
+    run = jaxslip.simulate(
+        params,
+        chain,
+        cycles=1.0,
+        burn_cycles=0.5,
+        realizations=int(chains),
+        integrator=jaxslip.Integrator(dt=0.02),
+        progress=False,
+    )
+    print(
+        json.dumps(
+            {
+                "wall": time.perf_counter() - start,
+                "events": len(run.events),
+                "active_capacity": [int(c) for c in run.diagnostics["active_capacity"]],
+            }
+        )
+    )
 
 
 def run_child(flag, spec) -> dict:
@@ -154,8 +208,13 @@ def run_child(flag, spec) -> dict:
 
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, JAXSLIP_CACHE_DIR=cache)
-        result = subprocess.run([sys.executable, __file__, flag, spec], capture_output=True,
-                                text=True, check=True, env=env)
+        result = subprocess.run(
+            [sys.executable, __file__, flag, spec],
+            capture_output=True,
+            text=True,
+            check=True,
+            env=env,
+        )
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
@@ -173,17 +232,27 @@ def main():
     parser.add_argument("--burn", type=float, default=2.0)
     parser.add_argument("--memory-N", type=int, default=4000)
     parser.add_argument("--repeats", type=int, default=2)
-    parser.add_argument("--compare-dense", action="store_true",
-                        help="also run jaxslip with the dense stepping of every block (where "
-                             "the default steps the active set)")
+    parser.add_argument(
+        "--compare-dense",
+        action="store_true",
+        help="also run jaxslip with the dense stepping of every block (where "
+        "the default steps the active set)",
+    )
     parser.add_argument("--json", default=None)
-    parser.add_argument("--active-from", type=int, default=None,
-                        help="step the active set from this many blocks (default: jaxslip's "
-                             "ACTIVE_MIN_BLOCKS, 512), to measure the threshold")
-    parser.add_argument("--first-call", action="store_true",
-                        help="also time a new process's first call (import, compilation with an "
-                             "empty cache, 0.5 + 1 plate units) with the default and the dense "
-                             "stepping")
+    parser.add_argument(
+        "--active-from",
+        type=int,
+        default=None,
+        help="step the active set from this many blocks (default: jaxslip's "
+        "ACTIVE_MIN_BLOCKS, 512), to measure the threshold",
+    )
+    parser.add_argument(
+        "--first-call",
+        action="store_true",
+        help="also time a new process's first call (import, compilation with an "
+        "empty cache, 0.5 + 1 plate units) with the default and the dense "
+        "stepping",
+    )
     parser.add_argument("--memory-child", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--first-call-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -194,65 +263,108 @@ def main():
     if args.chains < 2 or args.chains % 2:
         parser.error("--chains must be even (half per numba process)")
     load = os.getloadavg()[0]
-    print(f"1991 law, l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02; N = {args.N}, "
-          f"{args.chains} chains x ({args.burn:g} + {args.travel:g}) plate units; load average "
-          f"{load:.2f} at the start", flush=True)
+    print(
+        f"1991 law, l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02; N = {args.N}, "
+        f"{args.chains} chains x ({args.burn:g} + {args.travel:g}) plate units; load average "
+        f"{load:.2f} at the start",
+        flush=True,
+    )
     numba_runs, jax_runs, dense_runs = [], [], []
     for r in range(args.repeats):  # interleaved, so that both see the same machine
         numba_runs.append(run_numba(args.N, args.chains, args.burn, args.travel))
-        print(f"  numba, 2 processes: {numba_runs[-1]['wall']:.2f} s, "
-              f"{numba_runs[-1]['events']} events, {numba_runs[-1]['cells']} slipping "
-              f"block-steps", flush=True)
+        print(
+            f"  numba, 2 processes: {numba_runs[-1]['wall']:.2f} s, "
+            f"{numba_runs[-1]['events']} events, {numba_runs[-1]['cells']} slipping "
+            f"block-steps",
+            flush=True,
+        )
         for dense, runs in [(False, jax_runs)] + [(True, dense_runs)] * args.compare_dense:
-            runs += run_jaxslip(args.N, args.chains, args.burn, args.travel, 1, dense,
-                                args.active_from)
-            stepping = "dense stepping" if dense else (
-                f"active set, capacity {runs[-1]['active_capacity']} per device"
-                if max(runs[-1]["active_capacity"]) else "dense stepping (the default here)")
-            print(f"  jaxslip, vmapped on {runs[-1]['devices']} devices, {stepping}: "
-                  f"{runs[-1]['wall']:.2f} s, {runs[-1]['events']} events (first call in "
-                  f"this process, 0.2 + 0.2 plate units with compilation: "
-                  f"{runs[-1]['first_call']:.1f} s)", flush=True)
+            runs += run_jaxslip(
+                args.N, args.chains, args.burn, args.travel, 1, dense, args.active_from
+            )
+            stepping = (
+                "dense stepping"
+                if dense
+                else (
+                    f"active set, capacity {runs[-1]['active_capacity']} per device"
+                    if max(runs[-1]["active_capacity"])
+                    else "dense stepping (the default here)"
+                )
+            )
+            print(
+                f"  jaxslip, vmapped on {runs[-1]['devices']} devices, {stepping}: "
+                f"{runs[-1]['wall']:.2f} s, {runs[-1]['events']} events (first call in "
+                f"this process, 0.2 + 0.2 plate units with compilation: "
+                f"{runs[-1]['first_call']:.1f} s)",
+                flush=True,
+            )
     j = min(jax_runs, key=lambda r: r["wall"])
-    print(f"  jaxslip's work (collection): {j['collected_rows']} rows, {j['collected_trials']} "
-          f"RK4 trials of whole chains, {j['collected_cells']} slipping block-steps "
-          f"({j['collected_cells'] / max(j['collected_rows'], 1):.2f} per row of {args.N} "
-          f"blocks); {j['iterations']} loop iterations in all (each one trial of every chain of "
-          f"a device), {j['wall'] / max(j['iterations'], 1) * 1e6:.0f} us each", flush=True)
+    print(
+        f"  jaxslip's work (collection): {j['collected_rows']} rows, {j['collected_trials']} "
+        f"RK4 trials of whole chains, {j['collected_cells']} slipping block-steps "
+        f"({j['collected_cells'] / max(j['collected_rows'], 1):.2f} per row of {args.N} "
+        f"blocks); {j['iterations']} loop iterations in all (each one trial of every chain of "
+        f"a device), {j['wall'] / max(j['iterations'], 1) * 1e6:.0f} us each",
+        flush=True,
+    )
     best_numba = min(r["wall"] for r in numba_runs)
     best_jax = min(r["wall"] for r in jax_runs)
     units = args.chains * (args.burn + args.travel)
     ratio = best_numba / best_jax
-    print(f"best: numba {units / best_numba:.2f}, jaxslip {units / best_jax:.2f} chain plate "
-          f"units/s; jaxslip / numba = {ratio:.2f} (target >= 1.5: "
-          f"{'met' if ratio >= 1.5 else f'missed by {1.5 / ratio:.2f}x'}); load average "
-          f"{os.getloadavg()[0]:.2f} at the end", flush=True)
+    print(
+        f"best: numba {units / best_numba:.2f}, jaxslip {units / best_jax:.2f} chain plate "
+        f"units/s; jaxslip / numba = {ratio:.2f} (target >= 1.5: "
+        f"{'met' if ratio >= 1.5 else f'missed by {1.5 / ratio:.2f}x'}); load average "
+        f"{os.getloadavg()[0]:.2f} at the end",
+        flush=True,
+    )
     if dense_runs:
         best_dense = min(r["wall"] for r in dense_runs)
-        print(f"jaxslip's dense stepping: {units / best_dense:.2f} chain plate units/s; the "
-              f"default {best_dense / best_jax:.2f}x as fast", flush=True)
+        print(
+            f"jaxslip's dense stepping: {units / best_dense:.2f} chain plate units/s; the "
+            f"default {best_dense / best_jax:.2f}x as fast",
+            flush=True,
+        )
     first_calls = {}
     for stepping in ("default", "dense") if args.first_call else ():
-        first_calls[stepping] = run_child("--first-call-child",
-                                          f"{args.N},{args.chains},{stepping}")
-        print(f"first call of a new process, {stepping} stepping (import, compilation with an "
-              f"empty cache, 0.5 + 1 plate units): {first_calls[stepping]['wall']:.1f} s, "
-              f"capacity {first_calls[stepping]['active_capacity']}", flush=True)
+        first_calls[stepping] = run_child(
+            "--first-call-child", f"{args.N},{args.chains},{stepping}"
+        )
+        print(
+            f"first call of a new process, {stepping} stepping (import, compilation with an "
+            f"empty cache, 0.5 + 1 plate units): {first_calls[stepping]['wall']:.1f} s, "
+            f"capacity {first_calls[stepping]['active_capacity']}",
+            flush=True,
+        )
     memory = run_memory(args.memory_N) if args.memory_N else None
     if memory:
-        print(f"memory: N = {args.memory_N}, 2 chains, 1 + 1 plate units, empty compilation "
-              f"cache: peak RSS "
-              f"{memory['peak_rss_mb']:.0f} MB (target < 2048: "
-              f"{'met' if memory['peak_rss_mb'] < 2048 else 'missed'}), {memory['wall']:.1f} s, "
-              f"{memory['events']} events", flush=True)
+        print(
+            f"memory: N = {args.memory_N}, 2 chains, 1 + 1 plate units, empty compilation "
+            f"cache: peak RSS "
+            f"{memory['peak_rss_mb']:.0f} MB (target < 2048: "
+            f"{'met' if memory['peak_rss_mb'] < 2048 else 'missed'}), {memory['wall']:.1f} s, "
+            f"{memory['events']} events",
+            flush=True,
+        )
     if args.json:
         import _common
 
-        Path(args.json).write_text(json.dumps({
-            "machine": _common.machine(), "args": vars(args), "numba": numba_runs,
-            "jaxslip": jax_runs,
-            "jaxslip_dense": dense_runs, "first_calls": first_calls, "ratio": ratio,
-            "memory": memory, "load_start": load}, indent=1))
+        Path(args.json).write_text(
+            json.dumps(
+                {
+                    "machine": _common.machine(),
+                    "args": vars(args),
+                    "numba": numba_runs,
+                    "jaxslip": jax_runs,
+                    "jaxslip_dense": dense_runs,
+                    "first_calls": first_calls,
+                    "ratio": ratio,
+                    "memory": memory,
+                    "load_start": load,
+                },
+                indent=1,
+            )
+        )
 
 
 if __name__ == "__main__":

@@ -39,16 +39,24 @@ def _run(n_blocks, travel, dt):
     params = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=0.01, nu=0.0)
     chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002))
     start = time.perf_counter()
-    run = jaxslip.simulate(params, chain, cycles=travel, burn_cycles=0.0, seed=1,
-                           integrator=jaxslip.Integrator(dt=dt), progress=False)
+    run = jaxslip.simulate(
+        params,
+        chain,
+        cycles=travel,
+        burn_cycles=0.0,
+        seed=1,
+        integrator=jaxslip.Integrator(dt=dt),
+        progress=False,
+    )
     return run, time.perf_counter() - start
 
 
 def _matched(events, reference):
     """Number of leading events whose block spans agree with the reference's."""
     n = min(len(events), len(reference))
-    same = ((events.first_block[:n] == reference.first_block[:n])
-            & (events.last_block[:n] == reference.last_block[:n]))
+    same = (events.first_block[:n] == reference.first_block[:n]) & (
+        events.last_block[:n] == reference.last_block[:n]
+    )
     return int(n if same.all() else np.argmin(same))
 
 
@@ -62,13 +70,23 @@ def moments(n_blocks, travel) -> list[dict]:
         run, wall = _run(n_blocks, travel, dt)
         k = _matched(run.events, ref)
         error = np.abs(run.events.moment[:k] / ref.moment[:k] - 1.0)
-        rows.append({"dt": dt, "wall": wall, "trials": int(np.sum(run.diagnostics["trials"])),
-                     "events": len(run.events), "matched": k,
-                     "max_error": float(error.max()) if k else math.nan,
-                     "median_error": float(np.median(error)) if k else math.nan})
+        rows.append(
+            {
+                "dt": dt,
+                "wall": wall,
+                "trials": int(np.sum(run.diagnostics["trials"])),
+                "events": len(run.events),
+                "matched": k,
+                "max_error": float(error.max()) if k else math.nan,
+                "median_error": float(np.median(error)) if k else math.nan,
+            }
+        )
     for a, b in zip(rows, rows[1:]):
-        b["order"] = (math.log2(a["max_error"] / b["max_error"])
-                      if a["max_error"] > 0 and b["max_error"] > 0 else math.nan)
+        b["order"] = (
+            math.log2(a["max_error"] / b["max_error"])
+            if a["max_error"] > 0 and b["max_error"] > 0
+            else math.nan
+        )
     return rows, len(ref)
 
 
@@ -79,10 +97,17 @@ def b_rows(path: Path) -> list[dict]:
     for dt, name in names.items():
         if name in sets:
             r = sets[name]
-            rows.append({"dt": dt, "name": name, "b": r["b_ls_interval"][0],
-                         "half": r["b_ls_interval"][1], "b_pooled": r["b_ls"],
-                         "cpu_seconds": r.get("cpu_seconds", math.nan),
-                         "collect_travel": r.get("collect_travel", math.nan)})
+            rows.append(
+                {
+                    "dt": dt,
+                    "name": name,
+                    "b": r["b_ls_interval"][0],
+                    "half": r["b_ls_interval"][1],
+                    "b_pooled": r["b_ls"],
+                    "cpu_seconds": r.get("cpu_seconds", math.nan),
+                    "collect_travel": r.get("collect_travel", math.nan),
+                }
+            )
     if rows and rows[0]["dt"] == 0.01:
         base = rows[0]
         for r in rows:
@@ -99,24 +124,29 @@ def main():
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
     rows, n_ref = moments(args.N, args.travel)
-    print(f"moments: N = {args.N}, {args.travel:g} plate units, reference dt = {REFERENCE_DT} "
-          f"({n_ref} events)")
+    print(
+        f"moments: N = {args.N}, {args.travel:g} plate units, reference dt = {REFERENCE_DT} "
+        f"({n_ref} events)"
+    )
     print("| dt | wall s | RK4 trials | events | matched | max rel. error | median | order |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
-        print(f"| {r['dt']:g} | {r['wall']:.2f} | {r['trials']} | {r['events']} | "
-              f"{r['matched']} | {r['max_error']:.2e} | {r['median_error']:.2e} | "
-              f"{r.get('order', math.nan):.2f} |")
+        print(
+            f"| {r['dt']:g} | {r['wall']:.2f} | {r['trials']} | {r['events']} | "
+            f"{r['matched']} | {r['max_error']:.2e} | {r['median_error']:.2e} | "
+            f"{r.get('order', math.nan):.2f} |"
+        )
     out = {"moments": rows, "reference_events": n_ref}
     if args.measurements:
         out["b"] = b_rows(Path(args.measurements))
         print("b (least squares, mean over realizations +- 95% t interval):")
         for r in out["b"]:
-            change = (f"{r['change']:+.3f} +- {r['change_half']:.3f}" if "change" in r
-                      else "n/a")
-            print(f"  dt = {r['dt']:g}: b = {r['b']:.3f} +- {r['half']:.3f} (pooled "
-                  f"{r['b_pooled']:.3f}), change from dt = 0.01 {change}, "
-                  f"{r['cpu_seconds']:.0f} CPU s for {r['collect_travel']:g} plate units")
+            change = f"{r['change']:+.3f} +- {r['change_half']:.3f}" if "change" in r else "n/a"
+            print(
+                f"  dt = {r['dt']:g}: b = {r['b']:.3f} +- {r['half']:.3f} (pooled "
+                f"{r['b_pooled']:.3f}), change from dt = 0.01 {change}, "
+                f"{r['cpu_seconds']:.0f} CPU s for {r['collect_travel']:g} plate units"
+            )
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
 

@@ -43,8 +43,13 @@ from jaxslip._model import ChainField, Frame
 
 def _statistics(label, result, reference_mu, window, spec):
     run = result["run"]
-    entry = {"status": result["status"], "cost": result["cost"], "cost_walls": result["cost_walls"],
-             "wall": result["wall"], "lattice": result["lattice"]}
+    entry = {
+        "status": result["status"],
+        "cost": result["cost"],
+        "cost_walls": result["cost_walls"],
+        "wall": result["wall"],
+        "lattice": result["lattice"],
+    }
     if result["status"] == "ok":
         entry.update(wp.compare(run.mu, reference_mu, window, groups=run.member))
     print(f"  {label:36s} {entry}", flush=True)
@@ -56,22 +61,29 @@ def precision(spec, depths, reference_mu, window, quick) -> dict:
     out = {"statistics": {}, "throughput": []}
     for name, dtype in (("float64", jnp.float64), ("float32", jnp.float32)):
         result = wp.run_ensemble(rk4, spec, depths, dtype=dtype)
-        out["statistics"][name] = _statistics(f"rk4 Delta {name}", result, reference_mu, window,
-                                              spec)
+        out["statistics"][name] = _statistics(
+            f"rk4 Delta {name}", result, reference_mu, window, spec
+        )
     steps = 2000 if quick else 10_000
-    for batch in ((1, 8) if quick else (1, 8, 64)):
+    for batch in (1, 8) if quick else (1, 8, 64):
         potential = jaxslip.Potential.draw(jax.random.key(batch), 80, batch if batch > 1 else None)
         row = {"batch": batch, "steps": steps}
         for name, dtype in (("float64", jnp.float64), ("float32", jnp.float32)):
             integrator = jaxslip.Integrator(dtype=dtype)
-            wall, walls = median_time(lambda: jaxslip.simulate(
-                steps=steps, burn_steps=0, potential=potential, integrator=integrator), 1 if quick
-                else 3)
+            wall, walls = median_time(
+                lambda: jaxslip.simulate(
+                    steps=steps, burn_steps=0, potential=potential, integrator=integrator
+                ),
+                1 if quick else 3,
+            )
             row[name] = {"wall_s": wall, "walls": walls, "rate": batch * wp.N * steps / wall}
         row["speedup_float32"] = row["float64"]["wall_s"] / row["float32"]["wall_s"]
-        print(f"  throughput batch {batch}: float64 {row['float64']['rate'] / 1e6:.2f} M, "
-              f"float32 {row['float32']['rate'] / 1e6:.2f} M block-steps/s "
-              f"(x{row['speedup_float32']:.2f})", flush=True)
+        print(
+            f"  throughput batch {batch}: float64 {row['float64']['rate'] / 1e6:.2f} M, "
+            f"float32 {row['float32']['rate'] / 1e6:.2f} M block-steps/s "
+            f"(x{row['speedup_float32']:.2f})",
+            flush=True,
+        )
         out["throughput"].append(row)
     return out
 
@@ -82,13 +94,15 @@ def wells(quick) -> dict:
     tolerances = {1: 1e-12, 2: 1e-30, 3: 1e-100, 4: 1e-200}
     n, shift, samples = wp.N, 10, wp.CYCLE
     depths = np.asarray(jaxslip.Potential.draw(jax.random.key(3), n + 2 * shift + 8).depths)
-    frame = Frame(params=jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), params),
-                  depths=jnp.asarray(depths),
-                  base=jnp.arange(1, n + 1, dtype=jnp.int32) + shift, frac=jnp.zeros(()))
+    frame = Frame(
+        params=jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), params),
+        depths=jnp.asarray(depths),
+        base=jnp.arange(1, n + 1, dtype=jnp.int32) + shift,
+        frac=jnp.zeros(()),
+    )
     frame = jax.tree.map(lambda a: a[None], frame)  # a batch of one
     carry = Carry(jnp.zeros((1, n)), jnp.full((1, n), -wp.V))
-    stepping = Stepping(jaxslip.RK4(), diffrax.ConstantStepSize(), jnp.asarray(wp.DELTA), 1,
-                        1000)
+    stepping = Stepping(jaxslip.RK4(), diffrax.ConstantStepSize(), jnp.asarray(wp.DELTA), 1, 1000)
     rows, final = [], {}
     for m, tol in tolerances.items():
         assert wells_per_side(250.0, 50.0, 1.0, tol) == m
@@ -99,15 +113,25 @@ def wells(quick) -> dict:
 
         wall, walls = median_time(go, 1 if quick else 5)
         final[m] = np.asarray(go().u_samples)
-        rows.append({"wells_per_side": m, "tolerance": tol,
-                     "bound": truncation_bound(250.0, 50.0, 1.0, m), "wall_s": wall,
-                     "walls": walls, "relative_cost": None,
-                     "max_trajectory_change_vs_m1": float(np.abs(final[m] - final[1]).max())})
+        rows.append(
+            {
+                "wells_per_side": m,
+                "tolerance": tol,
+                "bound": truncation_bound(250.0, 50.0, 1.0, m),
+                "wall_s": wall,
+                "walls": walls,
+                "relative_cost": None,
+                "max_trajectory_change_vs_m1": float(np.abs(final[m] - final[1]).max()),
+            }
+        )
     for row in rows:
         row["relative_cost"] = row["wall_s"] / rows[0]["wall_s"]
-        print(f"  wells per side {row['wells_per_side']}: bound {row['bound']:.2e}, cost "
-              f"x{row['relative_cost']:.2f}, trajectory change "
-              f"{row['max_trajectory_change_vs_m1']:.1e}", flush=True)
+        print(
+            f"  wells per side {row['wells_per_side']}: bound {row['bound']:.2e}, cost "
+            f"x{row['relative_cost']:.2f}, trajectory change "
+            f"{row['max_trajectory_change_vs_m1']:.1e}",
+            flush=True,
+        )
     return {"rows": rows, "samples": samples}
 
 
@@ -116,8 +140,9 @@ def sampling(spec, depths, reference_mu, window) -> dict:
     out = {}
     for every in (1, 2, 4):
         result = wp.run_ensemble(rk4, spec, depths, sample_every=every, dt=wp.DELTA)
-        out[str(every)] = _statistics(f"rk4 dt=Delta, sample_every={every}", result,
-                                      reference_mu, window, spec)
+        out[str(every)] = _statistics(
+            f"rk4 dt=Delta, sample_every={every}", result, reference_mu, window, spec
+        )
     return out
 
 
@@ -133,18 +158,26 @@ def fair_costs(spec, depths, rounds: int) -> dict:
             integrator = jaxslip.Integrator(dtype=dtype)
 
             def go(potential=potential, integrator=integrator):
-                jaxslip.simulate(steps=steps, burn_steps=0, potential=potential,
-                                 integrator=integrator)
+                jaxslip.simulate(
+                    steps=steps, burn_steps=0, potential=potential, integrator=integrator
+                )
 
             configs[f"{name} batch {batch}"] = (go, batch * steps * wp.N)
     for every in (1, 2, 4):
-        integrator = jaxslip.Integrator(dt=wp.DELTA, sample_every=every,
-                                        chunk_samples=spec.chunk // every)
+        integrator = jaxslip.Integrator(
+            dt=wp.DELTA, sample_every=every, chunk_samples=spec.chunk // every
+        )
 
         def go(integrator=integrator):
-            jaxslip.simulate(wp.PARAMS, jaxslip.Chain(n_blocks=wp.N), steps=2 * spec.chunk,
-                             burn_steps=0, seed=wp.SEED, potential=jaxslip.Potential(depths),
-                             integrator=integrator)
+            jaxslip.simulate(
+                wp.PARAMS,
+                jaxslip.Chain(n_blocks=wp.N),
+                steps=2 * spec.chunk,
+                burn_steps=0,
+                seed=wp.SEED,
+                potential=jaxslip.Potential(depths),
+                integrator=integrator,
+            )
 
         configs[f"sample_every {every}"] = (go, spec.realizations * 2 * spec.chunk * wp.N)
     for go, _ in configs.values():
@@ -155,35 +188,51 @@ def fair_costs(spec, depths, rounds: int) -> dict:
             start = time.perf_counter()
             go()
             walls[key].append(time.perf_counter() - start)
-    out = {key: {"median_s": float(np.median(w)), "min_s": float(np.min(w)), "all": w,
-                 "rate": configs[key][1] / float(np.median(w))} for key, w in walls.items()}
+    out = {
+        key: {
+            "median_s": float(np.median(w)),
+            "min_s": float(np.min(w)),
+            "all": w,
+            "rate": configs[key][1] / float(np.median(w)),
+        }
+        for key, w in walls.items()
+    }
     for key, entry in out.items():
-        print(f"  {key:22s} median {entry['median_s']:.3f} s  {entry['rate'] / 1e6:.2f} M "
-              "block-steps/s", flush=True)
+        print(
+            f"  {key:22s} median {entry['median_s']:.3f} s  {entry['rate'] / 1e6:.2f} M "
+            "block-steps/s",
+            flush=True,
+        )
     return out
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--fair-costs", action="store_true",
-                        help="only the interleaved (round-robin) timings")
+    parser.add_argument(
+        "--fair-costs", action="store_true", help="only the interleaved (round-robin) timings"
+    )
     args = parser.parse_args(argv)
     info = machine()
     print(info, flush=True)
     saved = wp.load_json("work_precision")
     if not saved or "window" not in saved.get("statistics", {}):
         raise SystemExit("run benchmarks/work_precision.py first (it saves the reference ensemble)")
-    spec = wp.EnsembleSpec(**{k: saved["spec"][k]
-                              for k in ("realizations", "burn_cycles", "cycles", "chunk")})
+    spec = wp.EnsembleSpec(
+        **{k: saved["spec"][k] for k in ("realizations", "burn_cycles", "cycles", "chunk")}
+    )
     if args.quick:  # a smoke test: a small ensemble against the saved reference
         spec = wp.EnsembleSpec(realizations=2, burn_cycles=1, cycles=2, chunk=2500)
     reference_mu = np.load(wp._mu_path("reference"))
     window = tuple(saved["statistics"]["window"])
     depths = wp.ensemble_depths(spec, wp.SEED)
     start = time.perf_counter()
-    result = {"machine": info, "spec": saved["spec"], "window": list(window),
-              "noise_floor": saved["statistics"].get("noise_floor")}
+    result = {
+        "machine": info,
+        "spec": saved["spec"],
+        "window": list(window),
+        "noise_floor": saved["statistics"].get("noise_floor"),
+    }
     if args.fair_costs:  # only the interleaved timings, added to the saved results
         saved_economy = wp.load_json("economy_quick" if args.quick else "economy") or {}
         saved_economy["fair_costs"] = fair_costs(spec, depths, 2 if args.quick else 5)

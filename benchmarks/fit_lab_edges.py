@@ -41,9 +41,15 @@ PEAK = (2.5, 3.0)  # model units: the system-spanning events of a 50-block chain
 def ensemble_events(seed: int, cycles: float, params: dict = TRUTH):
     """16 realizations at `params`: their mu per realization, and their `EventGroups`."""
     ensemble = jaxslip.Ensemble.prepare(
-        jaxslip.Params(**params), jaxslip.Chain(n_blocks=N_BLOCKS), realizations=16,
-        burn_cycles=BURN, relax_cycles=1.0, cycles=cycles, seed=seed,
-        horizon_cycles=BURN + cycles + 20.0)
+        jaxslip.Params(**params),
+        jaxslip.Chain(n_blocks=N_BLOCKS),
+        realizations=16,
+        burn_cycles=BURN,
+        relax_cycles=1.0,
+        cycles=cycles,
+        seed=seed,
+        horizon_cycles=BURN + cycles + 20.0,
+    )
     run = ensemble.run()
     return [run.mu_of(0, r) for r in range(run.realizations)], EventGroups.of_run(run, ensemble)
 
@@ -53,8 +59,9 @@ def main(argv=None):
     parser.add_argument("--curves", type=int, default=48)
     parser.add_argument("--cycles", type=float, default=12.0, help="the model's cycles per fit")
     parser.add_argument("--limits", default="-2.5,-2.565,-2.625")
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" /
-                                             "fit_lab_edges.json"))
+    parser.add_argument(
+        "--out", default=str(ROOT / "benchmarks" / "results" / "fit_lab_edges.json")
+    )
     args = parser.parse_args(argv)
     limits = [float(x) for x in args.limits.split(",")]
     machine = _common.machine()
@@ -67,35 +74,68 @@ def main(argv=None):
         pooled = np.concatenate(lab)
         peaks.append(float(np.median(pooled[(pooled > PEAK[0]) & (pooled < PEAK[1])])))
         for limit in limits:
-            curve = jaxslip.lab_curve(lab, shift=OFFSET, detection_limit=limit, min_count=10,
-                                      magnitude_offset=jaxslip.FreeOffset())
+            curve = jaxslip.lab_curve(
+                lab,
+                shift=OFFSET,
+                detection_limit=limit,
+                min_count=10,
+                magnitude_offset=jaxslip.FreeOffset(),
+            )
             offsets[limit].append(fit_offset([curve], [model], None, None))
-        print(f"curve {r + 1}/{args.curves}: " + ", ".join(
-            f"L {limit:g}: c {offsets[limit][-1]:.3f}" for limit in limits) +
-            f" ({time.time() - start:.0f} s)", flush=True)
+        print(
+            f"curve {r + 1}/{args.curves}: "
+            + ", ".join(f"L {limit:g}: c {offsets[limit][-1]:.3f}" for limit in limits)
+            + f" ({time.time() - start:.0f} s)",
+            flush=True,
+        )
     peak = float(np.median(peaks)) + OFFSET
     rows = []
-    print(f"\nthe peak of system-spanning events: mu_lab {peak:.3f} (median over the curves; "
-          f"per curve {min(peaks) + OFFSET:.3f} .. {max(peaks) + OFFSET:.3f})")
+    print(
+        f"\nthe peak of system-spanning events: mu_lab {peak:.3f} (median over the curves; "
+        f"per curve {min(peaks) + OFFSET:.3f} .. {max(peaks) + OFFSET:.3f})"
+    )
     print(f"{'L':>7s}  peak's place in its bin  mean c - {OFFSET} (s.e.)   sd     n")
     for limit in limits:
         bias = np.asarray(offsets[limit]) - OFFSET
         place = (peak - limit) / WIDTH - math.floor((peak - limit) / WIDTH)
         se = bias.std(ddof=1) / np.sqrt(bias.size)
-        rows.append({"detection_limit": limit, "peak_place": place, "bias": float(bias.mean()),
-                     "stderr": float(se), "sd": float(bias.std(ddof=1)), "n": int(bias.size),
-                     "offsets": offsets[limit]})
-        print(f"{limit:7.3f}  {place:22.2f}  {bias.mean():+.4f} ({se:.4f})"
-              f"      {bias.std(ddof=1):.4f} {bias.size}")
-    differences = {f"{a:g} - {b:g}": float(np.mean(np.subtract(offsets[a], offsets[b])))
-                   for a, b in zip(limits, limits[1:])}
+        rows.append(
+            {
+                "detection_limit": limit,
+                "peak_place": place,
+                "bias": float(bias.mean()),
+                "stderr": float(se),
+                "sd": float(bias.std(ddof=1)),
+                "n": int(bias.size),
+                "offsets": offsets[limit],
+            }
+        )
+        print(
+            f"{limit:7.3f}  {place:22.2f}  {bias.mean():+.4f} ({se:.4f})"
+            f"      {bias.std(ddof=1):.4f} {bias.size}"
+        )
+    differences = {
+        f"{a:g} - {b:g}": float(np.mean(np.subtract(offsets[a], offsets[b])))
+        for a, b in zip(limits, limits[1:])
+    }
     print("paired differences: " + ", ".join(f"{k}: {v:+.4f}" for k, v in differences.items()))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({
-        "machine": machine, "load_end": _common.load_average(), "settings": vars(args),
-        "wall_s": time.time() - start, "peak_lab": peak, "peaks_model": peaks,
-        "rows": rows, "paired_differences": differences}, indent=1))
+    out.write_text(
+        json.dumps(
+            {
+                "machine": machine,
+                "load_end": _common.load_average(),
+                "settings": vars(args),
+                "wall_s": time.time() - start,
+                "peak_lab": peak,
+                "peaks_model": peaks,
+                "rows": rows,
+                "paired_differences": differences,
+            },
+            indent=1,
+        )
+    )
     print(f"\nwrote {out} ({time.time() - start:.0f} s)")
 
 

@@ -46,9 +46,15 @@ KERNELS = (("w/2", WIDTH / 2), ("w/8", WIDTH / 8), ("w/32", WIDTH / 32))
 
 def pooled_ensemble(realizations: int, cycles: float, seed: int):
     ensemble = jaxslip.Ensemble.prepare(
-        jaxslip.Params(**TRUTH), jaxslip.Chain(n_blocks=50), realizations=realizations,
-        burn_cycles=15.0, relax_cycles=1.0, cycles=cycles, seed=seed,
-        horizon_cycles=15.0 + cycles + 20.0)
+        jaxslip.Params(**TRUTH),
+        jaxslip.Chain(n_blocks=50),
+        realizations=realizations,
+        burn_cycles=15.0,
+        relax_cycles=1.0,
+        cycles=cycles,
+        seed=seed,
+        horizon_cycles=15.0 + cycles + 20.0,
+    )
     run = ensemble.run()
     groups = [run.mu_of(0, r) for r in range(run.realizations)]
     return groups, EventGroups.of_run(run, ensemble)
@@ -58,7 +64,7 @@ def samples(kind: str, groups, rng):
     """Two disjoint samples of SAMPLE groups each."""
     if kind == "realizations":
         order = rng.permutation(len(groups))
-        return [groups[i] for i in order[:SAMPLE]], [groups[i] for i in order[SAMPLE:2 * SAMPLE]]
+        return [groups[i] for i in order[:SAMPLE]], [groups[i] for i in order[SAMPLE : 2 * SAMPLE]]
     pool = np.concatenate(groups)
     sizes = rng.poisson(pool.size / len(groups), 2 * SAMPLE)
     chosen = rng.choice(pool, sizes.sum(), replace=False)
@@ -72,14 +78,18 @@ def main(argv=None):
     parser.add_argument("--cycles", type=float, default=48.0)
     parser.add_argument("--trials", type=int, default=4, help="trials per kind (each both ways)")
     parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" /
-                                             "fit_lab_kernel.json"))
+    parser.add_argument(
+        "--out", default=str(ROOT / "benchmarks" / "results" / "fit_lab_kernel.json")
+    )
     args = parser.parse_args(argv)
     machine = _common.machine()
     start = time.time()
     groups, model = pooled_ensemble(args.realizations, args.cycles, args.seed)
-    print(f"pooled ensemble: {sum(map(len, groups))} events in {len(groups)} realizations x "
-          f"{args.cycles:g} cycles ({time.time() - start:.0f} s)", flush=True)
+    print(
+        f"pooled ensemble: {sum(map(len, groups))} events in {len(groups)} realizations x "
+        f"{args.cycles:g} cycles ({time.time() - start:.0f} s)",
+        flush=True,
+    )
     rng = np.random.default_rng(args.seed)
     offsets: dict[tuple, list[float]] = {}
     for kind in ("events", "realizations"):
@@ -88,30 +98,54 @@ def main(argv=None):
             for lab, other in ((first, second), (second, first)):
                 events = EventGroups.of_groups(other, model.cycles, model.floor)
                 for limit in LIMITS:
-                    curve = jaxslip.lab_curve(lab, shift=OFFSET, detection_limit=limit,
-                                              min_count=10,
-                                              magnitude_offset=jaxslip.FreeOffset())
+                    curve = jaxslip.lab_curve(
+                        lab,
+                        shift=OFFSET,
+                        detection_limit=limit,
+                        min_count=10,
+                        magnitude_offset=jaxslip.FreeOffset(),
+                    )
                     for label, h in KERNELS:
                         target = dataclasses.replace(curve, bandwidth=h)
                         c = fit_offset([target], [events], None, OFFSET)
                         offsets.setdefault((kind, limit, label), []).append(c)
-            print(f"{kind} trial {trial + 1}/{args.trials} ({time.time() - start:.0f} s)",
-                  flush=True)
+            print(
+                f"{kind} trial {trial + 1}/{args.trials} ({time.time() - start:.0f} s)", flush=True
+            )
     rows = []
     print(f"\n{'samples':13s} {'L':>7s} {'h':>5s}  mean c - {OFFSET} (s.e.)   sd    n")
     for (kind, limit, label), values in offsets.items():
         bias = np.asarray(values) - OFFSET
         se = bias.std(ddof=1) / np.sqrt(bias.size)
-        rows.append({"samples": kind, "detection_limit": limit, "kernel": label,
-                     "bias": float(bias.mean()), "stderr": float(se),
-                     "sd": float(bias.std(ddof=1)), "n": int(bias.size)})
-        print(f"{kind:13s} {limit:7.3f} {label:>5s}  {bias.mean():+.4f} ({se:.4f})"
-              f"      {bias.std(ddof=1):.4f} {bias.size}")
+        rows.append(
+            {
+                "samples": kind,
+                "detection_limit": limit,
+                "kernel": label,
+                "bias": float(bias.mean()),
+                "stderr": float(se),
+                "sd": float(bias.std(ddof=1)),
+                "n": int(bias.size),
+            }
+        )
+        print(
+            f"{kind:13s} {limit:7.3f} {label:>5s}  {bias.mean():+.4f} ({se:.4f})"
+            f"      {bias.std(ddof=1):.4f} {bias.size}"
+        )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({
-        "machine": machine, "load_end": _common.load_average(),
-        "settings": vars(args), "wall_s": time.time() - start, "rows": rows}, indent=1))
+    out.write_text(
+        json.dumps(
+            {
+                "machine": machine,
+                "load_end": _common.load_average(),
+                "settings": vars(args),
+                "wall_s": time.time() - start,
+                "rows": rows,
+            },
+            indent=1,
+        )
+    )
     print(f"\nwrote {out} ({time.time() - start:.0f} s)")
 
 

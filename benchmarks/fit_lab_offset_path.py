@@ -39,10 +39,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--replicates", default=str(
-        ROOT / "benchmarks" / "results" / "fit_lab_replicates_L-2.565.json"))
-    parser.add_argument("--out", default=str(
-        ROOT / "benchmarks" / "results" / "fit_lab_offset_path.json"))
+    parser.add_argument(
+        "--replicates",
+        default=str(ROOT / "benchmarks" / "results" / "fit_lab_replicates_L-2.565.json"),
+    )
+    parser.add_argument(
+        "--out", default=str(ROOT / "benchmarks" / "results" / "fit_lab_offset_path.json")
+    )
     args = parser.parse_args(argv)
     saved = json.loads(Path(args.replicates).read_text())
     limit = saved["limit"]
@@ -53,18 +56,29 @@ def main(argv=None):
         r = replicate["replicate"]
         fitted = {n: replicate["params"][n] for n in TRUTH}
         lab, _ = ensemble_events(500 + r, 8.0)
-        curve = jaxslip.lab_curve(lab, shift=OFFSET, detection_limit=limit, min_count=10,
-                                  magnitude_offset=jaxslip.FreeOffset())
-        row = {"replicate": r, "fitted": fitted,
-               "joint": replicate["params"]["magnitude_offset"]}
+        curve = jaxslip.lab_curve(
+            lab,
+            shift=OFFSET,
+            detection_limit=limit,
+            min_count=10,
+            magnitude_offset=jaxslip.FreeOffset(),
+        )
+        row = {"replicate": r, "fitted": fitted, "joint": replicate["params"]["magnitude_offset"]}
         for key, params, cycles in (("a", TRUTH, 12.0), ("b", TRUTH, 24.0), ("c", fitted, 24.0)):
             row[key] = fit_offset([curve], [ensemble_events(1 + r, cycles, params)[1]], None, None)
         rows.append(row)
-        print(f"replicate {r}: a {row['a']:.3f} (truth, 12 cycles), b {row['b']:.3f} (truth, "
-              f"24), c {row['c']:.3f} (k {fitted['k']:.4g}, gamma {fitted['gamma']:.4g}, 24), "
-              f"joint {row['joint']:.3f} ({time.time() - start:.0f} s)", flush=True)
-    steps = {"b - a (length)": ("b", "a"), "c - b (parameters)": ("c", "b"),
-             "joint - c (the fit's state)": ("joint", "c"), "joint - a (all)": ("joint", "a")}
+        print(
+            f"replicate {r}: a {row['a']:.3f} (truth, 12 cycles), b {row['b']:.3f} (truth, "
+            f"24), c {row['c']:.3f} (k {fitted['k']:.4g}, gamma {fitted['gamma']:.4g}, 24), "
+            f"joint {row['joint']:.3f} ({time.time() - start:.0f} s)",
+            flush=True,
+        )
+    steps = {
+        "b - a (length)": ("b", "a"),
+        "c - b (parameters)": ("c", "b"),
+        "joint - c (the fit's state)": ("joint", "c"),
+        "joint - a (all)": ("joint", "a"),
+    }
     summary = {}
     print(f"\nL = {limit:g}, {len(rows)} replicates: mean (standard error)")
     for name, (x, y) in steps.items():
@@ -73,9 +87,19 @@ def main(argv=None):
         summary[name] = {"mean": float(d.mean()), "stderr": se}
         print(f"  {name:28s} {d.mean():+.4f} ({se:.4f})")
     out = Path(args.out)
-    out.write_text(json.dumps({"machine": machine, "limit": limit, "source": args.replicates,
-                               "rows": rows, "summary": summary,
-                               "wall_s": time.time() - start}, indent=1))
+    out.write_text(
+        json.dumps(
+            {
+                "machine": machine,
+                "limit": limit,
+                "source": args.replicates,
+                "rows": rows,
+                "summary": summary,
+                "wall_s": time.time() - start,
+            },
+            indent=1,
+        )
+    )
     print(f"wrote {out}")
 
 

@@ -48,28 +48,36 @@ def summarize(replicates: list[dict]) -> dict:
         fitted = [r["z"][name]["fitted"] for r in replicates]
         z = [r["z"][name]["z_total"] for r in replicates if r["z"][name]["z_total"] is not None]
         every += z
-        out[name] = {"mean": float(np.mean(fitted)), "mean_z": float(np.mean(z)),
-                     "mean_z_stderr": float(np.std(z, ddof=1) / math.sqrt(len(z)))
-                     if len(z) > 1 else None,
-                     "sum_z2": float(np.sum(np.square(z))), "n": len(z),
-                     "p": chi2_sf(float(np.sum(np.square(z))), len(z))}
+        out[name] = {
+            "mean": float(np.mean(fitted)),
+            "mean_z": float(np.mean(z)),
+            "mean_z_stderr": float(np.std(z, ddof=1) / math.sqrt(len(z))) if len(z) > 1 else None,
+            "sum_z2": float(np.sum(np.square(z))),
+            "n": len(z),
+            "p": chi2_sf(float(np.sum(np.square(z))), len(z)),
+        }
     if every:
-        out["all"] = {"rms_z": float(np.sqrt(np.mean(np.square(every)))),
-                      "sum_z2": float(np.sum(np.square(every))), "n": len(every),
-                      "p": chi2_sf(float(np.sum(np.square(every))), len(every))}
+        out["all"] = {
+            "rms_z": float(np.sqrt(np.mean(np.square(every)))),
+            "sum_z2": float(np.sum(np.square(every))),
+            "n": len(every),
+            "p": chi2_sf(float(np.sum(np.square(every))), len(every)),
+        }
     return out
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--limit", type=float, default=fit_lab.LIMIT,
-                        help="the lab's detection limit, in its units")
+    parser.add_argument(
+        "--limit", type=float, default=fit_lab.LIMIT, help="the lab's detection limit, in its units"
+    )
     parser.add_argument("--replicates", default="0:7", help="a range first:last+1")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     first, last = (int(x) for x in args.replicates.split(":"))
-    out = Path(args.out or ROOT / "benchmarks" / "results" /
-               f"fit_lab_replicates_L{args.limit:g}.json")
+    out = Path(
+        args.out or ROOT / "benchmarks" / "results" / f"fit_lab_replicates_L{args.limit:g}.json"
+    )
     saved = json.loads(out.read_text()) if out.exists() else {}
     if saved and saved["limit"] != args.limit:
         raise SystemExit(f"{out} holds replicates at L = {saved['limit']}, not {args.limit}")
@@ -84,37 +92,76 @@ def main(argv=None):
             start = time.perf_counter()
             curve, result = Path(scratch) / f"single_{r}.csv", Path(scratch) / f"single_{r}.json"
             info = fit_lab.make_curve(settings, fit_lab.TRUTH, 500 + r, curve, args.limit)
-            fit_lab.run_cli(["fit", "--target", str(curve), "--params", "k,gamma", "--init",
-                             ",".join(f"{n}={v:g}" for n, v in fit_lab.INIT.items()),
-                             "--out", str(result), *fit_lab.fit_flags(settings, 1 + r, r)])
+            fit_lab.run_cli(
+                [
+                    "fit",
+                    "--target",
+                    str(curve),
+                    "--params",
+                    "k,gamma",
+                    "--init",
+                    ",".join(f"{n}={v:g}" for n, v in fit_lab.INIT.items()),
+                    "--out",
+                    str(result),
+                    *fit_lab.fit_flags(settings, 1 + r, r),
+                ]
+            )
             fit = json.loads(result.read_text())
-            done[r] = {"replicate": r, "curve": info, "z": fit_lab.z_scores(fit, truth),
-                       "params": fit["params"], "total_stderr": fit["total_stderr"],
-                       "stderr": fit["stderr"], "warnings": fit.get("warnings", []),
-                       "steps": [{k: h.get(k) for k in ("theta", "offset", "loss")}
-                                 for h in fit.get("history", [])],
-                       "wall_s": time.perf_counter() - start}
-            fit_lab.log(f"replicate {r}: " + ", ".join(
-                f"{n} {z['fitted']:.4g} (z {z['z_total']:+.2f})" if z["z_total"] is not None
-                else f"{n} undetermined" for n, z in done[r]["z"].items()))
+            done[r] = {
+                "replicate": r,
+                "curve": info,
+                "z": fit_lab.z_scores(fit, truth),
+                "params": fit["params"],
+                "total_stderr": fit["total_stderr"],
+                "stderr": fit["stderr"],
+                "warnings": fit.get("warnings", []),
+                "steps": [
+                    {k: h.get(k) for k in ("theta", "offset", "loss")}
+                    for h in fit.get("history", [])
+                ],
+                "wall_s": time.perf_counter() - start,
+            }
+            fit_lab.log(
+                f"replicate {r}: "
+                + ", ".join(
+                    f"{n} {z['fitted']:.4g} (z {z['z_total']:+.2f})"
+                    if z["z_total"] is not None
+                    else f"{n} undetermined"
+                    for n, z in done[r]["z"].items()
+                )
+            )
             replicates = [done[k] for k in sorted(done)]
             out.parent.mkdir(parents=True, exist_ok=True)
-            out.write_text(json.dumps({
-                "limit": args.limit, "settings": settings, "truth": truth, "machine": machine,
-                "version": fit_lab.source_version(), "replicates": replicates,
-                "summary": summarize(replicates)}, indent=1))
+            out.write_text(
+                json.dumps(
+                    {
+                        "limit": args.limit,
+                        "settings": settings,
+                        "truth": truth,
+                        "machine": machine,
+                        "version": fit_lab.source_version(),
+                        "replicates": replicates,
+                        "summary": summarize(replicates),
+                    },
+                    indent=1,
+                )
+            )
     replicates = [done[k] for k in sorted(done)]
     summary = summarize(replicates)
     print(f"\nL = {args.limit:g}, {len(replicates)} replicates ({out})")
     for name, row in summary.items():
         if name == "all":
-            print(f"all {row['n']} z-scores: rms z {row['rms_z']:.2f}, sum z^2 "
-                  f"{row['sum_z2']:.1f} (p = {row['p']:.2f})")
+            print(
+                f"all {row['n']} z-scores: rms z {row['rms_z']:.2f}, sum z^2 "
+                f"{row['sum_z2']:.1f} (p = {row['p']:.2f})"
+            )
         else:
             se = "" if row["mean_z_stderr"] is None else f" +/- {row['mean_z_stderr']:.2f}"
-            print(f"{name}: mean {row['mean']:.4g} (truth {truth[name]:g}), mean z "
-                  f"{row['mean_z']:+.2f}{se}, sum z^2 {row['sum_z2']:.1f} for {row['n']} "
-                  f"(p = {row['p']:.2f})")
+            print(
+                f"{name}: mean {row['mean']:.4g} (truth {truth[name]:g}), mean z "
+                f"{row['mean_z']:+.2f}{se}, sum z^2 {row['sum_z2']:.1f} for {row['n']} "
+                f"(p = {row['p']:.2f})"
+            )
 
 
 if __name__ == "__main__":

@@ -64,8 +64,9 @@ def ad_passes(ensemble, statistic, window_cycles, repeats):
     plan = ensemble.plan
     window = round(window_cycles * ensemble.cycle_steps)
     theta0 = np.array([float(getattr(ensemble.params, n)) for n in NAMES])
-    run = ensemble.run(parameter_sets(ensemble, NAMES, theta0[None]), steps=window,
-                       window_steps=window)
+    run = ensemble.run(
+        parameter_sets(ensemble, NAMES, theta0[None]), steps=window, window_steps=window
+    )
     starts = run.window_starts[0, :, 0]
     steps0 = np.full(starts.shape[0], run.start_step + run.relax_steps)
     depths = plan.depths
@@ -92,16 +93,32 @@ def ad_passes(ensemble, statistic, window_cycles, repeats):
         window_displacements(plan, base_params, depths, starts, steps0, window)
 
     def forward():
-        np.asarray(_forward_terms(forward_scan, statistic, base_params, NAMES,
-                                  jnp.asarray(theta0), cycles, *args))
+        np.asarray(
+            _forward_terms(
+                forward_scan, statistic, base_params, NAMES, jnp.asarray(theta0), cycles, *args
+            )
+        )
 
     def reverse():
-        np.asarray(_reverse_terms(reverse_scan, statistic, base_params, NAMES,
-                                  jnp.asarray(theta0), cycles, cotangent, *args))
+        np.asarray(
+            _reverse_terms(
+                reverse_scan,
+                statistic,
+                base_params,
+                NAMES,
+                jnp.asarray(theta0),
+                cycles,
+                cotangent,
+                *args,
+            )
+        )
 
     results = {"windows": starts.shape[0], "steps": window}
-    for name, fn in (("primal pass (advance)", primal), ("forward mode, 4 tangents", forward),
-                     ("reverse mode, checkpointed", reverse)):
+    for name, fn in (
+        ("primal pass (advance)", primal),
+        ("forward mode, 4 tangents", forward),
+        ("reverse mode, checkpointed", reverse),
+    ):
         results[name] = measure(fn, repeats)
     return results
 
@@ -110,10 +127,12 @@ def whole_estimates(ensemble, statistic, repeats):
     theta0 = np.array([float(getattr(ensemble.params, n)) for n in NAMES])
     one_set = parameter_sets(ensemble, NAMES, theta0[None])
     out = {"forward run (1 set)": measure(lambda: ensemble.run(one_set), repeats)}
-    for name, estimator in (("PathwiseForward", PathwiseForward(window_cycles=0.25)),
-                            ("PathwiseReverse", PathwiseReverse(window_cycles=0.25)),
-                            ("Smoothed()", Smoothed()),
-                            ("FiniteDifferences()", FiniteDifferences())):
+    for name, estimator in (
+        ("PathwiseForward", PathwiseForward(window_cycles=0.25)),
+        ("PathwiseReverse", PathwiseReverse(window_cycles=0.25)),
+        ("Smoothed()", Smoothed()),
+        ("FiniteDifferences()", FiniteDifferences()),
+    ):
         out[name] = measure(lambda e=estimator: e.estimate(statistic, ensemble, NAMES), repeats)
     return out
 
@@ -125,8 +144,7 @@ def table(rows, baseline):
         if not isinstance(value, tuple):
             continue
         wall, cpu = value
-        lines.append(f"| {name} | {wall:.2f} | {cpu:.2f} | {wall / wall0:.2f} | "
-                     f"{cpu / cpu0:.2f} |")
+        lines.append(f"| {name} | {wall:.2f} | {cpu:.2f} | {wall / wall0:.2f} | {cpu / cpu0:.2f} |")
     return "\n".join(lines)
 
 
@@ -139,21 +157,42 @@ def main(argv=None):
     realizations = 4 if args.quick else 16
     statistic = MaximumLikelihoodB()
     load = os.getloadavg()[0]
-    ensemble = Ensemble.prepare(jaxslip.Params(), jaxslip.Chain(n_blocks=n_blocks),
-                                realizations=realizations, burn_cycles=2.0 if args.quick else 10.0,
-                                relax_cycles=0.25, cycles=0.5 if args.quick else 1.0, seed=0,
-                                horizon_cycles=400.0)
+    ensemble = Ensemble.prepare(
+        jaxslip.Params(),
+        jaxslip.Chain(n_blocks=n_blocks),
+        realizations=realizations,
+        burn_cycles=2.0 if args.quick else 10.0,
+        relax_cycles=0.25,
+        cycles=0.5 if args.quick else 1.0,
+        seed=0,
+        horizon_cycles=400.0,
+    )
     passes = ad_passes(ensemble, statistic, 0.25 if args.quick else 0.5, args.repeats)
-    print(f"## AD passes over {passes['windows']} windows of {passes['steps']} steps, "
-          f"N = {n_blocks}, 4 parameters (load average {load:.1f})\n")
+    print(
+        f"## AD passes over {passes['windows']} windows of {passes['steps']} steps, "
+        f"N = {n_blocks}, 4 parameters (load average {load:.1f})\n"
+    )
     print(table(passes, "primal pass (advance)"), "\n", flush=True)
-    small = ensemble if args.quick else Ensemble.prepare(
-        jaxslip.Params(), jaxslip.Chain(n_blocks=n_blocks), realizations=8, burn_cycles=10.0,
-        relax_cycles=0.25, cycles=0.5, seed=1, horizon_cycles=400.0)
+    small = (
+        ensemble
+        if args.quick
+        else Ensemble.prepare(
+            jaxslip.Params(),
+            jaxslip.Chain(n_blocks=n_blocks),
+            realizations=8,
+            burn_cycles=10.0,
+            relax_cycles=0.25,
+            cycles=0.5,
+            seed=1,
+            horizon_cycles=400.0,
+        )
+    )
     estimates = whole_estimates(small, statistic, max(1, args.repeats - 2))
-    print(f"## Whole estimates, {small.realizations} realizations x "
-          f"{(small.relax_steps + small.steps) / small.cycle_steps:g} cycles, N = {n_blocks} "
-          f"(load average {os.getloadavg()[0]:.1f})\n")
+    print(
+        f"## Whole estimates, {small.realizations} realizations x "
+        f"{(small.relax_steps + small.steps) / small.cycle_steps:g} cycles, N = {n_blocks} "
+        f"(load average {os.getloadavg()[0]:.1f})\n"
+    )
     print(table(estimates, "forward run (1 set)"))
 
 

@@ -48,8 +48,7 @@ _MODULES = {}
 
 def _reference():
     if "reference_loop" not in _MODULES:  # load (and numba-compile) once
-        spec = importlib.util.spec_from_file_location("reference_loop",
-                                                      HERE / "reference_loop.py")
+        spec = importlib.util.spec_from_file_location("reference_loop", HERE / "reference_loop.py")
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         _MODULES["reference_loop"] = module
@@ -71,9 +70,13 @@ def _events(positions: np.ndarray):
 def run_jaxslip(steps: int, realizations: int = 1):
     import jaxslip
 
-    run = jaxslip.simulate(jaxslip.Params(**P), jaxslip.Chain(n_blocks=N), steps=steps,
-                           burn_steps=0, potential=jaxslip.Potential(_depths(steps,
-                                                                             realizations)))
+    run = jaxslip.simulate(
+        jaxslip.Params(**P),
+        jaxslip.Chain(n_blocks=N),
+        steps=steps,
+        burn_steps=0,
+        potential=jaxslip.Potential(_depths(steps, realizations)),
+    )
     assert run.status == "ok", run.message
     return len(run.events)
 
@@ -129,8 +132,15 @@ def run_solve_ivp(steps: int):
     depths = _depths(steps)[0]
     y0 = np.concatenate([np.arange(1, N + 1, dtype=float), np.zeros(N)])
     t_eval = np.arange(steps + 1) * DT
-    sol = solve_ivp(_numpy_field(depths), (0.0, steps * DT), y0, method="RK45", t_eval=t_eval,
-                    rtol=1e-8, atol=1e-10)
+    sol = solve_ivp(
+        _numpy_field(depths),
+        (0.0, steps * DT),
+        y0,
+        method="RK45",
+        t_eval=t_eval,
+        rtol=1e-8,
+        atol=1e-10,
+    )
     return len(_events(sol.y[:N].T))
 
 
@@ -154,16 +164,27 @@ def run_naive_diffrax(steps: int):
         lap = jnp.concatenate([dev[1:], dev[-1:]]) + jnp.concatenate([dev[:1], dev[:-1]]) - 2 * dev
         site = jnp.floor(x).astype(int)
         z0, z1 = x - site, x - site - 1
-        force = -k * (args[site] * z0 * jnp.exp(-d * z0**2) + args[site + 1] * z1
-                      * jnp.exp(-d * z1**2))
+        force = -k * (
+            args[site] * z0 * jnp.exp(-d * z0**2) + args[site + 1] * z1 * jnp.exp(-d * z1**2)
+        )
         return jnp.stack([u, s1 * lap + s2 * (v * t - dev) + force - gamma * u])
 
     if steps not in _NAIVE:
+
         @jax.jit
         def solve(y0, depths):
-            return diffrax.diffeqsolve(diffrax.ODETerm(field), jaxslip.RK4(), 0.0, steps * DT, DT,
-                                       y0, depths, saveat=diffrax.SaveAt(steps=True),
-                                       max_steps=steps).ys
+            return diffrax.diffeqsolve(
+                diffrax.ODETerm(field),
+                jaxslip.RK4(),
+                0.0,
+                steps * DT,
+                DT,
+                y0,
+                depths,
+                saveat=diffrax.SaveAt(steps=True),
+                max_steps=steps,
+            ).ys
+
         _NAIVE[steps] = solve
     y0 = jnp.stack([i, jnp.zeros(N)])
     ys = np.asarray(_NAIVE[steps](y0, depths))
@@ -217,18 +238,29 @@ def main(argv=None) -> int:
     for name, (fn, slow) in PEERS.items():
         steps = slow_steps if slow else fast_steps
         wall, walls = median_time(lambda: fn(steps), repeats)
-        rows[name] = {"steps": steps, "wall_s": wall, "walls": walls,
-                      "rate": N * steps / wall, "events": fn(steps) if name != "numba loop, "
-                      "integration only" else None}
-        print(f"{name:30s} {steps:6d} steps  {N * steps / wall / 1e6:8.3f} M block-steps/s",
-              flush=True)
+        rows[name] = {
+            "steps": steps,
+            "wall_s": wall,
+            "walls": walls,
+            "rate": N * steps / wall,
+            "events": fn(steps) if name != "numba loop, integration only" else None,
+        }
+        print(
+            f"{name:30s} {steps:6d} steps  {N * steps / wall / 1e6:8.3f} M block-steps/s",
+            flush=True,
+        )
     batch = 1 if args.quick else 64
     wall, walls = median_time(lambda: run_jaxslip(fast_steps // 4, batch), repeats)
-    rows[f"jaxslip, batch {batch}"] = {"steps": fast_steps // 4, "wall_s": wall, "walls": walls,
-                                       "rate": batch * N * (fast_steps // 4) / wall,
-                                       "batch": batch}
-    print(f"jaxslip batch {batch}: {rows[f'jaxslip, batch {batch}']['rate'] / 1e6:.3f} M",
-          flush=True)
+    rows[f"jaxslip, batch {batch}"] = {
+        "steps": fast_steps // 4,
+        "wall_s": wall,
+        "walls": walls,
+        "rate": batch * N * (fast_steps // 4) / wall,
+        "batch": batch,
+    }
+    print(
+        f"jaxslip batch {batch}: {rows[f'jaxslip, batch {batch}']['rate'] / 1e6:.3f} M", flush=True
+    )
     base = rows["numba loop"]["rate"]
     for row in rows.values():
         row["ratio_to_numba_loop"] = row["rate"] / base
@@ -237,9 +269,10 @@ def main(argv=None) -> int:
         steps = memory_steps // 10 if slow else memory_steps
         rows[name]["memory"] = dict(_memory(name, steps), steps=steps)
         print(f"memory {name:30s} {rows[name]['memory']}", flush=True)
-    path = save_json("peers_quick" if args.quick else "peers",
-                     {"machine": info, "N": N, "dt": DT, "rows": rows,
-                      "rss_here_MB": peak_rss_mb()})
+    path = save_json(
+        "peers_quick" if args.quick else "peers",
+        {"machine": info, "N": N, "dt": DT, "rows": rows, "rss_here_MB": peak_rss_mb()},
+    )
     print(f"wrote {path}")
     return 0
 

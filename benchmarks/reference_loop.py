@@ -111,13 +111,11 @@ def _accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, literal, a):
         r0 = R[l0] if 0 <= l0 < L else 0.0
         r1 = R[l0 + 1] if 0 <= l0 + 1 < L else 0.0
         pot = r0 * y0 * math.exp(-d * y0 * y0) + r1 * y1 * math.exp(-d * y1 * y1)
-        a[j] = (s1 * (dr + dl) + s2 * (vt - (xj - (j + 1.0)))
-                - k * pot - gamma * u[j])
+        a[j] = s1 * (dr + dl) + s2 * (vt - (xj - (j + 1.0))) - k * pot - gamma * u[j]
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def _rk4_step(x, u, t, dt, R, s1, s2, k, d, v, gamma, periodic, literal, xs, us, a, accx,
-              accu):
+def _rk4_step(x, u, t, dt, R, s1, s2, k, d, v, gamma, periodic, literal, xs, us, a, accx, accu):
     """One classical RK4 step of (x, u) in place; xs, us, a, accx, accu are scratch of length N."""
     N = x.shape[0]
     h2 = 0.5 * dt
@@ -155,13 +153,30 @@ def _run_into(x, u, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, litera
     accx = np.empty(N)
     accu = np.empty(N)
     for n in range(n_steps):
-        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic, literal,
-                  xs, us, a, accx, accu)
+        _rk4_step(
+            x,
+            u,
+            t0 + n * dt,
+            dt,
+            R,
+            s1,
+            s2,
+            k,
+            d,
+            v,
+            gamma,
+            periodic,
+            literal,
+            xs,
+            us,
+            a,
+            accx,
+            accu,
+        )
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
-            literal=False):
+def rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False, literal=False):
     """Final (x, vel) after n_steps RK4 steps of Eq. 5 from (x0, v0) at time t0."""
     N = x0.shape[0]
     x = np.empty(N)
@@ -173,8 +188,9 @@ def rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=Fal
 
 
 @numba.njit(cache=_CACHE, fastmath=False)
-def rk4_trajectory(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
-                   literal=False):
+def rk4_trajectory(
+    x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False, literal=False
+):
     """Positions at every step, shape (n_steps + 1, N); row n is time t0 + n dt."""
     N = x0.shape[0]
     x = np.empty(N)
@@ -189,15 +205,34 @@ def rk4_trajectory(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, perio
     out = np.empty((n_steps + 1, N))
     out[0, :] = x
     for n in range(n_steps):
-        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic, literal,
-                  xs, us, a, accx, accu)
+        _rk4_step(
+            x,
+            u,
+            t0 + n * dt,
+            dt,
+            R,
+            s1,
+            s2,
+            k,
+            d,
+            v,
+            gamma,
+            periodic,
+            literal,
+            xs,
+            us,
+            a,
+            accx,
+            accu,
+        )
         out[n + 1, :] = x
     return out
 
 
 @numba.njit(cache=_CACHE, fastmath=False, parallel=True)
-def rk4_batch(x0s, v0s, Rs, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
-              literal=False):
+def rk4_batch(
+    x0s, v0s, Rs, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False, literal=False
+):
     """`rk4_run` over a batch: x0s, v0s (B, N), Rs (B, L) -> (xs, vels) (B, N); prange over B."""
     B, N = x0s.shape
     xs = np.empty((B, N))
@@ -232,12 +267,12 @@ def _numpy_accel(x, u, t, R, s1, s2, k, d, v, gamma, periodic, literal, site):
     y0 = x - fl
     y1 = x - (fl + 1.0)
     pot = r0 * y0 * np.exp(-d * y0 * y0) + r1 * y1 * np.exp(-d * y1 * y1)
-    return (s1 * (dr + dl) + s2 * (v * t - (x - site))
-            - k * pot - gamma * u)
+    return s1 * (dr + dl) + s2 * (v * t - (x - site)) - k * pot - gamma * u
 
 
-def numpy_rk4_run(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False,
-                  literal=False):
+def numpy_rk4_run(
+    x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0=0.0, periodic=False, literal=False
+):
     """The "NumPy loop" peer of `rk4_run`: same arithmetic, vectorized over blocks."""
     x = np.array(x0, dtype=np.float64)
     u = np.array(v0, dtype=np.float64)
@@ -319,8 +354,24 @@ def _emit(out, out_m, n_out, info, moment, r):
 
 
 @numba.njit(cache=_CACHE)
-def rk4_events(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, threshold,
-               burn_steps, literal=False):
+def rk4_events(
+    x0,
+    v0,
+    R,
+    s1,
+    s2,
+    k,
+    d,
+    v,
+    gamma,
+    dt,
+    n_steps,
+    t0,
+    periodic,
+    threshold,
+    burn_steps,
+    literal=False,
+):
     """Integrate `burn_steps + n_steps` RK4 steps and return the slip events of the last
     `n_steps`, found while integrating (no trajectory is kept).
 
@@ -355,8 +406,26 @@ def rk4_events(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, thr
     n_out = 0
     for n in range(burn_steps + n_steps):
         old[:] = x
-        _rk4_step(x, u, t0 + n * dt, dt, R, s1, s2, k, d, v, gamma, periodic, literal,
-                  xs, us, a, accx, accu)
+        _rk4_step(
+            x,
+            u,
+            t0 + n * dt,
+            dt,
+            R,
+            s1,
+            s2,
+            k,
+            d,
+            v,
+            gamma,
+            periodic,
+            literal,
+            xs,
+            us,
+            a,
+            accx,
+            accu,
+        )
         if n < burn_steps:
             continue
         step = n - burn_steps
@@ -414,8 +483,16 @@ def rk4_events(x0, v0, R, s1, s2, k, d, v, gamma, dt, n_steps, t0, periodic, thr
             r = _find(info[0], prev[j])
             if info[3, r] >= 0:
                 out, out_m, n_out = _emit(out, out_m, n_out, info, moment, r)
-    return (out_m[:n_out], out[0, :n_out], out[1, :n_out], out[2, :n_out], out[3, :n_out],
-            out[4, :n_out], x, u)
+    return (
+        out_m[:n_out],
+        out[0, :n_out],
+        out[1, :n_out],
+        out[2, :n_out],
+        out[3, :n_out],
+        out[4, :n_out],
+        x,
+        u,
+    )
 
 
 def _median_time(fn, repeats=3):
@@ -438,8 +515,24 @@ def _realization_events(args):
     rng = np.random.default_rng(seed)
     R = rng.random(n_blocks + math.ceil(v * dt * (steps + burn)) + 20)
     x0 = np.arange(1, n_blocks + 1, dtype=np.float64)
-    out = rk4_events(x0, np.zeros(n_blocks), R, s1, s2, k, d, v, gamma, dt, steps, 0.0, False,
-                     2.0 * v * dt, burn, literal)
+    out = rk4_events(
+        x0,
+        np.zeros(n_blocks),
+        R,
+        s1,
+        s2,
+        k,
+        d,
+        v,
+        gamma,
+        dt,
+        steps,
+        0.0,
+        False,
+        2.0 * v * dt,
+        burn,
+        literal,
+    )
     return out[0]
 
 
@@ -478,12 +571,17 @@ def run_command(argv):
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--k", type=float, default=250.0)
     parser.add_argument("--gamma", type=float, default=3.0)
-    parser.add_argument("--literal", action="store_true",
-                        help="free ends read literally, x_0 = x_1 (jaxslip.FreeLiteral())")
+    parser.add_argument(
+        "--literal",
+        action="store_true",
+        help="free ends read literally, x_0 = x_1 (jaxslip.FreeLiteral())",
+    )
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    jobs = [(args.seed + r, args.N, args.cycles, args.burn_cycles, args.k, args.gamma,
-             args.literal) for r in range(args.realizations)]
+    jobs = [
+        (args.seed + r, args.N, args.cycles, args.burn_cycles, args.k, args.gamma, args.literal)
+        for r in range(args.realizations)
+    ]
     if args.processes > 1:
         with multiprocessing.get_context("spawn").Pool(args.processes) as pool:
             moments = pool.map(_realization_events, jobs)
@@ -491,8 +589,10 @@ def run_command(argv):
         moments = [_realization_events(job) for job in jobs]
     mu = np.log(np.concatenate(moments))
     b, used = _maximum_likelihood_b(mu, -6.0, -1.0)
-    print(f"{mu.size} events; maximum likelihood b = {b:.3f} for mu in [-6, -1] ({used} events); "
-          f"{time.perf_counter() - start:.1f} s")
+    print(
+        f"{mu.size} events; maximum likelihood b = {b:.3f} for mu in [-6, -1] ({used} events); "
+        f"{time.perf_counter() - start:.1f} s"
+    )
 
 
 def main():
@@ -512,8 +612,10 @@ def main():
 
     rk4_run(x0, v0, R, *par, 10)
     rk4_batch(x0s, v0s, Rs, *par, 10)
-    print(f"numba {numba.__version__}, threading layer {numba.threading_layer()}, "
-          f"NUMBA_NUM_THREADS {numba.config.NUMBA_NUM_THREADS}; N={N}, {n_steps} steps, float64")
+    print(
+        f"numba {numba.__version__}, threading layer {numba.threading_layer()}, "
+        f"NUMBA_NUM_THREADS {numba.config.NUMBA_NUM_THREADS}; N={N}, {n_steps} steps, float64"
+    )
     sec = _median_time(lambda: rk4_run(x0, v0, R, *par, n_steps))
     print(f"one chain, rk4_run:            {N * n_steps / sec / 1e6:7.2f} M block-steps/s")
     for threads in (1, 2):
@@ -521,13 +623,17 @@ def main():
             continue
         numba.set_num_threads(threads)
         sec = _median_time(lambda: rk4_batch(x0s, v0s, Rs, *par, n_steps))
-        print(f"batch {B}, rk4_batch, {threads} thread(s): "
-              f"{B * N * n_steps / sec / 1e6:7.2f} M block-steps/s")
+        print(
+            f"batch {B}, rk4_batch, {threads} thread(s): "
+            f"{B * N * n_steps / sec / 1e6:7.2f} M block-steps/s"
+        )
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     np_steps = n_steps // 10
     sec = _median_time(lambda: numpy_rk4_run(x0, v0, R, *par, np_steps))
-    print(f"one chain, numpy_rk4_run ({np_steps} steps): "
-          f"{N * np_steps / sec / 1e6:7.2f} M block-steps/s")
+    print(
+        f"one chain, numpy_rk4_run ({np_steps} steps): "
+        f"{N * np_steps / sec / 1e6:7.2f} M block-steps/s"
+    )
 
 
 if __name__ == "__main__":

@@ -93,14 +93,16 @@ def in_process(rounds: int, short_steps: int, repeats_short: int) -> dict:
             "long_quarters_ms": [1e3 * float(np.median(part)) for part in q],
         }
         rows.append(row)
-        print(f"round {index}: {repeats_short} x {short_steps} steps "
-              f"{row['short_rate'] / 1e6:5.1f} M"
-              f" block-steps/s, 1 x {long_steps} steps {row['long_rate'] / 1e6:5.1f} M  "
-              f"(long / short {row['long_rate'] / row['short_rate']:.2f}); median chunk "
-              f"{row['short_chunk_median_ms']:.1f} vs {row['long_chunk_median_ms']:.1f} ms; "
-              f"outside the chunks {row['short_host_s']:.2f} vs {row['long_host_s']:.2f} s; "
-              f"long run's quarters "
-              + " ".join(f"{t:.1f}" for t in row["long_quarters_ms"]) + " ms", flush=True)
+        print(
+            f"round {index}: {repeats_short} x {short_steps} steps "
+            f"{row['short_rate'] / 1e6:5.1f} M"
+            f" block-steps/s, 1 x {long_steps} steps {row['long_rate'] / 1e6:5.1f} M  "
+            f"(long / short {row['long_rate'] / row['short_rate']:.2f}); median chunk "
+            f"{row['short_chunk_median_ms']:.1f} vs {row['long_chunk_median_ms']:.1f} ms; "
+            f"outside the chunks {row['short_host_s']:.2f} vs {row['long_host_s']:.2f} s; "
+            f"long run's quarters " + " ".join(f"{t:.1f}" for t in row["long_quarters_ms"]) + " ms",
+            flush=True,
+        )
     return {"short_steps": short_steps, "long_steps": long_steps, "rounds": rows}
 
 
@@ -114,8 +116,21 @@ print(len(run.events), time.perf_counter() - start)
 
 def processes(steps: int, burn: int, repeats: int) -> list[dict]:
     rows = []
-    jaxslip_cli = [sys.executable, "-m", "jaxslip", "run", "--realizations", "1", "--steps",
-                   str(steps), "--burn-steps", str(burn), "--seed", "7", "--quiet"]
+    jaxslip_cli = [
+        sys.executable,
+        "-m",
+        "jaxslip",
+        "run",
+        "--realizations",
+        "1",
+        "--steps",
+        str(steps),
+        "--burn-steps",
+        str(burn),
+        "--seed",
+        "7",
+        "--quiet",
+    ]
     with tempfile.TemporaryDirectory() as folder:
         for index in range(repeats):
             for kind in ("cli", "api"):
@@ -126,17 +141,27 @@ def processes(steps: int, burn: int, repeats: int) -> list[dict]:
                 start = time.perf_counter()
                 out = subprocess.run(command, capture_output=True, text=True, check=True)
                 wall = time.perf_counter() - start
-                row = {"kind": kind, "repeat": index, "process_wall_s": wall,
-                       "rate": N * (steps + burn) / wall}
+                row = {
+                    "kind": kind,
+                    "repeat": index,
+                    "process_wall_s": wall,
+                    "rate": N * (steps + burn) / wall,
+                }
                 if kind == "api":
                     events, inside = out.stdout.split()
                     row["simulate_s"], row["events"] = float(inside), int(events)
                 rows.append(row)
-                extra = (f" (simulate {row['simulate_s']:.1f} s, {row['events']} events)"
-                         if kind == "api" else "")
-                print(f"paper scale, {'jaxslip run' if kind == 'cli' else 'simulate  '}: "
-                      f"{wall:5.1f} s whole process, {row['rate'] / 1e6:5.1f} M block-steps/s"
-                      f"{extra}", flush=True)
+                extra = (
+                    f" (simulate {row['simulate_s']:.1f} s, {row['events']} events)"
+                    if kind == "api"
+                    else ""
+                )
+                print(
+                    f"paper scale, {'jaxslip run' if kind == 'cli' else 'simulate  '}: "
+                    f"{wall:5.1f} s whole process, {row['rate'] / 1e6:5.1f} M block-steps/s"
+                    f"{extra}",
+                    flush=True,
+                )
     return rows
 
 
@@ -145,8 +170,11 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--short-steps", type=int, default=400_000)
     parser.add_argument("--repeats-short", type=int, default=5)
-    parser.add_argument("--processes", action="store_true",
-                        help="also the paper-scale run as whole processes, CLI against API")
+    parser.add_argument(
+        "--processes",
+        action="store_true",
+        help="also the paper-scale run as whole processes, CLI against API",
+    )
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
     import jax
@@ -154,19 +182,28 @@ def main(argv=None) -> int:
     import jaxslip
 
     load = os.getloadavg()[0]
-    print(f"jaxslip {jaxslip.__version__}, jax {jax.__version__}, {os.cpu_count()} cores, "
-          f"load average {load:.2f}", flush=True)
-    result = {"load_average_start": load,
-              "in_process": in_process(args.rounds, args.short_steps, args.repeats_short)}
+    print(
+        f"jaxslip {jaxslip.__version__}, jax {jax.__version__}, {os.cpu_count()} cores, "
+        f"load average {load:.2f}",
+        flush=True,
+    )
+    result = {
+        "load_average_start": load,
+        "in_process": in_process(args.rounds, args.short_steps, args.repeats_short),
+    }
     ratios = [r["long_rate"] / r["short_rate"] for r in result["in_process"]["rounds"]]
     quarters = np.array([r["long_quarters_ms"] for r in result["in_process"]["rounds"]])
     drift = float(np.median(quarters[:, -1] / quarters[:, 0]))
-    print(f"long / short rate: median {np.median(ratios):.2f} over {len(ratios)} rounds "
-          f"(range {min(ratios):.2f}-{max(ratios):.2f}); last / first quarter of a long run's "
-          f"chunks: median {drift:.2f}")
+    print(
+        f"long / short rate: median {np.median(ratios):.2f} over {len(ratios)} rounds "
+        f"(range {min(ratios):.2f}-{max(ratios):.2f}); last / first quarter of a long run's "
+        f"chunks: median {drift:.2f}"
+    )
     flat = np.median(ratios) >= 0.9 and drift <= 1.1
-    print(f"  [{'met' if flat else 'MISSED'}] speed flat in the run length (long run within "
-          "10 % of short runs of the same work, and its last quarter within 10 % of its first)")
+    print(
+        f"  [{'met' if flat else 'MISSED'}] speed flat in the run length (long run within "
+        "10 % of short runs of the same work, and its last quarter within 10 % of its first)"
+    )
     if args.processes:
         result["processes"] = processes(10_000_000, 500_000, 2)
     result["load_average_end"] = os.getloadavg()[0]

@@ -40,8 +40,9 @@ V = 0.015
 def _potential(n_blocks: int, steps: int, realizations: int = 1) -> jaxslip.Potential:
     dt = 0.0002 / V
     sites = n_blocks + 16 + int(np.ceil(V * steps * dt))
-    return jaxslip.Potential.draw(jax.random.key(n_blocks), sites,
-                                  realizations if realizations > 1 else None)
+    return jaxslip.Potential.draw(
+        jax.random.key(n_blocks), sites, realizations if realizations > 1 else None
+    )
 
 
 def time_run(n_blocks: int, steps: int, realizations: int = 1, repeats: int = 3) -> dict:
@@ -53,8 +54,14 @@ def time_run(n_blocks: int, steps: int, realizations: int = 1, repeats: int = 3)
         assert run.status == "ok", run.message
 
     wall, walls = median_time(go, repeats)
-    return {"N": n_blocks, "steps": steps, "batch": realizations, "wall_s": wall, "walls": walls,
-            "rate": n_blocks * steps * realizations / wall}
+    return {
+        "N": n_blocks,
+        "steps": steps,
+        "batch": realizations,
+        "wall_s": wall,
+        "walls": walls,
+        "rate": n_blocks * steps * realizations / wall,
+    }
 
 
 def exponent(sizes, walls, tail: int | None = None) -> float:
@@ -82,8 +89,13 @@ def memory(steps: int, mmap_threshold: int | None = None) -> dict:
     env = dict(os.environ)
     if mmap_threshold is not None:
         env["MALLOC_MMAP_THRESHOLD_"] = str(mmap_threshold)
-    out = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT.format(steps=steps)],
-                         capture_output=True, text=True, cwd=HERE, env=env)
+    out = subprocess.run(
+        [sys.executable, "-c", _MEMORY_SCRIPT.format(steps=steps)],
+        capture_output=True,
+        text=True,
+        cwd=HERE,
+        env=env,
+    )
     if out.returncode != 0:
         return {"steps": steps, "error": out.stderr.strip().splitlines()[-1]}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -92,45 +104,61 @@ def memory(steps: int, mmap_threshold: int | None = None) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--memory-only", action="store_true",
-                        help="redo only the memory rows of the saved results")
+    parser.add_argument(
+        "--memory-only", action="store_true", help="redo only the memory rows of the saved results"
+    )
     args = parser.parse_args(argv)
     info = machine()
     print(info, flush=True)
     repeats = 1 if args.quick else 3
     sizes_n = (50, 200) if args.quick else (50, 100, 200, 500, 1000, 2000)
-    sizes_steps = (10_000, 30_000) if args.quick else (10_000, 30_000, 100_000, 300_000,
-                                                        1_000_000)
+    sizes_steps = (10_000, 30_000) if args.quick else (10_000, 30_000, 100_000, 300_000, 1_000_000)
     sizes_batch = (1, 4) if args.quick else (1, 4, 16, 64, 256)
     memory_steps = (10_000, 30_000) if args.quick else (10_000, 100_000, 1_000_000, 3_000_000)
     result = {"machine": info}
     saved = load_json("scaling_quick" if args.quick else "scaling") if args.memory_only else None
     if saved:
         result = saved | {"machine_memory": info}
-    for axis, sizes, make in () if saved else (
-        ("N", sizes_n, lambda n: time_run(n, 5000, 1, repeats)),
-        ("steps", sizes_steps, lambda s: time_run(50, s, 1, repeats)),
-        ("batch", sizes_batch, lambda b: time_run(50, 5000, b, repeats)),
+    for axis, sizes, make in (
+        ()
+        if saved
+        else (
+            ("N", sizes_n, lambda n: time_run(n, 5000, 1, repeats)),
+            ("steps", sizes_steps, lambda s: time_run(50, s, 1, repeats)),
+            ("batch", sizes_batch, lambda b: time_run(50, 5000, b, repeats)),
+        )
     ):
         rows = []
         for size in sizes:
             rows.append(make(size))
-            print(f"{axis}={size}: {rows[-1]['wall_s']:.3f} s, "
-                  f"{rows[-1]['rate'] / 1e6:.2f} M block-steps/s", flush=True)
+            print(
+                f"{axis}={size}: {rows[-1]['wall_s']:.3f} s, "
+                f"{rows[-1]['rate'] / 1e6:.2f} M block-steps/s",
+                flush=True,
+            )
         walls = [r["wall_s"] for r in rows]
-        result[axis] = {"rows": rows, "exponent_all": exponent(sizes, walls),
-                        "exponent_tail": exponent(sizes, walls, tail=3)}
-        print(f"  exponent of wall time in {axis}: {result[axis]['exponent_tail']:.2f} "
-              f"(largest 3), {result[axis]['exponent_all']:.2f} (all)", flush=True)
+        result[axis] = {
+            "rows": rows,
+            "exponent_all": exponent(sizes, walls),
+            "exponent_tail": exponent(sizes, walls, tail=3),
+        }
+        print(
+            f"  exponent of wall time in {axis}: {result[axis]['exponent_tail']:.2f} "
+            f"(largest 3), {result[axis]['exponent_all']:.2f} (all)",
+            flush=True,
+        )
     for key, threshold in (("memory", None), ("memory_fixed_mmap_threshold", 4 * 2**20)):
         mem = [memory(s, threshold) for s in memory_steps]
         for row in mem:
             print(f"{key}: {row}", flush=True)
         good = [r for r in mem if "peak_rss_MB" in r]
-        result[key] = {"rows": mem, "mmap_threshold": threshold,
-                       "exponent": exponent([r["steps"] for r in good],
-                                            [r["peak_rss_MB"] for r in good])
-                       if len(good) > 1 else None}
+        result[key] = {
+            "rows": mem,
+            "mmap_threshold": threshold,
+            "exponent": exponent([r["steps"] for r in good], [r["peak_rss_MB"] for r in good])
+            if len(good) > 1
+            else None,
+        }
     path = save_json("scaling_quick" if args.quick else "scaling", result)
     print(f"wrote {path}")
     return 0

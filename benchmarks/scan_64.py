@@ -45,9 +45,16 @@ def main() -> None:
     grid = {"k": np.linspace(200.0, 480.0, 8).tolist(), "gamma": np.linspace(2.0, 9.0, 8).tolist()}
     load_before = os.getloadavg()
     start = time.perf_counter()
-    ds = scan(grid, chain=jaxslip.Chain(n_blocks=50), cycles=args.cycles,
-              burn_cycles=args.burn_cycles, realizations=1, seed=0,
-              out=out_dir / "scan_64.nc", progress=True)
+    ds = scan(
+        grid,
+        chain=jaxslip.Chain(n_blocks=50),
+        cycles=args.cycles,
+        burn_cycles=args.burn_cycles,
+        realizations=1,
+        seed=0,
+        out=out_dir / "scan_64.nc",
+        progress=True,
+    )
     wall = time.perf_counter() - start
     load_after = os.getloadavg()
     info = json.loads(ds.attrs["run_info"])
@@ -55,13 +62,18 @@ def main() -> None:
     figure = save_figure(plot_scan(ds, "k", "gamma"), out_dir / "scan_64_phase.png")
     report = {
         "machine": f"{platform.machine()} {platform.processor()}, {os.cpu_count()} cores",
-        "devices": info["devices"], "points": int(ds.n_events.size),
-        "cycles": args.cycles, "burn_cycles": args.burn_cycles, "tasks": info["tasks"],
-        "wall_s": wall, "task_s": info["task_seconds"],
+        "devices": info["devices"],
+        "points": int(ds.n_events.size),
+        "cycles": args.cycles,
+        "burn_cycles": args.burn_cycles,
+        "tasks": info["tasks"],
+        "wall_s": wall,
+        "task_s": info["task_seconds"],
         "block_steps": info["block_steps_run"],
         "block_steps_per_s": info["block_steps_run"] / wall,
         "points_per_min": 60 * int(ds.n_events.size) / wall,
-        "events": int(ds.n_events.sum()), "events_per_s": int(ds.n_events.sum()) / wall,
+        "events": int(ds.n_events.sum()),
+        "events_per_s": int(ds.n_events.sum()) / wall,
         "peak_rss_MiB": peak / 2**20,
         "small_events_vanish": int(ds.small_events_vanish.sum()),
         "instability_lost": int(ds.instability_lost.sum()),

@@ -33,10 +33,15 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     grid = {"k": list(np.linspace(220.0, 340.0, 8)), "gamma": list(np.linspace(2.5, 4.0, 8))}
-    kwargs = dict(chain=jaxslip.Chain(n_blocks=50), cycles=args.cycles,
-                  burn_cycles=0.25 * args.cycles, realizations=2, seed=0,
-                  statistics=ScanStatistics(n_bootstrap=0),
-                  batching=ScanBatching(members_per_task=64))
+    kwargs = dict(
+        chain=jaxslip.Chain(n_blocks=50),
+        cycles=args.cycles,
+        burn_cycles=0.25 * args.cycles,
+        realizations=2,
+        seed=0,
+        statistics=ScanStatistics(n_bootstrap=0),
+        batching=ScanBatching(members_per_task=64),
+    )
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(2, mp_context=context) as pool:
         jaxslip.scan(grid, executor=pool, **kwargs)  # compile in both workers
@@ -47,10 +52,12 @@ def main() -> None:
             times.append(time.perf_counter() - start)
     info = json.loads(ds.attrs["run_info"])
     wall = statistics.median(times)
-    print(f"2 worker processes x 1 device: median {wall:.2f} s "
-          f"(runs {', '.join(f'{t:.2f}' for t in times)}), "
-          f"{info['block_steps_run'] / wall / 1e6:.1f} M block-steps/s, "
-          f"{int(ds.n_events.sum())} events, load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"2 worker processes x 1 device: median {wall:.2f} s "
+        f"(runs {', '.join(f'{t:.2f}' for t in times)}), "
+        f"{info['block_steps_run'] / wall / 1e6:.1f} M block-steps/s, "
+        f"{int(ds.n_events.sum())} events, load average {os.getloadavg()[0]:.2f}"
+    )
 
 
 if __name__ == "__main__":

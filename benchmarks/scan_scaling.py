@@ -78,15 +78,26 @@ if __name__ == "__main__":
 """
 
 
-def measure(devices: int, cycles: float, repeats: int, pin: int | None = None, side: int = 4,
-            per_task: int = 32, workers: int = 0) -> dict:
+def measure(
+    devices: int,
+    cycles: float,
+    repeats: int,
+    pin: int | None = None,
+    side: int = 4,
+    per_task: int = 32,
+    workers: int = 0,
+) -> dict:
     env = dict(os.environ, JAXSLIP_CPU_DEVICES=str(devices), SCAN_SCALING_WORKERS=str(workers))
     env.pop("SCAN_SCALING_PIN", None)
     if pin is not None:
         env["SCAN_SCALING_PIN"] = str(pin)
-    out = subprocess.run([sys.executable, "-c", CHILD, str(cycles), str(repeats), str(side),
-                          str(per_task)], env=env,
-                         capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, str(cycles), str(repeats), str(side), str(per_task)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -95,46 +106,72 @@ def main() -> None:
     parser.add_argument("--cycles", type=float, default=2.0, help="cycles collected per point")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", default=None, help="also write the figures to this file")
-    parser.add_argument("--side", type=int, default=8,
-                        help="grid points per axis ((k, gamma) grid of side x side points)")
-    parser.add_argument("--members-per-task", type=int, default=0,
-                        help="chains per task (0: the scan's default, 64 per CPU device)")
+    parser.add_argument(
+        "--side",
+        type=int,
+        default=8,
+        help="grid points per axis ((k, gamma) grid of side x side points)",
+    )
+    parser.add_argument(
+        "--members-per-task",
+        type=int,
+        default=0,
+        help="chains per task (0: the scan's default, 64 per CPU device)",
+    )
     args = parser.parse_args()
-    print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}")
+    print(
+        f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}"
+    )
     results = {}
     cores = os.cpu_count() or 1
-    configurations = {"1 core": (1, 0, 0), "1 device": (1, None, 0), "2 devices": (2, None, 0),
-                      f"{cores} workers": (1, None, cores)}
+    configurations = {
+        "1 core": (1, 0, 0),
+        "1 device": (1, None, 0),
+        "2 devices": (2, None, 0),
+        f"{cores} workers": (1, None, cores),
+    }
     if not hasattr(os, "sched_setaffinity") or os.cpu_count() < 2:
         configurations.pop("1 core")
     for name, (devices, pin, workers) in configurations.items():
-        r = measure(devices, args.cycles, args.repeats, pin, args.side, args.members_per_task,
-                    workers)
+        r = measure(
+            devices, args.cycles, args.repeats, pin, args.side, args.members_per_task, workers
+        )
         results[name] = r
         where = f"pinned to CPU {pin}" if pin is not None else f"{os.cpu_count()} cores"
-        print(f"{name:9s} [{r['devices']}, {where}]: median {r['median_s']:.2f} s "
-              f"(runs {', '.join(f'{t:.2f}' for t in r['times_s'])}), "
-              f"{r['block_steps_per_s'] / 1e6:.1f} M block-steps/s, "
-              f"{r['cpu_s'] / r['median_s']:.2f} cores busy, "
-              f"{1e9 * r['cpu_s'] / r['block_steps']:.0f} CPU-ns per block-step, "
-              f"{r['events']} events, "
-              f"load average {r['load_before_after'][0]:.2f} -> {r['load_before_after'][1]:.2f}")
+        print(
+            f"{name:9s} [{r['devices']}, {where}]: median {r['median_s']:.2f} s "
+            f"(runs {', '.join(f'{t:.2f}' for t in r['times_s'])}), "
+            f"{r['block_steps_per_s'] / 1e6:.1f} M block-steps/s, "
+            f"{r['cpu_s'] / r['median_s']:.2f} cores busy, "
+            f"{1e9 * r['cpu_s'] / r['block_steps']:.0f} CPU-ns per block-step, "
+            f"{r['events']} events, "
+            f"load average {r['load_before_after'][0]:.2f} -> {r['load_before_after'][1]:.2f}"
+        )
     two = results["2 devices"]["block_steps_per_s"]
     ratio = two / results["1 device"]["block_steps_per_s"]
     if "1 core" in results:
         core_ratio = two / results["1 core"]["block_steps_per_s"]
-        print(f"two cores (2 devices) / one core (process pinned to one CPU): {core_ratio:.2f}x "
-              "(2.0 = perfect scaling)")
+        print(
+            f"two cores (2 devices) / one core (process pinned to one CPU): {core_ratio:.2f}x "
+            "(2.0 = perfect scaling)"
+        )
         workers = results[f"{cores} workers"]["block_steps_per_s"]
-        print(f"{cores} cores ({cores} pinned worker processes, jaxslip.CpuWorkers) / one core: "
-              f"{workers / results['1 core']['block_steps_per_s']:.2f}x")
-    print(f"2 devices / 1 device, both unpinned: {ratio:.2f}x (the 1-device run already "
-          "detects events on the second core, so its ceiling is 2 / its cores busy)")
+        print(
+            f"{cores} cores ({cores} pinned worker processes, jaxslip.CpuWorkers) / one core: "
+            f"{workers / results['1 core']['block_steps_per_s']:.2f}x"
+        )
+    print(
+        f"2 devices / 1 device, both unpinned: {ratio:.2f}x (the 1-device run already "
+        "detects events on the second core, so its ceiling is 2 / its cores busy)"
+    )
     cost = (results["2 devices"]["cpu_s"] / results["2 devices"]["block_steps"]) / (
-        results["1 device"]["cpu_s"] / results["1 device"]["block_steps"])
-    print(f"CPU time per block-step, 2 devices / 1 device: {cost:.2f} (1.0: sharding adds no "
-          "work, so the speed-up is the ratio of cores kept busy)")
+        results["1 device"]["cpu_s"] / results["1 device"]["block_steps"]
+    )
+    print(
+        f"CPU time per block-step, 2 devices / 1 device: {cost:.2f} (1.0: sharding adds no "
+        "work, so the speed-up is the ratio of cores kept busy)"
+    )
     if "1 core" in results:
         ratio = {"two_cores_over_one_core": core_ratio, "two_devices_over_one_device": ratio}
     if args.json:

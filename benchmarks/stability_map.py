@@ -45,18 +45,27 @@ N = 16
 HORIZON = 200.0
 CHUNK = 1000
 SOLVERS = {
-    "euler": diffrax.Euler(), "heun": diffrax.Heun(), "midpoint": diffrax.Midpoint(),
-    "ralston": diffrax.Ralston(), "rk4": jaxslip.RK4(), "bosh3": diffrax.Bosh3(),
-    "tsit5": diffrax.Tsit5(), "dopri5": diffrax.Dopri5(), "dopri8": diffrax.Dopri8(),
-    "symplectic_euler": SymplecticEuler(), "verlet": VelocityVerlet(),
+    "euler": diffrax.Euler(),
+    "heun": diffrax.Heun(),
+    "midpoint": diffrax.Midpoint(),
+    "ralston": diffrax.Ralston(),
+    "rk4": jaxslip.RK4(),
+    "bosh3": diffrax.Bosh3(),
+    "tsit5": diffrax.Tsit5(),
+    "dopri5": diffrax.Dopri5(),
+    "dopri8": diffrax.Dopri8(),
+    "symplectic_euler": SymplecticEuler(),
+    "verlet": VelocityVerlet(),
 }
 
 
 def grid(quick: bool):
     if quick:
         return [dict(k=250.0, s1=60.0, gamma=3.0, v=v) for v in (0.015, 1e-5)]
-    return [dict(k=k, s1=s1, gamma=g) for k, s1, g in itertools.product(
-        (0.0, 250.0, 1000.0), (30.0, 120.0), (1.0, 4.0))]
+    return [
+        dict(k=k, s1=s1, gamma=g)
+        for k, s1, g in itertools.product((0.0, 250.0, 1000.0), (30.0, 120.0), (1.0, 4.0))
+    ]
 
 
 def linearized_omega_max(params: jaxslip.Params, depths: np.ndarray, wells: bool = True) -> float:
@@ -65,16 +74,24 @@ def linearized_omega_max(params: jaxslip.Params, depths: np.ndarray, wells: bool
     s1, s2, k = float(params.s1), float(params.s2), float(params.k) if wells else 0.0
     lap = np.diag(np.full(N, 2.0)) - np.diag(np.ones(N - 1), 1) - np.diag(np.ones(N - 1), -1)
     lap[0, 0] = lap[-1, -1] = 1.0  # free ends
-    hessian = s1 * lap + s2 * np.eye(N) + k * np.diag(depths[1: N + 1])
+    hessian = s1 * lap + s2 * np.eye(N) + k * np.diag(depths[1 : N + 1])
     return math.sqrt(float(np.linalg.eigvalsh(hessian).max()))
 
 
 def stable(solver, params, chain, potential, dt) -> tuple[bool, str]:
     steps = CHUNK * max(1, math.ceil(HORIZON / dt / CHUNK))
-    run = jaxslip.simulate(params, chain, steps=steps, burn_steps=0, seed=0, potential=potential,
-                           integrator=jaxslip.Integrator(solver=solver, dt=dt,
-                                                         check_stability=False,
-                                                         chunk_samples=CHUNK), throw=False)
+    run = jaxslip.simulate(
+        params,
+        chain,
+        steps=steps,
+        burn_steps=0,
+        seed=0,
+        potential=potential,
+        integrator=jaxslip.Integrator(
+            solver=solver, dt=dt, check_stability=False, chunk_samples=CHUNK
+        ),
+        throw=False,
+    )
     return run.status == "ok", run.status
 
 
@@ -92,8 +109,12 @@ def measure(solver, params, chain, potential, guess, iterations) -> dict:
         trials.append((mid, status))
         statuses.add(status)
         lo, hi = (mid, hi) if ok else (lo, mid)
-    return {"measured": math.sqrt(lo * hi), "bracket": [lo, hi], "trials": trials,
-            "failure_statuses": sorted(statuses - {"ok"})}
+    return {
+        "measured": math.sqrt(lo * hi),
+        "bracket": [lo, hi],
+        "trials": trials,
+        "failure_statuses": sorted(statuses - {"ok"}),
+    }
 
 
 def main(argv=None) -> int:
@@ -121,21 +142,32 @@ def main(argv=None) -> int:
             omega_springs = linearized_omega_max(params, depths, wells=False)
             springs = predict_stable_dt(solver, omega_springs, gamma)
             result = measure(solver, params, chain, potential, at_start, iterations)
-            row = {"solver": name, **point, "omega_bound": omega_bound,
-                   "omega_start": omega_start, "omega_springs": omega_springs,
-                   "predicted_library": library, "predicted_start": at_start,
-                   "predicted_springs": springs, **result}
+            row = {
+                "solver": name,
+                **point,
+                "omega_bound": omega_bound,
+                "omega_start": omega_start,
+                "omega_springs": omega_springs,
+                "predicted_library": library,
+                "predicted_start": at_start,
+                "predicted_springs": springs,
+                **result,
+            }
             rows.append(row)
-            print(f"{name:17s} v={point.get('v', 0.015):6g} k={point['k']:6g} s1={point['s1']:5g} "
-                  f"gamma={gamma:4g}  "
-                  f"library {library:.4g}  start {at_start:.4g}  measured {row['measured']:.4g} "
-                  f"(x{row['measured'] / at_start:.3f} of start, x{row['measured'] / library:.3f}"
-                  f" of library, x{row['measured'] / springs:.3f} of springs) "
-                  f"{row['failure_statuses']}", flush=True)
+            print(
+                f"{name:17s} v={point.get('v', 0.015):6g} k={point['k']:6g} s1={point['s1']:5g} "
+                f"gamma={gamma:4g}  "
+                f"library {library:.4g}  start {at_start:.4g}  measured {row['measured']:.4g} "
+                f"(x{row['measured'] / at_start:.3f} of start, x{row['measured'] / library:.3f}"
+                f" of library, x{row['measured'] / springs:.3f} of springs) "
+                f"{row['failure_statuses']}",
+                flush=True,
+            )
         print(f"  {name}: {time.perf_counter() - start:.0f} s", flush=True)
-    path = save_json("stability_map_quick" if args.quick else "stability_map",
-                     {"machine": info, "N": N, "horizon": HORIZON, "iterations": iterations,
-                      "rows": rows})
+    path = save_json(
+        "stability_map_quick" if args.quick else "stability_map",
+        {"machine": info, "N": N, "horizon": HORIZON, "iterations": iterations, "rows": rows},
+    )
     print(f"wrote {path}")
     return 0
 

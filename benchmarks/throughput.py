@@ -59,6 +59,7 @@ def _jaxslip_call(batch: int, steps: int):
     def go():
         run = jaxslip.simulate(steps=steps, burn_steps=0, realizations=batch, seed=batch)
         assert run.status == "ok"
+
     return go
 
 
@@ -89,12 +90,17 @@ def integration_rate(batch: int, steps: int, repeats: int) -> float:
     params = jax.tree.map(lambda a: jnp.full((batch,), a), jaxslip.Params.standard())
     rng = np.random.default_rng(batch)
     sites = N + 16 + int(np.ceil(0.0002 * steps))
-    frame = Frame(params=params, depths=jnp.asarray(rng.random((batch, sites))),
-                  base=jnp.asarray(np.tile(np.arange(1, N + 1), (batch, 1)) + 4, jnp.int32),
-                  frac=jnp.zeros(batch), threshold=jnp.full(batch, 2 * 0.0002))
+    frame = Frame(
+        params=params,
+        depths=jnp.asarray(rng.random((batch, sites))),
+        base=jnp.asarray(np.tile(np.arange(1, N + 1), (batch, 1)) + 4, jnp.int32),
+        frac=jnp.zeros(batch),
+        threshold=jnp.full(batch, 2 * 0.0002),
+    )
     carry = Carry(jnp.zeros((batch, N)), jnp.full((batch, N), -0.015))
-    stepping = Stepping(jaxslip.RK4(), diffrax.ConstantStepSize(),
-                        jnp.asarray(0.0002 / 0.015), 1, 10**6)
+    stepping = Stepping(
+        jaxslip.RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.0002 / 0.015), 1, 10**6
+    )
     field = ChainField(jaxslip.Free(), 1)
 
     def go():
@@ -123,6 +129,7 @@ def _reference_call(batch: int, steps: int, threads: int = 2):
     def go():
         numba.set_num_threads(threads)
         ref.rk4_batch(x0s, zeros, rs, *args)
+
     return go
 
 
@@ -133,8 +140,9 @@ def reference_rates(batch: int, steps: int, repeats: int) -> dict[str, float]:
         return {"1 core": N * steps / _best_time(_reference_call(1, steps), repeats)}
     out = {}
     for threads in (1, 2):
-        out[f"{threads} core{'s' if threads > 1 else ''}"] = batch * N * steps / _best_time(
-            _reference_call(batch, steps, threads), repeats)
+        out[f"{threads} core{'s' if threads > 1 else ''}"] = (
+            batch * N * steps / _best_time(_reference_call(batch, steps, threads), repeats)
+        )
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     return out
 
@@ -155,8 +163,17 @@ def paired_ratios(batch: int, steps: int, pairs: int) -> dict:
             times[fn] = time.perf_counter() - start
         ratios.append(times[theirs] / times[ours])
     q = np.percentile(ratios, [0, 25, 50, 75, 100])
-    return {"batch": batch, "steps": steps, "pairs": pairs, "ratios": ratios,
-            "min": q[0], "q1": q[1], "median": q[2], "q3": q[3], "max": q[4]}
+    return {
+        "batch": batch,
+        "steps": steps,
+        "pairs": pairs,
+        "ratios": ratios,
+        "min": q[0],
+        "q1": q[1],
+        "median": q[2],
+        "q3": q[3],
+        "max": q[4],
+    }
 
 
 _PAPER_SCRIPT = """
@@ -174,8 +191,13 @@ def paper_scale(steps: int, burn: int) -> dict:
     code = _PAPER_SCRIPT.format(steps=steps, burn=burn)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     events, wall, rss_kb = out.stdout.split()
-    return {"steps": steps, "burn_steps": burn, "events": int(events), "wall_s": float(wall),
-            "peak_rss_MB": int(rss_kb) / 1024}
+    return {
+        "steps": steps,
+        "burn_steps": burn,
+        "events": int(events),
+        "wall_s": float(wall),
+        "peak_rss_MB": int(rss_kb) / 1024,
+    }
 
 
 def main(argv=None) -> int:
@@ -183,8 +205,12 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer steps and repeats")
     parser.add_argument("--no-paper-scale", action="store_true")
     parser.add_argument("--json", type=Path, help="also write the figures here")
-    parser.add_argument("--pairs", type=int, default=10,
-                        help="alternating pairs for the ratios of 1 and 16 chains (0: none)")
+    parser.add_argument(
+        "--pairs",
+        type=int,
+        default=10,
+        help="alternating pairs for the ratios of 1 and 16 chains (0: none)",
+    )
     args = parser.parse_args(argv)
     repeats = 1 if args.quick else 5
     budget = 2_000_000 if args.quick else 20_000_000  # block-steps... per batch size
@@ -192,12 +218,16 @@ def main(argv=None) -> int:
 
     import jaxslip
 
-    print(f"jaxslip {jaxslip.__version__}, jax {jax.__version__}, {jax.local_device_count()} CPU "
-          f"device(s), {os.cpu_count()} cores, {platform.processor() or platform.machine()}")
+    print(
+        f"jaxslip {jaxslip.__version__}, jax {jax.__version__}, {jax.local_device_count()} CPU "
+        f"device(s), {os.cpu_count()} cores, {platform.processor() or platform.machine()}"
+    )
     units = vector_units()
-    print(f"vector instructions: {units['vector_isa']}"
-          + (f", XLA capped at {units['xla_max_isa']}" if units["xla_max_isa"] else "")
-          + (f", numba built for {units['numba_cpu_name']}" if units["numba_cpu_name"] else ""))
+    print(
+        f"vector instructions: {units['vector_isa']}"
+        + (f", XLA capped at {units['xla_max_isa']}" if units["xla_max_isa"] else "")
+        + (f", numba built for {units['numba_cpu_name']}" if units["numba_cpu_name"] else "")
+    )
     rows = []
     for batch in (1, 16, 64, 256):
         steps = max(2000, budget // (batch * N))
@@ -205,27 +235,44 @@ def main(argv=None) -> int:
         chunk = simulate_chunk(batch, steps)
         integration = integration_rate(batch, chunk, repeats)
         ref = reference_rates(batch, steps, repeats)
-        rows.append({"batch": batch, "steps": steps, "jaxslip": jax_rate,
-                     "jaxslip integration only": integration, **{
-                         f"reference {k}": v for k, v in ref.items()}})
+        rows.append(
+            {
+                "batch": batch,
+                "steps": steps,
+                "jaxslip": jax_rate,
+                "jaxslip integration only": integration,
+                **{f"reference {k}": v for k, v in ref.items()},
+            }
+        )
         ref_text = "  ".join(f"reference {k}: {v / 1e6:6.2f} M" for k, v in ref.items())
         best = max(ref.values())
-        print(f"batch {batch:4d} ({steps} steps): jaxslip {jax_rate / 1e6:6.2f} M block-steps/s"
-              f" (integration alone {integration / 1e6:6.2f} M)   {ref_text}   "
-              f"ratio to best reference {jax_rate / best:.2f}", flush=True)
+        print(
+            f"batch {batch:4d} ({steps} steps): jaxslip {jax_rate / 1e6:6.2f} M block-steps/s"
+            f" (integration alone {integration / 1e6:6.2f} M)   {ref_text}   "
+            f"ratio to best reference {jax_rate / best:.2f}",
+            flush=True,
+        )
     # The reference integrates and nothing else; jaxslip end to end also records every
     # displacement and detects the events. Both readings are judged.
     single = rows[0]
     verdicts = []
     for what, key in (("end to end", "jaxslip"), ("integration alone", "jaxslip integration only")):
-        verdicts.append((f"one realization >= reference on one core ({what}: "
-                         f"{single[key] / single['reference 1 core']:.2f}x)",
-                         single[key] >= single["reference 1 core"]))
+        verdicts.append(
+            (
+                f"one realization >= reference on one core ({what}: "
+                f"{single[key] / single['reference 1 core']:.2f}x)",
+                single[key] >= single["reference 1 core"],
+            )
+        )
         for row in rows:
             if row["batch"] >= 64:
                 ratio = row[key] / row["reference 2 cores"]
-                verdicts.append((f"batch {row['batch']} >= 1.5x reference on 2 cores ({what}: "
-                                 f"{ratio:.2f}x)", ratio >= 1.5))
+                verdicts.append(
+                    (
+                        f"batch {row['batch']} >= 1.5x reference on 2 cores ({what}: {ratio:.2f}x)",
+                        ratio >= 1.5,
+                    )
+                )
     result = {"rows": rows, "machine": machine()}
     if args.pairs:
         result["paired"] = []
@@ -233,19 +280,30 @@ def main(argv=None) -> int:
             steps = max(2000, budget // (batch * N))
             paired = paired_ratios(batch, steps, args.pairs)
             result["paired"].append(paired)
-            print(f"batch {batch:4d}, {args.pairs} alternating pairs: jaxslip end to end / "
-                  f"reference {'1 core' if batch == 1 else '2 cores'}: median "
-                  f"{paired['median']:.2f} (quartiles {paired['q1']:.2f}-{paired['q3']:.2f}, "
-                  f"range {paired['min']:.2f}-{paired['max']:.2f})", flush=True)
-            verdicts.append((f"batch {batch}: median paired ratio {paired['median']:.2f} >= "
-                             f"{target} (issue 12)", paired["median"] >= target))
+            print(
+                f"batch {batch:4d}, {args.pairs} alternating pairs: jaxslip end to end / "
+                f"reference {'1 core' if batch == 1 else '2 cores'}: median "
+                f"{paired['median']:.2f} (quartiles {paired['q1']:.2f}-{paired['q3']:.2f}, "
+                f"range {paired['min']:.2f}-{paired['max']:.2f})",
+                flush=True,
+            )
+            verdicts.append(
+                (
+                    f"batch {batch}: median paired ratio {paired['median']:.2f} >= "
+                    f"{target} (issue 12)",
+                    paired["median"] >= target,
+                )
+            )
     if not args.no_paper_scale:
         steps, burn = (1_000_000, 50_000) if args.quick else (10_000_000, 500_000)
         paper = paper_scale(steps, burn)
         result["paper_scale"] = paper
-        print(f"paper-scale run ({burn} burn + {steps} steps, N=50, one realization): "
-              f"{paper['wall_s']:.1f} s, peak RSS {paper['peak_rss_MB']:.0f} MB, "
-              f"{paper['events']} events", flush=True)
+        print(
+            f"paper-scale run ({burn} burn + {steps} steps, N=50, one realization): "
+            f"{paper['wall_s']:.1f} s, peak RSS {paper['peak_rss_MB']:.0f} MB, "
+            f"{paper['events']} events",
+            flush=True,
+        )
         verdicts.append(("paper-scale peak memory < 2 GB", paper["peak_rss_MB"] < 2048))
     for text, ok in verdicts:
         print(f"  [{'met' if ok else 'MISSED'}] {text}")

@@ -47,13 +47,16 @@ REFERENCE = HERE / "reference_loop.py"
 CASES = {
     "one realization, 200 cycles": (
         ["--realizations", "1", "--cycles", "200", "--burn-cycles", "0"],
-        ["--cycles", "200"]),
+        ["--cycles", "200"],
+    ),
     "16 realizations x 40 cycles": (
         ["--realizations", "16", "--cycles", "40", "--burn-cycles", "0"],
-        ["--realizations", "16", "--cycles", "40", "--processes", "2"]),
+        ["--realizations", "16", "--cycles", "40", "--processes", "2"],
+    ),
     "the main job: jaxslip run (defaults)": (
         [],
-        ["--realizations", "16", "--cycles", "40", "--burn-cycles", "100", "--processes", "2"]),
+        ["--realizations", "16", "--cycles", "40", "--burn-cycles", "100", "--processes", "2"],
+    ),
 }
 
 SESSION = r"""
@@ -141,8 +144,16 @@ def _environments(root: Path) -> tuple[dict, dict]:
 def whole_processes(repeats: int, out_dir: Path) -> dict:
     results = {}
     for label, (jax_flags, numba_flags) in CASES.items():
-        jax_cmd = [sys.executable, "-m", "jaxslip", "run", *jax_flags, "--quiet",
-                   "--out", str(out_dir / "run.npz")]
+        jax_cmd = [
+            sys.executable,
+            "-m",
+            "jaxslip",
+            "run",
+            *jax_flags,
+            "--quiet",
+            "--out",
+            str(out_dir / "run.npz"),
+        ]
         # What `jaxslip run` printed (its b and the error of b), for the main job's target.
         entry_output = lambda: LAST_OUTPUT.get(tuple(jax_cmd), "")  # noqa: E731
         numba_cmd = [sys.executable, str(REFERENCE), "run", *numba_flags]
@@ -161,12 +172,23 @@ def whole_processes(repeats: int, out_dir: Path) -> dict:
         entry = {}
         for cache, times in (("cold", cold), ("warm", warm)):
             jax_s, numba_s = statistics.median(times["jaxslip"]), statistics.median(times["numba"])
-            entry[cache] = {"jaxslip_s": jax_s, "numba_s": numba_s, "ratio": jax_s / numba_s,
-                            "jaxslip_all": times["jaxslip"], "numba_all": times["numba"]}
-            print(f"{label:32s} {cache} cache: jaxslip {jax_s:6.2f} s, numba {numba_s:6.2f} s, "
-                  f"ratio {jax_s / numba_s:.2f}", flush=True)
-        ml = [line.strip() for line in entry_output().splitlines()
-              if line.strip().startswith("maximum likelihood")]
+            entry[cache] = {
+                "jaxslip_s": jax_s,
+                "numba_s": numba_s,
+                "ratio": jax_s / numba_s,
+                "jaxslip_all": times["jaxslip"],
+                "numba_all": times["numba"],
+            }
+            print(
+                f"{label:32s} {cache} cache: jaxslip {jax_s:6.2f} s, numba {numba_s:6.2f} s, "
+                f"ratio {jax_s / numba_s:.2f}",
+                flush=True,
+            )
+        ml = [
+            line.strip()
+            for line in entry_output().splitlines()
+            if line.strip().startswith("maximum likelihood")
+        ]
         if ml:
             entry["printed_b"] = ml[0]
             print(f"{'':32s} printed: {ml[0]}", flush=True)
@@ -177,32 +199,56 @@ def whole_processes(repeats: int, out_dir: Path) -> dict:
 def in_session() -> dict:
     with tempfile.TemporaryDirectory() as root:
         env = _environments(Path(root))[0]
-        done = subprocess.run([sys.executable, "-c", SESSION], env=env, capture_output=True,
-                              text=True, check=True)
+        done = subprocess.run(
+            [sys.executable, "-c", SESSION], env=env, capture_output=True, text=True, check=True
+        )
     out = json.loads(done.stdout.strip().splitlines()[-1])
-    def extra(entries):
-        return ", ".join(f"{k} +{first - again:.3f} s (run {again:.3f} s)"
-                         for k, (first, again) in entries.items())
 
-    print(f"in one session (first call minus a repeat of the same call): new run lengths: "
-          f"{extra(out['new_length_s'])}", flush=True)
-    print(f"  batch counts in an earlier bucket: {extra(out['new_batch_in_bucket_s'])}; in a new "
-          f"bucket (compiles): {extra(out['new_batch_new_bucket_s'])}", flush=True)
+    def extra(entries):
+        return ", ".join(
+            f"{k} +{first - again:.3f} s (run {again:.3f} s)"
+            for k, (first, again) in entries.items()
+        )
+
+    print(
+        f"in one session (first call minus a repeat of the same call): new run lengths: "
+        f"{extra(out['new_length_s'])}",
+        flush=True,
+    )
+    print(
+        f"  batch counts in an earlier bucket: {extra(out['new_batch_in_bucket_s'])}; in a new "
+        f"bucket (compiles): {extra(out['new_batch_new_bucket_s'])}",
+        flush=True,
+    )
     return out
 
 
 def import_times(repeats: int) -> dict:
     times = {}
     for module in ("jax", "jaxslip"):
-        code = (f"import time; t = time.perf_counter(); import {module}; "
-                "print(time.perf_counter() - t)")
+        code = (
+            f"import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
+        )
         env = _environments(Path(tempfile.gettempdir()))[0]
-        runs = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, env=env,
-                                     text=True, check=True).stdout) for _ in range(repeats)]
+        runs = [
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", code],
+                    capture_output=True,
+                    env=env,
+                    text=True,
+                    check=True,
+                ).stdout
+            )
+            for _ in range(repeats)
+        ]
         times[module] = statistics.median(runs)
     extra = times["jaxslip"] - times["jax"]
-    print(f"import jax {times['jax']:.2f} s, import jaxslip {times['jaxslip']:.2f} s "
-          f"(+{extra:.2f} s)", flush=True)
+    print(
+        f"import jax {times['jax']:.2f} s, import jaxslip {times['jaxslip']:.2f} s "
+        f"(+{extra:.2f} s)",
+        flush=True,
+    )
     return times | {"extra_s": extra}
 
 
@@ -220,25 +266,40 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", type=Path, default=HERE / "results" / "time_to_result.json")
-    parser.add_argument("--no-bytecode", action="store_true",
-                        help="keep PYTHONDONTWRITEBYTECODE from this environment for both "
-                             "contenders (every process compiles jaxslip's sources again)")
+    parser.add_argument(
+        "--no-bytecode",
+        action="store_true",
+        help="keep PYTHONDONTWRITEBYTECODE from this environment for both "
+        "contenders (every process compiles jaxslip's sources again)",
+    )
     args = parser.parse_args()
     global KEEP_NO_BYTECODE
     KEEP_NO_BYTECODE = args.no_bytecode
-    bytecode = ("not written (PYTHONDONTWRITEBYTECODE kept)" if args.no_bytecode
-                else "Python's default (written on first import, then read)")
-    print(f"bytecode: {bytecode}; this environment has PYTHONDONTWRITEBYTECODE="
-          f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '(unset)')}", flush=True)
+    bytecode = (
+        "not written (PYTHONDONTWRITEBYTECODE kept)"
+        if args.no_bytecode
+        else "Python's default (written on first import, then read)"
+    )
+    print(
+        f"bytecode: {bytecode}; this environment has PYTHONDONTWRITEBYTECODE="
+        f"{os.environ.get('PYTHONDONTWRITEBYTECODE', '(unset)')}",
+        flush=True,
+    )
     started = time.strftime("%Y-%m-%d %H:%M:%S")
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as out_dir:
         results = {"whole_process": whole_processes(args.repeats, Path(out_dir))}
     results["session"] = in_session()
     results["import"] = import_times(max(args.repeats, 5))
-    results["machine"] = {"cores": os.cpu_count(), "started": started, "bytecode": bytecode,
-                          "cpu": _cpu_name(), **vector_units(),
-                          "load_start": load, "load_end": os.getloadavg()}
+    results["machine"] = {
+        "cores": os.cpu_count(),
+        "started": started,
+        "bytecode": bytecode,
+        "cpu": _cpu_name(),
+        **vector_units(),
+        "load_start": load,
+        "load_end": os.getloadavg(),
+    }
     args.json.parent.mkdir(exist_ok=True)
     args.json.write_text(json.dumps(results, indent=1))
     print(f"wrote {args.json}")

@@ -86,18 +86,22 @@ class Method:
     def key(self) -> str:
         if self.adaptive:
             return f"{self.label} pid rtol={self.rtol:g}"
-        step = f"Delta/{self.m}" if self.m > 1 else (
-            f"{self.coarse} Delta" if self.coarse > 1 else "Delta")
+        step = (
+            f"Delta/{self.m}"
+            if self.m > 1
+            else (f"{self.coarse} Delta" if self.coarse > 1 else "Delta")
+        )
         return f"{self.label} dt={step}"
 
     def integrator(self, **options) -> jaxslip.Integrator:
         if self.adaptive:
             return jaxslip.Integrator(
-                solver=self.solver, dt=DELTA,
+                solver=self.solver,
+                dt=DELTA,
                 stepsize_controller=diffrax.PIDController(rtol=self.rtol, atol=1e-2 * self.rtol),
-                **options)
-        return jaxslip.Integrator(solver=self.solver, dt=self.dt, sample_every=self.m,
-                                  **options)
+                **options,
+            )
+        return jaxslip.Integrator(solver=self.solver, dt=self.dt, sample_every=self.m, **options)
 
 
 def methods(quick: bool = False) -> list[Method]:
@@ -120,7 +124,7 @@ def methods(quick: bool = False) -> list[Method]:
         for m in ms[:1] if quick else ms:
             out.append(Method(label, solver, stages, m=m))
     for label, solver in (("tsit5", diffrax.Tsit5()), ("dopri5", diffrax.Dopri5())):
-        for rtol in ((1e-6,) if quick else (1e-4, 1e-6, 1e-8)):
+        for rtol in (1e-6,) if quick else (1e-4, 1e-6, 1e-8):
             out.append(Method(label, solver, 7, m=0, rtol=rtol))
     return out
 
@@ -132,15 +136,19 @@ def implicit_methods(quick: bool = False) -> list[Method]:
     vector field from the first step (any tolerance tried, 1e-8 to 1e-5), so the implicit method
     runs adaptively, where a failed solve just shrinks the step. It costs about 100x RK4 per cycle
     (a dense 100x100 Jacobian and LU per step), too much for the ensemble."""
-    return [Method("kvaerno5", diffrax.Kvaerno5(), 7, m=0, rtol=r)
-            for r in ((1e-4,) if quick else (1e-4, 1e-6))]
+    return [
+        Method("kvaerno5", diffrax.Kvaerno5(), 7, m=0, rtol=r)
+        for r in ((1e-4,) if quick else (1e-4, 1e-6))
+    ]
 
 
 def coarse_methods() -> list[Method]:
     """Steps above Delta for the trajectory and energy charts (they cannot sample every Delta)."""
-    return [Method("rk4", jaxslip.RK4(), 4, coarse=c) for c in (2, 4, 8)] + [
-        Method("dopri8", diffrax.Dopri8(), 14, coarse=c) for c in (2, 4, 8)] + [
-        Method("verlet", VelocityVerlet(), 1, coarse=c) for c in (2, 4)]
+    return (
+        [Method("rk4", jaxslip.RK4(), 4, coarse=c) for c in (2, 4, 8)]
+        + [Method("dopri8", diffrax.Dopri8(), 14, coarse=c) for c in (2, 4, 8)]
+        + [Method("verlet", VelocityVerlet(), 1, coarse=c) for c in (2, 4)]
+    )
 
 
 REFERENCE = Method("dopri8", diffrax.Dopri8(), 14, m=0, rtol=1e-12)
@@ -164,9 +172,15 @@ def start_state() -> Start:
     subtracting it from the positions and from the potential's site index leaves the forces
     unchanged; the velocities restart from rest (a jolt of v = 0.015, negligible)."""
     depths = np.asarray(jaxslip.Potential.draw(jax.random.key(SEED), 240).depths)
-    run = jaxslip.simulate(PARAMS, jaxslip.Chain(n_blocks=N), steps=START_CYCLES * CYCLE * 4,
-                           burn_steps=0, seed=SEED, potential=jaxslip.Potential(depths),
-                           integrator=jaxslip.Integrator(dt=DELTA / 4, sample_every=4))
+    run = jaxslip.simulate(
+        PARAMS,
+        jaxslip.Chain(n_blocks=N),
+        steps=START_CYCLES * CYCLE * 4,
+        burn_steps=0,
+        seed=SEED,
+        potential=jaxslip.Potential(depths),
+        integrator=jaxslip.Integrator(dt=DELTA / 4, sample_every=4),
+    )
     return Start(run.final_positions[0] - START_CYCLES, depths[START_CYCLES:])
 
 
@@ -178,10 +192,17 @@ def trajectory(method: Method, start: Start, samples: int = TRAJECTORY_SAMPLES):
     """Positions at every sample (every Delta, or every step above Delta), and the steps taken."""
     chain = jaxslip.Chain(n_blocks=N, initial=jaxslip.Given(start.positions))
     steps = samples * method.m // method.coarse if not method.adaptive else samples
-    run = jaxslip.simulate(PARAMS, chain, steps=max(steps, 1), burn_steps=0, seed=0,
-                           potential=jaxslip.Potential(start.depths),
-                           integrator=method.integrator(check_stability=False), throw=False,
-                           save_positions=True)
+    run = jaxslip.simulate(
+        PARAMS,
+        chain,
+        steps=max(steps, 1),
+        burn_steps=0,
+        seed=0,
+        potential=jaxslip.Potential(start.depths),
+        integrator=method.integrator(check_stability=False),
+        throw=False,
+        save_positions=True,
+    )
     if run.status != "ok" or run.positions is None:
         return np.full((1, N), np.nan), math.nan
     return run.positions, float(run.n_solver_steps[0])
@@ -198,8 +219,11 @@ def trajectory_errors(start: Start, ms: list[Method], log) -> dict:
         error = float(np.max(np.abs(x - ref[: len(x)]))) if len(x) == len(ref) else math.inf
         # Cost of one chain over this horizon (per cycle), median of 3 after the first call.
         wall, _ = median_time(lambda: trajectory(method, start), 3, warmup=False)
-        out[method.key] = {"error": error, "cost": wall / (TRAJECTORY_SAMPLES / CYCLE),
-                           "steps_per_cycle": steps / (TRAJECTORY_SAMPLES / CYCLE)}
+        out[method.key] = {
+            "error": error,
+            "cost": wall / (TRAJECTORY_SAMPLES / CYCLE),
+            "steps_per_cycle": steps / (TRAJECTORY_SAMPLES / CYCLE),
+        }
         log(f"  trajectory {method.key:32s} {error:.3e}  {out[method.key]['cost']:.3g} s/cycle")
     return out
 
@@ -234,8 +258,12 @@ def _rates(frame: Frame, y):
 def energy_residual(method: Method, start: Start, samples: int = ENERGY_SAMPLES) -> float:
     field = ChainField(jaxslip.Free(), 1)
     params = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), PARAMS)
-    frame = Frame(params=params, depths=jnp.asarray(start.depths),
-                  base=jnp.arange(1, N + 1, dtype=jnp.int32), frac=jnp.zeros(()))
+    frame = Frame(
+        params=params,
+        depths=jnp.asarray(start.depths),
+        base=jnp.arange(1, N + 1, dtype=jnp.int32),
+        frac=jnp.zeros(()),
+    )
     y0 = jnp.stack([jnp.asarray(start.positions - np.arange(1, N + 1)), jnp.full(N, -V)])
     t1 = samples * DELTA
     if isinstance(method.solver, (SymplecticEuler, VelocityVerlet)):
@@ -260,10 +288,21 @@ def _augmented_budget(method, field, frame, y0, t1):
     else:
         controller = diffrax.ConstantStepSize()
     n_steps = int(round(t1 / method.dt)) if not method.adaptive else 10_000_000
-    sol = jax.jit(lambda y: diffrax.diffeqsolve(
-        diffrax.ODETerm(augmented), method.solver, t0=0.0, t1=t1, dt0=method.dt,
-        y0=(y, jnp.zeros(2)), args=frame, stepsize_controller=controller,
-        saveat=diffrax.SaveAt(t1=True), max_steps=n_steps + 16, throw=False))(y0)
+    sol = jax.jit(
+        lambda y: diffrax.diffeqsolve(
+            diffrax.ODETerm(augmented),
+            method.solver,
+            t0=0.0,
+            t1=t1,
+            dt0=method.dt,
+            y0=(y, jnp.zeros(2)),
+            args=frame,
+            stepsize_controller=controller,
+            saveat=diffrax.SaveAt(t1=True),
+            max_steps=n_steps + 16,
+            throw=False,
+        )
+    )(y0)
     if sol.result != diffrax.RESULTS.successful:
         return None
     y1, budget = jax.tree.map(lambda a: a[-1], sol.ys)
@@ -308,13 +347,21 @@ class EnsembleSpec:
 
 def ensemble_depths(spec: EnsembleSpec, seed: int) -> np.ndarray:
     sites = N + 1 + spec.burn_cycles + spec.cycles + 2 + 8 + 2
-    return np.asarray(jaxslip.Potential.draw(jax.random.key(seed), sites,
-                                             spec.realizations).depths)
+    return np.asarray(jaxslip.Potential.draw(jax.random.key(seed), sites, spec.realizations).depths)
 
 
-def run_ensemble(method: Method, spec: EnsembleSpec, depths: np.ndarray, *, cost_repeats: int = 3,
-                 initial=None, dtype=jnp.float64, sample_every: int | None = None,
-                 potential_tolerance: float | None = None, dt: float | None = None) -> dict:
+def run_ensemble(
+    method: Method,
+    spec: EnsembleSpec,
+    depths: np.ndarray,
+    *,
+    cost_repeats: int = 3,
+    initial=None,
+    dtype=jnp.float64,
+    sample_every: int | None = None,
+    potential_tolerance: float | None = None,
+    dt: float | None = None,
+) -> dict:
     """Run the ensemble after an untimed warm-up that compiles the same shapes.
 
     `cost` is the median over `cost_repeats` timed runs of one burn and one collect chunk, in
@@ -325,8 +372,9 @@ def run_ensemble(method: Method, spec: EnsembleSpec, depths: np.ndarray, *, cost
         options["potential_tolerance"] = potential_tolerance
     integrator = method.integrator(**options)
     if sample_every is not None or dt is not None:  # the economy study: a coarser lattice
-        integrator = dataclasses.replace(integrator, sample_every=sample_every or 1,
-                                         dt=dt or integrator.dt)
+        integrator = dataclasses.replace(
+            integrator, sample_every=sample_every or 1, dt=dt or integrator.dt
+        )
     m = integrator.sample_every
     lattice = integrator.dt * m
     chain = jaxslip.Chain(n_blocks=N, initial=initial or jaxslip.Uniform())
@@ -334,9 +382,16 @@ def run_ensemble(method: Method, spec: EnsembleSpec, depths: np.ndarray, *, cost
     per_chunk = spec.chunk * m
 
     def go(burn, collect):
-        return jaxslip.simulate(PARAMS, chain, steps=collect, burn_steps=burn, seed=SEED,
-                                potential=jaxslip.Potential(depths), integrator=integrator,
-                                throw=False)
+        return jaxslip.simulate(
+            PARAMS,
+            chain,
+            steps=collect,
+            burn_steps=burn,
+            seed=SEED,
+            potential=jaxslip.Potential(depths),
+            integrator=integrator,
+            throw=False,
+        )
 
     go(per_chunk, per_chunk)  # compile the burn and collect chunks
     cost_walls = []
@@ -351,12 +406,17 @@ def run_ensemble(method: Method, spec: EnsembleSpec, depths: np.ndarray, *, cost
     wall = time.perf_counter() - start
     steps = np.asarray(run.n_solver_steps, float)
     cycles_per_chunk = spec.chunk / samples_per_cycle
-    return {"run": run, "wall": wall, "status": run.status,
-            "cost": float(np.median(cost_walls)) / (2 * cycles_per_chunk * spec.realizations)
-            if cost_walls else math.nan,
-            "cost_walls": cost_walls,
-            "steps_per_cycle": float(steps.mean() / (spec.burn_cycles + spec.cycles)),
-            "lattice": lattice}
+    return {
+        "run": run,
+        "wall": wall,
+        "status": run.status,
+        "cost": float(np.median(cost_walls)) / (2 * cycles_per_chunk * spec.realizations)
+        if cost_walls
+        else math.nan,
+        "cost_walls": cost_walls,
+        "steps_per_cycle": float(steps.mean() / (spec.burn_cycles + spec.cycles)),
+        "lattice": lattice,
+    }
 
 
 def b_window(mu: np.ndarray) -> tuple[float, float]:
@@ -367,14 +427,24 @@ def b_window(mu: np.ndarray) -> tuple[float, float]:
 def compare(mu: np.ndarray, reference_mu: np.ndarray, window, groups=None) -> dict:
     """KS distance and b difference of `mu` against the reference."""
     if len(mu) < 20:
-        return {"ks": math.nan, "b": math.nan, "b_stderr": math.nan, "delta_b": math.nan,
-                "n_events": int(len(mu))}
+        return {
+            "ks": math.nan,
+            "b": math.nan,
+            "b_stderr": math.nan,
+            "delta_b": math.nan,
+            "n_events": int(len(mu)),
+        }
     ks = float(scipy.stats.ks_2samp(mu, reference_mu).statistic)
     fit = jaxslip.fit_b_maximum_likelihood(mu, window, groups=groups, n_bootstrap=100)
     ref = jaxslip.fit_b_maximum_likelihood(reference_mu, window, n_bootstrap=0)
-    return {"ks": ks, "b": float(fit.b), "b_stderr": float(fit.stderr),
-            "delta_b": float(abs(fit.b - ref.b)), "n_events": int(len(mu)),
-            "mean_mu": float(np.mean(mu))}
+    return {
+        "ks": ks,
+        "b": float(fit.b),
+        "b_stderr": float(fit.stderr),
+        "delta_b": float(abs(fit.b - ref.b)),
+        "n_events": int(len(mu)),
+        "mean_mu": float(np.mean(mu)),
+    }
 
 
 def statistics_errors(ms: list[Method], spec: EnsembleSpec, log, resume: dict) -> dict:
@@ -383,27 +453,33 @@ def statistics_errors(ms: list[Method], spec: EnsembleSpec, log, resume: dict) -
     if "reference" not in out:
         ref = run_ensemble(STATISTICS_REFERENCE, spec, depths, cost_repeats=0)
         np.save(_mu_path("reference"), ref["run"].mu)
-        out["reference"] = {"wall": ref["wall"], "n_events": int(len(ref["run"].mu)),
-                            "steps_per_cycle": ref["steps_per_cycle"]}
+        out["reference"] = {
+            "wall": ref["wall"],
+            "n_events": int(len(ref["run"].mu)),
+            "steps_per_cycle": ref["steps_per_cycle"],
+        }
     reference_mu = np.load(_mu_path("reference"))
     window = b_window(reference_mu)
     out["window"] = list(window)
-    ref_fit = jaxslip.fit_b_maximum_likelihood(reference_mu, window, n_bootstrap=100,
-                                               groups=None)
+    ref_fit = jaxslip.fit_b_maximum_likelihood(reference_mu, window, n_bootstrap=100, groups=None)
     out["reference"].update(b=float(ref_fit.b))
-    log(f"statistics reference ({STATISTICS_REFERENCE.key}): {len(reference_mu)} events, "
+    log(
+        f"statistics reference ({STATISTICS_REFERENCE.key}): {len(reference_mu)} events, "
         f"b = {ref_fit.b:.3f} in [{window[0]:.2f}, {window[1]:.2f}], "
-        f"{out['reference']['wall']:.0f} s")
+        f"{out['reference']['wall']:.0f} s"
+    )
 
     floors = out.setdefault("noise_floor", {})
     if "independent" not in floors:
-        other = run_ensemble(STATISTICS_REFERENCE, spec, ensemble_depths(spec, SEED + 1),
-                             cost_repeats=0)
+        other = run_ensemble(
+            STATISTICS_REFERENCE, spec, ensemble_depths(spec, SEED + 1), cost_repeats=0
+        )
         floors["independent"] = compare(other["run"].mu, reference_mu, window)
         log(f"  noise floor, independent potentials: {floors['independent']}")
     if "perturbed" not in floors:
-        other = run_ensemble(STATISTICS_REFERENCE, spec, depths, cost_repeats=0,
-                             initial=jaxslip.RandomOffsets(1e-6))
+        other = run_ensemble(
+            STATISTICS_REFERENCE, spec, depths, cost_repeats=0, initial=jaxslip.RandomOffsets(1e-6)
+        )
         floors["perturbed"] = compare(other["run"].mu, reference_mu, window)
         log(f"  noise floor, same potentials, offsets 1e-6: {floors['perturbed']}")
     save_partial("statistics", out)
@@ -413,11 +489,15 @@ def statistics_errors(ms: list[Method], spec: EnsembleSpec, log, resume: dict) -
             continue
         result = run_ensemble(method, spec, depths)
         run = result["run"]
-        entry = {"status": result["status"], "wall": result["wall"], "cost": result["cost"],
-                 "cost_walls": result["cost_walls"],
-                 "wall_per_realization_cycle": result["wall"] / (
-                     spec.realizations * (spec.burn_cycles + spec.cycles)),
-                 "steps_per_cycle": result["steps_per_cycle"]}
+        entry = {
+            "status": result["status"],
+            "wall": result["wall"],
+            "cost": result["cost"],
+            "cost_walls": result["cost_walls"],
+            "wall_per_realization_cycle": result["wall"]
+            / (spec.realizations * (spec.burn_cycles + spec.cycles)),
+            "steps_per_cycle": result["steps_per_cycle"],
+        }
         if result["status"] == "ok":
             entry.update(compare(run.mu, reference_mu, window, groups=run.member))
         out.setdefault("methods", {})[method.key] = entry
@@ -459,9 +539,16 @@ def round_robin_cost(ms: list[Method], spec: EnsembleSpec, rounds: int, log) -> 
         chain = jaxslip.Chain(n_blocks=N)
 
         def go(integrator=integrator, per_chunk=per_chunk, chain=chain):
-            return jaxslip.simulate(PARAMS, chain, steps=per_chunk, burn_steps=per_chunk,
-                                    seed=SEED, potential=jaxslip.Potential(depths),
-                                    integrator=integrator, throw=False)
+            return jaxslip.simulate(
+                PARAMS,
+                chain,
+                steps=per_chunk,
+                burn_steps=per_chunk,
+                seed=SEED,
+                potential=jaxslip.Potential(depths),
+                integrator=integrator,
+                throw=False,
+            )
 
         go()  # compile
         runs[method.key] = go
@@ -473,11 +560,15 @@ def round_robin_cost(ms: list[Method], spec: EnsembleSpec, rounds: int, log) -> 
             go()
             walls[key].append((time.perf_counter() - start) / cycles)
         log(f"  cost round {r + 1}/{rounds} done")
-    out = {key: {"median": float(np.median(w)), "min": float(np.min(w)), "all": w}
-           for key, w in walls.items()}
+    out = {
+        key: {"median": float(np.median(w)), "min": float(np.min(w)), "all": w}
+        for key, w in walls.items()
+    }
     for key, entry in out.items():
-        log(f"  cost {key:32s} median {entry['median']:.4f}  min {entry['min']:.4f} "
-            "s per realization-cycle")
+        log(
+            f"  cost {key:32s} median {entry['median']:.4f}  min {entry['min']:.4f} "
+            "s per realization-cycle"
+        )
     return out
 
 
@@ -507,17 +598,29 @@ def main(argv=None) -> int:
 
     log(f"machine: {_PARTIAL['machine']}")
     ms = methods(args.quick)
-    spec = (EnsembleSpec(realizations=2, burn_cycles=1, cycles=2, chunk=2500) if args.quick
-            else EnsembleSpec())
+    spec = (
+        EnsembleSpec(realizations=2, burn_cycles=1, cycles=2, chunk=2500)
+        if args.quick
+        else EnsembleSpec()
+    )
     _PARTIAL["spec"] = dataclasses.asdict(spec) | {"N": N, "delta": DELTA}
-    _PARTIAL["methods"] = {m.key: {"label": m.label, "stages": m.stages, "m": m.m,
-                                   "coarse": m.coarse, "rtol": m.rtol, "dt": m.dt,
-                                   "evaluations_per_cycle": evaluations_per_cycle(m)}
-                           for m in ms + coarse_methods() + implicit_methods(args.quick)}
+    _PARTIAL["methods"] = {
+        m.key: {
+            "label": m.label,
+            "stages": m.stages,
+            "m": m.m,
+            "coarse": m.coarse,
+            "rtol": m.rtol,
+            "dt": m.dt,
+            "evaluations_per_cycle": evaluations_per_cycle(m),
+        }
+        for m in ms + coarse_methods() + implicit_methods(args.quick)
+    }
     start = start_state() if sections & {"trajectory", "energy"} else None
     if "trajectory" in sections:
         _PARTIAL["trajectory"] = trajectory_errors(
-            start, ms + coarse_methods() + implicit_methods(args.quick), log)
+            start, ms + coarse_methods() + implicit_methods(args.quick), log
+        )
         save_json(NAME[0], _PARTIAL)
     if "energy" in sections:
         energy = {}

@@ -35,9 +35,11 @@ class DiskFullError(OSError):
 
 def _is_full(error: BaseException) -> bool:
     # h5py and some libraries re-raise the C library's failure with errno unset, its text kept.
-    return isinstance(error, OSError) and (error.errno in _FULL
-                                           or "No space left on device" in str(error)
-                                           or "Disk quota exceeded" in str(error))
+    return isinstance(error, OSError) and (
+        error.errno in _FULL
+        or "No space left on device" in str(error)
+        or "Disk quota exceeded" in str(error)
+    )
 
 
 def _free_space(folder: Path) -> str:
@@ -57,10 +59,12 @@ def _free_space(folder: Path) -> str:
 def disk_full(path: Path, error: OSError) -> DiskFullError:
     """The `DiskFullError` of a write to `path` that ran out of space."""
     path = Path(path)
-    return DiskFullError(errno.ENOSPC,
-                         f"no space left on the device of {path.parent} to write {path.name} "
-                         f"({_free_space(path.parent)} free there; {type(error).__name__}: "
-                         f"{error.strerror or error}); {path} was left as it was")
+    return DiskFullError(
+        errno.ENOSPC,
+        f"no space left on the device of {path.parent} to write {path.name} "
+        f"({_free_space(path.parent)} free there; {type(error).__name__}: "
+        f"{error.strerror or error}); {path} was left as it was",
+    )
 
 
 def temporary_name(path: Path) -> Path:

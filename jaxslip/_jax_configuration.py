@@ -88,7 +88,7 @@ def with_whole_loops(flags: str) -> str:
     if match is None:
         return f"{flags} {_EXTRA}{option}".strip()
     value = f"{match.group(1)},{option}" if match.group(1) else option
-    return flags[:match.start(1)] + value + flags[match.end(1):]
+    return flags[: match.start(1)] + value + flags[match.end(1) :]
 
 
 def whole_loops() -> bool:
@@ -127,9 +127,12 @@ def _configure_cache() -> None:
     try:
         os.makedirs(path, exist_ok=True)
     except OSError as error:
-        warnings.warn(f"jaxslip's compilation cache {path} cannot be created ({error}); every "
-                      "process compiles afresh. Set JAXSLIP_CACHE_DIR to a writable folder, or "
-                      "JAXSLIP_CACHE_DIR=off", stacklevel=3)
+        warnings.warn(
+            f"jaxslip's compilation cache {path} cannot be created ({error}); every "
+            "process compiles afresh. Set JAXSLIP_CACHE_DIR to a writable folder, or "
+            "JAXSLIP_CACHE_DIR=off",
+            stacklevel=3,
+        )
         return
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -158,8 +161,9 @@ def configure() -> None:
             return
         missed = []
         if count > 1 and jax.local_device_count() < count:
-            missed.append(f"ensembles run on {jax.local_device_count()} CPU device(s) instead "
-                          f"of {count}")
+            missed.append(
+                f"ensembles run on {jax.local_device_count()} CPU device(s) instead of {count}"
+            )
         if whole and not whole_loops():
             missed.append("integration loops are not compiled whole (slower)")
         if missed:

@@ -29,7 +29,8 @@ def _pyplot():
     import matplotlib
 
     headless = sys.platform.startswith("linux") and not (
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
     if headless and "matplotlib.pyplot" not in sys.modules and "MPLBACKEND" not in os.environ:
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -57,16 +58,26 @@ def _fit_lines(fit) -> list[tuple[BFit, str]]:
     if fit is None:
         return []
     if isinstance(fit, EventSummary):
-        return [(fit.maximum_likelihood, "maximum likelihood"),
-                (fit.least_squares, "least squares")]
+        return [
+            (fit.maximum_likelihood, "maximum likelihood"),
+            (fit.least_squares, "least squares"),
+        ]
     if isinstance(fit, BFit):
         return [(fit, fit.method.replace("_", " "))]
-    raise ValueError(f"fit must be a jaxslip.EventSummary or a jaxslip.BFit, got "
-                     f"{type(fit).__name__}")
+    raise ValueError(
+        f"fit must be a jaxslip.EventSummary or a jaxslip.BFit, got {type(fit).__name__}"
+    )
 
 
-def plot_magnitude_distribution(events_or_mu, *, bin_width: float = 0.25, fit=None, ax=None,
-                                label: str | None = None, title: str | None = None):
+def plot_magnitude_distribution(
+    events_or_mu,
+    *,
+    bin_width: float = 0.25,
+    fit=None,
+    ax=None,
+    label: str | None = None,
+    title: str | None = None,
+):
     r"""ln P(mu) against mu, one point per non-empty bin, with the fitted b line(s).
 
     P is normalized as in `jaxslip.magnitude_distribution` (events per unit mu over all events).
@@ -97,8 +108,13 @@ def plot_magnitude_distribution(events_or_mu, *, bin_width: float = 0.25, fit=No
     figure, ax = _axes(ax, (6.4, 4.6))
     dist = magnitude_distribution(mu, bin_width=bin_width)
     filled = dist.counts > 0
-    ax.plot(dist.centers[filled], dist.log_density[filled], "o", markersize=4,
-            label=label if label is not None else f"{mu.size} events, bins of {bin_width:g}")
+    ax.plot(
+        dist.centers[filled],
+        dist.log_density[filled],
+        "o",
+        markersize=4,
+        label=label if label is not None else f"{mu.size} events, bins of {bin_width:g}",
+    )
     for line, name in lines:
         if not (math.isfinite(line.b) and math.isfinite(line.intercept)):
             continue
@@ -106,26 +122,40 @@ def plot_magnitude_distribution(events_or_mu, *, bin_width: float = 0.25, fit=No
         x = np.linspace(lo, hi, 50)
         shown = format_error(line.stderr, decimals=2)
         error = f" $\\pm$ {shown}" if shown != "n/a" else " (no error bar)"
-        ax.plot(x, line.intercept - line.b * x, "-" if "likelihood" in name else "--",
-                linewidth=1.6, label=f"{name}: b = {line.b:.2f}{error}")
+        ax.plot(
+            x,
+            line.intercept - line.b * x,
+            "-" if "likelihood" in name else "--",
+            linewidth=1.6,
+            label=f"{name}: b = {line.b:.2f}{error}",
+        )
     # The crossover is drawn only where it is determined: not at an end of its search range, not
     # split between two distant bootstrap modes (the summary's warnings say why).
     cross = fit.crossover if isinstance(fit, EventSummary) else None
     if cross is not None and math.isfinite(cross.mu_0) and not (cross.at_edge or cross.bimodal):
-        ax.axvline(cross.mu_0, color="0.5", linestyle=":", linewidth=1.0,
-                   label=f"$\\mu_0$ = {cross.mu_0:.2f}")
+        ax.axvline(
+            cross.mu_0,
+            color="0.5",
+            linestyle=":",
+            linewidth=1.0,
+            label=f"$\\mu_0$ = {cross.mu_0:.2f}",
+        )
     ax.set_xlabel(MU_LABEL)
     ax.set_ylabel(LOG_P_LABEL)
     if title:
         ax.set_title(title, fontsize="medium")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", title="b: natural-log magnitude" if lines else None,
-              title_fontsize="small")
+    ax.legend(
+        fontsize="small",
+        title="b: natural-log magnitude" if lines else None,
+        title_fontsize="small",
+    )
     return figure
 
 
-def plot_event_times(events, *, cycle_steps: float, ax=None, member: int | None = None,
-                     title: str | None = None):
+def plot_event_times(
+    events, *, cycle_steps: float, ax=None, member: int | None = None, title: str | None = None
+):
     r"""Magnitude mu of each event against its start time in loading cycles (paper Fig. 4).
 
     **Arguments:**
@@ -148,8 +178,9 @@ def plot_event_times(events, *, cycle_steps: float, ax=None, member: int | None 
     """
     cycle_steps = float(cycle_steps)
     if not (math.isfinite(cycle_steps) and cycle_steps > 0):
-        raise ValueError(f"cycle_steps={cycle_steps} must be positive: the steps per loading "
-                         "cycle, 1 / (v dt)")
+        raise ValueError(
+            f"cycle_steps={cycle_steps} must be positive: the steps per loading cycle, 1 / (v dt)"
+        )
     members = getattr(events, "member", None)
     found = getattr(events, "events", events)
     if member is not None:
@@ -167,10 +198,8 @@ def plot_event_times(events, *, cycle_steps: float, ax=None, member: int | None 
         groups = [(f"{word} {int(m)}", members == m) for m in np.unique(members)]
     base = float(np.min(mu)) - 0.5 if mu.size else 0.0
     for name, keep in groups:
-        points = ax.plot(time[keep], mu[keep], "o", markersize=2.5,
-                         label=name)[0]
-        ax.vlines(time[keep], base, mu[keep], colors=points.get_color(), linewidth=0.4,
-                  alpha=0.35)
+        points = ax.plot(time[keep], mu[keep], "o", markersize=2.5, label=name)[0]
+        ax.vlines(time[keep], base, mu[keep], colors=points.get_color(), linewidth=0.4, alpha=0.35)
     if mu.size:
         ax.set_ylim(base, float(np.max(mu)) + 0.5)
     ax.set_xlabel(TIME_LABEL)

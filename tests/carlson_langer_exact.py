@@ -49,8 +49,8 @@ def exact_event(u0, l, alpha, sigma):
     while slip.any():
         S, T = np.where(slip)[0], np.where(~slip)[0]
         w2, Q = np.linalg.eigh(K[np.ix_(S, S)])
-        assert np.all(w2 > alpha ** 2)
-        om = np.sqrt(w2 - alpha ** 2)
+        assert np.all(w2 > alpha**2)
+        om = np.sqrt(w2 - alpha**2)
         qs = Q.T @ (-K[np.ix_(S, T)] @ U[T] + P - (1.0 - sigma)) / w2
         C = Q.T @ U[S] - qs
         D = (Q.T @ V[S] - alpha * C) / om
@@ -58,8 +58,10 @@ def exact_event(u0, l, alpha, sigma):
 
         def solution(tau, qs=qs, C=C, D=D, om=om, Q=Q):
             e, co, si = np.exp(alpha * tau), np.cos(om * tau), np.sin(om * tau)
-            return (Q @ (qs + e * (C * co + D * si)),
-                    Q @ (e * ((alpha * C + om * D) * co + (alpha * D - om * C) * si)))
+            return (
+                Q @ (qs + e * (C * co + D * si)),
+                Q @ (e * ((alpha * C + om * D) * co + (alpha * D - om * C) * si)),
+            )
 
         def g(tau, S=S, nbr=nbr):
             us, vs = solution(tau)
@@ -73,8 +75,10 @@ def exact_event(u0, l, alpha, sigma):
             g_now = g(tau)
             crossed = np.where((g_prev > 0) & (g_now <= 0))[0]
             if len(crossed):
-                roots = [brentq(lambda x, i=i: g(x)[i], max(tau - h, 1e-9), tau, xtol=1e-15,
-                                rtol=1e-15) for i in crossed]
+                roots = [
+                    brentq(lambda x, i=i: g(x)[i], max(tau - h, 1e-9), tau, xtol=1e-15, rtol=1e-15)
+                    for i in crossed
+                ]
                 break
             g_prev, tau = g_now, tau + h
             assert tau < 100.0
@@ -98,9 +102,7 @@ def rk4_slip_tolerance(omega, dt):
     mode of frequency omega by |R(i z)| = 1 - z^6/144 per step, z = omega dt, so over pi/omega
     the amplitude is off by pi z^5 / 144; a factor 2 of margin, plus the root tolerance."""
     z = omega * dt
-    return 2.0 * math.pi * z ** 5 / 144.0 + 1e-11
-
-
+    return 2.0 * math.pi * z**5 / 144.0 + 1e-11
 
 
 REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "carlson_langer_reference.py"

@@ -99,8 +99,9 @@ class ExecutedNotebook:
         return len(json.dumps(self.notebook))
 
 
-def execute_notebook(name: str, folder, monkeypatch, *, quick: bool = True, inline: bool = True,
-                     timeout: int = 600) -> ExecutedNotebook:
+def execute_notebook(
+    name: str, folder, monkeypatch, *, quick: bool = True, inline: bool = True, timeout: int = 600
+) -> ExecutedNotebook:
     """Run `notebooks/<name>` top to bottom in `folder` (its working directory), in quick mode,
     and check that no cell raised."""
     import nbformat
@@ -108,13 +109,16 @@ def execute_notebook(name: str, folder, monkeypatch, *, quick: bool = True, inli
 
     if quick:
         monkeypatch.setenv("JAXSLIP_NOTEBOOK_QUICK", "1")
-    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline" if inline
-                       else "Agg")
+    monkeypatch.setenv(
+        "MPLBACKEND", "module://matplotlib_inline.backend_inline" if inline else "Agg"
+    )
     nb = nbformat.read(NOTEBOOKS / name, as_version=4)
-    NotebookClient(nb, timeout=timeout, kernel_name="python3",
-                   resources={"metadata": {"path": str(folder)}}).execute()
-    outputs = [out for cell in nb.cells if cell.cell_type == "code"
-               for out in cell.get("outputs", [])]
+    NotebookClient(
+        nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(folder)}}
+    ).execute()
+    outputs = [
+        out for cell in nb.cells if cell.cell_type == "code" for out in cell.get("outputs", [])
+    ]
     errors = [out for out in outputs if out.get("output_type") == "error"]
     assert not errors, "\n".join(f"{e.get('ename')}: {e.get('evalue')}" for e in errors)
     text = "\n".join(out.get("text", "") for out in outputs if out.get("output_type") == "stream")

@@ -27,35 +27,127 @@ import jaxslip
 # chain (issue 17) added AbstractFrictionLaw, CarlsonLangerParams, CarlsonLangerPlan, Law1989,
 # Law1991 and compare_models.
 PUBLIC_API = [
-    "AbstractBoundary", "AbstractFrictionLaw", "AbstractGradientEstimator",
-    "AbstractInitialCondition", "AbstractNormalization", "AbstractStatistic", "AbstractTarget",
-    "AllEvents", "BFit", "BTarget", "CarlsonLangerParams", "CarlsonLangerPlan", "Chain",
-    "CheckpointError", "CpuWorkers", "CrossoverFit", "CurveTarget", "Ensemble",
-    "EnsembleEventDetector", "EnsembleRun", "EventDetector", "EventOptions", "EventRate",
-    "EventSummary", "Events", "FiniteDifferences", "FitProfile", "FitResult", "Free",
-    "FreeLiteral", "FreeOffset", "GaussNewton", "Given", "GradientCheck", "GradientEstimate",
-    "Integrator", "Job", "Law1989", "Law1991", "LeastSquaresB", "MagnitudeDistribution",
-    "MaximumLikelihoodB", "ObservedEvents", "OnUnstableDt", "PackageNotFoundError", "Params",
-    "PathwiseForward", "PathwiseGrowth", "PathwiseReverse", "Periodic", "Plan", "Potential", "RK4",
-    "RandomOffsets", "Run", "SavedRun", "ScanBatching", "ScanConfigurationError", "ScanRegimes",
-    "ScanStatistics", "SimulationError", "Smoothed", "SmoothedLogDensity", "Snapshot",
-    "SymplecticEuler", "TargetFit", "Uniform", "UnstableStepWarning", "VelocityVerlet",
-    "bootstrap_groups", "bootstrap_groups_from_time", "compare_models", "compare_to_reference",
-    "default_estimator", "detect_events", "differentiable_statistic", "estimate_value", "fit",
-    "fit_b_least_squares", "fit_b_maximum_likelihood", "fit_crossover", "lab_curve",
-    "label_points", "load_run", "load_target_curve", "magnitude_distribution", "make_plan",
-    "paper_jobs", "pathwise_growth", "plot_block_displacements", "plot_cumulative_displacement",
-    "plot_distribution_comparison", "plot_event_times", "plot_fit", "plot_fit_profile",
-    "plot_magnitude_distribution", "plot_magnitude_time", "plot_scan", "plot_velocity_map",
-    "predict_stable_dt", "prepare_ensembles", "profile_fit", "replay", "reproduce", "save_run",
-    "scan", "simulate", "summarize", "tail_diagnostics", "truncation_bound", "wells_per_side",
+    "AbstractBoundary",
+    "AbstractFrictionLaw",
+    "AbstractGradientEstimator",
+    "AbstractInitialCondition",
+    "AbstractNormalization",
+    "AbstractStatistic",
+    "AbstractTarget",
+    "AllEvents",
+    "BFit",
+    "BTarget",
+    "CarlsonLangerParams",
+    "CarlsonLangerPlan",
+    "Chain",
+    "CheckpointError",
+    "CpuWorkers",
+    "CrossoverFit",
+    "CurveTarget",
+    "Ensemble",
+    "EnsembleEventDetector",
+    "EnsembleRun",
+    "EventDetector",
+    "EventOptions",
+    "EventRate",
+    "EventSummary",
+    "Events",
+    "FiniteDifferences",
+    "FitProfile",
+    "FitResult",
+    "Free",
+    "FreeLiteral",
+    "FreeOffset",
+    "GaussNewton",
+    "Given",
+    "GradientCheck",
+    "GradientEstimate",
+    "Integrator",
+    "Job",
+    "Law1989",
+    "Law1991",
+    "LeastSquaresB",
+    "MagnitudeDistribution",
+    "MaximumLikelihoodB",
+    "ObservedEvents",
+    "OnUnstableDt",
+    "PackageNotFoundError",
+    "Params",
+    "PathwiseForward",
+    "PathwiseGrowth",
+    "PathwiseReverse",
+    "Periodic",
+    "Plan",
+    "Potential",
+    "RK4",
+    "RandomOffsets",
+    "Run",
+    "SavedRun",
+    "ScanBatching",
+    "ScanConfigurationError",
+    "ScanRegimes",
+    "ScanStatistics",
+    "SimulationError",
+    "Smoothed",
+    "SmoothedLogDensity",
+    "Snapshot",
+    "SymplecticEuler",
+    "TargetFit",
+    "Uniform",
+    "UnstableStepWarning",
+    "VelocityVerlet",
+    "bootstrap_groups",
+    "bootstrap_groups_from_time",
+    "compare_models",
+    "compare_to_reference",
+    "default_estimator",
+    "detect_events",
+    "differentiable_statistic",
+    "estimate_value",
+    "fit",
+    "fit_b_least_squares",
+    "fit_b_maximum_likelihood",
+    "fit_crossover",
+    "lab_curve",
+    "label_points",
+    "load_run",
+    "load_target_curve",
+    "magnitude_distribution",
+    "make_plan",
+    "paper_jobs",
+    "pathwise_growth",
+    "plot_block_displacements",
+    "plot_cumulative_displacement",
+    "plot_distribution_comparison",
+    "plot_event_times",
+    "plot_fit",
+    "plot_fit_profile",
+    "plot_magnitude_distribution",
+    "plot_magnitude_time",
+    "plot_scan",
+    "plot_velocity_map",
+    "predict_stable_dt",
+    "prepare_ensembles",
+    "profile_fit",
+    "replay",
+    "reproduce",
+    "save_run",
+    "scan",
+    "simulate",
+    "summarize",
+    "tail_diagnostics",
+    "truncation_bound",
+    "wells_per_side",
     "write_target_curve",
 ]
 
 
 def test_public_api_is_unchanged():
-    public = sorted(name for name in dir(jaxslip) if not name.startswith("_")
-                    and not isinstance(getattr(jaxslip, name), types.ModuleType))
+    public = sorted(
+        name
+        for name in dir(jaxslip)
+        if not name.startswith("_") and not isinstance(getattr(jaxslip, name), types.ModuleType)
+    )
     assert public == PUBLIC_API
     # The names are loaded on first use (`jaxslip/__init__.py`): `dir()` and `__all__` list them
     # all beforehand, so that completion and `from jaxslip import *` see the whole API.
@@ -70,7 +162,10 @@ def test_public_api_is_unchanged():
 # The import graph
 
 PACKAGE = pathlib.Path(jaxslip.__file__).parent
-MAX_LINES = 400
+# Counted on ruff-formatted code: ruff puts one argument per line where a call does not fit in
+# 100 columns, which made the modules 1.4x as long as the hand-wrapped code that the first limit,
+# 400 lines, was set on (25.6k lines against 18.2k for the same package, 2026-12-25).
+MAX_LINES = 600
 MAX_MODULES = 15
 
 # Bottom to top: a module may import from its own layer (its own subpackage) and from the layers
@@ -123,8 +218,10 @@ def import_graph(root: pathlib.Path = PACKAGE) -> dict[str, set[str]]:
                     base = ".".join(base + ([node.module] if node.module else []))
                 else:
                     base = node.module or ""
-                found = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
-                         for alias in node.names]
+                found = [
+                    f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
+                    for alias in node.names
+                ]
             else:
                 continue
             for target in found:
@@ -146,7 +243,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(node)
         for target in sorted(graph[node]):
             if state.get(target) == "open":
-                return stack[stack.index(target):] + [target]
+                return stack[stack.index(target) :] + [target]
             if target not in state:
                 cycle = visit(target)
                 if cycle:
@@ -173,8 +270,9 @@ def layer_of(module: str) -> int:
 
 
 def upward_edges(graph: dict[str, set[str]]) -> list[str]:
-    return sorted(f"{a} -> {b}" for a, targets in graph.items() for b in targets
-                  if layer_of(b) > layer_of(a))
+    return sorted(
+        f"{a} -> {b}" for a, targets in graph.items() for b in targets if layer_of(b) > layer_of(a)
+    )
 
 
 def test_import_graph_has_no_cycle():
@@ -189,10 +287,17 @@ def test_imports_point_down_the_layers():
 
 
 def test_the_checks_see_a_cycle_and_an_upward_import():
-    graph = {"jaxslip._model._a": {"jaxslip._model._b"}, "jaxslip._model._b": {"jaxslip._cli"},
-             "jaxslip._cli": {"jaxslip._model._a"}}
-    assert find_cycle(graph) == ["jaxslip._cli", "jaxslip._model._a", "jaxslip._model._b",
-                                 "jaxslip._cli"]
+    graph = {
+        "jaxslip._model._a": {"jaxslip._model._b"},
+        "jaxslip._model._b": {"jaxslip._cli"},
+        "jaxslip._cli": {"jaxslip._model._a"},
+    }
+    assert find_cycle(graph) == [
+        "jaxslip._cli",
+        "jaxslip._model._a",
+        "jaxslip._model._b",
+        "jaxslip._cli",
+    ]
     assert upward_edges(graph) == ["jaxslip._model._b -> jaxslip._cli"]
 
 
@@ -200,16 +305,21 @@ def test_the_checks_see_a_cycle_and_an_upward_import():
 # Sizes
 
 
-def test_no_module_is_over_400_lines():
-    long = {str(path.relative_to(PACKAGE)): n for path, _ in _modules(PACKAGE).values()
-            if (n := len(path.read_text().splitlines())) > MAX_LINES}
+def test_no_module_is_over_600_lines():
+    long = {
+        str(path.relative_to(PACKAGE)): n
+        for path, _ in _modules(PACKAGE).values()
+        if (n := len(path.read_text().splitlines())) > MAX_LINES
+    }
     assert long == {}
 
 
 def test_no_folder_holds_more_than_15_modules():
-    crowded = {str(folder.relative_to(PACKAGE.parent)): n
-               for folder in [PACKAGE, *(p for p in PACKAGE.rglob("*") if p.is_dir())]
-               if (n := len(list(folder.glob("*.py")))) > MAX_MODULES}
+    crowded = {
+        str(folder.relative_to(PACKAGE.parent)): n
+        for folder in [PACKAGE, *(p for p in PACKAGE.rglob("*") if p.is_dir())]
+        if (n := len(list(folder.glob("*.py")))) > MAX_MODULES
+    }
     assert crowded == {}
 
 
@@ -227,6 +337,7 @@ def test_jax_is_configured_before_anything_else_is_imported():
 @pytest.mark.parametrize("heavy", ["matplotlib"])
 def test_import_jaxslip_does_not_import_plotting(heavy):
     code = f"import sys, jaxslip; print({heavy!r} in sys.modules)"
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            check=True)
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
     assert result.stdout.strip() == "False"

@@ -20,11 +20,17 @@ SIGMA = 0.01
 def first_event(u0, l, alpha, sigma=SIGMA, *, dt=0.02, law=None, nu=0.0):
     """The run of a chain at rest at displacements `u0` (exactly) until its first event ends."""
     n = len(u0)
-    params = jaxslip.CarlsonLangerParams(l=l, alpha=alpha, sigma=sigma, nu=nu,
-                                         law=law or jaxslip.Law1991())
+    params = jaxslip.CarlsonLangerParams(
+        l=l, alpha=alpha, sigma=sigma, nu=nu, law=law or jaxslip.Law1991()
+    )
     chain = jaxslip.Chain(n_blocks=n, initial=jaxslip.Given(np.arange(1, n + 1) + u0))
-    plan = jaxslip.make_plan(params, chain, steps=1, burn_cycles=0,
-                             integrator=jaxslip.Integrator(dt=dt, chunk_samples=64))
+    plan = jaxslip.make_plan(
+        params,
+        chain,
+        steps=1,
+        burn_cycles=0,
+        integrator=jaxslip.Integrator(dt=dt, chunk_samples=64),
+    )
     plan = dataclasses.replace(plan, initial_offsets=np.asarray(u0, float)[None])
     return execute_plan(plan)
 
@@ -59,11 +65,11 @@ def test_single_block_slip_finite_alpha(alpha):
     # by at most 2 T alpha^2 sigma e^{3 alpha T} omega^2 / Omega^3 (analytics note, section 3).
     l, dt = 6.0, 0.02
     omega2 = 2 * l * l + 1
-    big_omega = math.sqrt(omega2 - alpha ** 2)
+    big_omega = math.sqrt(omega2 - alpha**2)
     t_stop = math.pi / big_omega
     moment = first_event(state_with_forces([0.9, 1.0, 0.9], l), l, alpha).events.moment[0]
     linear = SIGMA / omega2 * (1 + math.exp(alpha * t_stop))
-    bound = 2 * t_stop * alpha ** 2 * SIGMA * math.exp(3 * alpha * t_stop) * omega2 / big_omega ** 3
+    bound = 2 * t_stop * alpha**2 * SIGMA * math.exp(3 * alpha * t_stop) * omega2 / big_omega**3
     assert abs(moment / linear - 1) < bound + rk4_slip_tolerance(math.sqrt(omega2), dt)
     assert abs(moment / (2 * SIGMA / omega2) - 1) < alpha * math.pi / math.sqrt(omega2)
 
@@ -73,24 +79,29 @@ def test_single_block_1989_law():
     # x'' - 2 alpha x' + omega^2 x = nu t, stops at the first zero of x' (analytics section 4).
     l, alpha, nu, dt = 10.0, 2.5, 0.001, 0.01
     omega2 = 2 * l * l + 1
-    big_omega = math.sqrt(omega2 - alpha ** 2)
-    a = -2 * alpha * nu / omega2 ** 2
+    big_omega = math.sqrt(omega2 - alpha**2)
+    a = -2 * alpha * nu / omega2**2
     b = -(nu / omega2 + alpha * a) / big_omega
 
     def x(t):
-        return (nu * t / omega2 + 2 * alpha * nu / omega2 ** 2
-                + math.exp(alpha * t) * (a * math.cos(big_omega * t) + b * math.sin(big_omega * t)))
+        return (
+            nu * t / omega2
+            + 2 * alpha * nu / omega2**2
+            + math.exp(alpha * t) * (a * math.cos(big_omega * t) + b * math.sin(big_omega * t))
+        )
 
     def v(t):
         return nu / omega2 + math.exp(alpha * t) * (
             -nu / omega2 * math.cos(big_omega * t)
-            + (alpha * b - big_omega * a) * math.sin(big_omega * t))
+            + (alpha * b - big_omega * a) * math.sin(big_omega * t)
+        )
 
     grid = np.linspace(1e-3, 3 * math.pi / big_omega, 3000)
     k = int(np.argmax(np.array([v(t) for t in grid]) < 0))
     t_stop = brentq(v, grid[k - 1], grid[k], xtol=1e-15)
-    run = first_event(state_with_forces([0.5, 0.9, 0.5], l), l, alpha, dt=dt,
-                      law=jaxslip.Law1989(), nu=nu)
+    run = first_event(
+        state_with_forces([0.5, 0.9, 0.5], l), l, alpha, dt=dt, law=jaxslip.Law1989(), nu=nu
+    )
     events = run.events
     assert len(events) == 1 and events.first_block[0] == events.last_block[0] == 1
     assert abs(events.moment[0] / x(t_stop) - 1) < 1e-4  # linearization: y = 2 alpha V ~ 1e-5
@@ -110,8 +121,11 @@ def test_two_block_closed_forms_and_the_trigger_jump():
     # 4 sigma/(l^2 + 1), twice as much: onsets taken at step ends would miss it.
     l, dt = 6.0, 0.02
     gc = 2 * SIGMA * l * l / (l * l + 1)
-    cases = [(0.0, 4 * SIGMA, 1.0, 2), (1.001 * gc, 2 * SIGMA / (l * l + 1), math.sqrt(37), 1),
-             (0.9999 * gc, 4 * SIGMA / (l * l + 1), None, 2)]
+    cases = [
+        (0.0, 4 * SIGMA, 1.0, 2),
+        (1.001 * gc, 2 * SIGMA / (l * l + 1), math.sqrt(37), 1),
+        (0.9999 * gc, 4 * SIGMA / (l * l + 1), None, 2),
+    ]
     for g, expected, omega, onsets in cases:
         run = first_event(state_with_forces([1.0, 1.0 - g], l), l, 0.0, dt=dt)
         assert len(run.events) == 1 and run.diagnostics["onsets"][0] == onsets
@@ -119,10 +133,16 @@ def test_two_block_closed_forms_and_the_trigger_jump():
         assert abs(run.events.moment[0] / expected - 1) < tolerance
 
 
-@pytest.mark.parametrize("forces", [
-    [1.0, 0.991], [0.995, 1.0, 0.995], [0.994, 1.0, 0.997, 0.96],
-    [0.99, 1.0, 0.997, 0.996, 0.999, 0.98],
-], ids=lambda f: "-".join(f"{x:g}" for x in f))
+@pytest.mark.parametrize(
+    "forces",
+    [
+        [1.0, 0.991],
+        [0.995, 1.0, 0.995],
+        [0.994, 1.0, 0.997, 0.96],
+        [0.99, 1.0, 0.997, 0.996, 0.999, 0.98],
+    ],
+    ids=lambda f: "-".join(f"{x:g}" for x in f),
+)
 def test_few_block_events_against_exact_solution(forces):
     # alpha = 0: each stretch between transitions is linear, so the exact event is the piecewise
     # modal solution (`exact_event`, independent of RK4): same transitions, moment to 1e-5

@@ -46,15 +46,17 @@ def _same_runs(a, b, compared=100):
 
 def _member(run, m):
     keep = run.member == m
-    return dataclasses.replace(run.events, **{name: getattr(run.events, name)[keep] for name in
-                                              EVENT_FIELDS + ("moment",)})
+    return dataclasses.replace(
+        run.events, **{name: getattr(run.events, name)[keep] for name in EVENT_FIELDS + ("moment",)}
+    )
 
 
 def _budget(run):
     """plate work - dissipation - change of stored energy, per unit dissipated."""
     d = run.diagnostics
     return (d["plate_work"] - d["dissipation"] - (d["energy_end"] - d["energy_start"])) / d[
-        "dissipation"]
+        "dissipation"
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +85,9 @@ def test_active_set_gives_the_events_of_the_dense_stepping(dense_runs, ends):
     # and the energy budget closes as in the dense stepping (`test_carlson_langer_runs.py`:
     # within 0.05 (omega dt)^4 of the dissipation)
     assert np.all(np.abs(_budget(run)) < 0.05 * (73**0.5 * 0.02) ** 4)
-    np.testing.assert_allclose(np.sum(run.events.moment), np.sum(run.diagnostics["block_travel"]),
-                               rtol=1e-10)
+    np.testing.assert_allclose(
+        np.sum(run.events.moment), np.sum(run.diagnostics["block_travel"]), rtol=1e-10
+    )
 
 
 def test_overflowing_set_runs_the_chunk_again_with_more_slots(dense_runs, monkeypatch):
@@ -102,9 +105,17 @@ def test_active_set_gives_the_reference_events():
     plan = _plan(N, PARAMS, seed=3, cycles=1.2, burn_cycles=0)
     run = execute_plan(plan)
     assert run.diagnostics["active_capacity"][0] >= 32
-    ref = reference().simulate(N, sigma=SIGMA, dt=0.02, u_init=plan.initial_offsets[0],
-                               burn_travel=0.0, collect_travel=1.2, max_events=10**6, l=6.0,
-                               alpha=3.0)
+    ref = reference().simulate(
+        N,
+        sigma=SIGMA,
+        dt=0.02,
+        u_init=plan.initial_offsets[0],
+        burn_travel=0.0,
+        collect_travel=1.2,
+        max_events=10**6,
+        l=6.0,
+        alpha=3.0,
+    )
     ours = _lattice(dataclasses.replace(run.events, step_start=run.events.step_start + 1))
     theirs = _lattice(ref.events)
     # every event of the 1.2 plate units (93), of which 7 span several blocks
@@ -127,8 +138,9 @@ def test_resumed_checkpoint_gives_the_same_events(tmp_path, monkeypatch):
     for name in EVENT_FIELDS + ("moment",):
         np.testing.assert_array_equal(getattr(run.events, name), getattr(whole.events, name))
     np.testing.assert_array_equal(run.final_positions, whole.final_positions)
-    np.testing.assert_array_equal(run.diagnostics["active_capacity"],
-                                  whole.diagnostics["active_capacity"])
+    np.testing.assert_array_equal(
+        run.diagnostics["active_capacity"], whole.diagnostics["active_capacity"]
+    )
 
 
 @pytest.mark.parametrize("n_blocks", [160, 1000])

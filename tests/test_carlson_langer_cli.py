@@ -12,8 +12,19 @@ from conftest import one_error_line
 import jaxslip
 from jaxslip._cli import main
 
-TINY = ["--model", "carlson-langer", "--N", "12", "--cycles", "1", "--burn-cycles", "0.5",
-        "--realizations", "2", "--quiet"]
+TINY = [
+    "--model",
+    "carlson-langer",
+    "--N",
+    "12",
+    "--cycles",
+    "1",
+    "--burn-cycles",
+    "0.5",
+    "--realizations",
+    "2",
+    "--quiet",
+]
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +53,9 @@ def test_load_replay_summary_and_plot(tiny_file, tmp_path, capsys):
     again = jaxslip.replay(tiny_file)
     assert np.array_equal(again.events.moment, saved.events.moment)
     assert np.array_equal(again.member, saved.member)
-    np.testing.assert_array_equal(again.diagnostics["dissipation"],
-                                  saved.diagnostics["dissipation"])
+    np.testing.assert_array_equal(
+        again.diagnostics["dissipation"], saved.diagnostics["dissipation"]
+    )
     assert main(["summary", str(tiny_file)]) == 0
     printed = capsys.readouterr().out
     assert "Carlson-Langer chain (1991 law), N=12" in printed and "least squares" in printed
@@ -51,20 +63,23 @@ def test_load_replay_summary_and_plot(tiny_file, tmp_path, capsys):
     assert (tmp_path / "tiny_pmu.png").stat().st_size > 0
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--k", "300"], "--k belong"),
-    (["--solver", "tsit5"], "--solver belong"),
-    (["--precision", "float32"], "--precision belong"),
-    (["--sigma", "1.5"], "sigma=1.5 .* inside \\(0, 1\\)"),
-    (["--sigma", "1"], "sigma=1.0 .* inside \\(0, 1\\)"),
-    (["--nu", "nan"], "nu=nan .* must be finite"),
-    (["--boundary", "free-literal"], "supports free .* or periodic ends, not FreeLiteral"),
-    (["--alpha", "-1"], "alpha=-1.0 .* non-negative"),
-    (["--l", "-2"], "l=-2.0 .* non-negative"),
-    (["--nu", "-0.1"], "nu=-0.1 .* non-negative"),
-    (["--law", "1989"], "1989 law needs a moving plate"),
-    (["--init", "uniform"], "uniform initial state"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--k", "300"], "--k belong"),
+        (["--solver", "tsit5"], "--solver belong"),
+        (["--precision", "float32"], "--precision belong"),
+        (["--sigma", "1.5"], "sigma=1.5 .* inside \\(0, 1\\)"),
+        (["--sigma", "1"], "sigma=1.0 .* inside \\(0, 1\\)"),
+        (["--nu", "nan"], "nu=nan .* must be finite"),
+        (["--boundary", "free-literal"], "supports free .* or periodic ends, not FreeLiteral"),
+        (["--alpha", "-1"], "alpha=-1.0 .* non-negative"),
+        (["--l", "-2"], "l=-2.0 .* non-negative"),
+        (["--nu", "-0.1"], "nu=-0.1 .* non-negative"),
+        (["--law", "1989"], "1989 law needs a moving plate"),
+        (["--init", "uniform"], "uniform initial state"),
+    ],
+)
 def test_bad_input_is_refused(argv, message, tmp_path, capsys):
     assert main(["run", *TINY, *argv, "--out", str(tmp_path / "x.npz")]) == 2
     line = one_error_line(capsys)
@@ -83,31 +98,75 @@ def test_scan_over_alpha(tmp_path, capsys):
     # chaos amplifies within a plate unit: test_carlson_langer_runs checks that to 1e-12).
     chain = jaxslip.Chain(n_blocks=12, initial=jaxslip.RandomOffsets(0.002))
     length = {"cycles": 0.5, "burn_cycles": 0.5, "seed": 2, "realizations": 2}
-    ds = jaxslip.scan({"alpha": [1.0, 3.0]}, params=jaxslip.CarlsonLangerParams(), chain=chain,
-                      **length)
-    batch = jaxslip.simulate(jaxslip.CarlsonLangerParams(alpha=np.array([1.0, 3.0])), chain,
-                             **length)
+    ds = jaxslip.scan(
+        {"alpha": [1.0, 3.0]}, params=jaxslip.CarlsonLangerParams(), chain=chain, **length
+    )
+    batch = jaxslip.simulate(
+        jaxslip.CarlsonLangerParams(alpha=np.array([1.0, 3.0])), chain, **length
+    )
     for p, alpha in enumerate((1.0, 3.0)):
         assert int(ds.n_events.sel(alpha=alpha)) == int(np.sum(batch.param_index == p))
         summary = batch.summary(param_index=p)
-        np.testing.assert_allclose(float(ds.b_least_squares.sel(alpha=alpha)),
-                                   summary.least_squares.b, rtol=1e-12)
+        np.testing.assert_allclose(
+            float(ds.b_least_squares.sel(alpha=alpha)), summary.least_squares.b, rtol=1e-12
+        )
     assert json.loads(ds.attrs["settings"])["base"]["law"] == "1991"
     with pytest.raises(ValueError, match="cannot scan k for the Carlson-Langer chain"):
         jaxslip.scan({"k": [250.0, 300.0]}, params=jaxslip.CarlsonLangerParams(), cycles=1.0)
     out = tmp_path / "scan.nc"
-    assert main(["scan", "--model", "carlson-langer", "--alpha", "1,3", "--N", "12", "--cycles",
-                 "0.5", "--burn-cycles", "0.5", "--seed", "2", "--realizations", "2", "--out",
-                 str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "scan",
+                "--model",
+                "carlson-langer",
+                "--alpha",
+                "1,3",
+                "--N",
+                "12",
+                "--cycles",
+                "0.5",
+                "--burn-cycles",
+                "0.5",
+                "--seed",
+                "2",
+                "--realizations",
+                "2",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert "2 point(s) over alpha (2)" in capsys.readouterr().out
-    assert main(["scan", "--model", "carlson-langer", "--gamma", "3,4", "--out",
-                 str(tmp_path / "x.nc")]) == 2
+    assert (
+        main(
+            ["scan", "--model", "carlson-langer", "--gamma", "3,4", "--out", str(tmp_path / "x.nc")]
+        )
+        == 2
+    )
     assert "--gamma belong(s) to the random-potential model" in one_error_line(capsys)
 
 
 def test_scan_refuses_a_bad_grid_value(tmp_path, capsys):
-    argv = ["scan", "--model", "carlson-langer", "--sigma", "0.01,1.5", "--N", "8", "--cycles",
-            "1", "--burn-cycles", "1", "--realizations", "2", "--out", str(tmp_path / "s.nc")]
+    argv = [
+        "scan",
+        "--model",
+        "carlson-langer",
+        "--sigma",
+        "0.01,1.5",
+        "--N",
+        "8",
+        "--cycles",
+        "1",
+        "--burn-cycles",
+        "1",
+        "--realizations",
+        "2",
+        "--out",
+        str(tmp_path / "s.nc"),
+    ]
     assert main(argv) == 2
     line = one_error_line(capsys)
     assert "scan point 1 (sigma=1.5)" in line and "inside (0, 1)" in line

@@ -30,21 +30,48 @@ LAW_1989 = jaxslip.CarlsonLangerParams(l=10.0, alpha=2.5, nu=0.01, law=jaxslip.L
 LAW_1991 = jaxslip.CarlsonLangerParams(l=6.0, alpha=3.0, sigma=SIGMA, nu=0.0)
 
 
-def _plan(n_blocks, params, *, seed=0, realizations=1, rows=256, reading="carlson-langer",
-          boundary=None, **length):
-    chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002),
-                          boundary=jaxslip.Free() if boundary is None else boundary)
-    return jaxslip.make_plan(params, chain, seed=seed, realizations=realizations,
-                             integrator=jaxslip.Integrator(dt=0.02, chunk_samples=rows),
-                             events=jaxslip.EventOptions(reading=reading), **length)
+def _plan(
+    n_blocks,
+    params,
+    *,
+    seed=0,
+    realizations=1,
+    rows=256,
+    reading="carlson-langer",
+    boundary=None,
+    **length,
+):
+    chain = jaxslip.Chain(
+        n_blocks=n_blocks,
+        initial=jaxslip.RandomOffsets(0.002),
+        boundary=jaxslip.Free() if boundary is None else boundary,
+    )
+    return jaxslip.make_plan(
+        params,
+        chain,
+        seed=seed,
+        realizations=realizations,
+        integrator=jaxslip.Integrator(dt=0.02, chunk_samples=rows),
+        events=jaxslip.EventOptions(reading=reading),
+        **length,
+    )
 
 
 def _cells(events, start=None):
     """Events as sorted (start, duration, first, last, points, moment) tuples."""
-    start = getattr(events, "step_start", getattr(events, "start_step", None)) \
-        if start is None else start
-    rows = zip(start, events.duration, events.first_block, events.last_block, events.n_points,
-               events.moment)
+    start = (
+        getattr(events, "step_start", getattr(events, "start_step", None))
+        if start is None
+        else start
+    )
+    rows = zip(
+        start,
+        events.duration,
+        events.first_block,
+        events.last_block,
+        events.n_points,
+        events.moment,
+    )
     return sorted(tuple(int(x) for x in row[:5]) + (float(row[5]),) for row in rows)
 
 
@@ -63,9 +90,16 @@ def _push(detector, transitions, row_offset=0):
     """Push (row, block, u, kind) tuples of one member (member 0 of a one-member detector),
     `kind` as the stepping records it."""
     row, block, u, kind = (np.array([[t[i] for t in transitions]]) for i in range(4))
-    return detector.push_transitions(row, block, u.astype(float), (kind & ONSET) != 0,
-                                     (kind & LEFT_SLIPS) != 0, (kind & RIGHT_SLIPS) != 0,
-                                     np.array([len(transitions)]), row_offset=row_offset)
+    return detector.push_transitions(
+        row,
+        block,
+        u.astype(float),
+        (kind & ONSET) != 0,
+        (kind & LEFT_SLIPS) != 0,
+        (kind & RIGHT_SLIPS) != 0,
+        np.array([len(transitions)]),
+        row_offset=row_offset,
+    )
 
 
 def test_detector_links_merges_and_counts_points():
@@ -74,18 +108,31 @@ def test_detector_links_merges_and_counts_points():
     # its row 4 counted once); block 20 is an event of its own. Across two pushes (a chunk
     # boundary at row 5).
     detector = CarlsonLangerDetector(1, 30)
-    first = [(0, 5, 0.0, ONSET), (0, 8, 1.0, ONSET), (1, 6, 2.0, ONSET | LEFT_SLIPS),
-             (2, 7, 3.0, ONSET | LEFT_SLIPS | RIGHT_SLIPS), (3, 20, 7.0, ONSET),
-             (4, 5, 0.5, STOP), (4, 5, 0.5, ONSET | RIGHT_SLIPS)]
+    first = [
+        (0, 5, 0.0, ONSET),
+        (0, 8, 1.0, ONSET),
+        (1, 6, 2.0, ONSET | LEFT_SLIPS),
+        (2, 7, 3.0, ONSET | LEFT_SLIPS | RIGHT_SLIPS),
+        (3, 20, 7.0, ONSET),
+        (4, 5, 0.5, STOP),
+        (4, 5, 0.5, ONSET | RIGHT_SLIPS),
+    ]
     events, member = _push(detector, first)
     assert len(events) == 0 and detector.n_open == 2
-    second = [(0, 20, 7.25, STOP), (1, 8, 1.5, STOP), (2, 5, 0.75, STOP), (2, 6, 2.5, STOP),
-              (3, 7, 3.25, STOP)]
+    second = [
+        (0, 20, 7.25, STOP),
+        (1, 8, 1.5, STOP),
+        (2, 5, 0.75, STOP),
+        (2, 6, 2.5, STOP),
+        (3, 7, 3.25, STOP),
+    ]
     events, member = _push(detector, second, row_offset=5)
     assert detector.n_open == 0 and np.all(member == 0)
     # points: block 5 rows 0-4 and 4-7 (row 4 once), 6 rows 1-7, 7 rows 2-8, 8 rows 0-6
-    assert _cells(events) == [(0, 9, 5, 8, 5 + 3 + 7 + 7 + 7, 0.5 + 0.25 + 0.5 + 0.25 + 0.5),
-                              (3, 3, 20, 20, 3, 0.25)]
+    assert _cells(events) == [
+        (0, 9, 5, 8, 5 + 3 + 7 + 7 + 7, 0.5 + 0.25 + 0.5 + 0.25 + 0.5),
+        (3, 3, 20, 20, 3, 0.25),
+    ]
     assert list(events.n_blocks) == [4, 1]
     assert detector.finish()[0].moment.size == 0
 
@@ -94,8 +141,15 @@ def test_detector_refuses_an_overflowed_buffer_and_a_stop_without_onset():
     detector = CarlsonLangerDetector(1, 4)
     with pytest.raises(ValueError, match="overflowed"):
         flags = np.ones((1, 2), bool)
-        detector.push_transitions(np.zeros((1, 2)), np.zeros((1, 2), int), np.zeros((1, 2)),
-                                  flags, flags, flags, np.array([3]))
+        detector.push_transitions(
+            np.zeros((1, 2)),
+            np.zeros((1, 2), int),
+            np.zeros((1, 2)),
+            flags,
+            flags,
+            flags,
+            np.array([3]),
+        )
     with pytest.raises(RuntimeError, match="without its onset"):
         _push(detector, [(0, 1, 0.0, STOP)])
 
@@ -104,8 +158,15 @@ def test_periodic_neighbours_and_arc():
     # On a ring of 6 blocks, block 5 starts beside the slipping block 0: one event on the arc
     # {5, 0}, reported first 5, last 0 (as the lattice reading reports a wrapping arc).
     detector = CarlsonLangerDetector(1, 6, periodic=True)
-    events, _ = _push(detector, [(0, 0, 0.0, ONSET), (0, 5, 0.0, ONSET | RIGHT_SLIPS),
-                                 (1, 0, 1.0, STOP), (1, 5, 1.0, STOP)])
+    events, _ = _push(
+        detector,
+        [
+            (0, 0, 0.0, ONSET),
+            (0, 5, 0.0, ONSET | RIGHT_SLIPS),
+            (1, 0, 1.0, STOP),
+            (1, 5, 1.0, STOP),
+        ],
+    )
     assert (int(events.first_block[0]), int(events.last_block[0]), len(events)) == (5, 0, 1)
 
 
@@ -114,8 +175,9 @@ def test_periodic_neighbours_and_arc():
 
 
 def _stage(modes, u):
-    return SimpleNamespace(state=SimpleNamespace(mode=jnp.asarray(modes, jnp.int32),
-                                                 u=jnp.asarray(u, float)))
+    return SimpleNamespace(
+        state=SimpleNamespace(mode=jnp.asarray(modes, jnp.int32), u=jnp.asarray(u, float))
+    )
 
 
 @pytest.mark.parametrize("periodic", [False, True])
@@ -148,9 +210,19 @@ def run_1989():
     reading, with the numba reference's run beside it."""
     plan = _plan(40, LAW_1989, seed=3, cycles=5.0, burn_cycles=0)
     run = execute_plan(plan)
-    ref = reference().simulate(40, 10.0, 2.5, sigma=SIGMA, law="1989", nu=0.01, dt=0.02,
-                               u_init=plan.initial_offsets[0], burn_travel=0.0,
-                               collect_travel=5.0, max_events=10 ** 6)
+    ref = reference().simulate(
+        40,
+        10.0,
+        2.5,
+        sigma=SIGMA,
+        law="1989",
+        nu=0.01,
+        dt=0.02,
+        u_init=plan.initial_offsets[0],
+        burn_travel=0.0,
+        collect_travel=5.0,
+        max_events=10**6,
+    )
     return run, ref
 
 
@@ -192,8 +264,7 @@ def test_1991_readings_agree_event_for_event():
     for b in (0, 1):
         ours, theirs = run.events.select(run.member == b), lattice.select(member == b)
         assert len(ours) == len(theirs)
-        for name in ("step_start", "duration", "first_block", "last_block", "n_blocks",
-                     "n_points"):
+        for name in ("step_start", "duration", "first_block", "last_block", "n_blocks", "n_points"):
             np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name), name)
         np.testing.assert_allclose(ours.moment, theirs.moment, rtol=1e-12, atol=0)
     assert np.sum(run.events.n_blocks > 1) > 50
@@ -202,17 +273,31 @@ def test_1991_readings_agree_event_for_event():
 @pytest.fixture(scope="module")
 def small_1989():
     """A short 1989-law run of two members in chunks of 64 rows (events across chunks)."""
-    return execute_plan(_plan(24, LAW_1989, seed=2, realizations=2, rows=64, cycles=6.0,
-                              burn_cycles=1.0))
+    return execute_plan(
+        _plan(24, LAW_1989, seed=2, realizations=2, rows=64, cycles=6.0, burn_cycles=1.0)
+    )
 
 
 @pytest.mark.parametrize("boundary", ["free", "periodic"])
 def test_moment_budget_in_both_readings(boundary, small_1989):
     # Collection starts and ends with every block stuck, so each reading's moments add up to
     # the blocks' travel, member by member (1989 law: backward slips included).
-    run = small_1989 if boundary == "free" else execute_plan(_plan(
-        24, LAW_1989, seed=2, realizations=2, rows=64, cycles=6.0, burn_cycles=1.0,
-        boundary=jaxslip.Periodic()))
+    run = (
+        small_1989
+        if boundary == "free"
+        else execute_plan(
+            _plan(
+                24,
+                LAW_1989,
+                seed=2,
+                realizations=2,
+                rows=64,
+                cycles=6.0,
+                burn_cycles=1.0,
+                boundary=jaxslip.Periodic(),
+            )
+        )
+    )
     lattice, member = lattice_reading(run.diagnostics)
     travel = run.diagnostics["block_travel"].sum(axis=1)
     for b in (0, 1):
@@ -232,8 +317,9 @@ def test_overflowing_buffer_runs_the_chunk_again(small_1989, monkeypatch):
         return 1 << max(needed - 1, 63).bit_length()
 
     monkeypatch.setattr(cl_run, "transition_capacity", tiny)
-    run = execute_plan(_plan(24, LAW_1989, seed=2, realizations=2, rows=64, cycles=6.0,
-                             burn_cycles=1.0))
+    run = execute_plan(
+        _plan(24, LAW_1989, seed=2, realizations=2, rows=64, cycles=6.0, burn_cycles=1.0)
+    )
     assert max(sizes) > 64  # it did overflow
     for name in ("moment", "step_start", "duration", "first_block", "n_points"):
         np.testing.assert_array_equal(getattr(run.events, name), getattr(small_1989.events, name))
@@ -248,8 +334,9 @@ def test_resumed_checkpoint_gives_the_same_events(small_1989, tmp_path, monkeypa
     assert not path.exists()
     for name in ("moment", "step_start", "duration", "first_block", "last_block", "n_points"):
         np.testing.assert_array_equal(getattr(run.events, name), getattr(small_1989.events, name))
-    np.testing.assert_array_equal(run.diagnostics["lattice_moment"],
-                                  small_1989.diagnostics["lattice_moment"])
+    np.testing.assert_array_equal(
+        run.diagnostics["lattice_moment"], small_1989.diagnostics["lattice_moment"]
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -258,8 +345,12 @@ def test_resumed_checkpoint_gives_the_same_events(small_1989, tmp_path, monkeypa
 
 def test_option_refused_where_it_does_not_apply():
     with pytest.raises(ValueError, match=r"Carlson-Langer chain only \(--model carlson-langer\)"):
-        jaxslip.make_plan(jaxslip.Params(), jaxslip.Chain(8), steps=100,
-                          events=jaxslip.EventOptions(reading="carlson-langer"))
+        jaxslip.make_plan(
+            jaxslip.Params(),
+            jaxslip.Chain(8),
+            steps=100,
+            events=jaxslip.EventOptions(reading="carlson-langer"),
+        )
     with pytest.raises(ValueError, match="reading='clusters' must be one of 'lattice', "):
         jaxslip.EventOptions(reading="clusters")
     with pytest.raises(ValueError, match="connectivity=8 applies to the lattice reading"):
@@ -267,18 +358,44 @@ def test_option_refused_where_it_does_not_apply():
     assert jaxslip.EventOptions().reading == "lattice"
 
 
-TINY = ["run", "--model", "carlson-langer", "--law", "1989", "--nu", "0.01", "--l", "10",
-        "--alpha", "2.5", "--N", "12", "--cycles", "1", "--burn-cycles", "0.5",
-        "--realizations", "2", "--quiet"]
+TINY = [
+    "run",
+    "--model",
+    "carlson-langer",
+    "--law",
+    "1989",
+    "--nu",
+    "0.01",
+    "--l",
+    "10",
+    "--alpha",
+    "2.5",
+    "--N",
+    "12",
+    "--cycles",
+    "1",
+    "--burn-cycles",
+    "0.5",
+    "--realizations",
+    "2",
+    "--quiet",
+]
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["run", "--event-reading", "carlson-langer"],
-     "--event-reading belong.* to the Carlson-Langer chain; add --model carlson-langer"),
-    (TINY + ["--event-reading", "clusters"], "invalid choice: 'clusters'"),
-    (TINY + ["--event-reading", "carlson-langer", "--connectivity", "8"],
-     "connectivity=8 applies to the lattice reading"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["run", "--event-reading", "carlson-langer"],
+            "--event-reading belong.* to the Carlson-Langer chain; add --model carlson-langer",
+        ),
+        (TINY + ["--event-reading", "clusters"], "invalid choice: 'clusters'"),
+        (
+            TINY + ["--event-reading", "carlson-langer", "--connectivity", "8"],
+            "connectivity=8 applies to the lattice reading",
+        ),
+    ],
+)
 def test_bad_flags_are_refused(argv, message, tmp_path, capsys):
     assert main([*argv, "--out", str(tmp_path / "x.npz")]) == 2
     line = one_error_line(capsys)
@@ -288,8 +405,7 @@ def test_bad_flags_are_refused(argv, message, tmp_path, capsys):
 
 def test_flag_round_trips_through_the_results_file(tmp_path, capsys):
     out = tmp_path / "cl.npz"
-    assert main([*TINY, "--event-reading", "carlson-langer", "--seed", "4", "--out",
-                 str(out)]) == 0
+    assert main([*TINY, "--event-reading", "carlson-langer", "--seed", "4", "--out", str(out)]) == 0
     capsys.readouterr()
     with np.load(out) as data:
         assert json.loads(str(data["meta"]))["event_reading"] == "carlson-langer"
@@ -317,15 +433,27 @@ def test_scan_in_the_carlson_langer_reading(capsys, tmp_path):
     chain = jaxslip.Chain(n_blocks=12, initial=jaxslip.RandomOffsets(0.002))
     length = {"cycles": 1.0, "burn_cycles": 0.5, "seed": 2, "realizations": 2}
     events = jaxslip.EventOptions(reading="carlson-langer")
-    ds = jaxslip.scan({"alpha": [2.5, 3.0]}, params=LAW_1989, chain=chain, events=events,
-                      **length)
-    batch = jaxslip.simulate(dataclasses.replace(LAW_1989, alpha=np.array([2.5, 3.0])), chain,
-                             events=events, **length)
+    ds = jaxslip.scan({"alpha": [2.5, 3.0]}, params=LAW_1989, chain=chain, events=events, **length)
+    batch = jaxslip.simulate(
+        dataclasses.replace(LAW_1989, alpha=np.array([2.5, 3.0])), chain, events=events, **length
+    )
     lattice, _ = lattice_reading(batch.diagnostics)
     assert len(batch.events) != len(lattice)  # the readings differ on this run
     for p, alpha in enumerate((2.5, 3.0)):
         assert int(ds.n_events.sel(alpha=alpha)) == int(np.sum(batch.param_index == p))
     assert json.loads(ds.attrs["settings"])["event_reading"] == "carlson-langer"
-    assert main(["scan", "--k", "250,300", "--event-reading", "carlson-langer", "--out",
-                 str(tmp_path / "x.nc")]) == 2
+    assert (
+        main(
+            [
+                "scan",
+                "--k",
+                "250,300",
+                "--event-reading",
+                "carlson-langer",
+                "--out",
+                str(tmp_path / "x.nc"),
+            ]
+        )
+        == 2
+    )
     assert "Carlson-Langer chain only" in one_error_line(capsys)

@@ -48,12 +48,13 @@ def test_single_block_slip_finite_alpha(cl, alpha):
     # T = pi / Omega (analytics note, section 3).
     l, dt = 6.0, 0.02
     omega2 = 2 * l * l + 1
-    Omega = math.sqrt(omega2 - alpha ** 2)
+    Omega = math.sqrt(omega2 - alpha**2)
     T = math.pi / Omega
-    events, _ = cl.single_event_moment(state_with_forces([0.9, 1.0, 0.9], l), l, alpha, SIGMA,
-                                       dt=dt)
+    events, _ = cl.single_event_moment(
+        state_with_forces([0.9, 1.0, 0.9], l), l, alpha, SIGMA, dt=dt
+    )
     linear = SIGMA / omega2 * (1 + math.exp(alpha * T))
-    bound = 2 * T * alpha ** 2 * SIGMA * math.exp(3 * alpha * T) * omega2 / Omega ** 3
+    bound = 2 * T * alpha**2 * SIGMA * math.exp(3 * alpha * T) * omega2 / Omega**3
     assert abs(events.moment[0] / linear - 1) < bound + rk4_slip_tolerance(math.sqrt(omega2), dt)
     first_order = 2 * SIGMA / omega2 * (1 + alpha * math.pi / (2 * math.sqrt(omega2)))
     assert abs(events.moment[0] / first_order - 1) < 2 * (alpha * T) ** 2  # second order left
@@ -67,24 +68,36 @@ def test_single_block_1989_law(cl):
     # zero of x' after t = 0. Closed form in the analytics note (section 4); slip is O(nu).
     l, alpha, nu, dt = 10.0, 2.5, 0.001, 0.01
     omega2 = 2 * l * l + 1
-    Omega = math.sqrt(omega2 - alpha ** 2)
-    A = -2 * alpha * nu / omega2 ** 2
+    Omega = math.sqrt(omega2 - alpha**2)
+    A = -2 * alpha * nu / omega2**2
     B = -(nu / omega2 + alpha * A) / Omega
 
     def x(t):
-        return (nu * t / omega2 + 2 * alpha * nu / omega2 ** 2
-                + math.exp(alpha * t) * (A * math.cos(Omega * t) + B * math.sin(Omega * t)))
+        return (
+            nu * t / omega2
+            + 2 * alpha * nu / omega2**2
+            + math.exp(alpha * t) * (A * math.cos(Omega * t) + B * math.sin(Omega * t))
+        )
 
     def v(t):
         return nu / omega2 + math.exp(alpha * t) * (
-            -nu / omega2 * math.cos(Omega * t) + (alpha * B - Omega * A) * math.sin(Omega * t))
+            -nu / omega2 * math.cos(Omega * t) + (alpha * B - Omega * A) * math.sin(Omega * t)
+        )
 
     grid = np.linspace(1e-3, 3 * math.pi / Omega, 3000)
     k = int(np.argmax(np.array([v(t) for t in grid]) < 0))
     t_stop = brentq(v, grid[k - 1], grid[k], xtol=1e-15)
     # a chain of 3, middle block most loaded, the others far from threshold
-    run = cl.simulate(3, l, alpha, law="1989", nu=nu, dt=dt,
-                      u_init=state_with_forces([0.5, 0.9, 0.5], l), max_events=1)
+    run = cl.simulate(
+        3,
+        l,
+        alpha,
+        law="1989",
+        nu=nu,
+        dt=dt,
+        u_init=state_with_forces([0.5, 0.9, 0.5], l),
+        max_events=1,
+    )
     assert len(run.events) == 1 and run.events.first_block[0] == run.events.last_block[0] == 1
     assert abs(run.events.moment[0] / x(t_stop) - 1) < 1e-4  # linearization: y = 2 alpha V ~ 1e-5
     assert abs(run.events.duration[0] * dt - t_stop) <= 2 * dt
@@ -100,8 +113,11 @@ def test_two_block_chain_closed_forms(cl):
     # g -> g_c from below: block 1 starts as block 0 stops, moment -> 4 sigma / (l^2 + 1).
     l, dt = 6.0, 0.02
     gc = 2 * SIGMA * l * l / (l * l + 1)
-    cases = [(0.0, 4 * SIGMA, 1.0), (1.001 * gc, 2 * SIGMA / (l * l + 1), math.sqrt(l * l + 1)),
-             (0.9999 * gc, 4 * SIGMA / (l * l + 1), None)]
+    cases = [
+        (0.0, 4 * SIGMA, 1.0),
+        (1.001 * gc, 2 * SIGMA / (l * l + 1), math.sqrt(l * l + 1)),
+        (0.9999 * gc, 4 * SIGMA / (l * l + 1), None),
+    ]
     for g, expected, omega in cases:
         u0 = state_with_forces([1.0, 1.0 - g], l)
         events, run = cl.single_event_moment(u0, l, 0.0, SIGMA, dt=dt)
@@ -115,18 +131,30 @@ def test_two_block_chain_closed_forms(cl):
             assert run.counts["onsets"] == 2
     # interior pair at threshold together, outer neighbours far below: in phase, each block
     # feels one outer spring and the plate: moment 4 sigma / (l^2 + 1)
-    events, _ = cl.single_event_moment(state_with_forces([0.5, 1.0, 1.0, 0.5], l), l, 0.0,
-                                       SIGMA, dt=dt)
+    events, _ = cl.single_event_moment(
+        state_with_forces([0.5, 1.0, 1.0, 0.5], l), l, 0.0, SIGMA, dt=dt
+    )
     assert abs(events.moment[0] / (4 * SIGMA / (l * l + 1)) - 1) < rk4_slip_tolerance(
-        math.sqrt(l * l + 1), dt)
+        math.sqrt(l * l + 1), dt
+    )
 
 
-@pytest.mark.parametrize("forces", [
-    [1.0, 0.9999], [1.0, 0.998], [1.0, 0.991], [1.0, 0.985],        # 2-block chain, g < g_c
-    [0.989, 1.0, 0.95], [0.993, 1.0, 0.95], [0.995, 1.0, 0.995],   # interior block: trigger?
-    [0.994, 1.0, 0.997, 0.96],
-    [0.995, 1.0, 0.9985, 0.999, 0.97], [0.99, 1.0, 0.997, 0.996, 0.999, 0.98],  # cascades
-], ids=lambda f: "-".join(f"{x:g}" for x in f))
+@pytest.mark.parametrize(
+    "forces",
+    [
+        [1.0, 0.9999],
+        [1.0, 0.998],
+        [1.0, 0.991],
+        [1.0, 0.985],  # 2-block chain, g < g_c
+        [0.989, 1.0, 0.95],
+        [0.993, 1.0, 0.95],
+        [0.995, 1.0, 0.995],  # interior block: trigger?
+        [0.994, 1.0, 0.997, 0.96],
+        [0.995, 1.0, 0.9985, 0.999, 0.97],
+        [0.99, 1.0, 0.997, 0.996, 0.999, 0.98],  # cascades
+    ],
+    ids=lambda f: "-".join(f"{x:g}" for x in f),
+)
 def test_few_block_events_against_exact_solution(cl, forces):
     # alpha = 0: every stretch between transitions is linear with constant coefficients, so the
     # exact event is the piecewise modal solution (exact_event). The interior trigger threshold
@@ -148,8 +176,9 @@ def test_interior_trigger_condition(cl):
     l, dt = 6.0, 0.02
     gc = 2 * SIGMA * l * l / (2 * l * l + 1)
     for factor, blocks in ((1.01, 1), (0.99, 2)):
-        events, _ = cl.single_event_moment(state_with_forces([0.5, 1.0, 1.0 - factor * gc, 0.5],
-                                                             l), l, 0.0, SIGMA, dt=dt)
+        events, _ = cl.single_event_moment(
+            state_with_forces([0.5, 1.0, 1.0 - factor * gc, 0.5], l), l, 0.0, SIGMA, dt=dt
+        )
         assert events.last_block[0] - events.first_block[0] + 1 == blocks
 
 
@@ -170,16 +199,35 @@ def test_energy_budget_scales_with_dt4(cl):
     errors = {}
     omega = math.sqrt(2 * 36 + 1)
     for dt in (0.04, 0.02):
-        run = cl.simulate(20, 6.0, 3.0, SIGMA, dt=dt, seed=3, burn_travel=1.0,
-                          collect_travel=10.0, max_events=10 ** 6)
+        run = cl.simulate(
+            20,
+            6.0,
+            3.0,
+            SIGMA,
+            dt=dt,
+            seed=3,
+            burn_travel=1.0,
+            collect_travel=10.0,
+            max_events=10**6,
+        )
         rel = abs(_budget_error(run)) / run.diagnostics["dissipation"]
         assert rel < 0.05 * (omega * dt) ** 4
         errors[dt] = rel
     assert errors[0.04] / errors[0.02] > 6  # about 16, over different (chaotic) trajectories
     # the 1989 law with nu > 0: plate work integrated through the events and the skipped rows
     dt = 0.01
-    run = cl.simulate(16, 10.0, 2.5, law="1989", nu=0.01, dt=dt, seed=2, burn_travel=1.0,
-                      collect_travel=5.0, max_events=10 ** 6)
+    run = cl.simulate(
+        16,
+        10.0,
+        2.5,
+        law="1989",
+        nu=0.01,
+        dt=dt,
+        seed=2,
+        burn_travel=1.0,
+        collect_travel=5.0,
+        max_events=10**6,
+    )
     assert len(run.events) > 100
     rel = abs(_budget_error(run)) / run.diagnostics["dissipation"]
     assert rel < 0.05 * (math.sqrt(201) * dt) ** 4
@@ -188,10 +236,11 @@ def test_energy_budget_scales_with_dt4(cl):
 def test_moment_budget(cl):
     # Over a long run every block moves as far as the plate, up to the change of P - U_j (O(1));
     # and every displacement belongs to exactly one event (sum of moments = sum of travels).
-    for kw in ({"l": 6.0, "alpha": 3.0, "dt": 0.02},
-               {"l": 10.0, "alpha": 2.5, "law": "1989", "nu": 0.01, "dt": 0.02}):
-        run = cl.simulate(24, seed=5, burn_travel=5.0, collect_travel=200.0, max_events=10 ** 6,
-                          **kw)
+    for kw in (
+        {"l": 6.0, "alpha": 3.0, "dt": 0.02},
+        {"l": 10.0, "alpha": 2.5, "law": "1989", "nu": 0.01, "dt": 0.02},
+    ):
+        run = cl.simulate(24, seed=5, burn_travel=5.0, collect_travel=200.0, max_events=10**6, **kw)
         travel = run.diagnostics["plate_travel"]
         assert travel >= 200.0
         assert np.all(np.abs(run.block_travel / travel - 1) < 0.03)
@@ -221,8 +270,9 @@ def test_convergence_order_of_event_moment(cl):
 
 
 def test_stuck_blocks_exactly_at_rest(cl):
-    run = cl.simulate(30, 6.0, 3.0, SIGMA, dt=0.02, seed=4, burn_travel=2.0, max_events=300,
-                      record_rows=30_000)
+    run = cl.simulate(
+        30, 6.0, 3.0, SIGMA, dt=0.02, seed=4, burn_travel=2.0, max_events=300, record_rows=30_000
+    )
     rec = run.record
     assert rec["mask"].shape[0] == run.counts["rows"]
     before = np.vstack([rec["U"][:1] * np.nan, rec["U"][:-1]])
@@ -240,24 +290,36 @@ def _scipy_events(rec):
     for k in range(count):
         rows, cols = found[k]
         sub = labels[rows, cols] == k + 1
-        out.append((rec["step"][rows.start], rec["step"][rows.stop - 1] - rec["step"][rows.start]
-                    + 1, cols.start, cols.stop - 1, int(sub.sum()),
-                    float(rec["dU"][rows, cols][sub].sum())))
+        out.append(
+            (
+                rec["step"][rows.start],
+                rec["step"][rows.stop - 1] - rec["step"][rows.start] + 1,
+                cols.start,
+                cols.stop - 1,
+                int(sub.sum()),
+                float(rec["dU"][rows, cols][sub].sum()),
+            )
+        )
     out.sort()
     return out
 
 
-@pytest.mark.parametrize("kw", [{"l": 6.0, "alpha": 3.0}, {"l": 10.0, "alpha": 2.5, "law": "1989",
-                                                             "nu": 0.01}], ids=["1991", "1989"])
+@pytest.mark.parametrize(
+    "kw",
+    [{"l": 6.0, "alpha": 3.0}, {"l": 10.0, "alpha": 2.5, "law": "1989", "nu": 0.01}],
+    ids=["1991", "1989"],
+)
 def test_detector_against_scipy_label(cl, kw):
-    run = cl.simulate(40, dt=0.02, seed=6, burn_travel=3.0, max_events=400, record_rows=30_000,
-                      **kw)
+    run = cl.simulate(
+        40, dt=0.02, seed=6, burn_travel=3.0, max_events=400, record_rows=30_000, **kw
+    )
     rec = run.record
     assert len(rec["step"]) < 30_000 and run.counts["truncated"] == 0  # ~12,000 rows used
     reference = _scipy_events(rec)
     ev = run.events
-    mine = sorted(zip(ev.start_step, ev.duration, ev.first_block, ev.last_block, ev.n_points,
-                      ev.moment))
+    mine = sorted(
+        zip(ev.start_step, ev.duration, ev.first_block, ev.last_block, ev.n_points, ev.moment)
+    )
     assert len(mine) == len(reference) > 100
     for a, b in zip(mine, reference):
         assert a[:5] == b[:5]
@@ -275,8 +337,18 @@ def test_carlson_langer_reading(cl):
     for name in ("start_step", "duration", "first_block", "last_block", "n_points"):
         assert np.array_equal(getattr(a, name), getattr(b, name))
     assert np.allclose(a.moment, b.moment, rtol=1e-12, atol=0)
-    run = cl.simulate(100, 10.0, 2.5, law="1989", nu=0.01, dt=0.02, seed=7, burn_travel=2.0,
-                      collect_travel=10.0, max_events=10 ** 6)
+    run = cl.simulate(
+        100,
+        10.0,
+        2.5,
+        law="1989",
+        nu=0.01,
+        dt=0.02,
+        seed=7,
+        burn_travel=2.0,
+        collect_travel=10.0,
+        max_events=10**6,
+    )
     n_lat, n_cl = len(run.events), len(run.events_cl)
     assert n_lat != n_cl and abs(n_lat - n_cl) < 0.05 * n_lat
 

@@ -21,14 +21,26 @@ SIGMA = 0.01
 
 def _plan(n_blocks, params, *, seed=0, realizations=1, dt=0.02, rows=256, **length):
     chain = jaxslip.Chain(n_blocks=n_blocks, initial=jaxslip.RandomOffsets(0.002))
-    return jaxslip.make_plan(params, chain, seed=seed, realizations=realizations,
-                             integrator=jaxslip.Integrator(dt=dt, chunk_samples=rows), **length)
+    return jaxslip.make_plan(
+        params,
+        chain,
+        seed=seed,
+        realizations=realizations,
+        integrator=jaxslip.Integrator(dt=dt, chunk_samples=rows),
+        **length,
+    )
 
 
 def _lattice(events):
     start = events.step_start if hasattr(events, "step_start") else events.start_step
-    rows = zip(start, events.duration, events.first_block, events.last_block,
-               events.n_points, events.moment)
+    rows = zip(
+        start,
+        events.duration,
+        events.first_block,
+        events.last_block,
+        events.n_points,
+        events.moment,
+    )
     return sorted(tuple(int(x) for x in row[:5]) + (float(row[5]),) for row in rows)
 
 
@@ -46,9 +58,16 @@ def test_same_events_as_the_reference(law, travel, compared):
     # (the first loading moves the plate by about 0.97, from the small initial forces)
     plan = _plan(40, params, seed=3, cycles=travel, burn_cycles=0)
     run = execute_plan(plan)
-    ref = reference().simulate(40, sigma=SIGMA, dt=0.02, u_init=plan.initial_offsets[0],
-                               burn_travel=0.0, collect_travel=travel, max_events=10 ** 6,
-                               **kwargs)
+    ref = reference().simulate(
+        40,
+        sigma=SIGMA,
+        dt=0.02,
+        u_init=plan.initial_offsets[0],
+        burn_travel=0.0,
+        collect_travel=travel,
+        max_events=10**6,
+        **kwargs,
+    )
     # jaxslip counts lattice rows from the first collected one, the reference rows of time from
     # t = 0 (skipped rows included): compare start times, from the plate at each event's start
     start = np.rint(run.diagnostics["event_plate"] / (0.01 * 0.02)).astype(np.int64)
@@ -111,8 +130,9 @@ def test_stuck_blocks_exactly_at_rest():
     # One row per chunk: between two rows a block with no slipping cell did not move, bitwise.
     n = 30
     field = CarlsonLangerField(periodic=False, law=jaxslip.Law1991())
-    params = jaxslip.CarlsonLangerParams(l=np.full(1, 6.0), alpha=np.full(1, 3.0),
-                                         sigma=np.full(1, SIGMA), nu=np.zeros(1))
+    params = jaxslip.CarlsonLangerParams(
+        l=np.full(1, 6.0), alpha=np.full(1, 3.0), sigma=np.full(1, SIGMA), nu=np.zeros(1)
+    )
     u0 = -1e-3 * np.random.default_rng(4).random((1, n))
     carry = jax.vmap(StickSlipCarry.start)(StickSlipState.at_rest(u0))
     targets = Targets.of(0.0, 0, 1e9, 0, 1)
@@ -121,8 +141,9 @@ def test_stuck_blocks_exactly_at_rest():
     for _ in range(600):
         out = advance_stick_slip(field, True, 0.02, carry, params, targets, 1)
         carry = out.carry
-        cells = np.unpackbits(np.asarray(out.slip_words[0, 0]).view(np.uint8),
-                              bitorder="little")[:n].astype(bool)
+        cells = np.unpackbits(np.asarray(out.slip_words[0, 0]).view(np.uint8), bitorder="little")[
+            :n
+        ].astype(bool)
         u_new = np.asarray(carry.state.u[0])
         assert np.array_equal(u_new[~cells], u[~cells])  # bitwise, not approximately
         assert np.all(u_new[cells] >= u[cells])  # no backward slip (1991 law)
@@ -144,26 +165,32 @@ def test_batch_equals_separate_runs():
     for p in range(2):
         for r in range(2):
             one = _plan(16, params.member(p), seed=7, realizations=2, **length)
-            one = dataclasses.replace(one, initial_offsets=one.initial_offsets[r:r + 1])
+            one = dataclasses.replace(one, initial_offsets=one.initial_offsets[r : r + 1])
             alone = execute_plan(one)
             mine = batch.events_of(2 * p + r)
             assert len(mine) == len(alone.events) > 10
             np.testing.assert_allclose(mine.moment, alone.events.moment, rtol=1e-12, atol=0)
             for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
                 assert np.array_equal(getattr(mine, name), getattr(alone.events, name))
-            np.testing.assert_allclose(batch.diagnostics["dissipation"][2 * p + r],
-                                       alone.diagnostics["dissipation"][0], rtol=1e-12)
+            np.testing.assert_allclose(
+                batch.diagnostics["dissipation"][2 * p + r],
+                alone.diagnostics["dissipation"][0],
+                rtol=1e-12,
+            )
     assert not np.allclose(batch.final_positions[0], batch.final_positions[2], atol=1e-6)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"sigma": 1.5}, "sigma=1.5 .* must be inside \\(0, 1\\)"),
-    ({"sigma": 0.0}, "must be inside \\(0, 1\\)"),
-    ({"alpha": -1.0}, "alpha=-1.0 .* must be non-negative"),
-    ({"l": -6.0}, "l=-6.0 .* must be non-negative"),
-    ({"nu": -0.01}, "nu=-0.01 .* must be non-negative"),
-    ({"nu": 0.0, "law": jaxslip.Law1989()}, "1989 law needs a moving plate, nu > 0"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"sigma": 1.5}, "sigma=1.5 .* must be inside \\(0, 1\\)"),
+        ({"sigma": 0.0}, "must be inside \\(0, 1\\)"),
+        ({"alpha": -1.0}, "alpha=-1.0 .* must be non-negative"),
+        ({"l": -6.0}, "l=-6.0 .* must be non-negative"),
+        ({"nu": -0.01}, "nu=-0.01 .* must be non-negative"),
+        ({"nu": 0.0, "law": jaxslip.Law1989()}, "1989 law needs a moving plate, nu > 0"),
+    ],
+)
 def test_bad_parameters_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         jaxslip.CarlsonLangerParams(**kwargs)
@@ -176,8 +203,7 @@ def test_bad_runs_are_refused():
     with pytest.raises(ValueError, match="give the run length"):
         jaxslip.make_plan(params)
     with pytest.raises(ValueError, match="float64"):
-        jaxslip.make_plan(params, cycles=1.0,
-                          integrator=jaxslip.Integrator(dtype=np.float32))
+        jaxslip.make_plan(params, cycles=1.0, integrator=jaxslip.Integrator(dtype=np.float32))
     with pytest.raises(ValueError, match="stability limit"):
         jaxslip.make_plan(params, cycles=1.0, integrator=jaxslip.Integrator(dt=0.5))
 
@@ -191,8 +217,14 @@ def test_another_step_size_compiles_nothing():
     chain = jaxslip.Chain(n_blocks=12, initial=jaxslip.RandomOffsets(0.002))
 
     def run(dt):
-        return jaxslip.simulate(params, chain, cycles=0.3, burn_cycles=0.7, seed=2,
-                                integrator=jaxslip.Integrator(dt=dt, chunk_samples=64))
+        return jaxslip.simulate(
+            params,
+            chain,
+            cycles=0.3,
+            burn_cycles=0.7,
+            seed=2,
+            integrator=jaxslip.Integrator(dt=dt, chunk_samples=64),
+        )
 
     first = run(0.02)
     with CompileCounter() as counter:

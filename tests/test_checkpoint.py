@@ -18,8 +18,13 @@ from jaxslip._atomic import DiskFullError
 from jaxslip._simulation._checkpoint import CheckpointError
 
 CHAIN = jaxslip.Chain(n_blocks=8, initial=jaxslip.RandomOffsets(0.1))
-RUN = dict(steps=40_000, burn_steps=2_000, realizations=2, seed=21,
-           integrator=jaxslip.Integrator(chunk_samples=500))
+RUN = dict(
+    steps=40_000,
+    burn_steps=2_000,
+    realizations=2,
+    seed=21,
+    integrator=jaxslip.Integrator(chunk_samples=500),
+)
 SCRIPT = """
 import io, os, signal, sys
 import numpy as np
@@ -80,9 +85,13 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path, reference):
     path = tmp_path / "run.ckpt"
 
     def run_until_killed(tear_at, kill_after):
-        process = subprocess.run([sys.executable, str(script), str(path), str(tear_at),
-                                  str(kill_after)], stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.PIPE, text=True, timeout=240)
+        process = subprocess.run(
+            [sys.executable, str(script), str(path), str(tear_at), str(kill_after)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=240,
+        )
         assert process.returncode == -signal.SIGKILL, process.stderr
 
     # 1. killed while writing its 5th checkpoint: the 4th stays intact beside a torn temporary
@@ -94,8 +103,7 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path, reference):
     assert not list(tmp_path.glob(".run.ckpt.*.tmp"))  # the restart cleared the torn file
     assert load_state(path).next_chunk == 7
     # 3. the same call again: the uninterrupted result, bit for bit
-    resumed = jaxslip.simulate(jaxslip.Params(), CHAIN, **RUN, checkpoint=path,
-                               checkpoint_every=0)
+    resumed = jaxslip.simulate(jaxslip.Params(), CHAIN, **RUN, checkpoint=path, checkpoint_every=0)
     same_run(resumed, reference)
     assert not path.exists()
 
@@ -105,8 +113,9 @@ def load_state(path):
         return pickle.load(file)["state"]
 
 
-def test_a_full_disk_stops_the_run_keeps_the_last_checkpoint_and_resumes(tmp_path, reference,
-                                                                         monkeypatch):
+def test_a_full_disk_stops_the_run_keeps_the_last_checkpoint_and_resumes(
+    tmp_path, reference, monkeypatch
+):
     path = tmp_path / "run.ckpt"
     real, saves = jaxslip._simulation._checkpoint.write_atomically, []
 
@@ -127,14 +136,15 @@ def test_a_full_disk_stops_the_run_keeps_the_last_checkpoint_and_resumes(tmp_pat
     with pytest.raises(DiskFullError) as info:
         jaxslip.simulate(jaxslip.Params(), CHAIN, **RUN, checkpoint=path, checkpoint_every=0)
     assert str(info.value).startswith(
-        f"no space left on the device of {tmp_path} to write run.ckpt (")
+        f"no space left on the device of {tmp_path} to write run.ckpt ("
+    )
     assert str(info.value).endswith(
         "the run stopped after 3 chunk(s); the checkpoint of its first 2 chunk(s) is intact: "
-        "free some space and make the same call again to resume from it")
+        "free some space and make the same call again to resume from it"
+    )
     assert load_state(path).next_chunk == 2 and not list(tmp_path.glob(".run.ckpt.*.tmp"))
     monkeypatch.undo()  # space is back
-    resumed = jaxslip.simulate(jaxslip.Params(), CHAIN, **RUN, checkpoint=path,
-                               checkpoint_every=0)
+    resumed = jaxslip.simulate(jaxslip.Params(), CHAIN, **RUN, checkpoint=path, checkpoint_every=0)
     same_run(resumed, reference)
     assert not path.exists()
 
@@ -152,7 +162,8 @@ def test_checkpoint_of_another_run_or_unreadable_is_refused(tmp_path, monkeypatc
     with pytest.raises(CheckpointError, match="unreadable.*delete it"):
         jaxslip.simulate(jaxslip.Params(), CHAIN, **short, checkpoint=path)
     with pytest.raises(ValueError, match="checkpoint_every=-1.0 must be"):
-        jaxslip.simulate(jaxslip.Params(), CHAIN, **short, checkpoint=tmp_path / "x.ckpt",
-                         checkpoint_every=-1)
+        jaxslip.simulate(
+            jaxslip.Params(), CHAIN, **short, checkpoint=tmp_path / "x.ckpt", checkpoint_every=-1
+        )
     with pytest.raises(ValueError, match="is a folder"):
         jaxslip.simulate(jaxslip.Params(), CHAIN, **short, checkpoint=tmp_path)

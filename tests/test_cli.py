@@ -14,9 +14,24 @@ import jaxslip
 from jaxslip._cli import main
 
 TINY = ["--N", "8", "--steps", "2000", "--burn-steps", "0", "--quiet"]
-ARRAYS = {"moment", "mu", "step_start", "duration", "n_points", "first_block", "last_block",
-          "n_blocks", "realization", "param_index", "member", "depths", "initial_offsets",
-          "final_positions", "final_velocities", "meta"}
+ARRAYS = {
+    "moment",
+    "mu",
+    "step_start",
+    "duration",
+    "n_points",
+    "first_block",
+    "last_block",
+    "n_blocks",
+    "realization",
+    "param_index",
+    "member",
+    "depths",
+    "initial_offsets",
+    "final_positions",
+    "final_velocities",
+    "meta",
+}
 
 
 def read(path):
@@ -85,8 +100,21 @@ def test_explicit_potential_and_positions_are_used(tmp_path):
     np.save(tmp_path / "R.npy", depths)
     np.save(tmp_path / "x0.npy", x0)
     out = tmp_path / "given.npz"
-    assert main(["run", *TINY, "--potential", str(tmp_path / "R.npy"), "--positions",
-                 str(tmp_path / "x0.npy"), "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                *TINY,
+                "--potential",
+                str(tmp_path / "R.npy"),
+                "--positions",
+                str(tmp_path / "x0.npy"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     arrays, meta = read(out)
     np.testing.assert_array_equal(arrays["depths"], depths[None, :])
     np.testing.assert_array_equal(arrays["initial_offsets"], (x0 - np.arange(1, 9))[None, :])
@@ -136,11 +164,42 @@ def test_flags_reach_the_api(monkeypatch, tmp_path):
     assert kwargs["progress"] is True and chain.n_blocks == 50
     assert params.as_dict() == jaxslip.Params.standard().as_dict()
     with pytest.raises(Stop):
-        main(["run", "--quiet", "--steps", "1e4", "--burn-cycles", "3", "--N", "12",
-              "--boundary", "periodic", "--init", "random", "--delta", "0.2", "--solver", "tsit5",
-              "--rtol", "1e-5", "--precision", "float32", "--sample-every", "2",
-              "--threshold-factor", "1.5", "--connectivity", "8", "--dt", "0.01", "--v", "0.02",
-              "--out", str(tmp_path / "x.npz")])
+        main(
+            [
+                "run",
+                "--quiet",
+                "--steps",
+                "1e4",
+                "--burn-cycles",
+                "3",
+                "--N",
+                "12",
+                "--boundary",
+                "periodic",
+                "--init",
+                "random",
+                "--delta",
+                "0.2",
+                "--solver",
+                "tsit5",
+                "--rtol",
+                "1e-5",
+                "--precision",
+                "float32",
+                "--sample-every",
+                "2",
+                "--threshold-factor",
+                "1.5",
+                "--connectivity",
+                "8",
+                "--dt",
+                "0.01",
+                "--v",
+                "0.02",
+                "--out",
+                str(tmp_path / "x.npz"),
+            ]
+        )
     params, chain, kwargs = calls[-1]
     assert kwargs["progress"] is False and kwargs["steps"] == 10_000
     assert kwargs["cycles"] is None and kwargs["burn_cycles"] == 3.0
@@ -194,12 +253,12 @@ def _bad_inputs(tmp):
         "potential too short": run + ["--potential", str(tmp / "short.npy")],
         "potential not numbers": run + ["--potential", str(tmp / "text.npy")],
         "potential missing": run + ["--potential", str(tmp / "absent.npy")],
-        "potential rows and realizations": run + ["--potential", str(tmp / "two.npy"),
-                                                  "--realizations", "3"],
+        "potential rows and realizations": run
+        + ["--potential", str(tmp / "two.npy"), "--realizations", "3"],
         "positions of the wrong length": run + ["--N", "8", "--positions", str(tmp / "x3.npy")],
         "positions missing": run + ["--positions", str(tmp / "absent.npy")],
-        "positions and init": run + ["--N", "3", "--positions", str(tmp / "x3.npy"),
-                                     "--init", "random"],
+        "positions and init": run
+        + ["--N", "3", "--positions", str(tmp / "x3.npy"), "--init", "random"],
         "delta without random init": run + ["--delta", "0.1"],
         "negative delta": run + ["--init", "random", "--delta", "-0.1"],
         "threshold factor 0": run + ["--threshold-factor", "0"],
@@ -225,17 +284,55 @@ def bad_inputs(tmp_path_factory):
 
 
 BAD_NAMES = [
-    "N < 2", "N not an integer", "dt = 0", "dt < 0", "dt nan", "dt above the stability limit",
-    "v = 0", "v < 0", "v inf", "gamma < 0", "k < 0", "s1 < 0", "s2 < 0", "d < 0", "s1 nan",
-    "cycles and steps", "burn cycles and steps", "negative steps", "fractional steps",
-    "infinite cycles", "unknown solver", "tolerances with rk4", "negative tolerance",
-    "save positions of several", "no realizations", "3-D potential", "potential with NaN",
-    "potential too short", "potential not numbers", "potential missing",
-    "potential rows and realizations", "positions of the wrong length", "positions missing",
-    "positions and init", "delta without random init", "negative delta", "threshold factor 0",
-    "connectivity 6", "sample every 0", "unknown precision", "unknown boundary", "negative seed",
-    "out in a missing folder", "unknown flag", "no command", "summary of a missing file",
-    "summary of a corrupt file", "plot of a missing file", "plot of a corrupt file",
+    "N < 2",
+    "N not an integer",
+    "dt = 0",
+    "dt < 0",
+    "dt nan",
+    "dt above the stability limit",
+    "v = 0",
+    "v < 0",
+    "v inf",
+    "gamma < 0",
+    "k < 0",
+    "s1 < 0",
+    "s2 < 0",
+    "d < 0",
+    "s1 nan",
+    "cycles and steps",
+    "burn cycles and steps",
+    "negative steps",
+    "fractional steps",
+    "infinite cycles",
+    "unknown solver",
+    "tolerances with rk4",
+    "negative tolerance",
+    "save positions of several",
+    "no realizations",
+    "3-D potential",
+    "potential with NaN",
+    "potential too short",
+    "potential not numbers",
+    "potential missing",
+    "potential rows and realizations",
+    "positions of the wrong length",
+    "positions missing",
+    "positions and init",
+    "delta without random init",
+    "negative delta",
+    "threshold factor 0",
+    "connectivity 6",
+    "sample every 0",
+    "unknown precision",
+    "unknown boundary",
+    "negative seed",
+    "out in a missing folder",
+    "unknown flag",
+    "no command",
+    "summary of a missing file",
+    "summary of a corrupt file",
+    "plot of a missing file",
+    "plot of a corrupt file",
 ]
 
 
@@ -251,15 +348,21 @@ def test_bad_input_cases_are_all_listed(bad_inputs):
     assert sorted(bad_inputs[1]) == sorted(BAD_NAMES)
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["run", "--N", "1"], ["N >= 2"]),
-    (["run", "--dt", "0"], ["dt=0", "positive"]),
-    (["run", "--v", "-1"], ["v=", "positive"]),
-    (["run", "--gamma", "-1"], ["gamma", "non-negative"]),
-    (["run", "--cycles", "1", "--steps", "5"], ["--steps", "--cycles"]),
-    (["run", "--solver", "rk5"], ["rk5", "rk4", "tsit5"]),
-    (["run", "--save-positions", "--realizations", "3"], ["--save-positions", "--realizations"]),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["run", "--N", "1"], ["N >= 2"]),
+        (["run", "--dt", "0"], ["dt=0", "positive"]),
+        (["run", "--v", "-1"], ["v=", "positive"]),
+        (["run", "--gamma", "-1"], ["gamma", "non-negative"]),
+        (["run", "--cycles", "1", "--steps", "5"], ["--steps", "--cycles"]),
+        (["run", "--solver", "rk5"], ["rk5", "rk4", "tsit5"]),
+        (
+            ["run", "--save-positions", "--realizations", "3"],
+            ["--save-positions", "--realizations"],
+        ),
+    ],
+)
 def test_error_messages_say_what_is_wrong(argv, words, tmp_path, capsys):
     assert main([*argv, "--quiet", "--out", str(tmp_path / "x.npz")]) == 2
     line = one_error_line(capsys)
@@ -269,10 +372,12 @@ def test_error_messages_say_what_is_wrong(argv, words, tmp_path, capsys):
 
 def test_potential_and_positions_errors_name_the_file(bad_inputs, capsys):
     _, cases = bad_inputs
-    for case, words in [("potential too short", ["L=10", "sites"]),
-                        ("potential with NaN", ["nan.npy", "NaN"]),
-                        ("3-D potential", ["cube.npy", "shape (2, 2, 30)"]),
-                        ("positions of the wrong length", ["x3.npy", "--N 8"])]:
+    for case, words in [
+        ("potential too short", ["L=10", "sites"]),
+        ("potential with NaN", ["nan.npy", "NaN"]),
+        ("3-D potential", ["cube.npy", "shape (2, 2, 30)"]),
+        ("positions of the wrong length", ["x3.npy", "--N 8"]),
+    ]:
         assert main(cases[case]) == 2
         line = one_error_line(capsys)
         for word in words:
@@ -280,8 +385,10 @@ def test_potential_and_positions_errors_name_the_file(bad_inputs, capsys):
 
 
 def test_unstable_run_exits_1_and_writes_nothing(monkeypatch, tmp_path, capsys):
-    message = ("the integration became numerically unstable (non-finite state) for the run "
-               "between steps 0 and 100")
+    message = (
+        "the integration became numerically unstable (non-finite state) for the run "
+        "between steps 0 and 100"
+    )
 
     def unstable(*args, **kwargs):
         raise jaxslip.SimulationError(message)
@@ -298,25 +405,53 @@ def test_help_exits_0(capsys):
     assert main(["--help"]) == 0
     assert main(["run", "--help"]) == 0
     text = capsys.readouterr().out
-    for flag in ("--N", "--s1", "--gamma", "--cycles", "--burn-steps", "--preset", "--potential",
-                 "--positions", "--save-positions", "--quiet"):
+    for flag in (
+        "--N",
+        "--s1",
+        "--gamma",
+        "--cycles",
+        "--burn-steps",
+        "--preset",
+        "--potential",
+        "--positions",
+        "--save-positions",
+        "--quiet",
+    ):
         assert flag in text
 
 
 def test_console_script(tmp_path):
     # The script beside this interpreter (a virtual environment need not be on PATH), else PATH's.
-    script = (shutil.which("jaxslip", path=os.path.dirname(sys.executable))
-              or shutil.which("jaxslip"))
+    script = shutil.which("jaxslip", path=os.path.dirname(sys.executable)) or shutil.which(
+        "jaxslip"
+    )
     assert script is not None, "the jaxslip console script is not installed (pip install -e .)"
     out = tmp_path / "script.npz"
-    done = subprocess.run([script, "run", "--N", "8", "--steps", "2000", "--burn-steps", "0",
-                           "--quiet", "--out", str(out)], capture_output=True, text=True,
-                          timeout=300, check=False)
+    done = subprocess.run(
+        [
+            script,
+            "run",
+            "--N",
+            "8",
+            "--steps",
+            "2000",
+            "--burn-steps",
+            "0",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert done.returncode == 0, done.stderr
     assert f"wrote {out}" in done.stdout
     assert len(jaxslip.load_run(out).events) == read(out)[1]["n_events"]
-    bad = subprocess.run([script, "run", "--N", "1"], capture_output=True, text=True,
-                         timeout=300, check=False)
+    bad = subprocess.run(
+        [script, "run", "--N", "1"], capture_output=True, text=True, timeout=300, check=False
+    )
     assert bad.returncode == 2
     assert bad.stderr.strip().startswith("jaxslip: error:") and "Traceback" not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1

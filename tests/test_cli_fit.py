@@ -10,17 +10,35 @@ from jaxslip._cli import main
 from jaxslip._fit._targets import write_target_curve
 
 # One cycle (not half of one): enough events that no step of the fit is skipped, so it moves.
-TINY = ["--N", "8", "--realizations", "4", "--cycles", "1", "--burn-cycles", "0.5",
-        "--relax-cycles", "0.25", "--directions", "3", "--quiet"]
+TINY = [
+    "--N",
+    "8",
+    "--realizations",
+    "4",
+    "--cycles",
+    "1",
+    "--burn-cycles",
+    "0.5",
+    "--relax-cycles",
+    "0.25",
+    "--directions",
+    "3",
+    "--quiet",
+]
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["fit", "--target-b", "0.5", "--params", "v"], "--params 'v': choose from"),
-    (["fit", "--target-b", "0.5", "--params", "k", "--init", "k:3"], "name=value pairs"),
-    (["fit", "--target-b", "0.5", "--params", "k", "--init", "gamma=3"],
-     "not among the fitted --params"),
-    (["fit", "--params", "k"], "one of the arguments --target --target-b is required"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["fit", "--target-b", "0.5", "--params", "v"], "--params 'v': choose from"),
+        (["fit", "--target-b", "0.5", "--params", "k", "--init", "k:3"], "name=value pairs"),
+        (
+            ["fit", "--target-b", "0.5", "--params", "k", "--init", "gamma=3"],
+            "not among the fitted --params",
+        ),
+        (["fit", "--params", "k"], "one of the arguments --target --target-b is required"),
+    ],
+)
 def test_fit_refuses_bad_input(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -33,11 +51,26 @@ def test_fit_missing_target_file(tmp_path, capsys):
 
 
 def test_tiny_fit_writes_json_and_plot(tmp_path):
-    curve = write_target_curve(tmp_path / "curve.csv", [-5.0, -4.0, -3.0], [-1.6, -1.8, -2.1],
-                               sigma=[0.2, 0.2, 0.3])
+    curve = write_target_curve(
+        tmp_path / "curve.csv", [-5.0, -4.0, -3.0], [-1.6, -1.8, -2.1], sigma=[0.2, 0.2, 0.3]
+    )
     out = tmp_path / "fit.json"
-    status = main(["fit", "--target", str(curve), "--params", "k,gamma", "--init",
-                   "k=250,gamma=3", "--iterations", "2", "--out", str(out), *TINY])
+    status = main(
+        [
+            "fit",
+            "--target",
+            str(curve),
+            "--params",
+            "k,gamma",
+            "--init",
+            "k=250,gamma=3",
+            "--iterations",
+            "2",
+            "--out",
+            str(out),
+            *TINY,
+        ]
+    )
     assert status == 0
     payload = json.loads(out.read_text())
     assert set(payload["params"]) == {"k", "gamma"} and set(payload["stderr"]) == {"k", "gamma"}
@@ -51,10 +84,12 @@ def test_tiny_fit_writes_json_and_plot(tmp_path):
     assert not any(h.get("skipped") for h in history), history
     assert history[0]["theta"] == pytest.approx([250.0, 3.0], rel=1e-12)
     assert [payload["params"]["k"], payload["params"]["gamma"]] == pytest.approx(
-        history[-1]["theta"], rel=1e-12)
+        history[-1]["theta"], rel=1e-12
+    )
     assert payload["loss_history"] == pytest.approx([h["loss"] for h in history], rel=1e-12)
     assert payload["best_params"] == pytest.approx(
-        dict(zip(("k", "gamma"), history[payload["best_step"]]["theta"])), rel=1e-12)
+        dict(zip(("k", "gamma"), history[payload["best_step"]]["theta"])), rel=1e-12
+    )
     for name, (lo, hi) in payload["bounds"].items():
         assert lo < payload["params"][name] < hi
     assert history[-1]["theta"] != history[0]["theta"]  # the optimizer moved

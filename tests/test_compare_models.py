@@ -17,17 +17,21 @@ from jaxslip._paper._models import ModelPoint, _trend, comparison_jobs  # noqa: 
 
 
 def _point(dissipation, b, half):
-    return ModelPoint("m", dissipation, np.zeros(0), Value(b, b - half, b + half),
-                      Value(math.nan), 0)
+    return ModelPoint(
+        "m", dissipation, np.zeros(0), Value(b, b - half, b + half), Value(math.nan), 0
+    )
 
 
-@pytest.mark.parametrize("values, verdict", [
-    ([(1.0, 0.9, 0.05), (3.0, 0.6, 0.05)], "like the experiment"),
-    ([(3.0, 0.6, 0.05), (1.0, 0.9, 0.05), (2.0, 0.1, 0.5)], "like the experiment"),  # sorted
-    ([(1.0, 0.4, 0.05), (3.0, 0.9, 0.05)], "the opposite"),
-    ([(1.0, 0.9, 0.2), (3.0, 0.8, 0.2)], "undecided (the interval"),
-    ([(1.0, 0.9, 0.05)], "undecided (fewer"),
-])
+@pytest.mark.parametrize(
+    "values, verdict",
+    [
+        ([(1.0, 0.9, 0.05), (3.0, 0.6, 0.05)], "like the experiment"),
+        ([(3.0, 0.6, 0.05), (1.0, 0.9, 0.05), (2.0, 0.1, 0.5)], "like the experiment"),  # sorted
+        ([(1.0, 0.4, 0.05), (3.0, 0.9, 0.05)], "the opposite"),
+        ([(1.0, 0.9, 0.2), (3.0, 0.8, 0.2)], "undecided (the interval"),
+        ([(1.0, 0.9, 0.05)], "undecided (fewer"),
+    ],
+)
 def test_trend_is_judged_from_the_lowest_to_the_highest_dissipation(values, verdict):
     change, said = _trend([_point(*v) for v in values])
     assert said.startswith(verdict)
@@ -38,8 +42,10 @@ def test_trend_is_judged_from_the_lowest_to_the_highest_dissipation(values, verd
 
 
 def test_a_point_without_interval_decides_nothing():
-    points = [_point(1.0, 0.9, 0.05), ModelPoint("m", 2.0, np.zeros(0), Value(0.1),
-                                                 Value(math.nan), 0)]
+    points = [
+        _point(1.0, 0.9, 0.05),
+        ModelPoint("m", 2.0, np.zeros(0), Value(0.1), Value(math.nan), 0),
+    ]
     assert _trend(points)[1].startswith("undecided (the change of b has no interval)")
 
 
@@ -81,8 +87,9 @@ def test_report_numbers_are_fits_of_the_stored_runs(quick_comparison):
     b_of = {}
     for j, alpha in enumerate(cl_job.alphas):
         mu = saved.events.mu[saved.param_index == j]
-        counts, edges = np.histogram(mu, bins=np.arange(np.floor(mu.min() * 4) / 4,
-                                                        mu.max() + 0.5, 0.25))
+        counts, edges = np.histogram(
+            mu, bins=np.arange(np.floor(mu.min() * 4) / 4, mu.max() + 0.5, 0.25)
+        )
         mu_1 = 0.5 * (edges[np.argmax(counts)] + edges[np.argmax(counts) + 1])
         b = jaxslip.fit_b_least_squares(mu, (mu_1 + 1.5, mu_1 + 6.5), n_bootstrap=0).b
         b_of[alpha] = b
@@ -90,8 +97,9 @@ def test_report_numbers_are_fits_of_the_stored_runs(quick_comparison):
     # the verdict's change of b is the difference of the table's ends
     verdict = report.split("## Verdict", 1)[1]
     change = re.search(r"Carlson-Langer chain .*?b changes by (-?\d+\.\d+)", verdict)
-    assert float(change.group(1)) == pytest.approx(b_of[cl_job.alphas[-1]]
-                                                   - b_of[cl_job.alphas[0]], abs=0.011)
+    assert float(change.group(1)) == pytest.approx(
+        b_of[cl_job.alphas[-1]] - b_of[cl_job.alphas[0]], abs=0.011
+    )
     assert "behave" in verdict or "neither model" in verdict
 
 
@@ -103,10 +111,13 @@ def test_a_second_call_reuses_the_stored_runs(quick_comparison, capsys):
     assert "random potential: gamma" not in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--reproduction-data", "missing-folder"], "is not a folder"),
-    (["--out-is-file"], "is a file"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--reproduction-data", "missing-folder"], "is not a folder"),
+        (["--out-is-file"], "is a file"),
+    ],
+)
 def test_bad_input_is_one_line(extra, message, tmp_path, capsys):
     out = tmp_path / "out"
     if extra == ["--out-is-file"]:

@@ -45,7 +45,20 @@ def _events_equal(a, b):
 
 def test_buckets():
     assert [member_bucket(n) for n in (1, 2, 3, 4, 5, 8, 9, 12, 13, 17, 25, 33, 100)] == [
-        1, 2, 4, 4, 8, 8, 12, 12, 16, 24, 32, 48, 128]
+        1,
+        2,
+        4,
+        4,
+        8,
+        8,
+        12,
+        12,
+        16,
+        24,
+        32,
+        48,
+        128,
+    ]
     for n in range(1, 300):
         bucket = member_bucket(n)
         assert bucket >= n and member_bucket(bucket) == bucket
@@ -61,9 +74,10 @@ def test_run_lengths_do_not_compile_again():
         jaxslip.simulate(chain=chain, steps=1500, burn_steps=700, seed=1)
     assert first.count > 0
     with CompileCounter() as later:
-        runs = [jaxslip.simulate(chain=chain, steps=steps, burn_steps=burn, seed=seed)
-                for steps, burn, seed in ((1500, 700, 2), (2999, 0, 3), (20_001, 12_345, 4),
-                                          (1, 1, 5))]
+        runs = [
+            jaxslip.simulate(chain=chain, steps=steps, burn_steps=burn, seed=seed)
+            for steps, burn, seed in ((1500, 700, 2), (2999, 0, 3), (20_001, 12_345, 4), (1, 1, 5))
+        ]
         run = jaxslip.simulate(chain=chain, cycles=1.3, burn_cycles=0.7, seed=6)
     assert later.count == 0
     assert [r.n_solver_steps.tolist() for r in runs] == [[2200], [2999], [32_346], [2]]
@@ -77,11 +91,11 @@ def test_batch_counts_in_a_bucket_share_a_program_and_padding_changes_no_event()
     fewer = full - 1
     assert member_bucket(-(-fewer // min(devices, fewer))) * min(devices, fewer) == full
     chain = jaxslip.Chain(13, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
-    reference = jaxslip.simulate(chain=chain, steps=3000, burn_steps=500, seed=7,
-                                 realizations=full)
+    reference = jaxslip.simulate(chain=chain, steps=3000, burn_steps=500, seed=7, realizations=full)
     with CompileCounter() as counter:
-        padded = jaxslip.simulate(chain=chain, steps=3000, burn_steps=500, seed=7,
-                                  realizations=fewer)
+        padded = jaxslip.simulate(
+            chain=chain, steps=3000, burn_steps=500, seed=7, realizations=fewer
+        )
     assert counter.count == 0
     # The same seed draws the same first potentials whatever the count (common random
     # numbers), so the padded batch's members are the full batch's first ones, event for event.
@@ -98,18 +112,29 @@ def test_drawn_potential_is_the_plain_uniform_draw():
     for shape in ((300,), (3, 300), (7, 1111)):
         realizations = None if len(shape) == 1 else shape[0]
         drawn = jaxslip.Potential.draw(key, shape[-1], realizations)
-        np.testing.assert_array_equal(np.asarray(drawn.depths),
-                                      np.asarray(jax.random.uniform(key, shape)))
+        np.testing.assert_array_equal(
+            np.asarray(drawn.depths), np.asarray(jax.random.uniform(key, shape))
+        )
 
 
 def _python(code: str, env: dict, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env, cwd=cwd,
-                          capture_output=True, text=True, timeout=600, check=True)
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        env=env,
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
 
 
 def _clean_env(**extra) -> dict:
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith("JAXSLIP_CACHE") and k != "JAX_COMPILATION_CACHE_DIR"}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if not k.startswith("JAXSLIP_CACHE") and k != "JAX_COMPILATION_CACHE_DIR"
+    }
     env.update(extra)
     return env
 
@@ -145,41 +170,55 @@ def test_a_second_process_loads_its_programs_from_the_cache(tmp_path):
 def test_cache_folder_is_per_user_and_can_be_moved_or_turned_off(tmp_path):
     work = tmp_path / "work"
     work.mkdir()
-    default = json.loads(_python(CACHE_PROBE, _clean_env(XDG_CACHE_HOME=str(tmp_path / "xdg")),
-                                 cwd=work).stdout.splitlines()[-1])
+    default = json.loads(
+        _python(
+            CACHE_PROBE, _clean_env(XDG_CACHE_HOME=str(tmp_path / "xdg")), cwd=work
+        ).stdout.splitlines()[-1]
+    )
     assert default["dir"] == str(tmp_path / "xdg" / "jaxslip" / "xla")
     assert not any(work.iterdir())  # nothing in the user's working directory
     for off in ("off", "0", ""):
-        probe = json.loads(_python(CACHE_PROBE, _clean_env(JAXSLIP_CACHE_DIR=off),
-                                   cwd=work).stdout.splitlines()[-1])
+        probe = json.loads(
+            _python(CACHE_PROBE, _clean_env(JAXSLIP_CACHE_DIR=off), cwd=work).stdout.splitlines()[
+                -1
+            ]
+        )
         assert probe["dir"] is None and probe["hits"] == probe["misses"] == 0
     # A cache the user gave JAX directly is left alone.
-    theirs = _clean_env(JAX_COMPILATION_CACHE_DIR=str(tmp_path / "theirs"),
-                        JAXSLIP_CACHE_DIR=str(tmp_path / "ours"))
+    theirs = _clean_env(
+        JAX_COMPILATION_CACHE_DIR=str(tmp_path / "theirs"), JAXSLIP_CACHE_DIR=str(tmp_path / "ours")
+    )
     probe = json.loads(_python(CACHE_PROBE, theirs).stdout.splitlines()[-1])
     assert probe["dir"] == str(tmp_path / "theirs")
 
 
-@pytest.mark.parametrize("module", ["matplotlib", "scipy.stats", "xarray", "optax", "tqdm",
-                                    "h5netcdf"])
+@pytest.mark.parametrize(
+    "module", ["matplotlib", "scipy.stats", "xarray", "optax", "tqdm", "h5netcdf"]
+)
 def test_import_does_not_load_heavy_modules(module):
-    done = _python(f"""
+    done = _python(
+        f"""
         import sys, jaxslip
         jaxslip.Params, jaxslip.scan, jaxslip.fit  # public names resolve without loading them
         print({module!r} in sys.modules)
-    """, _clean_env())
+    """,
+        _clean_env(),
+    )
     assert done.stdout.strip().splitlines()[-1] == "False"
 
 
 def test_command_line_start_loads_no_scipy_or_plotting():
     # What `jaxslip run` imports before its first step: no SciPy (the run path does not use it
     # at all, next test), matplotlib and xarray load when first used.
-    done = _python("""
+    done = _python(
+        """
         import sys
         import jaxslip._cli._main
         print(sorted(m for m in ("scipy", "matplotlib", "xarray", "h5netcdf")
                      if m in sys.modules))
-    """, _clean_env())
+    """,
+        _clean_env(),
+    )
     assert done.stdout.strip().splitlines()[-1] == "[]"
 
 
@@ -187,7 +226,8 @@ def test_a_whole_run_and_its_summary_load_no_scipy(tmp_path):
     # The detector's graphs and the maximum-likelihood b are jaxslip's own (0.1-0.25 s of every
     # command otherwise, issue 12): a run of the random-potential chain and its summary load no
     # SciPy (nor matplotlib, xarray) from start to end.
-    done = _python(f"""
+    done = _python(
+        f"""
         import sys
         from jaxslip._cli._main import main
         for argv in (["run", "--realizations", "2", "--cycles", "2", "--burn-cycles", "0",
@@ -198,5 +238,7 @@ def test_a_whole_run_and_its_summary_load_no_scipy(tmp_path):
             except SystemExit as stop:
                 assert not stop.code, stop.code
         print(sorted(m for m in ("scipy", "matplotlib", "xarray") if m in sys.modules))
-    """, _clean_env())
+    """,
+        _clean_env(),
+    )
     assert done.stdout.strip().splitlines()[-1] == "[]"

@@ -10,9 +10,14 @@ from jaxslip._model import truncation_bound, well_force, wells_per_side
 
 
 def _ensemble(dtype, seed):
-    return jaxslip.simulate(chain=jaxslip.Chain(n_blocks=16), steps=30_000, burn_steps=5_000,
-                            seed=seed, realizations=4,
-                            integrator=jaxslip.Integrator(dtype=dtype))
+    return jaxslip.simulate(
+        chain=jaxslip.Chain(n_blocks=16),
+        steps=30_000,
+        burn_steps=5_000,
+        seed=seed,
+        realizations=4,
+        integrator=jaxslip.Integrator(dtype=dtype),
+    )
 
 
 def test_float32_statistics_match_float64():
@@ -38,8 +43,9 @@ def test_truncation_bound_holds(d, m, rng):
     depths = rng.random(n_sites)
     x = 100.0 + 3.0 * rng.random(2000)
     base = np.floor(x).astype(np.int32) - 1  # an integer part, as the co-moving frame keeps it
-    truncated = np.asarray(well_force(jnp.asarray(x - base), jnp.asarray(base),
-                                      jnp.asarray(depths), k, d, m))
+    truncated = np.asarray(
+        well_force(jnp.asarray(x - base), jnp.asarray(base), jnp.asarray(depths), k, d, m)
+    )
     z = x[:, None] - np.arange(n_sites)[None, :]
     full = -k * np.sum(depths[None, :] * z * np.exp(-d * z * z), axis=1)
     bound = truncation_bound(k, d, depths.max(), m)
@@ -58,6 +64,11 @@ def test_wells_follow_the_tolerance():
     for d, tol in ((2.0, 1e-3), (2.0, 1e-12), (0.5, 1e-6)):
         m = wells_per_side(250.0, d, 1.0, tol)
         assert truncation_bound(250.0, d, 1.0, m) <= tol < truncation_bound(250.0, d, 1.0, m - 1)
-    plan = jaxslip.make_plan(jaxslip.Params(d=2.0), jaxslip.Chain(n_blocks=4), steps=10,
-                             burn_steps=0, integrator=jaxslip.Integrator(potential_tolerance=1e-3))
+    plan = jaxslip.make_plan(
+        jaxslip.Params(d=2.0),
+        jaxslip.Chain(n_blocks=4),
+        steps=10,
+        burn_steps=0,
+        integrator=jaxslip.Integrator(potential_tolerance=1e-3),
+    )
     assert plan.wells_per_side == wells_per_side(250.0, 2.0, plan.depths.max(), 1e-3)

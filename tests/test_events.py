@@ -71,8 +71,18 @@ def reference_events(dx, labels, periodic):
         r, c = rows[sel], cols[sel]
         first, last = reference_arc(c, labels.shape[1], periodic)
         start = r.min()
-        out.append((start, first, c[r == start].min(), r.max() - start + 1, last,
-                    len(set(c)), len(r), dx[r, c].sum()))
+        out.append(
+            (
+                start,
+                first,
+                c[r == start].min(),
+                r.max() - start + 1,
+                last,
+                len(set(c)),
+                len(r),
+                dx[r, c].sum(),
+            )
+        )
     out.sort()
     return out
 
@@ -82,8 +92,17 @@ def assert_matches(events, reference):
     if not reference:
         return
     ref = np.array(reference)
-    got = np.stack([events.step_start, events.first_block, events.duration, events.last_block,
-                    events.n_blocks, events.n_points], axis=1)
+    got = np.stack(
+        [
+            events.step_start,
+            events.first_block,
+            events.duration,
+            events.last_block,
+            events.n_blocks,
+            events.n_points,
+        ],
+        axis=1,
+    )
     np.testing.assert_array_equal(got, ref[:, [0, 1, 3, 4, 5, 6]].astype(np.int64))
     np.testing.assert_allclose(events.moment, ref[:, 7], rtol=1e-12, atol=0)
 
@@ -92,8 +111,9 @@ def random_cases(seed, n_cases):
     rng = np.random.default_rng(seed)
     shapes = [(1, 1), (5, 1), (40, 2), (30, 3), (1, 20), (300, 20), (40, 130)]  # 130: 3 words
     for k in range(n_cases):
-        shape = shapes[k] if k < len(shapes) else (int(rng.integers(1, 301)),
-                                                   int(rng.integers(1, 21)))
+        shape = (
+            shapes[k] if k < len(shapes) else (int(rng.integers(1, 301)), int(rng.integers(1, 21)))
+        )
         density = rng.uniform(0.05, 0.6)
         yield rng.random(shape), 1.0 - density  # dx > threshold with probability `density`
 
@@ -107,8 +127,9 @@ def test_random_against_ndimage(connectivity, periodic):
         mask = dx > threshold
         reference = reference_events(dx, reference_labels(mask, connectivity, periodic), periodic)
         for chunk_size in CHUNK_SIZES:
-            events = detect_events(dx, threshold, connectivity=connectivity, periodic=periodic,
-                                   chunk_size=chunk_size)
+            events = detect_events(
+                dx, threshold, connectivity=connectivity, periodic=periodic, chunk_size=chunk_size
+            )
             assert_matches(events, reference)
 
 
@@ -127,8 +148,9 @@ def test_label_points_partition_and_order(connectivity, periodic):
         events = detect_events(dx, threshold, connectivity=connectivity, periodic=periodic)
         sums = np.bincount(labels.ravel(), weights=dx.ravel(), minlength=n + 1)[1:]
         np.testing.assert_allclose(sums, events.moment, rtol=1e-12)
-        np.testing.assert_array_equal(np.bincount(labels.ravel(), minlength=n + 1)[1:],
-                                      events.n_points)
+        np.testing.assert_array_equal(
+            np.bincount(labels.ravel(), minlength=n + 1)[1:], events.n_points
+        )
 
 
 @pytest.mark.parametrize("connectivity,periodic", [(4, False), (8, True)])
@@ -140,7 +162,7 @@ def test_irregular_pushes_match_whole(connectivity, periodic):
     parts, start = [], 0
     while start < len(dx):
         size = int(rng.choice([0, 1, 3, 17, 50]))
-        part = detector.push(dx[start:start + size], 0.7)
+        part = detector.push(dx[start : start + size], 0.7)
         assert np.all(np.diff(part.step_start) >= 0)  # each push is sorted
         parts.append(part)
         start += size
@@ -164,12 +186,13 @@ def test_ensemble_detector_equals_members_alone(connectivity, periodic):
     dx = rng.random((n_members, n_rows, n_blocks))
     threshold = rng.uniform(0.3, 0.8, n_members)
     dx[2] = 1.0  # one member slips everywhere: a single event, open through every chunk
-    detector = EnsembleEventDetector(n_members, n_blocks, connectivity=connectivity,
-                                     periodic=periodic)
+    detector = EnsembleEventDetector(
+        n_members, n_blocks, connectivity=connectivity, periodic=periodic
+    )
     parts, start = [], 0
     while start < n_rows:
         size = int(rng.choice([0, 1, 2, 13, 60]))
-        events, member = detector.push(dx[:, start:start + size], threshold, step_offset=start)
+        events, member = detector.push(dx[:, start : start + size], threshold, step_offset=start)
         assert np.all(np.diff(member) >= 0)  # sorted by member
         parts.append((events, member))
         start += size
@@ -181,8 +204,9 @@ def test_ensemble_detector_equals_members_alone(connectivity, periodic):
     per_member = split_by_member(events.select(by_member), member[by_member], n_members)
     for b in range(n_members):
         mask = dx[b] > threshold[b]
-        reference = reference_events(dx[b], reference_labels(mask, connectivity, periodic),
-                                     periodic)
+        reference = reference_events(
+            dx[b], reference_labels(mask, connectivity, periodic), periodic
+        )
         mine = per_member[b]
         order = np.lexsort((mine.first_block, mine.step_start))
         assert_matches(mine.select(order), reference)
@@ -246,7 +270,7 @@ def test_event_open_for_many_chunks():
     dx[500, 4] = 0.25
     detector = EventDetector(8)
     for start in range(0, 994, 7):  # the event touches the last row of every one of these chunks
-        assert len(detector.push(dx[start:start + 7], 0.1)) == 0
+        assert len(detector.push(dx[start : start + 7], 0.1)) == 0
         assert detector.n_open == 1  # O(open events) state: one event, one carried point
         assert (detector._ensemble._carry >= 0).sum() == 1
     events = Events.concatenate([detector.push(dx[994:], 0.1), detector.finish()])
@@ -346,9 +370,16 @@ def test_order_ties_broken_by_first_point():
     # (2, 2..7), cluster 1 = (0, 2), labelled in the reverse of their start order.
     lo, hi = np.array([2, 4, 7, 7, 2]), np.array([2, 4, 7, 7, 7])
     row = np.array([0, 0, 0, 1, 2])
-    members = _Clusters(moment=np.arange(1.0, 6.0), n_points=hi - lo + 1, start_row=row,
-                        start_step=row, start_col=lo, last_row=row,
-                        bits=_interval_bits(lo, hi, 1), member=np.zeros(5, np.int64))
+    members = _Clusters(
+        moment=np.arange(1.0, 6.0),
+        n_points=hi - lo + 1,
+        start_row=row,
+        start_step=row,
+        start_col=lo,
+        last_row=row,
+        bits=_interval_bits(lo, hi, 1),
+        member=np.zeros(5, np.int64),
+    )
     merged = members.reduce(np.array([1, 0, 0, 0, 0]), 2)
     np.testing.assert_array_equal(merged.start_col, [4, 2])  # lowest block of the first row
     np.testing.assert_array_equal(merged.last_row, [2, 0])

@@ -64,9 +64,12 @@ def test_offset_shifts_the_curve_not_the_density(rng):
     x, c = np.arange(-4.0, 0.1, 0.25), 1.7
     for observed in (None, (-3.0, 0.0)):
         shifted = CurveStatistic(points=tuple(x), bin_width=0.25, observed=observed, offset=c)
-        back = CurveStatistic(points=tuple(x - c), bin_width=0.25, offset=0.0,
-                              observed=None if observed is None else tuple(np.subtract(
-                                  observed, c)))
+        back = CurveStatistic(
+            points=tuple(x - c),
+            bin_width=0.25,
+            offset=0.0,
+            observed=None if observed is None else tuple(np.subtract(observed, c)),
+        )
         np.testing.assert_allclose(np.asarray(shifted(mu)), np.asarray(back(mu)), atol=1e-10)
 
 
@@ -76,8 +79,7 @@ def test_observed_normalization_divides_by_the_events_in_range(rng):
     mu = rng.normal(-3.0, 1.0, 5000)
     w, lo, hi = 0.25, -3.5, -1.0
     points = np.arange(lo + w / 2, hi, w)
-    statistic = CurveStatistic(points=tuple(points), bin_width=w, bandwidth=1e-7,
-                               observed=(lo, hi))
+    statistic = CurveStatistic(points=tuple(points), bin_width=w, bandwidth=1e-7, observed=(lo, hi))
     counts, _ = np.histogram(mu, bins=np.append(points - w / 2, points[-1] + w / 2))
     inside = np.sum((mu >= lo) & (mu <= hi))
     expected = np.log((counts + 0.5) / (inside * w))
@@ -86,8 +88,9 @@ def test_observed_normalization_divides_by_the_events_in_range(rng):
 
 def test_offset_slope_is_exact(rng):
     groups = EventGroups.of_groups(_groups(rng, n_groups=6))
-    statistic = CurveStatistic(points=tuple(np.arange(-1.5, 1.6, 0.5)), bin_width=0.25,
-                               observed=(-1.75, 1.75), offset=2.6)
+    statistic = CurveStatistic(
+        points=tuple(np.arange(-1.5, 1.6, 0.5)), bin_width=0.25, observed=(-1.75, 1.75), offset=2.6
+    )
     _, _, slope = curve_value_and_slope(statistic, groups)
     h = 1e-5
     plus, _ = curve_values(statistic, groups, [2.6 + h])
@@ -100,8 +103,13 @@ def test_narrow_kernel_takes_its_offset_slope_from_the_wide_one(rng):
     # A hard histogram's kernel (h = w/32) gives the values; the slope in c is the exact one of
     # the same statistic with h = w/2 (smooth on the scale of the offset's error).
     groups = EventGroups.of_groups(_groups(rng, n_groups=6))
-    narrow = CurveStatistic(points=tuple(np.arange(-1.5, 1.6, 0.5)), bin_width=0.25,
-                            bandwidth=0.25 / 32, observed=(-1.75, 1.75), offset=2.6)
+    narrow = CurveStatistic(
+        points=tuple(np.arange(-1.5, 1.6, 0.5)),
+        bin_width=0.25,
+        bandwidth=0.25 / 32,
+        observed=(-1.75, 1.75),
+        offset=2.6,
+    )
     wide = narrow.for_slope()
     assert wide.kernel_width == 0.125 and wide.for_slope() is wide
     value, variance, slope = curve_value_and_slope(narrow, groups)
@@ -115,8 +123,9 @@ def test_narrow_kernel_takes_its_offset_slope_from_the_wide_one(rng):
 def _peaked(rng, n, peak_at):
     """Exponential magnitudes with a sharp peak (5 % of the events, sd 0.03) at `peak_at`, in
     the units of the curve below: a system-spanning event size, as an N-block chain makes."""
-    return np.concatenate([-6.0 + rng.exponential(1.5, n), rng.normal(peak_at - 2.0, 0.03,
-                                                                      n // 20)])
+    return np.concatenate(
+        [-6.0 + rng.exponential(1.5, n), rng.normal(peak_at - 2.0, 0.03, n // 20)]
+    )
 
 
 @pytest.mark.parametrize("binning", ["histogram", "smoothed"])
@@ -129,8 +138,13 @@ def test_hard_binned_curve_gives_the_true_offset_on_its_own_events(rng, binning)
     c_true = 2.0
     for peak_at, sign in ((-1.46, 1), (-1.54, -1)):  # edges at -3 + k/4, lab units
         groups = [_peaked(rng, 7500, peak_at) for _ in range(8)]
-        target = jaxslip.lab_curve(groups, shift=c_true, detection_limit=-3.0, min_count=200,
-                                   magnitude_offset=jaxslip.FreeOffset(bounds=(1.5, 2.5)))
+        target = jaxslip.lab_curve(
+            groups,
+            shift=c_true,
+            detection_limit=-3.0,
+            min_count=200,
+            magnitude_offset=jaxslip.FreeOffset(bounds=(1.5, 2.5)),
+        )
         assert target.binning == "histogram" and target.kernel_width == 0.25 / 32
         target = dataclasses.replace(target, binning=binning)
         c = fit_offset([target], [EventGroups.of_groups(groups)], (1.5, 2.5), c_true)
@@ -143,8 +157,9 @@ def test_hard_binned_curve_gives_the_true_offset_on_its_own_events(rng, binning)
 def test_delta_method_variance_matches_the_bootstrap(rng):
     groups = _groups(rng, n_groups=40, per_group=100)
     events = EventGroups.of_groups(groups)
-    statistic = CurveStatistic(points=tuple(np.arange(-5.0, -0.9, 0.5)), bin_width=0.25,
-                               observed=(-5.5, -0.5))
+    statistic = CurveStatistic(
+        points=tuple(np.arange(-5.0, -0.9, 0.5)), bin_width=0.25, observed=(-5.5, -0.5)
+    )
     _, variance = curve_values(statistic, events, [0.0])
     per_group = statistic.group_summaries(groups, 1.0)
     picks = rng.integers(0, len(groups), (3000, len(groups)))
@@ -160,8 +175,9 @@ def test_stacked_statistic_concatenates_its_parts(rng):
     curve = CurveStatistic(points=(-4.0, -3.0, -2.0), bin_width=0.25)
     b = jaxslip.MaximumLikelihoodB(window=(-5.0, -1.0))
     stacked = stack([curve, b])
-    np.testing.assert_allclose(np.asarray(stacked(mu)),
-                               np.append(np.asarray(curve(mu)), float(b(mu))), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(stacked(mu)), np.append(np.asarray(curve(mu)), float(b(mu))), rtol=1e-12
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -175,22 +191,31 @@ def test_offset_error_matches_the_spread_of_fits_to_noisy_curves(rng):
     events = EventGroups.of_groups(_groups(rng, n_groups=30, per_group=150))
     c_true, sigma, bounds = 2.0, 0.3, (1.0, 3.0)
     points = np.arange(-2.75, 0.8, 0.25)  # the model's -4.75 .. -1.25: mu ~ N(-3, 1.2^2)
-    exact = CurveStatistic(points=tuple(points), bin_width=0.25, observed=(-2.875, 0.875),
-                           offset=c_true)
+    exact = CurveStatistic(
+        points=tuple(points), bin_width=0.25, observed=(-2.875, 0.875), offset=c_true
+    )
     truth, model_variance = curve_values(exact, events, [c_true])
     assert np.max(model_variance) < 0.1 * sigma**2  # the noise is the curve's, as assumed
     weights = [1.0 / (sigma**2 + model_variance[0])]
     fitted, errors = [], []
     for _ in range(120):
         noisy = truth[0] + sigma * rng.standard_normal(points.size)
-        target = jaxslip.CurveTarget(mu=points, log_density=noisy, sigma=sigma,
-                                     magnitude_offset=jaxslip.FreeOffset(bounds=bounds),
-                                     normalization=jaxslip.ObservedEvents(), binning="smoothed")
+        target = jaxslip.CurveTarget(
+            mu=points,
+            log_density=noisy,
+            sigma=sigma,
+            magnitude_offset=jaxslip.FreeOffset(bounds=bounds),
+            normalization=jaxslip.ObservedEvents(),
+            binning="smoothed",
+        )
         c = fit_offset([target], [events], bounds, None, weights)
         e = evaluate(target, events, c)
-        curvature = gauss_newton(("magnitude_offset",), [e.offset_slope[:, None]],
-                                 covariance_weights([target], [e], 1),
-                                 [np.zeros((points.size, 1))])
+        curvature = gauss_newton(
+            ("magnitude_offset",),
+            [e.offset_slope[:, None]],
+            covariance_weights([target], [e], 1),
+            [np.zeros((points.size, 1))],
+        )
         fitted.append(c)
         errors.append(float(curvature.stderr[0]))
     fitted, error = np.asarray(fitted), float(np.median(errors))
@@ -211,8 +236,9 @@ def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
     events = EventGroups.of_groups([rng.normal(c, 1.2, rng.poisson(100)) for c in centres])
     c_true, sigma, bounds = 2.0, 0.1, (1.0, 3.0)
     points = np.arange(-2.75, 0.8, 0.25)
-    exact = CurveStatistic(points=tuple(points), bin_width=0.25, observed=(-2.875, 0.875),
-                           offset=c_true)
+    exact = CurveStatistic(
+        points=tuple(points), bin_width=0.25, observed=(-2.875, 0.875), offset=c_true
+    )
     truth, _ = curve_values(exact, events, [c_true])
     model_cov = model_covariance(exact, events)
     scale = np.sqrt(np.diag(model_cov))
@@ -224,16 +250,23 @@ def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
     fitted, as_model, independent = [], [], []
     for _ in range(150):
         noisy = truth[0] + factor @ rng.standard_normal(points.size)
-        target = jaxslip.CurveTarget(mu=points, log_density=noisy, sigma=sigma,
-                                     magnitude_offset=jaxslip.FreeOffset(bounds=bounds),
-                                     normalization=jaxslip.ObservedEvents(), binning="smoothed")
+        target = jaxslip.CurveTarget(
+            mu=points,
+            log_density=noisy,
+            sigma=sigma,
+            magnitude_offset=jaxslip.FreeOffset(bounds=bounds),
+            normalization=jaxslip.ObservedEvents(),
+            binning="smoothed",
+        )
         c = fit_offset([target], [events], bounds, None, weights)
         jac = [evaluate(target, events, c).offset_slope[:, None]]
         base = gauss_newton(("magnitude_offset",), jac, weights, [np.zeros((points.size, 1))])
         own = target_covariance(target, model_cov)
         np.testing.assert_allclose(np.diag(own), sigma**2)
-        assert target_covariance(dataclasses.replace(target, correlation="independent"),
-                                 model_cov) is None
+        assert (
+            target_covariance(dataclasses.replace(target, correlation="independent"), model_cov)
+            is None
+        )
         as_model.append(float(with_correlated_noise(base, jac, weights, [own]).stderr[0]))
         independent.append(float(base.stderr[0]))
         fitted.append(c)
@@ -257,11 +290,11 @@ def test_gauss_newton_covariance_is_the_spread_of_least_squares_fits(rng):
         y = design @ truth + sigma * rng.standard_normal(n)
         estimates.append(np.linalg.lstsq(design, y, rcond=None)[0])
     covariance = np.cov(np.asarray(estimates).T)
-    curvature = gauss_newton(("a", "b", "c"), [design], [np.full(n, sigma**-2)],
-                             [np.zeros((n, 3))])
+    curvature = gauss_newton(("a", "b", "c"), [design], [np.full(n, sigma**-2)], [np.zeros((n, 3))])
     np.testing.assert_allclose(curvature.stderr, np.sqrt(np.diag(covariance)), rtol=0.06)
-    np.testing.assert_allclose(curvature.correlations, np.corrcoef(np.asarray(estimates).T),
-                               atol=0.05)
+    np.testing.assert_allclose(
+        curvature.correlations, np.corrcoef(np.asarray(estimates).T), atol=0.05
+    )
 
 
 def test_gauss_newton_subtracts_the_jacobian_noise(rng):
@@ -285,17 +318,23 @@ def test_gauss_newton_subtracts_the_jacobian_noise(rng):
 def test_warnings_say_what_the_data_do_not_determine():
     n = 10
     x = np.linspace(-1, 1, n)
-    zero = gauss_newton(("k", "gamma"), [np.column_stack([x, np.zeros(n)])], [np.ones(n)],
-                        [np.zeros((n, 2))])
+    zero = gauss_newton(
+        ("k", "gamma"), [np.column_stack([x, np.zeros(n)])], [np.ones(n)], [np.zeros((n, 2))]
+    )
     text = " ".join(determinacy_warnings(zero, {"k": 250.0, "gamma": 3.0}))
     assert "gamma is not determined by the data: the loss does not change along it" in text
     assert math.isfinite(zero.stderr[0]) and not math.isfinite(zero.stderr[1])
-    twin = gauss_newton(("k", "gamma"), [np.column_stack([x, 2 * x])], [np.ones(n)],
-                        [np.zeros((n, 2))])
+    twin = gauss_newton(
+        ("k", "gamma"), [np.column_stack([x, 2 * x])], [np.ones(n)], [np.zeros((n, 2))]
+    )
     text = " ".join(determinacy_warnings(twin, {"k": 250.0, "gamma": 3.0}))
     assert "only a combination of it with" in text
-    near = gauss_newton(("k", "gamma"), [np.column_stack([x, 2 * x + 0.05 * x**2])],
-                        [np.full(n, 1e4)], [np.zeros((n, 2))])
+    near = gauss_newton(
+        ("k", "gamma"),
+        [np.column_stack([x, 2 * x + 0.05 * x**2])],
+        [np.full(n, 1e4)],
+        [np.zeros((n, 2))],
+    )
     text = " ".join(determinacy_warnings(near, {"k": 250.0, "gamma": 3.0}))
     assert "nearly degenerate" in text
     weak = gauss_newton(("k",), [0.1 * x[:, None]], [np.ones(n)], [np.zeros((n, 1))])
@@ -307,33 +346,39 @@ def test_warnings_say_what_the_data_do_not_determine():
 # Targets, files, lab curves
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"mu": [-1.0, -2.0, -3.0]}, "must increase strictly: point 2"),
-    ({"mu": [-1.0, -1.0, -3.0]}, "repeats point 1"),
-    ({"log_density": [-1.0, math.nan, -2.0]}, "lnP at point 2 is nan"),
-    ({"sigma": [0.1, 0.0, 0.1]}, "sigma at point 2 is 0.0"),
-    ({"sigma": [0.1, -0.2, 0.1]}, "sigma at point 2 is -0.2"),
-    ({"settings": {"gama": 3.0}}, "setting 'gama' is not a model parameter"),
-    ({"magnitude_offset": math.inf}, "must be a finite number or jaxslip.FreeOffset()"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"mu": [-1.0, -2.0, -3.0]}, "must increase strictly: point 2"),
+        ({"mu": [-1.0, -1.0, -3.0]}, "repeats point 1"),
+        ({"log_density": [-1.0, math.nan, -2.0]}, "lnP at point 2 is nan"),
+        ({"sigma": [0.1, 0.0, 0.1]}, "sigma at point 2 is 0.0"),
+        ({"sigma": [0.1, -0.2, 0.1]}, "sigma at point 2 is -0.2"),
+        ({"settings": {"gama": 3.0}}, "setting 'gama' is not a model parameter"),
+        ({"magnitude_offset": math.inf}, "must be a finite number or jaxslip.FreeOffset()"),
+    ],
+)
 def test_curve_target_refuses_bad_input(kwargs, message):
     base = {"mu": [-3.0, -2.0, -1.0], "log_density": [-1.0, -1.5, -2.0]}
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         jaxslip.CurveTarget(**{**base, **kwargs})
 
 
-@pytest.mark.parametrize("text, message", [
-    ("mu,lnP\n-3,-1\nnan,-2\n", "line 3: mu is nan"),
-    ("mu,lnP,sigma\n-3,-1,0.1\n-2,-2,0\n", "line 3: sigma=0 must be positive"),
-    ("mu,lnP,sigma\n-3,-1,0.1\n-2,-2,-1\n", "line 3: sigma=-1 must be positive"),
-    ("mu,lnP\n-2,-1\n-3,-2\n", "line 3: mu=-3 is below the mu=-2 of line 2"),
-    ("mu,lnP\n-2,-1\n-2,-2\n", "line 3: mu=-2 repeats the mu=-2 of line 2"),
-    ("m,lnP\n-2,-1\n-1,-2\n", "needs a header with columns mu and lnP"),
-    ("mu,lnP\n-2,\n-1,-2\n", "line 2: no lnP value"),
-    ("mu,lnP\n-2,abc\n-1,-2\n", "line 2: lnP='abc' is not a number"),
-    ("mu,lnP\n-2,-inf\n-1,-2\n", "line 2: lnP is -inf (drop empty bins)"),
-    ("", "is empty"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("mu,lnP\n-3,-1\nnan,-2\n", "line 3: mu is nan"),
+        ("mu,lnP,sigma\n-3,-1,0.1\n-2,-2,0\n", "line 3: sigma=0 must be positive"),
+        ("mu,lnP,sigma\n-3,-1,0.1\n-2,-2,-1\n", "line 3: sigma=-1 must be positive"),
+        ("mu,lnP\n-2,-1\n-3,-2\n", "line 3: mu=-3 is below the mu=-2 of line 2"),
+        ("mu,lnP\n-2,-1\n-2,-2\n", "line 3: mu=-2 repeats the mu=-2 of line 2"),
+        ("m,lnP\n-2,-1\n-1,-2\n", "needs a header with columns mu and lnP"),
+        ("mu,lnP\n-2,\n-1,-2\n", "line 2: no lnP value"),
+        ("mu,lnP\n-2,abc\n-1,-2\n", "line 2: lnP='abc' is not a number"),
+        ("mu,lnP\n-2,-inf\n-1,-2\n", "line 2: lnP is -inf (drop empty bins)"),
+        ("", "is empty"),
+    ],
+)
 def test_curve_file_refuses_bad_input(tmp_path, text, message):
     path = tmp_path / "curve.csv"
     path.write_text(text)
@@ -344,8 +389,9 @@ def test_curve_file_refuses_bad_input(tmp_path, text, message):
 def test_curve_file_reads_comments_and_any_case(tmp_path):
     path = tmp_path / "lab.csv"
     path.write_text("# rubber sheet, damping 1\nMU, LnP ,Sigma,note\n-2,-1,0.1,a\n\n-1,-2,0.2,b\n")
-    target = jaxslip.load_target_curve(path, magnitude_offset=jaxslip.FreeOffset(),
-                                       settings={"gamma": 3})
+    target = jaxslip.load_target_curve(
+        path, magnitude_offset=jaxslip.FreeOffset(), settings={"gamma": 3}
+    )
     assert target.mu == (-2.0, -1.0) and target.sigma == (0.1, 0.2) and target.free_offset
     assert target.settings == (("gamma", 3.0),) and target.name == "lab.csv"
 
@@ -355,18 +401,24 @@ def test_lab_curve_bins_and_normalizes_like_a_lab(rng):
     # normalized over the observed range; Poisson errors (independent groups: phi ~ 1).
     b, shift, limit = 0.6, 2.0, -1.0
     groups = [rng.exponential(1 / b, rng.poisson(2000)) - 4.5 for _ in range(20)]
-    target = jaxslip.lab_curve(groups, shift=shift, detection_limit=limit, bin_width=0.25,
-                               min_count=30)
+    target = jaxslip.lab_curve(
+        groups, shift=shift, detection_limit=limit, bin_width=0.25, min_count=30
+    )
     mu = np.asarray(target.mu)
     lo, hi = mu[0] - 0.125, mu[-1] + 0.125
-    assert lo == pytest.approx(limit) and isinstance(target.normalization,
-                                                     jaxslip.ObservedEvents)
-    expected = math.log(b / (1 - math.exp(-b * (hi - lo)))) - b * (mu - lo) + math.log(
-        math.sinh(b * 0.125) / (b * 0.125))  # the bin average of an exponential
+    assert lo == pytest.approx(limit) and isinstance(target.normalization, jaxslip.ObservedEvents)
+    expected = (
+        math.log(b / (1 - math.exp(-b * (hi - lo))))
+        - b * (mu - lo)
+        + math.log(math.sinh(b * 0.125) / (b * 0.125))
+    )  # the bin average of an exponential
     z = (np.asarray(target.log_density) - expected) / np.asarray(target.sigma)
     assert abs(np.mean(z)) < 4 / math.sqrt(z.size) and 0.6 < np.std(z) < 1.5, z
-    counts = np.exp(np.asarray(target.log_density)) * 0.25 * sum(
-        np.sum((g + shift >= lo) & (g + shift < hi)) for g in groups)
+    counts = (
+        np.exp(np.asarray(target.log_density))
+        * 0.25
+        * sum(np.sum((g + shift >= lo) & (g + shift < hi)) for g in groups)
+    )
     poisson = np.asarray(target.sigma) ** 2 * counts  # a/n + tau^2 with a ~ 1, tau ~ 0
     assert np.all((poisson > 0.6) & (poisson < 1.6)), poisson
 
@@ -374,8 +426,10 @@ def test_lab_curve_bins_and_normalizes_like_a_lab(rng):
 def test_split_spec():
     assert split_spec("low.csv@gamma=3", "--target") == ("low.csv", {"gamma": 3.0})
     assert split_spec("a@b.csv", "--target") == ("a@b.csv", {})
-    assert split_spec("x@y/c.csv@k=250,gamma=5", "--target") == ("x@y/c.csv",
-                                                                  {"k": 250.0, "gamma": 5.0})
+    assert split_spec("x@y/c.csv@k=250,gamma=5", "--target") == (
+        "x@y/c.csv",
+        {"k": 250.0, "gamma": 5.0},
+    )
     for bad in ("c.csv@gama=3", "c.csv@gamma=x", "c.csv@gamma=3,gamma=4", "c.csv@gamma=-1"):
         with pytest.raises(_UsageError):
             split_spec(bad, "--target")
@@ -387,9 +441,16 @@ def test_split_spec():
 
 @pytest.fixture(scope="module")
 def tiny_ensemble():
-    return jaxslip.Ensemble.prepare(jaxslip.Params(), jaxslip.Chain(n_blocks=N_SMALL),
-                                    realizations=6, burn_cycles=3.0, relax_cycles=0.5,
-                                    cycles=2.0, seed=3, horizon_cycles=80.0)
+    return jaxslip.Ensemble.prepare(
+        jaxslip.Params(),
+        jaxslip.Chain(n_blocks=N_SMALL),
+        realizations=6,
+        burn_cycles=3.0,
+        relax_cycles=0.5,
+        cycles=2.0,
+        seed=3,
+        horizon_cycles=80.0,
+    )
 
 
 def test_offset_only_fit_recovers_a_known_shift(tiny_ensemble):
@@ -399,8 +460,13 @@ def test_offset_only_fit_recovers_a_known_shift(tiny_ensemble):
     run = tiny_ensemble.run()
     groups = [run.mu_of(0, r) for r in range(run.realizations)]
     c_true = 3.1
-    target = jaxslip.lab_curve(groups, shift=c_true, detection_limit=-3.5 + c_true,
-                               min_count=5, magnitude_offset=jaxslip.FreeOffset())
+    target = jaxslip.lab_curve(
+        groups,
+        shift=c_true,
+        detection_limit=-3.5 + c_true,
+        min_count=5,
+        magnitude_offset=jaxslip.FreeOffset(),
+    )
     result = jaxslip.fit(target, tiny_ensemble, names=(), progress=False)
     c, error = result.params["magnitude_offset"], result.stderr["magnitude_offset"]
     assert result.names == ("magnitude_offset",) and 0 < error < 0.3, result.stderr
@@ -410,16 +476,29 @@ def test_offset_only_fit_recovers_a_known_shift(tiny_ensemble):
     # A fixed offset far off: refused in one line, saying what to do.
     wrong = jaxslip.lab_curve(groups, shift=40.0, min_count=5)
     with pytest.raises(ValueError, match="does not overlap the model's range after the offset"):
-        jaxslip.fit(wrong, tiny_ensemble.with_lengths(cycles=0.25), names=("k",), steps=1,
-                    estimator=jaxslip.Smoothed(n_directions=2), progress=False)
+        jaxslip.fit(
+            wrong,
+            tiny_ensemble.with_lengths(cycles=0.25),
+            names=("k",),
+            steps=1,
+            estimator=jaxslip.Smoothed(n_directions=2),
+            progress=False,
+        )
 
 
 def test_ensembles_per_setting_share_their_potentials():
-    targets = [jaxslip.CurveTarget(mu=[-4.0, -3.0], log_density=[-1.0, -1.5],
-                                   settings={"gamma": g}) for g in (3.0, 4.0, 3.0)]
-    ensembles = jaxslip.prepare_ensembles(targets, chain=jaxslip.Chain(n_blocks=8),
-                                          realizations=2, burn_cycles=0.2, cycles=0.2,
-                                          horizon_cycles=10.0)
+    targets = [
+        jaxslip.CurveTarget(mu=[-4.0, -3.0], log_density=[-1.0, -1.5], settings={"gamma": g})
+        for g in (3.0, 4.0, 3.0)
+    ]
+    ensembles = jaxslip.prepare_ensembles(
+        targets,
+        chain=jaxslip.Chain(n_blocks=8),
+        realizations=2,
+        burn_cycles=0.2,
+        cycles=0.2,
+        horizon_cycles=10.0,
+    )
     assert ensembles[0] is ensembles[2] and ensembles[0] is not ensembles[1]
     np.testing.assert_array_equal(ensembles[0].plan.depths, ensembles[1].plan.depths)
     assert [float(e.params.gamma) for e in ensembles] == [3.0, 4.0, 3.0]
@@ -432,14 +511,30 @@ def test_ensembles_per_setting_share_their_potentials():
 def test_two_curves_at_one_setting_share_one_run_and_one_offset(tiny_ensemble):
     run = tiny_ensemble.run()
     groups = [run.mu_of(0, r) for r in range(run.realizations)]
-    first = jaxslip.lab_curve(groups[:3], shift=1.0, detection_limit=-2.5, min_count=3,
-                              magnitude_offset=jaxslip.FreeOffset())
-    second = jaxslip.lab_curve(groups[3:], shift=1.0, detection_limit=-2.0, min_count=3,
-                               magnitude_offset=jaxslip.FreeOffset())
+    first = jaxslip.lab_curve(
+        groups[:3],
+        shift=1.0,
+        detection_limit=-2.5,
+        min_count=3,
+        magnitude_offset=jaxslip.FreeOffset(),
+    )
+    second = jaxslip.lab_curve(
+        groups[3:],
+        shift=1.0,
+        detection_limit=-2.0,
+        min_count=3,
+        magnitude_offset=jaxslip.FreeOffset(),
+    )
     seen = []
-    result = jaxslip.fit([first, second], tiny_ensemble.with_lengths(cycles=0.5), names=("k",),
-                         steps=2, estimator=jaxslip.Smoothed(n_directions=2), progress=False,
-                         callback=lambda *args: seen.append(args[-1]))
+    result = jaxslip.fit(
+        [first, second],
+        tiny_ensemble.with_lengths(cycles=0.5),
+        names=("k",),
+        steps=2,
+        estimator=jaxslip.Smoothed(n_directions=2),
+        progress=False,
+        callback=lambda *args: seen.append(args[-1]),
+    )
     assert len(result.targets) == 2 and result.names == ("k", "magnitude_offset")
     assert all(isinstance(e, jaxslip.GradientEstimate) for e in seen)  # one run per step
     assert {t.offset for t in result.targets} == {result.params["magnitude_offset"]}
@@ -453,26 +548,74 @@ def _write_lab_curves(folder, ensembles):
     paths = []
     for name, ensemble in zip(("low", "high"), ensembles):
         run = ensemble.run()
-        target = jaxslip.lab_curve([run.mu_of(0, r) for r in range(run.realizations)],
-                                   shift=2.0, detection_limit=-2.0, min_count=3)
-        paths.append(jaxslip.write_target_curve(folder / f"{name}.csv", target.mu,
-                                                target.log_density, target.sigma))
+        target = jaxslip.lab_curve(
+            [run.mu_of(0, r) for r in range(run.realizations)],
+            shift=2.0,
+            detection_limit=-2.0,
+            min_count=3,
+        )
+        paths.append(
+            jaxslip.write_target_curve(
+                folder / f"{name}.csv", target.mu, target.log_density, target.sigma
+            )
+        )
     return paths
 
 
 def test_cli_fits_two_lab_curves_with_a_free_offset(tmp_path, capsys):
     chain = jaxslip.Chain(n_blocks=N_SMALL)
-    truth = [jaxslip.Ensemble.prepare(jaxslip.Params(k=270.0, gamma=g), chain, realizations=3,
-                                      burn_cycles=1.0, relax_cycles=0.25, cycles=2.0, seed=40,
-                                      horizon_cycles=20.0) for g in (3.0, 4.0)]
+    truth = [
+        jaxslip.Ensemble.prepare(
+            jaxslip.Params(k=270.0, gamma=g),
+            chain,
+            realizations=3,
+            burn_cycles=1.0,
+            relax_cycles=0.25,
+            cycles=2.0,
+            seed=40,
+            horizon_cycles=20.0,
+        )
+        for g in (3.0, 4.0)
+    ]
     low, high = _write_lab_curves(tmp_path, truth)
     out = tmp_path / "fit.json"
-    status = main(["fit", "--target", f"{low}@gamma=3", "--target", f"{high}@gamma=4",
-                   "--params", "k", "--magnitude-offset", "free", "--normalized-over",
-                   "observed", "--profile", "--profile-points", "3", "--profile-cycles",
-                   "1", "--N", str(N_SMALL), "--realizations", "4", "--cycles", "1",
-                   "--burn-cycles", "1", "--relax-cycles", "0.25", "--directions", "2",
-                   "--iterations", "2", "--quiet", "--out", str(out)])
+    status = main(
+        [
+            "fit",
+            "--target",
+            f"{low}@gamma=3",
+            "--target",
+            f"{high}@gamma=4",
+            "--params",
+            "k",
+            "--magnitude-offset",
+            "free",
+            "--normalized-over",
+            "observed",
+            "--profile",
+            "--profile-points",
+            "3",
+            "--profile-cycles",
+            "1",
+            "--N",
+            str(N_SMALL),
+            "--realizations",
+            "4",
+            "--cycles",
+            "1",
+            "--burn-cycles",
+            "1",
+            "--relax-cycles",
+            "0.25",
+            "--directions",
+            "2",
+            "--iterations",
+            "2",
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+    )
     captured = capsys.readouterr()
     printed = captured.out
     assert status == 0, captured.err
@@ -488,19 +631,28 @@ def test_cli_fits_two_lab_curves_with_a_free_offset(tmp_path, capsys):
     assert (tmp_path / "fit_profile.png").stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("rows, extra, message", [
-    ("mu,lnP,sigma\n-2,-1,0.1\n-1,nan,0.1\n", [], "line 3: lnP is nan"),
-    ("mu,lnP,sigma\n-2,-1,0.1\n-1,-2,0\n", [], "sigma=0 must be positive"),
-    ("mu,lnP,sigma\n-2,-1,0.1\n-1,-2,-0.3\n", [], "sigma=-0.3 must be positive"),
-    ("mu,lnP\n-1,-1\n-2,-2\n", [], "must be sorted by mu"),
-    ("mu,lnP\n-1,-1\n-1,-2\n", [], "repeats"),
-    ("mu,P\n-1,-1\n-2,-2\n", [], "needs a header with columns mu and lnP"),
-    ("mu,lnP\n-2,-1\n-1,-2\n", ["--magnitude-offset", "big"], "write free or a number"),
-    ("mu,lnP\n-2,-1\n-1,-2\n", ["--offset-bounds", "0", "1"], "applies to --magnitude-offset "
-                                                             "free only"),
-    ("mu,lnP\n-2,-1\n-1,-2\n", ["--observed-range", "0", "1"], "applies to --normalized-over "
-                                                              "observed only"),
-])
+@pytest.mark.parametrize(
+    "rows, extra, message",
+    [
+        ("mu,lnP,sigma\n-2,-1,0.1\n-1,nan,0.1\n", [], "line 3: lnP is nan"),
+        ("mu,lnP,sigma\n-2,-1,0.1\n-1,-2,0\n", [], "sigma=0 must be positive"),
+        ("mu,lnP,sigma\n-2,-1,0.1\n-1,-2,-0.3\n", [], "sigma=-0.3 must be positive"),
+        ("mu,lnP\n-1,-1\n-2,-2\n", [], "must be sorted by mu"),
+        ("mu,lnP\n-1,-1\n-1,-2\n", [], "repeats"),
+        ("mu,P\n-1,-1\n-2,-2\n", [], "needs a header with columns mu and lnP"),
+        ("mu,lnP\n-2,-1\n-1,-2\n", ["--magnitude-offset", "big"], "write free or a number"),
+        (
+            "mu,lnP\n-2,-1\n-1,-2\n",
+            ["--offset-bounds", "0", "1"],
+            "applies to --magnitude-offset free only",
+        ),
+        (
+            "mu,lnP\n-2,-1\n-1,-2\n",
+            ["--observed-range", "0", "1"],
+            "applies to --normalized-over observed only",
+        ),
+    ],
+)
 def test_cli_refuses_bad_curves(tmp_path, capsys, rows, extra, message):
     path = tmp_path / "lab.csv"
     path.write_text(rows)
@@ -509,11 +661,14 @@ def test_cli_refuses_bad_curves(tmp_path, capsys, rows, extra, message):
     assert err.startswith("jaxslip: error:") and message in err and err.count("\n") == 1, err
 
 
-@pytest.mark.parametrize("suffix, message", [
-    ("@gama=3", "'gama' is not a model parameter"),
-    ("@k=300", "k is fitted (--params) and set for this target"),
-    ("@gamma=fast", "does not hold a number"),
-])
+@pytest.mark.parametrize(
+    "suffix, message",
+    [
+        ("@gama=3", "'gama' is not a model parameter"),
+        ("@k=300", "k is fitted (--params) and set for this target"),
+        ("@gamma=fast", "does not hold a number"),
+    ],
+)
 def test_cli_refuses_bad_overrides(tmp_path, capsys, suffix, message):
     path = jaxslip.write_target_curve(tmp_path / "lab.csv", [-2.0, -1.0], [-1.0, -2.0])
     assert main(["fit", "--target", f"{path}{suffix}", "--params", "k"]) == 2
@@ -522,12 +677,38 @@ def test_cli_refuses_bad_overrides(tmp_path, capsys, suffix, message):
 
 
 def test_cli_refuses_a_curve_outside_the_model(tmp_path, capsys):
-    path = jaxslip.write_target_curve(tmp_path / "lab.csv", [30.0, 30.5, 31.0],
-                                      [-1.0, -1.5, -2.0], sigma=[0.1, 0.1, 0.1])
-    assert main(["fit", "--target", str(path), "--params", "k", "--N", "8", "--realizations",
-                 "2", "--cycles", "0.3", "--burn-cycles", "0.3", "--relax-cycles", "0.1",
-                 "--directions", "2", "--iterations", "1", "--quiet",
-                 "--out", str(tmp_path / "fit.json")]) == 2
+    path = jaxslip.write_target_curve(
+        tmp_path / "lab.csv", [30.0, 30.5, 31.0], [-1.0, -1.5, -2.0], sigma=[0.1, 0.1, 0.1]
+    )
+    assert (
+        main(
+            [
+                "fit",
+                "--target",
+                str(path),
+                "--params",
+                "k",
+                "--N",
+                "8",
+                "--realizations",
+                "2",
+                "--cycles",
+                "0.3",
+                "--burn-cycles",
+                "0.3",
+                "--relax-cycles",
+                "0.1",
+                "--directions",
+                "2",
+                "--iterations",
+                "1",
+                "--quiet",
+                "--out",
+                str(tmp_path / "fit.json"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "does not overlap the model's range after the offset" in err and err.count("\n") == 1
     assert "--magnitude-offset free" in err and not (tmp_path / "fit.json").exists()

@@ -49,12 +49,12 @@ def test_the_median_of_the_window_ignores_one_outlying_jacobian():
     wild[0][3, 1] = 3.0e4  # one entry off by orders of magnitude, as the estimator's can be
     history = [jac, jac, wild, jac, jac]
     optimizer = GaussNewton(max_step=1e9, damping=0.0, window=5)
-    np.testing.assert_allclose(optimizer.step(r, w, history, None), _lstsq(jac, w, r),
-                               rtol=1e-7)
+    np.testing.assert_allclose(optimizer.step(r, w, history, None), _lstsq(jac, w, r), rtol=1e-7)
     # only the last `window` steps count: an old, different Jacobian is forgotten
     old = [2.0 * j for j in jac]
-    np.testing.assert_allclose(optimizer.step(r, w, [old] * 4 + history, None),
-                               _lstsq(jac, w, r), rtol=1e-7)
+    np.testing.assert_allclose(
+        optimizer.step(r, w, [old] * 4 + history, None), _lstsq(jac, w, r), rtol=1e-7
+    )
 
 
 def test_a_long_step_is_clipped_to_the_trust_region_keeping_its_direction():
@@ -63,8 +63,7 @@ def test_a_long_step_is_clipped_to_the_trust_region_keeping_its_direction():
     free = _lstsq(jac, w, r)
     step = GaussNewton(max_step=0.15, damping=0.0).step(r, w, [jac], None)
     assert np.max(np.abs(step)) == pytest.approx(0.15)
-    np.testing.assert_allclose(step / np.linalg.norm(step), free / np.linalg.norm(free),
-                               rtol=1e-7)
+    np.testing.assert_allclose(step / np.linalg.norm(step), free / np.linalg.norm(free), rtol=1e-7)
 
 
 def test_damping_shortens_the_step_towards_the_gradient_direction():
@@ -89,8 +88,16 @@ def test_non_finite_points_are_left_out_and_a_parameter_without_data_does_not_mo
     assert step[1] == 0.0 and np.isfinite(step[0])
 
 
-@pytest.mark.parametrize("bad", [{"max_step": 0.0}, {"max_step": float("nan")},
-                                 {"damping": -1.0}, {"window": 0}, {"window": 2.5}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"max_step": 0.0},
+        {"max_step": float("nan")},
+        {"damping": -1.0},
+        {"window": 0},
+        {"window": 2.5},
+    ],
+)
 def test_bad_settings_are_refused_at_construction(bad):
     with pytest.raises(ValueError, match="GaussNewton"):
         GaussNewton(**bad)
@@ -122,8 +129,9 @@ def test_residuals_measured_elsewhere_are_moved_to_the_current_point_with_the_ja
     shift = np.array([0.03, -0.02])
     r_there = [r - j @ shift for r, j in zip(r_here, jac)]
     optimizer = GaussNewton(max_step=1e9, damping=0.0)
-    np.testing.assert_allclose(optimizer.step(r_there, w, [jac], None, shift),
-                               _lstsq(jac, w, r_here), rtol=1e-7)
+    np.testing.assert_allclose(
+        optimizer.step(r_there, w, [jac], None, shift), _lstsq(jac, w, r_here), rtol=1e-7
+    )
 
 
 def test_pooled_event_groups_hold_every_event_of_each_realization_and_add_the_cycles():
@@ -158,8 +166,9 @@ def test_the_sandwich_matches_the_spread_of_fits_whose_noise_is_correlated_betwe
     plain = gauss_newton(names, [jac], [weights], [np.zeros_like(jac)])
     sandwich = with_correlated_noise(plain, [jac], [weights], [model_cov])
     draws = 20000
-    noise = (rng.normal(size=(draws, n)) * sigma
-             + rng.multivariate_normal(np.zeros(n), model_cov, size=draws))
+    noise = rng.normal(size=(draws, n)) * sigma + rng.multivariate_normal(
+        np.zeros(n), model_cov, size=draws
+    )
     a = jac * np.sqrt(weights)[:, None]
     fits = np.linalg.lstsq(a, (noise * np.sqrt(weights)).T, rcond=None)[0].T
     spread = np.std(fits, axis=0)
@@ -168,5 +177,6 @@ def test_the_sandwich_matches_the_spread_of_fits_whose_noise_is_correlated_betwe
     assert np.all(plain.stderr[:2] < 0.8 * spread[:2])
     # independent errors: the sandwich is the curvature's covariance
     same = with_correlated_noise(plain, [jac], [weights], [np.diag(np.diag(model_cov))])
-    np.testing.assert_allclose(same.covariance, plain.covariance, rtol=1e-10,
-                               atol=1e-12 * np.abs(plain.covariance).max())
+    np.testing.assert_allclose(
+        same.covariance, plain.covariance, rtol=1e-10, atol=1e-12 * np.abs(plain.covariance).max()
+    )

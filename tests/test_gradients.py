@@ -156,13 +156,20 @@ def test_statistics_pool_additively():
     rng = np.random.default_rng(3)
     groups = [truncated_exponential(rng, 0.5, -6.0, 1.0, int(m)) for m in (50, 200, 120)]
     pooled = np.concatenate(groups)
-    for stat in (MaximumLikelihoodB(), LeastSquaresB(), SmoothedLogDensity(points=[-5, -3, -1]),
-                 EventRate(mu_range=(-4.0, 0.0))):
+    for stat in (
+        MaximumLikelihoodB(),
+        LeastSquaresB(),
+        SmoothedLogDensity(points=[-5, -3, -1]),
+        EventRate(mu_range=(-4.0, 0.0)),
+    ):
         parts = stat.group_summaries(groups, 2.0)
-        np.testing.assert_allclose(stat.finalize_many(parts.sum(axis=0)[None])[0],
-                                   np.asarray(stat.finalize(stat.summaries(
-                                       jnp.asarray(pooled), jnp.ones(pooled.size), 6.0))),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            stat.finalize_many(parts.sum(axis=0)[None])[0],
+            np.asarray(
+                stat.finalize(stat.summaries(jnp.asarray(pooled), jnp.ones(pooled.size), 6.0))
+            ),
+            rtol=1e-12,
+        )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -173,14 +180,15 @@ def _window_problem(k, n_samples, seed=0):
     chain = jaxslip.Chain(n_blocks=8)
     # Overdamped (gamma > 2 omega_max) and stretched behind the driver from rest: every block
     # creeps forward monotonically, so every displacement (and moment) of the window is positive.
-    plan = jaxslip.make_plan(jaxslip.Params(k=k, gamma=40.0), chain, steps=n_samples,
-                             burn_steps=0, seed=seed)
+    plan = jaxslip.make_plan(
+        jaxslip.Params(k=k, gamma=40.0), chain, steps=n_samples, burn_steps=0, seed=seed
+    )
     rng = np.random.default_rng(seed)
     u0 = -0.2 + rng.normal(0.0, 0.002, 8)
     w0 = np.zeros(8)
     starts = np.stack([u0, w0])[None]
     base, frac = window_geometry(plan, 0.015, [0])
-    labels = (1 + np.arange(8)[None, :] // 4 + 2 * (np.arange(n_samples)[:, None] // 50))
+    labels = 1 + np.arange(8)[None, :] // 4 + 2 * (np.arange(n_samples)[:, None] // 50)
     n_clusters = int(labels.max())
     return plan, starts, base, frac, labels.astype(np.int32)[None], np.ones((1, n_clusters))
 
@@ -188,8 +196,9 @@ def _window_problem(k, n_samples, seed=0):
 def test_window_frames_match_the_core():
     from jaxslip._simulation import frame_at
 
-    plan = jaxslip.make_plan(jaxslip.Params(), jaxslip.Chain(n_blocks=8), steps=100,
-                             burn_steps=0, seed=0)
+    plan = jaxslip.make_plan(
+        jaxslip.Params(), jaxslip.Chain(n_blocks=8), steps=100, burn_steps=0, seed=0
+    )
     for step0 in (0, 1234, 50_000):
         frame = frame_at(plan, plan.params.broadcast(1), plan.depths, step0, np.float64)
         base, frac = window_geometry(plan, 0.015, [step0])
@@ -197,17 +206,26 @@ def test_window_frames_match_the_core():
         np.testing.assert_allclose(np.asarray(frame.frac), frac, rtol=0, atol=1e-15)
 
 
-@pytest.mark.parametrize("k,names,n_samples", [
-    (0.0, ("s1", "s2", "gamma"), 150),  # the damped linear chain, no potential
-    (250.0, ("s1", "s2", "k", "gamma"), 120),  # the potential on, labels held fixed
-])
+@pytest.mark.parametrize(
+    "k,names,n_samples",
+    [
+        (0.0, ("s1", "s2", "gamma"), 150),  # the damped linear chain, no potential
+        (250.0, ("s1", "s2", "k", "gamma"), 120),  # the potential on, labels held fixed
+    ],
+)
 def test_pathwise_plumbing_matches_finite_differences(k, names, n_samples):
     plan, starts, base, frac, labels, complete = _window_problem(k, n_samples)
     theta0 = np.array([float(getattr(plan.params, n)) for n in names])
     scan = WindowScan.of(plan, complete.shape[1])
     base_params = params_with(plan.params, names, jnp.asarray(theta0))
-    args = (jnp.asarray(plan.depths[:1]), jnp.asarray(base), jnp.asarray(frac),
-            jnp.asarray(starts), jnp.asarray(labels), jnp.asarray(complete))
+    args = (
+        jnp.asarray(plan.depths[:1]),
+        jnp.asarray(base),
+        jnp.asarray(frac),
+        jnp.asarray(starts),
+        jnp.asarray(labels),
+        jnp.asarray(complete),
+    )
 
     def moments(theta):
         p = params_with(plan.params, names, theta)
@@ -219,22 +237,45 @@ def test_pathwise_plumbing_matches_finite_differences(k, names, n_samples):
     statistic = MaximumLikelihoodB(window=(mu0.min() - 0.3, mu0.max() + 0.3))
 
     def b_of(theta):
-        return statistic.finalize(statistic.summaries(jnp.log(moments(theta)),
-                                                      jnp.ones(mu0.size), 1.0))
+        return statistic.finalize(
+            statistic.summaries(jnp.log(moments(theta)), jnp.ones(mu0.size), 1.0)
+        )
 
     cycles = jnp.asarray(1.0)
     jac_fin = jax.jacobian(statistic.finalize)(
-        statistic.summaries(jnp.asarray(mu0), jnp.ones(mu0.size), 1.0))
-    forward = np.einsum("k,wkp->p", np.asarray(jac_fin), np.asarray(_forward_terms(
-        scan, statistic, base_params, names, jnp.asarray(theta0), cycles, *args)))
+        statistic.summaries(jnp.asarray(mu0), jnp.ones(mu0.size), 1.0)
+    )
+    forward = np.einsum(
+        "k,wkp->p",
+        np.asarray(jac_fin),
+        np.asarray(
+            _forward_terms(scan, statistic, base_params, names, jnp.asarray(theta0), cycles, *args)
+        ),
+    )
     checkpointed = WindowScan.of(plan, complete.shape[1], checkpoint_every=47)  # 47 does not
-    reverse = np.asarray(_reverse_terms(                                        # divide n
-        checkpointed, statistic, base_params, names, jnp.asarray(theta0), cycles,
-        jnp.asarray(jac_fin)[None], *args))[0, 0]
+    reverse = np.asarray(
+        _reverse_terms(  # divide n
+            checkpointed,
+            statistic,
+            base_params,
+            names,
+            jnp.asarray(theta0),
+            cycles,
+            jnp.asarray(jac_fin)[None],
+            *args,
+        )
+    )[0, 0]
     h = 1e-5 * theta0
-    fd = np.array([(float(b_of(jnp.asarray(theta0 + h[i] * np.eye(len(names))[i])))
-                    - float(b_of(jnp.asarray(theta0 - h[i] * np.eye(len(names))[i])))) / (2 * h[i])
-                   for i in range(len(names))])
+    fd = np.array(
+        [
+            (
+                float(b_of(jnp.asarray(theta0 + h[i] * np.eye(len(names))[i])))
+                - float(b_of(jnp.asarray(theta0 - h[i] * np.eye(len(names))[i])))
+            )
+            / (2 * h[i])
+            for i in range(len(names))
+        ]
+    )
     scale = np.linalg.norm(fd)
     assert scale > 0
     assert np.linalg.norm(forward - fd) / scale < 1e-6
@@ -259,8 +300,9 @@ def test_smoothed_gradient_is_unbiased_for_the_smoothed_objective():
 
     half = 0.5 * (s(eps) - s(-eps))  # (trials, M)
     for control in (True, False):
-        estimates = np.stack([smoothed_gradient(half[i][None], eps[i], control)[0]
-                              for i in range(trials)])
+        estimates = np.stack(
+            [smoothed_gradient(half[i][None], eps[i], control)[0] for i in range(trials)]
+        )
         mean = estimates.mean(axis=0)
         se = estimates.std(axis=0, ddof=1) / math.sqrt(trials)
         assert np.all(np.abs(mean - truth) < 4 * se), (control, mean, truth, se)
@@ -269,8 +311,9 @@ def test_smoothed_gradient_is_unbiased_for_the_smoothed_objective():
     # Exact on a linear objective with the control variate, whatever the directions.
     g = np.array([0.3, -1.2, 2.0])
     direction = rng.standard_normal((m, 3))
-    np.testing.assert_allclose(smoothed_gradient((direction @ g)[None], direction, True)[0], g,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        smoothed_gradient((direction @ g)[None], direction, True)[0], g, rtol=1e-12
+    )
 
 
 def test_regression_slope_is_exact_for_a_quadratic():
@@ -291,23 +334,48 @@ def test_tail_diagnostics_flag_heavy_tails():
 
 @pytest.fixture(scope="module")
 def small_ensembles():
-    options = {"realizations": 8, "burn_cycles": 2.0, "relax_cycles": 0.5, "cycles": 1.5,
-               "horizon_cycles": 60.0}
+    options = {
+        "realizations": 8,
+        "burn_cycles": 2.0,
+        "relax_cycles": 0.5,
+        "cycles": 1.5,
+        "horizon_cycles": 60.0,
+    }
     chain = jaxslip.Chain(n_blocks=8)
-    return (Ensemble.prepare(jaxslip.Params(), chain, seed=12, **options),
-            Ensemble.prepare(jaxslip.Params(), chain, seed=22, **options))
+    return (
+        Ensemble.prepare(jaxslip.Params(), chain, seed=12, **options),
+        Ensemble.prepare(jaxslip.Params(), chain, seed=22, **options),
+    )
 
 
 def test_ensemble_restart_reproduces_simulate():
     chain = jaxslip.Chain(n_blocks=8)
-    ensemble = Ensemble.prepare(jaxslip.Params(), chain, realizations=2, burn_cycles=0.4,
-                                relax_cycles=0.0, cycles=0.4, seed=5, horizon_cycles=5.0)
+    ensemble = Ensemble.prepare(
+        jaxslip.Params(),
+        chain,
+        realizations=2,
+        burn_cycles=0.4,
+        relax_cycles=0.0,
+        cycles=0.4,
+        seed=5,
+        horizon_cycles=5.0,
+    )
     run = ensemble.run()
-    reference = jaxslip.simulate(jaxslip.Params(), chain, steps=2000, burn_steps=2000, seed=5,
-                                 realizations=2, potential=jaxslip.Potential(ensemble.plan.depths))
+    reference = jaxslip.simulate(
+        jaxslip.Params(),
+        chain,
+        steps=2000,
+        burn_steps=2000,
+        seed=5,
+        realizations=2,
+        potential=jaxslip.Potential(ensemble.plan.depths),
+    )
     for member in range(2):
-        np.testing.assert_allclose(np.sort(run.events.select(run.member == member).moment),
-                                   np.sort(reference.events_of(member).moment), rtol=1e-12)
+        np.testing.assert_allclose(
+            np.sort(run.events.select(run.member == member).moment),
+            np.sort(reference.events_of(member).moment),
+            rtol=1e-12,
+        )
 
 
 def test_default_estimator_agrees_with_the_reference(small_ensembles):
@@ -322,7 +390,8 @@ def test_default_estimator_agrees_with_the_reference(small_ensembles):
     b = MaximumLikelihoodB()
     checks = compare_to_reference(
         Smoothed(scale=0.15, n_directions=8).estimate(b, estimator_ensemble, names),
-        FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names))
+        FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names),
+    )
     assert all(abs(c.z) < 3 for c in checks), checks
     # ... which says something only while the noise is bounded: measured combined errors 0.28
     # (k) and 0.38 (gamma) in d b / d ln theta, so |z| < 3 rules out errors above ~1; a noisier
@@ -339,8 +408,14 @@ def test_windows_continue_the_recorded_run(small_ensembles):
     run = ensemble.run(window_steps=window)
     starts = run.window_starts[0]  # (realizations, windows, 2, N)
     step0 = run.start_step + run.relax_steps
-    dx = window_displacements(ensemble.plan, ensemble.params, ensemble.plan.depths,
-                              starts[:, 0], np.full(ensemble.realizations, step0), window)
+    dx = window_displacements(
+        ensemble.plan,
+        ensemble.params,
+        ensemble.plan.depths,
+        starts[:, 0],
+        np.full(ensemble.realizations, step0),
+        window,
+    )
     u_end = starts[:, 0, 0] + np.sum(dx - 0.015 * ensemble.plan.dt, axis=1)
     np.testing.assert_allclose(u_end, starts[:, 1, 0], rtol=0, atol=1e-9)
 
@@ -350,7 +425,8 @@ def test_pathwise_forward_and_reverse_agree_and_miss_the_rate(small_ensembles):
     names = ("k", "gamma")
     forward = PathwiseForward(window_cycles=0.25).estimate(MaximumLikelihoodB(), ensemble, names)
     reverse = PathwiseReverse(window_cycles=0.25, checkpoint_every=300).estimate(
-        MaximumLikelihoodB(), ensemble, names)
+        MaximumLikelihoodB(), ensemble, names
+    )
     np.testing.assert_allclose(reverse.gradient, forward.gradient, rtol=1e-9, atol=1e-14)
     assert forward.diagnostics["n_windows"] == 2 * ensemble.realizations
     # A count is piecewise constant: with the labels held fixed its derivative is exactly 0.
@@ -362,8 +438,9 @@ def test_statistic_function_works_with_jax_grad(small_ensembles):
     ensemble = small_ensembles[1].with_lengths(cycles=0.5)
     seen = []
     estimator = Smoothed(n_directions=3)
-    b = differentiable_statistic(MaximumLikelihoodB(), ensemble, estimator, names=("k", "gamma"),
-                                 on_estimate=seen.append)
+    b = differentiable_statistic(
+        MaximumLikelihoodB(), ensemble, estimator, names=("k", "gamma"), on_estimate=seen.append
+    )
     theta = {"k": 250.0, "gamma": 3.0}
     value, grad = jax.value_and_grad(lambda t: (b(t, 4) - 0.5) ** 2)(theta)
     direct = estimator.estimate(MaximumLikelihoodB(), ensemble, ("k", "gamma"), seed=4)
@@ -400,17 +477,25 @@ def test_fit_recovers_a_synthetic_target(small_ensembles):
     true_k = 275.0  # the fit starts at 250 and is not told
     truth, _, _ = estimate_value(EventRate(), ensemble, ("k",), {"k": true_k})
     target = _RateTarget(rate=float(truth))
-    result = fit(target, ensemble, names=("k",), init={"k": 250.0},
-                 estimator=Smoothed(scale=0.1, n_directions=3), optimizer=optax.adam(0.03),
-                 steps=12, progress=False)
+    result = fit(
+        target,
+        ensemble,
+        names=("k",),
+        init={"k": 250.0},
+        estimator=Smoothed(scale=0.1, n_directions=3),
+        optimizer=optax.adam(0.03),
+        steps=12,
+        progress=False,
+    )
     assert abs(result.params["k"] - true_k) < 0.04 * true_k, result.params
     assert result.loss_history[-1] < result.loss_history[0]
     assert math.isfinite(result.stderr["k"]) and result.stderr["k"] > 0
 
 
 def test_target_curve_round_trip(tmp_path):
-    path = write_target_curve(tmp_path / "curve.csv", [-5.0, -4.5, -4.0], [-1.5, -1.6, -1.8],
-                              sigma=[0.1, 0.1, 0.2])
+    path = write_target_curve(
+        tmp_path / "curve.csv", [-5.0, -4.5, -4.0], [-1.5, -1.6, -1.8], sigma=[0.1, 0.1, 0.2]
+    )
     target = load_target_curve(path)
     assert isinstance(target, CurveTarget)
     assert target.mu == (-5.0, -4.5, -4.0) and target.sigma == (0.1, 0.1, 0.2)
@@ -423,14 +508,14 @@ def test_target_curve_round_trip(tmp_path):
 def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles):
     ensemble = small_ensembles[1].with_lengths(cycles=0.5)
     names = ("k", "gamma")
-    growth = jaxslip.pathwise_growth(MaximumLikelihoodB(), ensemble, names,
-                                     window_cycles=(0.5, 0.25), n_tangent_windows=3)
+    growth = jaxslip.pathwise_growth(
+        MaximumLikelihoodB(), ensemble, names, window_cycles=(0.5, 0.25), n_tangent_windows=3
+    )
     np.testing.assert_array_equal(growth.window_cycles, [0.25, 0.5])  # sorted
     assert growth.names == names and growth.gradient.shape == (2, 2)
     # Each length is PathwiseForward at that length over the same stretch of the same run.
     for i, length in enumerate((0.25, 0.5)):
-        est = PathwiseForward(window_cycles=length).estimate(MaximumLikelihoodB(), ensemble,
-                                                             names)
+        est = PathwiseForward(window_cycles=length).estimate(MaximumLikelihoodB(), ensemble, names)
         g, s = est.relative()
         np.testing.assert_allclose(growth.gradient[i], np.ravel(g), rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(growth.stderr[i], np.ravel(s), rtol=1e-12, atol=1e-15)

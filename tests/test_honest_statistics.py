@@ -38,8 +38,12 @@ def two_regime(rng, size, *, lo=-4.0, mu_0=-1.0, hi=3.0, b=1.0, b_prime=1.5):
     mass_small = -np.expm1(-b * (mu_0 - lo)) / b
     mass_large = np.exp(-b * (mu_0 - lo)) * -np.expm1(-b_prime * (hi - mu_0)) / b_prime
     n_large = rng.binomial(size, mass_large / (mass_small + mass_large))
-    return np.concatenate([truncated_exponential(rng, b, lo, mu_0, size - n_large),
-                           truncated_exponential(rng, b_prime, mu_0, hi, n_large)])
+    return np.concatenate(
+        [
+            truncated_exponential(rng, b, lo, mu_0, size - n_large),
+            truncated_exponential(rng, b_prime, mu_0, hi, n_large),
+        ]
+    )
 
 
 # A zero error printed with any number of decimals ("+/- 0.000", "+-0.00", "+/- 0").
@@ -93,8 +97,9 @@ def reference_maximum_likelihood_b(mu, window):
         return math.nan
     length, ratio = hi - lo, x.mean() / (hi - lo)
     # The truncated exponential's mean on [0, L] is L (1/t - 1/(e^t - 1)), t = b L; b > 0 here.
-    t = scipy.optimize.brentq(lambda t: 1 / t - 1 / np.expm1(t) - ratio, 1e-8, 1 / ratio,
-                              xtol=1e-14, rtol=1e-15)
+    t = scipy.optimize.brentq(
+        lambda t: 1 / t - 1 / np.expm1(t) - ratio, 1e-8, 1 / ratio, xtol=1e-14, rtol=1e-15
+    )
     return t / length
 
 
@@ -118,8 +123,11 @@ def reference_hinge(mu, bin_width, fit_range, min_count=5):
     rss = np.array([solve(c)[1] for c in grid])
     best = int(np.argmin(rss))
     polish = scipy.optimize.minimize_scalar(
-        lambda c: solve(c)[1], bounds=(max(first, grid[best] - step), min(last, grid[best] + step)),
-        method="bounded", options={"xatol": 1e-6 * bin_width})
+        lambda c: solve(c)[1],
+        bounds=(max(first, grid[best] - step), min(last, grid[best] + step)),
+        method="bounded",
+        options={"xatol": 1e-6 * bin_width},
+    )
     mu_0 = float(polish.x) if polish.fun < rss[best] else float(grid[best])
     (_, beta_small, beta_large), _ = solve(mu_0)
     return np.array([mu_0, -beta_small, -beta_large])
@@ -154,10 +162,12 @@ def test_fast_summary_equals_the_plain_loop(known_b_sample):
     assert ml.b == pytest.approx(reference_maximum_likelihood_b(mu, window), rel=1e-12)
     assert ls.b == pytest.approx(reference_least_squares_b(mu, window, width), rel=1e-12)
     assert abs(ml.b - 1.0) < 3 * ml.stderr  # the data's b
-    ml_loop = reference_bootstrap(lambda s: reference_maximum_likelihood_b(s, window), mu,
-                                  groups, n, seed)
-    ls_loop = reference_bootstrap(lambda s: reference_least_squares_b(s, window, width), mu,
-                                  groups, n, seed)
+    ml_loop = reference_bootstrap(
+        lambda s: reference_maximum_likelihood_b(s, window), mu, groups, n, seed
+    )
+    ls_loop = reference_bootstrap(
+        lambda s: reference_least_squares_b(s, window, width), mu, groups, n, seed
+    )
     assert ml.stderr_bootstrap == pytest.approx(np.std(ml_loop, ddof=1), rel=1e-9)
     assert ls.stderr_bootstrap == pytest.approx(np.std(ls_loop, ddof=1), rel=1e-9)
 
@@ -165,8 +175,9 @@ def test_fast_summary_equals_the_plain_loop(known_b_sample):
     point = reference_hinge(mu, width, cross.fit_range)
     assert cross.mu_0 == pytest.approx(point[0], abs=1e-6 * width)
     assert (cross.b, cross.b_prime) == pytest.approx(tuple(point[1:]), abs=1e-6)
-    loop = reference_bootstrap(lambda s: reference_hinge(s, width, cross.fit_range), mu, groups,
-                               n, seed)
+    loop = reference_bootstrap(
+        lambda s: reference_hinge(s, width, cross.fit_range), mu, groups, n, seed
+    )
     stderr = np.std(loop, axis=0, ddof=1)
     assert cross.mu_0_error == "bootstrap" and cross.n_bootstrap_ok == n
     assert cross.stderr_mu_0 == pytest.approx(stderr[0], rel=1e-4)
@@ -177,12 +188,14 @@ def test_fast_summary_equals_the_plain_loop(known_b_sample):
 def test_bootstrap_over_single_events_equals_the_loop(known_b_sample):
     mu = known_b_sample[0][:3000]
     fit = st.fit_b_least_squares(mu, (-3.5, -1.5), n_bootstrap=25, seed=5)
-    loop = reference_bootstrap(lambda s: reference_least_squares_b(s, (-3.5, -1.5), 0.25), mu,
-                               None, 25, 5)
+    loop = reference_bootstrap(
+        lambda s: reference_least_squares_b(s, (-3.5, -1.5), 0.25), mu, None, 25, 5
+    )
     assert fit.stderr_bootstrap == pytest.approx(np.std(loop, ddof=1), rel=1e-9)
     ml = st.fit_b_maximum_likelihood(mu, (-3.5, -1.5), n_bootstrap=25, seed=5)
-    loop = reference_bootstrap(lambda s: reference_maximum_likelihood_b(s, (-3.5, -1.5)), mu,
-                               None, 25, 5)
+    loop = reference_bootstrap(
+        lambda s: reference_maximum_likelihood_b(s, (-3.5, -1.5)), mu, None, 25, 5
+    )
     assert ml.stderr_bootstrap == pytest.approx(np.std(loop, ddof=1), rel=1e-9)
     assert ml.error_source == "analytic" and {w.kind for w in ml.warnings} == {"no_groups"}
 
@@ -216,8 +229,10 @@ def test_one_group_holding_the_window_gives_no_error_instead_of_zero():
     outside = rng.uniform(0.0, 2.0, 300)
     mu = np.concatenate([inside, outside, rng.uniform(0.0, 2.0, 300)])
     groups = np.repeat([0, 0, 1], [800, 300, 300])
-    for fit in (st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), groups=groups, n_bootstrap=80),
-                st.fit_b_least_squares(mu, (-3.0, -1.0), groups=groups, n_bootstrap=80)):
+    for fit in (
+        st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), groups=groups, n_bootstrap=80),
+        st.fit_b_least_squares(mu, (-3.0, -1.0), groups=groups, n_bootstrap=80),
+    ):
         assert math.isnan(fit.stderr) and fit.error_source == "unavailable"
         assert fit.n_bootstrap_failed > 0 and fit.n_groups == 2 and fit.n_groups_used == 1
         kinds = {w.kind for w in fit.warnings}
@@ -237,15 +252,17 @@ def test_mu_0_at_the_edge_of_its_range_is_not_determined():
     # An exponential with a spike in its last bin: the break wants to sit beyond the 3rd-last
     # bin, the end of its range, in the fit of all events and in every resample.
     rng = np.random.default_rng(1)
-    mu = np.concatenate([truncated_exponential(rng, 1.0, -4.0, 1.0, 20000),
-                         rng.uniform(0.8, 1.0, 3000)])
+    mu = np.concatenate(
+        [truncated_exponential(rng, 1.0, -4.0, 1.0, 20000), rng.uniform(0.8, 1.0, 3000)]
+    )
     fit = st.fit_crossover(mu, groups=rng.integers(0, 20, mu.size), n_bootstrap=50)
     assert fit.at_edge and fit.mu_0 == fit.search_range[1] and fit.edge_share == 1.0
     assert fit.mu_0_error == "at_edge" and math.isnan(fit.stderr_mu_0)
     assert fit.search_range == (-3.375, 0.375)  # the 3rd and 3rd-last centres of -4 .. 1
     assert "at_edge" in {w.kind for w in fit.warnings}
-    summary = st.summarize(mu, groups=rng.integers(0, 20, mu.size), n_bootstrap=30,
-                           window=(-3.5, -1.5))
+    summary = st.summarize(
+        mu, groups=rng.integers(0, 20, mu.size), n_bootstrap=30, window=(-3.5, -1.5)
+    )
     text = str(summary)
     assert_no_zero_error(text)
     assert "not determined (at the edge of its search range" in text
@@ -261,8 +278,13 @@ def test_a_well_determined_mu_0_keeps_its_error():
 
 
 def test_small_errors_are_printed_with_significant_digits():
-    for stderr, text in [(0.0123, "0.012"), (0.0004, "0.0004"), (3.1e-5, "3.1e-05"),
-                         (math.nan, "n/a"), (0.0, "n/a")]:
+    for stderr, text in [
+        (0.0123, "0.012"),
+        (0.0004, "0.0004"),
+        (3.1e-5, "3.1e-05"),
+        (math.nan, "n/a"),
+        (0.0, "n/a"),
+    ]:
         assert st.format_error(stderr) == text
 
 
@@ -273,18 +295,24 @@ def test_small_errors_are_printed_with_significant_digits():
 @pytest.mark.parametrize("n_inside", [st.MIN_EVENTS - 1, st.MIN_EVENTS])
 def test_few_events_warning_at_the_threshold(n_inside):
     rng = np.random.default_rng(n_inside)
-    mu = np.concatenate([truncated_exponential(rng, 1.0, -3.0, -1.0, n_inside),
-                         rng.uniform(0.0, 2.0, 500)])
-    fit = st.fit_b_maximum_likelihood(mu, (-3.0, -1.0), groups=rng.integers(0, 10, mu.size),
-                                      n_bootstrap=20)
+    mu = np.concatenate(
+        [truncated_exponential(rng, 1.0, -3.0, -1.0, n_inside), rng.uniform(0.0, 2.0, 500)]
+    )
+    fit = st.fit_b_maximum_likelihood(
+        mu, (-3.0, -1.0), groups=rng.integers(0, 10, mu.size), n_bootstrap=20
+    )
     assert fit.n_used == n_inside
     assert ("few_events" in {w.kind for w in fit.warnings}) == (n_inside < st.MIN_EVENTS)
 
 
-@pytest.mark.parametrize("n_groups, empty_groups, warned", [
-    (st.MIN_GROUPS, 0, False), (st.MIN_GROUPS - 1, 0, True),
-    (st.MIN_GROUPS, 1, True),  # one group has no event in the window: it does not count
-])
+@pytest.mark.parametrize(
+    "n_groups, empty_groups, warned",
+    [
+        (st.MIN_GROUPS, 0, False),
+        (st.MIN_GROUPS - 1, 0, True),
+        (st.MIN_GROUPS, 1, True),  # one group has no event in the window: it does not count
+    ],
+)
 def test_few_groups_warning_at_the_threshold(n_groups, empty_groups, warned):
     rng = np.random.default_rng(n_groups)
     mu = truncated_exponential(rng, 1.0, -3.0, -1.0, 3000)
@@ -301,10 +329,10 @@ def test_few_groups_warning_at_the_threshold(n_groups, empty_groups, warned):
 
 def test_no_groups_warning():
     mu = truncated_exponential(np.random.default_rng(8), 1.0, -3.0, -1.0, 2000)
-    assert "no_groups" in {w.kind for w in st.fit_b_least_squares(mu, (-3.0, -1.0),
-                                                                 n_bootstrap=5).warnings}
-    grouped = st.fit_b_least_squares(mu, (-3.0, -1.0), groups=np.arange(mu.size) % 8,
-                                     n_bootstrap=5)
+    assert "no_groups" in {
+        w.kind for w in st.fit_b_least_squares(mu, (-3.0, -1.0), n_bootstrap=5).warnings
+    }
+    grouped = st.fit_b_least_squares(mu, (-3.0, -1.0), groups=np.arange(mu.size) % 8, n_bootstrap=5)
     assert "no_groups" not in {w.kind for w in grouped.warnings}
 
 
@@ -347,8 +375,9 @@ def test_modes_of_a_synthetic_bootstrap_distribution():
     assert (low_share, high_share) == (0.45, 0.55)
     assert _modes(rng.normal(0.0, 1.0, 200), width) == ()  # unimodal, even if wide
     # The share threshold: a far cluster of 10% is an outlier group, not a mode.
-    assert _modes(np.concatenate([rng.normal(-2.6, 0.1, 20), rng.normal(2.4, 0.1, 180)]),
-                  width) == ()
+    assert (
+        _modes(np.concatenate([rng.normal(-2.6, 0.1, 20), rng.normal(2.4, 0.1, 180)]), width) == ()
+    )
     cut = int(MODE_MIN_SHARE * 200)
     assert len(_modes(np.concatenate([np.full(cut, -3.0), np.full(200 - cut, 3.0)]), width)) == 2
     # The gap threshold, on both sides.
@@ -381,8 +410,9 @@ def test_bimodal_crossover_is_reported_with_both_modes():
 
 def test_unimodal_crossover_is_not_called_bimodal():
     rng = np.random.default_rng(10)
-    fit = st.fit_crossover(two_regime(rng, 30000), groups=rng.integers(0, 30, 30000),
-                           n_bootstrap=200)
+    fit = st.fit_crossover(
+        two_regime(rng, 30000), groups=rng.integers(0, 30, 30000), n_bootstrap=200
+    )
     assert not fit.bimodal and fit.modes == ()
 
 
@@ -395,19 +425,27 @@ def fake_run(realizations, cycles, n_blocks=50, v=0.015):
     steps = int(round(cycles / (v * dt)))
     step_start = np.tile(np.arange(0, steps, 100), realizations)
     member = np.repeat(np.arange(realizations), steps // 100)
-    plan = types.SimpleNamespace(realizations=realizations, steps=steps, dt=dt,
-                                 params=types.SimpleNamespace(v=v),
-                                 chain=types.SimpleNamespace(n_blocks=n_blocks))
-    return types.SimpleNamespace(plan=plan, member=member,
-                                 events=types.SimpleNamespace(step_start=step_start))
+    plan = types.SimpleNamespace(
+        realizations=realizations,
+        steps=steps,
+        dt=dt,
+        params=types.SimpleNamespace(v=v),
+        chain=types.SimpleNamespace(n_blocks=n_blocks),
+    )
+    return types.SimpleNamespace(
+        plan=plan, member=member, events=types.SimpleNamespace(step_start=step_start)
+    )
 
 
-@pytest.mark.parametrize("realizations, cycles, expected", [
-    (16, 40, 16),   # enough realizations: the realizations
-    (2, 40, 2),     # too short for a block of N = 50 cycles: one group per realization
-    (2, 120, 4),    # 2 blocks of 60 cycles per realization
-    (1, 260, 5),    # 5 blocks of 52 cycles
-])
+@pytest.mark.parametrize(
+    "realizations, cycles, expected",
+    [
+        (16, 40, 16),  # enough realizations: the realizations
+        (2, 40, 2),  # too short for a block of N = 50 cycles: one group per realization
+        (2, 120, 4),  # 2 blocks of 60 cycles per realization
+        (1, 260, 5),  # 5 blocks of 52 cycles
+    ],
+)
 def test_bootstrap_groups_are_realizations_or_blocks_of_n_cycles(realizations, cycles, expected):
     run = fake_run(realizations, cycles)
     groups = jaxslip.bootstrap_groups(run)
@@ -427,9 +465,15 @@ def test_bootstrap_groups_are_realizations_or_blocks_of_n_cycles(realizations, c
 
 
 def test_tiny_two_realization_scan_shows_no_zero_error():
-    ds = scan({"k": [250.0, 320.0], "gamma": [3.0, 5.0]}, chain=jaxslip.Chain(n_blocks=8),
-              steps=4000, burn_steps=1000, seed=5, realizations=2,
-              statistics=ScanStatistics(n_bootstrap=30))
+    ds = scan(
+        {"k": [250.0, 320.0], "gamma": [3.0, 5.0]},
+        chain=jaxslip.Chain(n_blocks=8),
+        steps=4000,
+        burn_steps=1000,
+        seed=5,
+        realizations=2,
+        statistics=ScanStatistics(n_bootstrap=30),
+    )
     not_fitted = STDERR_FLAG_MEANINGS.index("not_fitted")
     with_error = [STDERR_FLAG_MEANINGS.index(m) for m in ("bootstrap", "analytic")]
     for flag in STDERR_FLAGS:

@@ -56,8 +56,12 @@ def k250_problem():
     rng = np.random.default_rng(20240611)
     depths = rng.random(N_BLOCKS + 20)
     u0 = rng.uniform(-0.2, 0.2, N_BLOCKS)
-    frame = Frame(params=jaxslip.Params.standard(), depths=jnp.asarray(depths),
-                  base=jnp.arange(1, N_BLOCKS + 1, dtype=jnp.int32), frac=jnp.asarray(0.0))
+    frame = Frame(
+        params=jaxslip.Params.standard(),
+        depths=jnp.asarray(depths),
+        base=jnp.arange(1, N_BLOCKS + 1, dtype=jnp.int32),
+        frac=jnp.asarray(0.0),
+    )
     field = UWField(ChainField(jaxslip.Free(), 1))
     y0 = (jnp.asarray(u0), jnp.full(N_BLOCKS, -0.015))  # at rest: w = x' - v = -v
     return field, y0, frame, depths, u0
@@ -66,8 +70,17 @@ def k250_problem():
 def run_steps(problem, solver, n_steps):
     field, y0, frame, *_ = problem
     h = HORIZON / n_steps
-    return np.asarray(checkpoint_states(field, solver, y0, frame, jnp.asarray(h),
-                                        jnp.asarray(n_steps // CHECKPOINTS), CHECKPOINTS))
+    return np.asarray(
+        checkpoint_states(
+            field,
+            solver,
+            y0,
+            frame,
+            jnp.asarray(h),
+            jnp.asarray(n_steps // CHECKPOINTS),
+            CHECKPOINTS,
+        )
+    )
 
 
 @pytest.fixture(scope="module")
@@ -89,31 +102,41 @@ ORDER_CASES = [
 ]
 
 
-@pytest.mark.parametrize("solver,order,steps,tolerance", ORDER_CASES,
-                         ids=lambda v: type(v).__name__ if isinstance(v, diffrax.AbstractSolver)
-                         else None)
-def test_measured_convergence_order(k250_problem, reference_states, solver, order, steps,
-                                    tolerance):
+@pytest.mark.parametrize(
+    "solver,order,steps,tolerance",
+    ORDER_CASES,
+    ids=lambda v: type(v).__name__ if isinstance(v, diffrax.AbstractSolver) else None,
+)
+def test_measured_convergence_order(
+    k250_problem, reference_states, solver, order, steps, tolerance
+):
     assert has_tableau_fast_path(solver)  # what the integrator uses for constant steps
-    errors = [np.max(np.abs(run_steps(k250_problem, solver, n) - reference_states))
-              for n in steps]
+    errors = [np.max(np.abs(run_steps(k250_problem, solver, n) - reference_states)) for n in steps]
     slope = np.polyfit(np.log(HORIZON / np.asarray(steps)), np.log(errors), 1)[0]
     assert abs(slope - order) < tolerance, (errors, slope)
     assert errors[-1] > 1e-14  # the finest step is still above the rounding floor
 
 
-@pytest.mark.parametrize("solver", [jaxslip.RK4(), diffrax.Heun(), diffrax.Midpoint(),
-                                    diffrax.Tsit5()], ids=lambda s: type(s).__name__)
+@pytest.mark.parametrize(
+    "solver",
+    [jaxslip.RK4(), diffrax.Heun(), diffrax.Midpoint(), diffrax.Tsit5()],
+    ids=lambda s: type(s).__name__,
+)
 def test_integrator_fast_path_follows_the_tableau(k250_problem, solver):
     # `simulate` with this solver gives the same trajectory as the tableau stepped above (which
     # showed the solver's order): the integrator does not quietly run another method.
     _, _, _, depths, u0 = k250_problem
     n_steps = 400
     x0 = np.arange(1, N_BLOCKS + 1) + u0
-    run = jaxslip.simulate(chain=jaxslip.Chain(N_BLOCKS, jaxslip.Free(), jaxslip.Given(x0)),
-                           potential=jaxslip.Potential(depths), steps=n_steps, burn_steps=0,
-                           seed=0, save_positions=True,
-                           integrator=jaxslip.Integrator(solver=solver, dt=HORIZON / n_steps))
+    run = jaxslip.simulate(
+        chain=jaxslip.Chain(N_BLOCKS, jaxslip.Free(), jaxslip.Given(x0)),
+        potential=jaxslip.Potential(depths),
+        steps=n_steps,
+        burn_steps=0,
+        seed=0,
+        save_positions=True,
+        integrator=jaxslip.Integrator(solver=solver, dt=HORIZON / n_steps),
+    )
     states = run_steps(k250_problem, solver, n_steps)
     every = n_steps // CHECKPOINTS
     t = HORIZON * np.arange(1, CHECKPOINTS + 1) / CHECKPOINTS
@@ -121,14 +144,18 @@ def test_integrator_fast_path_follows_the_tableau(k250_problem, solver):
     assert np.max(np.abs(run.positions[every::every] - expected)) < 1e-12
 
 
-@pytest.mark.parametrize("solver", [jaxslip.RK4(), diffrax.Tsit5(), diffrax.Dopri5()],
-                         ids=lambda s: type(s).__name__)
+@pytest.mark.parametrize(
+    "solver", [jaxslip.RK4(), diffrax.Tsit5(), diffrax.Dopri5()], ids=lambda s: type(s).__name__
+)
 def test_tableau_step_equals_diffrax_step(solver, rng):
     n_blocks = 8
     depths = rng.random(n_blocks + 20)
-    frame = Frame(params=jaxslip.Params.standard(), depths=jnp.asarray(depths),
-                  base=jnp.arange(1, n_blocks + 1, dtype=jnp.int32) + 3,
-                  frac=jnp.asarray(0.37))
+    frame = Frame(
+        params=jaxslip.Params.standard(),
+        depths=jnp.asarray(depths),
+        base=jnp.arange(1, n_blocks + 1, dtype=jnp.int32) + 3,
+        frac=jnp.asarray(0.37),
+    )
     field = UWField(ChainField(jaxslip.Periodic(), 1))
     y0 = (jnp.asarray(rng.uniform(-0.4, 0.4, n_blocks)), jnp.asarray(rng.normal(0, 1, n_blocks)))
     tau, h = jnp.asarray(0.8), jnp.asarray(0.02)
@@ -167,9 +194,14 @@ def assert_same_events(a, b):
 def single_run(params, depths, offsets, steps, boundary):
     n_blocks = len(offsets)
     x0 = np.arange(1, n_blocks + 1) + offsets
-    return jaxslip.simulate(params, jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x0)),
-                            potential=jaxslip.Potential(depths), steps=steps, burn_steps=0,
-                            seed=0)
+    return jaxslip.simulate(
+        params,
+        jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x0)),
+        potential=jaxslip.Potential(depths),
+        steps=steps,
+        burn_steps=0,
+        seed=0,
+    )
 
 
 def test_realizations_batch_equals_loop(rng):
@@ -180,17 +212,18 @@ def test_realizations_batch_equals_loop(rng):
     n_blocks, steps = 8, 3000
     depths = rng.random((3, 40))
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
-    batch = jaxslip.simulate(chain=chain, potential=jaxslip.Potential(depths), steps=steps,
-                             burn_steps=0, seed=5)
+    batch = jaxslip.simulate(
+        chain=chain, potential=jaxslip.Potential(depths), steps=steps, burn_steps=0, seed=5
+    )
     assert batch.plan.batch == 3
     if devices == 2:
         assert chunk_layout(batch.plan).n_padded == 4  # one padding member was integrated
     for b in range(3):
-        single = single_run(None, depths[b], batch.plan.initial_offsets[b], steps,
-                            jaxslip.Free())
+        single = single_run(None, depths[b], batch.plan.initial_offsets[b], steps, jaxslip.Free())
         assert_same_events(batch.events_of(b), single.events)
-        np.testing.assert_allclose(batch.final_positions[b], single.final_positions[0],
-                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            batch.final_positions[b], single.final_positions[0], rtol=0, atol=1e-12
+        )
     # The members really differ (different potentials): the comparison is not of one run.
     assert not np.allclose(batch.final_positions[0], batch.final_positions[1], atol=1e-6)
 
@@ -201,17 +234,24 @@ def test_parameter_batch_equals_loop(rng):
     depths = rng.random((3, 40))
     params = jaxslip.Params(k=np.array(ks))
     chain = jaxslip.Chain(n_blocks, jaxslip.Periodic(), jaxslip.RandomOffsets(0.1))
-    batch = jaxslip.simulate(params, chain, potential=jaxslip.Potential(depths), steps=steps,
-                             burn_steps=0, seed=7)
+    batch = jaxslip.simulate(
+        params, chain, potential=jaxslip.Potential(depths), steps=steps, burn_steps=0, seed=7
+    )
     assert batch.plan.batch == 6
     for p, k in enumerate(ks):
         for r in range(3):
             member = p * 3 + r
-            single = single_run(jaxslip.Params(k=k), depths[r], batch.plan.initial_offsets[r],
-                                steps, jaxslip.Periodic())
+            single = single_run(
+                jaxslip.Params(k=k),
+                depths[r],
+                batch.plan.initial_offsets[r],
+                steps,
+                jaxslip.Periodic(),
+            )
             assert_same_events(batch.events_of(member), single.events)
-            np.testing.assert_allclose(batch.final_positions[member],
-                                       single.final_positions[0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                batch.final_positions[member], single.final_positions[0], rtol=0, atol=1e-12
+            )
     assert not np.allclose(batch.final_positions[0], batch.final_positions[3], atol=1e-6)
 
 
@@ -239,11 +279,13 @@ def test_wide_batch_on_blocks_major_kernel_equals_loop(monkeypatch):
     calls.clear()
     monkeypatch.setattr(_blocks_major, "applies", lambda *args: False)
     for b in (0, 13, 31):
-        single = single_run(None, batch.plan.depths[b], batch.plan.initial_offsets[b], steps,
-                            jaxslip.Free())
+        single = single_run(
+            None, batch.plan.depths[b], batch.plan.initial_offsets[b], steps, jaxslip.Free()
+        )
         assert_same_events(batch.events_of(b), single.events)
-        np.testing.assert_allclose(batch.final_positions[b], single.final_positions[0],
-                                   rtol=0, atol=1e-11)
+        np.testing.assert_allclose(
+            batch.final_positions[b], single.final_positions[0], rtol=0, atol=1e-11
+        )
     assert not calls  # the single runs took the vmapped path
 
 
@@ -276,8 +318,9 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
     assert eqx.debug.get_num_traces(limited) == 1
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
-        second = jaxslip.simulate(chain=chain, steps=2000, burn_steps=0, seed=2,
-                                  integrator=jaxslip.Integrator(dt=0.01))
+        second = jaxslip.simulate(
+            chain=chain, steps=2000, burn_steps=0, seed=2, integrator=jaxslip.Integrator(dt=0.01)
+        )
     finally:
         unregister_duration_listener(listener)
     assert eqx.debug.get_num_traces(limited) == 1
@@ -291,28 +334,42 @@ def test_second_call_does_not_retrace(monkeypatch, kernel):
     assert eqx.debug.get_num_traces(limited) == 1 and compiles == []
     assert third.n_solver_steps.tolist() == [1234]
     with pytest.raises(RuntimeError, match="can only be traced 1 times"):
-        jaxslip.simulate(chain=chain, steps=1000, burn_steps=0, seed=2,
-                         integrator=jaxslip.Integrator(chunk_samples=300))
+        jaxslip.simulate(
+            chain=chain,
+            steps=1000,
+            burn_steps=0,
+            seed=2,
+            integrator=jaxslip.Integrator(chunk_samples=300),
+        )
 
 
 # --------------------------------------------------------------------------------- chunking
 
 
-@pytest.mark.parametrize("boundary", [jaxslip.Free(), jaxslip.Periodic(), jaxslip.FreeLiteral()],
-                         ids=["free", "periodic", "free-literal"])
+@pytest.mark.parametrize(
+    "boundary",
+    [jaxslip.Free(), jaxslip.Periodic(), jaxslip.FreeLiteral()],
+    ids=["free", "periodic", "free-literal"],
+)
 def test_chunking_does_not_change_events(boundary, rng):
     # 97-sample chunks (burn-in 2 chunks, collection 30 chunks and a remainder of 90) against
     # one chunk each: the frame offsets, the carry and the event stitching across chunk
     # boundaries must leave the events unchanged.
     depths = rng.random(40)
     chain = jaxslip.Chain(8, boundary, jaxslip.RandomOffsets(0.1))
-    runs = [jaxslip.simulate(chain=chain, potential=jaxslip.Potential(depths), steps=3000,
-                             burn_steps=194, seed=3,
-                             integrator=jaxslip.Integrator(chunk_samples=chunk))
-            for chunk in (97, 5000)]
+    runs = [
+        jaxslip.simulate(
+            chain=chain,
+            potential=jaxslip.Potential(depths),
+            steps=3000,
+            burn_steps=194,
+            seed=3,
+            integrator=jaxslip.Integrator(chunk_samples=chunk),
+        )
+        for chunk in (97, 5000)
+    ]
     assert_same_events(runs[0].events, runs[1].events)
-    np.testing.assert_allclose(runs[0].final_positions, runs[1].final_positions, rtol=0,
-                               atol=1e-12)
+    np.testing.assert_allclose(runs[0].final_positions, runs[1].final_positions, rtol=0, atol=1e-12)
     events = runs[1].events
     last = events.step_start + events.duration - 1
     # Some events straddle a chunk boundary of the chunked run, so the stitching is exercised.

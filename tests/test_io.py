@@ -14,19 +14,54 @@ import pytest
 import jaxslip
 from jaxslip import _jax_configuration, _io
 
-EVENT_FIELDS = ("moment", "step_start", "duration", "n_points", "first_block", "last_block",
-                "n_blocks")
-META_KEYS = ("format_version", "params", "param_sets", "N", "boundary", "initial", "seed",
-             "solver", "controller", "dt", "sample_every", "precision", "potential_tolerance",
-             "wells_per_side", "threshold_factor", "connectivity", "steps", "burn_steps",
-             "realizations", "n_param_sets", "status", "message", "wall_time", "versions")
+EVENT_FIELDS = (
+    "moment",
+    "step_start",
+    "duration",
+    "n_points",
+    "first_block",
+    "last_block",
+    "n_blocks",
+)
+META_KEYS = (
+    "format_version",
+    "params",
+    "param_sets",
+    "N",
+    "boundary",
+    "initial",
+    "seed",
+    "solver",
+    "controller",
+    "dt",
+    "sample_every",
+    "precision",
+    "potential_tolerance",
+    "wells_per_side",
+    "threshold_factor",
+    "connectivity",
+    "steps",
+    "burn_steps",
+    "realizations",
+    "n_param_sets",
+    "status",
+    "message",
+    "wall_time",
+    "versions",
+)
 
 
 @pytest.fixture(scope="module")
 def single_run():
     """One chain with saved positions (N=8, 3000 steps after a short burn-in)."""
-    run = jaxslip.simulate(jaxslip.Params(), jaxslip.Chain(n_blocks=8), steps=3000,
-                           burn_steps=200, seed=3, save_positions=True)
+    run = jaxslip.simulate(
+        jaxslip.Params(),
+        jaxslip.Chain(n_blocks=8),
+        steps=3000,
+        burn_steps=200,
+        seed=3,
+        save_positions=True,
+    )
     assert len(run.events) > 0  # else the roundtrip below would compare empty arrays
     return run
 
@@ -34,18 +69,21 @@ def single_run():
 @pytest.fixture(scope="module")
 def ensemble_run():
     """Two realizations, periodic ends, random initial offsets."""
-    chain = jaxslip.Chain(n_blocks=8, boundary=jaxslip.Periodic(),
-                          initial=jaxslip.RandomOffsets(0.1))
-    run = jaxslip.simulate(jaxslip.Params(), chain, steps=3000, burn_steps=100, seed=11,
-                           realizations=2)
+    chain = jaxslip.Chain(
+        n_blocks=8, boundary=jaxslip.Periodic(), initial=jaxslip.RandomOffsets(0.1)
+    )
+    run = jaxslip.simulate(
+        jaxslip.Params(), chain, steps=3000, burn_steps=100, seed=11, realizations=2
+    )
     assert len(np.unique(run.member)) == 2
     return run
 
 
 def assert_same_events(a, b):
     for name in EVENT_FIELDS:
-        np.testing.assert_array_equal(getattr(a.events, name), getattr(b.events, name),
-                                      err_msg=name)
+        np.testing.assert_array_equal(
+            getattr(a.events, name), getattr(b.events, name), err_msg=name
+        )
     np.testing.assert_array_equal(a.member, b.member)
 
 
@@ -73,20 +111,38 @@ def test_roundtrip_every_array_and_meta(single_run, tmp_path):
     meta = saved.meta
     assert meta["params"] == jaxslip.Params.standard().as_dict()
     assert (meta["N"], meta["boundary"], meta["initial"]) == (8, "free", {"kind": "uniform"})
-    assert (meta["seed"], meta["steps"], meta["burn_steps"], meta["realizations"]) == (3, 3000,
-                                                                                       200, 1)
-    assert (meta["solver"], meta["controller"], meta["precision"]) == ("rk4",
-                                                                      {"kind": "constant"},
-                                                                      "float64")
+    assert (meta["seed"], meta["steps"], meta["burn_steps"], meta["realizations"]) == (
+        3,
+        3000,
+        200,
+        1,
+    )
+    assert (meta["solver"], meta["controller"], meta["precision"]) == (
+        "rk4",
+        {"kind": "constant"},
+        "float64",
+    )
     assert meta["dt"] == run.plan.dt and meta["format_version"] == _io.FORMAT_VERSION
     assert meta["versions"]["jaxslip"] == jaxslip.__version__
-    assert meta["execution"] == {"cpu_devices": jax.local_device_count(),
-                                 "whole_loops": _jax_configuration.whole_loops()}
+    assert meta["execution"] == {
+        "cpu_devices": jax.local_device_count(),
+        "whole_loops": _jax_configuration.whole_loops(),
+    }
     # The raw file holds the documented arrays under their names.
     with np.load(path) as raw:
-        assert set(raw.files) >= {*EVENT_FIELDS, "mu", "member", "realization", "param_index",
-                                  "depths", "initial_offsets", "final_positions",
-                                  "final_velocities", "positions", "meta"}
+        assert set(raw.files) >= {
+            *EVENT_FIELDS,
+            "mu",
+            "member",
+            "realization",
+            "param_index",
+            "depths",
+            "initial_offsets",
+            "final_positions",
+            "final_velocities",
+            "positions",
+            "meta",
+        }
 
 
 def test_loaded_run_is_read_only(single_run, tmp_path):
@@ -128,16 +184,38 @@ def test_plan_roundtrip_of_every_option(tmp_path):
     x0 = np.arange(1, 7) + np.array([0.01, -0.02, 0.0, 0.03, 0.0, -0.01])
     chain = jaxslip.Chain(n_blocks=6, initial=jaxslip.Given(x0))
     integrator = jaxslip.Integrator(
-        solver=diffrax.Tsit5(), stepsize_controller=diffrax.PIDController(rtol=1e-5, atol=1e-8),
-        dt=0.01, sample_every=2, dtype=jnp.float32, potential_tolerance=1e-10,
-        chunk_samples=300, max_steps=5000)
+        solver=diffrax.Tsit5(),
+        stepsize_controller=diffrax.PIDController(rtol=1e-5, atol=1e-8),
+        dt=0.01,
+        sample_every=2,
+        dtype=jnp.float32,
+        potential_tolerance=1e-10,
+        chunk_samples=300,
+        max_steps=5000,
+    )
     events = jaxslip.EventOptions(threshold_factor=1.5, connectivity=8)
-    plan = jaxslip.make_plan(params, chain, steps=400, burn_steps=20, seed=5, realizations=3,
-                             integrator=integrator, events=events)
-    run = jaxslip.Run(events=jaxslip.Events.empty(), member=np.zeros(0, np.int64), plan=plan,
-                      final_positions=np.zeros((12, 6)), final_velocities=np.ones((12, 6)),
-                      positions=None, status="ok", message="", n_solver_steps=np.zeros(12, int),
-                      wall_time=0.5)
+    plan = jaxslip.make_plan(
+        params,
+        chain,
+        steps=400,
+        burn_steps=20,
+        seed=5,
+        realizations=3,
+        integrator=integrator,
+        events=events,
+    )
+    run = jaxslip.Run(
+        events=jaxslip.Events.empty(),
+        member=np.zeros(0, np.int64),
+        plan=plan,
+        final_positions=np.zeros((12, 6)),
+        final_velocities=np.ones((12, 6)),
+        positions=None,
+        status="ok",
+        message="",
+        n_solver_steps=np.zeros(12, int),
+        wall_time=0.5,
+    )
     saved = jaxslip.load_run(jaxslip.save_run(run, tmp_path / "options.npz"))
     assert len(saved.events) == 0 and saved.meta["n_param_sets"] == 4
     assert [p["k"] for p in saved.meta["param_sets"]] == [250.0, 250.0, 300.0, 300.0]
@@ -150,14 +228,29 @@ def test_plan_roundtrip_of_every_option(tmp_path):
     assert type(got.solver) is diffrax.Tsit5
     assert isinstance(got.stepsize_controller, diffrax.PIDController)
     assert (got.stepsize_controller.rtol, got.stepsize_controller.atol) == (1e-5, 1e-8)
-    for name in ("dt", "sample_every", "potential_tolerance", "chunk_samples", "max_steps",
-                 "check_stability"):
+    for name in (
+        "dt",
+        "sample_every",
+        "potential_tolerance",
+        "chunk_samples",
+        "max_steps",
+        "check_stability",
+    ):
         assert getattr(got, name) == getattr(want, name), name
     assert jnp.dtype(got.dtype) == jnp.float32
     assert rebuilt.event_options.threshold_factor == 1.5
     assert rebuilt.event_options.connectivity == 8
-    for name in ("dt", "steps", "burn_steps", "wells_per_side", "seed", "n_param_sets",
-                 "stable_dt", "realizations", "batch"):
+    for name in (
+        "dt",
+        "steps",
+        "burn_steps",
+        "wells_per_side",
+        "seed",
+        "n_param_sets",
+        "stable_dt",
+        "realizations",
+        "batch",
+    ):
         assert getattr(rebuilt, name) == getattr(plan, name), name
     np.testing.assert_array_equal(rebuilt.depths, plan.depths)
     np.testing.assert_array_equal(rebuilt.initial_offsets, plan.initial_offsets)
@@ -248,7 +341,10 @@ def test_a_full_disk_keeps_the_old_file_and_says_so(single_run, tmp_path, monkey
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(save_module, "_write_npz", full)
-    with pytest.raises(DiskFullError, match=f"no space left on the device of {tmp_path} to "
-                                            f"write run.npz .*{path} was left as it was"):
+    with pytest.raises(
+        DiskFullError,
+        match=f"no space left on the device of {tmp_path} to "
+        f"write run.npz .*{path} was left as it was",
+    ):
         jaxslip.save_run(single_run, path)
     assert path.read_bytes() == before and os.listdir(tmp_path) == ["run.npz"]

@@ -28,11 +28,17 @@ from jaxslip._integration import RK4
 from jaxslip._model import ChainField, Frame
 
 
-@pytest.mark.parametrize("dtype, lowest, ulp", [(np.float64, -708.0, 2.0**-52),
-                                                (np.float32, -87.0, 2.0**-23)])
+@pytest.mark.parametrize(
+    "dtype, lowest, ulp", [(np.float64, -708.0, 2.0**-52), (np.float32, -87.0, 2.0**-23)]
+)
 def test_fast_exp_matches_numpy(dtype, lowest, ulp, rng):
-    x = np.concatenate([np.linspace(lowest, 0.0, 200_001), rng.uniform(-60.0, 0.0, 100_000),
-                        np.linspace(0.0, 80.0, 10_001)]).astype(dtype)
+    x = np.concatenate(
+        [
+            np.linspace(lowest, 0.0, 200_001),
+            rng.uniform(-60.0, 0.0, 100_000),
+            np.linspace(0.0, 80.0, 10_001),
+        ]
+    ).astype(dtype)
     got = np.asarray(jax.jit(fast_exp)(jnp.asarray(x)), np.float64)
     want = np.exp(x.astype(np.float64))
     rel = np.abs(got / want - 1.0)
@@ -65,37 +71,55 @@ def _end_compression(boundary, n_blocks, s1, s2):
 
 def _chunk_inputs(rng, batch, n_blocks, boundary, d=50.0, sample_every=1):
     params = jaxslip.Params.standard()
-    params = jaxslip.Params(s1=params.s1, s2=params.s2, k=params.k, d=d, v=params.v,
-                            gamma=params.gamma)
+    params = jaxslip.Params(
+        s1=params.s1, s2=params.s2, k=params.k, d=d, v=params.v, gamma=params.gamma
+    )
     m = wells_per_side(float(params.k), d)
     leaves = jax.tree.map(lambda a: jnp.full((batch,), a), params)
     base = np.arange(1, n_blocks + 1)[None, :] + 3 + m + rng.integers(0, 5, (batch, 1))
-    frame = Frame(params=leaves, depths=jnp.asarray(rng.random((batch, 3 * n_blocks + 40))),
-                  base=jnp.asarray(base, jnp.int32), frac=jnp.asarray(rng.random(batch)))
+    frame = Frame(
+        params=leaves,
+        depths=jnp.asarray(rng.random((batch, 3 * n_blocks + 40))),
+        base=jnp.asarray(base, jnp.int32),
+        frac=jnp.asarray(rng.random(batch)),
+    )
     # A state in the middle of slipping: offsets of a tenth of a site, velocities ~ the driver's,
     # about the static compression of the chain's ends by the literal free ends' pull (without
     # it their end blocks would travel ~1.3 sites, out of the kernel's window, forcing a rerun).
-    carry = Carry(jnp.asarray(rng.normal(0.0, 0.1, (batch, n_blocks)) + _end_compression(
-                      boundary, n_blocks, float(params.s1), float(params.s2))),
-                  jnp.asarray(rng.normal(0.0, 0.05, (batch, n_blocks))))
+    carry = Carry(
+        jnp.asarray(
+            rng.normal(0.0, 0.1, (batch, n_blocks))
+            + _end_compression(boundary, n_blocks, float(params.s1), float(params.s2))
+        ),
+        jnp.asarray(rng.normal(0.0, 0.05, (batch, n_blocks))),
+    )
     field = ChainField(boundary, m)
-    stepping = Stepping(RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.0002 / 0.015),
-                        sample_every, 10**6)
+    stepping = Stepping(
+        RK4(), diffrax.ConstantStepSize(), jnp.asarray(0.0002 / 0.015), sample_every, 10**6
+    )
     return field, stepping, carry, frame
 
 
 def _assert_outputs_close(a, b, atol):
     for name in ("u_samples", "dx_samples", "u_min", "u_max"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=atol,
-                                   err_msg=name)
+        np.testing.assert_allclose(
+            getattr(a, name), getattr(b, name), rtol=0, atol=atol, err_msg=name
+        )
     np.testing.assert_allclose(a.carry.u, b.carry.u, rtol=0, atol=atol)
     np.testing.assert_allclose(a.carry.w, b.carry.w, rtol=0, atol=atol)
     np.testing.assert_array_equal(a.n_steps, b.n_steps)
 
 
-@pytest.mark.parametrize("boundary, d, every", [(Free(), 50.0, 1), (Periodic(), 50.0, 1),
-                                                 (FreeLiteral(), 50.0, 1), (Free(), 8.0, 1),
-                                                 (Free(), 50.0, 3)])
+@pytest.mark.parametrize(
+    "boundary, d, every",
+    [
+        (Free(), 50.0, 1),
+        (Periodic(), 50.0, 1),
+        (FreeLiteral(), 50.0, 1),
+        (Free(), 8.0, 1),
+        (Free(), 50.0, 3),
+    ],
+)
 def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
     # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device).
     field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d, every)
@@ -122,8 +146,10 @@ def test_single_chain_kernel_equals_vmapped_path(boundary, whole, rng, monkeypat
     field, stepping, carry, frame = _chunk_inputs(rng, 1, 20, boundary)
     assert _blocks_major.kernel_field(field, 1, 1).matrix_laplacian == (not whole)
     assert _blocks_major.applies(stepping, 1, 1, 20)
-    np.testing.assert_array_equal(boundary.laplacian_matrix(20) @ np.arange(20.0) ** 2,
-                                  boundary.laplacian(jnp.arange(20.0) ** 2))
+    np.testing.assert_array_equal(
+        boundary.laplacian_matrix(20) @ np.arange(20.0) ** 2,
+        boundary.laplacian(jnp.arange(20.0) ** 2),
+    )
     n_before = len(_chunk.WINDOW_RERUNS)
     fast = advance(field, stepping, carry, frame, 2000, True, 1)
     assert len(_chunk.WINDOW_RERUNS) == n_before
@@ -149,21 +175,33 @@ def test_blocks_stuck_in_their_wells_while_the_driver_travels_stay_on_the_kernel
     # much, yet no block leaves its window. The check is on the position the wells are looked up
     # at (u + v tau), so the chunk is not rerun (a check on min u rejected it).
     field, stepping, carry, frame = _chunk_inputs(rng, 1, 10, Free())
-    frame = Frame(params=jaxslip.Params(s1=frame.params.s1, s2=frame.params.s2,
-                                        k=jnp.full(1, 5000.0), d=frame.params.d,
-                                        v=frame.params.v, gamma=frame.params.gamma),
-                  depths=jnp.ones_like(frame.depths), base=frame.base, frac=frame.frac)
+    frame = Frame(
+        params=jaxslip.Params(
+            s1=frame.params.s1,
+            s2=frame.params.s2,
+            k=jnp.full(1, 5000.0),
+            d=frame.params.d,
+            v=frame.params.v,
+            gamma=frame.params.gamma,
+        ),
+        depths=jnp.ones_like(frame.depths),
+        base=frame.base,
+        frac=frame.frac,
+    )
     carry = Carry(jnp.zeros((1, 10)) - frame.frac[:, None], jnp.zeros((1, 10)))  # at rest
     n_before = len(_chunk.WINDOW_RERUNS)
     out = advance(field, stepping, carry, frame, 8192, True, 1)
     assert len(_chunk.WINDOW_RERUNS) == n_before, "no block left its window"
     fell = np.asarray(out.u_min - carry.u).min()
     assert fell < -1.5, f"u should fall with the driver's travel (fell {fell:.2f} sites)"
-    q = np.asarray(out.u_samples)[0] + float(frame.params.v[0]) * float(stepping.dt) * \
-        np.arange(1, 8193)[:, None]
+    q = (
+        np.asarray(out.u_samples)[0]
+        + float(frame.params.v[0]) * float(stepping.dt) * np.arange(1, 8193)[:, None]
+    )
     assert np.ptp(q) < 0.2, "the blocks should have stayed in their wells"
-    _assert_outputs_close(out, _advance_vmapped(field, stepping, carry, frame, 8192, True, 1),
-                          atol=1e-12)
+    _assert_outputs_close(
+        out, _advance_vmapped(field, stepping, carry, frame, 8192, True, 1), atol=1e-12
+    )
 
 
 def test_block_that_travels_out_of_its_window_is_caught(rng):
@@ -175,8 +213,9 @@ def test_block_that_travels_out_of_its_window_is_caught(rng):
     out = advance(field, stepping, carry, frame, 600, True, 1)
     assert _chunk.WINDOW_RERUNS[n_before:] == [16]
     assert np.asarray(out.u_max - carry.u).max() > 3.0
-    _assert_outputs_close(out, _advance_vmapped(field, stepping, carry, frame, 600, True, 1),
-                          atol=0)
+    _assert_outputs_close(
+        out, _advance_vmapped(field, stepping, carry, frame, 600, True, 1), atol=0
+    )
 
 
 @pytest.mark.parametrize("whole", [True, False])
@@ -191,8 +230,9 @@ def test_narrow_batches_and_adaptive_steps_use_the_vmapped_path(whole, monkeypat
     assert _blocks_major.applies(stepping, 1, 1, 50)  # one chain
     # As a sequence of kernels, one chain's Laplacian is an (N, N) product up to N = 128.
     assert _blocks_major.applies(stepping, 1, 1, 129) == whole
-    adaptive = Stepping(diffrax.Tsit5(), diffrax.PIDController(rtol=1e-6, atol=1e-8),
-                        jnp.asarray(0.01), 1, 10)
+    adaptive = Stepping(
+        diffrax.Tsit5(), diffrax.PIDController(rtol=1e-6, atol=1e-8), jnp.asarray(0.01), 1, 10
+    )
     assert not _blocks_major.applies(adaptive, 64, 1, 50)
     implicit = Stepping(diffrax.Euler(), diffrax.ConstantStepSize(), jnp.asarray(0.01), 1, 10)
     assert not _blocks_major.applies(implicit, 64, 1, 50)
@@ -217,22 +257,34 @@ def _host_summary(dx, threshold):
     return words, sums
 
 
-@pytest.mark.parametrize("batch, n_blocks, path", [(32, 12, "blocks-major"), (1, 20, "one chain"),
-                                                    (3, 70, "vmapped"), (2, 9, "adaptive")])
+@pytest.mark.parametrize(
+    "batch, n_blocks, path",
+    [(32, 12, "blocks-major"), (1, 20, "one chain"), (3, 70, "vmapped"), (2, 9, "adaptive")],
+)
 def test_slip_summary_on_the_device_gives_the_same_events(batch, n_blocks, path, rng):
     # Each integration path records the slip summary (collect="runs") of the displacements it
     # would otherwise return; the host detector reading it finds the same events as from the
     # displacements themselves. 70 blocks take two words per row.
     field, stepping, carry, frame = _chunk_inputs(rng, batch, n_blocks, Free())
     if path == "adaptive":
-        stepping = Stepping(diffrax.Tsit5(), diffrax.PIDController(rtol=1e-8, atol=1e-10),
-                            jnp.asarray(0.01), 1, 100_000)
+        stepping = Stepping(
+            diffrax.Tsit5(),
+            diffrax.PIDController(rtol=1e-8, atol=1e-10),
+            jnp.asarray(0.01),
+            1,
+            100_000,
+        )
     dx_out = advance(field, stepping, carry, frame, 400, "dx", 1)
     dx = np.asarray(dx_out.dx_samples)
     # A threshold per chain at the 80th percentile of its displacements: many runs and gaps.
     threshold = np.quantile(dx.reshape(batch, -1), 0.8, axis=1)
-    frame = Frame(params=frame.params, depths=frame.depths, base=frame.base, frac=frame.frac,
-                  threshold=jnp.asarray(threshold))
+    frame = Frame(
+        params=frame.params,
+        depths=frame.depths,
+        base=frame.base,
+        frac=frame.frac,
+        threshold=jnp.asarray(threshold),
+    )
     out = advance(field, stepping, carry, frame, 400, "runs", 1)
     assert out.dx_samples is None and out.u_samples is None
     assert (out.window_ok is not None) == (path in ("blocks-major", "one chain"))
@@ -243,8 +295,10 @@ def test_slip_summary_on_the_device_gives_the_same_events(batch, n_blocks, path,
     def events(push):
         detector = jaxslip.EnsembleEventDetector(batch, n_blocks)
         found = [push(detector), detector.finish()]
-        return (jaxslip.Events.concatenate([e for e, _ in found]),
-                np.concatenate([m for _, m in found]))
+        return (
+            jaxslip.Events.concatenate([e for e, _ in found]),
+            np.concatenate([m for _, m in found]),
+        )
 
     want, want_member = events(lambda det: det.push(dx, threshold))
     got, got_member = events(lambda det: det.push_summary(out.slip_words, out.run_sums))
@@ -281,8 +335,14 @@ print(json.dumps(out))
 def _events_in_subprocess(whole: str) -> dict:
     env = dict(os.environ, JAXSLIP_WHOLE_LOOPS=whole)
     env.pop("XLA_FLAGS", None)
-    done = subprocess.run([sys.executable, "-c", _RUN_EVENTS], capture_output=True, text=True,
-                          env=env, timeout=600, check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", _RUN_EVENTS],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        check=True,
+    )
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -305,14 +365,23 @@ def test_loops_compiled_whole_give_the_same_runs_as_a_sequence_of_kernels():
 def test_whole_loop_flag_is_added_to_xla_flags_and_checked():
     option = f"{_jax_configuration.LOOP_OPTION}={_jax_configuration.LOOP_BYTES}"
     assert _jax_configuration.with_whole_loops("") == f"--xla_backend_extra_options={option}"
-    assert (_jax_configuration.with_whole_loops("--xla_cpu_enable_fast_math=false")
-            == f"--xla_cpu_enable_fast_math=false --xla_backend_extra_options={option}")
+    assert (
+        _jax_configuration.with_whole_loops("--xla_cpu_enable_fast_math=false")
+        == f"--xla_cpu_enable_fast_math=false --xla_backend_extra_options={option}"
+    )
     # Other backend options are kept; a threshold the user set is left alone.
-    assert (_jax_configuration.with_whole_loops("--xla_backend_extra_options=a=1 --b")
-            == f"--xla_backend_extra_options=a=1,{option} --b")
+    assert (
+        _jax_configuration.with_whole_loops("--xla_backend_extra_options=a=1 --b")
+        == f"--xla_backend_extra_options=a=1,{option} --b"
+    )
     mine = f"--xla_backend_extra_options={_jax_configuration.LOOP_OPTION}=5"
     assert _jax_configuration.with_whole_loops(mine) == mine
     env = dict(os.environ, JAXSLIP_WHOLE_LOOPS="yes")
-    done = subprocess.run([sys.executable, "-c", "import jaxslip"], capture_output=True,
-                          text=True, env=env, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", "import jaxslip"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert done.returncode != 0 and "JAXSLIP_WHOLE_LOOPS='yes' must be 1" in done.stderr

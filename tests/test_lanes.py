@@ -45,8 +45,10 @@ def test_a_lane_runs_at_most_depth_chunks_ahead_and_stops_when_closed():
 
     with Lanes(integrate, [0], list(range(100)), depth=depth) as lanes:
         # Left alone, the lane fills its queue and blocks with one more chunk done ...
-        wait_until(lambda: lanes._lanes[0].outputs.full() and started[0] == depth + 1,
-                   "the lane to fill its queue")
+        wait_until(
+            lambda: lanes._lanes[0].outputs.full() and started[0] == depth + 1,
+            "the lane to fill its queue",
+        )
         for expected in range(40):
             assert lanes.next() == [expected]
             with lock:

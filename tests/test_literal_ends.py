@@ -32,9 +32,12 @@ REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_l
 
 
 def make_frame(params: dict, depths, n_blocks, shift=0, frac=0.0):
-    return Frame(params=jaxslip.Params(**params), depths=jnp.asarray(depths, float),
-                 base=jnp.arange(1, n_blocks + 1, dtype=jnp.int32) + shift,
-                 frac=jnp.asarray(frac, float))
+    return Frame(
+        params=jaxslip.Params(**params),
+        depths=jnp.asarray(depths, float),
+        base=jnp.arange(1, n_blocks + 1, dtype=jnp.int32) + shift,
+        frac=jnp.asarray(frac, float),
+    )
 
 
 def literal_coupling(x):
@@ -52,8 +55,12 @@ def brute_force(x, depths, k, d):
 def eq5(t, x, velocity, p, depths):
     """Paper Eq. 5 with the literal free ends, block by block in absolute coordinates."""
     site = np.arange(1, len(x) + 1)
-    return (p["s1"] * literal_coupling(x) + p["s2"] * (p["v"] * t - (x - site))
-            + brute_force(x, depths, p["k"], p["d"]) - p["gamma"] * velocity)
+    return (
+        p["s1"] * literal_coupling(x)
+        + p["s2"] * (p["v"] * t - (x - site))
+        + brute_force(x, depths, p["k"], p["d"])
+        - p["gamma"] * velocity
+    )
 
 
 # ------------------------------------------------------------------------------ the force law
@@ -68,8 +75,9 @@ def test_force_at_rest_is_an_inward_pull_s1_on_the_end_blocks(n_blocks):
     u, w = jnp.zeros(n_blocks), jnp.full(n_blocks, -p["v"])
     expected = np.zeros(n_blocks)
     expected[0], expected[-1] = 37.0, -37.0
-    np.testing.assert_array_equal(eq5(0.0, np.arange(1.0, n_blocks + 1), 0.0, p, np.ones(30)),
-                                  expected)  # the reference formula says so too
+    np.testing.assert_array_equal(
+        eq5(0.0, np.arange(1.0, n_blocks + 1), 0.0, p, np.ones(30)), expected
+    )  # the reference formula says so too
     for matrix in (False, True):  # shifted slices, or the (N, N) matrix plus the constant
         field = ChainField(jaxslip.FreeLiteral(), 1, matrix_laplacian=matrix)
         np.testing.assert_array_equal(field.acceleration(0.0, u, w, frame), expected)
@@ -96,8 +104,9 @@ def test_three_blocks_by_hand():
     w = jnp.array([0.1, 0.0, -0.1])
     frame = make_frame(p, np.ones(20), 3, shift=4, frac=0.25)
     got = ChainField(jaxslip.FreeLiteral(), 1).acceleration(0.7, u, w, frame)
-    np.testing.assert_allclose(got, [0.7 - 0.2 - 0.1, 0.8 + 0.4 - 0.05, -1.5 - 0.6 - 0.0],
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        got, [0.7 - 0.2 - 0.1, 0.8 + 0.4 - 0.05, -1.5 - 0.6 - 0.0], rtol=0, atol=1e-14
+    )
 
 
 class _UWField(eqx.Module):
@@ -130,15 +139,23 @@ def test_one_rk4_step_of_three_blocks_in_absolute_coordinates():
 
     frame = make_frame(p, depths, 3, shift=shift, frac=frac)
     field = _UWField(ChainField(jaxslip.FreeLiteral(), 3))
-    u1, w1 = tableau_step(RK4.tableau, field, jnp.asarray(tau), (jnp.asarray(u), jnp.asarray(w)),
-                          frame, jnp.asarray(h))
-    np.testing.assert_allclose(np.asarray(u1) + np.arange(1, 4) + p["v"] * (t + h), x1,
-                               rtol=0, atol=1e-13)
+    u1, w1 = tableau_step(
+        RK4.tableau,
+        field,
+        jnp.asarray(tau),
+        (jnp.asarray(u), jnp.asarray(w)),
+        frame,
+        jnp.asarray(h),
+    )
+    np.testing.assert_allclose(
+        np.asarray(u1) + np.arange(1, 4) + p["v"] * (t + h), x1, rtol=0, atol=1e-13
+    )
     np.testing.assert_allclose(np.asarray(w1) + p["v"], v1, rtol=0, atol=1e-13)
     # The end rule matters at this size: natural-length ends move the end blocks differently.
     free = _UWField(ChainField(jaxslip.Free(), 3))
-    u_free, _ = tableau_step(RK4.tableau, free, jnp.asarray(tau), (jnp.asarray(u), jnp.asarray(w)),
-                             frame, jnp.asarray(h))
+    u_free, _ = tableau_step(
+        RK4.tableau, free, jnp.asarray(tau), (jnp.asarray(u), jnp.asarray(w)), frame, jnp.asarray(h)
+    )
     assert np.abs(np.asarray(u_free) - np.asarray(u1))[[0, 2]].min() > 1e-2
 
 
@@ -167,8 +184,12 @@ def _budget(u, w, h, depths, p, rest_length):
     z = x[..., None] - np.arange(len(depths))
     potential = -(p["k"] / (2 * p["d"])) * np.sum(depths * np.exp(-p["d"] * z * z), axis=(1, 2))
     pulling = p["s2"] * (p["v"] * t[:, None] - (x - np.arange(1, n_blocks + 1)))
-    energy = (0.5 * np.sum(velocity**2, axis=1) + 0.5 * p["s1"] * np.sum(bonds**2, axis=1)
-              + 0.5 / p["s2"] * np.sum(pulling**2, axis=1) + potential)
+    energy = (
+        0.5 * np.sum(velocity**2, axis=1)
+        + 0.5 * p["s1"] * np.sum(bonds**2, axis=1)
+        + 0.5 / p["s2"] * np.sum(pulling**2, axis=1)
+        + potential
+    )
     work = cumulative_simpson(p["v"] * np.sum(pulling, axis=1), x=t, initial=0.0)
     dissipated = cumulative_simpson(p["gamma"] * np.sum(velocity**2, axis=1), x=t, initial=0.0)
     return work - dissipated - (energy - energy[0]), dissipated[-1]
@@ -187,8 +208,9 @@ def test_energy_budget_with_literal_ends(rng):
     y0 = (jnp.asarray(u0), jnp.full(n_blocks, -STANDARD["v"]))
     worst = {}
     for h in (PAPER_DT, PAPER_DT / 2):
-        u, w = map(np.asarray, _rk4_states(field, y0, frame, jnp.asarray(h),
-                                           int(round(horizon / h))))
+        u, w = map(
+            np.asarray, _rk4_states(field, y0, frame, jnp.asarray(h), int(round(horizon / h)))
+        )
         residual, dissipated = _budget(u, w, h, depths, STANDARD, rest_length=0.0)
         worst[h] = np.max(np.abs(residual)) / dissipated
         if h == PAPER_DT:
@@ -210,16 +232,21 @@ def test_driven_linear_chain_settles_into_the_compressed_state():
     # Laplacian of the literal ends (rows (-1, 1), (1, -2, 1), ..., (1, -1); no constant).
     p = dict(STANDARD, k=0.0)
     n_blocks, steps = 30, 2250
-    run = jaxslip.simulate(jaxslip.Params(**p), jaxslip.Chain(n_blocks, jaxslip.FreeLiteral()),
-                           steps=steps, burn_steps=0, seed=0)
+    run = jaxslip.simulate(
+        jaxslip.Params(**p),
+        jaxslip.Chain(n_blocks, jaxslip.FreeLiteral()),
+        steps=steps,
+        burn_steps=0,
+        seed=0,
+    )
     lap = -2 * np.eye(n_blocks) + np.eye(n_blocks, k=1) + np.eye(n_blocks, k=-1)
     lap[0, 0] = lap[-1, -1] = -1.0
     site = np.arange(1, n_blocks + 1.0)
-    static = np.linalg.solve(p["s1"] * lap - p["s2"] * np.eye(n_blocks),
-                             p["gamma"] * p["v"] - p["s2"] * site)
+    static = np.linalg.solve(
+        p["s1"] * lap - p["s2"] * np.eye(n_blocks), p["gamma"] * p["v"] - p["s2"] * site
+    )
     t_end = steps * run.plan.dt
-    np.testing.assert_allclose(run.final_positions[0] - p["v"] * t_end, static, rtol=0,
-                               atol=1e-9)
+    np.testing.assert_allclose(run.final_positions[0] - p["v"] * t_end, static, rtol=0, atol=1e-9)
     # The numbers of the docstring of FreeLiteral: the compression decays as r^(i-1) with
     # r + 1/r = 2 + s2/s1, and the end block sits s1 / (s1 (1 - r) + s2) = 1.30 sites inward.
     r = 1 + p["s2"] / (2 * p["s1"]) - math.sqrt((1 + p["s2"] / (2 * p["s1"])) ** 2 - 1)
@@ -250,11 +277,29 @@ def test_matches_numba_reference_with_literal_ends(reference_loop, rng):
     n_blocks, steps, burn_steps = 8, 3000, 1000
     depths = rng.random(40)
     x0 = np.arange(1, n_blocks + 1) + (rng.random(n_blocks) - 0.5) * 0.1
-    run = jaxslip.simulate(chain=jaxslip.Chain(n_blocks, jaxslip.FreeLiteral(), jaxslip.Given(x0)),
-                           potential=jaxslip.Potential(depths), steps=steps,
-                           burn_steps=burn_steps, seed=0, save_positions=True)
-    args = (x0, np.zeros(n_blocks), depths, 60.0, 20.0, 250.0, 50.0, 0.015, 3.0, PAPER_DT,
-            burn_steps + steps, 0.0, False)
+    run = jaxslip.simulate(
+        chain=jaxslip.Chain(n_blocks, jaxslip.FreeLiteral(), jaxslip.Given(x0)),
+        potential=jaxslip.Potential(depths),
+        steps=steps,
+        burn_steps=burn_steps,
+        seed=0,
+        save_positions=True,
+    )
+    args = (
+        x0,
+        np.zeros(n_blocks),
+        depths,
+        60.0,
+        20.0,
+        250.0,
+        50.0,
+        0.015,
+        3.0,
+        PAPER_DT,
+        burn_steps + steps,
+        0.0,
+        False,
+    )
     literal = reference_loop.rk4_trajectory(*args, True)[burn_steps:]
     natural = reference_loop.rk4_trajectory(*args)[burn_steps:]  # the default: natural length
     assert np.max(np.abs(run.positions - literal)) < 1e-9
@@ -270,8 +315,13 @@ def test_event_detector_treats_the_literal_ends_as_free():
     # between blocks 1 and N (scipy.ndimage.label), and steps on which both end blocks slip
     # (the literal ends pull both) are not linked.
     n_blocks = 8
-    run = jaxslip.simulate(chain=jaxslip.Chain(n_blocks, jaxslip.FreeLiteral()), steps=6000,
-                           burn_steps=0, seed=7, save_positions=True)
+    run = jaxslip.simulate(
+        chain=jaxslip.Chain(n_blocks, jaxslip.FreeLiteral()),
+        steps=6000,
+        burn_steps=0,
+        seed=7,
+        save_positions=True,
+    )
     dx = np.diff(run.positions, axis=0)
     threshold = 2 * 0.015 * run.plan.dt
     mask = dx > threshold
@@ -287,8 +337,22 @@ def test_event_detector_treats_the_literal_ends_as_free():
 
 def test_cli_results_file_and_replay(tmp_path, capsys):
     out = tmp_path / "literal.npz"
-    argv = ["run", "--N", "8", "--steps", "3000", "--burn-steps", "500", "--realizations", "2",
-            "--seed", "4", "--quiet", "--boundary", "free-literal"]
+    argv = [
+        "run",
+        "--N",
+        "8",
+        "--steps",
+        "3000",
+        "--burn-steps",
+        "500",
+        "--realizations",
+        "2",
+        "--seed",
+        "4",
+        "--quiet",
+        "--boundary",
+        "free-literal",
+    ]
     assert main([*argv, "--out", str(out)]) == 0
     assert "(free-literal ends)" in capsys.readouterr().out
     saved = jaxslip.load_run(out)
@@ -298,26 +362,57 @@ def test_cli_results_file_and_replay(tmp_path, capsys):
     for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
         np.testing.assert_array_equal(getattr(again.events, name), getattr(saved.events, name))
     np.testing.assert_array_equal(again.final_positions, saved.final_positions)
-    api = jaxslip.simulate(chain=jaxslip.Chain(8, jaxslip.FreeLiteral()), steps=3000,
-                           burn_steps=500, realizations=2, seed=4)
+    api = jaxslip.simulate(
+        chain=jaxslip.Chain(8, jaxslip.FreeLiteral()),
+        steps=3000,
+        burn_steps=500,
+        realizations=2,
+        seed=4,
+    )
     np.testing.assert_array_equal(api.final_positions, saved.final_positions)
-    natural = jaxslip.simulate(chain=jaxslip.Chain(8), steps=3000, burn_steps=500,
-                               realizations=2, seed=4)
+    natural = jaxslip.simulate(
+        chain=jaxslip.Chain(8), steps=3000, burn_steps=500, realizations=2, seed=4
+    )
     assert np.abs(natural.final_positions - saved.final_positions).max() > 0.1
 
 
 def test_scan_with_literal_ends(tmp_path, capsys):
     out = tmp_path / "scan.nc"
-    argv = ["scan", "--N", "8", "--steps", "3000", "--burn-steps", "500", "--n-bootstrap", "20",
-            "--quiet", "--k", "250,320", "--realizations", "2", "--seed", "3",
-            "--boundary", "free-literal", "--out", str(out)]
+    argv = [
+        "scan",
+        "--N",
+        "8",
+        "--steps",
+        "3000",
+        "--burn-steps",
+        "500",
+        "--n-bootstrap",
+        "20",
+        "--quiet",
+        "--k",
+        "250,320",
+        "--realizations",
+        "2",
+        "--seed",
+        "3",
+        "--boundary",
+        "free-literal",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     capsys.readouterr()
     with xr.open_dataset(out) as ds:
         assert '"free-literal"' in ds.attrs["settings"]
         for k in (250.0, 320.0):
-            run = jaxslip.simulate(jaxslip.Params(k=k), jaxslip.Chain(8, jaxslip.FreeLiteral()),
-                                   steps=3000, burn_steps=500, realizations=2, seed=3)
+            run = jaxslip.simulate(
+                jaxslip.Params(k=k),
+                jaxslip.Chain(8, jaxslip.FreeLiteral()),
+                steps=3000,
+                burn_steps=500,
+                realizations=2,
+                seed=3,
+            )
             assert int(ds.n_events.sel(k=k)) == len(run.events)
             np.testing.assert_allclose(float(ds.mu_max.sel(k=k)), run.mu.max(), rtol=1e-12)
 
@@ -344,11 +439,24 @@ def _synthetic_curve(rng, b, label, realizations=6, per_realization=6000):
         group.append(np.full(mu[-1].size, g))
     mu, group = np.concatenate(mu), np.concatenate(group)
     n = mu.size
-    events = Events(moment=np.exp(mu), step_start=np.arange(n), duration=np.full(n, 5),
-                    first_block=np.zeros(n), last_block=np.zeros(n), n_blocks=np.ones(n),
-                    n_points=np.full(n, 4))
-    return Curve(label=label, events=events, group=group, n_groups=realizations,
-                 cycle_steps=5000, cycles=40, params={})
+    events = Events(
+        moment=np.exp(mu),
+        step_start=np.arange(n),
+        duration=np.full(n, 5),
+        first_block=np.zeros(n),
+        last_block=np.zeros(n),
+        n_blocks=np.ones(n),
+        n_points=np.full(n, 4),
+    )
+    return Curve(
+        label=label,
+        events=events,
+        group=group,
+        n_groups=realizations,
+        cycle_steps=5000,
+        cycles=40,
+        params={},
+    )
 
 
 def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
@@ -358,13 +466,21 @@ def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
     from jaxslip._paper import _magnitude_statistics
 
     monkeypatch.setattr(_magnitude_statistics, "N_BOOTSTRAP", 50)
-    monkeypatch.setattr(_sensitivity, "WINDOWS", {"mode to -1 (default)": None,
-                                                  "[-4, -1]": (-4.0, -1.0)})
-    monkeypatch.setattr(_sensitivity, "ESTIMATORS", {"ML": ("maximum_likelihood", 0.25),
-                                                     "LS, bins 0.25": ("least_squares", 0.25)})
+    monkeypatch.setattr(
+        _sensitivity, "WINDOWS", {"mode to -1 (default)": None, "[-4, -1]": (-4.0, -1.0)}
+    )
+    monkeypatch.setattr(
+        _sensitivity,
+        "ESTIMATORS",
+        {"ML": ("maximum_likelihood", 0.25), "LS, bins 0.25": ("least_squares", 0.25)},
+    )
     monkeypatch.setattr(_sensitivity, "LOCAL_CENTERS", (-4.0, -3.0))
-    b = {"standard": 0.25, "k320_gamma5": 0.40, "standard_literal": 0.55,
-         "k320_gamma5_literal": 0.45}
+    b = {
+        "standard": 0.25,
+        "k320_gamma5": 0.40,
+        "standard_literal": 0.55,
+        "k320_gamma5_literal": 0.45,
+    }
     curves = {label: _synthetic_curve(rng, value, label) for label, value in b.items()}
     result = _sensitivity.sensitivity(curves)
     literal = _sensitivity.default_fit(result, _sensitivity.LITERAL_ENDS)
@@ -372,8 +488,10 @@ def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
     # shift ~0.01); the tolerances are 5 of them.
     assert literal.b_standard.value == pytest.approx(0.55, abs=0.035)
     assert literal.b_dissipative.value == pytest.approx(0.45, abs=0.035)
-    rows = {c: (shift_std, shift_diss)
-            for c, _, shift_std, shift_diss in _sensitivity.convention_shifts(result)}
+    rows = {
+        c: (shift_std, shift_diss)
+        for c, _, shift_std, shift_diss in _sensitivity.convention_shifts(result)
+    }
     shift_std, shift_diss = rows[_sensitivity.LITERAL_ENDS]
     assert shift_std.value == pytest.approx(0.30, abs=0.05)
     assert shift_diss.value == pytest.approx(0.05, abs=0.05)
@@ -381,7 +499,6 @@ def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
     assert f"| {_sensitivity.LITERAL_ENDS} | {literal.b_standard.format()} |" in text
     assert "lower at k=320, gamma=5, as in the paper" in _sensitivity.literal_ends_text(result)
     claims = {row.topic: row for row in _report.claim_rows(curves)}
-    assert (f"b = {literal.b_standard.format()}" in
-            claims["b at the standard set"].explanation)
+    assert f"b = {literal.b_standard.format()}" in claims["b at the standard set"].explanation
     trend = claims["b at k=320, gamma=5 (stronger dissipation)"].explanation
     assert f"b = {literal.b_dissipative.format()}" in trend and "as in the paper" in trend

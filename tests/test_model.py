@@ -49,9 +49,12 @@ def rk4_states(field, y0, frame, h, n_steps: int):
 
 
 def make_frame(params: dict, depths, n_blocks, shift=0, frac=0.0):
-    return Frame(params=jaxslip.Params(**params), depths=jnp.asarray(depths, float),
-                 base=jnp.arange(1, n_blocks + 1, dtype=jnp.int32) + shift,
-                 frac=jnp.asarray(frac, float))
+    return Frame(
+        params=jaxslip.Params(**params),
+        depths=jnp.asarray(depths, float),
+        base=jnp.arange(1, n_blocks + 1, dtype=jnp.int32) + shift,
+        frac=jnp.asarray(frac, float),
+    )
 
 
 def brute_force(x, depths, k, d):
@@ -79,8 +82,12 @@ def energy_budget(u, w, h, depths, periodic, p):
         bonds = np.concatenate([bonds, u[:, :1] - u[:, -1:]], axis=1)
     z = x[..., None] - np.arange(len(depths))
     potential = -(p["k"] / (2 * p["d"])) * np.sum(depths * np.exp(-p["d"] * z * z), axis=(1, 2))
-    energy = (0.5 * np.sum(velocity**2, axis=1) + 0.5 * p["s1"] * np.sum(bonds**2, axis=1)
-              + 0.5 * p["s2"] * np.sum(u**2, axis=1) + potential)
+    energy = (
+        0.5 * np.sum(velocity**2, axis=1)
+        + 0.5 * p["s1"] * np.sum(bonds**2, axis=1)
+        + 0.5 * p["s2"] * np.sum(u**2, axis=1)
+        + potential
+    )
     work = cumulative_simpson(-p["s2"] * p["v"] * np.sum(u, axis=1), x=t, initial=0.0)
     dissipated = cumulative_simpson(p["gamma"] * np.sum(velocity**2, axis=1), x=t, initial=0.0)
     residual = work - dissipated - (energy - energy[0])
@@ -104,8 +111,7 @@ def test_energy_budget(boundary, rng):
     for h in (PAPER_DT, PAPER_DT / 2):
         u, w = rk4_states(field, y0, frame, jnp.asarray(h), int(round(horizon / h)))
         u, w = np.asarray(u), np.asarray(w)
-        residual, dissipated, potential_range = energy_budget(u, w, h, depths, periodic,
-                                                              STANDARD)
+        residual, dissipated, potential_range = energy_budget(u, w, h, depths, periodic, STANDARD)
         worst[h] = np.max(np.abs(residual)) / dissipated
         if h == PAPER_DT:
             states = (u, w)
@@ -145,11 +151,11 @@ def exact_linear_positions(x0, p, periodic, dt, n_steps):
         lap[0, 0] = lap[-1, -1] = -1
         c[0], c[-1] = -1.0, 1.0  # the one spring of an end block, at rest length 1
     m = np.zeros((2 * n + 2, 2 * n + 2))
-    m[:n, n:2 * n] = np.eye(n)
-    m[n:2 * n, :n] = p["s1"] * lap - p["s2"] * np.eye(n)
-    m[n:2 * n, n:2 * n] = -p["gamma"] * np.eye(n)
-    m[n:2 * n, 2 * n] = p["s2"] * p["v"]
-    m[n:2 * n, 2 * n + 1] = p["s1"] * c + p["s2"] * site
+    m[:n, n : 2 * n] = np.eye(n)
+    m[n : 2 * n, :n] = p["s1"] * lap - p["s2"] * np.eye(n)
+    m[n : 2 * n, n : 2 * n] = -p["gamma"] * np.eye(n)
+    m[n : 2 * n, 2 * n] = p["s2"] * p["v"]
+    m[n : 2 * n, 2 * n + 1] = p["s1"] * c + p["s2"] * site
     m[2 * n, 2 * n + 1] = 1.0
     z = np.concatenate([x0, np.zeros(n), [0.0, 1.0]])
     propagator = expm(m * dt)  # exact over one step; powers of it accumulate only rounding
@@ -160,8 +166,10 @@ def exact_linear_positions(x0, p, periodic, dt, n_steps):
     return np.stack(out)
 
 
-@pytest.mark.parametrize("n_blocks,boundary", [(2, jaxslip.Free()), (5, jaxslip.Periodic()),
-                                                (8, jaxslip.Free()), (8, jaxslip.Periodic())])
+@pytest.mark.parametrize(
+    "n_blocks,boundary",
+    [(2, jaxslip.Free()), (5, jaxslip.Periodic()), (8, jaxslip.Free()), (8, jaxslip.Periodic())],
+)
 def test_linear_chain_matches_matrix_exponential(n_blocks, boundary, rng):
     # Random offsets (delta = 0.1) ring every mode, up to omega = sqrt(4 s1 + s2) = 16. At dt/8
     # RK4's own error is ~1e-10 over these 2000 steps; a 1e-3 error in any spring constant or
@@ -169,10 +177,15 @@ def test_linear_chain_matches_matrix_exponential(n_blocks, boundary, rng):
     p = dict(STANDARD, k=0.0)
     dt, n_steps = PAPER_DT / 8, 2000
     x0 = np.arange(1, n_blocks + 1) + (rng.random(n_blocks) - 0.5) * 0.1
-    run = jaxslip.simulate(jaxslip.Params(**p),
-                           jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x0)),
-                           steps=n_steps, burn_steps=0, seed=0,
-                           integrator=jaxslip.Integrator(dt=dt), save_positions=True)
+    run = jaxslip.simulate(
+        jaxslip.Params(**p),
+        jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x0)),
+        steps=n_steps,
+        burn_steps=0,
+        seed=0,
+        integrator=jaxslip.Integrator(dt=dt),
+        save_positions=True,
+    )
     exact = exact_linear_positions(x0, p, boundary.periodic, dt, n_steps)
     assert run.positions.shape == exact.shape
     assert np.max(np.abs(run.positions - exact)) < 1e-9
@@ -192,12 +205,14 @@ def test_accelerations_by_hand_without_potential():
     frame = make_frame(p, np.ones(20), 3, shift=4, frac=0.25)
     # Free: Lap = (u2 - u1, u1 - 2 u2 + u3, u2 - u3) = (-0.3, 0.8, -0.5)
     free = ChainField(jaxslip.Free(), 1).acceleration(0.7, u, w, frame)
-    np.testing.assert_allclose(free, [-0.3 - 0.2 - 0.1, 0.8 + 0.4 - 0.05, -0.5 - 0.6 - 0.0],
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        free, [-0.3 - 0.2 - 0.1, 0.8 + 0.4 - 0.05, -0.5 - 0.6 - 0.0], rtol=0, atol=1e-14
+    )
     # Periodic: Lap = (u3 - 2 u1 + u2, 0.8, u2 - 2 u3 + u1) = (-0.1, 0.8, -0.7)
     ring = ChainField(jaxslip.Periodic(), 1).acceleration(0.7, u, w, frame)
-    np.testing.assert_allclose(ring, [-0.1 - 0.2 - 0.1, 0.8 + 0.4 - 0.05, -0.7 - 0.6 - 0.0],
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        ring, [-0.1 - 0.2 - 0.1, 0.8 + 0.4 - 0.05, -0.7 - 0.6 - 0.0], rtol=0, atol=1e-14
+    )
 
 
 @pytest.mark.parametrize("periodic", [False, True])
@@ -249,21 +264,27 @@ def test_ring_relabelling_invariance(rng):
     x0_shifted[0] -= n_blocks
 
     def run(boundary, x_start, r):
-        return jaxslip.simulate(chain=jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x_start)),
-                                potential=jaxslip.Potential(r), steps=steps, burn_steps=0,
-                                seed=0, save_positions=True).positions
+        return jaxslip.simulate(
+            chain=jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x_start)),
+            potential=jaxslip.Potential(r),
+            steps=steps,
+            burn_steps=0,
+            seed=0,
+            save_positions=True,
+        ).positions
 
     def relabel(x):
         y = np.roll(x, 1, axis=1) + 1
         y[:, 0] -= n_blocks
         return y
 
-    ring, ring_shifted = run(jaxslip.Periodic(), x0, original), run(jaxslip.Periodic(),
-                                                                       x0_shifted, shifted)
+    ring, ring_shifted = (
+        run(jaxslip.Periodic(), x0, original),
+        run(jaxslip.Periodic(), x0_shifted, shifted),
+    )
     assert np.max(np.abs(ring_shifted - relabel(ring))) < 1e-10
     assert np.ptp(ring[-1] - ring[0]) > 0.05  # blocks moved differently: a non-trivial motion
-    free, free_shifted = run(jaxslip.Free(), x0, original), run(jaxslip.Free(), x0_shifted,
-                                                                   shifted)
+    free, free_shifted = run(jaxslip.Free(), x0, original), run(jaxslip.Free(), x0_shifted, shifted)
     assert np.max(np.abs(free_shifted - relabel(free))) > 1e-3
 
 
@@ -282,8 +303,9 @@ def test_truncated_force_within_bound(d, rng):
     needed = jaxslip.wells_per_side(k, d, max_depth)
     roundoff = 1e-13 * k
     for m in range(max(1, math.ceil(1 / math.sqrt(2 * d))), needed + 1):
-        force = np.asarray(well_force(jnp.asarray(q), jnp.asarray(base), jnp.asarray(depths),
-                                      k, d, m))
+        force = np.asarray(
+            well_force(jnp.asarray(q), jnp.asarray(base), jnp.asarray(depths), k, d, m)
+        )
         bound = jaxslip.truncation_bound(k, d, max_depth, m)
         error = np.max(np.abs(force - exact))
         assert error <= bound * (1 + 1e-9) + roundoff, (m, error, bound)
@@ -298,7 +320,8 @@ def test_truncated_force_within_bound(d, rng):
         sites = (floor[:, None] + np.arange(-needed, needed)).astype(int)
         shifted = -k * np.sum(depths[sites] * z * np.exp(-d * z * z), axis=1)
         assert np.max(np.abs(shifted - exact)) > 10 * jaxslip.truncation_bound(
-            k, d, max_depth, needed)
+            k, d, max_depth, needed
+        )
 
 
 def test_no_wells_outside_the_realization(rng):
@@ -320,8 +343,9 @@ def test_no_wells_outside_the_realization(rng):
 def test_small_d_runs_from_site_zero(d):
     # Several wells per side: the first block's lower wells lie below site 0 from the start (a
     # run used to stop there with "left_potential"); now it runs, and its events are real.
-    run = jaxslip.simulate(jaxslip.Params(d=d), chain=jaxslip.Chain(20), steps=6000,
-                           burn_steps=2000, seed=3)
+    run = jaxslip.simulate(
+        jaxslip.Params(d=d), chain=jaxslip.Chain(20), steps=6000, burn_steps=2000, seed=3
+    )
     assert run.plan.wells_per_side >= 2
     assert run.status == "ok" and len(run.events) > 0
     assert np.all(np.isfinite(run.final_positions))

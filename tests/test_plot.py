@@ -16,9 +16,15 @@ def events(rng):
     """Synthetic events: mu exponential above -5 (b = 1), starts spread over 4 cycles."""
     n = 600
     mu = rng.exponential(1.0, n) - 5.0
-    return jaxslip.Events(moment=np.exp(mu), step_start=np.sort(rng.integers(0, 20_000, n)),
-                          duration=np.ones(n), first_block=np.zeros(n), last_block=np.zeros(n),
-                          n_blocks=np.ones(n), n_points=np.ones(n))
+    return jaxslip.Events(
+        moment=np.exp(mu),
+        step_start=np.sort(rng.integers(0, 20_000, n)),
+        duration=np.ones(n),
+        first_block=np.zeros(n),
+        last_block=np.zeros(n),
+        n_blocks=np.ones(n),
+        n_points=np.ones(n),
+    )
 
 
 def point_lines(ax):
@@ -131,7 +137,11 @@ def test_legend_never_shows_a_zero_error_and_mu_0_only_where_determined(events):
 
     cross = dataclasses.replace(summary.crossover, mu_0=-3.0, at_edge=False, modes=())
     assert has_mu_0(dataclasses.replace(summary, crossover=cross))
-    assert not has_mu_0(dataclasses.replace(summary, crossover=dataclasses.replace(
-        cross, at_edge=True)))
-    assert not has_mu_0(dataclasses.replace(summary, crossover=dataclasses.replace(
-        cross, modes=((-3.0, 0.6), (1.0, 0.4)))))
+    assert not has_mu_0(
+        dataclasses.replace(summary, crossover=dataclasses.replace(cross, at_edge=True))
+    )
+    assert not has_mu_0(
+        dataclasses.replace(
+            summary, crossover=dataclasses.replace(cross, modes=((-3.0, 0.6), (1.0, 0.4)))
+        )
+    )

@@ -21,8 +21,14 @@ from jaxslip._paper._time_statistics import quiet_after_big  # noqa: E402
 @pytest.fixture(scope="module")
 def small_run():
     """12 blocks, 2 cycles of the Fig. 2 set with positions kept."""
-    return jaxslip.simulate(jaxslip.Params.fig2(), jaxslip.Chain(n_blocks=12), cycles=2.0,
-                            burn_cycles=2.0, seed=3, save_positions=True)
+    return jaxslip.simulate(
+        jaxslip.Params.fig2(),
+        jaxslip.Chain(n_blocks=12),
+        cycles=2.0,
+        burn_cycles=2.0,
+        seed=3,
+        save_positions=True,
+    )
 
 
 def _close(figure):
@@ -116,11 +122,24 @@ def _synthetic_curve(rng, b, label="standard", realizations=6, cycles=40, per_cy
     start = np.concatenate([e[1] for e in events])
     order = np.lexsort((start, np.concatenate(groups)))
     n = mu.size
-    ev = Events(moment=np.exp(mu[order]), step_start=start[order], duration=np.full(n, 5),
-                first_block=np.zeros(n), last_block=np.zeros(n), n_blocks=np.ones(n),
-                n_points=np.full(n, 4))
-    return Curve(label=label, events=ev, group=np.concatenate(groups)[order],
-                 n_groups=realizations, cycle_steps=cycle, cycles=cycles, params={})
+    ev = Events(
+        moment=np.exp(mu[order]),
+        step_start=start[order],
+        duration=np.full(n, 5),
+        first_block=np.zeros(n),
+        last_block=np.zeros(n),
+        n_blocks=np.ones(n),
+        n_points=np.full(n, 4),
+    )
+    return Curve(
+        label=label,
+        events=ev,
+        group=np.concatenate(groups)[order],
+        n_groups=realizations,
+        cycle_steps=cycle,
+        cycles=cycles,
+        params={},
+    )
 
 
 def test_b_and_shape_recover_synthetic_values(rng):
@@ -153,8 +172,10 @@ def test_report_rows_follow_the_runs(rng):
 
 
 def test_trend_claim_compares_the_two_curves(rng):
-    curves = {"standard": _synthetic_curve(rng, b=1.0),
-              "k320_gamma5": _synthetic_curve(rng, b=0.65, label="k320_gamma5")}
+    curves = {
+        "standard": _synthetic_curve(rng, b=1.0),
+        "k320_gamma5": _synthetic_curve(rng, b=0.65, label="k320_gamma5"),
+    }
     row = report.claim_rows(curves)[1]
     assert row.verdict == report.REPRODUCED
     curves["k320_gamma5"] = _synthetic_curve(rng, b=1.4, label="k320_gamma5")
@@ -174,8 +195,20 @@ def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys, monkeypatch
     from jaxslip._paper._jobs import paper_jobs
 
     out = tmp_path / "repro"
-    assert main(["reproduce", "--out", str(out), "--quick", "--quiet",
-                 "--report", str(tmp_path / "REPORT.md")]) == 0
+    assert (
+        main(
+            [
+                "reproduce",
+                "--out",
+                str(out),
+                "--quick",
+                "--quiet",
+                "--report",
+                str(tmp_path / "REPORT.md"),
+            ]
+        )
+        == 0
+    )
     for name in FIGURES:
         assert (out / "figures" / f"{name}.png").stat().st_size > 10_000
     text = (tmp_path / "REPORT.md").read_text()
@@ -195,8 +228,9 @@ def test_reproduce_quick_writes_figures_and_report(tmp_path, capsys, monkeypatch
     capsys.readouterr()
     # a second call reuses every stored run: it simulates nothing and says so for each job
     simulated = []
-    monkeypatch.setattr(jobs_module, "run_job",
-                        lambda job, data, progress=False: simulated.append(job.name) or 0.0)
+    monkeypatch.setattr(
+        jobs_module, "run_job", lambda job, data, progress=False: simulated.append(job.name) or 0.0
+    )
     assert main(["reproduce", "--out", str(out), "--quick", "--quiet"]) == 0
     err = capsys.readouterr().err
     names = [job.name for job in paper_jobs(True)]

@@ -21,8 +21,9 @@ CHUNK = 1000
 
 def _free_chain_omega_max(params, n):
     """Highest angular frequency of a free chain without wells: s2 + 4 s1 sin^2(pi (N-1) / 2N)."""
-    return math.sqrt(float(params.s2) + 4 * float(params.s1)
-                     * math.sin(math.pi * (n - 1) / (2 * n)) ** 2)
+    return math.sqrt(
+        float(params.s2) + 4 * float(params.s1) * math.sin(math.pi * (n - 1) / (2 * n)) ** 2
+    )
 
 
 def _run(solver, dt, *, horizon=400.0, **integrator):
@@ -31,8 +32,16 @@ def _run(solver, dt, *, horizon=400.0, **integrator):
     steps = CHUNK * max(1, math.ceil(horizon / dt / CHUNK))
     options = dict(solver=solver, dt=dt, check_stability=False, chunk_samples=CHUNK)
     options.update(integrator)
-    return jaxslip.simulate(LINEAR, CHAIN, steps=steps, burn_steps=0, seed=2, potential=FLAT,
-                            integrator=jaxslip.Integrator(**options), throw=False)
+    return jaxslip.simulate(
+        LINEAR,
+        CHAIN,
+        steps=steps,
+        burn_steps=0,
+        seed=2,
+        potential=FLAT,
+        integrator=jaxslip.Integrator(**options),
+        throw=False,
+    )
 
 
 def _measured_limit(solver, guess, iterations=9):
@@ -44,8 +53,9 @@ def _measured_limit(solver, guess, iterations=9):
     return 0.5 * (lo + hi)
 
 
-@pytest.mark.parametrize("solver", [jaxslip.RK4(), diffrax.Heun(), VelocityVerlet()],
-                         ids=["rk4", "heun", "verlet"])
+@pytest.mark.parametrize(
+    "solver", [jaxslip.RK4(), diffrax.Heun(), VelocityVerlet()], ids=["rk4", "heun", "verlet"]
+)
 def test_measured_limit_matches_linear_prediction(solver):
     omega = _free_chain_omega_max(LINEAR, N)
     predicted = predict_stable_dt(solver, omega, float(LINEAR.gamma))
@@ -59,8 +69,9 @@ def test_measured_limit_matches_linear_prediction(solver):
 def test_known_limits():
     omega, gamma = 17.0, 3.0
     # Forward Euler on a damped oscillator: |1 + h lambda|^2 = 1 - h gamma + h^2 omega^2.
-    assert predict_stable_dt(diffrax.Euler(), omega, gamma) == pytest.approx(gamma / omega**2,
-                                                                             rel=1e-6)
+    assert predict_stable_dt(diffrax.Euler(), omega, gamma) == pytest.approx(
+        gamma / omega**2, rel=1e-6
+    )
     # Classical RK4 reaches omega h of about 2.8 on the imaginary axis (a bit more with damping).
     assert 2.78 < omega * predict_stable_dt(jaxslip.RK4(), omega, 0.0) < 2.83
     # Undamped symplectic Euler and Verlet: omega h < 2.
@@ -73,8 +84,9 @@ def test_known_limits():
 def test_refuse_is_the_default():
     assert jaxslip.Integrator().on_unstable_dt is OnUnstableDt.REFUSE
     with pytest.raises(ValueError, match="above the stability limit .* of euler"):
-        jaxslip.simulate(steps=100, burn_steps=0, integrator=jaxslip.Integrator(
-            solver=diffrax.Euler()))
+        jaxslip.simulate(
+            steps=100, burn_steps=0, integrator=jaxslip.Integrator(solver=diffrax.Euler())
+        )
 
 
 def test_warn_runs_and_reports_the_blow_up():
@@ -83,8 +95,10 @@ def test_warn_runs_and_reports_the_blow_up():
         run = jaxslip.simulate(steps=20_000, burn_steps=0, integrator=integrator, throw=False)
     assert run.status == "unstable"
     assert "numerically unstable" in run.message and "0.00588" in run.message
-    with pytest.warns(UnstableStepWarning), pytest.raises(jaxslip.SimulationError,
-                                                          match="unstable"):
+    with (
+        pytest.warns(UnstableStepWarning),
+        pytest.raises(jaxslip.SimulationError, match="unstable"),
+    ):
         jaxslip.simulate(steps=20_000, burn_steps=0, integrator=integrator)
 
 
@@ -102,8 +116,9 @@ def test_policy_must_be_typed():
 
 
 def test_blow_up_detected_during_a_run():
-    predicted = predict_stable_dt(jaxslip.RK4(), _free_chain_omega_max(LINEAR, N),
-                                  float(LINEAR.gamma))
+    predicted = predict_stable_dt(
+        jaxslip.RK4(), _free_chain_omega_max(LINEAR, N), float(LINEAR.gamma)
+    )
     # Far above the limit the state overflows to inf/nan; just above it grows slowly and stays
     # finite, flinging blocks out of the potential: both are "unstable".
     for factor, horizon in ((3.0, 400.0), (1.05, 400.0)):
@@ -118,9 +133,11 @@ def test_blow_up_detected_during_a_run():
 
 
 def test_adaptive_solvers_are_not_checked():
-    integrator = jaxslip.Integrator(solver=diffrax.Tsit5(), dt=1.0,
-                                    stepsize_controller=diffrax.PIDController(rtol=1e-5,
-                                                                              atol=1e-7))
+    integrator = jaxslip.Integrator(
+        solver=diffrax.Tsit5(),
+        dt=1.0,
+        stepsize_controller=diffrax.PIDController(rtol=1e-5, atol=1e-7),
+    )
     run = jaxslip.simulate(steps=200, burn_steps=0, integrator=integrator)
     assert run.status == "ok" and math.isinf(run.plan.stable_dt)
 

@@ -226,9 +226,13 @@ def test_score_equation_solver_matches_brentq_and_covers_large_rates():
     for r in np.linspace(1e-4, 1 - 1e-4, 2001):
         t = _solve_scaled_rate(r)
         try:
-            reference = scipy.optimize.brentq(lambda s, r=r: _scaled_mean(s) - r,
-                                              -1 / (1 - r), 1 / r, xtol=1e-14,
-                                              rtol=4 * np.finfo(float).eps)
+            reference = scipy.optimize.brentq(
+                lambda s, r=r: _scaled_mean(s) - r,
+                -1 / (1 - r),
+                1 / r,
+                xtol=1e-14,
+                rtol=4 * np.finfo(float).eps,
+            )
         except ValueError:  # h(1/r) rounds to r: the bracket's end does not change sign
             failed.append((r, t))
             continue

@@ -31,8 +31,11 @@ def reference_loop():
 # --------------------------------------------------------------- independent implementation
 
 
-@pytest.mark.parametrize("boundary,burn_steps", [(jaxslip.Free(), 0), (jaxslip.Periodic(), 1000)],
-                         ids=["free", "periodic-after-burn-in"])
+@pytest.mark.parametrize(
+    "boundary,burn_steps",
+    [(jaxslip.Free(), 0), (jaxslip.Periodic(), 1000)],
+    ids=["free", "periodic-after-burn-in"],
+)
 def test_matches_numba_reference(reference_loop, boundary, burn_steps, rng):
     # Same method (RK4, same dt), different coordinates (absolute x there, co-moving u here, in
     # chunks with an integer shift after burn-in): only rounding separates the two. A wrong
@@ -40,12 +43,29 @@ def test_matches_numba_reference(reference_loop, boundary, burn_steps, rng):
     n_blocks, steps = 8, 3000
     depths = rng.random(40)
     x0 = np.arange(1, n_blocks + 1) + (rng.random(n_blocks) - 0.5) * 0.1
-    run = jaxslip.simulate(chain=jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x0)),
-                           potential=jaxslip.Potential(depths), steps=steps,
-                           burn_steps=burn_steps, seed=0, save_positions=True)
+    run = jaxslip.simulate(
+        chain=jaxslip.Chain(n_blocks, boundary, jaxslip.Given(x0)),
+        potential=jaxslip.Potential(depths),
+        steps=steps,
+        burn_steps=burn_steps,
+        seed=0,
+        save_positions=True,
+    )
     reference = reference_loop.rk4_trajectory(
-        x0, np.zeros(n_blocks), depths, 60.0, 20.0, 250.0, 50.0, 0.015, 3.0, PAPER_DT,
-        burn_steps + steps, 0.0, boundary.periodic)[burn_steps:]
+        x0,
+        np.zeros(n_blocks),
+        depths,
+        60.0,
+        20.0,
+        250.0,
+        50.0,
+        0.015,
+        3.0,
+        PAPER_DT,
+        burn_steps + steps,
+        0.0,
+        boundary.periodic,
+    )[burn_steps:]
     assert run.positions.shape == reference.shape
     assert np.max(np.abs(run.positions - reference)) < 1e-9
     # The events found while integrating (chunk by chunk, from the slip summary of each
@@ -53,12 +73,14 @@ def test_matches_numba_reference(reference_loop, boundary, burn_steps, rng):
     # and those of the independent trajectory too.
     threshold = 2 * 0.015 * PAPER_DT
     for positions in (run.positions, reference):
-        expected = jaxslip.detect_events(np.diff(positions, axis=0), threshold,
-                                         periodic=boundary.periodic)
+        expected = jaxslip.detect_events(
+            np.diff(positions, axis=0), threshold, periodic=boundary.periodic
+        )
         assert len(expected) > 5  # blocks slipped: the potential's force was exercised
         for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
-            np.testing.assert_array_equal(getattr(run.events, name), getattr(expected, name),
-                                          err_msg=name)
+            np.testing.assert_array_equal(
+                getattr(run.events, name), getattr(expected, name), err_msg=name
+            )
         # dx from differences of absolute positions ~10 loses ~1e-15 of each dx ~1e-4
         np.testing.assert_allclose(run.events.moment, expected.moment, rtol=1e-9)
 
@@ -71,10 +93,18 @@ def test_float32_stays_close_to_float64(rng):
     n_blocks, steps = 8, 3000
     depths = rng.random(40)
     chain = jaxslip.Chain(n_blocks, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
-    runs = {dtype: jaxslip.simulate(chain=chain, potential=jaxslip.Potential(depths),
-                                    steps=steps, burn_steps=0, seed=2, save_positions=True,
-                                    integrator=jaxslip.Integrator(dtype=dtype))
-            for dtype in (jnp.float32, jnp.float64)}
+    runs = {
+        dtype: jaxslip.simulate(
+            chain=chain,
+            potential=jaxslip.Potential(depths),
+            steps=steps,
+            burn_steps=0,
+            seed=2,
+            save_positions=True,
+            integrator=jaxslip.Integrator(dtype=dtype),
+        )
+        for dtype in (jnp.float32, jnp.float64)
+    }
     difference = np.max(np.abs(runs[jnp.float32].positions - runs[jnp.float64].positions))
     assert difference < 2e-6
     assert difference > 1e-9  # the float32 run really ran in float32
@@ -84,8 +114,12 @@ def test_float32_stays_close_to_float64(rng):
 
 
 def _short_potential_run():
-    return jaxslip.simulate(chain=jaxslip.Chain(4), potential=jaxslip.Potential(np.full(10, 0.5)),
-                            steps=1000, burn_steps=0)
+    return jaxslip.simulate(
+        chain=jaxslip.Chain(4),
+        potential=jaxslip.Potential(np.full(10, 0.5)),
+        steps=1000,
+        burn_steps=0,
+    )
 
 
 BAD_INPUTS = {
@@ -102,39 +136,57 @@ BAD_INPUTS = {
     "d negative": (lambda: jaxslip.Params(d=-1.0), r"must be positive"),
     "k nan": (lambda: jaxslip.Params(k=math.nan), r"must be finite"),
     "s1 inf": (lambda: jaxslip.Params(s1=math.inf), r"must be finite"),
-    "batched gamma inf": (lambda: jaxslip.Params(gamma=np.array([3.0, math.inf])),
-                          r"must be finite"),
-    "potential nan": (lambda: jaxslip.Potential(np.array([0.1, math.nan, 0.3, 0.4, 0.5])),
-                      r"every R\[l\] must be a finite number"),
+    "batched gamma inf": (
+        lambda: jaxslip.Params(gamma=np.array([3.0, math.inf])),
+        r"must be finite",
+    ),
+    "potential nan": (
+        lambda: jaxslip.Potential(np.array([0.1, math.nan, 0.3, 0.4, 0.5])),
+        r"every R\[l\] must be a finite number",
+    ),
     "potential 3-d": (lambda: jaxslip.Potential(np.zeros((2, 2, 5))), r"1-D array of L sites"),
     "potential too short": (_short_potential_run, r"pass at least \d+ depths"),
     "given wrong length": (
-        lambda: jaxslip.simulate(chain=jaxslip.Chain(4, initial=jaxslip.Given([1.0, 2.0, 3.0])),
-                                 steps=10, burn_steps=0),
-        r"pass exactly N positions"),
+        lambda: jaxslip.simulate(
+            chain=jaxslip.Chain(4, initial=jaxslip.Given([1.0, 2.0, 3.0])), steps=10, burn_steps=0
+        ),
+        r"pass exactly N positions",
+    ),
     "given nan": (lambda: jaxslip.Given([1.0, math.nan, 3.0]), r"non-finite"),
     "unknown solver name": (lambda: solver_from_name("rk5"), r"choose one of .*rk4"),
-    "steps and cycles": (lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=10, cycles=1.0),
-                         r"^give either steps=\.\.\. or cycles=\.\.\., not both"),
+    "steps and cycles": (
+        lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=10, cycles=1.0),
+        r"^give either steps=\.\.\. or cycles=\.\.\., not both",
+    ),
     "burn steps and cycles": (
-        lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=10, burn_steps=1,
-                                 burn_cycles=1.0),
-        r"^give either burn_steps=\.\.\. or burn_cycles=\.\.\., not both"),
-    "negative steps": (lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=-5, burn_steps=0),
-                       r"^steps=-5 must be a non-negative integer"),
+        lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=10, burn_steps=1, burn_cycles=1.0),
+        r"^give either burn_steps=\.\.\. or burn_cycles=\.\.\., not both",
+    ),
+    "negative steps": (
+        lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=-5, burn_steps=0),
+        r"^steps=-5 must be a non-negative integer",
+    ),
     "adaptive RK4": (
-        lambda: jaxslip.Integrator(solver=jaxslip.RK4(),
-                                   stepsize_controller=diffrax.PIDController(rtol=1e-6,
-                                                                             atol=1e-9)),
-        r"no embedded error estimate.*use diffrax.ConstantStepSize\(\) or an adaptive solver"),
+        lambda: jaxslip.Integrator(
+            solver=jaxslip.RK4(), stepsize_controller=diffrax.PIDController(rtol=1e-6, atol=1e-9)
+        ),
+        r"no embedded error estimate.*use diffrax.ConstantStepSize\(\) or an adaptive solver",
+    ),
     "Euler at the paper's dt": (
-        lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=10, burn_steps=0,
-                                 integrator=jaxslip.Integrator(solver=diffrax.Euler())),
-        r"above the stability limit .* of euler.*use dt <= "),
+        lambda: jaxslip.simulate(
+            chain=jaxslip.Chain(4),
+            steps=10,
+            burn_steps=0,
+            integrator=jaxslip.Integrator(solver=diffrax.Euler()),
+        ),
+        r"above the stability limit .* of euler.*use dt <= ",
+    ),
     "RK4 at dt=0.2": (
-        lambda: jaxslip.simulate(chain=jaxslip.Chain(4), steps=10, burn_steps=0,
-                                 integrator=jaxslip.Integrator(dt=0.2)),
-        r"dt=0.2 is above the stability limit .* of rk4.*use dt <= "),
+        lambda: jaxslip.simulate(
+            chain=jaxslip.Chain(4), steps=10, burn_steps=0, integrator=jaxslip.Integrator(dt=0.2)
+        ),
+        r"dt=0.2 is above the stability limit .* of rk4.*use dt <= ",
+    ),
 }
 
 
@@ -147,11 +199,19 @@ def test_bad_input_is_refused(make, phrase):
 def test_euler_is_refused_at_the_paper_dt_but_runs_below_its_limit():
     # The refusal above is a prediction, not a blanket ban: Euler runs at a dt under its limit.
     chain = jaxslip.Chain(4)
-    limit = make_plan(chain=chain, steps=10, burn_steps=0,
-                      integrator=jaxslip.Integrator(solver=diffrax.Euler(), dt=1e-3)).stable_dt
+    limit = make_plan(
+        chain=chain,
+        steps=10,
+        burn_steps=0,
+        integrator=jaxslip.Integrator(solver=diffrax.Euler(), dt=1e-3),
+    ).stable_dt
     assert limit < PAPER_DT  # hence the refusal at the paper's dt
-    run = jaxslip.simulate(chain=chain, steps=200, burn_steps=0,
-                           integrator=jaxslip.Integrator(solver=diffrax.Euler(), dt=0.9 * limit))
+    run = jaxslip.simulate(
+        chain=chain,
+        steps=200,
+        burn_steps=0,
+        integrator=jaxslip.Integrator(solver=diffrax.Euler(), dt=0.9 * limit),
+    )
     assert run.status == "ok"
 
 
@@ -174,8 +234,9 @@ def test_instability_raises_with_advice():
     predicted = make_plan(chain=chain, steps=10, burn_steps=0).stable_dt
     assert advised <= predicted < 0.2  # the advice is a step the prediction calls stable
 
-    run = jaxslip.simulate(chain=chain, steps=3000, burn_steps=0, seed=1, integrator=integrator,
-                           throw=False)
+    run = jaxslip.simulate(
+        chain=chain, steps=3000, burn_steps=0, seed=1, integrator=integrator, throw=False
+    )
     assert run.status == "unstable"
     assert run.message == message
     assert np.all(np.isfinite(run.events.moment))
@@ -187,9 +248,15 @@ def test_events_before_a_blow_up_are_kept_and_finite():
     params = jaxslip.Params(k=0.0)
     chain = ring_with_alternating_offsets(1e-3)
     limit = make_plan(params, chain, steps=10, burn_steps=0).stable_dt
-    run = jaxslip.simulate(params, chain, steps=3000, burn_steps=0, seed=0, throw=False,
-                           integrator=jaxslip.Integrator(dt=1.001 * limit, chunk_samples=100,
-                                                         check_stability=False))
+    run = jaxslip.simulate(
+        params,
+        chain,
+        steps=3000,
+        burn_steps=0,
+        seed=0,
+        throw=False,
+        integrator=jaxslip.Integrator(dt=1.001 * limit, chunk_samples=100, check_stability=False),
+    )
     assert run.status == "unstable"
     first, last = map(int, STEPS.search(run.message).groups())
     assert 0 < first < last < 3000  # caught in a later chunk, not at the start or the end
@@ -233,12 +300,20 @@ def test_run_blows_up_just_above_the_predicted_limit(factor):
     chain = ring_with_alternating_offsets(amplitude)
     plan = make_plan(params, chain, steps=10, burn_steps=0)
     assert plan.stable_dt == pytest.approx(
-        jaxslip.predict_stable_dt(jaxslip.RK4(), math.sqrt(4 * 60.0 + 20.0), 3.0))
-    run = jaxslip.simulate(params, chain, steps=3000, burn_steps=0, seed=0, throw=False,
-                           save_positions=True,
-                           integrator=jaxslip.Integrator(dt=factor * plan.stable_dt,
-                                                         chunk_samples=100,
-                                                         check_stability=False))
+        jaxslip.predict_stable_dt(jaxslip.RK4(), math.sqrt(4 * 60.0 + 20.0), 3.0)
+    )
+    run = jaxslip.simulate(
+        params,
+        chain,
+        steps=3000,
+        burn_steps=0,
+        seed=0,
+        throw=False,
+        save_positions=True,
+        integrator=jaxslip.Integrator(
+            dt=factor * plan.stable_dt, chunk_samples=100, check_stability=False
+        ),
+    )
     pattern = (-1.0) ** np.arange(4)
     mode = np.abs((run.positions - np.arange(1, 5)) @ pattern / 4)
     if factor < 1:

@@ -78,12 +78,14 @@ def _load_array(path: str, flag: str) -> np.ndarray:
     try:
         array = np.load(file, allow_pickle=False)
     except (ValueError, OSError, EOFError) as error:
-        raise _UsageError(f"{flag} {path} is not a NumPy .npy file ({error}); write one with "
-                          "numpy.save") from None
+        raise _UsageError(
+            f"{flag} {path} is not a NumPy .npy file ({error}); write one with numpy.save"
+        ) from None
     if not isinstance(array, np.ndarray):
         array.close()
-        raise _UsageError(f"{flag} {path} is an .npz archive; pass a single array written with "
-                          "numpy.save")
+        raise _UsageError(
+            f"{flag} {path} is an .npz archive; pass a single array written with numpy.save"
+        )
     if not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
         raise _UsageError(f"{flag} {path} holds {array.dtype} values; it must hold real numbers")
     array = np.asarray(array, float)
@@ -94,19 +96,23 @@ def _load_array(path: str, flag: str) -> np.ndarray:
 
 def _params(args) -> jaxslip.Params:
     values = dict(PRESETS[args.preset])
-    values.update({name: getattr(args, name) for name in _PARAMETERS
-                   if getattr(args, name) is not None})
+    values.update(
+        {name: getattr(args, name) for name in _PARAMETERS if getattr(args, name) is not None}
+    )
     return jaxslip.Params(**values)
 
 
 def _carlson_langer_params(args, **overrides) -> jaxslip.CarlsonLangerParams:
     """`--law`, `--l`, `--alpha`, `--sigma`, `--nu` (the literature's 1991 set by default) as a
     `jaxslip.CarlsonLangerParams`; `overrides` (name -> value or array) take precedence."""
-    values = {name: default if getattr(args, name, None) is None else getattr(args, name)
-              for name, (_, default) in _CARLSON_LANGER.items()}
+    values = {
+        name: default if getattr(args, name, None) is None else getattr(args, name)
+        for name, (_, default) in _CARLSON_LANGER.items()
+    }
     values.update(overrides)
-    return jaxslip.CarlsonLangerParams(**values, law=law_from_name(getattr(args, "law", None)
-                                                                   or "1991"))
+    return jaxslip.CarlsonLangerParams(
+        **values, law=law_from_name(getattr(args, "law", None) or "1991")
+    )
 
 
 def _scan_model(args, fixed: dict, scanned) -> tuple:
@@ -116,27 +122,40 @@ def _scan_model(args, fixed: dict, scanned) -> tuple:
     for the Carlson-Langer chain when no `--init` is given."""
     if args.model == "carlson-langer":
         given = [f"--{n}" for n in scanned if getattr(args, n) is not None]
-        given += [flag for flag, value, default in (
-            ("--preset", args.preset, "standard"), ("--solver", args.solver, "rk4"),
-            ("--rtol", args.rtol, None), ("--atol", args.atol, None),
-            ("--sample-every", args.sample_every, 1), ("--precision", args.precision, "float64"),
-            ("--threshold-factor", args.threshold_factor, (2.0,))) if value != default]
+        given += [
+            flag
+            for flag, value, default in (
+                ("--preset", args.preset, "standard"),
+                ("--solver", args.solver, "rk4"),
+                ("--rtol", args.rtol, None),
+                ("--atol", args.atol, None),
+                ("--sample-every", args.sample_every, 1),
+                ("--precision", args.precision, "float64"),
+                ("--threshold-factor", args.threshold_factor, (2.0,)),
+            )
+            if value != default
+        ]
         if given:
-            raise ValueError(f"{', '.join(given)} belong(s) to the random-potential model; drop "
-                             "it with --model carlson-langer")
+            raise ValueError(
+                f"{', '.join(given)} belong(s) to the random-potential model; drop "
+                "it with --model carlson-langer"
+            )
         if args.init is None:
             args.init, args.delta = "random", 0.002 if args.delta is None else args.delta
         params = _carlson_langer_params(
             argparse.Namespace(law=args.law),
-            **{n: v for n, v in fixed.items() if n in _CARLSON_LANGER})
+            **{n: v for n, v in fixed.items() if n in _CARLSON_LANGER},
+        )
         return params, jaxslip.Integrator(dt=args.dt)
     given = [f"--{n}" for n in ("law", *_CARLSON_LANGER) if getattr(args, n) is not None]
     if given:
-        raise ValueError(f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add "
-                         "--model carlson-langer")
+        raise ValueError(
+            f"{', '.join(given)} belong(s) to the Carlson-Langer chain; add --model carlson-langer"
+        )
     values = dict(PRESETS[args.preset])
     values.update({n: v for n, v in fixed.items() if n in scanned})
     return jaxslip.Params(**values), _integrator(args)
+
 
 def _initial(args):
     if args.positions is not None:
@@ -144,9 +163,11 @@ def _initial(args):
             raise _UsageError("--positions sets the initial state; drop --init/--delta")
         positions = _load_array(args.positions, "--positions")
         if positions.shape != (args.N,):
-            raise _UsageError(f"--positions {args.positions} holds an array of shape "
-                              f"{positions.shape}, but the chain has --N {args.N} blocks; pass "
-                              f"a 1-D array of {args.N} positions (or set --N)")
+            raise _UsageError(
+                f"--positions {args.positions} holds an array of shape "
+                f"{positions.shape}, but the chain has --N {args.N} blocks; pass "
+                f"a 1-D array of {args.N} positions (or set --N)"
+            )
         return jaxslip.Given(positions)
     if args.init == "random":
         return jaxslip.RandomOffsets(0.1 if args.delta is None else args.delta)
@@ -160,8 +181,10 @@ def _potential(args):
         return None
     depths = _load_array(args.potential, "--potential")
     if depths.ndim not in (1, 2):
-        raise _UsageError(f"--potential {args.potential} holds an array of shape {depths.shape}; "
-                          "pass R[l] as a 1-D array (or 2-D: one row per realization)")
+        raise _UsageError(
+            f"--potential {args.potential} holds an array of shape {depths.shape}; "
+            "pass R[l] as a 1-D array (or 2-D: one row per realization)"
+        )
     try:
         return jaxslip.Potential(depths)
     except ValueError as error:
@@ -178,14 +201,19 @@ def _integrator(args) -> jaxslip.Integrator:
                 raise _UsageError(f"{flag}={value} must be a positive tolerance, e.g. 1e-6")
         controller = diffrax.PIDController(rtol=rtol, atol=atol)
         if args.solver == "rk4":
-            raise _UsageError("--rtol/--atol need an adaptive solver with an error estimate; add "
-                              "--solver tsit5 (or dopri5, bosh3, ...)")
+            raise _UsageError(
+                "--rtol/--atol need an adaptive solver with an error estimate; add "
+                "--solver tsit5 (or dopri5, bosh3, ...)"
+            )
     else:
         controller = diffrax.ConstantStepSize()
-    return jaxslip.Integrator(solver=solver_from_name(args.solver),
-                              stepsize_controller=controller, dt=args.dt,
-                              sample_every=args.sample_every,
-                              dtype=_PRECISIONS[args.precision])
+    return jaxslip.Integrator(
+        solver=solver_from_name(args.solver),
+        stepsize_controller=controller,
+        dt=args.dt,
+        sample_every=args.sample_every,
+        dtype=_PRECISIONS[args.precision],
+    )
 
 
 def _output_path(text: str) -> Path:
@@ -203,13 +231,17 @@ def _describe(meta: dict) -> str:
     if len(params) > 1:
         text = f"{len(params)} parameter sets"
     if meta.get("model") == "carlson-langer":
-        return (f"Carlson-Langer chain ({meta['law']} law), N={meta['N']} ({meta['boundary']} "
-                f"ends), {text}; {meta['realizations']} realization(s), {meta['cycles']:g} "
-                f"plate units collected (mean) after {meta['burn_cycles']:g} of burn-in, seed "
-                f"{meta['seed']}")
-    return (f"N={meta['N']} ({meta['boundary']} ends), {text}; {meta['realizations']} "
-            f"realization(s) of {meta['cycles']:g} cycles after {meta['burn_cycles']:g} burn-in "
-            f"cycles, seed {meta['seed']}")
+        return (
+            f"Carlson-Langer chain ({meta['law']} law), N={meta['N']} ({meta['boundary']} "
+            f"ends), {text}; {meta['realizations']} realization(s), {meta['cycles']:g} "
+            f"plate units collected (mean) after {meta['burn_cycles']:g} of burn-in, seed "
+            f"{meta['seed']}"
+        )
+    return (
+        f"N={meta['N']} ({meta['boundary']} ends), {text}; {meta['realizations']} "
+        f"realization(s) of {meta['cycles']:g} cycles after {meta['burn_cycles']:g} burn-in "
+        f"cycles, seed {meta['seed']}"
+    )
 
 
 def _check_counts(args) -> None:
@@ -219,10 +251,14 @@ def _check_counts(args) -> None:
             raise _UsageError(f"{flag} {value} must be a non-negative number of steps")
     for flag, value in (("--cycles", args.cycles), ("--burn-cycles", args.burn_cycles)):
         if value is not None and not (math.isfinite(value) and value >= 0):
-            raise _UsageError(f"{flag} {value} must be a finite, non-negative number of loading "
-                              "cycles (a cycle is 1/v)")
-    for flag, value in (("--realizations", args.realizations),
-                        ("--sample-every", args.sample_every)):
+            raise _UsageError(
+                f"{flag} {value} must be a finite, non-negative number of loading "
+                "cycles (a cycle is 1/v)"
+            )
+    for flag, value in (
+        ("--realizations", args.realizations),
+        ("--sample-every", args.sample_every),
+    ):
         if value is not None and value < 1:
             raise _UsageError(f"{flag} {value} must be a positive integer")
 
@@ -231,12 +267,16 @@ def _select_param_set(saved, param_set):
     n_sets = saved.meta["n_param_sets"]
     if param_set is None:
         if n_sets > 1:
-            raise _UsageError(f"{saved.path} holds {n_sets} parameter sets; choose one with "
-                              f"--param-set 0..{n_sets - 1}")
+            raise _UsageError(
+                f"{saved.path} holds {n_sets} parameter sets; choose one with "
+                f"--param-set 0..{n_sets - 1}"
+            )
         return None
     if not 0 <= param_set < n_sets:
-        raise _UsageError(f"--param-set {param_set} is out of range; {saved.path} holds "
-                          f"{n_sets} parameter set(s): 0..{n_sets - 1}")
+        raise _UsageError(
+            f"--param-set {param_set} is out of range; {saved.path} holds "
+            f"{n_sets} parameter set(s): 0..{n_sets - 1}"
+        )
     return param_set
 
 

@@ -34,19 +34,24 @@ def split_spec(text: str, flag: str) -> tuple[str, dict]:
     settings = {}
     for item in filter(None, (part.strip() for part in tail.split(","))):
         if "=" not in item:
-            raise _UsageError(f"{flag} {text!r}: write the settings as NAME=VALUE pairs after "
-                              "@, separated by commas, e.g. low.csv@gamma=3")
+            raise _UsageError(
+                f"{flag} {text!r}: write the settings as NAME=VALUE pairs after "
+                "@, separated by commas, e.g. low.csv@gamma=3"
+            )
         name, value = (s.strip() for s in item.split("=", 1))
         if name not in PARAMETER_NAMES:
-            raise _UsageError(f"{flag} {text!r}: {name!r} is not a model parameter; choose from "
-                              f"{', '.join(PARAMETER_NAMES)}")
+            raise _UsageError(
+                f"{flag} {text!r}: {name!r} is not a model parameter; choose from "
+                f"{', '.join(PARAMETER_NAMES)}"
+            )
         try:
             number = float(value)
         except ValueError:
             raise _UsageError(f"{flag} {text!r}: {item!r} does not hold a number") from None
         if not (math.isfinite(number) and number >= 0):
-            raise _UsageError(f"{flag} {text!r}: {name}={value} must be a finite non-negative "
-                              "number")
+            raise _UsageError(
+                f"{flag} {text!r}: {name}={value} must be a finite non-negative number"
+            )
         if name in settings:
             raise _UsageError(f"{flag} {text!r}: {name} is set twice")
         settings[name] = number
@@ -59,15 +64,17 @@ def magnitude_offset(args):
     """`--magnitude-offset` (and `--offset-bounds`) as a number or `jaxslip.FreeOffset`."""
     text = str(args.magnitude_offset).strip()
     if text.lower() == "free":
-        return jaxslip.FreeOffset(bounds=None if args.offset_bounds is None
-                                  else tuple(args.offset_bounds))
+        return jaxslip.FreeOffset(
+            bounds=None if args.offset_bounds is None else tuple(args.offset_bounds)
+        )
     if args.offset_bounds is not None:
         raise _UsageError("--offset-bounds applies to --magnitude-offset free only")
     try:
         value = float(text)
     except ValueError:
-        raise _UsageError(f"--magnitude-offset {text!r}: write free or a number (mu_target = "
-                          "mu_model + offset)") from None
+        raise _UsageError(
+            f"--magnitude-offset {text!r}: write free or a number (mu_target = mu_model + offset)"
+        ) from None
     if not math.isfinite(value):
         raise _UsageError(f"--magnitude-offset {text!r} must be finite")
     return value
@@ -78,8 +85,9 @@ def normalization(args):
         if args.observed_range is not None:
             raise _UsageError("--observed-range applies to --normalized-over observed only")
         return jaxslip.AllEvents()
-    return jaxslip.ObservedEvents(mu_range=None if args.observed_range is None
-                                  else tuple(args.observed_range))
+    return jaxslip.ObservedEvents(
+        mu_range=None if args.observed_range is None else tuple(args.observed_range)
+    )
 
 
 def build_targets(args, fitted: tuple[str, ...]) -> list:
@@ -90,10 +98,17 @@ def build_targets(args, fitted: tuple[str, ...]) -> list:
         norm = normalization(args)
         for spec in args.target:
             path, settings = split_spec(spec, "--target")
-            targets.append(jaxslip.load_target_curve(
-                path, bin_width=args.bin_width, binning=args.curve_binning,
-                magnitude_offset=offset, normalization=norm,
-                settings=settings, correlation=args.target_correlation))
+            targets.append(
+                jaxslip.load_target_curve(
+                    path,
+                    bin_width=args.bin_width,
+                    binning=args.curve_binning,
+                    magnitude_offset=offset,
+                    normalization=norm,
+                    settings=settings,
+                    correlation=args.target_correlation,
+                )
+            )
     else:
         if str(args.magnitude_offset).strip() not in ("0", "0.0") or args.offset_bounds:
             raise _UsageError("--magnitude-offset applies to curves (--target), not to b")
@@ -105,12 +120,17 @@ def build_targets(args, fitted: tuple[str, ...]) -> list:
                 b = float(text)
             except ValueError:
                 raise _UsageError(f"--target-b {spec!r}: {text!r} is not a number") from None
-            targets.append(jaxslip.BTarget(b=b, window=tuple(args.window),
-                                           sigma=args.target_sigma, settings=settings))
+            targets.append(
+                jaxslip.BTarget(
+                    b=b, window=tuple(args.window), sigma=args.target_sigma, settings=settings
+                )
+            )
     for target in targets:
         clash = [n for n, _ in target.settings if n in fitted]
         if clash:
-            raise _UsageError(f"{target.label}: {clash[0]} is fitted (--params) and set for this "
-                              "target (@...); a target's settings must be parameters the fit "
-                              "holds fixed")
+            raise _UsageError(
+                f"{target.label}: {clash[0]} is fitted (--params) and set for this "
+                "target (@...); a target's settings must be parameters the fit "
+                "holds fixed"
+            )
     return targets

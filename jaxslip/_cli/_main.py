@@ -29,13 +29,14 @@ from ._summary import SUMMARY_COMMANDS, add_summary_command
 
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
-        prog="jaxslip", allow_abbrev=False,
+        prog="jaxslip",
+        allow_abbrev=False,
         description="Stick-slip dynamics of a chain of blocks pulled over a random potential.",
     )
     parser.add_argument("--version", action="version", version=f"jaxslip {jaxslip.__version__}")
-    commands = parser.add_subparsers(dest="command",
-                                     metavar="{run,summary,plot,scan,plot-scan,reproduce,"
-                                             "compare-models,fit}")
+    commands = parser.add_subparsers(
+        dest="command", metavar="{run,summary,plot,scan,plot-scan,reproduce,compare-models,fit}"
+    )
     add_run_command(commands)
     add_summary_command(commands)
     add_plot_command(commands)
@@ -55,8 +56,15 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if args.command is None:
             raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
-        commands = {**RUN_COMMANDS, **SUMMARY_COMMANDS, **PLOT_COMMANDS, **SCAN_COMMANDS,
-                    **REPRODUCE_COMMANDS, **COMPARE_COMMANDS, **FIT_COMMANDS}
+        commands = {
+            **RUN_COMMANDS,
+            **SUMMARY_COMMANDS,
+            **PLOT_COMMANDS,
+            **SCAN_COMMANDS,
+            **REPRODUCE_COMMANDS,
+            **COMPARE_COMMANDS,
+            **FIT_COMMANDS,
+        }
         return commands[args.command](args)
     except SystemExit as done:  # --help and --version
         return int(done.code or 0)
@@ -83,8 +91,11 @@ def console_main() -> None:
     non-daemon thread is still running, it exits the ordinary way, which waits for it.
     """
     code = main()
-    workers = [t for t in threading.enumerate()
-               if t is not threading.main_thread() and t.is_alive() and not t.daemon]
+    workers = [
+        t
+        for t in threading.enumerate()
+        if t is not threading.main_thread() and t.is_alive() and not t.daemon
+    ]
     if workers:
         sys.exit(code)
     atexit._run_exitfuncs()

@@ -10,18 +10,30 @@ from ._common import _describe, _integer, _select_param_set
 def add_summary_command(commands) -> None:
     """Add `summary` to the subcommands of the `jaxslip` parser."""
     summary = commands.add_parser(
-        "summary", allow_abbrev=False, help="print the statistics of a results file",
+        "summary",
+        allow_abbrev=False,
+        help="print the statistics of a results file",
         description="Event count, b (natural-log magnitude, two estimators, with errors) and "
-                    "the crossover mu_0 of a results file.",
+        "the crossover mu_0 of a results file.",
     )
     summary.add_argument("file", metavar="FILE.npz")
-    summary.add_argument("--window", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-                         help="mu window of the b fits (default: most populated bin to -1, the "
-                              "paper's mu_0)")
-    summary.add_argument("--bin-width", type=float, default=0.25,
-                         help="histogram bin width in mu (default 0.25)")
-    summary.add_argument("--param-set", type=_integer, default=None,
-                         help="which parameter set, for files holding several")
+    summary.add_argument(
+        "--window",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="mu window of the b fits (default: most populated bin to -1, the paper's mu_0)",
+    )
+    summary.add_argument(
+        "--bin-width", type=float, default=0.25, help="histogram bin width in mu (default 0.25)"
+    )
+    summary.add_argument(
+        "--param-set",
+        type=_integer,
+        default=None,
+        help="which parameter set, for files holding several",
+    )
 
 
 def _summary(args) -> int:

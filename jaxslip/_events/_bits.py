@@ -47,8 +47,9 @@ def _popcount(words: np.ndarray) -> np.ndarray:
     return np.unpackbits(as_bytes, axis=-1).sum(axis=-1, dtype=np.int64)
 
 
-def _block_span(bits: np.ndarray, n_blocks: int,
-                periodic: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _block_span(
+    bits: np.ndarray, n_blocks: int, periodic: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(first_block, last_block, n_blocks) per cluster from its (non-empty) occupancy bitset."""
     count = _popcount(bits).sum(axis=1)
     used = bits != 0

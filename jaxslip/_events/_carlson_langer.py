@@ -42,8 +42,16 @@ _WORD = (1 << 64) - 1
 class _Event:
     """The accumulators of one open event (a root of the union-find)."""
 
-    __slots__ = ("active", "bits", "last_row", "merged", "moment", "n_points", "start_col",
-                 "start_row")
+    __slots__ = (
+        "active",
+        "bits",
+        "last_row",
+        "merged",
+        "moment",
+        "n_points",
+        "start_col",
+        "start_row",
+    )
 
     def __init__(self, row: int, block: int):
         self.moment, self.n_points = 0.0, 0
@@ -54,8 +62,9 @@ class _Event:
         """Take in the accumulators of `other` (merged into this one)."""
         self.moment += other.moment
         self.n_points += other.n_points
-        self.start_row, self.start_col = min((self.start_row, self.start_col),
-                                             (other.start_row, other.start_col))
+        self.start_row, self.start_col = min(
+            (self.start_row, self.start_col), (other.start_row, other.start_col)
+        )
         self.last_row = max(self.last_row, other.last_row)
         self.bits |= other.bits
         self.active += other.active
@@ -84,8 +93,9 @@ class CarlsonLangerDetector:
     def __init__(self, n_members: int, n_blocks: int, *, periodic: bool = False):
         self.n_members, self.n_blocks = operator.index(n_members), operator.index(n_blocks)
         if self.n_members < 1 or self.n_blocks < 1:
-            raise ValueError(f"n_members and n_blocks must be >= 1, got {self.n_members} and "
-                             f"{self.n_blocks}")
+            raise ValueError(
+                f"n_members and n_blocks must be >= 1, got {self.n_members} and {self.n_blocks}"
+            )
         self.periodic = bool(periodic)
         self._members = [_Member(self.n_blocks) for _ in range(self.n_members)]
         self._parent: dict[int, int] = {}  # union-find over the ids of open events
@@ -97,8 +107,9 @@ class CarlsonLangerDetector:
         """Number of events still open (with a slipping block)."""
         return len(self._open)
 
-    def push_transitions(self, row, block, u, onset, left, right, count,
-                         row_offset: int = 0) -> tuple[Events, np.ndarray]:
+    def push_transitions(
+        self, row, block, u, onset, left, right, count, row_offset: int = 0
+    ) -> tuple[Events, np.ndarray]:
         """Add the transitions of the next chunk, in order: `row`, `block`, `u` (the
         displacement at the transition), `onset` (else a stop), `left` and `right` (an onset's
         neighbours slip), each (B, capacity), the first `count` (B,) of each member valid
@@ -108,14 +119,22 @@ class CarlsonLangerDetector:
         count = np.asarray(count)[: self.n_members]
         if np.any(count > np.shape(row)[1]):
             bad = int(np.flatnonzero(count > np.shape(row)[1])[0])
-            raise ValueError(f"member {bad} has {int(count[bad])} transitions in a buffer of "
-                             f"{np.shape(row)[1]}: the chunk overflowed; rerun it with a larger "
-                             "buffer")
+            raise ValueError(
+                f"member {bad} has {int(count[bad])} transitions in a buffer of "
+                f"{np.shape(row)[1]}: the chunk overflowed; rerun it with a larger "
+                "buffer"
+            )
         closed = []
         for b in range(self.n_members):
             n = int(count[b])
-            columns = (np.asarray(row[b, :n], np.int64) + row_offset, block[b, :n], u[b, :n],
-                       onset[b, :n], left[b, :n], right[b, :n])
+            columns = (
+                np.asarray(row[b, :n], np.int64) + row_offset,
+                block[b, :n],
+                u[b, :n],
+                onset[b, :n],
+                left[b, :n],
+                right[b, :n],
+            )
             self._member_transitions(b, *(c.tolist() for c in columns), closed)
         return self._events(closed)
 
@@ -123,9 +142,11 @@ class CarlsonLangerDetector:
         """The end of the stream: a run ends with every block stuck, so every event has closed
         and there are none left to emit (an open one is a stepping error, refused)."""
         if self._open:
-            raise RuntimeError(f"{len(self._open)} Carlson-Langer event(s) still open at the end "
-                               "of the run (a block slipping when collection ended); this is a "
-                               "bug of the stepping, please report it")
+            raise RuntimeError(
+                f"{len(self._open)} Carlson-Langer event(s) still open at the end "
+                "of the run (a block slipping when collection ended); this is a "
+                "bug of the stepping, please report it"
+            )
         return self._events([])
 
     def _neighbours(self, j: int) -> tuple[int, int]:
@@ -170,14 +191,17 @@ class CarlsonLangerDetector:
         if row == event.start_row:  # the lowest block of the first row: the order's tie-breaker
             event.start_col = min(event.start_col, j)
         last = m.last_event[j]
-        m.overlap[j] = int(m.last_row[j] == row and last in self._parent
-                           and self._find(last) == root)
+        m.overlap[j] = int(
+            m.last_row[j] == row and last in self._parent and self._find(last) == root
+        )
         m.segment[j], m.u0[j], m.row0[j] = root, u, row
 
     def _stop(self, m: _Member, b: int, j: int, row: int, u: float, closed: list) -> None:
         if m.segment[j] < 0:
-            raise RuntimeError(f"member {b}, block {j}: a stop in row {row} without its onset; "
-                               "this is a bug of the stepping, please report it")
+            raise RuntimeError(
+                f"member {b}, block {j}: a stop in row {row} without its onset; "
+                "this is a bug of the stepping, please report it"
+            )
         root = self._find(m.segment[j])
         event = self._open[root]
         event.moment += u - m.u0[j]
@@ -190,8 +214,9 @@ class CarlsonLangerDetector:
                 del self._parent[i]
             closed.append((b, self._open.pop(root)))
 
-    def _member_transitions(self, b: int, rows, blocks, us, onsets, lefts, rights,
-                            closed: list) -> None:
+    def _member_transitions(
+        self, b: int, rows, blocks, us, onsets, lefts, rights, closed: list
+    ) -> None:
         m = self._members[b]
         for row, j, u, onset, left, right in zip(rows, blocks, us, onsets, lefts, rights):
             if onset:
@@ -202,8 +227,9 @@ class CarlsonLangerDetector:
     def _events(self, closed: list) -> tuple[Events, np.ndarray]:
         """The closed events as `Events` in the detector's order, and their members."""
         n_words = (self.n_blocks + 63) // 64
-        bits = np.array([[(e.bits >> (64 * w)) & _WORD for w in range(n_words)]
-                         for _, e in closed], np.uint64).reshape(len(closed), n_words)
+        bits = np.array(
+            [[(e.bits >> (64 * w)) & _WORD for w in range(n_words)] for _, e in closed], np.uint64
+        ).reshape(len(closed), n_words)
         member = np.array([b for b, _ in closed], np.int64)
         start = np.array([e.start_row for _, e in closed], np.int64)
         start_col = np.array([e.start_col for _, e in closed], np.int64)
@@ -211,8 +237,13 @@ class CarlsonLangerDetector:
             return Events.empty(), member
         first, last, n_blocks = _block_span(bits, self.n_blocks, self.periodic)
         order = _event_order(member, start, first, start_col, self.n_blocks)
-        events = Events(moment=np.array([e.moment for _, e in closed]), step_start=start,
-                        duration=np.array([e.last_row for _, e in closed]) - start + 1,
-                        first_block=first, last_block=last, n_blocks=n_blocks,
-                        n_points=np.array([e.n_points for _, e in closed], np.int64))
+        events = Events(
+            moment=np.array([e.moment for _, e in closed]),
+            step_start=start,
+            duration=np.array([e.last_row for _, e in closed]) - start + 1,
+            first_block=first,
+            last_block=last,
+            n_blocks=n_blocks,
+            n_points=np.array([e.n_points for _, e in closed], np.int64),
+        )
         return events.select(order), member[order]

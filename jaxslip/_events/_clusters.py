@@ -32,13 +32,15 @@ class _Clusters:
     @classmethod
     def empty(cls, n_words: int) -> _Clusters:
         none = np.zeros(0, np.int64)
-        return cls(np.zeros(0), none, none, none, none, none, np.zeros((0, n_words), np.uint64),
-                   none)
+        return cls(
+            np.zeros(0), none, none, none, none, none, np.zeros((0, n_words), np.uint64), none
+        )
 
     @classmethod
     def concatenate(cls, items: Sequence[_Clusters]) -> _Clusters:
-        return cls(*(np.concatenate([getattr(c, f.name) for c in items])
-                     for f in dataclasses.fields(cls)))
+        return cls(
+            *(np.concatenate([getattr(c, f.name) for c in items]) for f in dataclasses.fields(cls))
+        )
 
     def take(self, index: np.ndarray) -> _Clusters:
         return _Clusters(*(getattr(self, f.name)[index] for f in dataclasses.fields(self)))
@@ -66,8 +68,9 @@ class _Clusters:
         )
 
 
-def _neighbour_edges(runs: _Runs, n_rows: int, n_blocks: int, connectivity: int,
-                     periodic: bool) -> tuple[np.ndarray, np.ndarray]:
+def _neighbour_edges(
+    runs: _Runs, n_rows: int, n_blocks: int, connectivity: int, periodic: bool
+) -> tuple[np.ndarray, np.ndarray]:
     """Pairs of touching runs of neighbouring blocks (indices into `runs`); every touching pair
     appears at least once. Runs of one block never touch: they are maximal."""
     reach = 0 if connectivity == 4 else 1
@@ -94,8 +97,9 @@ def _neighbour_edges(runs: _Runs, n_rows: int, n_blocks: int, connectivity: int,
     return node[np.repeat(np.arange(line.size), count)], node[_expand(lo, count)]
 
 
-def _carry_edges(runs: _Runs, carry: np.ndarray, connectivity: int,
-                 periodic: bool) -> tuple[np.ndarray, np.ndarray]:
+def _carry_edges(
+    runs: _Runs, carry: np.ndarray, connectivity: int, periodic: bool
+) -> tuple[np.ndarray, np.ndarray]:
     """Pairs (run, open event) linking the chunk's first row to the previous last row, whose
     slipping points `carry[member, block]` name their open event (-1: not slipping)."""
     n_blocks = carry.shape[1]
@@ -149,8 +153,9 @@ def _components(n_nodes: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndar
     return (np.cumsum(is_root) - 1)[root], int(np.count_nonzero(is_root))
 
 
-def _event_order(member: np.ndarray, step: np.ndarray, first: np.ndarray,
-                 start_col: np.ndarray, n_blocks: int) -> np.ndarray:
+def _event_order(
+    member: np.ndarray, step: np.ndarray, first: np.ndarray, start_col: np.ndarray, n_blocks: int
+) -> np.ndarray:
     """Permutation sorting by (member, step, first, start_col), first and start_col in [0, N)."""
     if step.size == 0:
         return np.zeros(0, np.int64)
@@ -161,24 +166,36 @@ def _event_order(member: np.ndarray, step: np.ndarray, first: np.ndarray,
     return np.lexsort((start_col, first, step, member))
 
 
-def _to_events(clusters: _Clusters, n_blocks: int,
-               periodic: bool) -> tuple[Events, np.ndarray, np.ndarray]:
+def _to_events(
+    clusters: _Clusters, n_blocks: int, periodic: bool
+) -> tuple[Events, np.ndarray, np.ndarray]:
     """Finished clusters as `Events` sorted by member, then event order; their members; and the
     sorting permutation."""
     first, last, count = _block_span(clusters.bits, n_blocks, periodic)
-    order = _event_order(clusters.member, clusters.start_step, first, clusters.start_col,
-                         n_blocks)
-    events = Events(moment=clusters.moment[order], step_start=clusters.start_step[order],
-                    duration=(clusters.last_row - clusters.start_row + 1)[order],
-                    first_block=first[order], last_block=last[order], n_blocks=count[order],
-                    n_points=clusters.n_points[order])
+    order = _event_order(clusters.member, clusters.start_step, first, clusters.start_col, n_blocks)
+    events = Events(
+        moment=clusters.moment[order],
+        step_start=clusters.start_step[order],
+        duration=(clusters.last_row - clusters.start_row + 1)[order],
+        first_block=first[order],
+        last_block=last[order],
+        n_blocks=count[order],
+        n_points=clusters.n_points[order],
+    )
     return events, clusters.member[order], order
 
 
-def _run_clusters(runs: _Runs, moment: np.ndarray, row0: int, step0: int,
-                  n_words: int) -> _Clusters:
+def _run_clusters(
+    runs: _Runs, moment: np.ndarray, row0: int, step0: int, n_words: int
+) -> _Clusters:
     """Each run as a one-block cluster; `row0`/`step0` are the chunk's first row and step."""
-    return _Clusters(moment=moment, n_points=runs.length, start_row=row0 + runs.first,
-                     start_step=step0 + runs.first, start_col=runs.block,
-                     last_row=row0 + runs.last,
-                     bits=_interval_bits(runs.block, runs.block, n_words), member=runs.member)
+    return _Clusters(
+        moment=moment,
+        n_points=runs.length,
+        start_row=row0 + runs.first,
+        start_step=step0 + runs.first,
+        start_col=runs.block,
+        last_row=row0 + runs.last,
+        bits=_interval_bits(runs.block, runs.block, n_words),
+        member=runs.member,
+    )

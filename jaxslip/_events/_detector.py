@@ -77,8 +77,10 @@ def _check_finite(dx: np.ndarray, row0: int, step0: int, ensemble: bool) -> None
     if not finite_rows.all():  # else the sum merely overflowed
         member, bad = np.argwhere(~finite_rows)[0]
         where = f"member {member}, " if ensemble else ""
-        raise ValueError("the trajectory contains non-finite displacements, at "
-                         f"{where}row {row0 + bad} (row {bad} of this chunk, step {step0 + bad})")
+        raise ValueError(
+            "the trajectory contains non-finite displacements, at "
+            f"{where}row {row0 + bad} (row {bad} of this chunk, step {step0 + bad})"
+        )
 
 
 class EnsembleEventDetector:
@@ -91,8 +93,9 @@ class EnsembleEventDetector:
     neighbours N - 1.
     """
 
-    def __init__(self, n_members: int, n_blocks: int, *, connectivity: int = 4,
-                 periodic: bool = False):
+    def __init__(
+        self, n_members: int, n_blocks: int, *, connectivity: int = 4, periodic: bool = False
+    ):
         self.n_members = operator.index(n_members)
         if self.n_members < 1:
             raise ValueError(f"n_members must be >= 1, got {self.n_members}")
@@ -117,8 +120,14 @@ class EnsembleEventDetector:
         self._carry = np.full((self.n_members, self.n_blocks), -1, np.int64)
         return closed
 
-    def push(self, dx: np.ndarray, threshold, step_offset: int | None = None, *,
-             check_finite: bool = True) -> tuple[Events, np.ndarray]:
+    def push(
+        self,
+        dx: np.ndarray,
+        threshold,
+        step_offset: int | None = None,
+        *,
+        check_finite: bool = True,
+    ) -> tuple[Events, np.ndarray]:
         """Add the next chunk of rows.
 
         **Arguments:** `dx`: displacements (B, T, N), T may be 0; `threshold`: a point of member b
@@ -146,8 +155,9 @@ class EnsembleEventDetector:
             raise ValueError(f"threshold must be finite, got {threshold}")
         return threshold
 
-    def push_summary(self, words: np.ndarray, run_sums: np.ndarray,
-                     step_offset: int | None = None) -> tuple[Events, np.ndarray]:
+    def push_summary(
+        self, words: np.ndarray, run_sums: np.ndarray, step_offset: int | None = None
+    ) -> tuple[Events, np.ndarray]:
         """`push` for a chunk given by its slip summary (`_integration.slip_summary`, computed
         with the chunk on the device) instead of its displacements: the same events.
 
@@ -158,32 +168,39 @@ class EnsembleEventDetector:
         `step_offset`: as for `push`.
         """
         words = np.ascontiguousarray(words, dtype=np.uint64)
-        groups = [part if isinstance(part, SlotSums) else np.asarray(part, dtype=np.float64)
-                  for part in (run_sums if isinstance(run_sums, (list, tuple)) else [run_sums])]
+        groups = [
+            part if isinstance(part, SlotSums) else np.asarray(part, dtype=np.float64)
+            for part in (run_sums if isinstance(run_sums, (list, tuple)) else [run_sums])
+        ]
         n_rows = words.shape[1] if words.ndim == 3 else -1
-        if (words.shape != (self.n_members, n_rows, self._n_words)
-                or any(part.shape[1:] != (n_rows, self.n_blocks) for part in groups)
-                or sum(part.shape[0] for part in groups) < self.n_members):
-            raise ValueError(f"slip summary of shapes {words.shape} and "
-                             f"{[part.shape for part in groups]}, expected "
-                             f"({self.n_members}, T, {self._n_words}) and "
-                             f"({self.n_members}, T, {self.n_blocks})")
+        if (
+            words.shape != (self.n_members, n_rows, self._n_words)
+            or any(part.shape[1:] != (n_rows, self.n_blocks) for part in groups)
+            or sum(part.shape[0] for part in groups) < self.n_members
+        ):
+            raise ValueError(
+                f"slip summary of shapes {words.shape} and "
+                f"{[part.shape for part in groups]}, expected "
+                f"({self.n_members}, T, {self._n_words}) and "
+                f"({self.n_members}, T, {self.n_blocks})"
+            )
         offset = self._offset(step_offset)
         if n_rows == 0:
             return self._emit(_Clusters.empty(self._n_words))
         runs = _word_runs(words, self.n_blocks)
-        return self._emit(self._add_runs(runs, _take_flat(groups, runs.flat_last),
-                                         n_rows, offset))
+        return self._emit(self._add_runs(runs, _take_flat(groups, runs.flat_last), n_rows, offset))
 
     def _offset(self, step_offset: int | None) -> int:
         return self._rows if step_offset is None else operator.index(step_offset)
 
-    def _push(self, dx: np.ndarray, threshold, step_offset: int | None, *,
-              check_finite: bool = True) -> _Clusters:
+    def _push(
+        self, dx: np.ndarray, threshold, step_offset: int | None, *, check_finite: bool = True
+    ) -> _Clusters:
         dx = np.ascontiguousarray(dx, dtype=np.float64)
         if dx.ndim != 3 or dx.shape[0] != self.n_members or dx.shape[2] != self.n_blocks:
-            raise ValueError(f"dx must have shape ({self.n_members}, T, {self.n_blocks}), got "
-                             f"{dx.shape}")
+            raise ValueError(
+                f"dx must have shape ({self.n_members}, T, {self.n_blocks}), got {dx.shape}"
+            )
         threshold = self._thresholds(threshold)
         offset = self._offset(step_offset)
         n_rows = dx.shape[1]
@@ -195,25 +212,27 @@ class EnsembleEventDetector:
         runs = _time_runs(dx > threshold[:, None, None])
         # Direct sums per run: no cancellation, as cumulative sums over the chunk would have.
         lengths = runs.length
-        moment = (np.add.reduceat(dx.ravel()[runs.points(self.n_blocks)],
-                                  np.cumsum(lengths) - lengths) if lengths.size else np.zeros(0))
+        moment = (
+            np.add.reduceat(dx.ravel()[runs.points(self.n_blocks)], np.cumsum(lengths) - lengths)
+            if lengths.size
+            else np.zeros(0)
+        )
         return self._add_runs(runs, moment, n_rows, offset)
 
-    def _add_runs(self, runs: _Runs, moment: np.ndarray, n_rows: int,
-                  offset: int) -> _Clusters:
+    def _add_runs(self, runs: _Runs, moment: np.ndarray, n_rows: int, offset: int) -> _Clusters:
         """Merge a chunk's runs (with their moments) into the open events; return the events
         this chunk completed. `offset`: the step of the chunk's first row."""
         n_open = len(self._open)
-        src, dst = _neighbour_edges(runs, n_rows, self.n_blocks, self.connectivity,
-                                    self.periodic)
+        src, dst = _neighbour_edges(runs, n_rows, self.n_blocks, self.connectivity, self.periodic)
         top_src, top_dst = _carry_edges(runs, self._carry, self.connectivity, self.periodic)
         # Nodes: the open events (sorted by where they start), then the runs sorted by first row
         # and block, the order `reduce` needs.
         order = np.argsort(runs.first * self.n_blocks + runs.block, kind="stable")
         node = np.empty(order.size, np.int64)
         node[order] = n_open + np.arange(order.size)
-        labels, n_labels = _components(n_open + order.size, np.r_[node[src], node[top_src]],
-                                       np.r_[node[dst], top_dst])
+        labels, n_labels = _components(
+            n_open + order.size, np.r_[node[src], node[top_src]], np.r_[node[dst], top_dst]
+        )
         clusters = _run_clusters(runs, moment, self._rows, offset, self._n_words).take(order)
         merged = _Clusters.concatenate([self._open, clusters]).reduce(labels, n_labels)
 
@@ -226,8 +245,7 @@ class EnsembleEventDetector:
         position[keep] = np.arange(keep.size)
         touching = np.flatnonzero(runs.last == n_rows - 1)
         self._carry = np.full((self.n_members, self.n_blocks), -1, np.int64)
-        self._carry[runs.member[touching], runs.block[touching]] = position[
-            labels[node[touching]]]
+        self._carry[runs.member[touching], runs.block[touching]] = position[labels[node[touching]]]
         self._open = merged.take(keep)
         self._rows += n_rows
         return merged.take(~is_open)
@@ -240,8 +258,9 @@ class EventDetector:
     """
 
     def __init__(self, n_blocks: int, *, connectivity: int = 4, periodic: bool = False):
-        self._ensemble = EnsembleEventDetector(1, n_blocks, connectivity=connectivity,
-                                               periodic=periodic)
+        self._ensemble = EnsembleEventDetector(
+            1, n_blocks, connectivity=connectivity, periodic=periodic
+        )
         self.n_blocks = self._ensemble.n_blocks
         self.connectivity = connectivity
         self.periodic = self._ensemble.periodic

@@ -52,8 +52,12 @@ class Events:
         """Events of `items` one after the other, in the given order (no re-sorting)."""
         if not items:
             return cls.empty()
-        return cls(**{f.name: np.concatenate([getattr(e, f.name) for e in items])
-                      for f in dataclasses.fields(cls)})
+        return cls(
+            **{
+                f.name: np.concatenate([getattr(e, f.name) for e in items])
+                for f in dataclasses.fields(cls)
+            }
+        )
 
     def select(self, index) -> Events:
         """The events picked by a boolean mask or integer index (a single integer keeps an
@@ -77,5 +81,7 @@ def split_by_member(events: Events, member: np.ndarray, n_members: int) -> list[
     """`events` (sorted by member, as `EnsembleEventDetector` returns them) as one `Events`
     per member."""
     bounds = np.searchsorted(member, np.arange(n_members + 1))
-    return [events.select(np.arange(a, b)) if b > a else Events.empty()
-            for a, b in itertools.pairwise(bounds)]
+    return [
+        events.select(np.arange(a, b)) if b > a else Events.empty()
+        for a, b in itertools.pairwise(bounds)
+    ]

@@ -40,9 +40,12 @@ class EventOptions(eqx.Module):
         if self.connectivity not in (4, 8):
             raise ValueError(f"connectivity={self.connectivity!r} must be 4 or 8")
         if self.reading not in READINGS:
-            raise ValueError(f"reading={self.reading!r} must be one of "
-                             f"{', '.join(repr(r) for r in READINGS)}")
+            raise ValueError(
+                f"reading={self.reading!r} must be one of {', '.join(repr(r) for r in READINGS)}"
+            )
         if self.reading == "carlson-langer" and self.connectivity != 4:
-            raise ValueError("connectivity=8 applies to the lattice reading; the Carlson-Langer "
-                             "reading links blocks through slipping neighbours only (drop "
-                             "connectivity=8)")
+            raise ValueError(
+                "connectivity=8 applies to the lattice reading; the Carlson-Langer "
+                "reading links blocks through slipping neighbours only (drop "
+                "connectivity=8)"
+            )

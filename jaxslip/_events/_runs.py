@@ -67,8 +67,9 @@ def _word_runs(words: np.ndarray, n_blocks: int) -> _Runs:
     begins, ends = words.copy(), words.copy()
     begins[:, 1:] &= ~words[:, :-1]
     ends[:, :-1] &= ~words[:, 1:]
-    return _pair_runs(_set_bits(begins, n_blocks), _set_bits(ends, n_blocks), words.shape[1],
-                      n_blocks)
+    return _pair_runs(
+        _set_bits(begins, n_blocks), _set_bits(ends, n_blocks), words.shape[1], n_blocks
+    )
 
 
 @dataclasses.dataclass(frozen=True)

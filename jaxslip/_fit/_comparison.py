@@ -61,19 +61,22 @@ class FreeOffset(eqx.Module):
     ```
     """
 
-    bounds: tuple[float, float] | None = eqx.field(static=True, default=None,
-                                                   converter=_pair_or_none)
+    bounds: tuple[float, float] | None = eqx.field(
+        static=True, default=None, converter=_pair_or_none
+    )
 
     def __check_init__(self):
         if self.bounds is not None:
             lo, hi = self.bounds
             if math.isnan(lo) or math.isnan(hi) or not lo < hi:
-                raise ValueError(f"FreeOffset bounds {self.bounds} must satisfy lo < hi "
-                                 "(infinite ends allowed)")
+                raise ValueError(
+                    f"FreeOffset bounds {self.bounds} must satisfy lo < hi (infinite ends allowed)"
+                )
 
     def __str__(self):
-        return "free" if self.bounds is None else f"free in [{self.bounds[0]:g}, " \
-                                                  f"{self.bounds[1]:g}]"
+        return (
+            "free" if self.bounds is None else f"free in [{self.bounds[0]:g}, {self.bounds[1]:g}]"
+        )
 
 
 class AbstractNormalization(eqx.Module):
@@ -114,15 +117,18 @@ class ObservedEvents(AbstractNormalization):
       detection limit lo); default: the curve's bins, `[mu_1 - w/2, mu_n + w/2]`.
     """
 
-    mu_range: tuple[float, float] | None = eqx.field(static=True, default=None,
-                                                     converter=_pair_or_none)
+    mu_range: tuple[float, float] | None = eqx.field(
+        static=True, default=None, converter=_pair_or_none
+    )
 
     def __check_init__(self):
         if self.mu_range is not None:
             lo, hi = self.mu_range
             if not (math.isfinite(lo) and not math.isnan(hi) and lo < hi):
-                raise ValueError(f"ObservedEvents mu_range {self.mu_range} must be (lo, hi) with "
-                                 "lo finite and lo < hi (hi may be inf)")
+                raise ValueError(
+                    f"ObservedEvents mu_range {self.mu_range} must be (lo, hi) with "
+                    "lo finite and lo < hi (hi may be inf)"
+                )
 
     def range_for(self, points, bin_width):
         if self.mu_range is not None:

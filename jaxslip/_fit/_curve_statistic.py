@@ -59,7 +59,8 @@ class CurveStatistic(AbstractStatistic):
     bandwidth: float | None = eqx.field(static=True, default=None)
     pseudo_count: float = eqx.field(static=True, default=0.5)
     observed: tuple[float, float] | None = eqx.field(
-        static=True, default=None, converter=lambda r: None if r is None else _plain_floats(r))
+        static=True, default=None, converter=lambda r: None if r is None else _plain_floats(r)
+    )
     offset: Array = eqx.field(default=0.0, converter=lambda c: jnp.asarray(c, float))
 
     def __check_init__(self):
@@ -83,7 +84,7 @@ class CurveStatistic(AbstractStatistic):
         finite = np.isfinite(edges)
         edges[finite] = np.round(edges[finite], 9)  # adjacent bins share their edge
         unique, index = np.unique(edges, return_inverse=True)
-        return unique, index[:n], index[n:2 * n], index[2 * n:]
+        return unique, index[:n], index[n : 2 * n], index[2 * n :]
 
     def summaries(self, mu, weights, cycles):
         # sum_e Phi((edge - mu_e - c) / h) at each distinct edge, then differences: one normal
@@ -91,20 +92,22 @@ class CurveStatistic(AbstractStatistic):
         unique, lower, upper, observed = self._edges()
         h = self.kernel_width
         finite = np.isfinite(unique)
-        z = (jnp.asarray(np.where(finite, unique, 0.0))[None, :]
-             - (mu + self.offset)[:, None]) / h
-        cdf = jnp.where(jnp.asarray(finite)[None, :], ndtr(z),
-                        jnp.asarray((unique > 0).astype(float))[None, :])
+        z = (jnp.asarray(np.where(finite, unique, 0.0))[None, :] - (mu + self.offset)[:, None]) / h
+        cdf = jnp.where(
+            jnp.asarray(finite)[None, :], ndtr(z), jnp.asarray((unique > 0).astype(float))[None, :]
+        )
         below = jnp.sum(cdf * weights[:, None], axis=0)  # weighted events below each edge
         counts = below[upper] - below[lower]
-        seen = (jnp.sum(weights) if self.observed is None
-                else below[observed[1]] - below[observed[0]])
+        seen = (
+            jnp.sum(weights) if self.observed is None else below[observed[1]] - below[observed[0]]
+        )
         return jnp.concatenate([jnp.sum(weights)[None], seen[None], counts])
 
     def finalize(self, totals):
         n = totals[0] if self.observed is None else totals[1]
-        return (jnp.log(totals[2:] + self.pseudo_count)
-                - jnp.log(jnp.maximum(n, 1e-300) * self.bin_width))
+        return jnp.log(totals[2:] + self.pseudo_count) - jnp.log(
+            jnp.maximum(n, 1e-300) * self.bin_width
+        )
 
     @property
     def label(self):
@@ -124,9 +127,14 @@ class CurveStatistic(AbstractStatistic):
         itself uses values only, `_offset.py`)."""
         if self.kernel_width >= 0.5 * self.bin_width:
             return self
-        return CurveStatistic(points=self.points, bin_width=self.bin_width, bandwidth=None,
-                              pseudo_count=self.pseudo_count, observed=self.observed,
-                              offset=self.offset)
+        return CurveStatistic(
+            points=self.points,
+            bin_width=self.bin_width,
+            bandwidth=None,
+            pseudo_count=self.pseudo_count,
+            observed=self.observed,
+            offset=self.offset,
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,8 +157,7 @@ class EventGroups:
         groups = [run.mu_of(param_index, r) for r in range(run.realizations)]
         plan = ensemble.plan
         v = float(np.min(np.asarray(run.params.v)))
-        threshold = plan.event_options.threshold_factor * v * plan.dt * \
-            plan.integrator.sample_every
+        threshold = plan.event_options.threshold_factor * v * plan.dt * plan.integrator.sample_every
         return cls.of_groups(groups, run.steps / ensemble.cycle_steps, math.log(threshold))
 
     @classmethod
@@ -169,8 +176,10 @@ class EventGroups:
         """The events of several runs of the same realizations together (each realization's
         events of every run in its row; the cycles add up)."""
         items = list(items)
-        rows = [np.concatenate([g.mu[r, g.weights[r] > 0] for g in items])
-                for r in range(items[0].mu.shape[0])]
+        rows = [
+            np.concatenate([g.mu[r, g.weights[r] > 0] for g in items])
+            for r in range(items[0].mu.shape[0])
+        ]
         return cls.of_groups(rows, sum(g.cycles for g in items), min(g.floor for g in items))
 
     @property
@@ -213,8 +222,14 @@ def model_covariance(statistic: AbstractStatistic, groups: EventGroups) -> np.nd
     """The covariance (n, n) of a statistic of the groups' events between its values, from the
     scatter of the realizations (delta method, as `value_and_variance`)."""
     if isinstance(statistic, CurveStatistic):
-        return np.asarray(_covariance(statistic, jnp.asarray(groups.mu),
-                                      jnp.asarray(groups.weights), jnp.asarray(groups.cycles)))
+        return np.asarray(
+            _covariance(
+                statistic,
+                jnp.asarray(groups.mu),
+                jnp.asarray(groups.weights),
+                jnp.asarray(groups.cycles),
+            )
+        )
     _, deviation = _realization_deviations(statistic, groups)
     r = deviation.shape[0]
     return deviation.T @ deviation * r / max(r - 1, 1)
@@ -241,28 +256,36 @@ def _value_slope(statistic, mu, weights, cycles):
     return v, var, slope
 
 
-def curve_values(statistic: CurveStatistic, groups: EventGroups,
-                 offsets) -> tuple[np.ndarray, np.ndarray]:
+def curve_values(
+    statistic: CurveStatistic, groups: EventGroups, offsets
+) -> tuple[np.ndarray, np.ndarray]:
     """ln P at every point for each offset, and its sampling variance: shape (offsets, points)."""
     offsets = np.atleast_1d(np.asarray(offsets, float))
-    value, variance = _values_at(statistic, jnp.asarray(offsets), jnp.asarray(groups.mu),
-                                 jnp.asarray(groups.weights), jnp.asarray(groups.cycles))
+    value, variance = _values_at(
+        statistic,
+        jnp.asarray(offsets),
+        jnp.asarray(groups.mu),
+        jnp.asarray(groups.weights),
+        jnp.asarray(groups.cycles),
+    )
     return np.asarray(value), np.asarray(variance)
 
 
-def curve_value_and_slope(statistic: CurveStatistic,
-                          groups: EventGroups) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def curve_value_and_slope(
+    statistic: CurveStatistic, groups: EventGroups
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ln P at the statistic's offset, its sampling variance and `d ln P / dc`: exact, of the
     statistic itself, or of its `for_slope()` version where its kernel is narrower than
     `bin_width / 2`."""
-    value, variance, slope = _value_slope(statistic, jnp.asarray(groups.mu),
-                                          jnp.asarray(groups.weights),
-                                          jnp.asarray(groups.cycles))
+    value, variance, slope = _value_slope(
+        statistic, jnp.asarray(groups.mu), jnp.asarray(groups.weights), jnp.asarray(groups.cycles)
+    )
     return np.asarray(value), np.asarray(variance), np.asarray(slope)
 
 
-def value_and_variance(statistic: AbstractStatistic,
-                       groups: EventGroups) -> tuple[np.ndarray, np.ndarray]:
+def value_and_variance(
+    statistic: AbstractStatistic, groups: EventGroups
+) -> tuple[np.ndarray, np.ndarray]:
     """Any statistic of the groups' events (pooled) and its delta-method sampling variance over
     realizations (module docstring), both flattened."""
     value, deviation = _realization_deviations(statistic, groups)
@@ -270,8 +293,9 @@ def value_and_variance(statistic: AbstractStatistic,
     return value, np.sum(deviation**2, axis=0) * r / max(r - 1, 1)
 
 
-def _realization_deviations(statistic: AbstractStatistic,
-                            groups: EventGroups) -> tuple[np.ndarray, np.ndarray]:
+def _realization_deviations(
+    statistic: AbstractStatistic, groups: EventGroups
+) -> tuple[np.ndarray, np.ndarray]:
     """The statistic of the pooled events (flattened) and each realization's linearized
     deviation from it, (R, n): the delta method's ingredients."""
     rows = [groups.mu[r, groups.weights[r] > 0] for r in range(groups.mu.shape[0])]

@@ -30,13 +30,14 @@ class StackedStatistic(AbstractStatistic):
     widths: tuple[int, ...] = eqx.field(static=True)  # values per part
 
     def summaries(self, mu, weights, cycles):
-        return jnp.concatenate([jnp.atleast_1d(p.summaries(mu, weights, cycles))
-                                for p in self.parts])
+        return jnp.concatenate(
+            [jnp.atleast_1d(p.summaries(mu, weights, cycles)) for p in self.parts]
+        )
 
     def finalize(self, totals):
         out, start = [], 0
         for part, size in zip(self.parts, self.sizes):
-            out.append(jnp.atleast_1d(part.finalize(totals[start:start + size])).reshape(-1))
+            out.append(jnp.atleast_1d(part.finalize(totals[start : start + size])).reshape(-1))
             start += size
         return jnp.concatenate(out)
 
@@ -59,12 +60,22 @@ def stack(parts) -> StackedStatistic:
     return StackedStatistic(parts=parts, sizes=sizes, widths=widths)
 
 
-def prepare_ensembles(targets, params: Params | None = None, chain: Chain | None = None, *,
-                      realizations: int = 8, burn_cycles: float = 20.0,
-                      relax_cycles: float = 1.0, cycles: float = 3.0, seed: int = 0,
-                      potential: Potential | None = None, integrator: Integrator | None = None,
-                      events: EventOptions | None = None, horizon_cycles: float = 1000.0,
-                      progress: bool = False) -> tuple[Ensemble, ...]:
+def prepare_ensembles(
+    targets,
+    params: Params | None = None,
+    chain: Chain | None = None,
+    *,
+    realizations: int = 8,
+    burn_cycles: float = 20.0,
+    relax_cycles: float = 1.0,
+    cycles: float = 3.0,
+    seed: int = 0,
+    potential: Potential | None = None,
+    integrator: Integrator | None = None,
+    events: EventOptions | None = None,
+    horizon_cycles: float = 1000.0,
+    progress: bool = False,
+) -> tuple[Ensemble, ...]:
     """One `Ensemble` per target, burnt in at the target's settings on top of `params`; targets
     with equal settings share one, and all are drawn from `seed` (the same potentials).
 
@@ -93,10 +104,19 @@ def prepare_ensembles(targets, params: Params | None = None, chain: Chain | None
             values = params.as_dict()
             values.update(dict(settings))
             made[settings] = Ensemble.prepare(
-                Params(**values), chain, realizations=realizations, burn_cycles=burn_cycles,
-                relax_cycles=relax_cycles, cycles=cycles, seed=seed, potential=potential,
-                integrator=integrator, events=events, horizon_cycles=horizon_cycles,
-                progress=progress)
+                Params(**values),
+                chain,
+                realizations=realizations,
+                burn_cycles=burn_cycles,
+                relax_cycles=relax_cycles,
+                cycles=cycles,
+                seed=seed,
+                potential=potential,
+                integrator=integrator,
+                events=events,
+                horizon_cycles=horizon_cycles,
+                progress=progress,
+            )
         out.append(made[settings])
     return tuple(out)
 
@@ -118,22 +138,27 @@ def match_ensembles(targets, ensembles, names) -> tuple[Ensemble, ...]:
         ensembles = (ensembles,) * len(targets)
     ensembles = tuple(ensembles)
     if len(ensembles) != len(targets):
-        raise ValueError(f"give one ensemble, or one per target: {len(targets)} targets, "
-                         f"{len(ensembles)} ensembles")
+        raise ValueError(
+            f"give one ensemble, or one per target: {len(targets)} targets, "
+            f"{len(ensembles)} ensembles"
+        )
     for i, (target, ensemble) in enumerate(zip(targets, ensembles)):
         if not isinstance(ensemble, Ensemble):
             raise TypeError(f"ensemble {i + 1} must be a jaxslip.Ensemble, got {ensemble!r}")
         for name, value in settings_of(target):
             if name in names:
-                raise ValueError(f"target {i + 1} ({target.label}) sets {name}={value:g}, which "
-                                 "the fit also fits; a target's settings must be parameters the "
-                                 "fit holds fixed")
+                raise ValueError(
+                    f"target {i + 1} ({target.label}) sets {name}={value:g}, which "
+                    "the fit also fits; a target's settings must be parameters the "
+                    "fit holds fixed"
+                )
             base = float(np.asarray(getattr(ensemble.params, name)))
             if not np.isclose(base, value, rtol=1e-9, atol=0):
                 raise ValueError(
                     f"target {i + 1} is at {describe_settings(((name, value),))} but its "
                     f"ensemble was prepared at {name}={base:g}; prepare one ensemble per setting "
-                    "with jaxslip.prepare_ensembles(targets, ...)")
+                    "with jaxslip.prepare_ensembles(targets, ...)"
+                )
     first = ensembles[0]
     for ensemble in ensembles[1:]:
         if ensemble.realizations != first.realizations:

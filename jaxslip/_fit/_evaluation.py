@@ -37,23 +37,32 @@ class Evaluation:
 
     def chi2_gradient(self, target: AbstractTarget) -> np.ndarray:
         """d chi^2 / d value (the model's variance held fixed), flattened."""
-        return np.asarray(jax.grad(lambda v: _chi2(target, self.shape, v, self.variance))(
-            jnp.asarray(self.value)))
+        return np.asarray(
+            jax.grad(lambda v: _chi2(target, self.shape, v, self.variance))(jnp.asarray(self.value))
+        )
 
     def least_squares(self, target: AbstractTarget) -> tuple[np.ndarray, np.ndarray]:
         """The residuals `r` and weights `w` with `chi2 = sum w r^2` (flattened); a target
         that is not a sum of squares (a user's own `loss`) raises TypeError."""
         if isinstance(target, CurveTarget):
             residual = self.value - np.asarray(target.log_density, float)
-            weight = (np.ones_like(residual) if target.sigma is None else
-                      1.0 / (np.asarray(target.sigmas, float) ** 2 + self.variance))
+            weight = (
+                np.ones_like(residual)
+                if target.sigma is None
+                else 1.0 / (np.asarray(target.sigmas, float) ** 2 + self.variance)
+            )
         elif isinstance(target, BTarget):
             residual = self.value - target.b
-            weight = (np.ones_like(residual) if target.sigma is None else
-                      1.0 / (target.sigma**2 + self.variance))
+            weight = (
+                np.ones_like(residual)
+                if target.sigma is None
+                else 1.0 / (target.sigma**2 + self.variance)
+            )
         else:
-            raise TypeError(f"{type(target).__name__} is not a least-squares target (a b or a "
-                            "curve); fit it with an optax optimizer instead of GaussNewton")
+            raise TypeError(
+                f"{type(target).__name__} is not a least-squares target (a b or a "
+                "curve); fit it with an optax optimizer instead of GaussNewton"
+            )
         return np.asarray(residual, float).reshape(-1), np.asarray(weight, float).reshape(-1)
 
 
@@ -68,8 +77,9 @@ def evaluate(target: AbstractTarget, groups: EventGroups, offset: float | None) 
         value, variance, slope = curve_value_and_slope(target.statistic_at(c), groups)
         if not target.free_offset:
             slope = np.zeros_like(slope)
-        return Evaluation(value, variance, slope, float(c), points_inside(target, groups, c),
-                          (len(target.mu),))
+        return Evaluation(
+            value, variance, slope, float(c), points_inside(target, groups, c), (len(target.mu),)
+        )
     value, variance = value_and_variance(target.statistic, groups)
     shape = () if value.size == 1 else (value.size,)
     return Evaluation(value, variance, np.zeros_like(value), None, None, shape)
@@ -83,8 +93,10 @@ def shared_offset_bounds(targets) -> tuple[float, float] | None:
             bounded = True
             lo, hi = max(lo, t.magnitude_offset.bounds[0]), min(hi, t.magnitude_offset.bounds[1])
     if bounded and not lo < hi:
-        raise ValueError("the bounds of the free magnitude offsets do not overlap; one lab unit "
-                         "means one offset for every curve")
+        raise ValueError(
+            "the bounds of the free magnitude offsets do not overlap; one lab unit "
+            "means one offset for every curve"
+        )
     return (lo, hi) if bounded else None
 
 
@@ -110,20 +122,28 @@ def check_overlap(targets, groups_of, offset, evaluations) -> list[str]:
             continue
         name = target.name or "the curve"
         if groups_of[i].n_events == 0:
-            notes.append(f"the model made no events to compare {name} with at some point of the "
-                         "fit; use more realizations or cycles")
+            notes.append(
+                f"the model made no events to compare {name} with at some point of the "
+                "fit; use more realizations or cycles"
+            )
             continue
         what = describe_overlap(target, groups_of[i], evaluation.offset)
         if inside < 2:
-            hint = ("" if target.free_offset else
-                    "; fit the offset (jaxslip.FreeOffset(), --magnitude-offset free) or give "
-                    "the right one")
-            raise ValueError(f"the curve does not overlap the model's range after the offset: "
-                             f"{what}{hint}")
+            hint = (
+                ""
+                if target.free_offset
+                else "; fit the offset (jaxslip.FreeOffset(), --magnitude-offset free) or give "
+                "the right one"
+            )
+            raise ValueError(
+                f"the curve does not overlap the model's range after the offset: {what}{hint}"
+            )
         if inside < len(target.mu):
-            notes.append(f"{len(target.mu) - inside} of the {len(target.mu)} points of "
-                         f"{name} lie outside the range of the model's "
-                         f"events at the fit ({what}); there the model's ln P is its pseudo-count")
+            notes.append(
+                f"{len(target.mu) - inside} of the {len(target.mu)} points of "
+                f"{name} lie outside the range of the model's "
+                f"events at the fit ({what}); there the model's ln P is its pseudo-count"
+            )
     return notes
 
 

@@ -53,8 +53,13 @@ from ._result import FitResult
 from ._summary import summarize_fit
 from ._targets import BTarget, CurveTarget
 
-DEFAULT_BOUNDS = {"s1": (1.0, 400.0), "s2": (1.0, 200.0), "k": (10.0, 2000.0),
-                  "gamma": (0.2, 20.0), "d": (5.0, 500.0)}
+DEFAULT_BOUNDS = {
+    "s1": (1.0, 400.0),
+    "s2": (1.0, 200.0),
+    "k": (10.0, 2000.0),
+    "gamma": (0.2, 20.0),
+    "d": (5.0, 500.0),
+}
 
 
 def _bounds(names, bounds) -> dict:
@@ -89,9 +94,11 @@ class _Groups:
         parts = []
         for i in self.members[g]:
             target = self.targets[i]
-            parts.append(target.statistic_at(offset if target.free_offset else
-                                             target.magnitude_offset)
-                         if isinstance(target, CurveTarget) else target.statistic)
+            parts.append(
+                target.statistic_at(offset if target.free_offset else target.magnitude_offset)
+                if isinstance(target, CurveTarget)
+                else target.statistic
+            )
         return stack(parts)
 
     def run(self, names, theta, cycles: float | None = None) -> list[EventGroups]:
@@ -114,12 +121,22 @@ class _Groups:
         return next(g for g, members in enumerate(self.members) if i in members)
 
 
-def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
-        optimizer: optax.GradientTransformation | GaussNewton | None = None,
-        estimator: AbstractGradientEstimator | None = None, steps: int = 30,
-        bounds: dict | None = None, average_last: float = 0.5,
-        final_cycles: float | None = None, seed: int = 0, progress: bool = True,
-        callback=None) -> FitResult:
+def fit(
+    targets,
+    ensembles,
+    names=("k", "gamma"),
+    init: dict | None = None,
+    *,
+    optimizer: optax.GradientTransformation | GaussNewton | None = None,
+    estimator: AbstractGradientEstimator | None = None,
+    steps: int = 30,
+    bounds: dict | None = None,
+    average_last: float = 0.5,
+    final_cycles: float | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    callback=None,
+) -> FitResult:
     r"""Fit the named parameters so that the ensembles' statistics match the targets.
 
     **Arguments:**
@@ -167,15 +184,19 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
     if newton:
         bad = [t for t in targets if not isinstance(t, (CurveTarget, BTarget))]
         if bad:
-            raise TypeError(f"GaussNewton needs least-squares targets (b values, curves); "
-                            f"{type(bad[0]).__name__} is not one: pass an optax optimizer")
+            raise TypeError(
+                f"GaussNewton needs least-squares targets (b values, curves); "
+                f"{type(bad[0]).__name__} is not one: pass an optax optimizer"
+            )
     else:
         import optax  # here: importing optax costs about a second, and `import jaxslip` skips it
     names = tuple(names)
     free = any(isinstance(t, CurveTarget) and t.free_offset for t in targets)
     if OFFSET_NAME in names:
-        raise ValueError(f"{OFFSET_NAME} is not a model parameter: it is fitted when a curve's "
-                         "magnitude_offset is jaxslip.FreeOffset()")
+        raise ValueError(
+            f"{OFFSET_NAME} is not a model parameter: it is fitted when a curve's "
+            "magnitude_offset is jaxslip.FreeOffset()"
+        )
     if names or not free:
         names = check_names(names)
     ensembles = match_ensembles(targets, ensembles, names)
@@ -233,12 +254,20 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
             check_overlap(targets, groups_of, offset, evaluations)
             start, start_groups = evaluations, groups_of
         loss = sum(e.chi2(t) for e, t in zip(evaluations, targets))
-        grad = sum(e.chi2_gradient(t) @ jac_of[i]
-                   for i, (e, t) in enumerate(zip(evaluations, targets)))
-        history.append({"step": step, "theta": theta.tolist(), "offset": offset, "loss": loss,
-                        "values": [e.value.tolist() for e in evaluations],
-                        "value_stderr": [np.sqrt(e.variance).tolist() for e in evaluations],
-                        "gradient_z": np.asarray(grad).tolist()})
+        grad = sum(
+            e.chi2_gradient(t) @ jac_of[i] for i, (e, t) in enumerate(zip(evaluations, targets))
+        )
+        history.append(
+            {
+                "step": step,
+                "theta": theta.tolist(),
+                "offset": offset,
+                "loss": loss,
+                "values": [e.value.tolist() for e in evaluations],
+                "value_stderr": [np.sqrt(e.variance).tolist() for e in evaluations],
+                "gradient_z": np.asarray(grad).tolist(),
+            }
+        )
         losses.append(loss)
         iterates.append(z.copy())
         offsets.append(offset)
@@ -247,9 +276,15 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
         if np.all(np.isfinite(grad)) and math.isfinite(loss):
             if newton:
                 recent.append((z.copy(), groups_of))
-                delta = _newton_step(optimizer, targets, recent[-optimizer.window:],
-                                     [j for j, h in zip(jacobians, history)
-                                      if not h.get("skipped")], z, offset_bounds, offset)
+                delta = _newton_step(
+                    optimizer,
+                    targets,
+                    recent[-optimizer.window :],
+                    [j for j, h in zip(jacobians, history) if not h.get("skipped")],
+                    z,
+                    offset_bounds,
+                    offset,
+                )
                 z = np.clip(z + delta, lo, hi)
             else:
                 updates, state = optimizer.update(np.asarray(grad), state, z)
@@ -258,8 +293,12 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
             skipped += 1
             history[-1]["skipped"] = True
         if callback is not None:
-            callback(step, dict(zip(names, theta.tolist())), loss,
-                     estimates[0] if len(estimates) == 1 else estimates)
+            callback(
+                step,
+                dict(zip(names, theta.tolist())),
+                loss,
+                estimates[0] if len(estimates) == 1 else estimates,
+            )
         shown = {n: f"{t:.4g}" for n, t in zip(names, np.exp(z))}
         if offset is not None:
             shown["c"] = f"{offset:+.3g}"
@@ -285,34 +324,50 @@ def fit(targets, ensembles, names=("k", "gamma"), init: dict | None = None, *,
     else:  # only the offset is fitted: the start's run is the fit's
         z_fit, final_groups = z, start_groups
     return summarize_fit(
-        targets=targets, names=names, z_fit=z_fit, theta0=theta0, box=box,
-        offset=offset, offset_bounds=offset_bounds, final_groups=final_groups, start=start,
+        targets=targets,
+        names=names,
+        z_fit=z_fit,
+        theta0=theta0,
+        box=box,
+        offset=offset,
+        offset_bounds=offset_bounds,
+        final_groups=final_groups,
+        start=start,
         start_offset=start_offset,
-        history=history, losses=losses, iterates=[iterates[i] for i in averaged],
-        offsets=[offsets[i] for i in averaged], jacobians=[jacobians[i] for i in averaged],
-        jacobian_vars=[jacobian_vars[i] for i in averaged], finite=finite, skipped=skipped,
+        history=history,
+        losses=losses,
+        iterates=[iterates[i] for i in averaged],
+        offsets=[offsets[i] for i in averaged],
+        jacobians=[jacobians[i] for i in averaged],
+        jacobian_vars=[jacobian_vars[i] for i in averaged],
+        finite=finite,
+        skipped=skipped,
         estimator=estimator.description if names else "none (only the offset is fitted)",
         optimizer=(optimizer.description if newton else _optimizer_name(optimizer))
-        if names else "none", steps=steps if names else 0,
-        ensembles=groups.per_target(groups.ensembles), start_time=start_time,
-        correlated_steps=optimizer.window if newton else 1)
+        if names
+        else "none",
+        steps=steps if names else 0,
+        ensembles=groups.per_target(groups.ensembles),
+        start_time=start_time,
+        correlated_steps=optimizer.window if newton else 1,
+    )
 
 
-def _newton_step(optimizer: GaussNewton, targets, recent, jacobian_history, z, offset_bounds,
-                 offset) -> np.ndarray:
+def _newton_step(
+    optimizer: GaussNewton, targets, recent, jacobian_history, z, offset_bounds, offset
+) -> np.ndarray:
     """A Gauss-Newton step from the events of the `recent` steps pooled (`_gauss_newton.py`)."""
-    pooled = [EventGroups.pool([groups[i] for _, groups in recent])
-              for i in range(len(targets))]
+    pooled = [EventGroups.pool([groups[i] for _, groups in recent]) for i in range(len(targets))]
     if offset is not None:
         offset = fit_offset(targets, pooled, offset_bounds, offset)
     evaluations = [evaluate(t, pooled[i], offset) for i, t in enumerate(targets)]
     squares = [e.least_squares(t) for e, t in zip(evaluations, targets)]
     slopes = [e.offset_slope for e in evaluations] if offset is not None else None
     shift = z - np.mean([past for past, _ in recent], axis=0)
-    return optimizer.step([r for r, _ in squares], [w for _, w in squares], jacobian_history,
-                          slopes, shift)
+    return optimizer.step(
+        [r for r, _ in squares], [w for _, w in squares], jacobian_history, slopes, shift
+    )
 
 
 def _optimizer_name(optimizer) -> str:
     return getattr(optimizer, "__name__", None) or type(optimizer).__name__
-

@@ -61,11 +61,12 @@ class GaussNewton:
 
     @property
     def description(self) -> str:
-        return (f"gauss-newton(max_step={self.max_step:g}, damping={self.damping:g}, "
-                f"window={self.window})")
+        return (
+            f"gauss-newton(max_step={self.max_step:g}, damping={self.damping:g}, "
+            f"window={self.window})"
+        )
 
-    def step(self, residuals, weights, jacobian_history, offset_slopes,
-             shift=None) -> np.ndarray:
+    def step(self, residuals, weights, jacobian_history, offset_slopes, shift=None) -> np.ndarray:
         """The step in ln theta.
 
         **Arguments:** per target, `residuals` (n_i,) and `weights` (n_i,); `jacobian_history`:
@@ -74,7 +75,7 @@ class GaussNewton:
         offset is free; `shift` (P,): where the current ln theta lies from the point the
         residuals were measured at (they are moved there with the Jacobian, `r + J shift`).
         """
-        recent = jacobian_history[-self.window:]
+        recent = jacobian_history[-self.window :]
         n_theta = np.asarray(recent[-1][0]).reshape(len(residuals[0]), -1).shape[1]
         size = n_theta + (offset_slopes is not None)
         fisher = np.zeros((size, size))
@@ -82,14 +83,16 @@ class GaussNewton:
         for i, (r, w) in enumerate(zip(residuals, weights)):
             r = np.asarray(r, float).reshape(-1)
             w = np.asarray(w, float).reshape(-1)
-            stacked = np.stack([np.asarray(step[i], float).reshape(r.size, n_theta)
-                                for step in recent])
+            stacked = np.stack(
+                [np.asarray(step[i], float).reshape(r.size, n_theta) for step in recent]
+            )
             jac = np.median(stacked, axis=0)
             if shift is not None:
                 r = r + jac @ np.asarray(shift, float)
             if offset_slopes is not None:
-                jac = np.concatenate([jac, np.asarray(offset_slopes[i], float).reshape(-1, 1)],
-                                     axis=1)
+                jac = np.concatenate(
+                    [jac, np.asarray(offset_slopes[i], float).reshape(-1, 1)], axis=1
+                )
             good = np.isfinite(r) & np.isfinite(w) & np.all(np.isfinite(jac), axis=1)
             jac, r, w = jac[good], r[good], w[good]
             fisher += jac.T @ (jac * w[:, None])

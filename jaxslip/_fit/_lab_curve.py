@@ -28,9 +28,17 @@ from ._comparison import AllEvents, ObservedEvents
 from ._targets import CurveTarget
 
 
-def lab_curve(mu, *, shift: float = 0.0, detection_limit: float | None = None,
-              bin_width: float = 0.25, min_count: int = 10, magnitude_offset=0.0,
-              settings: dict | None = None, name: str = "") -> CurveTarget:
+def lab_curve(
+    mu,
+    *,
+    shift: float = 0.0,
+    detection_limit: float | None = None,
+    bin_width: float = 0.25,
+    min_count: int = 10,
+    magnitude_offset=0.0,
+    settings: dict | None = None,
+    name: str = "",
+) -> CurveTarget:
     r"""A `CurveTarget` binned from magnitudes as a lab would (module docstring).
 
     **Arguments:**
@@ -67,8 +75,11 @@ def lab_curve(mu, *, shift: float = 0.0, detection_limit: float | None = None,
     every = np.concatenate(shifted)
     if every.size == 0:
         raise ValueError("no events to bin")
-    origin = detection_limit if detection_limit is not None else math.floor(
-        every.min() / bin_width) * bin_width
+    origin = (
+        detection_limit
+        if detection_limit is not None
+        else math.floor(every.min() / bin_width) * bin_width
+    )
     top = every.max()
     n_bins = max(1, math.ceil((top - origin) / bin_width + 1e-12))
     edges = origin + bin_width * np.arange(n_bins + 1)
@@ -76,8 +87,10 @@ def lab_curve(mu, *, shift: float = 0.0, detection_limit: float | None = None,
     total = counts.sum(axis=0)
     dense = np.flatnonzero(total >= min_count)
     if dense.size < 2:
-        raise ValueError(f"fewer than two bins hold {min_count} events above the detection "
-                         "limit; use more events, wider bins or a lower min_count")
+        raise ValueError(
+            f"fewer than two bins hold {min_count} events above the detection "
+            "limit; use more events, wider bins or a lower min_count"
+        )
     kept = np.arange(dense[0], dense[-1] + 1)
     kept = kept[total[kept] > 0]
     if detection_limit is None:
@@ -105,6 +118,13 @@ def lab_curve(mu, *, shift: float = 0.0, detection_limit: float | None = None,
                 break
             expected = a / total[kept] + tau2
             sigma = np.sqrt(expected)
-    return CurveTarget(mu=centers, log_density=log_p, sigma=sigma, bin_width=bin_width,
-                       magnitude_offset=magnitude_offset, normalization=normalization,
-                       settings=settings, name=name)
+    return CurveTarget(
+        mu=centers,
+        log_density=log_p,
+        sigma=sigma,
+        bin_width=bin_width,
+        magnitude_offset=magnitude_offset,
+        normalization=normalization,
+        settings=settings,
+        name=name,
+    )

@@ -44,8 +44,11 @@ class OffsetCurve:
         sigma = self.target.sigmas
         if sigma is None:
             return np.ones(len(self.target.mu))
-        variance = 0.0 if offset is None else curve_values(
-            self.target.statistic_at(0.0), self.groups, [offset])[1][0]
+        variance = (
+            0.0
+            if offset is None
+            else curve_values(self.target.statistic_at(0.0), self.groups, [offset])[1][0]
+        )
         return 1.0 / (sigma**2 + variance)
 
     def chi2(self, offsets, weights: np.ndarray) -> np.ndarray:
@@ -73,10 +76,12 @@ def describe_overlap(target: CurveTarget, groups: EventGroups, offset: float) ->
     lo, hi = model_range(groups)
     name = target.name or "the target curve"
     floor = " (ln dx_min)" if math.isfinite(groups.floor) else ""
-    return (f"{name} spans mu = {min(target.mu):g} .. {max(target.mu):g}; the model's "
-            f"magnitudes span {lo:.3g}{floor} .. {hi:.3g} (its largest of {groups.n_events} "
-            f"events) in its own units, {lo + offset:.3g} .. {hi + offset:.3g} after the "
-            f"magnitude offset {offset:+g}")
+    return (
+        f"{name} spans mu = {min(target.mu):g} .. {max(target.mu):g}; the model's "
+        f"magnitudes span {lo:.3g}{floor} .. {hi:.3g} (its largest of {groups.n_events} "
+        f"events) in its own units, {lo + offset:.3g} .. {hi + offset:.3g} after the "
+        f"magnitude offset {offset:+g}"
+    )
 
 
 def feasible_range(curves: list[OffsetCurve], bounds) -> tuple[float, float]:
@@ -85,16 +90,20 @@ def feasible_range(curves: list[OffsetCurve], bounds) -> tuple[float, float]:
     for curve in curves:
         m_lo, m_hi = curve.groups.mu_range()
         if not math.isfinite(m_lo):
-            raise ValueError(f"the model made no events to compare "
-                             f"{curve.target.name or 'the target curve'} with; use more "
-                             "realizations or cycles")
+            raise ValueError(
+                f"the model made no events to compare "
+                f"{curve.target.name or 'the target curve'} with; use more "
+                "realizations or cycles"
+            )
         mu = np.asarray(curve.target.mu)
         lo, hi = max(lo, mu[1] - m_hi), min(hi, mu[-2] - m_lo)
     if not lo <= hi:
         described = "; ".join(describe_overlap(c.target, c.groups, 0.0) for c in curves)
         where = "" if bounds is None else f" inside the offset bounds {bounds}"
-        raise ValueError(f"no magnitude offset{where} puts two points of every curve inside the "
-                         f"range of the model's events: {described}")
+        raise ValueError(
+            f"no magnitude offset{where} puts two points of every curve inside the "
+            f"range of the model's events: {described}"
+        )
     return lo, hi
 
 
@@ -111,8 +120,7 @@ class _Loss:
         self.curves, self.weights = curves, weights
 
     def on(self, grid: np.ndarray) -> np.ndarray:
-        return sum(c.chi2(_padded(grid), w) for c, w in zip(self.curves, self.weights))[
-            : grid.size]
+        return sum(c.chi2(_padded(grid), w) for c, w in zip(self.curves, self.weights))[: grid.size]
 
     def refine(self, lo: float, hi: float) -> tuple[float, float]:
         """The best offset in [lo, hi]: a fine grid, two zooms around its best point (16
@@ -133,11 +141,13 @@ class _Loss:
             best = int(np.nanargmin(values))
         c, value = float(grid[best]), float(values[best])
         if 0 < best < grid.size - 1:
-            (x0, x1, x2), (y0, y1, y2) = grid[best - 1: best + 2], values[best - 1: best + 2]
+            (x0, x1, x2), (y0, y1, y2) = grid[best - 1 : best + 2], values[best - 1 : best + 2]
             denominator = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0)
             if denominator != 0:
-                vertex = x1 - 0.5 * ((x1 - x0) ** 2 * (y1 - y2) - (x1 - x2) ** 2 * (y1 - y0)) \
-                    / denominator
+                vertex = (
+                    x1
+                    - 0.5 * ((x1 - x0) ** 2 * (y1 - y2) - (x1 - x2) ** 2 * (y1 - y0)) / denominator
+                )
                 vertex = float(np.clip(vertex, x0, x2))
                 trial = float(self.on(np.array([vertex]))[0])
                 if trial < value:
@@ -159,13 +169,18 @@ def _search(curves, lo, hi, reference, weights=None, around=None) -> float:
     interior = np.r_[True, values[1:] <= values[:-1]] & np.r_[values[:-1] <= values[1:], True]
     minima = np.flatnonzero(interior)
     minima = minima[np.argsort(values[minima])][:_CANDIDATES]
-    found = [loss.refine(coarse[max(k - 1, 0)], coarse[min(k + 1, coarse.size - 1)])
-             for k in minima]
+    found = [
+        loss.refine(coarse[max(k - 1, 0)], coarse[min(k + 1, coarse.size - 1)]) for k in minima
+    ]
     return min(found, key=lambda cv: cv[1])[0]
 
 
-def best_offset(curves: list[OffsetCurve], bounds=None, reference: float | None = None,
-                weights: list[np.ndarray] | None = None) -> float:
+def best_offset(
+    curves: list[OffsetCurve],
+    bounds=None,
+    reference: float | None = None,
+    weights: list[np.ndarray] | None = None,
+) -> float:
     """The shared offset c that minimizes the chi^2 of `curves` at fixed events.
 
     **Arguments:** `curves`; `bounds` (`FreeOffset.bounds` or None); `reference`: the offset whose

@@ -34,8 +34,11 @@ def _describe(result: FitResult) -> str:
     for n, v in result.params.items():
         se = result.stderr[n]
         name = "c" if n == OFFSET_NAME else n
-        parts.append(f"{name} = {v:.4g} +/- {se:.2g}" if math.isfinite(se)
-                     else f"{name} = {v:.4g} (undetermined)")
+        parts.append(
+            f"{name} = {v:.4g} +/- {se:.2g}"
+            if math.isfinite(se)
+            else f"{name} = {v:.4g} (undetermined)"
+        )
     return ", ".join(parts)
 
 
@@ -43,8 +46,16 @@ def _draw_curve(ax, fit: TargetFit, result: FitResult, init_label: str):
     target = fit.target
     mu = np.asarray(target.mu)
     offset = fit.offset or 0.0
-    ax.errorbar(mu, target.log_density, yerr=target.sigmas, fmt="o", color="k", markersize=4,
-                label="target", zorder=3)
+    ax.errorbar(
+        mu,
+        target.log_density,
+        yerr=target.sigmas,
+        fmt="o",
+        color="k",
+        markersize=4,
+        label="target",
+        zorder=3,
+    )
     ax.plot(mu, np.asarray(fit.initial_value), "--", color="0.5", label=init_label)
     value = np.asarray(fit.fitted_value)
     err = np.asarray(fit.fitted_value_stderr)
@@ -59,8 +70,14 @@ def _draw_curve(ax, fit: TargetFit, result: FitResult, init_label: str):
             seen = np.sum((shifted >= observed[0]) & (shifted <= observed[1]))
             shift = math.log(shifted.size / seen) if seen else math.nan
         filled = dist.counts > 0
-        ax.plot(dist.centers[filled], dist.log_density[filled] + shift, ".", color="C3",
-                alpha=0.5, label=f"fitted run's histogram ({fit.fitted_mu.size} events)")
+        ax.plot(
+            dist.centers[filled],
+            dist.log_density[filled] + shift,
+            ".",
+            color="C3",
+            alpha=0.5,
+            label=f"fitted run's histogram ({fit.fitted_mu.size} events)",
+        )
     shown = np.concatenate([np.asarray(target.log_density), value])
     shown = shown[np.isfinite(shown)]
     if shown.size:  # the initial curve may lie far off: frame the target and the fit
@@ -79,8 +96,12 @@ def _draw_b(ax, fit: TargetFit, index: int, result: FitResult):
     ax.errorbar(steps, values, yerr=errors, fmt="o-", markersize=3, label="estimated b")
     ax.axhline(target.b, color="k", linestyle="--", label=f"target b = {target.b:g}")
     b_fit = float(np.ravel(fit.fitted_value)[0])
-    ax.axhline(b_fit, color="C3", linestyle=":", label=f"b at fit = {b_fit:.3f} +/- "
-               f"{float(np.ravel(fit.fitted_value_stderr)[0]):.3f}")
+    ax.axhline(
+        b_fit,
+        color="C3",
+        linestyle=":",
+        label=f"b at fit = {b_fit:.3f} +/- {float(np.ravel(fit.fitted_value_stderr)[0]):.3f}",
+    )
     ax.set_xlabel("optimizer step")
     ax.set_ylabel("b (natural-log magnitude)")
 
@@ -104,11 +125,11 @@ def plot_fit(result: FitResult, *, title: str | None = None):
     n = len(result.targets) + 1
     columns = min(n, 3)
     rows = math.ceil(n / columns)
-    figure, axes = plt.subplots(rows, columns, figsize=(5.5 * columns, 4.4 * rows),
-                                layout="constrained", squeeze=False)
+    figure, axes = plt.subplots(
+        rows, columns, figsize=(5.5 * columns, 4.4 * rows), layout="constrained", squeeze=False
+    )
     axes = axes.ravel()
-    init = ", ".join(f"{'c' if k == OFFSET_NAME else k} = {v:.4g}"
-                     for k, v in result.init.items())
+    init = ", ".join(f"{'c' if k == OFFSET_NAME else k} = {v:.4g}" for k, v in result.init.items())
     for index, (ax, fit) in enumerate(zip(axes, result.targets)):
         if isinstance(fit.target, CurveTarget):
             _draw_curve(ax, fit, result, "model at init" + (f": {init}" if init else ""))
@@ -117,8 +138,7 @@ def plot_fit(result: FitResult, *, title: str | None = None):
         label = fit.target.label
         if fit.settings and describe_settings(tuple(fit.settings.items())) not in label:
             label += f" at {describe_settings(tuple(fit.settings.items()))}"
-        ax.set_title(f"{label}\nchi2 = {fit.chi2:.1f} for {fit.n_points} points",
-                     fontsize="medium")
+        ax.set_title(f"{label}\nchi2 = {fit.chi2:.1f} for {fit.n_points} points", fontsize="medium")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
     ax = axes[len(result.targets)]
@@ -138,8 +158,8 @@ def plot_fit(result: FitResult, *, title: str | None = None):
 
 __all__ = ["plot_fit", "save_figure"]
 
-def plot_fit_profile(profile: FitProfile, *, truth: dict | None = None,
-                     title: str | None = None):
+
+def plot_fit_profile(profile: FitProfile, *, truth: dict | None = None, title: str | None = None):
     """One panel per fitted parameter: Delta chi^2 along the profile and the slice, the
     curvature's parabola `((p - p_hat) / stderr)^2`, and Delta chi^2 = 1.
 
@@ -156,15 +176,30 @@ def plot_fit_profile(profile: FitProfile, *, truth: dict | None = None,
     """
     plt = _pyplot()
     n = len(profile.profiles)
-    figure, axes = plt.subplots(1, n, figsize=(4.4 * n, 3.8), layout="constrained",
-                                squeeze=False)
+    figure, axes = plt.subplots(1, n, figsize=(4.4 * n, 3.8), layout="constrained", squeeze=False)
     for ax, p in zip(axes[0], profile.profiles):
         label = "magnitude offset c" if p.name == OFFSET_NAME else p.name
         if p.profile is not None:
-            ax.errorbar(p.grid, p.profile, yerr=p.profile_error, fmt="o-", color="C0",
-                        capsize=2, label="profile (others re-fitted)")
-        ax.errorbar(p.grid, p.slice, yerr=p.slice_error, fmt="s--", color="C1", markersize=4,
-                    capsize=2, alpha=0.8, label="slice (others at the fit)")
+            ax.errorbar(
+                p.grid,
+                p.profile,
+                yerr=p.profile_error,
+                fmt="o-",
+                color="C0",
+                capsize=2,
+                label="profile (others re-fitted)",
+            )
+        ax.errorbar(
+            p.grid,
+            p.slice,
+            yerr=p.slice_error,
+            fmt="s--",
+            color="C1",
+            markersize=4,
+            capsize=2,
+            alpha=0.8,
+            label="slice (others at the fit)",
+        )
         if math.isfinite(p.stderr) and p.stderr > 0:
             fine = np.linspace(p.grid[0], p.grid[-1], 200)
             if p.name == OFFSET_NAME:
@@ -176,14 +211,21 @@ def plot_fit_profile(profile: FitProfile, *, truth: dict | None = None,
         ax.axvline(p.fitted, color="C3", linewidth=0.8, label=f"fit {p.fitted:.4g}")
         if truth and p.name in truth:
             ax.axvline(truth[p.name], color="g", linestyle="--", label=f"truth {truth[p.name]:g}")
-        note = "flat: not determined" if p.flat else (
-            f"profile: +/- {p.profile_stderr:.2g}" if math.isfinite(p.profile_stderr) else
-            "profile not convex")
+        note = (
+            "flat: not determined"
+            if p.flat
+            else (
+                f"profile: +/- {p.profile_stderr:.2g}"
+                if math.isfinite(p.profile_stderr)
+                else "profile not convex"
+            )
+        )
         ax.set_title(f"{label}: {note}", fontsize="medium")
         ax.set_xlabel(label)
         ax.set_ylabel(r"$\Delta\chi^2$")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="x-small")
-    figure.suptitle(title or f"loss profiles (chi2 at the fit {profile.chi2:.1f})",
-                    fontsize="medium")
+    figure.suptitle(
+        title or f"loss profiles (chi2 at the fit {profile.chi2:.1f})", fontsize="medium"
+    )
     return figure

@@ -67,13 +67,19 @@ class ParameterProfile:
     flat: bool
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "fitted": self.fitted, "centre": self.centre,
-                "grid": self.grid.tolist(),
-                "slice": self.slice.tolist(), "slice_error": self.slice_error.tolist(),
-                "profile": None if self.profile is None else self.profile.tolist(),
-                "profile_error": None if self.profile_error is None
-                else self.profile_error.tolist(),
-                "stderr": self.stderr, "profile_stderr": self.profile_stderr, "flat": self.flat}
+        return {
+            "name": self.name,
+            "fitted": self.fitted,
+            "centre": self.centre,
+            "grid": self.grid.tolist(),
+            "slice": self.slice.tolist(),
+            "slice_error": self.slice_error.tolist(),
+            "profile": None if self.profile is None else self.profile.tolist(),
+            "profile_error": None if self.profile_error is None else self.profile_error.tolist(),
+            "stderr": self.stderr,
+            "profile_stderr": self.profile_stderr,
+            "flat": self.flat,
+        }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,9 +101,14 @@ class FitProfile:
     def as_dict(self) -> dict:
         from ._result import _finite_or_none
 
-        return _finite_or_none({"chi2": self.chi2, "warnings": list(self.warnings),
-                                "wall_time": self.wall_time,
-                                "parameters": [p.as_dict() for p in self.profiles]})
+        return _finite_or_none(
+            {
+                "chi2": self.chi2,
+                "warnings": list(self.warnings),
+                "wall_time": self.wall_time,
+                "parameters": [p.as_dict() for p in self.profiles],
+            }
+        )
 
 
 def _covariance(result: FitResult) -> np.ndarray:
@@ -122,9 +133,15 @@ def _parabola_stderr(t: np.ndarray, delta: np.ndarray) -> float:
     return 1.0 / math.sqrt(q) if q > 0 else (math.nan if math.isnan(q) else math.inf)
 
 
-def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
-                cycles: float | None = None, n_bootstrap: int = 100,
-                seed: int = 0) -> FitProfile:
+def profile_fit(
+    result: FitResult,
+    *,
+    points: int = 7,
+    span: float = 3.0,
+    cycles: float | None = None,
+    n_bootstrap: int = 100,
+    seed: int = 0,
+) -> FitProfile:
     r"""The chi^2 along each fitted parameter (module docstring).
 
     **Arguments:**
@@ -228,8 +245,11 @@ def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
             if not isinstance(t, (CurveTarget, BTarget)):
                 total += evaluate(t, groups, offset).chi2(t)
                 continue
-            statistic = t.statistic_at(offset if t.free_offset else t.magnitude_offset) \
-                if isinstance(t, CurveTarget) else t.statistic
+            statistic = (
+                t.statistic_at(offset if t.free_offset else t.magnitude_offset)
+                if isinstance(t, CurveTarget)
+                else t.statistic
+            )
             rows = [groups.mu[r, groups.weights[r] > 0] for r in range(realizations)]
             summaries = statistic.group_summaries(rows, groups.cycles)
             y = np.asarray(t.log_density) if isinstance(t, CurveTarget) else t.b
@@ -253,8 +273,11 @@ def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
         if name == OFFSET_NAME:
             grid = c_centre + t
             sliced = relative([chi2(0, c) for c in grid])
-            ridge = (None if ridge_sets is None else
-                     relative([chi2(s, c) for s, c in zip(ridge_sets, grid)]))
+            ridge = (
+                None
+                if ridge_sets is None
+                else relative([chi2(s, c) for s, c in zip(ridge_sets, grid)])
+            )
             fitted = c_hat
         else:
             fitted = result.params[name]
@@ -269,29 +292,53 @@ def profile_fit(result: FitResult, *, points: int = 7, span: float = 3.0,
         flat = bool(np.nanmax(along) < 1.0 or not curvature > 2 * spread)
         stderr = result.stderr[name]
         if flat:
-            warnings.append(f"the profile of {name} is flat: over {name} = {grid[0]:.4g} .. "
-                            f"{grid[-1]:.4g} the loss does not rise by more than its own noise "
-                            f"(curvature {curvature:.3g} +/- {spread:.2g}); the data do not "
-                            f"determine {name} there")
-        elif (math.isfinite(stderr) and math.isfinite(profile_se) and stderr > 0
-              and not 1 / _MISMATCH <= profile_se / stderr <= _MISMATCH):
-            warnings.append(f"the curvature error of {name} (+/- {stderr:.2g}) and its profile "
-                            f"(+/- {profile_se:.2g}) differ by more than a factor {_MISMATCH:g}: "
-                            "the loss is not quadratic there, or the gradient estimate is noisy"
-                            + ("; a profile narrower than the curvature error can also come "
-                               "from errors correlated between a curve's points (the model's "
-                               "own, each realization's potential moving many points at once), "
-                               "which the curvature error counts and the profile, on fixed "
-                               "potentials with each point weighed alone, does not"
-                               if profile_se < stderr else ""))
-        profiles.append(ParameterProfile(
-            name=name, fitted=float(fitted), centre=float(grid[len(grid) // 2]),
-            grid=np.asarray(grid), slice=sliced[0], slice_error=_spread(sliced[1]),
-            profile=None if ridge is None else ridge[0],
-            profile_error=None if ridge is None else _spread(ridge[1]),
-            stderr=float(stderr), profile_stderr=float(profile_se), flat=flat))
-    return FitProfile(profiles=tuple(profiles), chi2=float(chi2_hat), warnings=tuple(warnings),
-                      wall_time=time.perf_counter() - start_time)
+            warnings.append(
+                f"the profile of {name} is flat: over {name} = {grid[0]:.4g} .. "
+                f"{grid[-1]:.4g} the loss does not rise by more than its own noise "
+                f"(curvature {curvature:.3g} +/- {spread:.2g}); the data do not "
+                f"determine {name} there"
+            )
+        elif (
+            math.isfinite(stderr)
+            and math.isfinite(profile_se)
+            and stderr > 0
+            and not 1 / _MISMATCH <= profile_se / stderr <= _MISMATCH
+        ):
+            warnings.append(
+                f"the curvature error of {name} (+/- {stderr:.2g}) and its profile "
+                f"(+/- {profile_se:.2g}) differ by more than a factor {_MISMATCH:g}: "
+                "the loss is not quadratic there, or the gradient estimate is noisy"
+                + (
+                    "; a profile narrower than the curvature error can also come "
+                    "from errors correlated between a curve's points (the model's "
+                    "own, each realization's potential moving many points at once), "
+                    "which the curvature error counts and the profile, on fixed "
+                    "potentials with each point weighed alone, does not"
+                    if profile_se < stderr
+                    else ""
+                )
+            )
+        profiles.append(
+            ParameterProfile(
+                name=name,
+                fitted=float(fitted),
+                centre=float(grid[len(grid) // 2]),
+                grid=np.asarray(grid),
+                slice=sliced[0],
+                slice_error=_spread(sliced[1]),
+                profile=None if ridge is None else ridge[0],
+                profile_error=None if ridge is None else _spread(ridge[1]),
+                stderr=float(stderr),
+                profile_stderr=float(profile_se),
+                flat=flat,
+            )
+        )
+    return FitProfile(
+        profiles=tuple(profiles),
+        chi2=float(chi2_hat),
+        warnings=tuple(warnings),
+        wall_time=time.perf_counter() - start_time,
+    )
 
 
 def _spread(replicates: np.ndarray) -> np.ndarray:

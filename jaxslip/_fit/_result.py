@@ -46,24 +46,33 @@ class TargetFit:
         out = {"label": target.label, "settings": dict(self.settings)}
         if isinstance(target, CurveTarget):
             offset = target.magnitude_offset
-            out.update(kind="curve", name=target.name, mu=list(target.mu),
-                       lnP=list(target.log_density),
-                       sigma=None if target.sigma is None else plain(target.sigmas),
-                       bin_width=target.bin_width, binning=target.binning,
-                       kernel_width=target.kernel_width,
-                       magnitude_offset=str(offset) if isinstance(offset, FreeOffset)
-                       else float(offset),
-                       normalization=target.normalization.label,
-                       correlation=target.correlation)
+            out.update(
+                kind="curve",
+                name=target.name,
+                mu=list(target.mu),
+                lnP=list(target.log_density),
+                sigma=None if target.sigma is None else plain(target.sigmas),
+                bin_width=target.bin_width,
+                binning=target.binning,
+                kernel_width=target.kernel_width,
+                magnitude_offset=str(offset) if isinstance(offset, FreeOffset) else float(offset),
+                normalization=target.normalization.label,
+                correlation=target.correlation,
+            )
         elif isinstance(target, BTarget):
             out.update(kind="b", b=target.b, window=list(target.window), sigma=target.sigma)
         else:
             out.update(kind=type(target).__name__)
-        out.update(offset_used=self.offset, fitted_value=plain(self.fitted_value),
-                   fitted_value_stderr=plain(self.fitted_value_stderr),
-                   initial_value=plain(self.initial_value), chi2=float(self.chi2),
-                   n_points=self.n_points, points_inside=self.points_inside,
-                   fitted_events=int(self.fitted_mu.size))
+        out.update(
+            offset_used=self.offset,
+            fitted_value=plain(self.fitted_value),
+            fitted_value_stderr=plain(self.fitted_value_stderr),
+            initial_value=plain(self.initial_value),
+            chi2=float(self.chi2),
+            n_points=self.n_points,
+            points_inside=self.points_inside,
+            fitted_events=int(self.fitted_mu.size),
+        )
         return out
 
 
@@ -135,8 +144,9 @@ class FitResult:
 
     def _single(self) -> TargetFit:
         if len(self.targets) != 1:
-            raise AttributeError(f"this fit has {len(self.targets)} targets; read "
-                                 "result.targets[i] instead")
+            raise AttributeError(
+                f"this fit has {len(self.targets)} targets; read result.targets[i] instead"
+            )
         return self.targets[0]
 
     @property
@@ -178,7 +188,8 @@ class FitResult:
             "noise_share": {n: float(v) for n, v in self.noise_share.items()},
             "init": {n: float(v) for n, v in self.init.items()},
             "bounds": {n: [float(a), float(b)] for n, (a, b) in self.bounds.items()},
-            "chi2": float(self.chi2), "dof": int(self.dof),
+            "chi2": float(self.chi2),
+            "dof": int(self.dof),
             "chi2_probability": float(self.chi2_probability),
             "loss_history": plain(self.loss_history),
             "history": [{k: _plain(v) for k, v in h.items()} for h in self.history],
@@ -194,11 +205,16 @@ class FitResult:
         }
         if len(self.targets) == 1:  # the layout of a one-target fit, as before several targets
             single = targets[0]
-            out["target"] = {k: v for k, v in single.items() if k not in (
-                "fitted_value", "fitted_value_stderr", "initial_value")}
-            out.update(fitted_value=single["fitted_value"],
-                       fitted_value_stderr=single["fitted_value_stderr"],
-                       initial_value=single["initial_value"])
+            out["target"] = {
+                k: v
+                for k, v in single.items()
+                if k not in ("fitted_value", "fitted_value_stderr", "initial_value")
+            }
+            out.update(
+                fitted_value=single["fitted_value"],
+                fitted_value_stderr=single["fitted_value_stderr"],
+                initial_value=single["initial_value"],
+            )
         return out
 
 

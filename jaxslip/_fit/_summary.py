@@ -34,10 +34,33 @@ _TRUSTED_REALIZATIONS = 16
 _SCATTER_STEPS = 4  # from this many averaged steps on: their median, its noise from their scatter
 
 
-def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, final_groups,
-                  start, start_offset, history, losses, iterates, offsets, jacobians,
-                  jacobian_vars, finite, skipped, estimator, optimizer, steps, ensembles,
-                  start_time, correlated_steps: int = 1) -> FitResult:
+def summarize_fit(
+    *,
+    targets,
+    names,
+    z_fit,
+    theta0,
+    box,
+    offset,
+    offset_bounds,
+    final_groups,
+    start,
+    start_offset,
+    history,
+    losses,
+    iterates,
+    offsets,
+    jacobians,
+    jacobian_vars,
+    finite,
+    skipped,
+    estimator,
+    optimizer,
+    steps,
+    ensembles,
+    start_time,
+    correlated_steps: int = 1,
+) -> FitResult:
     """Assemble the `FitResult` (see `_fit.py` for what each argument holds;
     `correlated_steps`: over how many consecutive steps the iterates share their data)."""
     free = offset is not None
@@ -58,8 +81,10 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
                 theta_part, theta_var = robust_mean(per_step)
             else:  # the mean, its noise from the estimator's bootstrap errors
                 theta_part = per_step.mean(axis=0)
-                theta_var = np.sum([v[i] for v in jacobian_vars], axis=0).reshape(
-                    size, len(names)) / n_avg**2
+                theta_var = (
+                    np.sum([v[i] for v in jacobian_vars], axis=0).reshape(size, len(names))
+                    / n_avg**2
+                )
         else:
             theta_part = np.zeros((size, len(names)))
             theta_var = np.zeros((size, len(names)))
@@ -76,14 +101,18 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
         own = target_covariance(t, model_cov)
         assumed |= own is not None
         covariances.append(model_cov if own is None else model_cov + own)
-    curvature = with_correlated_noise(gauss_newton(all_names, jac, weights, jac_var), jac,
-                                      weights, covariances)
+    curvature = with_correlated_noise(
+        gauss_newton(all_names, jac, weights, jac_var), jac, weights, covariances
+    )
     se = curvature.stderr
     # the error of the iterates' mean: consecutive iterates that share `correlated_steps` steps'
     # events (Gauss-Newton's pooled residuals) count as one independent iterate per that many
     independent = max(1.0, n_avg / correlated_steps)
-    z_sd = (np.std(np.asarray(iterates), axis=0, ddof=1) / math.sqrt(independent)
-            if n_avg >= 2 else np.full(len(names), np.nan))
+    z_sd = (
+        np.std(np.asarray(iterates), axis=0, ddof=1) / math.sqrt(independent)
+        if n_avg >= 2
+        else np.full(len(names), np.nan)
+    )
     params = dict(zip(names, fitted.tolist()))
     stderr = dict(zip(names, (fitted * se[: len(names)]).tolist()))
     iterate_sd = dict(zip(names, (fitted * z_sd).tolist()))
@@ -92,16 +121,22 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
     if free:
         params[OFFSET_NAME] = float(offset)
         stderr[OFFSET_NAME] = float(se[-1])
-        iterate_sd[OFFSET_NAME] = (float(np.std(offsets, ddof=1) / math.sqrt(independent))
-                                   if len(offsets) >= 2 else math.nan)
+        iterate_sd[OFFSET_NAME] = (
+            float(np.std(offsets, ddof=1) / math.sqrt(independent))
+            if len(offsets) >= 2
+            else math.nan
+        )
         init[OFFSET_NAME] = float(start_offset)
         bounds[OFFSET_NAME] = offset_bounds or (-math.inf, math.inf)
 
     # The chi^2 at the fit, with the weights of the covariance; the misfit test counts only the
     # targets that state their own errors.
-    chi2_terms = [float(np.sum((e.value - _target_values(t)) ** 2 * w))
-                  if isinstance(t, (CurveTarget, BTarget)) else e.chi2(t)
-                  for t, e, w in zip(targets, evaluations, weights)]
+    chi2_terms = [
+        float(np.sum((e.value - _target_values(t)) ** 2 * w))
+        if isinstance(t, (CurveTarget, BTarget))
+        else e.chi2(t)
+        for t, e, w in zip(targets, evaluations, weights)
+    ]
     with_errors = [i for i, t in enumerate(targets) if has_uncertainty(t)]
     chi2 = sum(chi2_terms[i] for i in with_errors)
     dof = sum(evaluations[i].value.size for i in with_errors) - len(all_names)
@@ -109,23 +144,30 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
 
     warnings = determinacy_warnings(curvature, params)
     if with_errors and math.isfinite(probability) and probability < _MISFIT_PROBABILITY:
-        warnings.append(f"the model does not fit the data within their errors (chi2 = "
-                        f"{chi2:.1f} for {dof} degrees of freedom, probability {probability:.1g});"
-                        " the standard errors assume it does: read them as lower bounds")
+        warnings.append(
+            f"the model does not fit the data within their errors (chi2 = "
+            f"{chi2:.1f} for {dof} degrees of freedom, probability {probability:.1g});"
+            " the standard errors assume it does: read them as lower bounds"
+        )
     if assumed:
-        notes.append("the errors assume that a curve's points are correlated as the model's "
-                     "realizations make them (each potential shifts and tilts a curve); with "
-                     "independent errors per point, set correlation='independent' "
-                     "(--target-correlation independent)")
+        notes.append(
+            "the errors assume that a curve's points are correlated as the model's "
+            "realizations make them (each potential shifts and tilts a curve); with "
+            "independent errors per point, set correlation='independent' "
+            "(--target-correlation independent)"
+        )
     if any(not has_uncertainty(t) for t in targets):
-        notes.append("a target without sigma: its errors come from the scatter of its residuals "
-                     "(curves) or the model's sampling noise alone (b)")
+        notes.append(
+            "a target without sigma: its errors come from the scatter of its residuals "
+            "(curves) or the model's sampling noise alone (b)"
+        )
     fewest = min(e.realizations for e in ensembles)
     if names and fewest < _TRUSTED_REALIZATIONS:
         notes.append(
             f"the errors count the model's noise from the scatter between the fit's {fewest} "
             "realizations; with 8, benchmarks/fit_lab.py found that scatter too small (FITS.md, "
-            "'Lab curves'): read the errors as lower bounds, or use more realizations")
+            "'Lab curves'): read the errors as lower bounds, or use more realizations"
+        )
     if skipped:
         notes.append(f"{skipped} step(s) skipped: their estimate was not finite")
     if finite and n_avg and np.mean(np.asarray(losses)[finite][-n_avg:]) > losses[finite[0]]:
@@ -133,28 +175,54 @@ def summarize_fit(*, targets, names, z_fit, theta0, box, offset, offset_bounds, 
     if not names:
         notes.append("only the magnitude offset was fitted (no model parameter named)")
     best = min(finite, key=lambda i: losses[i]) if finite else 0
-    best_params = (dict(zip(names, history[best]["theta"])) if finite else dict(params))
+    best_params = dict(zip(names, history[best]["theta"])) if finite else dict(params)
     if finite and free:
         best_params[OFFSET_NAME] = history[best]["offset"]
     target_fits = tuple(
-        TargetFit(target=t, settings=target_settings(t), offset=e.offset,
-                  fitted_value=e.value.reshape(e.shape),
-                  fitted_value_stderr=np.sqrt(e.variance).reshape(e.shape),
-                  initial_value=start[i].value.reshape(start[i].shape),
-                  fitted_mu=final_groups[i].pooled(), chi2=chi2_terms[i],
-                  n_points=int(e.value.size), points_inside=e.points_inside)
-        for i, (t, e) in enumerate(zip(targets, evaluations)))
-    loss_history = np.asarray(losses) if losses else np.asarray(
-        [sum(e.chi2(t) for e, t in zip(start, targets))])
+        TargetFit(
+            target=t,
+            settings=target_settings(t),
+            offset=e.offset,
+            fitted_value=e.value.reshape(e.shape),
+            fitted_value_stderr=np.sqrt(e.variance).reshape(e.shape),
+            initial_value=start[i].value.reshape(start[i].shape),
+            fitted_mu=final_groups[i].pooled(),
+            chi2=chi2_terms[i],
+            n_points=int(e.value.size),
+            points_inside=e.points_inside,
+        )
+        for i, (t, e) in enumerate(zip(targets, evaluations))
+    )
+    loss_history = (
+        np.asarray(losses)
+        if losses
+        else np.asarray([sum(e.chi2(t) for e, t in zip(start, targets))])
+    )
     return FitResult(
-        names=all_names, params=params, stderr=stderr, iterate_sd=iterate_sd,
-        correlations=curvature.correlations, init=init, bounds=bounds,
-        loss_history=loss_history, history=history, targets=target_fits, chi2=chi2, dof=dof,
+        names=all_names,
+        params=params,
+        stderr=stderr,
+        iterate_sd=iterate_sd,
+        correlations=curvature.correlations,
+        init=init,
+        bounds=bounds,
+        loss_history=loss_history,
+        history=history,
+        targets=target_fits,
+        chi2=chi2,
+        dof=dof,
         chi2_probability=probability,
-        noise_share=dict(zip(all_names, curvature.noise_share.tolist())), best_step=int(best),
-        best_params=best_params, estimator=estimator, optimizer=optimizer, steps=steps,
-        warnings=tuple(warnings), notes="; ".join(warnings + notes),
-        wall_time=time.perf_counter() - start_time, ensembles=tuple(ensembles))
+        noise_share=dict(zip(all_names, curvature.noise_share.tolist())),
+        best_step=int(best),
+        best_params=best_params,
+        estimator=estimator,
+        optimizer=optimizer,
+        steps=steps,
+        warnings=tuple(warnings),
+        notes="; ".join(warnings + notes),
+        wall_time=time.perf_counter() - start_time,
+        ensembles=tuple(ensembles),
+    )
 
 
 def robust_mean(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

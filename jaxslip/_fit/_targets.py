@@ -50,8 +50,10 @@ def _settings(values) -> tuple[tuple[str, float], ...]:
     out = {}
     for name, value in items:
         if name not in PARAMETER_NAMES:
-            raise ValueError(f"setting {name!r} is not a model parameter; choose from "
-                             f"{', '.join(PARAMETER_NAMES)}")
+            raise ValueError(
+                f"setting {name!r} is not a model parameter; choose from "
+                f"{', '.join(PARAMETER_NAMES)}"
+            )
         try:
             value = float(value)
         except (TypeError, ValueError):
@@ -96,8 +98,9 @@ class BTarget(AbstractTarget):
     b: float = eqx.field(static=True)
     window: tuple[float, float] = eqx.field(static=True, default=(-5.5, -1.0))
     sigma: float | None = eqx.field(static=True, default=None)
-    settings: tuple[tuple[str, float], ...] = eqx.field(static=True, default=(),
-                                                        converter=_settings)
+    settings: tuple[tuple[str, float], ...] = eqx.field(
+        static=True, default=(), converter=_settings
+    )
 
     def __check_init__(self):
         if not math.isfinite(self.b):
@@ -172,16 +175,18 @@ class CurveTarget(AbstractTarget):
     mu: tuple[float, ...] = eqx.field(static=True, converter=_floats)
     log_density: tuple[float, ...] = eqx.field(static=True, converter=_floats)
     sigma: tuple[float, ...] | None = eqx.field(
-        static=True, default=None, converter=lambda s: None if s is None else _floats(s))
+        static=True, default=None, converter=lambda s: None if s is None else _floats(s)
+    )
     bin_width: float = eqx.field(static=True, default=0.25)
     bandwidth: float | None = eqx.field(static=True, default=None)
     binning: str = eqx.field(static=True, default="histogram")
     magnitude_offset: float | FreeOffset = eqx.field(
-        static=True, default=0.0,
-        converter=lambda c: c if isinstance(c, FreeOffset) else float(c))
+        static=True, default=0.0, converter=lambda c: c if isinstance(c, FreeOffset) else float(c)
+    )
     normalization: AbstractNormalization = eqx.field(static=True, default=AllEvents())
-    settings: tuple[tuple[str, float], ...] = eqx.field(static=True, default=(),
-                                                        converter=_settings)
+    settings: tuple[tuple[str, float], ...] = eqx.field(
+        static=True, default=(), converter=_settings
+    )
     name: str = eqx.field(static=True, default="")
     correlation: str = eqx.field(static=True, default="as-model")
 
@@ -189,44 +194,61 @@ class CurveTarget(AbstractTarget):
         n = len(self.mu)
         for field, allowed in (("binning", BINNINGS), ("correlation", CORRELATIONS)):
             if getattr(self, field) not in allowed:
-                raise ValueError(f"{field}={getattr(self, field)!r}: use one of "
-                                 f"{', '.join(repr(a) for a in allowed)}")
+                raise ValueError(
+                    f"{field}={getattr(self, field)!r}: use one of "
+                    f"{', '.join(repr(a) for a in allowed)}"
+                )
         if n < 2 or len(self.log_density) != n:
-            raise ValueError(f"a target curve needs >= 2 points with one lnP per mu; got {n} mu "
-                             f"and {len(self.log_density)} lnP values")
+            raise ValueError(
+                f"a target curve needs >= 2 points with one lnP per mu; got {n} mu "
+                f"and {len(self.log_density)} lnP values"
+            )
         for label, values in (("mu", self.mu), ("lnP", self.log_density)):
             bad = [i for i, x in enumerate(values) if not math.isfinite(x)]
             if bad:
-                raise ValueError(f"the target curve's {label} at point {bad[0] + 1} is "
-                                 f"{values[bad[0]]} (not finite); drop empty bins")
+                raise ValueError(
+                    f"the target curve's {label} at point {bad[0] + 1} is "
+                    f"{values[bad[0]]} (not finite); drop empty bins"
+                )
         steps = np.diff(self.mu)
         if np.any(steps <= 0):
             i = int(np.argmax(steps <= 0))
             kind = "repeats" if steps[i] == 0 else "is below"
-            raise ValueError(f"the target curve's mu must increase strictly: point {i + 2} "
-                             f"(mu={self.mu[i + 1]:g}) {kind} point {i + 1} (mu={self.mu[i]:g}); "
-                             "sort the points and merge repeated magnitudes")
+            raise ValueError(
+                f"the target curve's mu must increase strictly: point {i + 2} "
+                f"(mu={self.mu[i + 1]:g}) {kind} point {i + 1} (mu={self.mu[i]:g}); "
+                "sort the points and merge repeated magnitudes"
+            )
         if self.sigma is not None:
             sigma = self.sigma * n if len(self.sigma) == 1 else self.sigma
             if len(sigma) != n:
-                raise ValueError(f"sigma must give one value per point of the curve ({n}), got "
-                                 f"{len(self.sigma)}")
+                raise ValueError(
+                    f"sigma must give one value per point of the curve ({n}), got {len(self.sigma)}"
+                )
             bad = [i for i, s in enumerate(sigma) if not (math.isfinite(s) and s > 0)]
             if bad:
-                raise ValueError(f"sigma at point {bad[0] + 1} is {sigma[bad[0]]}: every sigma "
-                                 "must be a positive finite number")
+                raise ValueError(
+                    f"sigma at point {bad[0] + 1} is {sigma[bad[0]]}: every sigma "
+                    "must be a positive finite number"
+                )
         if not (math.isfinite(self.bin_width) and self.bin_width > 0):
             raise ValueError(f"bin_width={self.bin_width} must be positive, e.g. 0.25")
-        if self.bandwidth is not None and not (math.isfinite(self.bandwidth)
-                                               and self.bandwidth > 0):
+        if self.bandwidth is not None and not (
+            math.isfinite(self.bandwidth) and self.bandwidth > 0
+        ):
             raise ValueError(f"bandwidth={self.bandwidth} must be positive")
         if not isinstance(self.magnitude_offset, FreeOffset) and not math.isfinite(
-                self.magnitude_offset):
-            raise ValueError(f"magnitude_offset={self.magnitude_offset} must be a finite number "
-                             "or jaxslip.FreeOffset()")
+            self.magnitude_offset
+        ):
+            raise ValueError(
+                f"magnitude_offset={self.magnitude_offset} must be a finite number "
+                "or jaxslip.FreeOffset()"
+            )
         if not isinstance(self.normalization, AbstractNormalization):
-            raise TypeError(f"normalization must be jaxslip.AllEvents() or "
-                            f"jaxslip.ObservedEvents(), got {self.normalization!r}")
+            raise TypeError(
+                f"normalization must be jaxslip.AllEvents() or "
+                f"jaxslip.ObservedEvents(), got {self.normalization!r}"
+            )
 
     @property
     def sigmas(self) -> np.ndarray | None:
@@ -248,10 +270,13 @@ class CurveTarget(AbstractTarget):
 
     def statistic_at(self, offset: float) -> CurveStatistic:
         """The model's ln P at the curve's mu for magnitudes shifted by `offset`."""
-        return CurveStatistic(points=self.mu, bin_width=self.bin_width,
-                              bandwidth=self.kernel_width,
-                              observed=self.normalization.range_for(self.mu, self.bin_width),
-                              offset=offset)
+        return CurveStatistic(
+            points=self.mu,
+            bin_width=self.bin_width,
+            bandwidth=self.kernel_width,
+            observed=self.normalization.range_for(self.mu, self.bin_width),
+            offset=offset,
+        )
 
     @property
     def statistic(self):
@@ -271,8 +296,10 @@ class CurveTarget(AbstractTarget):
 
     @property
     def label(self):
-        parts = [self.name or f"ln P(mu) at {len(self.mu)} points",
-                 f"mu in [{min(self.mu):g}, {max(self.mu):g}]"]
+        parts = [
+            self.name or f"ln P(mu) at {len(self.mu)} points",
+            f"mu in [{min(self.mu):g}, {max(self.mu):g}]",
+        ]
         if self.settings:
             parts.append(f"at {describe_settings(self.settings)}")
         return ", ".join(parts)
@@ -306,11 +333,16 @@ _COLUMNS = ("mu", "lnP", "sigma")
 
 def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, dict]]]:
     with path.open(newline="") as handle:
-        lines = [(number, line) for number, line in enumerate(handle, start=1)
-                 if line.strip() and not line.lstrip().startswith("#")]
+        lines = [
+            (number, line)
+            for number, line in enumerate(handle, start=1)
+            if line.strip() and not line.lstrip().startswith("#")
+        ]
     if not lines:
-        raise ValueError(f"target curve {path} is empty: it needs a header row with columns mu "
-                         "and lnP (and optionally sigma) and one row per point")
+        raise ValueError(
+            f"target curve {path} is empty: it needs a header row with columns mu "
+            "and lnP (and optionally sigma) and one row per point"
+        )
     reader = csv.reader([line for _, line in lines])
     header = [h.strip() for h in next(reader)]
     rows = []
@@ -319,11 +351,17 @@ def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, dict]]]:
     return header, rows
 
 
-def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None = None,
-                      binning: str = "histogram", magnitude_offset: float | FreeOffset = 0.0,
-                      normalization: AbstractNormalization | None = None,
-                      settings: dict | None = None,
-                      correlation: str = "as-model") -> CurveTarget:
+def load_target_curve(
+    path,
+    *,
+    bin_width: float = 0.25,
+    bandwidth: float | None = None,
+    binning: str = "histogram",
+    magnitude_offset: float | FreeOffset = 0.0,
+    normalization: AbstractNormalization | None = None,
+    settings: dict | None = None,
+    correlation: str = "as-model",
+) -> CurveTarget:
     """Read a target curve from a CSV file with columns `mu`, `lnP` and optionally `sigma`.
 
     **Arguments:** `path`; the other arguments are those of `jaxslip.CurveTarget` (the curve's
@@ -348,8 +386,10 @@ def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None 
     header, rows = _read_rows(path)
     lower = {h.lower(): h for h in header}
     if "mu" not in lower or "lnp" not in lower:
-        raise ValueError(f"target curve {path} needs a header with columns mu and lnP (and "
-                         f"optionally sigma); found {header}")
+        raise ValueError(
+            f"target curve {path} needs a header with columns mu and lnP (and "
+            f"optionally sigma); found {header}"
+        )
     columns = [c for c in _COLUMNS if c.lower() in lower]
     values = {c: [] for c in columns}
     for number, row in rows:
@@ -360,15 +400,17 @@ def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None 
             try:
                 value = float(text)
             except ValueError:
-                raise ValueError(f"target curve {path}, line {number}: {column}={text!r} is not "
-                                 "a number") from None
+                raise ValueError(
+                    f"target curve {path}, line {number}: {column}={text!r} is not a number"
+                ) from None
             if not math.isfinite(value):
                 hint = "drop empty bins" if column == "lnP" else "give a finite number"
-                raise ValueError(f"target curve {path}, line {number}: {column} is {text} "
-                                 f"({hint})")
+                raise ValueError(f"target curve {path}, line {number}: {column} is {text} ({hint})")
             if column == "sigma" and value <= 0:
-                raise ValueError(f"target curve {path}, line {number}: sigma={text} must be "
-                                 "positive (an uncertainty of ln P)")
+                raise ValueError(
+                    f"target curve {path}, line {number}: sigma={text} must be "
+                    "positive (an uncertainty of ln P)"
+                )
             values[column].append(value)
     lines = [number for number, _ in rows]
     mu = np.asarray(values["mu"])
@@ -378,14 +420,24 @@ def load_target_curve(path, *, bin_width: float = 0.25, bandwidth: float | None 
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0))
         kind = "repeats" if steps[i] == 0 else "is below"
-        raise ValueError(f"target curve {path}, line {lines[i + 1]}: mu={mu[i + 1]:g} {kind} the "
-                         f"mu={mu[i]:g} of line {lines[i]}; the rows must be sorted by mu, each "
-                         "magnitude once")
-    return CurveTarget(mu=mu, log_density=values["lnP"], sigma=values.get("sigma"),
-                       bin_width=bin_width, bandwidth=bandwidth, binning=binning,
-                       magnitude_offset=magnitude_offset,
-                       normalization=AllEvents() if normalization is None else normalization,
-                       settings=settings, name=path.name, correlation=correlation)
+        raise ValueError(
+            f"target curve {path}, line {lines[i + 1]}: mu={mu[i + 1]:g} {kind} the "
+            f"mu={mu[i]:g} of line {lines[i]}; the rows must be sorted by mu, each "
+            "magnitude once"
+        )
+    return CurveTarget(
+        mu=mu,
+        log_density=values["lnP"],
+        sigma=values.get("sigma"),
+        bin_width=bin_width,
+        bandwidth=bandwidth,
+        binning=binning,
+        magnitude_offset=magnitude_offset,
+        normalization=AllEvents() if normalization is None else normalization,
+        settings=settings,
+        name=path.name,
+        correlation=correlation,
+    )
 
 
 def write_target_curve(path, mu, log_density, sigma=None) -> Path:
@@ -395,6 +447,8 @@ def write_target_curve(path, mu, log_density, sigma=None) -> Path:
         writer = csv.writer(handle)
         writer.writerow(["mu", "lnP"] + (["sigma"] if sigma is not None else []))
         for i, (m, lp) in enumerate(zip(np.asarray(mu, float), np.asarray(log_density, float))):
-            writer.writerow([repr(float(m)), repr(float(lp))]
-                            + ([repr(float(np.asarray(sigma)[i]))] if sigma is not None else []))
+            writer.writerow(
+                [repr(float(m)), repr(float(lp))]
+                + ([repr(float(np.asarray(sigma)[i]))] if sigma is not None else [])
+            )
     return path

@@ -202,33 +202,48 @@ def determinacy_warnings(curvature: Curvature, values: dict) -> list[str]:
                 why = "its curvature is not distinguishable from the gradient estimator's noise"
             else:
                 others = [n for n in undetermined if n != name]
-                why = (f"only a combination of it with {', '.join(others)} is determined"
-                       if others else "the curvature is not positive along it")
+                why = (
+                    f"only a combination of it with {', '.join(others)} is determined"
+                    if others
+                    else "the curvature is not positive along it"
+                )
             fix = "--magnitude-offset VALUE" if name == OFFSET_NAME else "--params"
-            out.append(f"{label} is not determined by the data: {why}; fix it ({fix}), or add "
-                       "data that depend on it")
+            out.append(
+                f"{label} is not determined by the data: {why}; fix it ({fix}), or add "
+                "data that depend on it"
+            )
             continue
         if name == OFFSET_NAME:
             if se[i] > OFFSET_ERROR_LIMIT:
-                out.append(f"the magnitude offset is poorly determined: +/- {se[i]:.2g} "
-                           f"(a factor {math.exp(se[i]):.2g} in the moment's unit)")
+                out.append(
+                    f"the magnitude offset is poorly determined: +/- {se[i]:.2g} "
+                    f"(a factor {math.exp(se[i]):.2g} in the moment's unit)"
+                )
         elif se[i] > RELATIVE_ERROR_LIMIT:
-            out.append(f"{name} is not determined by the data: its standard error is "
-                       f"{100 * (math.exp(se[i]) - 1):.0f}% of its value "
-                       f"({values[name]:.4g} +/- {values[name] * se[i]:.2g})")
+            out.append(
+                f"{name} is not determined by the data: its standard error is "
+                f"{100 * (math.exp(se[i]) - 1):.0f}% of its value "
+                f"({values[name]:.4g} +/- {values[name] * se[i]:.2g})"
+            )
         elif np.isfinite(share[i]) and share[i] > NOISE_SHARE_LIMIT:
-            out.append(f"the error of {name} is uncertain: the gradient estimator's noise makes "
-                       f"up {100 * share[i]:.0f}% of the curvature along it (more directions or "
-                       "steps would sharpen it)")
+            out.append(
+                f"the error of {name} is uncertain: the gradient estimator's noise makes "
+                f"up {100 * share[i]:.0f}% of the curvature along it (more directions or "
+                "steps would sharpen it)"
+            )
     if undetermined and len(undetermined) < len(names):
         held = [n for n in names if n not in undetermined]
-        out.append(f"the errors of {', '.join(held)} hold {', '.join(undetermined)} at their "
-                   "fitted values (conditional errors)")
+        out.append(
+            f"the errors of {', '.join(held)} hold {', '.join(undetermined)} at their "
+            "fitted values (conditional errors)"
+        )
     rho = curvature.correlations
     for i in range(len(curvature.names)):
         for j in range(i + 1, len(curvature.names)):
             if np.isfinite(rho[i, j]) and abs(rho[i, j]) > CORRELATION_LIMIT:
                 a, b = curvature.names[i], curvature.names[j]
-                out.append(f"{a} and {b} are nearly degenerate (correlation {rho[i, j]:+.2f}): "
-                           "the data determine one combination of them, not each")
+                out.append(
+                    f"{a} and {b} are nearly degenerate (correlation {rho[i, j]:+.2f}): "
+                    "the data determine one combination of them, not each"
+                )
     return out

@@ -70,11 +70,15 @@ def _tangent_vector(tangent, names):
     return jnp.asarray(tangent, float).reshape(len(names))
 
 
-def differentiable_statistic(statistic: AbstractStatistic, ensemble: Ensemble,
-                             estimator: AbstractGradientEstimator | None = None,
-                             names=("s1", "s2", "k", "gamma"), *,
-                             on_estimate: Callable[[GradientEstimate], None] | None = None,
-                             progress: bool = False):
+def differentiable_statistic(
+    statistic: AbstractStatistic,
+    ensemble: Ensemble,
+    estimator: AbstractGradientEstimator | None = None,
+    names=("s1", "s2", "k", "gamma"),
+    *,
+    on_estimate: Callable[[GradientEstimate], None] | None = None,
+    progress: bool = False,
+):
     r"""`theta -> statistic of the ensemble at theta`, differentiable by `jax.grad` through the
     estimator (module docstring).
 
@@ -103,24 +107,35 @@ def differentiable_statistic(statistic: AbstractStatistic, ensemble: Ensemble,
     """
     estimator = default_estimator() if estimator is None else estimator
     if not isinstance(estimator, AbstractGradientEstimator):
-        raise TypeError(f"estimator must be a jaxslip gradient estimator (Smoothed(), "
-                         f"FiniteDifferences(), PathwiseForward(), ...), got {estimator!r}")
+        raise TypeError(
+            f"estimator must be a jaxslip gradient estimator (Smoothed(), "
+            f"FiniteDifferences(), PathwiseForward(), ...), got {estimator!r}"
+        )
     if not isinstance(statistic, AbstractStatistic):
-        raise TypeError(f"statistic must be a jaxslip statistic (MaximumLikelihoodB(), ...), "
-                         f"got {statistic!r}")
+        raise TypeError(
+            f"statistic must be a jaxslip statistic (MaximumLikelihoodB(), ...), got {statistic!r}"
+        )
     names = check_names(names)
 
     @functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
     def f(theta, seed=0):
-        value, _, _ = _eagerly(estimate_value, statistic, ensemble, names,
-                               _concrete(theta, names), seed=seed)
+        value, _, _ = _eagerly(
+            estimate_value, statistic, ensemble, names, _concrete(theta, names), seed=seed
+        )
         return jnp.asarray(value, float)
 
     @f.defjvp
     def f_jvp(seed, primals, tangents):
         (theta,), (tangent,) = primals, tangents
-        estimate = _eagerly(estimator.estimate, statistic, ensemble, names,
-                            _concrete(theta, names), seed=seed, progress=progress)
+        estimate = _eagerly(
+            estimator.estimate,
+            statistic,
+            ensemble,
+            names,
+            _concrete(theta, names),
+            seed=seed,
+            progress=progress,
+        )
         if on_estimate is not None:
             on_estimate(estimate)
         gradient = jnp.asarray(estimate.gradient, float)

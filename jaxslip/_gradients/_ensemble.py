@@ -76,11 +76,22 @@ class Ensemble:
     steps: int
 
     @classmethod
-    def prepare(cls, params: Params | None = None, chain: Chain | None = None, *,
-                realizations: int = 16, burn_cycles: float = 20.0, relax_cycles: float = 2.0,
-                cycles: float = 4.0, seed: int = 0, potential: Potential | None = None,
-                integrator: Integrator | None = None, events: EventOptions | None = None,
-                horizon_cycles: float = 5000.0, progress: bool = False) -> Ensemble:
+    def prepare(
+        cls,
+        params: Params | None = None,
+        chain: Chain | None = None,
+        *,
+        realizations: int = 16,
+        burn_cycles: float = 20.0,
+        relax_cycles: float = 2.0,
+        cycles: float = 4.0,
+        seed: int = 0,
+        potential: Potential | None = None,
+        integrator: Integrator | None = None,
+        events: EventOptions | None = None,
+        horizon_cycles: float = 5000.0,
+        progress: bool = False,
+    ) -> Ensemble:
         """Draw the potentials and burn every realization in at `params`.
 
         **Arguments:**
@@ -114,22 +125,36 @@ class Ensemble:
                 f"the base parameters of an ensemble must be one set, got a batch of "
                 f"{params.batch_size}; pass jaxslip.Params(...) with scalar fields"
             )
-        for value, name in ((burn_cycles, "burn_cycles"), (relax_cycles, "relax_cycles"),
-                            (cycles, "cycles"), (horizon_cycles, "horizon_cycles")):
+        for value, name in (
+            (burn_cycles, "burn_cycles"),
+            (relax_cycles, "relax_cycles"),
+            (cycles, "cycles"),
+            (horizon_cycles, "horizon_cycles"),
+        ):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name}={value} must be a non-negative number of cycles")
         if cycles <= 0:
             raise ValueError(f"cycles={cycles} must be positive: the collected part of each run")
-        plan = make_plan(params, chain, cycles=max(horizon_cycles, cycles), burn_cycles=burn_cycles,
-                         seed=seed, realizations=realizations, potential=potential,
-                         integrator=integrator, events=events)
+        plan = make_plan(
+            params,
+            chain,
+            cycles=max(horizon_cycles, cycles),
+            burn_cycles=burn_cycles,
+            seed=seed,
+            realizations=realizations,
+            potential=potential,
+            integrator=integrator,
+            events=events,
+        )
         cycle = 1.0 / (float(np.asarray(params.v)) * plan.dt)
         v = float(np.asarray(params.v))
-        start = Snapshot(np.asarray(plan.initial_offsets, float),
-                         np.full(plan.initial_offsets.shape, -v), 0)
+        start = Snapshot(
+            np.asarray(plan.initial_offsets, float), np.full(plan.initial_offsets.shape, -v), 0
+        )
         m = plan.integrator.sample_every  # run lengths are whole sampling intervals
-        ensemble = cls(plan, start, m * round(relax_cycles * cycle / m),
-                       max(m, m * round(cycles * cycle / m)))
+        ensemble = cls(
+            plan, start, m * round(relax_cycles * cycle / m), max(m, m * round(cycles * cycle / m))
+        )
         burn = m * round(plan.burn_steps / m)
         if burn:
             burnt = ensemble.run(params, relax_steps=burn, steps=0, progress=progress)
@@ -153,16 +178,22 @@ class Ensemble:
     def with_snapshot(self, snapshot: Snapshot) -> Ensemble:
         """The same ensemble, starting its runs from `snapshot` instead."""
         if snapshot.u.shape != self.snapshot.u.shape:
-            raise ValueError(f"snapshot of shape {snapshot.u.shape}, expected "
-                             f"{self.snapshot.u.shape} (realizations, N)")
+            raise ValueError(
+                f"snapshot of shape {snapshot.u.shape}, expected "
+                f"{self.snapshot.u.shape} (realizations, N)"
+            )
         return dataclasses.replace(self, snapshot=snapshot)
 
-    def with_lengths(self, *, relax_cycles: float | None = None,
-                     cycles: float | None = None) -> Ensemble:
+    def with_lengths(
+        self, *, relax_cycles: float | None = None, cycles: float | None = None
+    ) -> Ensemble:
         """The same ensemble with other default run lengths (in loading cycles)."""
         m = self.plan.integrator.sample_every
-        relax = (self.relax_steps if relax_cycles is None
-                 else m * round(relax_cycles * self.cycle_steps / m))
+        relax = (
+            self.relax_steps
+            if relax_cycles is None
+            else m * round(relax_cycles * self.cycle_steps / m)
+        )
         steps = self.steps if cycles is None else m * round(cycles * self.cycle_steps / m)
         if steps < 1:
             raise ValueError("the collected part of a run must hold at least one step")
@@ -177,9 +208,15 @@ class Ensemble:
         plan = dataclasses.replace(self.plan, params=params)
         return dataclasses.replace(self, plan=plan, snapshot=run.snapshot_of(0))
 
-    def run(self, params: Params | None = None, *, relax_steps: int | None = None,
-            steps: int | None = None, window_steps: int | None = None,
-            progress: bool = False) -> EnsembleRun:
+    def run(
+        self,
+        params: Params | None = None,
+        *,
+        relax_steps: int | None = None,
+        steps: int | None = None,
+        window_steps: int | None = None,
+        progress: bool = False,
+    ) -> EnsembleRun:
         """Restart every parameter set from the snapshot, relax, then collect events.
 
         **Arguments:**
@@ -202,12 +239,17 @@ class Ensemble:
             raise ValueError(f"relax_steps={relax} and steps={collect} must be non-negative")
         m = plan.integrator.sample_every
         if relax % m or collect % m:
-            raise ValueError(f"relax_steps={relax} and steps={collect} must be multiples of the "
-                             f"sampling interval sample_every={m}")
-        if window_steps is not None and (window_steps < m or window_steps % m
-                                         or collect % window_steps):
-            raise ValueError(f"window_steps={window_steps} must be a positive multiple of "
-                             f"sample_every={m} that divides steps={collect}")
+            raise ValueError(
+                f"relax_steps={relax} and steps={collect} must be multiples of the "
+                f"sampling interval sample_every={m}"
+            )
+        if window_steps is not None and (
+            window_steps < m or window_steps % m or collect % window_steps
+        ):
+            raise ValueError(
+                f"window_steps={window_steps} must be a positive multiple of "
+                f"sample_every={m} that divides steps={collect}"
+            )
         n_sets = params.batch_size or 1
         batch_params = self._check_params(params, n_sets)
         realizations = self.realizations
@@ -215,8 +257,11 @@ class Ensemble:
         n_windows = 0 if window_steps is None else collect // window_steps
         final_u = np.empty((n_members, plan.chain.n_blocks))
         final_w = np.empty_like(final_u)
-        starts = (np.empty((n_members, n_windows, 2, plan.chain.n_blocks))
-                  if window_steps is not None else None)
+        starts = (
+            np.empty((n_members, n_windows, 2, plan.chain.n_blocks))
+            if window_steps is not None
+            else None
+        )
         found: list[Events] = []
         members: list[np.ndarray] = []
         bar = Progress(total=n_members * (relax + collect), enabled=progress)
@@ -232,13 +277,20 @@ class Ensemble:
         bar.close()
         shape = (n_sets, realizations, plan.chain.n_blocks)
         return EnsembleRun(
-            params=batch_params, events=Events.concatenate(found),
+            params=batch_params,
+            events=Events.concatenate(found),
             member=np.concatenate(members) if members else np.zeros(0, np.int64),
-            realizations=realizations, start_step=self.snapshot.step, relax_steps=relax,
-            steps=collect, final_u=final_u.reshape(shape), final_w=final_w.reshape(shape),
-            window_starts=None if starts is None else starts.reshape(
-                n_sets, realizations, n_windows, 2, plan.chain.n_blocks),
-            window_steps=window_steps, wall_time=time.perf_counter() - start_time,
+            realizations=realizations,
+            start_step=self.snapshot.step,
+            relax_steps=relax,
+            steps=collect,
+            final_u=final_u.reshape(shape),
+            final_w=final_w.reshape(shape),
+            window_starts=None
+            if starts is None
+            else starts.reshape(n_sets, realizations, n_windows, 2, plan.chain.n_blocks),
+            window_steps=window_steps,
+            wall_time=time.perf_counter() - start_time,
         )
 
     # -----------------------------------------------------------------------------------------
@@ -258,14 +310,17 @@ class Ensemble:
         k_max = float(np.max(np.asarray(batch.k)))
         d_min = float(np.min(np.asarray(batch.d)))
         max_depth = float(np.max(np.abs(plan.depths)))
-        if wells_per_side(k_max, d_min, max_depth, plan.integrator.potential_tolerance) > \
-                plan.wells_per_side:
+        if (
+            wells_per_side(k_max, d_min, max_depth, plan.integrator.potential_tolerance)
+            > plan.wells_per_side
+        ):
             raise ValueError(
                 f"k={k_max:g}, d={d_min:g} need more wells per side than the ensemble's "
                 f"{plan.wells_per_side}; prepare the ensemble at these parameters"
             )
         if plan.integrator.check_stability and uses_constant_step(
-                plan.integrator.stepsize_controller):
+            plan.integrator.stepsize_controller
+        ):
             omega = batch.highest_frequency(max_depth)
             gamma_min = float(np.min(np.asarray(batch.gamma)))
             limit = predict_stable_dt(plan.integrator.solver, omega, gamma_min)
@@ -277,8 +332,15 @@ class Ensemble:
                 )
         return batch
 
-    def _run_group(self, params: Params, group: np.ndarray, relax: int, collect: int,
-                   window_steps: int | None, bar: Progress):
+    def _run_group(
+        self,
+        params: Params,
+        group: np.ndarray,
+        relax: int,
+        collect: int,
+        window_steps: int | None,
+        bar: Progress,
+    ):
         """Integrate one group of members; returns (u_end, w_end, window starts, events)."""
         plan = self.plan
         integ = plan.integrator
@@ -293,8 +355,9 @@ class Ensemble:
         member_params = jax.tree.map(lambda a: np.asarray(a)[p_index], params)
         depths = padded_depths(plan.depths, r_index)
         field = ChainField(plan.chain.boundary, plan.wells_per_side)
-        stepping = Stepping(integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every,
-                            integ.max_steps)
+        stepping = Stepping(
+            integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every, integ.max_steps
+        )
         v = np.asarray(member_params.v, float)
         m = integ.sample_every
         u0 = self.snapshot.u[r_index]
@@ -305,9 +368,12 @@ class Ensemble:
         chunks = [(False, n) for n in _chunk_lengths(relax // m, per_chunk)]
         chunks += [(True, n) for n in _chunk_lengths(collect // m, per_chunk)]
         threshold = plan.event_options.threshold_factor * v * plan.dt * m
-        detector = EnsembleEventDetector(group.size, n_blocks,
-                                         connectivity=plan.event_options.connectivity,
-                                         periodic=plan.chain.boundary.periodic)
+        detector = EnsembleEventDetector(
+            group.size,
+            n_blocks,
+            connectivity=plan.event_options.connectivity,
+            periodic=plan.chain.boundary.periodic,
+        )
         found: list[tuple[Events, np.ndarray]] = []  # (events, member) per chunk
         n_windows = 0 if window_steps is None else collect // window_steps
         starts = np.empty((group.size, n_windows, 2, n_blocks))
@@ -320,8 +386,7 @@ class Ensemble:
             collect_chunk, count = chunks[index]
             frame = frame_at(plan, member_params, depths, first_sample[index] * m, dtype)
             # Compiled at `per_chunk` samples, `count` of them run (a runtime value).
-            out = advance(field, stepping, carry, frame, per_chunk, collect_chunk, n_devices,
-                          count)
+            out = advance(field, stepping, carry, frame, per_chunk, collect_chunk, n_devices, count)
             host = jax.tree.map(np.asarray, out)
             if host.u_samples is not None:
                 host = dataclasses.replace(host, u_samples=host.u_samples[:, :count])
@@ -335,22 +400,27 @@ class Ensemble:
         try:
             for index, (collect_chunk, count) in enumerate(chunks):
                 out, device_carry = pending.result()
-                pending = (worker.submit(integrate, index + 1, device_carry)
-                           if index + 1 < len(chunks) else None)
+                pending = (
+                    worker.submit(integrate, index + 1, device_carry)
+                    if index + 1 < len(chunks)
+                    else None
+                )
                 step0 = first_sample[index] * m
                 if collect_chunk and window_steps is not None:
                     starts[:, collected // count, 0] = u_end[: group.size]
                     starts[:, collected // count, 1] = w_end[: group.size]
                 u_end = np.asarray(out.carry.u, float)
                 w_end = np.asarray(out.carry.w, float)
-                self._check_chunk(out, u_end, w_end, member_params, step0, count * m, n_sites,
-                                  group.size)
+                self._check_chunk(
+                    out, u_end, w_end, member_params, step0, count * m, n_sites, group.size
+                )
                 if collect_chunk:
                     us = np.asarray(out.u_samples, float)
                     dx = np.diff(np.concatenate([u_last[:, None, :], us], axis=1), axis=1)
                     dx += (v * plan.dt * m)[:, None, None]
-                    found.append(detector.push(dx[: group.size], threshold[: group.size],
-                                               collected))
+                    found.append(
+                        detector.push(dx[: group.size], threshold[: group.size], collected)
+                    )
                     u_last = us[:, -1, :]
                     collected += count
                 else:
@@ -363,8 +433,10 @@ class Ensemble:
         found.append(detector.finish())
         events = split_by_member(*by_member(found), group.size)
         if m > 1:
-            events = [dataclasses.replace(e, step_start=e.step_start * m, duration=e.duration * m)
-                      for e in events]
+            events = [
+                dataclasses.replace(e, step_start=e.step_start * m, duration=e.duration * m)
+                for e in events
+            ]
         return u_end[: group.size], w_end[: group.size], starts, events
 
     def _check_chunk(self, out, u_end, w_end, member_params, step0, n_steps, n_sites, n):
@@ -377,10 +449,17 @@ class Ensemble:
                 "parameters physical"
             )
         if not np.asarray(out.solver_ok).astype(bool)[:n].all():
-            raise SimulationError(f"the solver reported failure between steps {step0} and "
-                                  f"{step0 + n_steps}")
-        lo, hi = site_range(plan, member_params, np.asarray(out.u_min, float),
-                            np.asarray(out.u_max, float), step0, n_steps)
+            raise SimulationError(
+                f"the solver reported failure between steps {step0} and {step0 + n_steps}"
+            )
+        lo, hi = site_range(
+            plan,
+            member_params,
+            np.asarray(out.u_min, float),
+            np.asarray(out.u_max, float),
+            step0,
+            n_steps,
+        )
         if (flung_below(lo, plan.wells_per_side) | (hi > n_sites - 1))[:n].any():
             raise SimulationError(
                 f"a block reached site {int(hi.max())} outside the potential's sites "

@@ -50,8 +50,9 @@ class AbstractStatistic(eqx.Module):
     """An event statistic: additive `summaries` per group of events, then `finalize`."""
 
     @abc.abstractmethod
-    def summaries(self, mu: Float[Array, " events"], weights: Float[Array, " events"],
-                  cycles) -> Float[Array, " k"]:
+    def summaries(
+        self, mu: Float[Array, " events"], weights: Float[Array, " events"], cycles
+    ) -> Float[Array, " k"]:
         """Additive summaries of one group of events (weights: 1 per event, 0 for padding;
         `cycles`: loading cycles observed)."""
 
@@ -79,8 +80,11 @@ class AbstractStatistic(eqx.Module):
         for i, g in enumerate(groups):
             mu[i, : len(g)] = g
             weights[i, : len(g)] = 1.0
-        return np.asarray(_summaries_batch(self, jnp.asarray(mu), jnp.asarray(weights),
-                                           jnp.asarray(float(cycles))))
+        return np.asarray(
+            _summaries_batch(
+                self, jnp.asarray(mu), jnp.asarray(weights), jnp.asarray(float(cycles))
+            )
+        )
 
     def finalize_with_jacobian(self, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """`finalize(totals)` and its Jacobian with respect to the totals (host helper)."""
@@ -120,8 +124,9 @@ class MaximumLikelihoodB(AbstractStatistic):
       the default threshold up to the paper's crossover mu_0 ~ -1.
     """
 
-    window: tuple[float, float] = eqx.field(static=True, default=(-5.5, -1.0),
-                                            converter=_check_window)
+    window: tuple[float, float] = eqx.field(
+        static=True, default=(-5.5, -1.0), converter=_check_window
+    )
 
     def summaries(self, mu, weights, cycles):
         inside = in_window(mu, self.window) * weights
@@ -143,20 +148,24 @@ class LeastSquaresB(AbstractStatistic):
     **Arguments:** `window`, `bin_width` (0.25), `bandwidth` (kernel width, default bin_width / 2).
     """
 
-    window: tuple[float, float] = eqx.field(static=True, default=(-5.5, -1.0),
-                                            converter=_check_window)
+    window: tuple[float, float] = eqx.field(
+        static=True, default=(-5.5, -1.0), converter=_check_window
+    )
     bin_width: float = eqx.field(static=True, default=0.25)
     bandwidth: float | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if window_centers(self.window, self.bin_width).size < 3:
-            raise ValueError(f"window {self.window} holds fewer than 3 bins of width "
-                             f"{self.bin_width}; widen it or narrow the bins")
+            raise ValueError(
+                f"window {self.window} holds fewer than 3 bins of width "
+                f"{self.bin_width}; widen it or narrow the bins"
+            )
 
     def _edges(self):
         centers = window_centers(self.window, self.bin_width)
-        return centers, np.append(centers - 0.5 * self.bin_width, centers[-1] + 0.5 *
-                                  self.bin_width)
+        return centers, np.append(
+            centers - 0.5 * self.bin_width, centers[-1] + 0.5 * self.bin_width
+        )
 
     def summaries(self, mu, weights, cycles):
         _, edges = self._edges()
@@ -186,8 +195,10 @@ class SmoothedLogDensity(AbstractStatistic):
     (default bin_width / 2), `pseudo_count` (c_0, default 0.5; 0 for the plain smoothed ln P).
     """
 
-    points: tuple[float, ...] = eqx.field(static=True, converter=lambda p: tuple(
-        float(x) for x in np.atleast_1d(np.asarray(p, float))))
+    points: tuple[float, ...] = eqx.field(
+        static=True,
+        converter=lambda p: tuple(float(x) for x in np.atleast_1d(np.asarray(p, float))),
+    )
     bin_width: float = eqx.field(static=True, default=0.25)
     bandwidth: float | None = eqx.field(static=True, default=None)
     pseudo_count: float = eqx.field(static=True, default=0.5)

@@ -43,8 +43,9 @@ class GradientCheck:
     reason: str
 
 
-def compare_to_reference(estimate: GradientEstimate,
-                         reference: GradientEstimate) -> list[GradientCheck]:
+def compare_to_reference(
+    estimate: GradientEstimate, reference: GradientEstimate
+) -> list[GradientCheck]:
     """Per-parameter checks of a scalar statistic's gradient estimate against the reference.
 
     **Arguments:** two `GradientEstimate`s of the same statistic and parameters, at the same theta
@@ -53,11 +54,14 @@ def compare_to_reference(estimate: GradientEstimate,
     **Returns:** a list of `GradientCheck`, one per parameter.
     """
     if estimate.names != reference.names:
-        raise ValueError(f"the estimates differentiate different parameters: {estimate.names} "
-                         f"and {reference.names}")
+        raise ValueError(
+            f"the estimates differentiate different parameters: {estimate.names} "
+            f"and {reference.names}"
+        )
     if not np.allclose(estimate.theta, reference.theta, rtol=1e-9):
-        raise ValueError(f"the estimates are at different points: {estimate.theta} and "
-                         f"{reference.theta}")
+        raise ValueError(
+            f"the estimates are at different points: {estimate.theta} and {reference.theta}"
+        )
     if np.ndim(estimate.gradient) != 1:
         raise ValueError("compare_to_reference checks scalar statistics (gradient of shape (P,))")
     g, se = estimate.relative()
@@ -73,17 +77,31 @@ def compare_to_reference(estimate: GradientEstimate,
             reasons.append(f"|z| = {abs(z):.1f} >= {Z_LIMIT:g}")
         if not abs(r[i]) >= SIGNIFICANT * rse[i]:
             verdict = "inconclusive"
-            reasons.append(f"reference {float(r[i]):.3g} +/- {float(rse[i]):.2g} is not "
-                           f"distinguishable from 0")
+            reasons.append(
+                f"reference {float(r[i]):.3g} +/- {float(rse[i]):.2g} is not distinguishable from 0"
+            )
             if abs(z) >= Z_LIMIT:
                 verdict = "fail"
         else:
             if not sign:
                 reasons.append("sign differs")
             if not RATIO_RANGE[0] <= ratio <= RATIO_RANGE[1]:
-                reasons.append(f"ratio {ratio:.2f} outside [{RATIO_RANGE[0]:g}, "
-                               f"{RATIO_RANGE[1]:g}]")
+                reasons.append(
+                    f"ratio {ratio:.2f} outside [{RATIO_RANGE[0]:g}, {RATIO_RANGE[1]:g}]"
+                )
             verdict = "pass" if not reasons else "fail"
-        checks.append(GradientCheck(name, float(g[i]), float(se[i]), float(r[i]),
-                                    float(rse[i]), z, sign, ratio, verdict, "; ".join(reasons)))
+        checks.append(
+            GradientCheck(
+                name,
+                float(g[i]),
+                float(se[i]),
+                float(r[i]),
+                float(rse[i]),
+                z,
+                sign,
+                ratio,
+                verdict,
+                "; ".join(reasons),
+            )
+        )
     return checks

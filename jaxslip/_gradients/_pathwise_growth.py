@@ -52,9 +52,15 @@ class PathwiseGrowth:
     names: tuple[str, ...]
 
 
-def pathwise_growth(statistic, ensemble, names=("s1", "s2", "k", "gamma"), *,
-                    window_cycles=(0.05, 0.1, 0.25, 0.5, 1.0), n_tangent_windows: int = 8,
-                    progress: bool = False) -> PathwiseGrowth:
+def pathwise_growth(
+    statistic,
+    ensemble,
+    names=("s1", "s2", "k", "gamma"),
+    *,
+    window_cycles=(0.05, 0.1, 0.25, 0.5, 1.0),
+    n_tangent_windows: int = 8,
+    progress: bool = False,
+) -> PathwiseGrowth:
     """Run `PathwiseForward` at each window length and follow the state tangent along the longest.
 
     The ensemble's collected length is set to the longest window (rounded to whole windows of every
@@ -70,8 +76,9 @@ def pathwise_growth(statistic, ensemble, names=("s1", "s2", "k", "gamma"), *,
     ensemble = ensemble.with_lengths(cycles=longest)
     gradients, errors, norms = [], [], []
     for length in lengths:
-        est = PathwiseForward(window_cycles=float(length)).estimate(statistic, ensemble, names,
-                                                                    progress=progress)
+        est = PathwiseForward(window_cycles=float(length)).estimate(
+            statistic, ensemble, names, progress=progress
+        )
         g, s = est.relative()
         gradients.append(np.asarray(g).reshape(-1, len(names))[0])
         errors.append(np.asarray(s).reshape(-1, len(names))[0])
@@ -86,17 +93,26 @@ def pathwise_growth(statistic, ensemble, names=("s1", "s2", "k", "gamma"), *,
     steps0 = np.full(n, run.start_step + run.relax_steps)
     m = ensemble.plan.integrator.sample_every
     base_params = params_with(ensemble.params, names, theta0)
-    tangent = state_tangent_norms(ensemble.plan, base_params, names, ensemble.plan.depths[:n],
-                                  starts, steps0, window // m)
+    tangent = state_tangent_norms(
+        ensemble.plan, base_params, names, ensemble.plan.depths[:n], starts, steps0, window // m
+    )
     time = (np.arange(1, window // m + 1) * m) / ensemble.cycle_steps
     median = np.median(tangent, axis=0)
     positive = median > 0
-    rate = (float(np.polyfit(time[positive], np.log(median[positive]), 1)[0])
-            if positive.sum() >= 2 else math.nan)
+    rate = (
+        float(np.polyfit(time[positive], np.log(median[positive]), 1)[0])
+        if positive.sum() >= 2
+        else math.nan
+    )
     thin = max(1, time.size // 200)
     return PathwiseGrowth(
-        window_cycles=lengths, gradient=np.asarray(gradients), stderr=np.asarray(errors),
-        window_norm=np.asarray(norms), tangent_time=time[::thin],
-        tangent_median=median[::thin], tangent_max=tangent.max(axis=0)[::thin],
-        growth_rate=rate, names=tuple(names),
+        window_cycles=lengths,
+        gradient=np.asarray(gradients),
+        stderr=np.asarray(errors),
+        window_norm=np.asarray(norms),
+        tangent_time=time[::thin],
+        tangent_median=median[::thin],
+        tangent_max=tangent.max(axis=0)[::thin],
+        growth_rate=rate,
+        names=tuple(names),
     )

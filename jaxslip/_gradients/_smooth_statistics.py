@@ -114,8 +114,11 @@ def in_window(mu, window: tuple[float, float]):
     return ((mu >= window[0]) & (mu <= window[1])).astype(mu.dtype)
 
 
-def b_maximum_likelihood(mu: Float[ArrayLike, " events"], window: tuple[float, float],
-                         weights: Float[ArrayLike, " events"] | None = None):
+def b_maximum_likelihood(
+    mu: Float[ArrayLike, " events"],
+    window: tuple[float, float],
+    weights: Float[ArrayLike, " events"] | None = None,
+):
     r"""Maximum-likelihood b of the truncated exponential on `window`, differentiable in `mu`.
 
     The same estimate as `jaxslip.fit_b_maximum_likelihood(mu, window).b`, as a JAX function: the
@@ -156,8 +159,7 @@ def _cdf_difference(a, b):
 
 
 def bin_edges(mu_range: tuple[float, float], bin_width: float) -> np.ndarray:
-    """Edges on integer multiples of `bin_width` covering `mu_range` (as `magnitude_distribution`).
-    """
+    """Edges on integer multiples of `bin_width` covering `mu_range` (as `magnitude_distribution`)."""
     lo, hi = (float(x) for x in mu_range)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise ValueError(f"mu_range=({lo}, {hi}) must be finite with lo < hi")
@@ -168,9 +170,12 @@ def bin_edges(mu_range: tuple[float, float], bin_width: float) -> np.ndarray:
     return np.arange(first, stop + 1) * bin_width
 
 
-def smoothed_counts(mu: Float[ArrayLike, " events"], edges: Float[ArrayLike, " bins+1"],
-                    bandwidth: float, weights: Float[ArrayLike, " events"] | None = None
-                    ) -> Float[Array, " bins"]:
+def smoothed_counts(
+    mu: Float[ArrayLike, " events"],
+    edges: Float[ArrayLike, " bins+1"],
+    bandwidth: float,
+    weights: Float[ArrayLike, " events"] | None = None,
+) -> Float[Array, " bins"]:
     """Kernel mass of the events in each bin `[edges[j], edges[j+1])`, Gaussian kernel of width
     `bandwidth` (a plain histogram count when `bandwidth == 0`, not differentiable then)."""
     mu = jnp.asarray(mu, float)
@@ -187,9 +192,15 @@ def smoothed_counts(mu: Float[ArrayLike, " events"], edges: Float[ArrayLike, " b
     return jnp.sum(mass, axis=0)
 
 
-def smoothed_log_density(mu: Float[ArrayLike, " events"], *, mu_range: tuple[float, float],
-                         bin_width: float = 0.25, bandwidth: float | None = None,
-                         n_total=None, weights=None):
+def smoothed_log_density(
+    mu: Float[ArrayLike, " events"],
+    *,
+    mu_range: tuple[float, float],
+    bin_width: float = 0.25,
+    bandwidth: float | None = None,
+    n_total=None,
+    weights=None,
+):
     r"""Kernel-smoothed ln P(mu) on the bins covering `mu_range`, differentiable in `mu`.
 
     `P_j = c_j / (n_total * bin_width)` with the smoothed counts `c_j` of the module docstring;
@@ -220,8 +231,11 @@ def smoothed_log_density(mu: Float[ArrayLike, " events"], *, mu_range: tuple[flo
     edges = bin_edges(mu_range, bin_width)
     counts = smoothed_counts(mu, edges, bandwidth, weights)
     if n_total is None:
-        n_total = (jnp.asarray(mu).shape[0] if weights is None
-                   else jnp.sum(jax.lax.stop_gradient(jnp.asarray(weights, float))))
+        n_total = (
+            jnp.asarray(mu).shape[0]
+            if weights is None
+            else jnp.sum(jax.lax.stop_gradient(jnp.asarray(weights, float)))
+        )
     centers = edges[:-1] + 0.5 * bin_width
     return centers, jnp.log(counts) - jnp.log(jnp.asarray(n_total, float) * bin_width)
 
@@ -242,9 +256,15 @@ def window_centers(window: tuple[float, float], bin_width: float) -> np.ndarray:
     return centers[(centers >= lo - slack) & (centers <= hi + slack)]
 
 
-def b_least_squares(mu: Float[ArrayLike, " events"], window: tuple[float, float], *,
-                    bin_width: float = 0.25, bandwidth: float | None = None, n_total=None,
-                    weights=None):
+def b_least_squares(
+    mu: Float[ArrayLike, " events"],
+    window: tuple[float, float],
+    *,
+    bin_width: float = 0.25,
+    bandwidth: float | None = None,
+    n_total=None,
+    weights=None,
+):
     r"""The paper's b (least squares of ln P = a - b mu over the bins of `window`), on the
     kernel-smoothed ln P, so it is differentiable in the magnitudes.
 
@@ -262,11 +282,19 @@ def b_least_squares(mu: Float[ArrayLike, " events"], window: tuple[float, float]
     """
     centers = window_centers(window, bin_width)
     if centers.size < 3:
-        raise ValueError(f"window {window} holds {centers.size} bin centre(s) of width "
-                         f"{bin_width}; least squares needs >= 3 (widen it or narrow the bins)")
+        raise ValueError(
+            f"window {window} holds {centers.size} bin centre(s) of width "
+            f"{bin_width}; least squares needs >= 3 (widen it or narrow the bins)"
+        )
     lo, hi = centers[0] - 0.5 * bin_width, centers[-1] + 0.5 * bin_width
-    _, log_p = smoothed_log_density(mu, mu_range=(lo, hi), bin_width=bin_width,
-                                    bandwidth=bandwidth, n_total=n_total, weights=weights)
+    _, log_p = smoothed_log_density(
+        mu,
+        mu_range=(lo, hi),
+        bin_width=bin_width,
+        bandwidth=bandwidth,
+        n_total=n_total,
+        weights=weights,
+    )
     return -least_squares_slope(centers, log_p)
 
 
@@ -274,8 +302,9 @@ def b_least_squares(mu: Float[ArrayLike, " events"], window: tuple[float, float]
 # Moments given the labels
 
 
-def event_moments(dx: Float[ArrayLike, "steps blocks"], labels: Int[np.ndarray, "steps blocks"],
-                  n_clusters: int) -> Float[Array, " clusters"]:
+def event_moments(
+    dx: Float[ArrayLike, "steps blocks"], labels: Int[np.ndarray, "steps blocks"], n_clusters: int
+) -> Float[Array, " clusters"]:
     r"""Moments `M_e = sum_{(n, i) in e} dx_i(n)` (paper Eq. 9) with the labels held fixed.
 
     **Arguments:**

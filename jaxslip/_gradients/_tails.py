@@ -35,8 +35,14 @@ def tail_diagnostics(terms) -> dict:
     x = x[np.isfinite(x)]
     n = x.size
     if n < 5:
-        return {"n": n, "kurtosis": math.nan, "top_share": math.nan, "max_over_sum": math.nan,
-                "hill_alpha": math.nan, "heavy": False}
+        return {
+            "n": n,
+            "kurtosis": math.nan,
+            "top_share": math.nan,
+            "max_over_sum": math.nan,
+            "hill_alpha": math.nan,
+            "heavy": False,
+        }
     a = np.sort(np.abs(x))[::-1]
     top = max(1, n // 100)
     squares = np.sum(a**2)

@@ -74,8 +74,11 @@ def window_geometry(plan: Plan, v: float, steps0) -> tuple[np.ndarray, np.ndarra
     fractional part of the driver's offset, exactly as the core's `_simulation.frame_at`."""
     drive = v * (np.asarray(steps0, np.float64) * plan.dt)
     shift = np.floor(drive)
-    base = (np.arange(1, plan.chain.n_blocks + 1)[None, :] + shift[:, None].astype(np.int64)
-            - getattr(plan, "first_site", 0))
+    base = (
+        np.arange(1, plan.chain.n_blocks + 1)[None, :]
+        + shift[:, None].astype(np.int64)
+        - getattr(plan, "first_site", 0)
+    )
     return base.astype(np.int32), drive - shift
 
 
@@ -94,14 +97,20 @@ def over_windows(fn, n_windows: int):
 
     def sharded(*args):
         spec = PartitionSpec("batch")
-        return jax.shard_map(batched, mesh=device_mesh(n_devices), in_specs=(spec,) * len(args),
-                             out_specs=spec, check_vma=False)(*args)
+        return jax.shard_map(
+            batched,
+            mesh=device_mesh(n_devices),
+            in_specs=(spec,) * len(args),
+            out_specs=spec,
+            check_vma=False,
+        )(*args)
 
     return sharded
 
 
-def window_displacements(plan: Plan, params: Params, depths, starts, steps0,
-                         n_samples: int) -> np.ndarray:
+def window_displacements(
+    plan: Plan, params: Params, depths, starts, steps0, n_samples: int
+) -> np.ndarray:
     """Per-sample displacements `dx` (windows, n_samples, N) of a batch of windows (primal only).
 
     **Arguments:** `plan` (the ensemble's); `params` (one set); `depths` (windows, L); `starts`
@@ -110,15 +119,19 @@ def window_displacements(plan: Plan, params: Params, depths, starts, steps0,
     integ = plan.integrator
     dtype = jnp.dtype(integ.dtype)
     field = ChainField(plan.chain.boundary, plan.wells_per_side)
-    stepping = Stepping(integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every,
-                        integ.max_steps)
+    stepping = Stepping(
+        integ.solver, integ.stepsize_controller, plan.dt, integ.sample_every, integ.max_steps
+    )
     starts = np.asarray(starts, float)
     v = float(np.asarray(params.v))
     base, frac = window_geometry(plan, v, steps0)
     n = starts.shape[0]
-    frame = Frame(params=jax.tree.map(lambda a: jnp.full(n, a, dtype), params),
-                  depths=jnp.asarray(depths, dtype), base=jnp.asarray(base),
-                  frac=jnp.asarray(frac, dtype))
+    frame = Frame(
+        params=jax.tree.map(lambda a: jnp.full(n, a, dtype), params),
+        depths=jnp.asarray(depths, dtype),
+        base=jnp.asarray(base),
+        frac=jnp.asarray(frac, dtype),
+    )
     carry = Carry(jnp.asarray(starts[:, 0], dtype), jnp.asarray(starts[:, 1], dtype))
     out = advance(field, stepping, carry, frame, n_samples, True, _devices_for(n))
     us = np.asarray(out.u_samples, float)
@@ -142,9 +155,14 @@ class WindowScan(eqx.Module):
         # jnp.exp in the AD passes: jax.jacfwd through the arithmetic exponential ran 1.8x
         # slower (benchmarks/gradient_cost.py); values differ from the primal pass's by a few
         # ulp, like any two compilations (labels come from the primal pass).
-        return cls(ChainField(plan.chain.boundary, plan.wells_per_side, arithmetic_exp=False),
-                   plan.integrator.solver.tableau, plan.dt, plan.integrator.sample_every,
-                   n_clusters, checkpoint_every)
+        return cls(
+            ChainField(plan.chain.boundary, plan.wells_per_side, arithmetic_exp=False),
+            plan.integrator.solver.tableau,
+            plan.dt,
+            plan.integrator.sample_every,
+            n_clusters,
+            checkpoint_every,
+        )
 
     def _sample_fn(self, frame: Frame, h):
         m = self.sample_every
@@ -163,8 +181,9 @@ class WindowScan(eqx.Module):
 
         return sample
 
-    def moments(self, y0: Float[Array, "2 blocks"], frame: Frame,
-                labels: Int[Array, "samples blocks"]) -> Float[Array, " clusters+1"]:
+    def moments(
+        self, y0: Float[Array, "2 blocks"], frame: Frame, labels: Int[Array, "samples blocks"]
+    ) -> Float[Array, " clusters+1"]:
         """Moment of every label 0..n_clusters (label 0 collects the non-slipping points)."""
         h = jnp.asarray(self.dt, y0.dtype)
         sample = self._sample_fn(frame, h)
@@ -189,8 +208,9 @@ class WindowScan(eqx.Module):
         (_, moments), _ = jax.lax.scan(chunk, init, (index, rows))
         return moments
 
-    def summaries(self, statistic, params: Params, depths, base, frac, y0, labels, complete,
-                  cycles) -> Float[Array, " k"]:
+    def summaries(
+        self, statistic, params: Params, depths, base, frac, y0, labels, complete, cycles
+    ) -> Float[Array, " k"]:
         """The statistic's summaries of the window's complete events (`complete[e]` = 1 for
         label e + 1 inside the window, 0 for cut events and padding)."""
         frame = Frame(params=params, depths=depths, base=base, frac=frac)
@@ -199,8 +219,9 @@ class WindowScan(eqx.Module):
         return statistic.summaries(mu, complete, cycles)
 
 
-def state_tangent_norms(plan: Plan, params: Params, names: tuple[str, ...], depths, starts,
-                        steps0, n_samples: int) -> np.ndarray:
+def state_tangent_norms(
+    plan: Plan, params: Params, names: tuple[str, ...], depths, starts, steps0, n_samples: int
+) -> np.ndarray:
     r"""`|| d y(t_n) / d ln theta ||` along each window (y = (u, w), tangents of the named
     parameters in relative units, zero at the window start), shape (windows, n_samples).
 
@@ -210,8 +231,12 @@ def state_tangent_norms(plan: Plan, params: Params, names: tuple[str, ...], dept
     base, frac = window_geometry(plan, float(np.asarray(params.v)), steps0)
     scan = WindowScan.of(plan, 0)
     theta0 = jnp.asarray([float(np.asarray(getattr(params, n))) for n in names], dtype)
-    args = (jnp.asarray(depths, dtype), jnp.asarray(base), jnp.asarray(frac, dtype),
-            jnp.asarray(starts, dtype))
+    args = (
+        jnp.asarray(depths, dtype),
+        jnp.asarray(base),
+        jnp.asarray(frac, dtype),
+        jnp.asarray(starts, dtype),
+    )
     return np.asarray(_state_tangent_norms(scan, params, names, theta0, n_samples, *args))
 
 
@@ -222,13 +247,18 @@ def _state_tangent_norms(scan, params, names, theta0, n_samples, depths, base, f
 
     def one(depth, b, fr, y0):
         def trajectory(log_theta):
-            frame = Frame(params=params_with(params, names, theta0 * jnp.exp(log_theta)),
-                          depths=depth, base=b, frac=fr)
+            frame = Frame(
+                params=params_with(params, names, theta0 * jnp.exp(log_theta)),
+                depths=depth,
+                base=b,
+                frac=fr,
+            )
 
             def sample(y, n):
                 def step(j, y):
                     tau = (n * m + j).astype(h.dtype) * h
                     return tableau_step(scan.tableau, scan.field, tau, y, frame, h)
+
                 y = jax.lax.fori_loop(0, m, step, y) if m > 1 else step(0, y)
                 return y, y
 

@@ -11,8 +11,15 @@ from ._recording import displacement, slip_summary
 from ._types import Carry, ChunkOutput, Stepping
 
 
-def adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
-                   n_samples: int, collect: bool, n_valid=None) -> ChunkOutput:
+def adaptive_steps(
+    field: ChainField,
+    stepping: Stepping,
+    carry: Carry,
+    frame: Frame,
+    n_samples: int,
+    collect: bool,
+    n_valid=None,
+) -> ChunkOutput:
     dtype = carry.u.dtype
     interval = stepping.dt * stepping.sample_every
     ts = (jnp.arange(1, n_samples + 1, dtype=dtype)) * interval
@@ -21,10 +28,17 @@ def adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: F
         # which the later sampling times repeat (no displacement, no slip).
         ts = jnp.minimum(ts, jnp.maximum(n_valid, 1).astype(dtype) * interval)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field), stepping.solver, t0=jnp.zeros((), dtype), t1=ts[-1],
-        dt0=jnp.asarray(stepping.dt, dtype), y0=jnp.stack([carry.u, carry.w]), args=frame,
-        saveat=diffrax.SaveAt(ts=ts), stepsize_controller=stepping.controller,
-        max_steps=stepping.max_steps, throw=False,
+        diffrax.ODETerm(field),
+        stepping.solver,
+        t0=jnp.zeros((), dtype),
+        t1=ts[-1],
+        dt0=jnp.asarray(stepping.dt, dtype),
+        y0=jnp.stack([carry.u, carry.w]),
+        args=frame,
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=stepping.controller,
+        max_steps=stepping.max_steps,
+        throw=False,
     )
     us, ws = sol.ys[:, 0], sol.ys[:, 1]
     ok = sol.result == diffrax.RESULTS.successful
@@ -38,6 +52,14 @@ def adaptive_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: F
     words = sums = None
     if collect == "runs":
         (words, sums), dx = slip_summary(dx, frame.threshold), None
-    return ChunkOutput(Carry(us[-1], ws[-1]), us if collect is True else None, dx, lo, hi,
-                       ok.astype(jnp.int32), sol.stats["num_steps"].astype(jnp.int32),
-                       slip_words=words, run_sums=sums)
+    return ChunkOutput(
+        Carry(us[-1], ws[-1]),
+        us if collect is True else None,
+        dx,
+        lo,
+        hi,
+        ok.astype(jnp.int32),
+        sol.stats["num_steps"].astype(jnp.int32),
+        slip_words=words,
+        run_sums=sums,
+    )

@@ -73,11 +73,11 @@ def applies(stepping, n_chains: int, n_devices: int, n_blocks: int) -> bool:
     # One chain: compiled whole, its stage vectorizes over blocks with shifted slices; as a
     # sequence of kernels, its Laplacian is an (N, N) product (up to MAX_BLOCKS_MATRIX).
     single = per_device == 1 and (_jax_configuration.whole_loops() or n_blocks <= MAX_BLOCKS_MATRIX)
-    return (has_tableau_fast_path(stepping.solver) and uses_constant_step(stepping.controller)
-            and (wide or single))
-
-
-
+    return (
+        has_tableau_fast_path(stepping.solver)
+        and uses_constant_step(stepping.controller)
+        and (wide or single)
+    )
 
 
 def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
@@ -86,21 +86,36 @@ def _window(frame: Frame, u0, rows: int, m: int) -> DepthWindow:
     offset = start - (m - 1) - BELOW  # (B, N): window row 0 is site base + offset
     sites = (frame.base + offset)[..., None] + jnp.arange(rows, dtype=frame.base.dtype)
     # Sites outside the realization have no well (R = 0), as in `well_force`.
-    depths = jax.vmap(lambda r, s: r.at[s].get(mode="fill", fill_value=0.0,
-                                               wrap_negative_indices=False))(frame.depths, sites)
+    depths = jax.vmap(
+        lambda r, s: r.at[s].get(mode="fill", fill_value=0.0, wrap_negative_indices=False)
+    )(frame.depths, sites)
     return DepthWindow(depths=jnp.transpose(depths, (2, 1, 0)), offset=offset.T)
 
 
-def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, collect: bool,
-            rows: int, n_valid=None):
+def _kernel(
+    field: ChainField,
+    stepping,
+    carry,
+    frame: Frame,
+    n_samples: int,
+    collect: bool,
+    rows: int,
+    n_valid=None,
+):
     """One device's share: leading-batch arrays in and out, blocks-major inside."""
     dtype = carry.u.dtype
     h = jnp.asarray(stepping.dt, dtype)
     m = stepping.sample_every
     wells = field.wells_per_side
     window = _window(frame, carry.u, rows, wells)
-    tframe = Frame(params=frame.params, depths=frame.depths, base=frame.base.T,
-                   frac=frame.frac, window=window, threshold=frame.threshold)
+    tframe = Frame(
+        params=frame.params,
+        depths=frame.depths,
+        base=frame.base.T,
+        frac=frame.frac,
+        window=window,
+        threshold=frame.threshold,
+    )
     tableau = stepping.solver.tableau
 
     v = frame.params.v
@@ -124,8 +139,9 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
         if m == 1:
             y, qlo, qhi = one_step(n, (y, qlo, qhi))
         else:
-            y, qlo, qhi = jax.lax.fori_loop(0, m, lambda j, c2: one_step(n * m + j, c2),
-                                            (y, qlo, qhi))
+            y, qlo, qhi = jax.lax.fori_loop(
+                0, m, lambda j, c2: one_step(n * m + j, c2), (y, qlo, qhi)
+            )
         lo, hi = jnp.minimum(lo, y[0]), jnp.maximum(hi, y[0])
         recorded, sums = record_sample(collect, u_before, y[0], drive, sums, frame.threshold)
         return (y, qlo, qhi, lo, hi, sums), recorded
@@ -134,17 +150,26 @@ def _kernel(field: ChainField, stepping, carry, frame: Frame, n_samples: int, co
     y0 = jnp.stack([u0, carry.w.T])
     init = (y0, u0, u0, u0, u0, initial_sums(collect, u0))
     (y, qlo, qhi, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(
-        only_valid(sample, n_valid), init, jnp.arange(n_samples))
+        only_valid(sample, n_valid), init, jnp.arange(n_samples)
+    )
     # Did every block stay inside its window, stages included?
     steps = steps_taken(n_samples, m, n_valid)
     low = jnp.floor(qlo + frame.frac - STAGE_MARGIN).astype(window.offset.dtype)
     high = jnp.floor(qhi + frame.frac + STAGE_MARGIN).astype(window.offset.dtype)
     inside = (low - (wells - 1) - window.offset >= 0) & (high + wells - window.offset <= rows - 1)
-    leading = (lambda a: None if a is None else jnp.transpose(a, (2, 0, 1)))  # noqa: E731
-    return ChunkOutput(Carry(y[0].T, y[1].T), leading(us), leading(dx), lo.T, hi.T,
-                       jnp.ones(carry.u.shape[0], jnp.int32),
-                       jnp.full(carry.u.shape[0], steps),
-                       jnp.all(inside, axis=0).astype(jnp.int32), leading(words), leading(sums))
+    leading = lambda a: None if a is None else jnp.transpose(a, (2, 0, 1))  # noqa: E731
+    return ChunkOutput(
+        Carry(y[0].T, y[1].T),
+        leading(us),
+        leading(dx),
+        lo.T,
+        hi.T,
+        jnp.ones(carry.u.shape[0], jnp.int32),
+        jnp.full(carry.u.shape[0], steps),
+        jnp.all(inside, axis=0).astype(jnp.int32),
+        leading(words),
+        leading(sums),
+    )
 
 
 def kernel_field(field: ChainField, n_chains: int, n_devices: int) -> ChainField:
@@ -157,9 +182,19 @@ def kernel_field(field: ChainField, n_chains: int, n_devices: int) -> ChainField
 
 
 @eqx.filter_jit
-def advance_blocks_major(field: ChainField, stepping, carry, frame: Frame, n_samples: int,
-                         collect: bool, n_devices: int, rows: int, n_valid=None):
+def advance_blocks_major(
+    field: ChainField,
+    stepping,
+    carry,
+    frame: Frame,
+    n_samples: int,
+    collect: bool,
+    n_devices: int,
+    rows: int,
+    n_valid=None,
+):
     """`advance` on the blocks-major kernel (same arguments, plus the static window `rows`)."""
+
     def batch_fn(carry, frame, n_valid):
         return _kernel(field, stepping, carry, frame, n_samples, collect, rows, n_valid)
 

@@ -32,9 +32,16 @@ def _advance_one(field, stepping, carry, frame, n_samples, collect, n_valid=None
     return adaptive_steps(field, stepping, carry, frame, n_samples, collect, n_valid)
 
 
-def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
-            n_samples: int, collect: bool, n_devices: int, n_valid: int | None = None
-            ) -> ChunkOutput:
+def advance(
+    field: ChainField,
+    stepping: Stepping,
+    carry: Carry,
+    frame: Frame,
+    n_samples: int,
+    collect: bool,
+    n_devices: int,
+    n_valid: int | None = None,
+) -> ChunkOutput:
     """Integrate a batch (leading axis of `carry` and `frame`) over one chunk.
 
     `n_samples`, `collect` and `n_devices` are static (Python ints/bools). The batch size must be
@@ -57,19 +64,17 @@ def advance(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
         n_valid = np.asarray(n_valid, np.int32)
     leaves = jax.tree.leaves((carry, frame, stepping.dt))
     concrete = not any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
-    if concrete and _blocks_major.applies(stepping, carry.u.shape[0], n_devices,
-                                          carry.u.shape[1]):
+    if concrete and _blocks_major.applies(stepping, carry.u.shape[0], n_devices, carry.u.shape[1]):
         rows = _blocks_major.rows_for(field, stepping, frame, n_samples)
         if rows is not None:
             kernel_field = _blocks_major.kernel_field(field, carry.u.shape[0], n_devices)
-            out = _blocks_major.advance_blocks_major(kernel_field, stepping, carry, frame,
-                                                     n_samples, collect, n_devices, rows,
-                                                     n_valid)
+            out = _blocks_major.advance_blocks_major(
+                kernel_field, stepping, carry, frame, n_samples, collect, n_devices, rows, n_valid
+            )
             if bool(np.all(np.asarray(out.window_ok))):
                 return out
             WINDOW_RERUNS.append(int(np.sum(np.asarray(out.window_ok) == 0)))
-    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices,
-                            n_valid)
+    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices, n_valid)
 
 
 # Chunks rerun on the vmapped path because a block left its depth window (number of chains
@@ -78,11 +83,21 @@ WINDOW_RERUNS: list[int] = []
 
 
 @eqx.filter_jit
-def _advance_vmapped(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
-                     n_samples: int, collect: bool, n_devices: int, n_valid=None) -> ChunkOutput:
+def _advance_vmapped(
+    field: ChainField,
+    stepping: Stepping,
+    carry: Carry,
+    frame: Frame,
+    n_samples: int,
+    collect: bool,
+    n_devices: int,
+    n_valid=None,
+) -> ChunkOutput:
     """`advance` by `jax.vmap` of the one-chain integration (any solver and controller)."""
+
     def batch_fn(carry, frame, n_valid):
-        return jax.vmap(lambda c, f: _advance_one(field, stepping, c, f, n_samples, collect,
-                                                  n_valid))(carry, frame)
+        return jax.vmap(
+            lambda c, f: _advance_one(field, stepping, c, f, n_samples, collect, n_valid)
+        )(carry, frame)
 
     return over_devices(batch_fn, n_devices)(carry, frame, n_valid)

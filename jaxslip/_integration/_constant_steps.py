@@ -13,8 +13,15 @@ from ._solvers import has_tableau_fast_path, tableau_step
 from ._types import Carry, ChunkOutput, Stepping
 
 
-def constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: Frame,
-                   n_samples: int, collect: bool, n_valid=None) -> ChunkOutput:
+def constant_steps(
+    field: ChainField,
+    stepping: Stepping,
+    carry: Carry,
+    frame: Frame,
+    n_samples: int,
+    collect: bool,
+    n_valid=None,
+) -> ChunkOutput:
     h = jnp.asarray(stepping.dt, carry.u.dtype)
     m = stepping.sample_every
     solver = stepping.solver
@@ -39,8 +46,10 @@ def constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: F
         if m == 1:
             y, state, ok = one_step(n, y, state, ok)
         else:
+
             def inner(j, c2):
                 return one_step(n * m + j, *c2)
+
             y, state, ok = jax.lax.fori_loop(0, m, inner, (y, state, ok))
         lo = jnp.minimum(lo, y[0])
         hi = jnp.maximum(hi, y[0])
@@ -49,6 +58,16 @@ def constant_steps(field: ChainField, stepping: Stepping, carry: Carry, frame: F
 
     init = (y0, state0, ok0, carry.u, carry.u, initial_sums(collect, carry.u))
     (y, _, ok, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(
-        only_valid(sample, n_valid), init, jnp.arange(n_samples))
-    return ChunkOutput(Carry(y[0], y[1]), us, dx, lo, hi, ok.astype(jnp.int32),
-                       steps_taken(n_samples, m, n_valid), slip_words=words, run_sums=sums)
+        only_valid(sample, n_valid), init, jnp.arange(n_samples)
+    )
+    return ChunkOutput(
+        Carry(y[0], y[1]),
+        us,
+        dx,
+        lo,
+        hi,
+        ok.astype(jnp.int32),
+        steps_taken(n_samples, m, n_valid),
+        slip_words=words,
+        run_sums=sums,
+    )

@@ -24,11 +24,19 @@ def over_devices(batch_fn, n_devices: int):
 
     def split(carry, frame, n_valid):
         if n_valid is None:
-            return jax.shard_map(lambda c, f: batch_fn(c, f, None), mesh=device_mesh(n_devices),
-                                 in_specs=(spec, spec), out_specs=spec,
-                                 check_vma=False)(carry, frame)
-        return jax.shard_map(batch_fn, mesh=device_mesh(n_devices),
-                             in_specs=(spec, spec, PartitionSpec()), out_specs=spec,
-                             check_vma=False)(carry, frame, n_valid)
+            return jax.shard_map(
+                lambda c, f: batch_fn(c, f, None),
+                mesh=device_mesh(n_devices),
+                in_specs=(spec, spec),
+                out_specs=spec,
+                check_vma=False,
+            )(carry, frame)
+        return jax.shard_map(
+            batch_fn,
+            mesh=device_mesh(n_devices),
+            in_specs=(spec, spec, PartitionSpec()),
+            out_specs=spec,
+            check_vma=False,
+        )(carry, frame, n_valid)
 
     return split

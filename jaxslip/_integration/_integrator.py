@@ -54,8 +54,11 @@ class Integrator(eqx.Module):
         check_controller(self.solver, self.stepsize_controller)
         if self.dt is not None and not (np.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt={self.dt} must be a positive finite time step (paper: 0.0002/v)")
-        if isinstance(self.sample_every, bool) or not isinstance(self.sample_every, int) \
-                or self.sample_every < 1:
+        if (
+            isinstance(self.sample_every, bool)
+            or not isinstance(self.sample_every, int)
+            or self.sample_every < 1
+        ):
             raise ValueError(f"sample_every={self.sample_every!r} must be an integer >= 1")
         if jnp.dtype(self.dtype) not in (jnp.dtype(jnp.float64), jnp.dtype(jnp.float32)):
             raise ValueError(f"dtype={self.dtype!r} must be jnp.float64 or jnp.float32")

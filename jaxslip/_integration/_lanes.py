@@ -22,8 +22,15 @@ from typing import Any
 
 
 class _Lane(threading.Thread):
-    def __init__(self, index: int, integrate: Callable, carry: Any, chunks: Sequence,
-                 stop: threading.Event, depth: int):
+    def __init__(
+        self,
+        index: int,
+        integrate: Callable,
+        carry: Any,
+        chunks: Sequence,
+        stop: threading.Event,
+        depth: int,
+    ):
         # A daemon: a lane whose `Lanes` was never closed must not keep the process alive.
         super().__init__(name=f"jaxslip-lane-{index}", daemon=True)
         self.index, self._integrate, self._carry, self._chunks = index, integrate, carry, chunks
@@ -58,8 +65,9 @@ class Lanes:
 
     def __init__(self, integrate: Callable, carries: Sequence, chunks: Sequence, depth: int = 2):
         self._stop = threading.Event()
-        self._lanes = [_Lane(i, integrate, carry, chunks, self._stop, depth)
-                       for i, carry in enumerate(carries)]
+        self._lanes = [
+            _Lane(i, integrate, carry, chunks, self._stop, depth) for i, carry in enumerate(carries)
+        ]
         for lane in self._lanes:
             lane.start()
 

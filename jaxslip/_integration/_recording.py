@@ -13,15 +13,17 @@ def displacement(u_before, u_after, drive):
     """`x(t_n) - x(t_{n-1})` of every block from two co-moving samples and the driver's travel
     per sampling interval, in float64 whatever the run's precision (the event detector's input)."""
     return (u_after.astype(jnp.float64) - u_before.astype(jnp.float64)) + jnp.asarray(
-        drive, jnp.float64)
+        drive, jnp.float64
+    )
 
 
 def pack_bits(mask: Bool[Array, " blocks *batch"]) -> Int[Array, " words *batch"]:
     """uint64 words whose bit `b` of word `j` is `mask[64 j + b]` (blocks on the leading axis)."""
     n_blocks, batch = mask.shape[0], mask.shape[1:]
     n_words = -(-n_blocks // 64)
-    padded = jnp.zeros((64 * n_words,) + batch, jnp.uint64).at[:n_blocks].set(
-        mask.astype(jnp.uint64))
+    padded = (
+        jnp.zeros((64 * n_words,) + batch, jnp.uint64).at[:n_blocks].set(mask.astype(jnp.uint64))
+    )
     shifts = jnp.arange(64, dtype=jnp.uint64).reshape((1, 64) + (1,) * len(batch))
     # Distinct bits: their sum is their bitwise or.
     return jnp.sum(padded.reshape((n_words, 64) + batch) << shifts, axis=1, dtype=jnp.uint64)
@@ -46,6 +48,7 @@ def slip_summary(
     lattice points move into the compiled chunk. The constant-step kernels compute the same
     thing sample by sample (`record_sample`); this whole-chunk form serves the adaptive path.
     """
+
     def step(total, d):
         outputs, total = _runs_record(d, threshold, total)
         return total, outputs

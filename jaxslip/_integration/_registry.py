@@ -43,9 +43,14 @@ def controller_to_dict(controller) -> dict:
     if isinstance(controller, diffrax.ConstantStepSize):
         return {"kind": "constant"}
     if isinstance(controller, diffrax.PIDController):
-        return {"kind": "pid", "rtol": float(controller.rtol), "atol": float(controller.atol),
-                "pcoeff": float(controller.pcoeff), "icoeff": float(controller.icoeff),
-                "dcoeff": float(controller.dcoeff)}
+        return {
+            "kind": "pid",
+            "rtol": float(controller.rtol),
+            "atol": float(controller.atol),
+            "pcoeff": float(controller.pcoeff),
+            "icoeff": float(controller.icoeff),
+            "dcoeff": float(controller.dcoeff),
+        }
     return {"kind": type(controller).__name__}
 
 
@@ -54,6 +59,11 @@ def controller_from_dict(spec: dict):
     if kind == "constant":
         return diffrax.ConstantStepSize()
     if kind == "pid":
-        return diffrax.PIDController(rtol=spec["rtol"], atol=spec["atol"], pcoeff=spec["pcoeff"],
-                                     icoeff=spec["icoeff"], dcoeff=spec["dcoeff"])
+        return diffrax.PIDController(
+            rtol=spec["rtol"],
+            atol=spec["atol"],
+            pcoeff=spec["pcoeff"],
+            icoeff=spec["icoeff"],
+            dcoeff=spec["dcoeff"],
+        )
     raise ValueError(f"cannot rebuild step-size controller of kind {kind!r} from a results file")

@@ -55,12 +55,14 @@ def tableau_step(tableau: diffrax.ButcherTableau, field, tau, y, args, h):
     for c, a_row in zip(tableau.c, tableau.a_lower):
         z = jax.tree.map(
             lambda y0, *ks: y0 + h * sum(float(a) * k for a, k in zip(a_row, ks) if a != 0),
-            y, *stages,
+            y,
+            *stages,
         )
         stages.append(field(tau + float(c) * h, z, args))
     return jax.tree.map(
         lambda y0, *ks: y0 + h * sum(float(b) * k for b, k in zip(tableau.b_sol, ks) if b != 0),
-        y, *stages,
+        y,
+        *stages,
     )
 
 
@@ -89,8 +91,10 @@ def check_controller(solver, controller) -> None:
         )
     if uses_constant_step(controller):
         root_finder = getattr(solver, "root_finder", None)
-        if root_finder is not None and not (_is_number(getattr(root_finder, "rtol", 0))
-                                            and _is_number(getattr(root_finder, "atol", 0))):
+        if root_finder is not None and not (
+            _is_number(getattr(root_finder, "rtol", 0))
+            and _is_number(getattr(root_finder, "atol", 0))
+        ):
             # diffrax takes an implicit solver's Newton tolerances from an adaptive controller;
             # with a constant step nothing supplies them and the first step fails obscurely.
             raise ValueError(
@@ -146,7 +150,7 @@ def _generic_radius(solver) -> Callable[[float, np.ndarray, float], float]:
 
     def field(t, y, a):
         del t
-        return jnp.stack([y[1], -a[0] ** 2 * y[0] - a[1] * y[1]])
+        return jnp.stack([y[1], -(a[0] ** 2) * y[0] - a[1] * y[1]])
 
     term = diffrax.ODETerm(field)
 
@@ -160,8 +164,9 @@ def _generic_radius(solver) -> Callable[[float, np.ndarray, float], float]:
 
         def step(z):
             y, dyn = unravel(z)
-            y1, _, _, state1, _ = solver.step(term, zero, h, y, args,
-                                              eqx.combine(dyn, static), False)
+            y1, _, _, state1, _ = solver.step(
+                term, zero, h, y, args, eqx.combine(dyn, static), False
+            )
             dyn1, _ = eqx.partition(state1, eqx.is_inexact_array)
             return jax.flatten_util.ravel_pytree((y1, dyn1))[0]
 
@@ -173,8 +178,9 @@ def _generic_radius(solver) -> Callable[[float, np.ndarray, float], float]:
         return jax.vmap(lambda om: pieces(h, om, gamma))(omegas)
 
     def radius(h, omegas, gamma):
-        mats = np.asarray(matrices(jnp.asarray(h, float), jnp.asarray(omegas, float),
-                                   jnp.asarray(gamma, float)))
+        mats = np.asarray(
+            matrices(jnp.asarray(h, float), jnp.asarray(omegas, float), jnp.asarray(gamma, float))
+        )
         if not np.all(np.isfinite(mats)):
             return math.inf
         return float(np.max(np.abs(np.linalg.eigvals(mats))))

@@ -36,16 +36,27 @@ class UnstableStepWarning(UserWarning):
     """A constant step above the predicted stability limit was allowed by `OnUnstableDt.WARN`."""
 
 
-def apply_policy(policy: OnUnstableDt, dt: float, stable_dt: float, solver_label: str,
-                 omega_max: float, gamma: float) -> None:
+def apply_policy(
+    policy: OnUnstableDt,
+    dt: float,
+    stable_dt: float,
+    solver_label: str,
+    omega_max: float,
+    gamma: float,
+) -> None:
     """Raise or warn, following `policy`, if `dt` exceeds `stable_dt`."""
     if not dt > stable_dt:
         return
-    what = (f"dt={dt:.4g} is above the stability limit {stable_dt:.4g} of {solver_label} for "
-            f"these parameters (highest frequency {omega_max:.3g}, gamma={gamma:g})")
+    what = (
+        f"dt={dt:.4g} is above the stability limit {stable_dt:.4g} of {solver_label} for "
+        f"these parameters (highest frequency {omega_max:.3g}, gamma={gamma:g})"
+    )
     if policy is OnUnstableDt.WARN:
-        warnings.warn(f"{what}; running anyway (on_unstable_dt=OnUnstableDt.WARN): expect status "
-                      "'unstable'", UnstableStepWarning, stacklevel=4)
+        warnings.warn(
+            f"{what}; running anyway (on_unstable_dt=OnUnstableDt.WARN): expect status 'unstable'",
+            UnstableStepWarning,
+            stacklevel=4,
+        )
         return
     raise ValueError(
         f"{what}; use dt <= {0.9 * stable_dt:.3g}, another solver, "

@@ -108,8 +108,9 @@ class VelocityVerlet(diffrax.AbstractSolver):
         if isinstance(made_jump, bool):  # jaxslip's own stepping loop passes a plain False
             a0 = _acceleration(terms, t0, x0, v0, args) if made_jump else solver_state
         else:
-            a0 = jax.lax.cond(made_jump, lambda: _acceleration(terms, t0, x0, v0, args),
-                              lambda: solver_state)
+            a0 = jax.lax.cond(
+                made_jump, lambda: _acceleration(terms, t0, x0, v0, args), lambda: solver_state
+            )
         v_half = v0 + 0.5 * h * a0
         x1 = x0 + h * v_half
         a1 = _acceleration(terms, t1, x1, v0 + h * a0, args)

@@ -26,5 +26,15 @@ FORMAT = "jaxslip.run"
 FORMAT_VERSION = 1
 
 _EVENT_FIELDS = tuple(f.name for f in dataclasses.fields(Events))
-_REQUIRED = (*_EVENT_FIELDS, "mu", "member", "realization", "param_index", "depths",
-             "initial_offsets", "final_positions", "final_velocities", "meta")
+_REQUIRED = (
+    *_EVENT_FIELDS,
+    "mu",
+    "member",
+    "realization",
+    "param_index",
+    "depths",
+    "initial_offsets",
+    "final_positions",
+    "final_velocities",
+    "meta",
+)

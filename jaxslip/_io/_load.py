@@ -106,41 +106,67 @@ class SavedRun:
             if self.model == "carlson-langer":
                 return carlson_langer_plan(meta, self.initial_offsets)
             params = Params(**meta["params"])
-            chain = Chain(n_blocks=int(meta["N"]), boundary=boundary_from_name(meta["boundary"]),
-                          initial=initial_from_dict(meta["initial"]))
+            chain = Chain(
+                n_blocks=int(meta["N"]),
+                boundary=boundary_from_name(meta["boundary"]),
+                initial=initial_from_dict(meta["initial"]),
+            )
             integrator = Integrator(
                 solver=solver_from_name(meta["solver"]),
                 stepsize_controller=controller_from_dict(meta["controller"]),
-                dt=float(meta["dt"]), sample_every=int(meta["sample_every"]),
+                dt=float(meta["dt"]),
+                sample_every=int(meta["sample_every"]),
                 dtype=jnp.dtype(meta["precision"]).type,
                 potential_tolerance=float(meta["potential_tolerance"]),
                 chunk_samples=meta["chunk_samples"],
                 check_stability=bool(meta["check_stability"]),
                 max_steps=int(meta["max_steps"]),
             )
-            events = EventOptions(threshold_factor=float(meta["threshold_factor"]),
-                                  connectivity=int(meta["connectivity"]))
+            events = EventOptions(
+                threshold_factor=float(meta["threshold_factor"]),
+                connectivity=int(meta["connectivity"]),
+            )
             stable_dt = math.inf if meta["stable_dt"] is None else float(meta["stable_dt"])
-            return Plan(params=params, chain=chain, integrator=integrator, event_options=events,
-                        dt=float(meta["dt"]), steps=int(meta["steps"]),
-                        burn_steps=int(meta["burn_steps"]), depths=np.array(self.depths),
-                        initial_offsets=np.array(self.initial_offsets),
-                        wells_per_side=int(meta["wells_per_side"]), seed=meta["seed"],
-                        n_param_sets=int(meta["n_param_sets"]), stable_dt=stable_dt)
+            return Plan(
+                params=params,
+                chain=chain,
+                integrator=integrator,
+                event_options=events,
+                dt=float(meta["dt"]),
+                steps=int(meta["steps"]),
+                burn_steps=int(meta["burn_steps"]),
+                depths=np.array(self.depths),
+                initial_offsets=np.array(self.initial_offsets),
+                wells_per_side=int(meta["wells_per_side"]),
+                seed=meta["seed"],
+                n_param_sets=int(meta["n_param_sets"]),
+                stable_dt=stable_dt,
+            )
         except KeyError as missing:
-            raise ValueError(f"{self.path}: the metadata lacks {missing}; the file is corrupt or "
-                             "was not written by jaxslip.save_run") from None
+            raise ValueError(
+                f"{self.path}: the metadata lacks {missing}; the file is corrupt or "
+                "was not written by jaxslip.save_run"
+            ) from None
         except (TypeError, ValueError) as error:
-            raise ValueError(f"{self.path}: cannot rebuild the run from its metadata: {error}") \
-                from None
+            raise ValueError(
+                f"{self.path}: cannot rebuild the run from its metadata: {error}"
+            ) from None
 
     def as_run(self) -> Run:
         """The stored results as a `jaxslip.Run` (for `Run.summary`, `events_of`, ...)."""
-        return Run(events=self.events, member=self.member, plan=self.plan(),
-                   final_positions=self.final_positions, final_velocities=self.final_velocities,
-                   positions=self.positions, status=self.meta["status"],
-                   message=self.meta["message"], n_solver_steps=self.n_solver_steps,
-                   wall_time=float(self.meta["wall_time"]), diagnostics=self.diagnostics)
+        return Run(
+            events=self.events,
+            member=self.member,
+            plan=self.plan(),
+            final_positions=self.final_positions,
+            final_velocities=self.final_velocities,
+            positions=self.positions,
+            status=self.meta["status"],
+            message=self.meta["message"],
+            n_solver_steps=self.n_solver_steps,
+            wall_time=float(self.meta["wall_time"]),
+            diagnostics=self.diagnostics,
+        )
 
     def summary(self, **kwargs):
         """`Run.summary` of the stored events (bootstrap over realizations or time blocks)."""
@@ -148,8 +174,10 @@ class SavedRun:
 
 
 def _corrupt(path, why: str) -> ValueError:
-    return ValueError(f"{path} is not a readable jaxslip results file ({why}); it may be truncated "
-                      "or corrupt: write it again with jaxslip.save_run or `jaxslip run --out`")
+    return ValueError(
+        f"{path} is not a readable jaxslip results file ({why}); it may be truncated "
+        "or corrupt: write it again with jaxslip.save_run or `jaxslip run --out`"
+    )
 
 
 def load_run(path: str | os.PathLike) -> SavedRun:
@@ -173,16 +201,24 @@ def load_run(path: str | os.PathLike) -> SavedRun:
     """
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"no results file at {path}; check the path (`jaxslip run --out FILE.npz` "
-                         "writes one)")
+        raise ValueError(
+            f"no results file at {path}; check the path (`jaxslip run --out FILE.npz` writes one)"
+        )
     arrays = None
     try:
         data = np.load(path, allow_pickle=False)
         if isinstance(data, np.lib.npyio.NpzFile):
             with data:
                 arrays = {name: np.array(data[name]) for name in data.files}
-    except (ValueError, OSError, EOFError, KeyError, NotImplementedError, zipfile.BadZipFile,
-            zlib.error) as error:
+    except (
+        ValueError,
+        OSError,
+        EOFError,
+        KeyError,
+        NotImplementedError,
+        zipfile.BadZipFile,
+        zlib.error,
+    ) as error:
         raise _corrupt(path, f"{type(error).__name__}: {error}") from None
     if arrays is None:
         raise _corrupt(path, "a single .npy array, not an .npz archive")
@@ -216,23 +252,42 @@ def load_run(path: str | os.PathLike) -> SavedRun:
             raise _corrupt(path, f"{name} has shape {arrays[name].shape}, expected ({n_events},)")
     realizations, n_blocks = int(meta.get("realizations", -1)), int(meta.get("N", -1))
     batch = realizations * int(meta.get("n_param_sets", -1))
-    expected = {"depths": (realizations, None), "initial_offsets": (realizations, n_blocks),
-                "final_positions": (batch, n_blocks), "final_velocities": (batch, n_blocks)}
+    expected = {
+        "depths": (realizations, None),
+        "initial_offsets": (realizations, n_blocks),
+        "final_positions": (batch, n_blocks),
+        "final_velocities": (batch, n_blocks),
+    }
     for name, shape in expected.items():
         got = arrays[name].shape
         if len(got) != 2 or any(want is not None and g != want for g, want in zip(got, shape)):
             raise _corrupt(path, f"{name} has shape {got}, expected {shape}")
     n_solver_steps = arrays.get("n_solver_steps", np.zeros(batch, np.int64))
-    return SavedRun(path=path, meta=meta, events=events, mu=arrays["mu"], member=arrays["member"],
-                    realization=arrays["realization"], param_index=arrays["param_index"],
-                    depths=arrays["depths"], initial_offsets=arrays["initial_offsets"],
-                    final_positions=arrays["final_positions"],
-                    final_velocities=arrays["final_velocities"], n_solver_steps=n_solver_steps,
-                    positions=arrays.get("positions"), diagnostics=diagnostics_of(arrays))
+    return SavedRun(
+        path=path,
+        meta=meta,
+        events=events,
+        mu=arrays["mu"],
+        member=arrays["member"],
+        realization=arrays["realization"],
+        param_index=arrays["param_index"],
+        depths=arrays["depths"],
+        initial_offsets=arrays["initial_offsets"],
+        final_positions=arrays["final_positions"],
+        final_velocities=arrays["final_velocities"],
+        n_solver_steps=n_solver_steps,
+        positions=arrays.get("positions"),
+        diagnostics=diagnostics_of(arrays),
+    )
 
 
-def replay(path: str | os.PathLike, *, save_positions: bool | None = None,
-           progress: bool = False, throw: bool = True) -> Run:
+def replay(
+    path: str | os.PathLike,
+    *,
+    save_positions: bool | None = None,
+    progress: bool = False,
+    throw: bool = True,
+) -> Run:
     """Repeat the run stored in a results file (same seed, same potential: same result).
 
     **Arguments:**
@@ -246,5 +301,4 @@ def replay(path: str | os.PathLike, *, save_positions: bool | None = None,
     saved = load_run(path)
     if save_positions is None:
         save_positions = saved.positions is not None
-    return execute_plan(saved.plan(), save_positions=save_positions, progress=progress,
-                        throw=throw)
+    return execute_plan(saved.plan(), save_positions=save_positions, progress=progress, throw=throw)

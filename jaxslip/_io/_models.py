@@ -30,16 +30,19 @@ def law_from_name(name: str):
     try:
         return LAWS[str(name)]()
     except KeyError:
-        raise ValueError(f"unknown friction law {name!r}; choose one of "
-                         f"{', '.join(LAWS)}") from None
+        raise ValueError(
+            f"unknown friction law {name!r}; choose one of {', '.join(LAWS)}"
+        ) from None
 
 
 def model_of(meta: dict) -> str:
     """The model a results file holds (files without `model` hold the random potential)."""
     model = meta.get("model", "random-potential")
     if model not in MODELS:
-        raise ValueError(f"the results file holds a model {model!r} this jaxslip does not know "
-                         f"(it knows {', '.join(MODELS)}); upgrade jaxslip to read it")
+        raise ValueError(
+            f"the results file holds a model {model!r} this jaxslip does not know "
+            f"(it knows {', '.join(MODELS)}); upgrade jaxslip to read it"
+        )
     return model
 
 
@@ -75,11 +78,15 @@ def carlson_langer_meta(run) -> dict:
         "connectivity": plan.event_options.connectivity,
         "event_reading": plan.event_options.reading,
         "threshold_factor": float(plan.event_options.threshold_factor),
-        "burn_travel": plan.burn_travel, "burn_rows": plan.burn_rows,
-        "collect_travel": plan.collect_travel, "collect_rows": plan.collect_rows,
+        "burn_travel": plan.burn_travel,
+        "burn_rows": plan.burn_rows,
+        "collect_travel": plan.collect_travel,
+        "collect_rows": plan.collect_rows,
         # a cycle is one unit of plate travel; rows per unit of travel, as collected
-        "cycles": travel, "burn_cycles": plan.burn_travel,
-        "steps": plan.collect_rows, "burn_steps": plan.burn_rows,
+        "cycles": travel,
+        "burn_cycles": plan.burn_travel,
+        "steps": plan.collect_rows,
+        "burn_steps": plan.burn_rows,
         "cycle_steps": rows / travel if travel > 0 else 1.0,
         "stable_dt": plan.stable_dt if math.isfinite(plan.stable_dt) else None,
     }
@@ -95,29 +102,49 @@ def carlson_langer_arrays(run) -> dict:
 
 def carlson_langer_plan(meta: dict, initial_offsets: np.ndarray) -> CarlsonLangerPlan:
     """The `CarlsonLangerPlan` of a stored run (its parameters, options and initial state)."""
-    params = CarlsonLangerParams(**{name: meta["params"][name] for name in CARLSON_LANGER_NAMES},
-                                 law=law_from_name(meta["law"]))
-    chain = Chain(n_blocks=int(meta["N"]), boundary=boundary_from_name(meta["boundary"]),
-                  initial=initial_from_dict(meta["initial"]))
-    integrator = Integrator(dt=float(meta["dt"]), chunk_samples=meta["chunk_samples"],
-                            check_stability=bool(meta["check_stability"]))
+    params = CarlsonLangerParams(
+        **{name: meta["params"][name] for name in CARLSON_LANGER_NAMES},
+        law=law_from_name(meta["law"]),
+    )
+    chain = Chain(
+        n_blocks=int(meta["N"]),
+        boundary=boundary_from_name(meta["boundary"]),
+        initial=initial_from_dict(meta["initial"]),
+    )
+    integrator = Integrator(
+        dt=float(meta["dt"]),
+        chunk_samples=meta["chunk_samples"],
+        check_stability=bool(meta["check_stability"]),
+    )
     # (files written before the Carlson-Langer reading hold the lattice reading)
-    events = EventOptions(threshold_factor=float(meta["threshold_factor"]),
-                          connectivity=int(meta["connectivity"]),
-                          reading=str(meta.get("event_reading", "lattice")))
+    events = EventOptions(
+        threshold_factor=float(meta["threshold_factor"]),
+        connectivity=int(meta["connectivity"]),
+        reading=str(meta.get("event_reading", "lattice")),
+    )
     stable_dt = math.inf if meta["stable_dt"] is None else float(meta["stable_dt"])
-    return CarlsonLangerPlan(params=params, chain=chain, integrator=integrator,
-                             event_options=events, dt=float(meta["dt"]),
-                             burn_travel=float(meta["burn_travel"]),
-                             burn_rows=int(meta["burn_rows"]),
-                             collect_travel=float(meta["collect_travel"]),
-                             collect_rows=int(meta["collect_rows"]),
-                             initial_offsets=np.array(initial_offsets), seed=meta["seed"],
-                             n_param_sets=int(meta["n_param_sets"]), stable_dt=stable_dt)
+    return CarlsonLangerPlan(
+        params=params,
+        chain=chain,
+        integrator=integrator,
+        event_options=events,
+        dt=float(meta["dt"]),
+        burn_travel=float(meta["burn_travel"]),
+        burn_rows=int(meta["burn_rows"]),
+        collect_travel=float(meta["collect_travel"]),
+        collect_rows=int(meta["collect_rows"]),
+        initial_offsets=np.array(initial_offsets),
+        seed=meta["seed"],
+        n_param_sets=int(meta["n_param_sets"]),
+        stable_dt=stable_dt,
+    )
 
 
 def diagnostics_of(arrays: dict) -> dict | None:
     """The `Run.diagnostics` stored in a file's arrays (None when there are none)."""
-    found = {name[len(DIAGNOSTICS_PREFIX):]: value for name, value in arrays.items()
-             if name.startswith(DIAGNOSTICS_PREFIX)}
+    found = {
+        name[len(DIAGNOSTICS_PREFIX) :]: value
+        for name, value in arrays.items()
+        if name.startswith(DIAGNOSTICS_PREFIX)
+    }
     return found or None

@@ -53,8 +53,10 @@ def _shared_meta(run: Run) -> dict:
         # What sets the exact trajectory but not the statistics: the device count fixes how the
         # members are split and so each run's chunk length; compiling loops whole lets XLA
         # contract multiply-adds differently (last bits of positions; the same events, tested).
-        "execution": {"cpu_devices": jax.local_device_count(),
-                      "whole_loops": _jax_configuration.whole_loops()},
+        "execution": {
+            "cpu_devices": jax.local_device_count(),
+            "whole_loops": _jax_configuration.whole_loops(),
+        },
     }
 
 
@@ -67,8 +69,10 @@ def run_meta(run: Run) -> dict:
     integ = plan.integrator
     v_max = float(np.max(np.asarray(plan.params.v)))
     cycle_steps = 1.0 / (v_max * plan.dt)
-    param_sets = [plan.params.broadcast(plan.n_param_sets).member(i).as_dict()
-                  for i in range(plan.n_param_sets)]
+    param_sets = [
+        plan.params.broadcast(plan.n_param_sets).member(i).as_dict()
+        for i in range(plan.n_param_sets)
+    ]
     return {
         **_HEAD,
         "params": plan.params.as_dict(),
@@ -132,8 +136,11 @@ def save_run(run: Run, path: str | os.PathLike) -> Path:
         member=run.member,
         realization=run.realization,
         param_index=run.param_index,
-        depths=(np.zeros((run.plan.realizations, 0)) if isinstance(run.plan, CarlsonLangerPlan)
-                else np.asarray(run.plan.depths, float)),
+        depths=(
+            np.zeros((run.plan.realizations, 0))
+            if isinstance(run.plan, CarlsonLangerPlan)
+            else np.asarray(run.plan.depths, float)
+        ),
         initial_offsets=np.asarray(run.plan.initial_offsets, float),
         final_positions=np.asarray(run.final_positions, float),
         final_velocities=np.asarray(run.final_velocities, float),

@@ -31,8 +31,15 @@ import jax.numpy as jnp
 
 # (lowest argument, highest argument, ln2 hi, ln2 lo, exponent bias, mantissa bits, degree)
 _FORMATS = {
-    jnp.dtype(jnp.float64): (-708.0, 709.0, 6.93147180369123816490e-01,
-                             1.90821492927058770002e-10, 1023, 52, 12),
+    jnp.dtype(jnp.float64): (
+        -708.0,
+        709.0,
+        6.93147180369123816490e-01,
+        1.90821492927058770002e-10,
+        1023,
+        52,
+        12,
+    ),
     jnp.dtype(jnp.float32): (-87.0, 88.0, 0.693359375, -2.12194440e-4, 127, 23, 7),
 }
 _INT = {jnp.dtype(jnp.float64): jnp.int64, jnp.dtype(jnp.float32): jnp.int32}

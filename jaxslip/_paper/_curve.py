@@ -126,19 +126,27 @@ class Curve:
     def per_realization(self, statistic) -> Value:
         """`statistic(events)` in each realization, averaged with a t interval."""
         return over_realizations(
-            [statistic(self.events.select(self.group == g)) for g in range(self.n_groups)])
+            [statistic(self.events.select(self.group == g)) for g in range(self.n_groups)]
+        )
 
     @classmethod
     def from_saved(cls, saved, param_index: int, label: str, description: str = "") -> Curve:
         keep = saved.param_index == param_index
         meta = saved.meta
         n = int(meta["realizations"])
-        return cls(label=label, events=saved.events.select(keep),
-                   group=np.asarray(saved.realization)[keep], n_groups=n,
-                   cycle_steps=float(meta["cycle_steps"]), cycles=float(meta["cycles"]),
-                   params=dict(meta["param_sets"][param_index]), description=description,
-                   final_positions=np.asarray(saved.final_positions)[param_index * n:
-                                                                     (param_index + 1) * n])
+        return cls(
+            label=label,
+            events=saved.events.select(keep),
+            group=np.asarray(saved.realization)[keep],
+            n_groups=n,
+            cycle_steps=float(meta["cycle_steps"]),
+            cycles=float(meta["cycles"]),
+            params=dict(meta["param_sets"][param_index]),
+            description=description,
+            final_positions=np.asarray(saved.final_positions)[
+                param_index * n : (param_index + 1) * n
+            ],
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,10 +197,15 @@ def shape(mu, *, bin_width: float = 0.25) -> Shape:
     fall = math.nan
     if low_index - mode_index >= 2:
         with np.errstate(divide="ignore"):
-            log_smooth = np.log(smooth[mode_index:low_index + 1])
+            log_smooth = np.log(smooth[mode_index : low_index + 1])
         steps = np.diff(log_smooth)
         if np.isfinite(steps).any():
             j = int(np.nanargmin(np.where(np.isfinite(steps), steps, np.nan)))
             fall = float(centers[mode_index + j] + 0.5 * bin_width)
-    return Shape(float(centers[mode_index]), float(centers[peak_index]),
-                 float(centers[low_index]), rise, fall)
+    return Shape(
+        float(centers[mode_index]),
+        float(centers[peak_index]),
+        float(centers[low_index]),
+        rise,
+        fall,
+    )

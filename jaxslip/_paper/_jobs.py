@@ -91,16 +91,27 @@ def paper_jobs(quick: bool = False) -> list[Job]:
         return Job(name, tuple(labels), tuple(sets), realizations=r, burn_cycles=b, **kw)
 
     def positions(name, label, overrides, realizations=pos_r):
-        return Job(name, (label,), (overrides,), realizations=realizations, cycles=pos_c,
-                   burn_cycles=pos_b, positions=True, seed=101)
+        return Job(
+            name,
+            (label,),
+            (overrides,),
+            realizations=realizations,
+            cycles=pos_c,
+            burn_cycles=pos_b,
+            positions=True,
+            seed=101,
+        )
 
     fig2 = {n: FIG2[n] for n in ("s1", "k", "gamma")}
     return [
         curves("fig5a", ("standard", "k320_gamma5"), ({}, {"k": 320.0, "gamma": 5.0})),
         positions("fig2_positions", "fig2", fig2),
         curves("fig5b", ("s1_30", "s1_90"), ({"s1": 30.0}, {"s1": 90.0})),
-        curves("fig7_8", ("s2_100", "gamma7", "k800", "k500"),
-               ({"s2": 100.0}, {"gamma": 7.0}, {"k": 800.0}, {"k": 500.0})),
+        curves(
+            "fig7_8",
+            ("s2_100", "gamma7", "k800", "k500"),
+            ({"s2": 100.0}, {"gamma": 7.0}, {"k": 800.0}, {"k": 500.0}),
+        ),
         positions("fig6_positions", "k320_gamma5", {"k": 320.0, "gamma": 5.0}, 1),
         positions("fig7_positions", "s2_100", {"s2": 100.0}, 1),
         curves("fig9_c1.5", ("dxmin_1.5",), ({},), threshold_factor=1.5),
@@ -108,28 +119,60 @@ def paper_jobs(quick: bool = False) -> list[Job]:
         curves("fig10_v0.005", ("v_0.005",), ({"v": 0.005},)),
         curves("fig10_v0.03", ("v_0.03",), ({"v": 0.03},)),
         curves("fig2_stats", ("fig2",), (fig2,)),
-        curves("sens_dt0.015", ("standard_dt0.015", "k320_gamma5_dt0.015"),
-               ({}, {"k": 320.0, "gamma": 5.0}), dt=0.015),
-        curves("sens_conn8", ("standard_conn8", "k320_gamma5_conn8"),
-               ({}, {"k": 320.0, "gamma": 5.0}), connectivity=8),
+        curves(
+            "sens_dt0.015",
+            ("standard_dt0.015", "k320_gamma5_dt0.015"),
+            ({}, {"k": 320.0, "gamma": 5.0}),
+            dt=0.015,
+        ),
+        curves(
+            "sens_conn8",
+            ("standard_conn8", "k320_gamma5_conn8"),
+            ({}, {"k": 320.0, "gamma": 5.0}),
+            connectivity=8,
+        ),
         # Eq. 5 read literally at the free ends (x_0 = x_1): the end blocks pulled inward by s1
-        curves("sens_literal", ("standard_literal", "k320_gamma5_literal"),
-               ({}, {"k": 320.0, "gamma": 5.0}), boundary="free-literal"),
+        curves(
+            "sens_literal",
+            ("standard_literal", "k320_gamma5_literal"),
+            ({}, {"k": 320.0, "gamma": 5.0}),
+            boundary="free-literal",
+        ),
         # N = 100, 150: as many events as 2000 cycles of N = 50 (events grow ~ N)
         curves("size_n100", ("N100",), ({},), n_blocks=100, cycles=c / 2),
         curves("size_n150", ("N150",), ({},), n_blocks=150, cycles=round(c / 3)),
         curves("periodic_n50", ("periodic_N50",), ({},), boundary="periodic"),
-        curves("periodic_n100", ("periodic_N100",), ({},), boundary="periodic", n_blocks=100,
-               cycles=c / 2),
-        curves("literal_n100", ("literal_N100",), ({},), boundary="free-literal", n_blocks=100,
-               cycles=c / 2),
+        curves(
+            "periodic_n100",
+            ("periodic_N100",),
+            ({},),
+            boundary="periodic",
+            n_blocks=100,
+            cycles=c / 2,
+        ),
+        curves(
+            "literal_n100",
+            ("literal_N100",),
+            ({},),
+            boundary="free-literal",
+            n_blocks=100,
+            cycles=c / 2,
+        ),
         curves("random_initial", ("random_initial",), ({},), initial="random"),
         # the event lattice sampled every 10 or 67 steps ("one time unit in the figure is 67
         # time steps"), threshold 2 v (sampling interval)
-        curves("sens_sample10", ("standard_sample10", "k320_gamma5_sample10"),
-               ({}, {"k": 320.0, "gamma": 5.0}), sample_every=10),
-        curves("sens_sample67", ("standard_sample67", "k320_gamma5_sample67"),
-               ({}, {"k": 320.0, "gamma": 5.0}), sample_every=67),
+        curves(
+            "sens_sample10",
+            ("standard_sample10", "k320_gamma5_sample10"),
+            ({}, {"k": 320.0, "gamma": 5.0}),
+            sample_every=10,
+        ),
+        curves(
+            "sens_sample67",
+            ("standard_sample67", "k320_gamma5_sample67"),
+            ({}, {"k": 320.0, "gamma": 5.0}),
+            sample_every=67,
+        ),
     ]
 
 
@@ -154,26 +197,39 @@ def run_job(job: Job, data: Path, *, progress: bool = False) -> float:
     data.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     events = EventOptions(threshold_factor=job.threshold_factor, connectivity=job.connectivity)
-    common = {"chain": job.chain(), "cycles": job.cycles, "burn_cycles": job.burn_cycles,
-              "integrator": Integrator(dt=job.dt, sample_every=job.sample_every),
-              "events": events, "progress": progress}
+    common = {
+        "chain": job.chain(),
+        "cycles": job.cycles,
+        "burn_cycles": job.burn_cycles,
+        "integrator": Integrator(dt=job.dt, sample_every=job.sample_every),
+        "events": events,
+        "progress": progress,
+    }
     if job.positions:
         for j, path in enumerate(job.files(data)):
-            run = simulate(job.params(), seed=job.seed + j, realizations=1, save_positions=True,
-                           **common)
+            run = simulate(
+                job.params(), seed=job.seed + j, realizations=1, save_positions=True, **common
+            )
             save_run(run, path)
     else:
         run = simulate(job.params(), seed=job.seed, realizations=job.realizations, **common)
         save_run(run, job.files(data)[0])
     wall = time.perf_counter() - start
     (data / f"{job.name}.json").write_text(
-        json.dumps({"spec": job.spec(), "wall_time": wall}, indent=1))
+        json.dumps({"spec": job.spec(), "wall_time": wall}, indent=1)
+    )
     return wall
 
 
-def run_jobs(out: str | Path, *, quick: bool = False, rerun: bool = False,
-             only: Callable[[Job], bool] | None = None, progress: bool = True,
-             log: Callable[[str], None] = print) -> dict[str, float]:
+def run_jobs(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    rerun: bool = False,
+    only: Callable[[Job], bool] | None = None,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, float]:
     """Run every job of `paper_jobs(quick)` not yet stored in `out/data`; returns the wall time
     of each job (stored ones: the time they took when they ran)."""
     data = Path(out) / "data"
@@ -184,8 +240,10 @@ def run_jobs(out: str | Path, *, quick: bool = False, rerun: bool = False,
             walls[job.name] = float(_stored_spec(data, job).get("wall_time", float("nan")))
             log(f"[{index}/{len(jobs)}] {job.name}: stored ({walls[job.name]:.0f} s when run)")
             continue
-        log(f"[{index}/{len(jobs)}] {job.name}: {', '.join(job.labels)}; {job.realizations} "
-            f"realization(s) x {job.cycles:g} cycles after {job.burn_cycles:g}, N={job.n_blocks}")
+        log(
+            f"[{index}/{len(jobs)}] {job.name}: {', '.join(job.labels)}; {job.realizations} "
+            f"realization(s) x {job.cycles:g} cycles after {job.burn_cycles:g}, N={job.n_blocks}"
+        )
         walls[job.name] = run_job(job, data, progress=progress)
         log(f"[{index}/{len(jobs)}] {job.name}: done in {walls[job.name]:.0f} s")
     return walls
@@ -231,5 +289,7 @@ class Stored:
 
 
 def _run_note(job: Job) -> str:
-    return (f"N={job.n_blocks}, {job.realizations} realization(s) x {job.cycles:g} cycles "
-            f"after {job.burn_cycles:g}; dt=0.0002/v, dx_min={job.threshold_factor:g} v dt")
+    return (
+        f"N={job.n_blocks}, {job.realizations} realization(s) x {job.cycles:g} cycles "
+        f"after {job.burn_cycles:g}; dt=0.0002/v, dx_min={job.threshold_factor:g} v dt"
+    )

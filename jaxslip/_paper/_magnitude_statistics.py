@@ -25,8 +25,9 @@ def default_window(curve: Curve) -> tuple[float, float]:
     return (lo, WINDOW_END)
 
 
-def b_value(curve: Curve, *, window=None, method: str = "maximum_likelihood",
-            bin_width: float = 0.25) -> Value:
+def b_value(
+    curve: Curve, *, window=None, method: str = "maximum_likelihood", bin_width: float = 0.25
+) -> Value:
     """Natural-log b with its 95% interval (bootstrap over realizations)."""
     window = default_window(curve) if window is None else tuple(window)
     if not all(math.isfinite(w) for w in window):
@@ -84,8 +85,7 @@ def hinge_mu_0(curve: Curve) -> Value:
 def fraction(curve: Curve, predicate) -> Value:
     """Fraction of a realization's events whose mu satisfies `predicate` (interval clipped to
     [0, 1])."""
-    value = curve.per_realization(
-        lambda e: float(np.mean(predicate(e.mu))) if len(e) else math.nan)
+    value = curve.per_realization(lambda e: float(np.mean(predicate(e.mu))) if len(e) else math.nan)
     return Value(value.value, max(value.lo, 0.0), min(value.hi, 1.0))
 
 
@@ -96,7 +96,8 @@ def quantile(curve: Curve, q: float) -> Value:
 def moment_span_decades(curve: Curve) -> Value:
     """log10(M_max / M_min) within a realization."""
     return curve.per_realization(
-        lambda e: float(np.log10(e.moment.max() / e.moment.min())) if len(e) else math.nan)
+        lambda e: float(np.log10(e.moment.max() / e.moment.min())) if len(e) else math.nan
+    )
 
 
 def local_slopes(curve: Curve, centers, width: float = 1.0) -> list[Value]:

@@ -70,12 +70,17 @@ def comparison_jobs(quick: bool = False) -> tuple[Job, CarlsonLangerJob]:
         gammas, rp = (3.0, 5.0), {"realizations": 4, "cycles": 5.0, "burn_cycles": 5.0}
         cl = CarlsonLangerJob("compare_cl_quick", (1.0, 3.0), 64, 4, 3.0, 2.0)
     else:
-        gammas, rp = (2.0, 3.0, 4.0, 5.0), {"realizations": 8, "cycles": 100.0,
-                                            "burn_cycles": 100.0}
+        gammas, rp = (
+            (2.0, 3.0, 4.0, 5.0),
+            {"realizations": 8, "cycles": 100.0, "burn_cycles": 100.0},
+        )
         cl = CarlsonLangerJob("compare_cl", (1.0, 2.0, 3.0), 256, 4, 20.0, 10.0)
-    job = Job(name="compare_rp_quick" if quick else "compare_rp",
-              labels=tuple(f"gamma_{g:g}" for g in gammas),
-              param_sets=tuple({"gamma": g} for g in gammas), **rp)
+    job = Job(
+        name="compare_rp_quick" if quick else "compare_rp",
+        labels=tuple(f"gamma_{g:g}" for g in gammas),
+        param_sets=tuple({"gamma": g} for g in gammas),
+        **rp,
+    )
     return job, cl
 
 
@@ -89,14 +94,23 @@ def _run_carlson_langer(job: CarlsonLangerJob, data: Path, rerun: bool, progress
             pass
     data.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    params = CarlsonLangerParams(l=job.l, alpha=np.asarray(job.alphas, float), sigma=job.sigma,
-                                 nu=0.0, law=Law1991())
-    run = simulate(params, Chain(n_blocks=job.n_blocks, initial=RandomOffsets(0.002)),
-                   cycles=job.travel, burn_cycles=job.burn_travel, realizations=job.realizations,
-                   seed=job.seed, integrator=Integrator(dt=job.dt), progress=progress)
+    params = CarlsonLangerParams(
+        l=job.l, alpha=np.asarray(job.alphas, float), sigma=job.sigma, nu=0.0, law=Law1991()
+    )
+    run = simulate(
+        params,
+        Chain(n_blocks=job.n_blocks, initial=RandomOffsets(0.002)),
+        cycles=job.travel,
+        burn_cycles=job.burn_travel,
+        realizations=job.realizations,
+        seed=job.seed,
+        integrator=Integrator(dt=job.dt),
+        progress=progress,
+    )
     save_run(run, path)
-    sidecar.write_text(json.dumps({"spec": job.spec(),
-                                   "wall_time": time.perf_counter() - start}, indent=1))
+    sidecar.write_text(
+        json.dumps({"spec": job.spec(), "wall_time": time.perf_counter() - start}, indent=1)
+    )
     return load_run(path), True
 
 
@@ -114,8 +128,15 @@ class ModelPoint:
 
 
 def _random_potential_point(curve: Curve, gamma: float, note: str = "") -> ModelPoint:
-    return ModelPoint("random potential", gamma, curve.mu, b_value(curve),
-                      b_value(curve, method="least_squares"), int(curve.mu.size), note)
+    return ModelPoint(
+        "random potential",
+        gamma,
+        curve.mu,
+        b_value(curve),
+        b_value(curve, method="least_squares"),
+        int(curve.mu.size),
+        note,
+    )
 
 
 def _carlson_langer_points(saved, alphas) -> list[ModelPoint]:
@@ -123,11 +144,16 @@ def _carlson_langer_points(saved, alphas) -> list[ModelPoint]:
     for j, alpha in enumerate(alphas):
         summary = saved.summary(param_index=j)
         mu = saved.events.mu[saved.param_index == j]
-        points.append(ModelPoint(
-            "Carlson-Langer", float(alpha), mu,
-            from_stderr(summary.least_squares.b, summary.least_squares.stderr),
-            from_stderr(summary.maximum_likelihood.b, summary.maximum_likelihood.stderr),
-            int(mu.size)))
+        points.append(
+            ModelPoint(
+                "Carlson-Langer",
+                float(alpha),
+                mu,
+                from_stderr(summary.least_squares.b, summary.least_squares.stderr),
+                from_stderr(summary.maximum_likelihood.b, summary.maximum_likelihood.stderr),
+                int(mu.size),
+            )
+        )
     return points
 
 
@@ -149,8 +175,7 @@ def _stored_points(reproduction: Path) -> list[ModelPoint]:
 
 def _trend(points: list[ModelPoint]) -> tuple[Value, str]:
     """The change of b from the lowest to the highest dissipation, and the verdict."""
-    ordered = sorted((p for p in points if math.isfinite(p.b.value)),
-                     key=lambda p: p.dissipation)
+    ordered = sorted((p for p in points if math.isfinite(p.b.value)), key=lambda p: p.dissipation)
     if len(ordered) < 2:
         return Value(math.nan), "undecided (fewer than two dissipations with a b)"
     change = ordered[-1].b - ordered[0].b
@@ -170,91 +195,143 @@ def _figure(rp, cl, stored, path: Path) -> Path:
         for p in points:
             dist = magnitude_distribution(p.mu, bin_width=0.25)
             keep = np.isfinite(dist.log_density)
-            ax_p.plot(dist.centers[keep], dist.log_density[keep], style, lw=1.2,
-                      label=f"{p.model}, {symbol} = {p.dissipation:g}")
+            ax_p.plot(
+                dist.centers[keep],
+                dist.log_density[keep],
+                style,
+                lw=1.2,
+                label=f"{p.model}, {symbol} = {p.dissipation:g}",
+            )
     ax_p.set_xlabel("mu = ln M (each model's own displacement unit)")
     ax_p.set_ylabel("ln P(mu)")
     ax_p.set_title("P(mu) of both models")
     ax_p.legend(fontsize=7)
-    for ax, points, symbol, title in ((ax_g, rp + stored, "gamma", "random potential: b, ML"),
-                                      (ax_a, cl, "alpha", "Carlson-Langer: b, least squares")):
+    for ax, points, symbol, title in (
+        (ax_g, rp + stored, "gamma", "random potential: b, ML"),
+        (ax_a, cl, "alpha", "Carlson-Langer: b, least squares"),
+    ):
         labelled = set()
         for p in points:
-            err = ([[p.b.value - p.b.lo], [p.b.hi - p.b.value]]
-                   if math.isfinite(p.b.lo) else None)
+            err = [[p.b.value - p.b.lo], [p.b.hi - p.b.value]] if math.isfinite(p.b.lo) else None
             kind = "stored paper-scale run" if p.note else "this comparison"
-            ax.errorbar([p.dissipation], [p.b.value], yerr=err, fmt="s" if p.note else "o",
-                        mfc="none" if p.note else None, color="C0" if not p.note else "C2",
-                        capsize=3, label=None if kind in labelled else kind)
+            ax.errorbar(
+                [p.dissipation],
+                [p.b.value],
+                yerr=err,
+                fmt="s" if p.note else "o",
+                mfc="none" if p.note else None,
+                color="C0" if not p.note else "C2",
+                capsize=3,
+                label=None if kind in labelled else kind,
+            )
             labelled.add(kind)
         ax.legend(fontsize=7, loc="upper left")
         ax.set_xlabel(f"{symbol} (dissipation)")
         ax.set_ylabel("b")
         ax.set_title(title)
-        ax.annotate("experiment: b falls as\ndissipation rises", xy=(0.95, 0.12),
-                    xytext=(0.45, 0.55), xycoords="axes fraction", fontsize=8, color="0.4",
-                    arrowprops={"arrowstyle": "->", "color": "0.4"})
+        ax.annotate(
+            "experiment: b falls as\ndissipation rises",
+            xy=(0.95, 0.12),
+            xytext=(0.45, 0.55),
+            xycoords="axes fraction",
+            fontsize=8,
+            color="0.4",
+            arrowprops={"arrowstyle": "->", "color": "0.4"},
+        )
     figure.tight_layout()
     return save_figure(figure, path)
 
 
 def _table(points: list[ModelPoint], symbol: str) -> list[str]:
-    lines = [f"| {symbol} | events | b (own convention) | b (other estimator) | run |",
-             "| --- | --- | --- | --- | --- |"]
+    lines = [
+        f"| {symbol} | events | b (own convention) | b (other estimator) | run |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for p in sorted(points, key=lambda p: (p.note, p.dissipation)):
-        lines.append(f"| {p.dissipation:g} | {p.n_events} | {p.b.format()} | "
-                     f"{p.b_other.format()} | {p.note or 'this comparison'} |")
+        lines.append(
+            f"| {p.dissipation:g} | {p.n_events} | {p.b.format()} | "
+            f"{p.b_other.format()} | {p.note or 'this comparison'} |"
+        )
     return lines
 
 
-def _report(rp, cl, stored, rp_job: Job, cl_job: CarlsonLangerJob, figure: Path,
-            out: Path) -> str:
+def _report(rp, cl, stored, rp_job: Job, cl_job: CarlsonLangerJob, figure: Path, out: Path) -> str:
     (rp_change, rp_verdict), (cl_change, cl_verdict) = _trend(rp), _trend(cl)
-    lines = ["# Two models against the rubber-sheet experiment", "",
-             "Generated by `jaxslip compare-models` (see `jaxslip/_paper/_models.py` for the "
-             "conventions).", "",
-             f"Runs: random potential at the standard set with gamma varied, N = "
-             f"{rp_job.n_blocks}, {rp_job.realizations} realizations x {rp_job.cycles:g} cycles "
-             f"after {rp_job.burn_cycles:g}; Carlson-Langer chain, 1991 law, l = {cl_job.l:g}, "
-             f"sigma = {cl_job.sigma:g}, nu -> 0, N = {cl_job.n_blocks}, {cl_job.realizations} "
-             f"realizations x {cl_job.travel:g} plate units after {cl_job.burn_travel:g}, "
-             f"dt = {cl_job.dt:g}. Intervals are 95%, bootstrap over realizations.", "",
-             f"![model comparison]({figure.relative_to(out).as_posix()})", "",
-             "## Random potential (b by maximum likelihood, window from the small-event mode "
-             "to mu = -1)", "", *_table(rp + stored, "gamma"), "",
-             "## Carlson-Langer chain (b by least squares, window mu_1 + 1.5 .. mu_1 + 6.5)", "",
-             *_table(cl, "alpha"), "", "## Verdict", ""]
+    lines = [
+        "# Two models against the rubber-sheet experiment",
+        "",
+        "Generated by `jaxslip compare-models` (see `jaxslip/_paper/_models.py` for the "
+        "conventions).",
+        "",
+        f"Runs: random potential at the standard set with gamma varied, N = "
+        f"{rp_job.n_blocks}, {rp_job.realizations} realizations x {rp_job.cycles:g} cycles "
+        f"after {rp_job.burn_cycles:g}; Carlson-Langer chain, 1991 law, l = {cl_job.l:g}, "
+        f"sigma = {cl_job.sigma:g}, nu -> 0, N = {cl_job.n_blocks}, {cl_job.realizations} "
+        f"realizations x {cl_job.travel:g} plate units after {cl_job.burn_travel:g}, "
+        f"dt = {cl_job.dt:g}. Intervals are 95%, bootstrap over realizations.",
+        "",
+        f"![model comparison]({figure.relative_to(out).as_posix()})",
+        "",
+        "## Random potential (b by maximum likelihood, window from the small-event mode "
+        "to mu = -1)",
+        "",
+        *_table(rp + stored, "gamma"),
+        "",
+        "## Carlson-Langer chain (b by least squares, window mu_1 + 1.5 .. mu_1 + 6.5)",
+        "",
+        *_table(cl, "alpha"),
+        "",
+        "## Verdict",
+        "",
+    ]
     rp_lo, rp_hi = min(p.dissipation for p in rp), max(p.dissipation for p in rp)
     cl_lo, cl_hi = min(p.dissipation for p in cl), max(p.dissipation for p in cl)
     stored_text = ""
     if len(stored) >= 2:
         change = stored[-1].b - stored[0].b
-        stored_text = (f" The stored paper-scale runs give {change.format()} from gamma = "
-                       f"{stored[0].dissipation:g} to {stored[-1].dissipation:g}.")
+        stored_text = (
+            f" The stored paper-scale runs give {change.format()} from gamma = "
+            f"{stored[0].dissipation:g} to {stored[-1].dissipation:g}."
+        )
     paragraph = (
         f"In the rubber-sheet experiment b falls as dissipation rises. In the random-potential "
         f"chain, b changes by {rp_change.format()} from gamma = {rp_lo:g} to {rp_hi:g}: "
         f"{rp_verdict}.{stored_text} In the Carlson-Langer chain (alpha read as the dissipation, "
         f"as the paper reads the earthquake models), b changes by {cl_change.format()} from "
-        f"alpha = {cl_lo:g} to {cl_hi:g}: {cl_verdict}. ")
-    like = [name for name, verdict in (("the random-potential chain", rp_verdict),
-                                       ("the Carlson-Langer chain", cl_verdict))
-            if verdict.startswith("like")]
+        f"alpha = {cl_lo:g} to {cl_hi:g}: {cl_verdict}. "
+    )
+    like = [
+        name
+        for name, verdict in (
+            ("the random-potential chain", rp_verdict),
+            ("the Carlson-Langer chain", cl_verdict),
+        )
+        if verdict.startswith("like")
+    ]
     undecided = [v for v in (rp_verdict, cl_verdict) if v.startswith("undecided")]
     if like:
         paragraph += f"So {' and '.join(like)} behave(s) like the experiment in this respect."
     elif not undecided:
-        paragraph += ("So neither model behaves like the experiment: in both, b rises with "
-                      "dissipation.")
+        paragraph += (
+            "So neither model behaves like the experiment: in both, b rises with dissipation."
+        )
     else:
-        paragraph += ("So neither model shows the experiment's direction at these run lengths; "
-                      "where the verdict is 'undecided' the intervals are too wide to tell.")
+        paragraph += (
+            "So neither model shows the experiment's direction at these run lengths; "
+            "where the verdict is 'undecided' the intervals are too wide to tell."
+        )
     return "\n".join(lines + [paragraph, ""])
 
 
-def compare_models(out: str | Path, *, quick: bool = False, reproduction: str | Path | None = None,
-                   rerun: bool = False, progress: bool = True,
-                   log: Callable[[str], None] = print) -> Path:
+def compare_models(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    reproduction: str | Path | None = None,
+    rerun: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> Path:
     """Compare the two models against the rubber-sheet experiment (see the module docstring).
 
     **Arguments:**
@@ -274,14 +351,20 @@ def compare_models(out: str | Path, *, quick: bool = False, reproduction: str | 
     rp_job, cl_job = comparison_jobs(quick)
     if rerun or not is_stored(data, rp_job):
         gammas = ", ".join(f"{p['gamma']:g}" for p in rp_job.param_sets)
-        log(f"random potential: gamma = {gammas}; {rp_job.realizations} realizations x "
-            f"{rp_job.cycles:g} cycles")
+        log(
+            f"random potential: gamma = {gammas}; {rp_job.realizations} realizations x "
+            f"{rp_job.cycles:g} cycles"
+        )
         run_job(rp_job, data, progress=progress)
     saved = load_run(data / f"{rp_job.name}.npz")
-    rp = [_random_potential_point(Curve.from_saved(saved, j, label), p["gamma"])
-          for j, (label, p) in enumerate(zip(rp_job.labels, rp_job.param_sets))]
-    log(f"Carlson-Langer: alpha = {', '.join(f'{a:g}' for a in cl_job.alphas)}; "
-        f"{cl_job.realizations} realizations x {cl_job.travel:g} plate units")
+    rp = [
+        _random_potential_point(Curve.from_saved(saved, j, label), p["gamma"])
+        for j, (label, p) in enumerate(zip(rp_job.labels, rp_job.param_sets))
+    ]
+    log(
+        f"Carlson-Langer: alpha = {', '.join(f'{a:g}' for a in cl_job.alphas)}; "
+        f"{cl_job.realizations} realizations x {cl_job.travel:g} plate units"
+    )
     cl_saved, _ = _run_carlson_langer(cl_job, data, rerun, progress)
     cl = _carlson_langer_points(cl_saved, cl_job.alphas)
     stored = [] if reproduction is None else _stored_points(Path(reproduction))

@@ -61,8 +61,16 @@ def _block_range(n_blocks: int, blocks) -> np.ndarray:
     return index
 
 
-def plot_block_displacements(positions, *, dt: float, v: float, blocks=None, t0: float = 0.0,
-                             ax=None, title: str | None = None):
+def plot_block_displacements(
+    positions,
+    *,
+    dt: float,
+    v: float,
+    blocks=None,
+    t0: float = 0.0,
+    ax=None,
+    title: str | None = None,
+):
     r"""Displacements `x_i(t)` of chosen blocks against time (paper Fig. 2a).
 
     One line per block; the equilibrium spacing 1 keeps the lines apart, so sticking shows as flat
@@ -89,8 +97,14 @@ def plot_block_displacements(positions, *, dt: float, v: float, blocks=None, t0:
     ax.set_ylabel(r"block position $x_i(t)$ (lattice spacings)")
     ax.set_xlim(t[0], t[-1])
     _cycles_axis(ax, v)
-    ax.text(0.01, 0.99, f"blocks i = {index[0] + 1}..{index[-1] + 1}", transform=ax.transAxes,
-            va="top", fontsize="small")
+    ax.text(
+        0.01,
+        0.99,
+        f"blocks i = {index[0] + 1}..{index[-1] + 1}",
+        transform=ax.transAxes,
+        va="top",
+        fontsize="small",
+    )
     if title:
         ax.set_title(title, fontsize="medium")
     return figure
@@ -104,8 +118,16 @@ def cumulative_displacement(positions, *, dt: float, v: float, t0: float = 0.0) 
     return v * t[:, None] + x - x[:1]
 
 
-def plot_cumulative_displacement(positions, *, dt: float, v: float, every: int | None = None,
-                                 blocks=None, ax=None, title: str | None = None):
+def plot_cumulative_displacement(
+    positions,
+    *,
+    dt: float,
+    v: float,
+    every: int | None = None,
+    blocks=None,
+    ax=None,
+    title: str | None = None,
+):
     r"""Equal-time contour map of the cumulative displacement x̂_i(t) = v t + x_i(t) (Fig. 2b, 6).
 
     One line per sampled time t_j (every `every` rows): x̂_i(t_j) against the block i. Where the
@@ -134,9 +156,15 @@ def plot_cumulative_displacement(positions, *, dt: float, v: float, every: int |
     ax.set_xlabel(r"block $i$ (position along the chain)")
     ax.set_ylabel(r"cumulative displacement $\hat x_i(t) = v t + x_i(t)$ (from $t_0$)")
     ax.set_xlim(index[0] + 1, index[-1] + 1)
-    ax.text(0.01, 0.99, f"one line every {every * dt:.3g} time units ({every} steps); "
-            f"{hat.shape[0]} lines", transform=ax.transAxes, va="top", fontsize="small",
-            bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0})
+    ax.text(
+        0.01,
+        0.99,
+        f"one line every {every * dt:.3g} time units ({every} steps); {hat.shape[0]} lines",
+        transform=ax.transAxes,
+        va="top",
+        fontsize="small",
+        bbox={"facecolor": "white", "alpha": 0.8, "linewidth": 0},
+    )
     if title:
         ax.set_title(title, fontsize="medium")
     return figure
@@ -147,8 +175,16 @@ def block_velocities(positions, *, dt: float) -> np.ndarray:
     return np.diff(_positions(positions), axis=0) / dt
 
 
-def plot_velocity_map(positions, *, dt: float, v: float, t0: float = 0.0, floor: float = 0.1,
-                      ax=None, title: str | None = None):
+def plot_velocity_map(
+    positions,
+    *,
+    dt: float,
+    v: float,
+    t0: float = 0.0,
+    floor: float = 0.1,
+    ax=None,
+    title: str | None = None,
+):
     r"""Block velocities `x_i'(t) / v` as a function of position i and time t (Fig. 3, 7c).
 
     Colour is log10 of the velocity in units of the pulling speed, clipped below at `floor` v
@@ -169,23 +205,42 @@ def plot_velocity_map(positions, *, dt: float, v: float, t0: float = 0.0, floor:
     shown = np.log10(np.clip(ratio, floor, None))
     t = t0 + dt * np.arange(x.shape[0])
     figure, ax = _axes(ax, (7.2, 4.6))
-    mesh = ax.pcolormesh(t, np.arange(x.shape[1] + 1) + 0.5, shown.T, cmap="magma",
-                         shading="flat", rasterized=True, vmin=np.log10(floor),
-                         vmax=max(2.0, float(shown.max())))
+    mesh = ax.pcolormesh(
+        t,
+        np.arange(x.shape[1] + 1) + 0.5,
+        shown.T,
+        cmap="magma",
+        shading="flat",
+        rasterized=True,
+        vmin=np.log10(floor),
+        vmax=max(2.0, float(shown.max())),
+    )
     bar = figure.colorbar(mesh, ax=ax)
     bar.set_label(rf"$\log_{{10}}(\dot x_i / v)$ (clipped at {floor:g})")
     ax.set_xlabel(r"time $t$ (model units)")
     ax.set_ylabel(r"block $i$")
     _cycles_axis(ax, v)
-    ax.text(0.01, 0.02, f"max velocity {ratio.max():.3g} v", transform=ax.transAxes,
-            fontsize="small", color="white")
+    ax.text(
+        0.01,
+        0.02,
+        f"max velocity {ratio.max():.3g} v",
+        transform=ax.transAxes,
+        fontsize="small",
+        color="white",
+    )
     if title:
         ax.set_title(title, fontsize="medium")
     return figure
 
 
-def plot_magnitude_time(events: Events, *, cycle_steps: float, cycles: tuple[float, float]
-                        | None = None, ax=None, title: str | None = None):
+def plot_magnitude_time(
+    events: Events,
+    *,
+    cycle_steps: float,
+    cycles: tuple[float, float] | None = None,
+    ax=None,
+    title: str | None = None,
+):
     r"""Magnitude mu of each event against its start time in loading cycles (Fig. 4, 7b).
 
     **Arguments:**
@@ -220,9 +275,15 @@ def _fit_lines(mu: np.ndarray):
     return line, s.mu_0
 
 
-def plot_distribution_comparison(curves: Mapping[str, np.ndarray], *, bin_width: float = 0.25,
-                                 fit: bool = True, markers: Sequence[tuple[str, bool]] | None
-                                 = None, ax=None, title: str | None = None):
+def plot_distribution_comparison(
+    curves: Mapping[str, np.ndarray],
+    *,
+    bin_width: float = 0.25,
+    fit: bool = True,
+    markers: Sequence[tuple[str, bool]] | None = None,
+    ax=None,
+    title: str | None = None,
+):
     r"""ln P(mu) of several runs on one axes (Fig. 5a, 5b, 7a, 8, 9, 10).
 
     P is normalized per curve by all its events (paper Sec. III). With `fit`, each curve gets its
@@ -259,14 +320,25 @@ def plot_distribution_comparison(curves: Mapping[str, np.ndarray], *, bin_width:
                 text += f", b = {line.b:.2f}"
             if math.isfinite(crossover):
                 ax.axvline(crossover, ymax=0.06, color=color, linewidth=2)
-        ax.plot(dist.centers[keep], dist.log_density[keep], marker, color=color,
-                markerfacecolor=color if filled else "none", markersize=6 if marker == "*" else 4,
-                linestyle="-", linewidth=0.4, label=text)
+        ax.plot(
+            dist.centers[keep],
+            dist.log_density[keep],
+            marker,
+            color=color,
+            markerfacecolor=color if filled else "none",
+            markersize=6 if marker == "*" else 4,
+            linestyle="-",
+            linewidth=0.4,
+            label=text,
+        )
     ax.set_xlabel(MU_LABEL + r" ($M = \sum \Delta x$ in lattice spacings)")
     ax.set_ylabel(LOG_P_LABEL + f" (events per unit $\\mu$ / all events; bins of {bin_width:g})")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", title=("lines: ML fit ln P = a - b mu; ticks: mu_0" if fit
-                                       else None), title_fontsize="x-small")
+    ax.legend(
+        fontsize="small",
+        title=("lines: ML fit ln P = a - b mu; ticks: mu_0" if fit else None),
+        title_fontsize="x-small",
+    )
     if title:
         ax.set_title(title, fontsize="medium")
     return figure

@@ -40,11 +40,25 @@ def claim_rows(curves: Mapping[str, Curve], context: dict | None = None) -> list
         try:
             measured, verdict, *explanation = function(curves, context)
         except KeyError as missing:
-            rows.append(Row(function.topic, function.paper, "", MISSING,
-                            f"the run of curve {missing} is not available"))
+            rows.append(
+                Row(
+                    function.topic,
+                    function.paper,
+                    "",
+                    MISSING,
+                    f"the run of curve {missing} is not available",
+                )
+            )
             continue
-        rows.append(Row(function.topic, function.paper, measured, verdict,
-                        explanation[0] if explanation else ""))
+        rows.append(
+            Row(
+                function.topic,
+                function.paper,
+                measured,
+                verdict,
+                explanation[0] if explanation else "",
+            )
+        )
     return rows
 
 
@@ -54,17 +68,24 @@ def _cell(text: str) -> str:
 
 def render_claims(rows: list[Row]) -> str:
     counts = {v: sum(r.verdict == v for r in rows) for v in (REPRODUCED, PARTLY, NOT, MISSING)}
-    tally = (f"{counts[REPRODUCED]} reproduced, {counts[PARTLY]} partly, {counts[NOT]} not "
-             f"reproduced, {counts[MISSING]} not measured. Intervals are 95% over independent "
-             "realizations.")
+    tally = (
+        f"{counts[REPRODUCED]} reproduced, {counts[PARTLY]} partly, {counts[NOT]} not "
+        f"reproduced, {counts[MISSING]} not measured. Intervals are 95% over independent "
+        "realizations."
+    )
     lines = [
-        "## Claims", "", tally, "",
+        "## Claims",
+        "",
+        tally,
+        "",
         "| # | claim | the paper | our measurement | verdict | explanation |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for number, row in enumerate(rows, 1):
-        lines.append(f"| {number} | {_cell(row.topic)} | {_cell(row.paper)} | "
-                     f"{_cell(row.measured)} | **{row.verdict}** | {_cell(row.explanation)} |")
+        lines.append(
+            f"| {number} | {_cell(row.topic)} | {_cell(row.paper)} | "
+            f"{_cell(row.measured)} | **{row.verdict}** | {_cell(row.explanation)} |"
+        )
     return "\n".join(lines + [""])
 
 
@@ -114,16 +135,26 @@ def velocity_data(stored: Stored, job_name: str):
     if not is_stored(stored.out / "data", job):
         return None
     return velocity_claims(
-        (saved.positions, float(saved.meta["dt"]), float(saved.meta["params"]["v"]),
-         float(saved.meta["threshold_factor"])) for saved in stored.runs(job_name))
+        (
+            saved.positions,
+            float(saved.meta["dt"]),
+            float(saved.meta["params"]["v"]),
+            float(saved.meta["threshold_factor"]),
+        )
+        for saved in stored.runs(job_name)
+    )
 
 
 def runs_table(stored: Stored) -> tuple[str, float]:
     """Markdown table of the jobs (stored or missing) and their total wall time."""
     data = stored.out / "data"
-    lines = [("| job | curves | N | ends | initial | realizations x cycles (burn-in) | dt | "
-             "dx_min | connectivity | events | wall time |"),
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        (
+            "| job | curves | N | ends | initial | realizations x cycles (burn-in) | dt | "
+            "dx_min | connectivity | events | wall time |"
+        ),
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     total = 0.0
     for job in stored.jobs.values():
         stored_spec = _stored_spec(data, job) if is_stored(data, job) else None
@@ -142,7 +173,8 @@ def runs_table(stored: Stored) -> tuple[str, float]:
         lines.append(
             f"| {job.name} | {', '.join(job.labels)} | {job.n_blocks} | {job.boundary} | "
             f"{job.initial} | {job.realizations} x {job.cycles:g} ({job.burn_cycles:g}){kept} | "
-            f"{dt} | {threshold} | {job.connectivity} | {events} | {wall} |")
+            f"{dt} | {threshold} | {job.connectivity} | {events} | {wall} |"
+        )
     return "\n".join(lines), total
 
 
@@ -169,12 +201,19 @@ def _method_text(jobs: dict[str, Job]) -> str:
         f"with {positions.burn_cycles:g} burn-in cycles.\n\n"
         "Left out: Fig. 1 (the schematic of the model). The paper gives no axis ranges or "
         "numbers for its curves, so shapes are compared through the statistics of the table, "
-        "not by overlaying its plots.")
+        "not by overlaying its plots."
+    )
 
 
-def write_report(out: str | Path, *, quick: bool = False, report: str | Path | None = None,
-                 stored: Stored | None = None, figures: dict | None = None,
-                 log: Callable[[str], None] = print) -> Path:
+def write_report(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    report: str | Path | None = None,
+    stored: Stored | None = None,
+    figures: dict | None = None,
+    log: Callable[[str], None] = print,
+) -> Path:
     """Measure every claim from the stored runs and write the Markdown report."""
     from importlib.metadata import PackageNotFoundError, version
 
@@ -183,9 +222,11 @@ def write_report(out: str | Path, *, quick: bool = False, report: str | Path | N
     log("report: measuring curves")
     curves = build_curves(stored)
     result = sens.sensitivity(curves)
-    context = {"velocities": velocity_data(stored, "fig2_positions"),
-               "velocities_s2": velocity_data(stored, "fig7_positions"),
-               "trend_explanation": sens.trend_explanation(result)}
+    context = {
+        "velocities": velocity_data(stored, "fig2_positions"),
+        "velocities_s2": velocity_data(stored, "fig7_positions"),
+        "trend_explanation": sens.trend_explanation(result),
+    }
     if "standard" in curves:
         context["b_explanation"] = sens.b_explanation(result, curves["standard"])
     rows = claim_rows(curves, context)
@@ -198,38 +239,70 @@ def write_report(out: str | Path, *, quick: bool = False, report: str | Path | N
         package = "unknown"
     scale = "quick mode: a few cycles per curve, NOT paper scale" if quick else "paper scale"
     header = [
-        "# Reproduction of \"Model of spatiotemporal dynamics of stick-slip motion\"", "",
-        (f"Generated by `jaxslip reproduce` ({scale}) from the runs stored in "
-        f"`{stored.out / 'data'}`; jaxslip {package}. Every number below is computed from those "
-        "runs."), "",
+        '# Reproduction of "Model of spatiotemporal dynamics of stick-slip motion"',
+        "",
+        (
+            f"Generated by `jaxslip reproduce` ({scale}) from the runs stored in "
+            f"`{stored.out / 'data'}`; jaxslip {package}. Every number below is computed from those "
+            "runs."
+        ),
+        "",
     ]
     if missing:
-        header += [(f"**Partial report**: {len(missing)} run(s) missing ({', '.join(missing)}); "
-                   "their claims are marked 'not measured'."), ""]
-    figure_lines = ["## Figures", "",
-                    ("Each figure is drawn by one function of `jaxslip._paper._plots` from the "
-                     "stored runs (`draw_figures` in `jaxslip._paper._figures`); parameters are "
-                     "in each title."), ""]
+        header += [
+            (
+                f"**Partial report**: {len(missing)} run(s) missing ({', '.join(missing)}); "
+                "their claims are marked 'not measured'."
+            ),
+            "",
+        ]
+    figure_lines = [
+        "## Figures",
+        "",
+        (
+            "Each figure is drawn by one function of `jaxslip._paper._plots` from the "
+            "stored runs (`draw_figures` in `jaxslip._paper._figures`); parameters are "
+            "in each title."
+        ),
+        "",
+    ]
     for name, text in FIGURES.items():
         if name in figures:
             relative = Path(os.path.relpath(figures[name], path.parent)).as_posix()
-            figure_lines += [f"**{name}**: {text} ([{relative}]({relative}))", "",
-                             f"![{name}: {text}]({relative})", ""]
+            figure_lines += [
+                f"**{name}**: {text} ([{relative}]({relative}))",
+                "",
+                f"![{name}: {text}]({relative})",
+                "",
+            ]
         else:
             figure_lines += [f"**{name}**: {text} (not drawn: runs missing)", ""]
     summary = [row.topic for row in rows if row.verdict in (NOT, PARTLY)]
     notes = [
-        "## Summary", "",
-        f"{len(rows)} claims; not or only partly reproduced: " + "; ".join(summary) + ".", "",
-        _method_text(stored.jobs), "",
+        "## Summary",
+        "",
+        f"{len(rows)} claims; not or only partly reproduced: " + "; ".join(summary) + ".",
+        "",
+        _method_text(stored.jobs),
+        "",
     ]
     body = [
-        *header, *notes, render_claims(rows), CONVENTIONS_TEXT, sens.render(result),
+        *header,
+        *notes,
+        render_claims(rows),
+        CONVENTIONS_TEXT,
+        sens.render(result),
         *figure_lines,
-        "## Runs", "",
-        (f"Total simulation wall time {total / 60:.1f} min on this machine "
-        f"({os.cpu_count()} CPU cores, shared). RK4, float64, chunked streaming event detection "
-        "(`jaxslip.simulate`)."), "", table, "",
+        "## Runs",
+        "",
+        (
+            f"Total simulation wall time {total / 60:.1f} min on this machine "
+            f"({os.cpu_count()} CPU cores, shared). RK4, float64, chunked streaming event detection "
+            "(`jaxslip.simulate`)."
+        ),
+        "",
+        table,
+        "",
     ]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(body))

@@ -28,9 +28,16 @@ from ._jobs import Stored, is_stored, run_jobs
 from ._report import write_report
 
 
-def reproduce(out: str | Path, *, quick: bool = False, report: str | Path | None = None,
-              rerun: bool = False, simulate_missing: bool = True, progress: bool = True,
-              log: Callable[[str], None] = print) -> Path:
+def reproduce(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    report: str | Path | None = None,
+    rerun: bool = False,
+    simulate_missing: bool = True,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> Path:
     """Run (or reuse) every job, draw every figure and write the report; returns its path.
 
     **Arguments:**

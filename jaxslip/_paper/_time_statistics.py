@@ -16,13 +16,15 @@ from ._curve import BIG_MU, SMALL_MU, Curve, Value, over_realizations
 def _moment_rate(events: Events, cycle_steps: float, cycles: float, resolution: float):
     n_bins = max(1, round(cycles / resolution))
     time = np.asarray(events.step_start, float) / cycle_steps
-    rate, _ = np.histogram(time, bins=n_bins, range=(0.0, n_bins * resolution),
-                           weights=events.moment)
+    rate, _ = np.histogram(
+        time, bins=n_bins, range=(0.0, n_bins * resolution), weights=events.moment
+    )
     return rate
 
 
-def dominant_period(curve: Curve, *, resolution: float = 0.02,
-                    search: tuple[float, float] = (0.5, 1.5)) -> Value:
+def dominant_period(
+    curve: Curve, *, resolution: float = 0.02, search: tuple[float, float] = (0.5, 1.5)
+) -> Value:
     """Lag (in cycles 1/v) of the largest autocorrelation of the moment-release rate within
     `search`: the period of the big events."""
 
@@ -77,8 +79,7 @@ def quiet_after_big(curve: Curve) -> tuple[Value, Value]:
         return float(np.median(longest)), float(np.mean(after))
 
     values = [statistics(curve.events.select(curve.group == g)) for g in range(curve.n_groups)]
-    return (over_realizations([v[0] for v in values]),
-            over_realizations([v[1] for v in values]))
+    return (over_realizations([v[0] for v in values]), over_realizations([v[1] for v in values]))
 
 
 def foreshock_fraction(curve: Curve) -> Value:
@@ -130,5 +131,9 @@ def velocity_claims(trajectories) -> dict[str, Value]:
         small.append(float(np.median(peak[mu < SMALL_MU])) if np.any(mu < SMALL_MU) else math.nan)
         big.append(float(peak[mu > BIG_MU].max()) if np.any(mu > BIG_MU) else math.nan)
         overall.append(float(np.max(np.diff(positions, axis=0))) / (v * dt))
-    return {"small_median": over_realizations(small), "big_max": over_realizations(big),
-            "max": over_realizations(overall), "n": len(overall)}
+    return {
+        "small_median": over_realizations(small),
+        "big_max": over_realizations(big),
+        "max": over_realizations(overall),
+        "n": len(overall),
+    }

@@ -50,9 +50,11 @@ def same(a: Value, b: Value, tolerance: float) -> bool:
 
 def claim(topic: str, paper: str):
     """Mark a claim function with its topic and the paper's statement (for missing runs)."""
+
     def mark(function):
         function.topic, function.paper = topic, paper
         return function
+
     return mark
 
 

@@ -45,8 +45,15 @@ from .._atomic import remove_temporaries, replacing
 from ._options import ScanRegimes
 from ._points import ScanPoints
 from ._point_statistics import STDERR_FLAG_MEANINGS
-from ._tasks import (COUNTS, EVENT_FIELDS, N_MODES, PAPER_MU_0, STATISTICS, STDERR_FLAGS,
-                     WARNING_FLAGS)
+from ._tasks import (
+    COUNTS,
+    EVENT_FIELDS,
+    N_MODES,
+    PAPER_MU_0,
+    STATISTICS,
+    STDERR_FLAGS,
+    WARNING_FLAGS,
+)
 
 if TYPE_CHECKING:  # xarray is imported where a dataset is made: `import jaxslip` skips it
     import xarray as xr
@@ -58,25 +65,25 @@ ENGINE = "h5netcdf"
 _DESCRIPTIONS = {
     "n_events": "events found, all realizations together",
     "n_small": f"events with mu < mu_0 (mu < {PAPER_MU_0:g}, the paper's mu_0, where no mu_0 "
-               "could be fitted or it is not determined: at the edge of its range, or bimodal)",
+    "could be fitted or it is not determined: at the edge of its range, or bimodal)",
     "n_large": "events with mu > 0",
     "n_groups": "independent groups of the bootstrap: the realizations when there are >= 5, else "
-                "realizations x time blocks of >= N loading cycles",
+    "realizations x time blocks of >= N loading cycles",
     "fraction_positive": "fraction of the events with mu > 0",
     "mu_max": "largest magnitude mu = ln M",
     "b_least_squares": "b of ln P = a - b mu, least squares on the log histogram (natural-log "
-                       "magnitude; seismic log10 b = 1.5 x this)",
+    "magnitude; seismic log10 b = 1.5 x this)",
     "b_least_squares_stderr": "standard error of b_least_squares (bootstrap over realizations or "
-                              "time blocks); never 0: nan where there is none, "
-                              "b_least_squares_stderr_flag says why",
+    "time blocks); never 0: nan where there is none, "
+    "b_least_squares_stderr_flag says why",
     "b_maximum_likelihood": "b by maximum likelihood for an exponential truncated to the window "
-                            "(natural-log magnitude)",
+    "(natural-log magnitude)",
     "b_maximum_likelihood_stderr": "standard error of b_maximum_likelihood (bootstrap); never 0: "
-                                   "nan where there is none, the _flag says why",
+    "nan where there is none, the _flag says why",
     "mu_0": "crossover magnitude from the small- to the large-event slope (two-segment fit); "
-            "not determined where mu_0_at_edge, one of two modes where mu_0_bimodal",
+    "not determined where mu_0_at_edge, one of two modes where mu_0_bimodal",
     "mu_0_stderr": "standard error of mu_0 (bootstrap); nan where mu_0 sits at the edge of its "
-                   "search range, is bimodal or never moves (mu_0_stderr_flag says which)",
+    "search range, is bimodal or never moves (mu_0_stderr_flag says which)",
     "b_prime": "rough large-event slope b' of ln P = a' - b' mu",
     "b_prime_stderr": "standard error of b_prime (bootstrap); never 0: nan where there is none",
     "b_least_squares_stderr_flag": "what b_least_squares_stderr is, or why it is nan",
@@ -85,14 +92,14 @@ _DESCRIPTIONS = {
     "b_prime_stderr_flag": "what b_prime_stderr is, or why it is nan",
     "b_too_few_events": "fewer than 100 events in the b window: b and its error mean little",
     "b_too_few_groups": "fewer than 5 independent groups hold the b window's events: its error "
-                        "is a rough guess",
+    "is a rough guess",
     "mu_0_too_few_events": "a segment of the two-segment fit holds fewer than 100 events",
     "mu_0_too_few_groups": "fewer than 5 independent groups hold the crossover fit's events",
     "mu_0_at_edge": "mu_0 sits at an end of its search range: not determined",
     "mu_0_bimodal": "mu_0's bootstrap distribution has two or more distant modes (gap > 3 bin "
-                    "widths, >= 15% of the resamples each): see mu_0_modes",
+    "widths, >= 15% of the resamples each): see mu_0_modes",
     "mu_0_modes": "the two most populated distant modes of mu_0's bootstrap distribution (median "
-                  "of each), nan where it has one mode",
+    "of each), nan where it has one mode",
     "mu_0_mode_shares": "share of the bootstrap resamples in each of mu_0_modes",
     "warnings": "why a statistic of the point should not be trusted as stored, in plain words",
     "window_lo": "lower end of the b window",
@@ -101,16 +108,26 @@ _DESCRIPTIONS = {
     "message": "what went wrong, if status is not ok",
     "n_events_realization": "events found in each realization",
 }
-CONVENTIONS = ("mu = ln M (natural log of the moment); every b is the natural-log b (seismic "
-               "log10 b = 1.5 x this); step_start and duration in integration steps from the end "
-               "of burn-in; realization r of every point uses the same potential when N and the "
-               "run length agree (common random numbers)")
+CONVENTIONS = (
+    "mu = ln M (natural log of the moment); every b is the natural-log b (seismic "
+    "log10 b = 1.5 x this); step_start and duration in integration steps from the end "
+    "of burn-in; realization r of every point uses the same potential when N and the "
+    "run length agree (common random numbers)"
+)
 
 
 def versions() -> dict[str, str]:
     out = {}
-    for package in ("jaxslip", "jax", "jaxlib", "diffrax", "equinox", "numpy", "xarray",
-                    "h5netcdf"):
+    for package in (
+        "jaxslip",
+        "jax",
+        "jaxlib",
+        "diffrax",
+        "equinox",
+        "numpy",
+        "xarray",
+        "h5netcdf",
+    ):
         try:
             out[package] = version(package)
         except PackageNotFoundError:
@@ -142,16 +159,25 @@ def regime_flags(ds: xr.Dataset, regimes: ScanRegimes) -> tuple[xr.DataArray, xr
     vanish = (vanish & ok).assign_attrs(
         long_name="the small-event part vanishes (paper Sec. IV C, Fig. 8)",
         criterion=f"fewer than {regimes.min_small_events} events with mu < mu_0, or no "
-                  "measurable maximum-likelihood b")
+        "measurable maximum-likelihood b",
+    )
     lost = (lost & ok).assign_attrs(
         long_name="instability is lost: no large events (paper Sec. IV C, Fig. 7)",
-        criterion=f"at most a fraction {regimes.max_large_fraction:g} of the events has mu > 0")
+        criterion=f"at most a fraction {regimes.max_large_fraction:g} of the events has mu > 0",
+    )
     return vanish, lost
 
 
-def build_dataset(points: ScanPoints, results: dict[int, dict], settings: dict,
-                  config_hash: str, realizations: int, keep_events: bool,
-                  regimes: ScanRegimes, run_info: dict) -> xr.Dataset:
+def build_dataset(
+    points: ScanPoints,
+    results: dict[int, dict],
+    settings: dict,
+    config_hash: str,
+    realizations: int,
+    keep_events: bool,
+    regimes: ScanRegimes,
+    run_info: dict,
+) -> xr.Dataset:
     """Assemble the finished tasks' results (any order) into the scan's dataset."""
     import xarray as xr
 
@@ -169,24 +195,33 @@ def build_dataset(points: ScanPoints, results: dict[int, dict], settings: dict,
     data["status"] = _per_point(results, n, "status", object, "missing").astype(str)
     data["message"] = _per_point(results, n, "message", object, "").astype(str)
     data["warnings"] = _per_point(results, n, "warnings", object, "").astype(str)
-    variables = {name: (dims, value.reshape(points.shape),
-                        {"long_name": _DESCRIPTIONS[name]}) for name, value in data.items()}
+    variables = {
+        name: (dims, value.reshape(points.shape), {"long_name": _DESCRIPTIONS[name]})
+        for name, value in data.items()
+    }
     for name in STDERR_FLAGS:
-        variables[name][2].update(flag_values=np.arange(len(STDERR_FLAG_MEANINGS), dtype=np.int8),
-                                  flag_meanings=" ".join(STDERR_FLAG_MEANINGS))
+        variables[name][2].update(
+            flag_values=np.arange(len(STDERR_FLAG_MEANINGS), dtype=np.int8),
+            flag_meanings=" ".join(STDERR_FLAG_MEANINGS),
+        )
         variables[name.removesuffix("_flag")][2]["ancillary_variables"] = name
     for name in ("mu_0_modes", "mu_0_mode_shares"):
         modes = np.full((n, N_MODES), math.nan)
         for result in results.values():
             modes[np.asarray(result["points"])] = result[name]
-        variables[name] = ((*dims, "mu_0_mode"), modes.reshape(*points.shape, N_MODES),
-                           {"long_name": _DESCRIPTIONS[name]})
+        variables[name] = (
+            (*dims, "mu_0_mode"),
+            modes.reshape(*points.shape, N_MODES),
+            {"long_name": _DESCRIPTIONS[name]},
+        )
     per_realization = np.full((n, realizations), -1, np.int64)
     for result in results.values():
         per_realization[np.asarray(result["points"])] = result["n_events_realization"]
     variables["n_events_realization"] = (
-        (*dims, "realization"), per_realization.reshape(*points.shape, realizations),
-        {"long_name": _DESCRIPTIONS["n_events_realization"]})
+        (*dims, "realization"),
+        per_realization.reshape(*points.shape, realizations),
+        {"long_name": _DESCRIPTIONS["n_events_realization"]},
+    )
     coords = _coords(points)
     coords["realization"] = ("realization", np.arange(realizations))
     coords["mu_0_mode"] = ("mu_0_mode", np.arange(N_MODES))
@@ -212,8 +247,12 @@ def with_regimes(ds: xr.Dataset, regimes: ScanRegimes) -> xr.Dataset:
     """The dataset with its regime flags (and their criteria) set from `regimes`."""
     vanish, lost = regime_flags(ds, regimes)
     ds = ds.assign(small_events_vanish=vanish, instability_lost=lost)
-    ds.attrs["regimes"] = json.dumps({"min_small_events": regimes.min_small_events,
-                                      "max_large_fraction": regimes.max_large_fraction})
+    ds.attrs["regimes"] = json.dumps(
+        {
+            "min_small_events": regimes.min_small_events,
+            "max_large_fraction": regimes.max_large_fraction,
+        }
+    )
     return ds
 
 
@@ -226,9 +265,12 @@ def _event_variables(points: ScanPoints, results: dict[int, dict]) -> dict:
             for name, parts in pieces.items():
                 parts.append(np.asarray(events[name]))
             point_of_event.append(np.full(len(events["moment"]), index, np.int64))
-    columns = {name: (np.concatenate(parts) if parts else
-                      np.zeros(0, float if name == "moment" else np.int64))
-               for name, parts in pieces.items()}
+    columns = {
+        name: (
+            np.concatenate(parts) if parts else np.zeros(0, float if name == "moment" else np.int64)
+        )
+        for name, parts in pieces.items()
+    }
     event_point = np.concatenate(point_of_event) if point_of_event else np.zeros(0, np.int64)
     if event_point.size:  # points in C order, events of a point in the order found
         keep = np.argsort(event_point, kind="stable")
@@ -236,10 +278,16 @@ def _event_variables(points: ScanPoints, results: dict[int, dict]) -> dict:
         columns = {name: value[keep] for name, value in columns.items()}
     variables = {f"event_{name}": ("event", value) for name, value in columns.items()}
     with np.errstate(divide="ignore"):
-        variables["event_mu"] = ("event", np.log(columns["moment"]),
-                                 {"long_name": "magnitude mu = ln M"})
-    variables["event_point"] = ("event", event_point,
-                                {"long_name": "C-order index of the scan point"})
+        variables["event_mu"] = (
+            "event",
+            np.log(columns["moment"]),
+            {"long_name": "magnitude mu = ln M"},
+        )
+    variables["event_point"] = (
+        "event",
+        event_point,
+        {"long_name": "C-order index of the scan point"},
+    )
     for name, values in points.values.items():
         variables[f"event_{name}"] = ("event", np.asarray(values)[event_point])
     return variables

@@ -38,7 +38,8 @@ def as_executor(executor) -> concurrent.futures.Executor | None:
         f"executor={executor!r} is neither a concurrent.futures.Executor nor a "
         "distributed.Client; pass None to run here, e.g. "
         "concurrent.futures.ProcessPoolExecutor(mp_context=multiprocessing.get_context('spawn')) "
-        "or distributed.Client(cluster)")
+        "or distributed.Client(cluster)"
+    )
 
 
 def describe(executor) -> str:
@@ -53,8 +54,9 @@ class ScanTaskError(RuntimeError):
     """A task of a scan raised, here or on a worker (the original error is its `__cause__`)."""
 
 
-def _failure(task: ScanTask, error: BaseException, name: Callable[[ScanTask], str]
-             ) -> ScanTaskError:
+def _failure(
+    task: ScanTask, error: BaseException, name: Callable[[ScanTask], str]
+) -> ScanTaskError:
     text = " ".join(str(error).split()) or "(no message)"
     return ScanTaskError(f"{name(task)} failed: {type(error).__name__}: {text}")
 
@@ -72,8 +74,10 @@ def _deferred_interrupt() -> Iterator[threading.Event]:
     its next check, after keeping what has come back. A second Ctrl-C raises at once. Installed
     only in the main thread, over Python's own handler (any other handler is left alone)."""
     flag = threading.Event()
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
         yield flag
         return
 
@@ -89,8 +93,12 @@ def _deferred_interrupt() -> Iterator[threading.Event]:
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
-def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
-              name: Callable[[ScanTask], str] = lambda task: f"task {task.index}") -> None:
+def run_tasks(
+    tasks: Iterable[ScanTask],
+    executor,
+    keep: Callable[[dict], None],
+    name: Callable[[ScanTask], str] = lambda task: f"task {task.index}",
+) -> None:
     """Run the tasks and give each result to `keep` as it finishes (in the order they finish).
 
     A task that raises stops the scan: the tasks not yet started are cancelled, those already
@@ -123,8 +131,12 @@ def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
 
     def keep_arrived():  # what came back and is not kept yet
         for future in futures:
-            if (future not in kept and future.done() and not future.cancelled()
-                    and future.exception() is None):
+            if (
+                future not in kept
+                and future.done()
+                and not future.cancelled()
+                and future.exception() is None
+            ):
                 keep(future.result())
                 kept.add(future)
 
@@ -135,7 +147,8 @@ def run_tasks(tasks: Iterable[ScanTask], executor, keep: Callable[[dict], None],
                 # executors that do not take it from a queue afterwards (Dask's), so cancelled
                 # ones are dropped. The timeout lets a deferred Ctrl-C be seen.
                 done, pending = concurrent.futures.wait(
-                    pending, timeout=_POLL_SECONDS, return_when=concurrent.futures.FIRST_COMPLETED)
+                    pending, timeout=_POLL_SECONDS, return_when=concurrent.futures.FIRST_COMPLETED
+                )
                 for future in done:
                     if future.cancelled():
                         continue

@@ -44,8 +44,12 @@ class ScanStatistics:
         _positive_int(self.seed, "seed", minimum=0)
 
     def summarize_kwargs(self) -> dict:
-        return {"bin_width": self.bin_width, "window": self.window,
-                "n_bootstrap": self.n_bootstrap, "seed": self.seed}
+        return {
+            "bin_width": self.bin_width,
+            "window": self.window,
+            "n_bootstrap": self.n_bootstrap,
+            "seed": self.seed,
+        }
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,29 +27,36 @@ def _select(ds, x: str, y: str, at: dict | None):
     for name in (x, y):
         if name not in ds.variables:
             scanned = [d for d in ds.n_events.dims]
-            raise ValueError(f"{name!r} is not a parameter of this scan; it scans "
-                             f"{', '.join(scanned)}")
+            raise ValueError(
+                f"{name!r} is not a parameter of this scan; it scans {', '.join(scanned)}"
+            )
     if x == y:
         raise ValueError(f"--x and --y are both {x!r}; choose two different parameters")
     grid = "point" not in ds.n_events.dims
     if grid:
         for name in (x, y):
             if name not in ds.n_events.dims:
-                raise ValueError(f"{name!r} is not a scanned dimension; the scan's dimensions "
-                                 f"are {', '.join(ds.n_events.dims)}")
+                raise ValueError(
+                    f"{name!r} is not a scanned dimension; the scan's dimensions "
+                    f"are {', '.join(ds.n_events.dims)}"
+                )
         others = [d for d in ds.n_events.dims if d not in (x, y)]
         for name in others:
             if name in at:
                 try:
                     ds = ds.sel({name: at.pop(name)})
                 except KeyError:
-                    raise ValueError(f"{name}={at.get(name)} is not a value of the scan; it has "
-                                     f"{name} = {ds[name].values.tolist()}") from None
+                    raise ValueError(
+                        f"{name}={at.get(name)} is not a value of the scan; it has "
+                        f"{name} = {ds[name].values.tolist()}"
+                    ) from None
             elif ds.sizes[name] == 1:
                 ds = ds.isel({name: 0})
             else:
-                raise ValueError(f"the scan also varies {name} ({ds[name].values.tolist()}); "
-                                 f"choose one value, e.g. at={{'{name}': {ds[name].values[0]}}}")
+                raise ValueError(
+                    f"the scan also varies {name} ({ds[name].values.tolist()}); "
+                    f"choose one value, e.g. at={{'{name}': {ds[name].values[0]}}}"
+                )
     if at:
         raise ValueError(f"cannot fix {', '.join(at)}: not another dimension of this scan")
     return ds, grid
@@ -60,8 +67,9 @@ def _draw(ax, ds, x, y, variable, label, cmap, grid, figure):
     if grid:
         values = values.transpose(y, x)
         xs, ys = ds[x].values, ds[y].values
-        image = ax.pcolormesh(np.arange(xs.size), np.arange(ys.size), values.values,
-                              cmap=cmap, shading="nearest")
+        image = ax.pcolormesh(
+            np.arange(xs.size), np.arange(ys.size), values.values, cmap=cmap, shading="nearest"
+        )
         ax.set_xticks(np.arange(xs.size), [f"{v:g}" for v in xs])
         ax.set_yticks(np.arange(ys.size), [f"{v:g}" for v in ys])
         vanish = ds.small_events_vanish.transpose(y, x).values
@@ -69,8 +77,9 @@ def _draw(ax, ds, x, y, variable, label, cmap, grid, figure):
         failed = (ds.status != "ok").transpose(y, x).values
         gy, gx = np.meshgrid(np.arange(ys.size), np.arange(xs.size), indexing="ij")
     else:
-        image = ax.scatter(ds[x].values, ds[y].values, c=values.values, cmap=cmap, s=160,
-                           marker="s")
+        image = ax.scatter(
+            ds[x].values, ds[y].values, c=values.values, cmap=cmap, s=160, marker="s"
+        )
         vanish, lost = ds.small_events_vanish.values, ds.instability_lost.values
         failed = (ds.status != "ok").values
         gx, gy = ds[x].values, ds[y].values
@@ -78,23 +87,39 @@ def _draw(ax, ds, x, y, variable, label, cmap, grid, figure):
     ax.set_facecolor(_MISSING)  # nan: not measurable at this point
     marks = []
     for mask, marker, colour, name in (
-            (vanish, "x", "white", "small-event part vanishes"),
-            (lost, "o", "red", "instability lost (no events with $\\mu > 0$)"),
-            (failed, "s", "black", "run failed")):
+        (vanish, "x", "white", "small-event part vanishes"),
+        (lost, "o", "red", "instability lost (no events with $\\mu > 0$)"),
+        (failed, "s", "black", "run failed"),
+    ):
         mask = np.asarray(mask, bool)
         if mask.any():
-            style = ({"c": colour} if marker == "x"
-                     else {"facecolors": "none", "edgecolors": colour})
-            marks.append(ax.scatter(np.asarray(gx)[mask], np.asarray(gy)[mask], marker=marker,
-                                    s=80, linewidths=1.8, label=name, path_effects=_OUTLINE,
-                                    **style))
+            style = {"c": colour} if marker == "x" else {"facecolors": "none", "edgecolors": colour}
+            marks.append(
+                ax.scatter(
+                    np.asarray(gx)[mask],
+                    np.asarray(gy)[mask],
+                    marker=marker,
+                    s=80,
+                    linewidths=1.8,
+                    label=name,
+                    path_effects=_OUTLINE,
+                    **style,
+                )
+            )
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     return marks
 
 
-def plot_scan(ds, x: str, y: str, *, at: dict | None = None,
-              estimator: str = "maximum_likelihood", title: str | None = None):
+def plot_scan(
+    ds,
+    x: str,
+    y: str,
+    *,
+    at: dict | None = None,
+    estimator: str = "maximum_likelihood",
+    title: str | None = None,
+):
     """Three panels over the plane (x, y): b, mu_0 and the fraction of events with mu > 0.
 
     Points where the small-event part vanishes are crossed (white x), points where instability is
@@ -135,15 +160,19 @@ def plot_scan(ds, x: str, y: str, *, at: dict | None = None,
     for ax, (variable, label, cmap) in zip(axes, _PANELS.values()):
         variable = variable.format(estimator=estimator)
         marks = _draw(ax, plane, x, y, variable, label, cmap, grid, figure) or marks
-        ax.set_title(label + (f" ({estimator.replace('_', ' ')})" if variable.startswith("b_")
-                              else ""), fontsize="medium")
+        ax.set_title(
+            label + (f" ({estimator.replace('_', ' ')})" if variable.startswith("b_") else ""),
+            fontsize="medium",
+        )
     from matplotlib.patches import Patch
 
     handles = [*marks, Patch(facecolor=_MISSING, label="grey: not measurable (nan)")]
-    figure.legend(handles=handles, loc="outside lower center", ncols=len(handles),
-                  fontsize="small")
+    figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize="small")
     realizations = ds.attrs.get("realizations", "?")
-    figure.suptitle(title or f"{int(np.prod([ds.sizes[d] for d in ds.n_events.dims]))} points, "
-                    f"{realizations} realization(s) each", fontsize="medium")
+    figure.suptitle(
+        title
+        or f"{int(np.prod([ds.sizes[d] for d in ds.n_events.dims]))} points, "
+        f"{realizations} realization(s) each",
+        fontsize="medium",
+    )
     return figure
-

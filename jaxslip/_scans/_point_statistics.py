@@ -8,27 +8,48 @@ import math
 import numpy as np
 
 # Statistics per point, in the order of the dataset; all float64.
-STATISTICS = ("fraction_positive", "mu_max", "b_least_squares", "b_least_squares_stderr",
-              "b_maximum_likelihood", "b_maximum_likelihood_stderr", "mu_0", "mu_0_stderr",
-              "b_prime", "b_prime_stderr", "window_lo", "window_hi")
+STATISTICS = (
+    "fraction_positive",
+    "mu_max",
+    "b_least_squares",
+    "b_least_squares_stderr",
+    "b_maximum_likelihood",
+    "b_maximum_likelihood_stderr",
+    "mu_0",
+    "mu_0_stderr",
+    "b_prime",
+    "b_prime_stderr",
+    "window_lo",
+    "window_hi",
+)
 PAPER_MU_0 = -1.0  # the paper's crossover, used to count small events where no mu_0 is fitted
 
 # Why each error is what it is: one int8 per point, CF `flag_values` 0.. with these meanings.
 STDERR_FLAG_MEANINGS = (
-    "bootstrap",     # a bootstrap standard error over >= 2 independent groups
-    "analytic",      # no bootstrap possible (one group, or n_bootstrap=0): the analytic error of
-                     # b, which treats the events as independent (too small)
-    "no_spread",     # every bootstrap resample gave the same value: no error (nan)
-    "at_edge",       # mu_0 at an end of its search range: not determined (nan)
-    "bimodal",       # mu_0's bootstrap distribution has distant modes (nan; see mu_0_modes)
+    "bootstrap",  # a bootstrap standard error over >= 2 independent groups
+    "analytic",  # no bootstrap possible (one group, or n_bootstrap=0): the analytic error of
+    # b, which treats the events as independent (too small)
+    "no_spread",  # every bootstrap resample gave the same value: no error (nan)
+    "at_edge",  # mu_0 at an end of its search range: not determined (nan)
+    "bimodal",  # mu_0's bootstrap distribution has distant modes (nan; see mu_0_modes)
     "no_bootstrap",  # no bootstrap error: switched off, or fewer than 2 resamples fitted (nan)
-    "not_fitted",    # the fit (or the point's run) failed: value and error nan
+    "not_fitted",  # the fit (or the point's run) failed: value and error nan
 )
-STDERR_FLAGS = ("b_least_squares_stderr_flag", "b_maximum_likelihood_stderr_flag",
-                "mu_0_stderr_flag", "b_prime_stderr_flag")
+STDERR_FLAGS = (
+    "b_least_squares_stderr_flag",
+    "b_maximum_likelihood_stderr_flag",
+    "mu_0_stderr_flag",
+    "b_prime_stderr_flag",
+)
 # Per-point warnings, True where the statistic should not be trusted as stored.
-WARNING_FLAGS = ("b_too_few_events", "b_too_few_groups", "mu_0_too_few_events",
-                 "mu_0_too_few_groups", "mu_0_at_edge", "mu_0_bimodal")
+WARNING_FLAGS = (
+    "b_too_few_events",
+    "b_too_few_groups",
+    "mu_0_too_few_events",
+    "mu_0_too_few_groups",
+    "mu_0_at_edge",
+    "mu_0_bimodal",
+)
 N_MODES = 2  # mu_0_modes keeps the two most populated modes
 
 
@@ -43,8 +64,9 @@ def _b_flag(fit) -> int:
         return _flag("bootstrap")
     if fit.error_source == "analytic":
         return _flag("analytic")
-    return _flag("no_spread" if any(w.kind == "no_spread" for w in fit.warnings)
-                 else "no_bootstrap")
+    return _flag(
+        "no_spread" if any(w.kind == "no_spread" for w in fit.warnings) else "no_bootstrap"
+    )
 
 
 def _crossover_flags(cross) -> tuple[int, int]:
@@ -54,8 +76,11 @@ def _crossover_flags(cross) -> tuple[int, int]:
     if math.isfinite(cross.stderr_b_prime):
         b_prime = _flag("bootstrap")
     else:
-        b_prime = _flag("no_spread" if any(w.statistic == "b_prime" and w.kind == "no_spread"
-                                           for w in cross.warnings) else "no_bootstrap")
+        b_prime = _flag(
+            "no_spread"
+            if any(w.statistic == "b_prime" and w.kind == "no_spread" for w in cross.warnings)
+            else "no_bootstrap"
+        )
     return mu_0, b_prime
 
 
@@ -70,17 +95,26 @@ def point_statistics(summary, mu: np.ndarray) -> dict:
     out = dict(
         n_small=int(np.sum(mu < (cross.mu_0 if determined else PAPER_MU_0))),
         n_groups=-1 if summary.n_groups is None else int(summary.n_groups),
-        fraction_positive=summary.fraction_positive, mu_max=summary.mu_max,
-        b_least_squares=ls.b, b_least_squares_stderr=ls.stderr,
-        b_maximum_likelihood=ml.b, b_maximum_likelihood_stderr=ml.stderr,
-        mu_0=cross.mu_0, mu_0_stderr=cross.stderr_mu_0,
-        b_prime=cross.b_prime, b_prime_stderr=cross.stderr_b_prime,
-        window_lo=summary.window[0], window_hi=summary.window[1],
+        fraction_positive=summary.fraction_positive,
+        mu_max=summary.mu_max,
+        b_least_squares=ls.b,
+        b_least_squares_stderr=ls.stderr,
+        b_maximum_likelihood=ml.b,
+        b_maximum_likelihood_stderr=ml.stderr,
+        mu_0=cross.mu_0,
+        mu_0_stderr=cross.stderr_mu_0,
+        b_prime=cross.b_prime,
+        b_prime_stderr=cross.stderr_b_prime,
+        window_lo=summary.window[0],
+        window_hi=summary.window[1],
     )
     mu_0_flag, b_prime_flag = _crossover_flags(cross)
-    out.update(b_least_squares_stderr_flag=_b_flag(ls),
-               b_maximum_likelihood_stderr_flag=_b_flag(ml), mu_0_stderr_flag=mu_0_flag,
-               b_prime_stderr_flag=b_prime_flag)
+    out.update(
+        b_least_squares_stderr_flag=_b_flag(ls),
+        b_maximum_likelihood_stderr_flag=_b_flag(ml),
+        mu_0_stderr_flag=mu_0_flag,
+        b_prime_stderr_flag=b_prime_flag,
+    )
     b = ("b_maximum_likelihood",)
     warnings = summary.warnings
     out.update(
@@ -103,6 +137,10 @@ def unavailable_statistics() -> dict:
     out = {name: math.nan for name in STATISTICS}
     out.update({name: _flag("not_fitted") for name in STDERR_FLAGS})
     out.update({name: False for name in WARNING_FLAGS})
-    out.update(n_groups=-1, mu_0_modes=np.full(N_MODES, math.nan),
-               mu_0_mode_shares=np.full(N_MODES, math.nan), warnings="")
+    out.update(
+        n_groups=-1,
+        mu_0_modes=np.full(N_MODES, math.nan),
+        mu_0_mode_shares=np.full(N_MODES, math.nan),
+        warnings="",
+    )
     return out

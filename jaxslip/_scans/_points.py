@@ -93,8 +93,9 @@ class ScanPoints:
                 raise ValueError(f"the values of {name} must be a non-empty 1-D list, got {raw!r}")
             checked = tuple(_check_value(name, v) for v in values)
             if len(set(checked)) != len(checked):
-                raise ValueError(f"the values of {name} repeat ({list(checked)}); give each "
-                                 "value once")
+                raise ValueError(
+                    f"the values of {name} repeat ({list(checked)}); give each value once"
+                )
             axes[name] = checked
         dims = tuple(axes)
         shape = tuple(len(axes[name]) for name in dims)
@@ -108,8 +109,10 @@ class ScanPoints:
     def from_list(cls, points: Sequence[Mapping[str, float]]) -> ScanPoints:
         """An explicit list of parameter sets (each a mapping of scanned settings)."""
         if isinstance(points, Mapping) or not len(points):
-            raise ValueError("points must be a non-empty list of mappings such as "
-                             "[{'k': 250, 'gamma': 3}, {'k': 300, 'gamma': 5}]")
+            raise ValueError(
+                "points must be a non-empty list of mappings such as "
+                "[{'k': 250, 'gamma': 3}, {'k': 300, 'gamma': 5}]"
+            )
         names: list[str] = []
         for point in points:
             if not isinstance(point, Mapping):
@@ -121,8 +124,9 @@ class ScanPoints:
         for index, point in enumerate(points):
             missing = [n for n in names if n not in point]
             if missing:
-                raise ValueError(f"point {index} lacks {', '.join(missing)}; give every point "
-                                 "the same settings")
+                raise ValueError(
+                    f"point {index} lacks {', '.join(missing)}; give every point the same settings"
+                )
             rows.append({n: _check_value(n, point[n]) for n in names})
         keys = [tuple(row[n] for n in names) for row in rows]
         if len(set(keys)) != len(keys):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 
-
 class ScanProgress:
     """A bar over the points of a scan; resumed points count as done from the start (they do not
     enter the rate, so the time remaining is that of the points still to run)."""
@@ -13,8 +12,15 @@ class ScanProgress:
     def __init__(self, total: int, done: int, enabled: bool):
         from tqdm import tqdm  # here: not loaded by `import jaxslip`
 
-        self._bar = tqdm(total=total, initial=done, unit="point", disable=not enabled,
-                         dynamic_ncols=True, smoothing=0.0, desc="scan")
+        self._bar = tqdm(
+            total=total,
+            initial=done,
+            unit="point",
+            disable=not enabled,
+            dynamic_ncols=True,
+            smoothing=0.0,
+            desc="scan",
+        )
         self._start = time.perf_counter()
         self._events = 0
 

@@ -65,19 +65,33 @@ def _integrator_settings(integrator: Integrator) -> dict:
     }
 
 
-def scan_settings(points: ScanPoints, params: Params, chain: Chain, events: EventOptions,
-                  integrator: Integrator, length: RunLength, seed: int, realizations: int,
-                  statistics: ScanStatistics, keep_events: bool) -> dict:
+def scan_settings(
+    points: ScanPoints,
+    params: Params,
+    chain: Chain,
+    events: EventOptions,
+    integrator: Integrator,
+    length: RunLength,
+    seed: int,
+    realizations: int,
+    statistics: ScanStatistics,
+    keep_events: bool,
+) -> dict:
     """Every setting that determines a scan's numbers, as plain JSON values."""
     return {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "jaxslip": versions()["jaxslip"],
         **points.to_json(),
-        "base": {**params.as_dict(), "N": chain.n_blocks,
-                 "threshold_factor": float(events.threshold_factor)},
-        "chain": {"boundary": boundary_name(chain.boundary),
-                  "initial": initial_to_dict(chain.initial)},
+        "base": {
+            **params.as_dict(),
+            "N": chain.n_blocks,
+            "threshold_factor": float(events.threshold_factor),
+        },
+        "chain": {
+            "boundary": boundary_name(chain.boundary),
+            "initial": initial_to_dict(chain.initial),
+        },
         "integrator": _integrator_settings(integrator),
         "connectivity": events.connectivity,
         # only when not the default, so that the settings (and hash) of earlier scans stay
@@ -95,44 +109,65 @@ def settings_hash(settings: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
-def _check_inputs(params, chain, integrator, events, statistics, regimes, batching, seed,
-                  realizations):
-    for obj, kind, name in ((params, (Params, CarlsonLangerParams), "params"),
-                            (chain, Chain, "chain"),
-                            (integrator, Integrator, "integrator"),
-                            (events, EventOptions, "events"),
-                            (statistics, ScanStatistics, "statistics"),
-                            (regimes, ScanRegimes, "regimes"),
-                            (batching, ScanBatching, "batching")):
+def _check_inputs(
+    params, chain, integrator, events, statistics, regimes, batching, seed, realizations
+):
+    for obj, kind, name in (
+        (params, (Params, CarlsonLangerParams), "params"),
+        (chain, Chain, "chain"),
+        (integrator, Integrator, "integrator"),
+        (events, EventOptions, "events"),
+        (statistics, ScanStatistics, "statistics"),
+        (regimes, ScanRegimes, "regimes"),
+        (batching, ScanBatching, "batching"),
+    ):
         if not isinstance(obj, kind):
-            names = " or jaxslip.".join(k.__name__ for k in (kind if isinstance(kind, tuple)
-                                                             else (kind,)))
+            names = " or jaxslip.".join(
+                k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,))
+            )
             raise ValueError(f"{name} must be a jaxslip.{names}, got {type(obj).__name__}")
     if events.reading != "lattice" and not isinstance(params, CarlsonLangerParams):
-        raise ValueError(f"EventOptions(reading={events.reading!r}) applies to the Carlson-Langer "
-                         "chain only (--model carlson-langer): the random-potential model has no "
-                         "stuck and slipping modes; use reading='lattice'")
+        raise ValueError(
+            f"EventOptions(reading={events.reading!r}) applies to the Carlson-Langer "
+            "chain only (--model carlson-langer): the random-potential model has no "
+            "stuck and slipping modes; use reading='lattice'"
+        )
     if params.batch_size is not None:
-        raise ValueError("params must hold one parameter set (the values not scanned); put the "
-                         "scanned values into grid= (a product) or points= (a list)")
+        raise ValueError(
+            "params must hold one parameter set (the values not scanned); put the "
+            "scanned values into grid= (a product) or points= (a list)"
+        )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
-        raise ValueError(f"seed={seed!r} must be an integer in 0 .. 2**63 - 1 (a scan needs a "
-                         "seed: its points are repeated from it)")
+        raise ValueError(
+            f"seed={seed!r} must be an integer in 0 .. 2**63 - 1 (a scan needs a "
+            "seed: its points are repeated from it)"
+        )
     if isinstance(realizations, bool) or int(realizations) != realizations or realizations < 1:
         raise ValueError(f"realizations={realizations!r} must be a positive integer")
 
 
-def scan(grid: Mapping[str, Sequence] | None = None, *,
-         points: Sequence[Mapping[str, float]] | None = None,
-         params: Params | None = None, chain: Chain | None = None,
-         steps: int | None = None, cycles: float | None = None,
-         burn_steps: int | None = None, burn_cycles: float | None = None,
-         seed: int = 0, realizations: int = 1,
-         integrator: Integrator | None = None, events: EventOptions | None = None,
-         statistics: ScanStatistics | None = None, regimes: ScanRegimes | None = None,
-         batching: ScanBatching | None = None, keep_events: bool = False,
-         out: str | os.PathLike | None = None, executor=None,
-         progress: bool = False) -> xr.Dataset:
+def scan(
+    grid: Mapping[str, Sequence] | None = None,
+    *,
+    points: Sequence[Mapping[str, float]] | None = None,
+    params: Params | None = None,
+    chain: Chain | None = None,
+    steps: int | None = None,
+    cycles: float | None = None,
+    burn_steps: int | None = None,
+    burn_cycles: float | None = None,
+    seed: int = 0,
+    realizations: int = 1,
+    integrator: Integrator | None = None,
+    events: EventOptions | None = None,
+    statistics: ScanStatistics | None = None,
+    regimes: ScanRegimes | None = None,
+    batching: ScanBatching | None = None,
+    keep_events: bool = False,
+    out: str | os.PathLike | None = None,
+    executor=None,
+    progress: bool = False,
+) -> xr.Dataset:
     """Event statistics over a grid or list of parameter sets, each with `realizations` runs.
 
     Every point is the run `simulate(Params(...point), Chain(n_blocks=N, ...), seed=seed,
@@ -183,27 +218,43 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     """
     params = Params.standard() if params is None else params
     if chain is None:  # the Carlson-Langer chain cannot start uniform (`make_plan` says why)
-        chain = (Chain(initial=RandomOffsets(0.002)) if isinstance(params, CarlsonLangerParams)
-                 else Chain())
+        chain = (
+            Chain(initial=RandomOffsets(0.002))
+            if isinstance(params, CarlsonLangerParams)
+            else Chain()
+        )
     integrator = Integrator() if integrator is None else integrator
     events = EventOptions() if events is None else events
     statistics = ScanStatistics() if statistics is None else statistics
     regimes = ScanRegimes() if regimes is None else regimes
     batching = ScanBatching() if batching is None else batching
-    _check_inputs(params, chain, integrator, events, statistics, regimes, batching, seed,
-                  realizations)
+    _check_inputs(
+        params, chain, integrator, events, statistics, regimes, batching, seed, realizations
+    )
     if grid is not None and points is not None:
         raise ValueError("give either grid= (a product of axes) or points= (a list), not both")
     if steps is None and cycles is None:
-        raise ValueError("give the run length of every point: steps=... or cycles=... (a cycle "
-                         "is 1/v)")
-    scan_points = ScanPoints.from_list(points) if points is not None else \
-        ScanPoints.from_grid(grid or {})
+        raise ValueError(
+            "give the run length of every point: steps=... or cycles=... (a cycle is 1/v)"
+        )
+    scan_points = (
+        ScanPoints.from_list(points) if points is not None else ScanPoints.from_grid(grid or {})
+    )
     realizations = int(realizations)
     seed = int(seed)
     length = RunLength(steps, cycles, burn_steps, burn_cycles)
-    settings = scan_settings(scan_points, params, chain, events, integrator, length, seed,
-                             realizations, statistics, bool(keep_events))
+    settings = scan_settings(
+        scan_points,
+        params,
+        chain,
+        events,
+        integrator,
+        length,
+        seed,
+        realizations,
+        statistics,
+        bool(keep_events),
+    )
     config_hash = settings_hash(settings)
 
     store = None
@@ -222,13 +273,33 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
         # One device per worker: a task of the in-process default (64 chains per local device)
         # would keep one worker busy and leave the others idle.
         batching = dataclasses.replace(batching, members_per_task=MEMBERS_PER_WORKER)
-    layout = plan_layout(scan_points, params, chain, events, integrator, length, realizations,
-                         batching, bool(keep_events))
+    layout = plan_layout(
+        scan_points,
+        params,
+        chain,
+        events,
+        integrator,
+        length,
+        realizations,
+        batching,
+        bool(keep_events),
+    )
     if out is not None:
         store = ScanStore(store_path(out), config_hash, settings, layout)
         layout = store.layout
-    tasks = make_tasks(layout, scan_points, params, chain, events, integrator, length, seed,
-                       realizations, statistics, bool(keep_events))
+    tasks = make_tasks(
+        layout,
+        scan_points,
+        params,
+        chain,
+        events,
+        integrator,
+        length,
+        seed,
+        realizations,
+        statistics,
+        bool(keep_events),
+    )
     results = store.finished() if store is not None else {}
     resumed = len(results)
     start = time.perf_counter()
@@ -244,8 +315,10 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
     def kept() -> str:
         if store is None:
             return "nothing is kept (no out= given)"
-        return (f"the {len(results)} finished task(s) of {len(tasks)} are kept in {store.folder}:"
-                " run the same command again to resume")
+        return (
+            f"the {len(results)} finished task(s) of {len(tasks)} are kept in {store.folder}:"
+            " run the same command again to resume"
+        )
 
     def keep(result: dict) -> None:
         nonlocal compute, block_steps
@@ -253,8 +326,9 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
             try:
                 store.write(result)
             except DiskFullError as error:
-                raise DiskFullError(error.errno, f"{error.strerror}; {kept()} once there "
-                                    "is space") from error
+                raise DiskFullError(
+                    error.errno, f"{error.strerror}; {kept()} once there is space"
+                ) from error
         index = int(result["index"])
         if index in results:
             return
@@ -271,24 +345,39 @@ def scan(grid: Mapping[str, Sequence] | None = None, *,
         bar.close()
     wall = time.perf_counter() - start
     run_info = {
-        "wall_time": wall, "task_seconds": compute, "block_steps_run": block_steps,
+        "wall_time": wall,
+        "task_seconds": compute,
+        "block_steps_run": block_steps,
         "block_steps_per_second": block_steps / wall if wall > 0 else None,
-        "events_run": bar.events, "tasks": len(tasks), "tasks_resumed": resumed,
+        "events_run": bar.events,
+        "tasks": len(tasks),
+        "tasks_resumed": resumed,
         # Which points ran together: the chunk length follows a task's width, so the layout is
         # part of what reproduces the trajectories (not the statistics' distribution).
         "task_layout": [list(map(int, task)) for task in layout],
-        "executor": describe(executor), "host": platform.node(),
+        "executor": describe(executor),
+        "host": platform.node(),
         "machine": f"{platform.machine()} {platform.processor()}".strip(),
         "devices": f"{jax.local_device_count()} x {jax.devices()[0].device_kind}",
         "cpu_count": os.cpu_count(),
     }
-    ds = build_dataset(scan_points, results, settings, config_hash, realizations,
-                       bool(keep_events), regimes, run_info)
+    ds = build_dataset(
+        scan_points,
+        results,
+        settings,
+        config_hash,
+        realizations,
+        bool(keep_events),
+        regimes,
+        run_info,
+    )
     if out is not None:
         try:
             write_dataset(ds, out)
         except DiskFullError as error:
-            raise DiskFullError(error.errno, f"{error.strerror}; {kept()} once there is space "
-                                "(only the file is left to write)") from error
+            raise DiskFullError(
+                error.errno,
+                f"{error.strerror}; {kept()} once there is space (only the file is left to write)",
+            ) from error
         store.remove()
     return ds

@@ -69,8 +69,7 @@ def encode_result(result: dict) -> dict[str, np.ndarray]:
     arrays = {name: np.asarray(value) for name, value in result.items() if name != "events"}
     if "events" in result:
         per_point = result["events"]
-        arrays[_EVENTS_PREFIX + "count"] = np.array([len(e["moment"]) for e in per_point],
-                                                    np.int64)
+        arrays[_EVENTS_PREFIX + "count"] = np.array([len(e["moment"]) for e in per_point], np.int64)
         for name in per_point[0] if per_point else ():
             arrays[_EVENTS_PREFIX + name] = np.concatenate([e[name] for e in per_point])
     return arrays
@@ -85,10 +84,13 @@ def decode_result(arrays: dict[str, np.ndarray]) -> dict:
     if _EVENTS_PREFIX + "count" in arrays:
         counts = arrays[_EVENTS_PREFIX + "count"]
         bounds = np.concatenate([[0], np.cumsum(counts)])
-        fields = [n[len(_EVENTS_PREFIX):] for n in arrays
-                  if n.startswith(_EVENTS_PREFIX) and n != _EVENTS_PREFIX + "count"]
+        fields = [
+            n[len(_EVENTS_PREFIX) :]
+            for n in arrays
+            if n.startswith(_EVENTS_PREFIX) and n != _EVENTS_PREFIX + "count"
+        ]
         result["events"] = [
-            {f: arrays[_EVENTS_PREFIX + f][bounds[p]:bounds[p + 1]] for f in fields}
+            {f: arrays[_EVENTS_PREFIX + f][bounds[p] : bounds[p + 1]] for f in fields}
             for p in range(counts.size)
         ]
     return result
@@ -111,22 +113,33 @@ class ScanStore:
             if stray:
                 raise ScanConfigurationError(
                     f"{self.folder} holds {len(stray)} task file(s) but no readable manifest, so "
-                    "they cannot be matched to a configuration; delete the folder to start over")
-            manifest = {"format": FORMAT, "format_version": FORMAT_VERSION,
-                        "config_hash": config_hash, "settings": settings, "layout": layout}
+                    "they cannot be matched to a configuration; delete the folder to start over"
+                )
+            manifest = {
+                "format": FORMAT,
+                "format_version": FORMAT_VERSION,
+                "config_hash": config_hash,
+                "settings": settings,
+                "layout": layout,
+            }
             try:
-                write_bytes_atomically(self.folder / MANIFEST,
-                                       json.dumps(manifest, indent=1, allow_nan=False).encode())
+                write_bytes_atomically(
+                    self.folder / MANIFEST, json.dumps(manifest, indent=1, allow_nan=False).encode()
+                )
             except DiskFullError as error:
-                raise DiskFullError(error.errno, f"{error.strerror}; nothing has run yet: free "
-                                    "some space and start the scan again") from error
+                raise DiskFullError(
+                    error.errno,
+                    f"{error.strerror}; nothing has run yet: free "
+                    "some space and start the scan again",
+                ) from error
         elif manifest.get("config_hash") != config_hash:
             changed = _differences(manifest.get("settings", {}), settings)
             raise ScanConfigurationError(
                 f"{self.folder} holds a partial scan with a different configuration "
                 f"(differs in: {'; '.join(changed) or 'the settings hash'}); run the original "
                 "command to finish it, or delete that folder (or choose another output) to start "
-                "this scan")
+                "this scan"
+            )
         remove_temporaries(self.folder)
         self.layout = [list(map(int, task)) for task in manifest["layout"]]
 
@@ -141,8 +154,10 @@ class ScanStore:
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
             return None
         if manifest.get("format_version", 0) > FORMAT_VERSION:
-            raise ScanConfigurationError(f"{self.folder} was written by a newer jaxslip; finish "
-                                         "it with that version or delete the folder")
+            raise ScanConfigurationError(
+                f"{self.folder} was written by a newer jaxslip; finish "
+                "it with that version or delete the folder"
+            )
         return manifest
 
     def finished(self) -> dict[int, dict]:
@@ -162,8 +177,10 @@ class ScanStore:
                 if list(result["points"]) != self.layout[index]:
                     raise ValueError("its points differ from the manifest's")
             except Exception as error:  # noqa: BLE001 - a torn or foreign file: run the task again
-                warnings.warn(f"ignoring {path} ({type(error).__name__}: {error}); its task runs "
-                              "again", stacklevel=2)
+                warnings.warn(
+                    f"ignoring {path} ({type(error).__name__}: {error}); its task runs again",
+                    stacklevel=2,
+                )
                 path.unlink(missing_ok=True)
                 continue
             done[index] = result
@@ -174,8 +191,10 @@ class ScanStore:
         arrays = encode_result({**result, "config_hash": self.config_hash})
         buffer = io.BytesIO()
         np.savez(buffer, **arrays)
-        return write_atomically(_task_file(self.folder, int(result["index"])),
-                                lambda file: file.write(buffer.getvalue()))
+        return write_atomically(
+            _task_file(self.folder, int(result["index"])),
+            lambda file: file.write(buffer.getvalue()),
+        )
 
     def remove(self) -> None:
         shutil.rmtree(self.folder, ignore_errors=True)

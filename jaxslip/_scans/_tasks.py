@@ -39,15 +39,36 @@ from .._model import (
 )
 from .._simulation import CHUNK_BYTES, make_plan, simulate
 from ._options import ScanBatching, ScanStatistics
-from ._point_statistics import (N_MODES, PAPER_MU_0, STATISTICS, STDERR_FLAGS, WARNING_FLAGS,
-                                point_statistics, unavailable_statistics)
+from ._point_statistics import (
+    N_MODES,
+    PAPER_MU_0,
+    STATISTICS,
+    STDERR_FLAGS,
+    WARNING_FLAGS,
+    point_statistics,
+    unavailable_statistics,
+)
 from ._points import ScanPoints
 
 COUNTS = ("n_events", "n_small", "n_large", "n_groups")
-EVENT_FIELDS = ("moment", "step_start", "duration", "first_block", "last_block", "n_blocks",
-                "n_points")
-__all__ = ["COUNTS", "EVENT_FIELDS", "N_MODES", "PAPER_MU_0", "STATISTICS", "STDERR_FLAGS",
-           "WARNING_FLAGS"]
+EVENT_FIELDS = (
+    "moment",
+    "step_start",
+    "duration",
+    "first_block",
+    "last_block",
+    "n_blocks",
+    "n_points",
+)
+__all__ = [
+    "COUNTS",
+    "EVENT_FIELDS",
+    "N_MODES",
+    "PAPER_MU_0",
+    "STATISTICS",
+    "STDERR_FLAGS",
+    "WARNING_FLAGS",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,12 +119,16 @@ class ScanTask:
         return CarlsonLangerParams(**values, law=self.law)
 
     def make_chain(self) -> Chain:
-        return Chain(n_blocks=self.n_blocks, boundary=self.chain.boundary,
-                     initial=self.chain.initial)
+        return Chain(
+            n_blocks=self.n_blocks, boundary=self.chain.boundary, initial=self.chain.initial
+        )
 
     def event_options(self) -> EventOptions:
-        return EventOptions(threshold_factor=self.threshold_factor,
-                            connectivity=self.connectivity, reading=self.reading)
+        return EventOptions(
+            threshold_factor=self.threshold_factor,
+            connectivity=self.connectivity,
+            reading=self.reading,
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -115,15 +140,21 @@ def model_names(base) -> tuple[str, ...]:
     return CARLSON_LANGER_NAMES if isinstance(base, CarlsonLangerParams) else PARAMETER_NAMES
 
 
-def _point_settings(points: ScanPoints, index: int, base, chain: Chain,
-                    events: EventOptions) -> dict:
+def _point_settings(
+    points: ScanPoints, index: int, base, chain: Chain, events: EventOptions
+) -> dict:
     names = model_names(base)
     other = [n for n in points.point(index) if n not in (*names, "N", "threshold_factor")]
     if other:
-        model = ("the Carlson-Langer chain" if isinstance(base, CarlsonLangerParams)
-                 else "the random potential")
-        raise ValueError(f"cannot scan {', '.join(other)} for {model}; its parameters are "
-                         f"{', '.join(names)} (the base params choose the model)")
+        model = (
+            "the Carlson-Langer chain"
+            if isinstance(base, CarlsonLangerParams)
+            else "the random potential"
+        )
+        raise ValueError(
+            f"cannot scan {', '.join(other)} for {model}; its parameters are "
+            f"{', '.join(names)} (the base params choose the model)"
+        )
     settings = {n: float(np.asarray(getattr(base, n))) for n in names}
     settings.update(N=chain.n_blocks, threshold_factor=float(events.threshold_factor))
     settings.update(points.point(index))
@@ -132,8 +163,11 @@ def _point_settings(points: ScanPoints, index: int, base, chain: Chain,
 
 def _group_key(settings: dict, integrator: Integrator) -> tuple:
     if "l" in settings:  # the Carlson-Langer chain: N, dt and a frozen plate are compiled
-        dt = (integrator.dt if integrator.dt is not None
-              else CarlsonLangerParams(l=settings["l"]).default_dt())
+        dt = (
+            integrator.dt
+            if integrator.dt is not None
+            else CarlsonLangerParams(l=settings["l"]).default_dt()
+        )
         return (settings["N"], 0.0, dt, settings["threshold_factor"], settings["nu"] == 0)
     dt = integrator.dt if integrator.dt is not None else 0.0002 / settings["v"]
     wells = wells_per_side(settings["k"], settings["d"], 1.0, integrator.potential_tolerance)
@@ -158,8 +192,14 @@ def _default_memory() -> int:
     return int(min(physical // 4, 8 * 2**30))
 
 
-def task_memory(members: int, n_blocks: int, n_sites: int, chunk_samples: int | None,
-                collected_cycles: float, keep_events: bool) -> int:
+def task_memory(
+    members: int,
+    n_blocks: int,
+    n_sites: int,
+    chunk_samples: int | None,
+    collected_cycles: float,
+    keep_events: bool,
+) -> int:
     """Estimated bytes one task needs: its chunk buffers (the device output, its host copy, the
     displacements and the concatenation: 4 copies of samples x members x N float64), the potentials
     and the events found (about 64 per member and loading cycle, 72 bytes each when kept)."""
@@ -171,9 +211,17 @@ def task_memory(members: int, n_blocks: int, n_sites: int, chunk_samples: int | 
     return int(4 * chunk + 2 * members * n_sites * 8 + events)
 
 
-def plan_layout(points: ScanPoints, base: Params, chain: Chain, events: EventOptions,
-                integrator: Integrator, length: RunLength, realizations: int,
-                batching: ScanBatching, keep_events: bool) -> list[list[int]]:
+def plan_layout(
+    points: ScanPoints,
+    base: Params,
+    chain: Chain,
+    events: EventOptions,
+    integrator: Integrator,
+    length: RunLength,
+    realizations: int,
+    batching: ScanBatching,
+    keep_events: bool,
+) -> list[list[int]]:
     """Point indices of each task: groups in order of first appearance, each cut into tasks."""
     groups: dict[tuple, list[int]] = {}
     for index in range(points.size):
@@ -185,43 +233,82 @@ def plan_layout(points: ScanPoints, base: Params, chain: Chain, events: EventOpt
     for (n_blocks, v, dt, _, wells), indices in groups.items():
         if v == 0.0:  # the Carlson-Langer chain: no potential; cycles are plate travel
             per_task = max(1, members // realizations)
-            while per_task > 1 and task_memory(per_task * realizations, n_blocks, 0,
-                                               integrator.chunk_samples, length.cycles or 1.0,
-                                               keep_events) > budget:
+            while (
+                per_task > 1
+                and task_memory(
+                    per_task * realizations,
+                    n_blocks,
+                    0,
+                    integrator.chunk_samples,
+                    length.cycles or 1.0,
+                    keep_events,
+                )
+                > budget
+            ):
                 per_task //= 2
-            layout += [indices[i:i + per_task] for i in range(0, len(indices), per_task)]
+            layout += [indices[i : i + per_task] for i in range(0, len(indices), per_task)]
             continue
         cycle_steps = 1.0 / (v * dt)
         collect = length.steps if length.steps is not None else (length.cycles or 0) * cycle_steps
-        burn = (length.burn_steps if length.burn_steps is not None
-                else (100.0 if length.burn_cycles is None else length.burn_cycles) * cycle_steps)
+        burn = (
+            length.burn_steps
+            if length.burn_steps is not None
+            else (100.0 if length.burn_cycles is None else length.burn_cycles) * cycle_steps
+        )
         n_sites = sites_needed(n_blocks, v * (collect + burn) * dt, wells)
         per_task = max(1, members // realizations)
-        while per_task > 1 and task_memory(per_task * realizations, n_blocks, n_sites,
-                                           integrator.chunk_samples, collect / cycle_steps,
-                                           keep_events) > budget:
+        while (
+            per_task > 1
+            and task_memory(
+                per_task * realizations,
+                n_blocks,
+                n_sites,
+                integrator.chunk_samples,
+                collect / cycle_steps,
+                keep_events,
+            )
+            > budget
+        ):
             per_task //= 2
-        layout += [indices[i:i + per_task] for i in range(0, len(indices), per_task)]
+        layout += [indices[i : i + per_task] for i in range(0, len(indices), per_task)]
     return layout
 
 
-def make_tasks(layout: list[list[int]], points: ScanPoints, base: Params, chain: Chain,
-               events: EventOptions, integrator: Integrator, length: RunLength, seed: int,
-               realizations: int, statistics: ScanStatistics, keep_events: bool
-               ) -> list[ScanTask]:
+def make_tasks(
+    layout: list[list[int]],
+    points: ScanPoints,
+    base: Params,
+    chain: Chain,
+    events: EventOptions,
+    integrator: Integrator,
+    length: RunLength,
+    seed: int,
+    realizations: int,
+    statistics: ScanStatistics,
+    keep_events: bool,
+) -> list[ScanTask]:
     """The `ScanTask`s of a layout, each validated by `make_plan` (so a bad point is refused
     before anything runs, with a message naming it)."""
     tasks = []
     for number, indices in enumerate(layout):
         rows = [_point_settings(points, i, base, chain, events) for i in indices]
         task = ScanTask(
-            index=number, points=tuple(indices),
+            index=number,
+            points=tuple(indices),
             params={n: np.array([row[n] for row in rows], float) for n in model_names(base)},
-            n_blocks=rows[0]["N"], threshold_factor=rows[0]["threshold_factor"], chain=chain,
-            integrator=integrator, connectivity=events.connectivity, length=length, seed=seed,
-            realizations=realizations, statistics=statistics, keep_events=keep_events,
+            n_blocks=rows[0]["N"],
+            threshold_factor=rows[0]["threshold_factor"],
+            chain=chain,
+            integrator=integrator,
+            connectivity=events.connectivity,
+            length=length,
+            seed=seed,
+            realizations=realizations,
+            statistics=statistics,
+            keep_events=keep_events,
             law=base.law if isinstance(base, CarlsonLangerParams) else None,
-            reading=events.reading)
+            reading=events.reading,
+        )
         _validate(task, points)
         tasks.append(task)
     return tasks
@@ -234,9 +321,15 @@ def _describe_point(points: ScanPoints, index: int) -> str:
 
 def _validate(task: ScanTask, points: ScanPoints) -> None:
     def plan(which):
-        make_plan(task.batched_params(which), task.make_chain(), **task.length.kwargs(),
-                  seed=task.seed, realizations=task.realizations,
-                  integrator=task.integrator, events=task.event_options())
+        make_plan(
+            task.batched_params(which),
+            task.make_chain(),
+            **task.length.kwargs(),
+            seed=task.seed,
+            realizations=task.realizations,
+            integrator=task.integrator,
+            events=task.event_options(),
+        )
 
     try:
         plan(None)
@@ -245,8 +338,9 @@ def _validate(task: ScanTask, points: ScanPoints) -> None:
             try:
                 plan([j])
             except ValueError as error:
-                raise ValueError(f"scan point {index} ({_describe_point(points, index)}): "
-                                 f"{error}") from None
+                raise ValueError(
+                    f"scan point {index} ({_describe_point(points, index)}): {error}"
+                ) from None
         raise
 
 
@@ -255,9 +349,16 @@ def _validate(task: ScanTask, points: ScanPoints) -> None:
 
 
 def _simulate(task: ScanTask, which):
-    return simulate(task.batched_params(which), task.make_chain(), **task.length.kwargs(),
-                    seed=task.seed, realizations=task.realizations,
-                    integrator=task.integrator, events=task.event_options(), throw=False)
+    return simulate(
+        task.batched_params(which),
+        task.make_chain(),
+        **task.length.kwargs(),
+        seed=task.seed,
+        realizations=task.realizations,
+        integrator=task.integrator,
+        events=task.event_options(),
+        throw=False,
+    )
 
 
 def _point_result(run, j: int, task: ScanTask) -> dict:
@@ -265,19 +366,25 @@ def _point_result(run, j: int, task: ScanTask) -> dict:
     select = run.param_index == j
     mu = run.events.mu[select]
     realization = run.realization[select]
-    out = {"status": run.status, "message": run.message,
-           "n_events_realization": np.bincount(realization, minlength=task.realizations)}
+    out = {
+        "status": run.status,
+        "message": run.message,
+        "n_events_realization": np.bincount(realization, minlength=task.realizations),
+    }
     try:
         summary = run.summary(param_index=j, **task.statistics.summarize_kwargs())
     except ValueError as error:  # a statistics edge case must not cost the other points
-        out.update(n_events=int(mu.size), n_small=-1, n_large=int(np.sum(mu > 0)),
-                   **unavailable_statistics())
+        out.update(
+            n_events=int(mu.size),
+            n_small=-1,
+            n_large=int(np.sum(mu > 0)),
+            **unavailable_statistics(),
+        )
         out["message"] = f"statistics failed: {error}"
         if task.keep_events:
             out["events"] = _events_of(run, select, realization)
         return out
-    out.update(n_events=int(mu.size), n_large=int(np.sum(mu > 0)),
-               **point_statistics(summary, mu))
+    out.update(n_events=int(mu.size), n_large=int(np.sum(mu > 0)), **point_statistics(summary, mu))
     if run.status != "ok":  # partial events: no statistics
         out.update({k: v for k, v in unavailable_statistics().items() if k != "n_groups"})
     if task.keep_events:
@@ -312,14 +419,20 @@ def run_task(task: ScanTask) -> dict:
     plan = run.plan
     if task.law is None:
         steps, burn_steps = plan.steps, plan.burn_steps
-        block_steps = (len(task.points) * task.realizations * task.n_blocks
-                       * (plan.steps + plan.burn_steps))
+        block_steps = (
+            len(task.points) * task.realizations * task.n_blocks * (plan.steps + plan.burn_steps)
+        )
     else:  # rows of the Carlson-Langer chain's lattice: the collected ones are counted
         steps, burn_steps = plan.collect_rows, plan.burn_rows
         block_steps = task.n_blocks * int(np.sum(run.diagnostics["rows"]))
-    out = {"index": task.index, "points": np.asarray(task.points, np.int64),
-           "block_steps": int(block_steps), "dt": float(plan.dt), "steps": int(steps),
-           "burn_steps": int(burn_steps)}
+    out = {
+        "index": task.index,
+        "points": np.asarray(task.points, np.int64),
+        "block_steps": int(block_steps),
+        "dt": float(plan.dt),
+        "steps": int(steps),
+        "burn_steps": int(burn_steps),
+    }
     for name in COUNTS:
         out[name] = np.array([r[name] for r in results], np.int64)
     for name in STATISTICS:

@@ -71,8 +71,9 @@ def _start_worker(slots, running, pids, parent: int) -> None:
     _slot, cpu = slots.get()
     _running = running
     pids[_slot] = os.getpid()
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
-                     name="jaxslip-parent-watch").start()
+    threading.Thread(
+        target=_watch_parent, args=(parent,), daemon=True, name="jaxslip-parent-watch"
+    ).start()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # tqdm's default lock is a multiprocessing lock, registered with multiprocessing's resource
     # tracker; a worker killed (by us or from outside) would leave it "leaked" in a warning.
@@ -198,8 +199,11 @@ class CpuWorkers(concurrent.futures.Executor):
             running = context.RawArray("q", [-1] * n)
             pids = context.RawArray("q", [0] * n)
             pool = concurrent.futures.ProcessPoolExecutor(
-                n, mp_context=context, initializer=_start_worker,
-                initargs=(slots, running, pids, os.getpid()))
+                n,
+                mp_context=context,
+                initializer=_start_worker,
+                initargs=(slots, running, pids, os.getpid()),
+            )
             self._generation = _Generation(pool, running, pids)
             self._slots = slots  # kept alive for workers that start later
         return self._generation
@@ -225,17 +229,18 @@ class CpuWorkers(concurrent.futures.Executor):
                 continue
             generation = self._pool()
             try:
-                inner = generation.pool.submit(_run_call, call.id, call.fn, call.args,
-                                               call.kwargs)
+                inner = generation.pool.submit(_run_call, call.id, call.fn, call.args, call.kwargs)
             except BrokenProcessPool:  # broke a moment ago; its callbacks wait for our lock
                 if self._generation is generation:
                     self._generation = None
                 generation = self._pool()
-                inner = generation.pool.submit(_run_call, call.id, call.fn, call.args,
-                                               call.kwargs)
+                inner = generation.pool.submit(_run_call, call.id, call.fn, call.args, call.kwargs)
             self._handed[call.id] = call
-            inner.add_done_callback(lambda done, call=call, generation=generation:
-                                    self._finished(call, generation, done))
+            inner.add_done_callback(
+                lambda done, call=call, generation=generation: self._finished(
+                    call, generation, done
+                )
+            )
 
     def _finished(self, call: _Call, generation: _Generation, inner) -> None:
         outer = call.future
@@ -262,7 +267,8 @@ class CpuWorkers(concurrent.futures.Executor):
                     error = WorkerLostError(
                         f"the worker process running this call {_how_it_ended(call.ends[-1])}, "
                         f"{len(call.ends)} time(s) (retried {self.retries} time(s)); if memory "
-                        "is short, give it less work (smaller tasks, fewer workers)")
+                        "is short, give it less work (smaller tasks, fewer workers)"
+                    )
             elif error is None:
                 generation.completed += 1
         # The result first, then the next call: whoever sees a worker start its next call can
@@ -280,8 +286,9 @@ class CpuWorkers(concurrent.futures.Executor):
         if generation.lost is None:
             processes = dict(getattr(generation.pool, "_processes", None) or {})
             # The pool saw a pipe close; the process may need a moment to be reaped.
-            ended = multiprocessing.connection.wait([p.sentinel for p in processes.values()],
-                                                    timeout=2.0)
+            ended = multiprocessing.connection.wait(
+                [p.sentinel for p in processes.values()], timeout=2.0
+            )
             dead = {}
             for pid, process in processes.items():
                 if process.sentinel in ended:

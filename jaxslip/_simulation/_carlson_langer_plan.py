@@ -78,53 +78,84 @@ def _length(value, name: str, integer: bool):
     return float(value)
 
 
-def make_carlson_langer_plan(params: CarlsonLangerParams, chain: Chain | None = None, *,
-                             steps=None, cycles=None, burn_steps=None, burn_cycles=None,
-                             seed: int | None = 0, realizations: int | None = None,
-                             potential=None, integrator: Integrator | None = None,
-                             events: EventOptions | None = None) -> CarlsonLangerPlan:
+def make_carlson_langer_plan(
+    params: CarlsonLangerParams,
+    chain: Chain | None = None,
+    *,
+    steps=None,
+    cycles=None,
+    burn_steps=None,
+    burn_cycles=None,
+    seed: int | None = 0,
+    realizations: int | None = None,
+    potential=None,
+    integrator: Integrator | None = None,
+    events: EventOptions | None = None,
+) -> CarlsonLangerPlan:
     """Resolve the arguments of `simulate` for the Carlson-Langer chain (validating them)."""
     chain = Chain(initial=DEFAULT_INITIAL) if chain is None else chain
     integrator = Integrator() if integrator is None else integrator
     events = EventOptions() if events is None else events
-    for obj, kind, name in ((chain, Chain, "chain"), (integrator, Integrator, "integrator"),
-                            (events, EventOptions, "events")):
+    for obj, kind, name in (
+        (chain, Chain, "chain"),
+        (integrator, Integrator, "integrator"),
+        (events, EventOptions, "events"),
+    ):
         if not isinstance(obj, kind):
             raise ValueError(f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
     if potential is not None:
         raise ValueError("the Carlson-Langer chain has no random potential; drop potential=...")
     if not isinstance(chain.boundary, (Free, Periodic)):
-        raise ValueError(f"the Carlson-Langer chain supports free (U_0 = U_1, U_N+1 = U_N) or "
-                         f"periodic ends, not {type(chain.boundary).__name__}; use "
-                         "jaxslip.Free() or jaxslip.Periodic() (--boundary free or periodic)")
+        raise ValueError(
+            f"the Carlson-Langer chain supports free (U_0 = U_1, U_N+1 = U_N) or "
+            f"periodic ends, not {type(chain.boundary).__name__}; use "
+            "jaxslip.Free() or jaxslip.Periodic() (--boundary free or periodic)"
+        )
     if isinstance(chain.initial, Uniform):
-        raise ValueError("a uniform initial state puts every block at the same force, and the "
-                         "chain then moves in step forever; start from small random "
-                         "displacements, e.g. jaxslip.Chain(initial=jaxslip.RandomOffsets(0.002))")
+        raise ValueError(
+            "a uniform initial state puts every block at the same force, and the "
+            "chain then moves in step forever; start from small random "
+            "displacements, e.g. jaxslip.Chain(initial=jaxslip.RandomOffsets(0.002))"
+        )
     if not isinstance(integrator.solver, RK4) or not uses_constant_step(
-            integrator.stepsize_controller):
-        raise ValueError("the Carlson-Langer chain is stepped by the stick-slip RK4 with located "
-                         "transitions at a constant step; use the default jaxslip.RK4() and "
-                         "diffrax.ConstantStepSize() (set the step with Integrator(dt=...))")
+        integrator.stepsize_controller
+    ):
+        raise ValueError(
+            "the Carlson-Langer chain is stepped by the stick-slip RK4 with located "
+            "transitions at a constant step; use the default jaxslip.RK4() and "
+            "diffrax.ConstantStepSize() (set the step with Integrator(dt=...))"
+        )
     if np.dtype(integrator.dtype) != np.float64:
-        raise ValueError("the Carlson-Langer chain runs in float64 (its positions grow with the "
-                         "plate's travel); drop dtype=float32")
+        raise ValueError(
+            "the Carlson-Langer chain runs in float64 (its positions grow with the "
+            "plate's travel); drop dtype=float32"
+        )
     if integrator.sample_every != 1:
-        raise ValueError("the Carlson-Langer chain's lattice rows are its steps; drop "
-                         f"sample_every={integrator.sample_every}")
+        raise ValueError(
+            "the Carlson-Langer chain's lattice rows are its steps; drop "
+            f"sample_every={integrator.sample_every}"
+        )
     if steps is None and cycles is None:
-        raise ValueError("give the run length: cycles=... (plate travel collected) or steps=... "
-                         "(rows collected)")
-    if steps is not None and cycles is not None or burn_steps is not None and \
-            burn_cycles is not None:
+        raise ValueError(
+            "give the run length: cycles=... (plate travel collected) or steps=... (rows collected)"
+        )
+    if (
+        steps is not None
+        and cycles is not None
+        or burn_steps is not None
+        and burn_cycles is not None
+    ):
         raise ValueError("give either steps or cycles (and burn_steps or burn_cycles), not both")
     collect_rows = _length(steps, "steps", True)
     collect_travel = _length(cycles, "cycles", False)
     if collect_rows == 0 and collect_travel == 0:
         raise ValueError("the run collects nothing; pass cycles > 0 or steps >= 1")
     burn_rows = _length(burn_steps, "burn_steps", True)
-    burn_travel = _length(DEFAULT_BURN_CYCLES if burn_cycles is None and burn_steps is None
-                          else burn_cycles, "burn_cycles", False)
+    burn_travel = _length(
+        DEFAULT_BURN_CYCLES if burn_cycles is None and burn_steps is None else burn_cycles,
+        "burn_cycles",
+        False,
+    )
 
     realizations = 1 if realizations is None else realizations
     if isinstance(realizations, bool) or int(realizations) != realizations or realizations < 1:
@@ -144,9 +175,18 @@ def make_carlson_langer_plan(params: CarlsonLangerParams, chain: Chain | None = 
     if integrator.check_stability:
         apply_policy(integrator.on_unstable_dt, dt, stable_dt, "RK4", omega_max, 0.0)
     params.frozen_plate  # noqa: B018 - refuses a batch mixing nu = 0 with nu > 0
-    return CarlsonLangerPlan(params=params, chain=chain, integrator=integrator,
-                             event_options=events, dt=float(dt), burn_travel=burn_travel,
-                             burn_rows=burn_rows, collect_travel=collect_travel,
-                             collect_rows=collect_rows, initial_offsets=offsets, seed=seed,
-                             n_param_sets=params.batch_size or 1,
-                             stable_dt=float(stable_dt) if math.isfinite(stable_dt) else math.inf)
+    return CarlsonLangerPlan(
+        params=params,
+        chain=chain,
+        integrator=integrator,
+        event_options=events,
+        dt=float(dt),
+        burn_travel=burn_travel,
+        burn_rows=burn_rows,
+        collect_travel=collect_travel,
+        collect_rows=collect_rows,
+        initial_offsets=offsets,
+        seed=seed,
+        n_param_sets=params.batch_size or 1,
+        stable_dt=float(stable_dt) if math.isfinite(stable_dt) else math.inf,
+    )

@@ -21,8 +21,15 @@ from .._events import CarlsonLangerDetector, EnsembleEventDetector, Events, by_m
 from .._integration import LEFT_SLIPS, ONSET, RIGHT_SLIPS
 
 TRANSITION_FIELDS = ("row", "block", "u", "kind", "count")
-_EVENT_FIELDS = ("moment", "step_start", "duration", "first_block", "last_block", "n_blocks",
-                 "n_points")
+_EVENT_FIELDS = (
+    "moment",
+    "step_start",
+    "duration",
+    "first_block",
+    "last_block",
+    "n_blocks",
+    "n_points",
+)
 PREFIX = "lattice_"
 
 
@@ -44,8 +51,10 @@ def merge_transitions(parts: list[dict]) -> dict:
     """The transitions of the lanes of one chunk as one (members in order; a lane that
     overflowed and ran again has a larger buffer, the others are padded to it)."""
     capacity = max(part["row"].shape[1] for part in parts)
-    return {name: np.concatenate([_padded(part[name], capacity) for part in parts])
-            for name in TRANSITION_FIELDS}
+    return {
+        name: np.concatenate([_padded(part[name], capacity) for part in parts])
+        for name in TRANSITION_FIELDS
+    }
 
 
 class TwoReadings:
@@ -54,22 +63,28 @@ class TwoReadings:
 
     def __init__(self, n_members: int, n_blocks: int, periodic: bool):
         self.carlson_langer = CarlsonLangerDetector(n_members, n_blocks, periodic=periodic)
-        self.lattice = EnsembleEventDetector(n_members, n_blocks, connectivity=4,
-                                             periodic=periodic)
+        self.lattice = EnsembleEventDetector(n_members, n_blocks, connectivity=4, periodic=periodic)
         self.lattice_found: list[tuple[Events, np.ndarray]] = []
 
     def push(self, out: dict, n_members: int, row_offset: int) -> tuple[Events, np.ndarray]:
         """Read one chunk both ways; the Carlson-Langer reading's `(events, member)`."""
-        found = self.lattice.push_summary(out["slip_words"][:n_members], out["run_sums"],
-                                          row_offset)
+        found = self.lattice.push_summary(
+            out["slip_words"][:n_members], out["run_sums"], row_offset
+        )
         if len(found[0]):
             self.lattice_found.append(found)
         found = out["transitions"]
         kind = found["kind"]
         return self.carlson_langer.push_transitions(
-            found["row"], found["block"], found["u"], (kind & ONSET) != 0,
-            (kind & LEFT_SLIPS) != 0, (kind & RIGHT_SLIPS) != 0, found["count"],
-            row_offset=row_offset)
+            found["row"],
+            found["block"],
+            found["u"],
+            (kind & ONSET) != 0,
+            (kind & LEFT_SLIPS) != 0,
+            (kind & RIGHT_SLIPS) != 0,
+            found["count"],
+            row_offset=row_offset,
+        )
 
     def finish(self) -> tuple[Events, np.ndarray]:
         """The end of the stream: both detectors closed; the Carlson-Langer reading's last
@@ -94,7 +109,9 @@ def lattice_reading(diagnostics: dict) -> tuple[Events, np.ndarray]:
     """`(events, member)` of the lattice reading kept in the diagnostics of a run in the
     Carlson-Langer reading (`Run.diagnostics`, also of a loaded results file)."""
     if PREFIX + "moment" not in diagnostics:
-        raise ValueError("these diagnostics hold no lattice reading: only a Carlson-Langer run "
-                         "in EventOptions(reading='carlson-langer') that ended ok keeps one")
+        raise ValueError(
+            "these diagnostics hold no lattice reading: only a Carlson-Langer run "
+            "in EventOptions(reading='carlson-langer') that ended ok keeps one"
+        )
     events = Events(**{name: diagnostics[PREFIX + name] for name in _EVENT_FIELDS})
     return events, np.asarray(diagnostics[PREFIX + "member"], np.int64)

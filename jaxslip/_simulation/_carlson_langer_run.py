@@ -32,13 +32,26 @@ import jax
 import numpy as np
 
 from .._events import Events, SlotSums, split_by_member
-from .._integration import (ACTIVE_MIN_BLOCKS, COUNT_NAMES, DONE, FIRST_CAPACITY,
-                            StickSlipCarry, StickSlipState, Targets, advance_active_growing,
-                            advance_stick_slip)
+from .._integration import (
+    ACTIVE_MIN_BLOCKS,
+    COUNT_NAMES,
+    DONE,
+    FIRST_CAPACITY,
+    StickSlipCarry,
+    StickSlipState,
+    Targets,
+    advance_active_growing,
+    advance_stick_slip,
+)
 from .._model import CarlsonLangerField, chain_energy
 from ._carlson_langer_plan import CarlsonLangerPlan
-from ._carlson_langer_readings import (TRANSITION_FIELDS, TwoReadings, lattice_diagnostics,
-                                       merge_transitions, transition_capacity)
+from ._carlson_langer_readings import (
+    TRANSITION_FIELDS,
+    TwoReadings,
+    lattice_diagnostics,
+    merge_transitions,
+    transition_capacity,
+)
 from ._layout import CHUNK_BYTES, padded_members
 from ._model_run import AbstractModelRun
 from ._run import Run
@@ -74,9 +87,11 @@ class CarlsonLangerRun(AbstractModelRun):
 
     def __init__(self, plan: CarlsonLangerPlan, save_positions: bool):
         if save_positions:
-            raise ValueError("save_positions is not available for the Carlson-Langer chain; its "
-                             "rows are not equally spaced in time (use the events and "
-                             "Run.diagnostics)")
+            raise ValueError(
+                "save_positions is not available for the Carlson-Langer chain; its "
+                "rows are not equally spaced in time (use the events and "
+                "Run.diagnostics)"
+            )
         self.plan = plan
         self.n_members, self.n_blocks = plan.batch, plan.chain.n_blocks
         self.periodic = plan.chain.boundary.periodic
@@ -84,20 +99,22 @@ class CarlsonLangerRun(AbstractModelRun):
         self.n_devices = min(jax.local_device_count(), plan.batch)
         self.n_padded = padded_members(plan.batch, self.n_devices)
         width = self.n_padded // self.n_devices
-        self.devices = jax.local_devices()[:self.n_devices] if self.n_devices > 1 else [None]
+        self.devices = jax.local_devices()[: self.n_devices] if self.n_devices > 1 else [None]
         self.lane_members = [slice(i * width, (i + 1) * width) for i in range(self.n_devices)]
         self.rows = chunk_rows(plan, width)
         self.reading = plan.event_options.reading
         # The transitions' buffer per member, per lane: `lane_capacity` as the lanes integrate
         # ahead, `capacity` as of the chunks observed (what a checkpoint resumes with), so that
         # a lane's sequence of buffers, hence of compiled chunks, is its own and repeatable.
-        self.capacity = [transition_capacity(self.rows, self.n_blocks)
-                         if self.reading == "carlson-langer" else 0] * self.n_devices
+        self.capacity = [
+            transition_capacity(self.rows, self.n_blocks) if self.reading == "carlson-langer" else 0
+        ] * self.n_devices
         self.lane_capacity = list(self.capacity)
         # The active set's capacity per lane (0: the dense stepping), likewise: a lane whose
         # chunk overflowed its set keeps the larger capacity it was run again with.
-        active = (plan.frozen_plate and self.reading == "lattice"
-                  and self.n_blocks >= ACTIVE_MIN_BLOCKS)
+        active = (
+            plan.frozen_plate and self.reading == "lattice" and self.n_blocks >= ACTIVE_MIN_BLOCKS
+        )
         self.active_capacity = [FIRST_CAPACITY if active else 0] * self.n_devices
         self.lane_active = list(self.active_capacity)
         self.lattice = None  # the lattice reading beside the Carlson-Langer one, at the end
@@ -106,14 +123,22 @@ class CarlsonLangerRun(AbstractModelRun):
         p_index, r_index = members // plan.realizations, members % plan.realizations
         params = plan.params.broadcast(plan.n_param_sets)
         self.params = jax.tree.map(lambda a: np.asarray(a)[p_index], params)
-        targets = Targets.of(plan.burn_travel, plan.burn_rows, plan.collect_travel,
-                             plan.collect_rows, self.n_padded)
+        targets = Targets.of(
+            plan.burn_travel, plan.burn_rows, plan.collect_travel, plan.collect_rows, self.n_padded
+        )
         self.lane_inputs = [
-            jax.device_put((jax.tree.map(lambda a, m=m: a[m], self.params),
-                            jax.tree.map(lambda a, m=m: a[m], targets)), device)
-            for m, device in zip(self.lane_members, self.devices)]
-        self.carry = _host(jax.vmap(StickSlipCarry.start)(
-            StickSlipState.at_rest(plan.initial_offsets[r_index])))
+            jax.device_put(
+                (
+                    jax.tree.map(lambda a, m=m: a[m], self.params),
+                    jax.tree.map(lambda a, m=m: a[m], targets),
+                ),
+                device,
+            )
+            for m, device in zip(self.lane_members, self.devices)
+        ]
+        self.carry = _host(
+            jax.vmap(StickSlipCarry.start)(StickSlipState.at_rest(plan.initial_offsets[r_index]))
+        )
         travel = plan.burn_travel + plan.collect_travel
         self.progress_total = travel if travel > 0 else plan.burn_rows + plan.collect_rows
         self.progress_unit = "plate" if travel > 0 else "row"
@@ -131,8 +156,10 @@ class CarlsonLangerRun(AbstractModelRun):
         return _Unbounded(start)
 
     def lane_carries(self):
-        return [jax.device_put(jax.tree.map(lambda a, m=m: a[m], self.carry), device)
-                for m, device in zip(self.lane_members, self.devices)]
+        return [
+            jax.device_put(jax.tree.map(lambda a, m=m: a[m], self.carry), device)
+            for m, device in zip(self.lane_members, self.devices)
+        ]
 
     def _advance(self, lane, carry, capacity):
         params, targets = self.lane_inputs[lane]
@@ -141,12 +168,21 @@ class CarlsonLangerRun(AbstractModelRun):
         dt = np.asarray(self.plan.dt, np.float64)
         if self.lane_active[lane] and not capacity:
             out, self.lane_active[lane] = advance_active_growing(
-                self.field, dt, carry, params, targets, self.rows, self.lane_active[lane])
+                self.field, dt, carry, params, targets, self.rows, self.lane_active[lane]
+            )
             if self.lane_active[lane] >= self.n_blocks:
                 self.lane_active[lane] = 0  # the dense stepping from now on
             return out
-        return advance_stick_slip(self.field, self.plan.frozen_plate, dt, carry, params,
-                                  targets, self.rows, transitions=capacity)
+        return advance_stick_slip(
+            self.field,
+            self.plan.frozen_plate,
+            dt,
+            carry,
+            params,
+            targets,
+            self.rows,
+            transitions=capacity,
+        )
 
     def integrate(self, lane, chunk, carry):
         capacity = self.lane_capacity[lane]
@@ -159,25 +195,39 @@ class CarlsonLangerRun(AbstractModelRun):
                 out = self._advance(lane, carry, capacity)
                 needed = int(np.max(out.transitions.count))
             self.lane_capacity[lane] = host["capacity"] = capacity
-            host["transitions"] = {name: np.asarray(getattr(out.transitions, name))
-                                   for name in TRANSITION_FIELDS}
+            host["transitions"] = {
+                name: np.asarray(getattr(out.transitions, name)) for name in TRANSITION_FIELDS
+            }
         host["active_capacity"] = self.lane_active[lane]
-        host.update({"carry": _host(out.carry), "slip_words": np.asarray(out.slip_words),
-                     "run_sums": (np.asarray(out.run_sums) if out.sum_blocks is None else
-                                  SlotSums(np.asarray(out.sum_blocks), np.asarray(out.run_sums),
-                                           self.n_blocks)),
-                     "plate": np.asarray(out.plate),
-                     "iterations": int(out.iterations), "stalled": np.asarray(out.stalled)})
+        host.update(
+            {
+                "carry": _host(out.carry),
+                "slip_words": np.asarray(out.slip_words),
+                "run_sums": (
+                    np.asarray(out.run_sums)
+                    if out.sum_blocks is None
+                    else SlotSums(
+                        np.asarray(out.sum_blocks), np.asarray(out.run_sums), self.n_blocks
+                    )
+                ),
+                "plate": np.asarray(out.plate),
+                "iterations": int(out.iterations),
+                "stalled": np.asarray(out.stalled),
+            }
+        )
         return host, out.carry
 
     def merge(self, outputs):
-        merged = {"run_sums": [out["run_sums"] for out in outputs],
-                  "iterations": max(out["iterations"] for out in outputs),
-                  "capacity": [out["capacity"] for out in outputs],
-                  "active_capacity": [out["active_capacity"] for out in outputs]}
+        merged = {
+            "run_sums": [out["run_sums"] for out in outputs],
+            "iterations": max(out["iterations"] for out in outputs),
+            "capacity": [out["capacity"] for out in outputs],
+            "active_capacity": [out["active_capacity"] for out in outputs],
+        }
         for name in ("carry", "slip_words", "plate", "stalled"):
-            merged[name] = jax.tree.map(lambda *parts: np.concatenate(parts),
-                                        *[out[name] for out in outputs])
+            merged[name] = jax.tree.map(
+                lambda *parts: np.concatenate(parts), *[out[name] for out in outputs]
+            )
         if self.reading == "carlson-langer":
             merged["transitions"] = merge_transitions([out["transitions"] for out in outputs])
         return merged
@@ -200,22 +250,27 @@ class CarlsonLangerRun(AbstractModelRun):
         rows = f"rows {chunk * self.rows} to {(chunk + 1) * self.rows}"
         if not finite.all():
             bad = int(np.flatnonzero(~finite)[0])
-            return "unstable", (f"the integration became numerically unstable (non-finite "
-                                f"state) for member {bad} in {rows} at dt={self.plan.dt:.4g}; "
-                                f"use a smaller dt (RK4's limit here is "
-                                f"{self.plan.stable_dt:.3g})")
+            return "unstable", (
+                f"the integration became numerically unstable (non-finite "
+                f"state) for member {bad} in {rows} at dt={self.plan.dt:.4g}; "
+                f"use a smaller dt (RK4's limit here is "
+                f"{self.plan.stable_dt:.3g})"
+            )
         stalled = out["stalled"][:n].astype(bool)
         if stalled.any():
             bad = int(np.flatnonzero(stalled)[0])
-            return "stalled", (f"member {bad} needed more than 64 trials per row in {rows} (an "
-                               "accumulation of transitions); use a smaller dt")
+            return "stalled", (
+                f"member {bad} needed more than 64 trials per row in {rows} (an "
+                "accumulation of transitions); use a smaller dt"
+            )
         return None
 
     def push(self, detector, out, chunk):
         if self.reading == "carlson-langer":
             return detector.push(out, self.n_members, chunk * self.rows)
-        return detector.push_summary(out["slip_words"][: self.n_members], out["run_sums"],
-                                     chunk * self.rows)
+        return detector.push_summary(
+            out["slip_words"][: self.n_members], out["run_sums"], chunk * self.rows
+        )
 
     def observe(self, out, chunk):
         n, carry = self.n_members, out["carry"]
@@ -248,11 +303,15 @@ class CarlsonLangerRun(AbstractModelRun):
         carry, n = self.carry, self.n_members
         plan = self.plan
         if self.progress_unit == "plate":
-            travel = np.where(carry.phase[:n] == 0, carry.state.plate[:n],
-                              plan.burn_travel + carry.state.plate[:n] - carry.collect_plate[:n])
+            travel = np.where(
+                carry.phase[:n] == 0,
+                carry.state.plate[:n],
+                plan.burn_travel + carry.state.plate[:n] - carry.collect_plate[:n],
+            )
         else:
-            travel = np.where(carry.phase[:n] == 0, carry.phase_rows[:n],
-                              plan.burn_rows + carry.phase_rows[:n])
+            travel = np.where(
+                carry.phase[:n] == 0, carry.phase_rows[:n], plan.burn_rows + carry.phase_rows[:n]
+            )
         travel = np.where(carry.phase[:n] == DONE, self.progress_total, travel)
         return float(np.clip(np.min(travel), 0.0, self.progress_total))
 
@@ -261,9 +320,22 @@ class CarlsonLangerRun(AbstractModelRun):
         return bool(np.all(self.phase == DONE))
 
     def state(self, carries):
-        return {name: getattr(self, name) for name in
-                ("carry", "chunks_done", "collect_row", "phase", "iterations", "plate_rows",
-                 "plate_values", "last_plate", "_progress", "capacity", "active_capacity")}
+        return {
+            name: getattr(self, name)
+            for name in (
+                "carry",
+                "chunks_done",
+                "collect_row",
+                "phase",
+                "iterations",
+                "plate_rows",
+                "plate_values",
+                "last_plate",
+                "_progress",
+                "capacity",
+                "active_capacity",
+            )
+        }
 
     def restore(self, state):
         for name, value in state.items():
@@ -273,11 +345,25 @@ class CarlsonLangerRun(AbstractModelRun):
 
     def fingerprint(self):
         plan = self.plan
-        return [repr(plan.params.as_dict()), repr(plan.chain), repr(plan.integrator),
-                repr(plan.event_options),
-                repr((plan.dt, plan.burn_travel, plan.burn_rows, plan.collect_travel,
-                      plan.collect_rows, plan.seed, plan.n_param_sets)),
-                repr((self.n_devices, self.n_padded, self.rows)), plan.initial_offsets]
+        return [
+            repr(plan.params.as_dict()),
+            repr(plan.chain),
+            repr(plan.integrator),
+            repr(plan.event_options),
+            repr(
+                (
+                    plan.dt,
+                    plan.burn_travel,
+                    plan.burn_rows,
+                    plan.collect_travel,
+                    plan.collect_rows,
+                    plan.seed,
+                    plan.n_param_sets,
+                )
+            ),
+            repr((self.n_devices, self.n_padded, self.rows)),
+            plan.initial_offsets,
+        ]
 
     def _event_plate(self, events: Events, member: np.ndarray) -> np.ndarray:
         """The plate at the start of each event's first row (see the module docstring)."""
@@ -294,10 +380,22 @@ class CarlsonLangerRun(AbstractModelRun):
 
     def _collected(self, events: Events, member: np.ndarray) -> Events:
         """Events with `step_start` counted from the member's first collected row."""
-        return Events(**{**{f: getattr(events, f) for f in
-                            ("moment", "duration", "first_block", "last_block", "n_blocks",
-                             "n_points")},
-                         "step_start": events.step_start - self.collect_row[member]})
+        return Events(
+            **{
+                **{
+                    f: getattr(events, f)
+                    for f in (
+                        "moment",
+                        "duration",
+                        "first_block",
+                        "last_block",
+                        "n_blocks",
+                        "n_points",
+                    )
+                },
+                "step_start": events.step_start - self.collect_row[member],
+            }
+        )
 
     def make_run(self, events, member, status, message, wall_time):
         plan, n, carry = self.plan, self.n_members, self.carry
@@ -306,18 +404,23 @@ class CarlsonLangerRun(AbstractModelRun):
         lattice = {}
         if self.lattice is not None:
             found, of = self.lattice
-            lattice = lattice_diagnostics(self._collected(found, of), of,
-                                          self._event_plate(found, of))
+            lattice = lattice_diagnostics(
+                self._collected(found, of), of, self._event_plate(found, of)
+            )
         state = carry.state
         l = np.asarray(self.params.l[:n])
         counts = {name: np.asarray(carry.counts[:n, i]) for i, name in enumerate(COUNT_NAMES)}
         diagnostics = {
             "plate_work": np.asarray(carry.work[:n]),
             "dissipation": np.asarray(carry.dissipation[:n]),
-            "energy_start": chain_energy(carry.collect_u[:n], np.zeros((n, self.n_blocks)),
-                                         carry.collect_plate[:n], l, self.periodic),
-            "energy_end": chain_energy(state.u[:n], state.v[:n], state.plate[:n], l,
-                                       self.periodic),
+            "energy_start": chain_energy(
+                carry.collect_u[:n],
+                np.zeros((n, self.n_blocks)),
+                carry.collect_plate[:n],
+                l,
+                self.periodic,
+            ),
+            "energy_end": chain_energy(state.u[:n], state.v[:n], state.plate[:n], l, self.periodic),
             "plate_travel": np.asarray(state.plate[:n] - carry.collect_plate[:n]),
             "block_travel": np.asarray(state.u[:n] - carry.collect_u[:n]),
             "final_mode": np.asarray(state.mode[:n]),
@@ -328,7 +431,16 @@ class CarlsonLangerRun(AbstractModelRun):
             **counts,
             **lattice,
         }
-        return Run(events=events, member=member, plan=plan, final_positions=np.asarray(
-                   state.u[:n]), final_velocities=np.asarray(state.v[:n]), positions=None,
-                   status=status, message=message, n_solver_steps=counts["trials"],
-                   wall_time=wall_time, diagnostics=diagnostics)
+        return Run(
+            events=events,
+            member=member,
+            plan=plan,
+            final_positions=np.asarray(state.u[:n]),
+            final_velocities=np.asarray(state.v[:n]),
+            positions=None,
+            status=status,
+            message=message,
+            n_solver_steps=counts["trials"],
+            wall_time=wall_time,
+            diagnostics=diagnostics,
+        )

@@ -33,17 +33,21 @@ def default_window(mu: np.ndarray, law, bin_width: float = 0.25) -> tuple[float,
     return (mu_1 + lo, mu_1 + hi)
 
 
-def summarize_carlson_langer(run, *, param_index: int | None = None, window=None,
-                             bin_width: float = 0.25, **kwargs):
+def summarize_carlson_langer(
+    run, *, param_index: int | None = None, window=None, bin_width: float = 0.25, **kwargs
+):
     """`jaxslip.summarize` of a Carlson-Langer run's events (of one parameter set), in the
     default window unless one is given, bootstrapped over realizations (or, for one
     realization, over 10 blocks of its rows)."""
     plan = run.plan
     if plan.n_param_sets > 1 and param_index is None:
-        raise ValueError(f"the run has {plan.n_param_sets} parameter sets; pass param_index=0.."
-                         f"{plan.n_param_sets - 1} to summarize one of them")
-    select = np.ones(len(run.events), bool) if param_index is None else (
-        run.param_index == param_index)
+        raise ValueError(
+            f"the run has {plan.n_param_sets} parameter sets; pass param_index=0.."
+            f"{plan.n_param_sets - 1} to summarize one of them"
+        )
+    select = (
+        np.ones(len(run.events), bool) if param_index is None else (run.param_index == param_index)
+    )
     mu = run.events.mu[select]
     if plan.realizations >= 2:
         groups = run.member[select]

@@ -97,14 +97,18 @@ class Checkpoint:
     def __init__(self, path: str | os.PathLike, fingerprint: list, every: float):
         every = float(every)
         if not (math.isfinite(every) and every >= 0):
-            raise ValueError(f"checkpoint_every={every!r} must be a number of seconds >= 0 "
-                             "(0 saves after every chunk)")
+            raise ValueError(
+                f"checkpoint_every={every!r} must be a number of seconds >= 0 "
+                "(0 saves after every chunk)"
+            )
         self.path = Path(path)
         if self.path.is_dir():
             raise ValueError(f"checkpoint={self.path} is a folder; name a file, e.g. run.ckpt")
         if not self.path.parent.is_dir():
-            raise ValueError(f"the folder {self.path.parent} of checkpoint={self.path} does not "
-                             "exist; create it first")
+            raise ValueError(
+                f"the folder {self.path.parent} of checkpoint={self.path} does not "
+                "exist; create it first"
+            )
         self.every = every
         self.fingerprint = _fingerprint(fingerprint)
         self._last_save = time.monotonic()
@@ -123,15 +127,19 @@ class Checkpoint:
         except Exception as error:  # noqa: BLE001 - any unreadable file is refused the same way
             raise CheckpointError(
                 f"the checkpoint {self.path} is unreadable ({type(error).__name__}: {error}); "
-                "delete it to start the run from the beginning") from None
+                "delete it to start the run from the beginning"
+            ) from None
         if header.get("format") != FORMAT or header.get("format_version", 0) != FORMAT_VERSION:
-            raise CheckpointError(f"{self.path} is not a jaxslip checkpoint this version reads; "
-                                  "delete it or choose another checkpoint path")
+            raise CheckpointError(
+                f"{self.path} is not a jaxslip checkpoint this version reads; "
+                "delete it or choose another checkpoint path"
+            )
         if header.get("fingerprint") != self.fingerprint:
             raise CheckpointError(
                 f"the checkpoint {self.path} belongs to another run (other parameters, options, "
                 "seed, potentials, or another number of devices or chunk length); delete it, or "
-                "pass another checkpoint path, or repeat the original call to finish that run")
+                "pass another checkpoint path, or repeat the original call to finish that run"
+            )
         self._saved_chunk = header.get("next_chunk")
         return state
 
@@ -139,19 +147,26 @@ class Checkpoint:
         return time.monotonic() - self._last_save >= self.every
 
     def save(self, state: LoopState) -> None:
-        header = {"format": FORMAT, "format_version": FORMAT_VERSION,
-                  "fingerprint": self.fingerprint, "next_chunk": state.next_chunk}
-        payload = pickle.dumps({"header": header, "state": state},
-                               protocol=pickle.HIGHEST_PROTOCOL)
+        header = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "fingerprint": self.fingerprint,
+            "next_chunk": state.next_chunk,
+        }
+        payload = pickle.dumps({"header": header, "state": state}, protocol=pickle.HIGHEST_PROTOCOL)
         try:
             write_atomically(self.path, lambda file: file.write(payload))
         except DiskFullError as error:
-            previous = (f"the checkpoint of its first {self._saved_chunk} chunk(s) is intact: "
-                        "free some space and make the same call again to resume from it"
-                        if self._saved_chunk is not None and self.path.exists() else
-                        "no checkpoint was saved before: free some space and start again")
-            raise DiskFullError(error.errno, f"{error.strerror}; the run stopped after "
-                                f"{state.next_chunk} chunk(s); {previous}") from error
+            previous = (
+                f"the checkpoint of its first {self._saved_chunk} chunk(s) is intact: "
+                "free some space and make the same call again to resume from it"
+                if self._saved_chunk is not None and self.path.exists()
+                else "no checkpoint was saved before: free some space and start again"
+            )
+            raise DiskFullError(
+                error.errno,
+                f"{error.strerror}; the run stopped after {state.next_chunk} chunk(s); {previous}",
+            ) from error
         self._last_save = time.monotonic()
         self._saved_chunk = state.next_chunk
         self.saves += 1

@@ -33,14 +33,21 @@ def model_run(plan, save_positions: bool = False) -> AbstractModelRun:
         return RandomPotentialRun(plan, save_positions)
     if isinstance(plan, CarlsonLangerPlan):
         return CarlsonLangerRun(plan, save_positions)
-    raise ValueError(f"cannot run a {type(plan).__name__}; pass a jaxslip.Plan or a "
-                     "jaxslip.CarlsonLangerPlan (from jaxslip.make_plan)")
+    raise ValueError(
+        f"cannot run a {type(plan).__name__}; pass a jaxslip.Plan or a "
+        "jaxslip.CarlsonLangerPlan (from jaxslip.make_plan)"
+    )
 
 
-def execute_plan(plan: Plan | CarlsonLangerPlan, *, save_positions: bool = False,
-                 progress: bool = False, throw: bool = True,
-                 checkpoint: str | os.PathLike | None = None,
-                 checkpoint_every: float = 600.0) -> Run:
+def execute_plan(
+    plan: Plan | CarlsonLangerPlan,
+    *,
+    save_positions: bool = False,
+    progress: bool = False,
+    throw: bool = True,
+    checkpoint: str | os.PathLike | None = None,
+    checkpoint_every: float = 600.0,
+) -> Run:
     """Run a resolved plan (see `simulate`; `checkpoint`: `_checkpoint.py`)."""
     start_time = time.perf_counter()
     model = model_run(plan, save_positions)

@@ -46,7 +46,7 @@ def padded_members(n_members: int, n_devices: int) -> int:
 def padded_depths(depths: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """`depths[rows]`, zero-padded to `site_bucket` sites."""
     out = np.zeros((rows.size, site_bucket(depths.shape[1])))
-    out[:, :depths.shape[1]] = depths[rows]
+    out[:, : depths.shape[1]] = depths[rows]
     return out
 
 
@@ -76,16 +76,25 @@ def chunk_samples(plan: Plan, n_padded: int, n_devices: int, stepping: Stepping)
     # detector, one call per member, had needed 1024).
     floor = min(512, 8 * CHUNK_BYTES // per_sample)
     samples = int(np.clip(CHUNK_BYTES // per_sample, max(floor, 16), 50_000))
-    if (n_padded // n_devices == 1
-            and _blocks_major.applies(stepping, n_padded, n_devices, plan.chain.n_blocks)):
+    if n_padded // n_devices == 1 and _blocks_major.applies(
+        stepping, n_padded, n_devices, plan.chain.n_blocks
+    ):
         # Short enough for a small depth window (50,000 samples would span 10 sites of drive);
         # independent of dt, so that a run at a new dt reuses the compiled chunk.
         samples = min(samples, _blocks_major.SINGLE_CHAIN_CHUNK)
     return samples
 
 
-def frame_at(plan, params, depths, step0: int, dtype, threshold=None, device=None,
-             constants: Frame | None = None) -> Frame:
+def frame_at(
+    plan,
+    params,
+    depths,
+    step0: int,
+    dtype,
+    threshold=None,
+    device=None,
+    constants: Frame | None = None,
+) -> Frame:
     """The `Frame` of a chunk that starts at step `step0`: the driver's offset `v t_0` split
     into an integer shift of every block's site and an O(1) fraction (see `ChainField`), put on
     `device` (default: JAX's default device).
@@ -102,8 +111,7 @@ def frame_at(plan, params, depths, step0: int, dtype, threshold=None, device=Non
     # devices, done by JAX compiles a small program once per shape (batch bucket).
     if constants is None:
         constants = frame_constants(params, depths, dtype, threshold, device)
-    base, frac = jax.device_put((base.astype(np.int32), np.asarray(drive - shift, dtype)),
-                                device)
+    base, frac = jax.device_put((base.astype(np.int32), np.asarray(drive - shift, dtype)), device)
     return dataclasses.replace(constants, base=base, frac=frac)
 
 
@@ -111,9 +119,13 @@ def frame_constants(params, depths, dtype, threshold=None, device=None) -> Frame
     """The parts of a chunk's `Frame` that stay the same over a run, on `device` (its `base`
     and `frac` are placeholders that `frame_at` replaces)."""
     cast = lambda a: np.asarray(a, dtype)  # noqa: E731
-    frame = Frame(params=jax.tree.map(cast, params), depths=cast(depths),
-                  base=np.zeros(1, np.int32), frac=np.zeros((), dtype),
-                  threshold=None if threshold is None else np.asarray(threshold, np.float64))
+    frame = Frame(
+        params=jax.tree.map(cast, params),
+        depths=cast(depths),
+        base=np.zeros(1, np.int32),
+        frac=np.zeros((), dtype),
+        threshold=None if threshold is None else np.asarray(threshold, np.float64),
+    )
     return jax.device_put(frame, device)
 
 
@@ -167,8 +179,10 @@ class ChunkLayout:
 
     def initial_carry(self) -> Carry:
         """Every member at rest at its initial offsets (co-moving velocity `-v`)."""
-        return Carry(jnp.asarray(self.offsets, self.dtype),
-                     jnp.asarray(-self.v[:, None] * np.ones_like(self.offsets), self.dtype))
+        return Carry(
+            jnp.asarray(self.offsets, self.dtype),
+            jnp.asarray(-self.v[:, None] * np.ones_like(self.offsets), self.dtype),
+        )
 
 
 def chunk_layout(plan: Plan) -> ChunkLayout:
@@ -179,16 +193,20 @@ def chunk_layout(plan: Plan) -> ChunkLayout:
     n_padded = padded_members(plan.batch, n_devices)
     params, depths, offsets = _member_arrays(plan, n_padded)
     field = ChainField(plan.chain.boundary, plan.wells_per_side)
-    stepping = Stepping(integ.solver, integ.stepsize_controller, jnp.asarray(plan.dt),
-                        integ.sample_every, integ.max_steps)
+    stepping = Stepping(
+        integ.solver,
+        integ.stepsize_controller,
+        jnp.asarray(plan.dt),
+        integ.sample_every,
+        integ.max_steps,
+    )
     v = np.asarray(params.v, float)
     m = integ.sample_every
     per_chunk = chunk_samples(plan, n_padded, n_devices, stepping)
     total_samples = -(-plan.steps // m)
     burn_samples = -(-plan.burn_steps // m)
     chunks = []  # (collect?, first sample index from t = 0, n_samples)
-    for collect, first, count in ((False, 0, burn_samples),
-                                  (True, burn_samples, total_samples)):
+    for collect, first, count in ((False, 0, burn_samples), (True, burn_samples, total_samples)):
         for s in range(0, count, per_chunk):
             chunks.append((collect, first + s, min(per_chunk, count - s)))
     threshold = plan.event_options.threshold_factor * v * plan.dt * m
@@ -196,10 +214,30 @@ def chunk_layout(plan: Plan) -> ChunkLayout:
     width = n_padded // n_devices
     devices = jax.local_devices()[:n_devices] if n_devices > 1 else [None]
     lane_members = [slice(i * width, (i + 1) * width) for i in range(n_devices)]
-    lane_inputs = [(jax.tree.map(lambda a, members=members: a[members], params), depths[members],
-                    threshold[members]) for members in lane_members]
-    return ChunkLayout(n_devices=n_devices, n_padded=n_padded, params=params, depths=depths,
-                       offsets=offsets, v=v, field=field, stepping=stepping, dtype=dtype,
-                       chunk_samples=per_chunk, burn_samples=burn_samples,
-                       total_samples=total_samples, chunks=chunks, threshold=threshold,
-                       devices=devices, lane_members=lane_members, lane_inputs=lane_inputs)
+    lane_inputs = [
+        (
+            jax.tree.map(lambda a, members=members: a[members], params),
+            depths[members],
+            threshold[members],
+        )
+        for members in lane_members
+    ]
+    return ChunkLayout(
+        n_devices=n_devices,
+        n_padded=n_padded,
+        params=params,
+        depths=depths,
+        offsets=offsets,
+        v=v,
+        field=field,
+        stepping=stepping,
+        dtype=dtype,
+        chunk_samples=per_chunk,
+        burn_samples=burn_samples,
+        total_samples=total_samples,
+        chunks=chunks,
+        threshold=threshold,
+        devices=devices,
+        lane_members=lane_members,
+        lane_inputs=lane_inputs,
+    )

@@ -69,8 +69,9 @@ class AbstractModelRun(abc.ABC):
         """The streaming event detector of the run: the lattice reading's
         `EnsembleEventDetector` (a model with another reading returns its own, with the same
         `finish`)."""
-        return EnsembleEventDetector(self.n_members, self.n_blocks,
-                                     connectivity=self.connectivity, periodic=self.periodic)
+        return EnsembleEventDetector(
+            self.n_members, self.n_blocks, connectivity=self.connectivity, periodic=self.periodic
+        )
 
     def finish(self, detector) -> tuple:
         """The detector's last `(events, member)` at the end of a run that went well."""
@@ -102,6 +103,5 @@ class AbstractModelRun(abc.ABC):
         """Strings and arrays that identify the run (and its chunk layout) for checkpoints."""
 
     @abc.abstractmethod
-    def make_run(self, events, member: np.ndarray, status: str, message: str,
-                 wall_time: float):
+    def make_run(self, events, member: np.ndarray, status: str, message: str, wall_time: float):
         """The `Run` of the finished loop."""

@@ -73,37 +73,59 @@ def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: fl
     return int(steps)
 
 
-def make_plan(params: Params | None = None, chain: Chain | None = None, *,
-              steps: int | None = None, cycles: float | None = None,
-              burn_steps: int | None = None, burn_cycles: float | None = None,
-              seed: int | None = 0, realizations: int | None = None,
-              potential: Potential | None = None,
-              integrator: Integrator | None = None,
-              events: EventOptions | None = None) -> Plan | CarlsonLangerPlan:
+def make_plan(
+    params: Params | None = None,
+    chain: Chain | None = None,
+    *,
+    steps: int | None = None,
+    cycles: float | None = None,
+    burn_steps: int | None = None,
+    burn_cycles: float | None = None,
+    seed: int | None = 0,
+    realizations: int | None = None,
+    potential: Potential | None = None,
+    integrator: Integrator | None = None,
+    events: EventOptions | None = None,
+) -> Plan | CarlsonLangerPlan:
     """Resolve the arguments of `simulate` into a `Plan` (validating everything up front); for
     `jaxslip.CarlsonLangerParams`, into a `CarlsonLangerPlan` (`make_carlson_langer_plan`)."""
     if isinstance(params, CarlsonLangerParams):
-        return make_carlson_langer_plan(params, chain, steps=steps, cycles=cycles,
-                                        burn_steps=burn_steps, burn_cycles=burn_cycles,
-                                        seed=seed, realizations=realizations,
-                                        potential=potential, integrator=integrator,
-                                        events=events)
+        return make_carlson_langer_plan(
+            params,
+            chain,
+            steps=steps,
+            cycles=cycles,
+            burn_steps=burn_steps,
+            burn_cycles=burn_cycles,
+            seed=seed,
+            realizations=realizations,
+            potential=potential,
+            integrator=integrator,
+            events=events,
+        )
     params = Params.standard() if params is None else params
     chain = Chain() if chain is None else chain
     integrator = Integrator() if integrator is None else integrator
     events = EventOptions() if events is None else events
-    for obj, kind, name in ((params, Params, "params"), (chain, Chain, "chain"),
-                            (integrator, Integrator, "integrator"),
-                            (events, EventOptions, "events")):
+    for obj, kind, name in (
+        (params, Params, "params"),
+        (chain, Chain, "chain"),
+        (integrator, Integrator, "integrator"),
+        (events, EventOptions, "events"),
+    ):
         if not isinstance(obj, kind):
-            raise ValueError(f"{name} must be a jaxslip.{kind.__name__} (or the parameters a "
-                             f"jaxslip.CarlsonLangerParams), got {type(obj).__name__}"
-                             if name == "params" else
-                             f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}")
+            raise ValueError(
+                f"{name} must be a jaxslip.{kind.__name__} (or the parameters a "
+                f"jaxslip.CarlsonLangerParams), got {type(obj).__name__}"
+                if name == "params"
+                else f"{name} must be a jaxslip.{kind.__name__}, got {type(obj).__name__}"
+            )
     if events.reading != "lattice":
-        raise ValueError(f"EventOptions(reading={events.reading!r}) applies to the Carlson-Langer "
-                         "chain only (--model carlson-langer): the random-potential model has no "
-                         "stuck and slipping modes; use reading='lattice'")
+        raise ValueError(
+            f"EventOptions(reading={events.reading!r}) applies to the Carlson-Langer "
+            "chain only (--model carlson-langer): the random-potential model has no "
+            "stuck and slipping modes; use reading='lattice'"
+        )
     dt = integrator.dt if integrator.dt is not None else params.default_dt()
     v_all = np.atleast_1d(np.asarray(params.v, float))
     cycle_steps = 1.0 / (float(np.max(v_all)) * dt)
@@ -158,8 +180,26 @@ def make_plan(params: Params | None = None, chain: Chain | None = None, *,
         gamma_min = float(np.min(np.asarray(params.gamma)))
         stable_dt = predict_stable_dt(integrator.solver, omega_max, gamma_min)
         if integrator.check_stability:
-            apply_policy(integrator.on_unstable_dt, dt, stable_dt,
-                         solver_name(integrator.solver), omega_max, gamma_min)
-    return Plan(params=params, chain=chain, integrator=integrator, event_options=events, dt=dt,
-                steps=collect, burn_steps=burn, depths=depths, initial_offsets=offsets,
-                wells_per_side=wells, seed=seed, n_param_sets=n_param_sets, stable_dt=stable_dt)
+            apply_policy(
+                integrator.on_unstable_dt,
+                dt,
+                stable_dt,
+                solver_name(integrator.solver),
+                omega_max,
+                gamma_min,
+            )
+    return Plan(
+        params=params,
+        chain=chain,
+        integrator=integrator,
+        event_options=events,
+        dt=dt,
+        steps=collect,
+        burn_steps=burn,
+        depths=depths,
+        initial_offsets=offsets,
+        wells_per_side=wells,
+        seed=seed,
+        n_param_sets=n_param_sets,
+        stable_dt=stable_dt,
+    )

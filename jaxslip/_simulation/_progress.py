@@ -5,15 +5,20 @@ from __future__ import annotations
 import time
 
 
-
 class Progress:
     """Steps done, events found, and tqdm's time remaining."""
 
     def __init__(self, total: int, enabled: bool, unit: str = "step"):
         from tqdm import tqdm  # here: not loaded by `import jaxslip`
 
-        self._bar = tqdm(total=total, unit=unit, unit_scale=True, disable=not enabled,
-                         dynamic_ncols=True, smoothing=0.1)
+        self._bar = tqdm(
+            total=total,
+            unit=unit,
+            unit_scale=True,
+            disable=not enabled,
+            dynamic_ncols=True,
+            smoothing=0.1,
+        )
         self._start = time.perf_counter()
 
     def update(self, n: int, **postfix):

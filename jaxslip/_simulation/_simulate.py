@@ -19,15 +19,25 @@ from ._plan import make_plan
 from ._run import Run
 
 
-def simulate(params: Params | CarlsonLangerParams | None = None, chain: Chain | None = None, *,
-             steps: int | None = None, cycles: float | None = None,
-             burn_steps: int | None = None, burn_cycles: float | None = None,
-             seed: int | None = 0, realizations: int | None = None,
-             potential: Potential | None = None, integrator: Integrator | None = None,
-             events: EventOptions | None = None, save_positions: bool = False,
-             progress: bool = False, throw: bool = True,
-             checkpoint: str | os.PathLike | None = None,
-             checkpoint_every: float = 600.0) -> Run:
+def simulate(
+    params: Params | CarlsonLangerParams | None = None,
+    chain: Chain | None = None,
+    *,
+    steps: int | None = None,
+    cycles: float | None = None,
+    burn_steps: int | None = None,
+    burn_cycles: float | None = None,
+    seed: int | None = 0,
+    realizations: int | None = None,
+    potential: Potential | None = None,
+    integrator: Integrator | None = None,
+    events: EventOptions | None = None,
+    save_positions: bool = False,
+    progress: bool = False,
+    throw: bool = True,
+    checkpoint: str | os.PathLike | None = None,
+    checkpoint_every: float = 600.0,
+) -> Run:
     """Integrate a chain (or a batch of chains) and detect its slip events, streaming.
 
     **Arguments:**
@@ -64,8 +74,24 @@ def simulate(params: Params | CarlsonLangerParams | None = None, chain: Chain | 
     print(len(run.events), run.summary())
     ```
     """
-    plan = make_plan(params, chain, steps=steps, cycles=cycles, burn_steps=burn_steps,
-                     burn_cycles=burn_cycles, seed=seed, realizations=realizations,
-                     potential=potential, integrator=integrator, events=events)
-    return execute_plan(plan, save_positions=save_positions, progress=progress, throw=throw,
-                        checkpoint=checkpoint, checkpoint_every=checkpoint_every)
+    plan = make_plan(
+        params,
+        chain,
+        steps=steps,
+        cycles=cycles,
+        burn_steps=burn_steps,
+        burn_cycles=burn_cycles,
+        seed=seed,
+        realizations=realizations,
+        potential=potential,
+        integrator=integrator,
+        events=events,
+    )
+    return execute_plan(
+        plan,
+        save_positions=save_positions,
+        progress=progress,
+        throw=throw,
+        checkpoint=checkpoint,
+        checkpoint_every=checkpoint_every,
+    )

@@ -115,8 +115,7 @@ def _fit_b(
         fit = line(mu)
     except _FitError as error:
         return _failed_b_fit(method, window, resamples.n_groups, str(error))
-    replicates = (resampled(resamples)[:, None] if resamples.usable
-                  else np.zeros((0, 1)))
+    replicates = resampled(resamples)[:, None] if resamples.usable else np.zeros((0, 1))
     spread = _spread(replicates, resamples, np.array([_SAME_B * max(1.0, abs(fit.b))]))
     stderr_bootstrap = float(spread.stderr[0])
     grouped = resamples.n_groups is not None
@@ -133,15 +132,28 @@ def _fit_b(
     if exact:
         stderr, source = math.nan, "unavailable"
         how = "; stderr is unavailable: the analytic error is 0 (the points lie on the line)"
-    warnings = _count_warnings(statistic, fit.n_used, f"the b window [{window[0]:.3g}, "
-                               f"{window[1]:.3g}]", n_groups_used, grouped, spread.n_failed,
-                               resamples.n_bootstrap if resamples.usable else 0)
+    warnings = _count_warnings(
+        statistic,
+        fit.n_used,
+        f"the b window [{window[0]:.3g}, {window[1]:.3g}]",
+        n_groups_used,
+        grouped,
+        spread.n_failed,
+        resamples.n_bootstrap if resamples.usable else 0,
+    )
     if spread.constant[0]:
         warnings.append(_no_spread_warning(statistic))
     if exact:
-        warnings.append(StatisticsWarning(statistic, "no_spread", (
-            "the fitted points lie exactly on the line, so the analytic error is 0: no error "
-            "is available (too few distinct bins or events)")))
+        warnings.append(
+            StatisticsWarning(
+                statistic,
+                "no_spread",
+                (
+                    "the fitted points lie exactly on the line, so the analytic error is 0: no error "
+                    "is available (too few distinct bins or events)"
+                ),
+            )
+        )
     return BFit(
         b=fit.b,
         stderr=stderr,

@@ -40,8 +40,12 @@ class _Resamples:
     usable: bool
     notes: str
 
-    def tally(self, labels: Int[np.ndarray, " events"], n_labels: int,
-              values: Float[np.ndarray, "events columns"] | None = None):
+    def tally(
+        self,
+        labels: Int[np.ndarray, " events"],
+        n_labels: int,
+        values: Float[np.ndarray, "events columns"] | None = None,
+    ):
         """Per resample: how many of its events carry each label (a histogram, when the labels
         are bins) and the sums of each column of `values` over its events.
 
@@ -52,11 +56,20 @@ class _Resamples:
         values = np.zeros((self.n_events, 0)) if values is None else np.asarray(values, float)
         if self.counts is not None:
             groups = self.n_groups
-            per_group = np.bincount(self.codes * n_labels + labels,
-                                    minlength=groups * n_labels).reshape(groups, n_labels)
-            sums = np.stack([np.bincount(self.codes, weights=column, minlength=groups)
-                             for column in values.T], axis=1) if values.shape[1] else \
-                np.zeros((groups, 0))
+            per_group = np.bincount(
+                self.codes * n_labels + labels, minlength=groups * n_labels
+            ).reshape(groups, n_labels)
+            sums = (
+                np.stack(
+                    [
+                        np.bincount(self.codes, weights=column, minlength=groups)
+                        for column in values.T
+                    ],
+                    axis=1,
+                )
+                if values.shape[1]
+                else np.zeros((groups, 0))
+            )
             return self.counts @ per_group.astype(float), self.counts @ sums
         histograms = np.empty((self.n_bootstrap, n_labels))
         sums = np.empty((self.n_bootstrap, values.shape[1]))
@@ -67,39 +80,74 @@ class _Resamples:
             rows = min(rows_per_chunk, self.n_bootstrap - start)
             picks = np.stack([rng.integers(0, n, size=n) for _ in range(rows)])
             offsets = np.arange(rows)[:, None]
-            histograms[start:start + rows] = np.bincount(
-                (offsets * n_labels + labels[picks]).ravel(),
-                minlength=rows * n_labels).reshape(rows, n_labels)
+            histograms[start : start + rows] = np.bincount(
+                (offsets * n_labels + labels[picks]).ravel(), minlength=rows * n_labels
+            ).reshape(rows, n_labels)
             if values.shape[1]:  # how often each event is drawn, times its values
                 drawn = np.bincount((offsets * n + picks).ravel(), minlength=rows * n)
-                sums[start:start + rows] = drawn.reshape(rows, n).astype(float) @ values
+                sums[start : start + rows] = drawn.reshape(rows, n).astype(float) @ values
         return histograms, sums
 
 
-def _resamples(groups: np.ndarray | None, n_events: int, n_bootstrap: int,
-               seed: int) -> _Resamples:
+def _resamples(groups: np.ndarray | None, n_events: int, n_bootstrap: int, seed: int) -> _Resamples:
     """The resamples of a bootstrap over whole groups (or over single events without groups)."""
     if groups is None:
         return _Resamples(
-            n_events, n_bootstrap, seed, None, None, None, n_bootstrap > 0 and n_events > 0,
+            n_events,
+            n_bootstrap,
+            seed,
+            None,
+            None,
+            None,
+            n_bootstrap > 0 and n_events > 0,
             "bootstrap over individual events (no groups given): events are correlated in time, "
             "so this underestimates the error; pass groups (realizations or "
-            "bootstrap_groups_from_time)" if n_bootstrap else
-            "bootstrap switched off (n_bootstrap=0)")
+            "bootstrap_groups_from_time)"
+            if n_bootstrap
+            else "bootstrap switched off (n_bootstrap=0)",
+        )
     _, codes = np.unique(groups, return_inverse=True)
     codes = codes.reshape(-1).astype(np.int64)
     n_groups = int(codes.max()) + 1 if codes.size else 0
     if n_groups < 2:
-        return _Resamples(n_events, n_bootstrap, seed, n_groups, codes, None, False,
-                          "one group only: no bootstrap possible")
+        return _Resamples(
+            n_events,
+            n_bootstrap,
+            seed,
+            n_groups,
+            codes,
+            None,
+            False,
+            "one group only: no bootstrap possible",
+        )
     if n_bootstrap == 0:
-        return _Resamples(n_events, 0, seed, n_groups, codes, None, False,
-                          "bootstrap switched off (n_bootstrap=0)")
+        return _Resamples(
+            n_events,
+            0,
+            seed,
+            n_groups,
+            codes,
+            None,
+            False,
+            "bootstrap switched off (n_bootstrap=0)",
+        )
     rng = np.random.default_rng(seed)
-    counts = np.stack([np.bincount(rng.integers(0, n_groups, size=n_groups),
-                                   minlength=n_groups) for _ in range(n_bootstrap)])
-    return _Resamples(n_events, n_bootstrap, seed, n_groups, codes, counts.astype(float), True,
-                      f"bootstrap over {n_groups} groups")
+    counts = np.stack(
+        [
+            np.bincount(rng.integers(0, n_groups, size=n_groups), minlength=n_groups)
+            for _ in range(n_bootstrap)
+        ]
+    )
+    return _Resamples(
+        n_events,
+        n_bootstrap,
+        seed,
+        n_groups,
+        codes,
+        counts.astype(float),
+        True,
+        f"bootstrap over {n_groups} groups",
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,8 +162,11 @@ class _Spread:
     notes: str
 
 
-def _spread(replicates: Float[np.ndarray, "resamples statistics"], resamples: _Resamples,
-            tolerance: Float[np.ndarray, " statistics"]) -> _Spread:
+def _spread(
+    replicates: Float[np.ndarray, "resamples statistics"],
+    resamples: _Resamples,
+    tolerance: Float[np.ndarray, " statistics"],
+) -> _Spread:
     """Standard deviations over the resamples that could be fitted (a resample with nan in any
     statistic is dropped and counted), nan for a statistic whose resamples all lie within
     `tolerance` of each other: a zero spread is no error bar (one group holds all the events of
@@ -123,13 +174,16 @@ def _spread(replicates: Float[np.ndarray, "resamples statistics"], resamples: _R
     n_statistics = replicates.shape[1]
     nothing = np.full(n_statistics, np.nan)
     if not resamples.usable:
-        return _Spread(nothing, np.zeros(n_statistics, bool), np.zeros(0, bool), 0, 0,
-                       resamples.notes)
+        return _Spread(
+            nothing, np.zeros(n_statistics, bool), np.zeros(0, bool), 0, 0, resamples.notes
+        )
     ok = np.isfinite(replicates).all(axis=1)
     n_ok = int(ok.sum())
     n_failed = resamples.n_bootstrap - n_ok
-    notes = (f"{resamples.notes}; {n_failed} of {resamples.n_bootstrap} resamples failed and "
-             "were dropped")
+    notes = (
+        f"{resamples.notes}; {n_failed} of {resamples.n_bootstrap} resamples failed and "
+        "were dropped"
+    )
     if n_ok < 2:
         return _Spread(nothing, np.zeros(n_statistics, bool), ok, n_ok, n_failed, notes)
     kept = replicates[ok]

@@ -15,8 +15,13 @@ from ._bootstrap import _Resamples, _resamples, _spread
 from ._checks import _check_bin_width, _check_count, _check_groups, _check_interval, _check_mu
 from ._distribution import _bins
 from ._hinge import _GRID_PER_BIN, _MIN_BINS_PER_SIDE, _hinge_fits
-from ._warnings import (MODE_GAP_BINS, MODE_MIN_SHARE, StatisticsWarning, _count_warnings,
-                        _no_spread_warning)
+from ._warnings import (
+    MODE_GAP_BINS,
+    MODE_MIN_SHARE,
+    StatisticsWarning,
+    _count_warnings,
+    _no_spread_warning,
+)
 
 Mu0Error = Literal["bootstrap", "at_edge", "bimodal", "no_spread", "unavailable"]
 
@@ -108,8 +113,11 @@ def _modes(values: np.ndarray, bin_width: float) -> tuple[tuple[float, float], .
     ordered = np.sort(values)
     cuts = np.flatnonzero(np.diff(ordered) > MODE_GAP_BINS * bin_width) + 1
     parts = np.split(ordered, cuts)
-    modes = tuple((float(np.median(part)), part.size / ordered.size) for part in parts
-                  if part.size >= MODE_MIN_SHARE * ordered.size)
+    modes = tuple(
+        (float(np.median(part)), part.size / ordered.size)
+        for part in parts
+        if part.size >= MODE_MIN_SHARE * ordered.size
+    )
     return modes if len(modes) >= 2 else ()
 
 
@@ -122,19 +130,31 @@ def _failed(bin_width, min_count, fit_range, n_groups, notes) -> CrossoverFit:
     )  # fmt: skip
 
 
-def _fit_crossover(mu: np.ndarray, bin_width: float, min_count: int,
-                   fit_range: tuple[float, float], resamples: _Resamples,
-                   tally=None) -> CrossoverFit:
+def _fit_crossover(
+    mu: np.ndarray,
+    bin_width: float,
+    min_count: int,
+    fit_range: tuple[float, float],
+    resamples: _Resamples,
+    tally=None,
+) -> CrossoverFit:
     """`fit_crossover` on checked input, with given resamples (and, optionally, their histograms
     on the bins of all events: `tally = (labels, centres, histograms)`)."""
     labels, centres, histograms = tally if tally is not None else (*_bins(mu, bin_width), None)
     counts = np.bincount(labels, minlength=centres.size)
     fit = _hinge_fits(counts[None, :].astype(float), centres, bin_width, min_count, fit_range)
     if not fit.ok[0]:
-        return _failed(bin_width, min_count, fit_range, resamples.n_groups, (
-            f"fit failed: {int(fit.n_bins_used[0])} bin(s) with >= {min_count} events in the fit "
-            f"range; the crossover fit needs >= {2 * _MIN_BINS_PER_SIDE} (more events, wider bins "
-            "or a smaller min_count)"))
+        return _failed(
+            bin_width,
+            min_count,
+            fit_range,
+            resamples.n_groups,
+            (
+                f"fit failed: {int(fit.n_bins_used[0])} bin(s) with >= {min_count} events in the fit "
+                f"range; the crossover fit needs >= {2 * _MIN_BINS_PER_SIDE} (more events, wider bins "
+                "or a smaller min_count)"
+            ),
+        )
     mu_0 = float(fit.mu_0[0])
     use = fit.use[0]
     x = centres[use]
@@ -149,8 +169,13 @@ def _fit_crossover(mu: np.ndarray, bin_width: float, min_count: int,
         ends = np.abs(refits.mu_0[:, None] - refits.search_range).min(axis=1) <= edge
     else:
         replicates, ends = np.zeros((0, 3)), np.zeros(0, bool)
-    tolerance = np.array([edge, _SAME_SLOPE * max(1.0, abs(float(fit.b[0]))),
-                          _SAME_SLOPE * max(1.0, abs(float(fit.b_prime[0])))])
+    tolerance = np.array(
+        [
+            edge,
+            _SAME_SLOPE * max(1.0, abs(float(fit.b[0]))),
+            _SAME_SLOPE * max(1.0, abs(float(fit.b_prime[0]))),
+        ]
+    )
     spread = _spread(replicates, resamples, tolerance)
     kept = replicates[spread.ok] if spread.n_ok else np.zeros((0, 3))
     modes = _modes(kept[:, 0], bin_width)
@@ -169,8 +194,20 @@ def _fit_crossover(mu: np.ndarray, bin_width: float, min_count: int,
     n_large = int(counts[use][x >= mu_0].sum())
     in_fit = use[labels]
     n_groups_used = _groups_with(resamples.codes, in_fit)
-    warnings = _crossover_warnings(mu_0, search, at_edge, edge_share, modes, error, n_small,
-                                   n_large, n_groups_used, resamples, spread, bin_width)
+    warnings = _crossover_warnings(
+        mu_0,
+        search,
+        at_edge,
+        edge_share,
+        modes,
+        error,
+        n_small,
+        n_large,
+        n_groups_used,
+        resamples,
+        spread,
+        bin_width,
+    )
     return CrossoverFit(
         mu_0=mu_0,
         b=float(fit.b[0]),
@@ -202,36 +239,82 @@ def _fit_crossover(mu: np.ndarray, bin_width: float, min_count: int,
     )
 
 
-def _crossover_warnings(mu_0, search, at_edge, edge_share, modes, error, n_small, n_large,
-                        n_groups_used, resamples, spread, bin_width) -> list[StatisticsWarning]:
+def _crossover_warnings(
+    mu_0,
+    search,
+    at_edge,
+    edge_share,
+    modes,
+    error,
+    n_small,
+    n_large,
+    n_groups_used,
+    resamples,
+    spread,
+    bin_width,
+) -> list[StatisticsWarning]:
     out = []
     if at_edge:
         end = "upper" if abs(mu_0 - search[1]) <= abs(mu_0 - search[0]) else "lower"
-        out.append(StatisticsWarning("mu_0", "at_edge", (
-            f"{mu_0:.3f} sits at the {end} end of its search range [{search[0]:.3f}, "
-            f"{search[1]:.3f}] ({_MIN_BINS_PER_SIDE} bins kept on each side): the two-segment "
-            "fit does not locate a crossover here, so mu_0 is not determined and has no error "
-            f"bar; b' then comes from the last {_MIN_BINS_PER_SIDE} bins only")))
+        out.append(
+            StatisticsWarning(
+                "mu_0",
+                "at_edge",
+                (
+                    f"{mu_0:.3f} sits at the {end} end of its search range [{search[0]:.3f}, "
+                    f"{search[1]:.3f}] ({_MIN_BINS_PER_SIDE} bins kept on each side): the two-segment "
+                    "fit does not locate a crossover here, so mu_0 is not determined and has no error "
+                    f"bar; b' then comes from the last {_MIN_BINS_PER_SIDE} bins only"
+                ),
+            )
+        )
     elif math.isfinite(edge_share) and edge_share >= MODE_MIN_SHARE:
-        out.append(StatisticsWarning("mu_0", "at_edge", (
-            f"in {edge_share:.0%} of the bootstrap resamples mu_0 sits at an end of its search "
-            "range: its error is partly set by that range")))
+        out.append(
+            StatisticsWarning(
+                "mu_0",
+                "at_edge",
+                (
+                    f"in {edge_share:.0%} of the bootstrap resamples mu_0 sits at an end of its search "
+                    "range: its error is partly set by that range"
+                ),
+            )
+        )
     if modes:
         listed = " and ".join(f"{value:.2f} ({share:.0%})" for value, share in modes)
-        out.append(StatisticsWarning("mu_0", "bimodal", (
-            f"its bootstrap distribution has {len(modes)} distant modes, {listed} of the "
-            "resamples: the data do not pick one crossover (b and b' of the two-segment fit "
-            "jump with it), so no single value or error bar is given")))
+        out.append(
+            StatisticsWarning(
+                "mu_0",
+                "bimodal",
+                (
+                    f"its bootstrap distribution has {len(modes)} distant modes, {listed} of the "
+                    "resamples: the data do not pick one crossover (b and b' of the two-segment fit "
+                    "jump with it), so no single value or error bar is given"
+                ),
+            )
+        )
     if error == "no_spread":
-        out.append(StatisticsWarning("mu_0", "no_spread", (
-            "every bootstrap resample gave the same mu_0 (to within the breakpoint grid's step "
-            f"{bin_width / _GRID_PER_BIN:g}): the breakpoint is locked to one bin centre, so its "
-            f"error is below what the histogram resolves (bins of {bin_width:g})")))
+        out.append(
+            StatisticsWarning(
+                "mu_0",
+                "no_spread",
+                (
+                    "every bootstrap resample gave the same mu_0 (to within the breakpoint grid's step "
+                    f"{bin_width / _GRID_PER_BIN:g}): the breakpoint is locked to one bin centre, so its "
+                    f"error is below what the histogram resolves (bins of {bin_width:g})"
+                ),
+            )
+        )
     smaller = min(n_small, n_large)
     out += _count_warnings(
-        "mu_0", smaller, "the " + ("small" if n_small <= n_large else "large") + "-event segment "
-        "of the two-segment fit", n_groups_used, resamples.n_groups is not None, spread.n_failed,
-        resamples.n_bootstrap if resamples.usable else 0)
+        "mu_0",
+        smaller,
+        "the " + ("small" if n_small <= n_large else "large") + "-event segment "
+        "of the two-segment fit",
+        n_groups_used,
+        resamples.n_groups is not None,
+        spread.n_failed,
+        resamples.n_bootstrap if resamples.usable else 0,
+    )
     if spread.constant[2]:
         out.append(_no_spread_warning("b_prime"))
     return out
@@ -310,5 +393,6 @@ def fit_crossover(
         if fit_range is None
         else _check_interval(fit_range, "fit_range", finite=False)
     )
-    return _fit_crossover(mu, bin_width, min_count, fit_range,
-                          _resamples(groups, mu.size, n_bootstrap, seed))
+    return _fit_crossover(
+        mu, bin_width, min_count, fit_range, _resamples(groups, mu.size, n_bootstrap, seed)
+    )

@@ -73,8 +73,9 @@ def _residual_sum_of_squares(x, y, w, c):
     """Weighted residual sum of squares at breakpoint c, one per row, from the residuals."""
     alpha, beta_1, beta_2 = _coefficients(x, y, w, c)
     u = x[None, :] - c[:, None]
-    fitted = alpha[:, None] + beta_1[:, None] * np.minimum(u, 0.0) + beta_2[:, None] * np.maximum(
-        u, 0.0)
+    fitted = (
+        alpha[:, None] + beta_1[:, None] * np.minimum(u, 0.0) + beta_2[:, None] * np.maximum(u, 0.0)
+    )
     return np.sum(w * (y - fitted) ** 2, axis=1)
 
 
@@ -101,7 +102,8 @@ def _grid_rss(x, y, w, grid):
     t_l, t_r = xy_l - cs * y_l, xy_r - cs * y_r
     with np.errstate(divide="ignore", invalid="ignore"):
         alpha = -(s_l * t_l / q_l + s_r * t_r / q_r) / (
-            total[:, None] - s_l**2 / q_l - s_r**2 / q_r)
+            total[:, None] - s_l**2 / q_l - s_r**2 / q_r
+        )
         beta_1 = (t_l - s_l * alpha) / q_l
         beta_2 = (t_r - s_r * alpha) / q_r
     yy = (w * yc**2).sum(axis=1)[:, None]
@@ -122,13 +124,26 @@ def _hinge_fits(
     counts = np.asarray(histograms, float)
     rows = counts.shape[0]
     n_total = counts.sum(axis=1)
-    use = ((counts >= min_count) & (centres >= fit_range[0])[None, :]
-           & (centres <= fit_range[1])[None, :])
+    use = (
+        (counts >= min_count)
+        & (centres >= fit_range[0])[None, :]
+        & (centres <= fit_range[1])[None, :]
+    )
     n_bins_used = use.sum(axis=1)
     ok = n_bins_used >= 2 * _MIN_BINS_PER_SIDE
     nan = np.full(rows, np.nan)
-    empty = _Hinges(ok, n_bins_used, nan, nan, nan, nan, nan, np.full((rows, 2), np.nan), use,
-                    np.zeros_like(counts))
+    empty = _Hinges(
+        ok,
+        n_bins_used,
+        nan,
+        nan,
+        nan,
+        nan,
+        nan,
+        np.full((rows, 2), np.nan),
+        use,
+        np.zeros_like(counts),
+    )
     if not ok.any():
         return empty
     fitted = np.flatnonzero(ok)
@@ -139,13 +154,14 @@ def _hinge_fits(
         y = np.where(use_f, np.log(density), 0.0)
     rank = np.cumsum(use_f, axis=1)
     first = centres[np.argmax(rank >= _MIN_BINS_PER_SIDE, axis=1)]
-    last = centres[np.argmax(rank >= (n_bins_used[fitted] - _MIN_BINS_PER_SIDE + 1)[:, None],
-                             axis=1)]
+    last = centres[
+        np.argmax(rank >= (n_bins_used[fitted] - _MIN_BINS_PER_SIDE + 1)[:, None], axis=1)
+    ]
     step = bin_width / _GRID_PER_BIN
     grids = [np.append(np.arange(lo, hi, step), hi) for lo, hi in zip(first, last)]
     grid = np.full((fitted.size, max(g.size for g in grids)), np.nan)
     for row, points in enumerate(grids):
-        grid[row, :points.size] = points
+        grid[row, : points.size] = points
     best = np.empty(fitted.size)
     chunk = max(1, _GRID_VALUES_PER_CHUNK // grid.shape[1])  # bounds the memory of the scan
     for start in range(0, fitted.size, chunk):
@@ -154,8 +170,10 @@ def _hinge_fits(
         best[part] = grid[part][np.arange(rss.shape[0]), np.argmin(rss, axis=1)]
     x, fun = _bounded_minimum(
         lambda c: _residual_sum_of_squares(centres, y, weight, c),
-        np.maximum(first, best - step), np.minimum(last, best + step),
-        xatol=_POLISH_TOLERANCE * bin_width)
+        np.maximum(first, best - step),
+        np.minimum(last, best + step),
+        xatol=_POLISH_TOLERANCE * bin_width,
+    )
     mu_0 = np.where(fun < _residual_sum_of_squares(centres, y, weight, best), x, best)
     alpha, beta_small, beta_large = _coefficients(centres, y, weight, mu_0)
 
@@ -169,8 +187,14 @@ def _hinge_fits(
     all_weight = np.zeros_like(counts)
     all_weight[fitted] = weight
     return _Hinges(
-        ok=ok, n_bins_used=n_bins_used, mu_0=spread(mu_0), b=spread(-beta_small),
-        b_prime=spread(-beta_large), intercept=spread(alpha - beta_small * mu_0),
+        ok=ok,
+        n_bins_used=n_bins_used,
+        mu_0=spread(mu_0),
+        b=spread(-beta_small),
+        b_prime=spread(-beta_large),
+        intercept=spread(alpha - beta_small * mu_0),
         rss=spread(_residual_sum_of_squares(centres, y, weight, mu_0)),
-        search_range=search_range, use=use, weight=all_weight,
+        search_range=search_range,
+        use=use,
+        weight=all_weight,
     )

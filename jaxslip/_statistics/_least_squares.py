@@ -40,8 +40,9 @@ def _least_squares_line(mu: np.ndarray, window: tuple[float, float], bin_width: 
     return _Line(-slope, intercept, stderr, int(dist.counts[use].sum()), n_bins)
 
 
-def _least_squares_slopes(histograms: np.ndarray, centres: np.ndarray,
-                          window: tuple[float, float], bin_width: float) -> np.ndarray:
+def _least_squares_slopes(
+    histograms: np.ndarray, centres: np.ndarray, window: tuple[float, float], bin_width: float
+) -> np.ndarray:
     """`_least_squares_line(...).b` of every row of bin counts on the bins `centres` at once (nan
     where fewer than 3 bins qualify): masked sums instead of one fit per row."""
     n_total = histograms.sum(axis=1)
@@ -58,20 +59,27 @@ def _least_squares_slopes(histograms: np.ndarray, centres: np.ndarray,
     return np.where(n_bins >= 3, -slope, np.nan)
 
 
-def _fit_b_least_squares(mu: np.ndarray, window: tuple[float, float], bin_width: float,
-                         resamples: _Resamples, tally=None) -> BFit:
+def _fit_b_least_squares(
+    mu: np.ndarray, window: tuple[float, float], bin_width: float, resamples: _Resamples, tally=None
+) -> BFit:
     """`fit_b_least_squares` on checked input, with given resamples (and, optionally, their
     histograms on the bins of all events: `tally = (labels, centres, histograms)`)."""
     labels, centres, histograms = tally if tally is not None else (*_bins(mu, bin_width), None)
 
     def resampled(resamples: _Resamples) -> np.ndarray:
-        counts = histograms if histograms is not None else resamples.tally(
-            labels, centres.size)[0]
+        counts = histograms if histograms is not None else resamples.tally(labels, centres.size)[0]
         return _least_squares_slopes(counts, centres, window, bin_width)
 
     in_bins = _in_window(centres, window, bin_width)[labels] if mu.size else np.zeros(0, bool)
-    return _fit_b(lambda sample: _least_squares_line(sample, window, bin_width), resampled, mu,
-                  window, resamples, _groups_with(resamples.codes, in_bins), "least_squares")
+    return _fit_b(
+        lambda sample: _least_squares_line(sample, window, bin_width),
+        resampled,
+        mu,
+        window,
+        resamples,
+        _groups_with(resamples.codes, in_bins),
+        "least_squares",
+    )
 
 
 def fit_b_least_squares(
@@ -121,5 +129,6 @@ def fit_b_least_squares(
     bin_width = _check_bin_width(bin_width)
     groups = _check_groups(groups, mu.size)
     n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
-    return _fit_b_least_squares(mu, window, bin_width,
-                                _resamples(groups, mu.size, n_bootstrap, seed))
+    return _fit_b_least_squares(
+        mu, window, bin_width, _resamples(groups, mu.size, n_bootstrap, seed)
+    )

@@ -76,8 +76,9 @@ def _window_columns(mu: np.ndarray, window: tuple[float, float]) -> np.ndarray:
     events they are all the maximum-likelihood b needs (`_maximum_likelihood_slopes`)."""
     lo, hi = window
     inside = (mu >= lo) & (mu <= hi)
-    return np.stack([inside, np.where(inside, mu - lo, 0.0), inside & (mu == lo),
-                     inside & (mu == hi)], axis=1).astype(float)
+    return np.stack(
+        [inside, np.where(inside, mu - lo, 0.0), inside & (mu == lo), inside & (mu == hi)], axis=1
+    ).astype(float)
 
 
 def _maximum_likelihood_slopes(sums: np.ndarray, window: tuple[float, float]) -> np.ndarray:
@@ -95,20 +96,30 @@ def _maximum_likelihood_slopes(sums: np.ndarray, window: tuple[float, float]) ->
     return out
 
 
-def _fit_b_maximum_likelihood(mu: np.ndarray, window: tuple[float, float],
-                              resamples: _Resamples, sums=None) -> BFit:
+def _fit_b_maximum_likelihood(
+    mu: np.ndarray, window: tuple[float, float], resamples: _Resamples, sums=None
+) -> BFit:
     """`fit_b_maximum_likelihood` on checked input, with given resamples (and, optionally, their
     sums of `_window_columns`)."""
     columns = _window_columns(mu, window)
 
     def resampled(resamples: _Resamples) -> np.ndarray:
-        totals = sums if sums is not None else resamples.tally(
-            np.zeros(mu.size, np.int64), 1, columns)[1]
+        totals = (
+            sums
+            if sums is not None
+            else resamples.tally(np.zeros(mu.size, np.int64), 1, columns)[1]
+        )
         return _maximum_likelihood_slopes(totals, window)
 
-    return _fit_b(lambda sample: _maximum_likelihood_line(sample, window), resampled, mu, window,
-                  resamples, _groups_with(resamples.codes, columns[:, 0] > 0),
-                  "maximum_likelihood")
+    return _fit_b(
+        lambda sample: _maximum_likelihood_line(sample, window),
+        resampled,
+        mu,
+        window,
+        resamples,
+        _groups_with(resamples.codes, columns[:, 0] > 0),
+        "maximum_likelihood",
+    )
 
 
 def _maximum_likelihood_line(mu: np.ndarray, window: tuple[float, float]) -> _Line:

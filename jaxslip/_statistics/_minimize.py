@@ -52,8 +52,12 @@ def _bounded_minimum(
             q = 2.0 * (q - r)
             p = np.where(q > 0.0, -p, p)
             q = np.abs(q)
-            accept = (parabolic & (np.abs(p) < np.abs(0.5 * q * e)) & (p > q * (a - xf))
-                      & (p < q * (b - xf)))
+            accept = (
+                parabolic
+                & (np.abs(p) < np.abs(0.5 * q * e))
+                & (p > q * (a - xf))
+                & (p < q * (b - xf))
+            )
             step = (p + 0.0) / q
             trial = xf + step
             near_edge = ((trial - a) < tol2) | ((b - trial) < tol2)

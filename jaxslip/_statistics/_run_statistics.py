@@ -41,8 +41,9 @@ def bootstrap_groups(run, cycles_per_block: float | None = None) -> np.ndarray:
     cycle = 1.0 / (float(np.min(np.asarray(plan.params.v))) * plan.dt)
     n_blocks = max(1, int(plan.steps // (cycles_per_block * cycle)))
     # Equal blocks, each at least cycles_per_block long; an event belongs to the block it starts in.
-    block = np.minimum(np.asarray(run.events.step_start, np.int64) * n_blocks // max(plan.steps, 1),
-                       n_blocks - 1)
+    block = np.minimum(
+        np.asarray(run.events.step_start, np.int64) * n_blocks // max(plan.steps, 1), n_blocks - 1
+    )
     return np.asarray(run.member, np.int64) * n_blocks + block
 
 
@@ -57,7 +58,8 @@ def summarize_run(run, *, param_index: int | None = None, **kwargs) -> EventSumm
             f"the run has {run.plan.n_param_sets} parameter sets; pass param_index=0.."
             f"{run.plan.n_param_sets - 1} to summarize one of them"
         )
-    select = np.ones(len(run.events), bool) if param_index is None else (
-        run.param_index == param_index)
+    select = (
+        np.ones(len(run.events), bool) if param_index is None else (run.param_index == param_index)
+    )
     groups = bootstrap_groups(run)[select]
     return summarize(run.events.mu[select], groups=groups, **kwargs)

@@ -99,16 +99,23 @@ class EventSummary:
 def _format_mu_0(cross: CrossoverFit) -> str:
     """mu_0 with its error, or why it has none: at the edge of its range, bimodal, locked."""
     if cross.mu_0_error == "at_edge":
-        return (f"mu_0 = {cross.mu_0:.3f}: not determined (at the edge of its search range "
-                f"[{cross.search_range[0]:.3f}, {cross.search_range[1]:.3f}])")
+        return (
+            f"mu_0 = {cross.mu_0:.3f}: not determined (at the edge of its search range "
+            f"[{cross.search_range[0]:.3f}, {cross.search_range[1]:.3f}])"
+        )
     if cross.mu_0_error == "bimodal":
-        listed = " or ".join(f"{value:.2f} ({share:.0%} of resamples)"
-                             for value, share in cross.modes)
-        return f"mu_0: {len(cross.modes)} distant values, {listed}; the fit of all events gives " \
+        listed = " or ".join(
+            f"{value:.2f} ({share:.0%} of resamples)" for value, share in cross.modes
+        )
+        return (
+            f"mu_0: {len(cross.modes)} distant values, {listed}; the fit of all events gives "
             f"{cross.mu_0:.2f}"
+        )
     if cross.mu_0_error == "no_spread":
-        return (f"mu_0 = {cross.mu_0:.3f} +/- < {cross.grid_step:g} (every resample gave the same "
-                "breakpoint)")
+        return (
+            f"mu_0 = {cross.mu_0:.3f} +/- < {cross.grid_step:g} (every resample gave the same "
+            "breakpoint)"
+        )
     return f"mu_0 = {cross.mu_0:.3f} +/- {format_error(cross.stderr_mu_0)}"
 
 
@@ -220,8 +227,9 @@ def summarize(
     # the three fits: one matrix product over the groups (`_bootstrap.py`).
     labels, centres = _bins(mu, bin_width)
     columns = None if b_window is None else _window_columns(mu, b_window)
-    histograms, sums = (resamples.tally(labels, centres.size, columns) if resamples.usable
-                        else (None, None))
+    histograms, sums = (
+        resamples.tally(labels, centres.size, columns) if resamples.usable else (None, None)
+    )
     tally = (labels, centres, histograms)
     fit_range = (mode_center, upper) if mu.size else (-math.inf, math.inf)
     crossover = _fit_crossover(mu, bin_width, 5, fit_range, resamples, tally)

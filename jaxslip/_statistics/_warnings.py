@@ -36,11 +36,15 @@ MODE_MIN_SHARE = 0.15
 MAX_FAILED_SHARE = 0.1
 
 Statistic = Literal["b_maximum_likelihood", "b_least_squares", "mu_0", "b_prime"]
-WarningKind = Literal["few_events", "few_groups", "no_groups", "no_spread", "at_edge", "bimodal",
-                      "failed_resamples"]
-LABELS: dict[str, str] = {"b_maximum_likelihood": "b (maximum likelihood)",
-                          "b_least_squares": "b (least squares)", "mu_0": "mu_0",
-                          "b_prime": "b'"}
+WarningKind = Literal[
+    "few_events", "few_groups", "no_groups", "no_spread", "at_edge", "bimodal", "failed_resamples"
+]
+LABELS: dict[str, str] = {
+    "b_maximum_likelihood": "b (maximum likelihood)",
+    "b_least_squares": "b (least squares)",
+    "mu_0": "mu_0",
+    "b_prime": "b'",
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,34 +71,74 @@ class StatisticsWarning:
         return f"{LABELS[self.statistic]}: {self.message}"
 
 
-def _count_warnings(statistic: Statistic, n_events: int, what: str, n_groups_used: int | None,
-                    grouped: bool, n_failed: int, n_bootstrap: int) -> list[StatisticsWarning]:
+def _count_warnings(
+    statistic: Statistic,
+    n_events: int,
+    what: str,
+    n_groups_used: int | None,
+    grouped: bool,
+    n_failed: int,
+    n_bootstrap: int,
+) -> list[StatisticsWarning]:
     """The warnings every fit shares: too few events, too few groups, dropped resamples."""
     out = []
     if n_events < MIN_EVENTS:
-        out.append(StatisticsWarning(statistic, "few_events", (
-            f"only {n_events} events in {what}; at least {MIN_EVENTS} are needed for the value "
-            "and its error to mean anything")))
+        out.append(
+            StatisticsWarning(
+                statistic,
+                "few_events",
+                (
+                    f"only {n_events} events in {what}; at least {MIN_EVENTS} are needed for the value "
+                    "and its error to mean anything"
+                ),
+            )
+        )
     if not grouped:
-        out.append(StatisticsWarning(statistic, "no_groups", (
-            "no independent groups were given, so the error treats the events as independent; "
-            "they are not (they cluster in time), and the error is too small")))
+        out.append(
+            StatisticsWarning(
+                statistic,
+                "no_groups",
+                (
+                    "no independent groups were given, so the error treats the events as independent; "
+                    "they are not (they cluster in time), and the error is too small"
+                ),
+            )
+        )
     elif n_groups_used is not None and n_groups_used < MIN_GROUPS:
-        out.append(StatisticsWarning(statistic, "few_groups", (
-            f"only {n_groups_used} independent group(s) (realizations or long time blocks) hold "
-            f"the events of the fit; with fewer than {MIN_GROUPS} the error bar is a rough guess "
-            "(run more realizations)")))
+        out.append(
+            StatisticsWarning(
+                statistic,
+                "few_groups",
+                (
+                    f"only {n_groups_used} independent group(s) (realizations or long time blocks) hold "
+                    f"the events of the fit; with fewer than {MIN_GROUPS} the error bar is a rough guess "
+                    "(run more realizations)"
+                ),
+            )
+        )
     if n_bootstrap and n_failed > MAX_FAILED_SHARE * n_bootstrap:
-        out.append(StatisticsWarning(statistic, "failed_resamples", (
-            f"{n_failed} of {n_bootstrap} bootstrap resamples could not be fitted; the error "
-            "describes only those that could")))
+        out.append(
+            StatisticsWarning(
+                statistic,
+                "failed_resamples",
+                (
+                    f"{n_failed} of {n_bootstrap} bootstrap resamples could not be fitted; the error "
+                    "describes only those that could"
+                ),
+            )
+        )
     return out
 
 
 def _no_spread_warning(statistic: Statistic) -> StatisticsWarning:
-    return StatisticsWarning(statistic, "no_spread", (
-        "every bootstrap resample gave the same value (the groups that move it are too few: "
-        "typically one group holds all the events of the fit), so its error is not available"))
+    return StatisticsWarning(
+        statistic,
+        "no_spread",
+        (
+            "every bootstrap resample gave the same value (the groups that move it are too few: "
+            "typically one group holds all the events of the fit), so its error is not available"
+        ),
+    )
 
 
 # The smallest error printed with 3 decimals; smaller ones get 2 significant digits.

@@ -85,24 +85,38 @@ class GradientEstimate:
 
     def as_dict(self) -> dict:
         """Plain Python values (for JSON)."""
+
         def plain(x):
             return np.asarray(x, float).tolist()
 
-        return {"names": list(self.names), "theta": plain(self.theta), "value": plain(self.value),
-                "value_stderr": plain(self.value_stderr), "gradient": plain(self.gradient),
-                "stderr": plain(self.stderr), "estimator": self.estimator,
-                "n_events": int(self.n_events), "member_steps": int(self.member_steps),
-                "wall_time": float(self.wall_time)}
+        return {
+            "names": list(self.names),
+            "theta": plain(self.theta),
+            "value": plain(self.value),
+            "value_stderr": plain(self.value_stderr),
+            "gradient": plain(self.gradient),
+            "stderr": plain(self.stderr),
+            "estimator": self.estimator,
+            "n_events": int(self.n_events),
+            "member_steps": int(self.member_steps),
+            "wall_time": float(self.wall_time),
+        }
 
 
 class AbstractGradientEstimator(eqx.Module):
     """Estimates d statistic / d theta for an ensemble's events (see the module docstring)."""
 
     @abc.abstractmethod
-    def estimate(self, statistic: AbstractStatistic, ensemble: Ensemble,
-                 names: tuple[str, ...] = ("s1", "s2", "k", "gamma"),
-                 theta: dict | None = None, *, seed: int = 0,
-                 progress: bool = False) -> GradientEstimate:
+    def estimate(
+        self,
+        statistic: AbstractStatistic,
+        ensemble: Ensemble,
+        names: tuple[str, ...] = ("s1", "s2", "k", "gamma"),
+        theta: dict | None = None,
+        *,
+        seed: int = 0,
+        progress: bool = False,
+    ) -> GradientEstimate:
         """The gradient of `statistic` at `theta` (default: the ensemble's base parameters).
 
         **Arguments:**
@@ -163,21 +177,22 @@ def parameter_sets(ensemble: Ensemble, names: tuple[str, ...], thetas: np.ndarra
             f"{thetas[np.any(thetas < 0, axis=1)][:1].tolist()}); use a smaller step or scale"
         )
     base = ensemble.params
-    fields = {n: jnp.full(thetas.shape[0], float(np.asarray(getattr(base, n))))
-              for n in ("s1", "s2", "k", "d", "v", "gamma")}
+    fields = {
+        n: jnp.full(thetas.shape[0], float(np.asarray(getattr(base, n))))
+        for n in ("s1", "s2", "k", "d", "v", "gamma")
+    }
     for i, name in enumerate(names):
         fields[name] = jnp.asarray(thetas[:, i])
     return Params(**fields)
 
 
-def set_summaries(statistic: AbstractStatistic, run: EnsembleRun,
-                  cycle_steps: float) -> np.ndarray:
+def set_summaries(statistic: AbstractStatistic, run: EnsembleRun, cycle_steps: float) -> np.ndarray:
     """Summaries of every (parameter set, realization) of a run, shape (sets, realizations, k)."""
     cycles = run.steps / cycle_steps
     order = np.argsort(run.member, kind="stable")
     mu_sorted = run.events.mu[order]
     bounds = np.searchsorted(run.member[order], np.arange(run.n_param_sets * run.realizations + 1))
-    groups = [mu_sorted[bounds[i]:bounds[i + 1]] for i in range(len(bounds) - 1)]
+    groups = [mu_sorted[bounds[i] : bounds[i + 1]] for i in range(len(bounds) - 1)]
     summaries = statistic.group_summaries(groups, cycles)
     return summaries.reshape(run.n_param_sets, run.realizations, -1)
 
@@ -224,8 +239,15 @@ def count_events(run: EnsembleRun, param_index: int) -> int:
     return int(np.sum(run.param_index == param_index))
 
 
-def estimate_value(statistic: AbstractStatistic, ensemble: Ensemble, names: tuple[str, ...],
-                   theta, *, n_bootstrap: int = 200, seed: int = 0):
+def estimate_value(
+    statistic: AbstractStatistic,
+    ensemble: Ensemble,
+    names: tuple[str, ...],
+    theta,
+    *,
+    n_bootstrap: int = 200,
+    seed: int = 0,
+):
     """The statistic at theta alone (no gradient): `(value, stderr, run)`, one parameter set."""
     theta = resolve_theta(ensemble, names, theta)
     run = ensemble.run(parameter_sets(ensemble, names, theta[None]))

@@ -76,8 +76,9 @@ class FiniteDifferences(AbstractGradientEstimator):
 
     def __check_init__(self):
         if not (isinstance(self.n_points, int) and self.n_points >= 3 and self.n_points % 2 == 1):
-            raise ValueError(f"n_points={self.n_points!r} must be an odd integer >= 3 (5-7 "
-                             "recommended)")
+            raise ValueError(
+                f"n_points={self.n_points!r} must be an odd integer >= 3 (5-7 recommended)"
+            )
         if not 0 < self.span < 1:
             raise ValueError(f"span={self.span} must lie in (0, 1), e.g. 0.2")
         if self.n_bootstrap < 2:
@@ -85,11 +86,21 @@ class FiniteDifferences(AbstractGradientEstimator):
 
     @property
     def description(self):
-        return (f"finite differences ({self.n_points} points per parameter over +/-"
-                f"{100 * self.span:g}%, common random numbers, paired bootstrap)")
+        return (
+            f"finite differences ({self.n_points} points per parameter over +/-"
+            f"{100 * self.span:g}%, common random numbers, paired bootstrap)"
+        )
 
-    def estimate(self, statistic: AbstractStatistic, ensemble: Ensemble,
-                 names=("s1", "s2", "k", "gamma"), theta=None, *, seed=0, progress=False):
+    def estimate(
+        self,
+        statistic: AbstractStatistic,
+        ensemble: Ensemble,
+        names=("s1", "s2", "k", "gamma"),
+        theta=None,
+        *,
+        seed=0,
+        progress=False,
+    ):
         start = time.perf_counter()
         names = check_names(names)
         theta0 = resolve_theta(ensemble, names, theta)
@@ -126,8 +137,11 @@ class FiniteDifferences(AbstractGradientEstimator):
             quadratic_se.append(nan_std(cb))
             if per_realization.ndim == 2:
                 pairs = paired_correlations(per_realization, 0, index[p][offsets != 0])
-                correlations.append(float(np.median(pairs[np.isfinite(pairs)]))
-                                    if np.isfinite(pairs).any() else np.nan)
+                correlations.append(
+                    float(np.median(pairs[np.isfinite(pairs)]))
+                    if np.isfinite(pairs).any()
+                    else np.nan
+                )
         gradient = np.stack(gradient, axis=-1)
         stderr = np.stack(stderr, axis=-1)
         diagnostics = {
@@ -143,8 +157,17 @@ class FiniteDifferences(AbstractGradientEstimator):
         }
         member_steps = run.n_param_sets * run.realizations * (run.relax_steps + run.steps)
         return GradientEstimate(
-            names=names, theta=theta0, value=values[0], value_stderr=nan_std(boot[:, 0]),
-            gradient=gradient, stderr=stderr, estimator=self.description, diagnostics=diagnostics,
-            n_events=count_events(run, 0), member_steps=member_steps,
-            wall_time=time.perf_counter() - start, snapshot=run.snapshot_of(0), run=run,
+            names=names,
+            theta=theta0,
+            value=values[0],
+            value_stderr=nan_std(boot[:, 0]),
+            gradient=gradient,
+            stderr=stderr,
+            estimator=self.description,
+            diagnostics=diagnostics,
+            n_events=count_events(run, 0),
+            member_steps=member_steps,
+            wall_time=time.perf_counter() - start,
+            snapshot=run.snapshot_of(0),
+            run=run,
         )

@@ -99,12 +99,21 @@ class AbstractPathwise(AbstractGradientEstimator):
         """Samples per `jax.checkpoint` chunk of the tangent pass (None: no checkpoints)."""
 
     @abc.abstractmethod
-    def _window_terms(self, scan_of, statistic, base_params, names, theta0, batch, jac_finalize,
-                      cycles) -> np.ndarray:
+    def _window_terms(
+        self, scan_of, statistic, base_params, names, theta0, batch, jac_finalize, cycles
+    ) -> np.ndarray:
         """d/dtheta of `jac_finalize @ s_w` for each window of `batch`: (windows, *out, P)."""
 
-    def estimate(self, statistic: AbstractStatistic, ensemble: Ensemble,
-                 names=("s1", "s2", "k", "gamma"), theta=None, *, seed=0, progress=False):
+    def estimate(
+        self,
+        statistic: AbstractStatistic,
+        ensemble: Ensemble,
+        names=("s1", "s2", "k", "gamma"),
+        theta=None,
+        *,
+        seed=0,
+        progress=False,
+    ):
         start = time.perf_counter()
         plan = ensemble.plan
         check_differentiable_plan(plan)
@@ -114,8 +123,12 @@ class AbstractPathwise(AbstractGradientEstimator):
         m = plan.integrator.sample_every
         window = max(m, window - window % m)
         n_windows = max(1, ensemble.steps // window)
-        run = ensemble.run(parameter_sets(ensemble, names, theta0[None]), steps=n_windows * window,
-                           window_steps=window, progress=progress)
+        run = ensemble.run(
+            parameter_sets(ensemble, names, theta0[None]),
+            steps=n_windows * window,
+            window_steps=window,
+            progress=progress,
+        )
         summaries = set_summaries(statistic, run, ensemble.cycle_steps)
         value = statistic.finalize_many(summaries.sum(axis=1))[0]
         picks = bootstrap_picks(np.random.default_rng(seed), 200, ensemble.realizations)
@@ -124,8 +137,9 @@ class AbstractPathwise(AbstractGradientEstimator):
         # The windows: every (realization, window index), or an evenly spaced subset of them.
         use = np.arange(n_windows)
         if self.windows_per_realization is not None and self.windows_per_realization < n_windows:
-            use = np.unique(np.linspace(0, n_windows - 1, self.windows_per_realization).round()
-                            .astype(int))
+            use = np.unique(
+                np.linspace(0, n_windows - 1, self.windows_per_realization).round().astype(int)
+            )
         r_of = np.repeat(np.arange(ensemble.realizations), use.size)
         j_of = np.tile(use, ensemble.realizations)
         starts = run.window_starts[0][r_of, j_of]  # (W, 2, N)
@@ -133,19 +147,24 @@ class AbstractPathwise(AbstractGradientEstimator):
         depths = plan.depths[r_of]
         base_params = params_with(ensemble.params, names, jnp.asarray(theta0))
         n_samples = window // m
-        threshold = plan.event_options.threshold_factor * float(np.asarray(
-            ensemble.params.v)) * plan.dt * m
+        threshold = (
+            plan.event_options.threshold_factor * float(np.asarray(ensemble.params.v)) * plan.dt * m
+        )
 
         # Primal pass: label each window's slip points, keep the complete events' summaries.
         labels, complete, window_mu = [], [], []
         n_cut = n_all = 0
         for first in range(0, r_of.size, self.batch_windows):
             sl = slice(first, first + self.batch_windows)
-            dx = window_displacements(plan, base_params, depths[sl], starts[sl], steps0[sl],
-                                      n_samples)
+            dx = window_displacements(
+                plan, base_params, depths[sl], starts[sl], steps0[sl], n_samples
+            )
             for d in dx:
-                lab, n = label_points(d > threshold, connectivity=plan.event_options.connectivity,
-                                      periodic=plan.chain.boundary.periodic)
+                lab, n = label_points(
+                    d > threshold,
+                    connectivity=plan.event_options.connectivity,
+                    periodic=plan.chain.boundary.periodic,
+                )
                 keep = _complete_clusters(lab, n)
                 moments = np.bincount(lab.ravel(), weights=d.ravel(), minlength=n + 1)[1:]
                 window_mu.append(np.log(moments[keep > 0]))
@@ -170,14 +189,22 @@ class AbstractPathwise(AbstractGradientEstimator):
                 if row < idx.size:
                     comp[row, : len(complete[i])] = complete[i]
             batch = (depths[pad], base[pad], frac[pad], starts[pad], lab, comp)
-            out = self._window_terms(lambda k: WindowScan.of(plan, k, self.checkpoint_samples),
-                                     statistic, base_params, names, theta0, batch, jac_finalize,
-                                     cycles)
+            out = self._window_terms(
+                lambda k: WindowScan.of(plan, k, self.checkpoint_samples),
+                statistic,
+                base_params,
+                names,
+                theta0,
+                batch,
+                jac_finalize,
+                cycles,
+            )
             terms.append(out[: idx.size])
         terms = np.concatenate(terms)  # (W, *out, P)
         gradient = terms.sum(axis=0)
-        per_realization = np.stack([terms[r_of == r].sum(axis=0)
-                                    for r in range(ensemble.realizations)])
+        per_realization = np.stack(
+            [terms[r_of == r].sum(axis=0) for r in range(ensemble.realizations)]
+        )
         stderr = np.sqrt(ensemble.realizations) * per_realization.std(axis=0, ddof=1)
         relative_terms = terms * theta0
         diagnostics = {
@@ -186,17 +213,27 @@ class AbstractPathwise(AbstractGradientEstimator):
             "window_value": window_value,
             "cut_fraction": n_cut / max(n_all, 1),
             "per_window": relative_terms,
-            "tails": {name: tail_diagnostics(relative_terms[..., p].reshape(r_of.size, -1)
-                                             .sum(axis=1))
-                      for p, name in enumerate(names)},
+            "tails": {
+                name: tail_diagnostics(relative_terms[..., p].reshape(r_of.size, -1).sum(axis=1))
+                for p, name in enumerate(names)
+            },
         }
         # primal chain-steps: the run at theta, the labelling pass and the tangent pass's primal
         member_steps = run.realizations * (run.relax_steps + run.steps) + 2 * r_of.size * window
         return GradientEstimate(
-            names=names, theta=theta0, value=value, value_stderr=value_se, gradient=gradient,
-            stderr=stderr, estimator=self.description, diagnostics=diagnostics,
-            n_events=count_events(run, 0), member_steps=int(member_steps),
-            wall_time=time.perf_counter() - start, snapshot=run.snapshot_of(0), run=run,
+            names=names,
+            theta=theta0,
+            value=value,
+            value_stderr=value_se,
+            gradient=gradient,
+            stderr=stderr,
+            estimator=self.description,
+            diagnostics=diagnostics,
+            n_events=count_events(run, 0),
+            member_steps=int(member_steps),
+            wall_time=time.perf_counter() - start,
+            snapshot=run.snapshot_of(0),
+            run=run,
         )
 
 
@@ -223,14 +260,24 @@ class PathwiseForward(AbstractPathwise):
 
     @property
     def description(self):
-        return (f"pathwise, forward mode ({self.window_cycles:g}-cycle windows from steady-state "
-                "states, labels held fixed)")
+        return (
+            f"pathwise, forward mode ({self.window_cycles:g}-cycle windows from steady-state "
+            "states, labels held fixed)"
+        )
 
-    def _window_terms(self, scan_of, statistic, base_params, names, theta0, batch, jac_finalize,
-                      cycles):
+    def _window_terms(
+        self, scan_of, statistic, base_params, names, theta0, batch, jac_finalize, cycles
+    ):
         scan = scan_of(batch[5].shape[1])
-        ds = _forward_terms(scan, statistic, base_params, names, jnp.asarray(theta0),
-                            jnp.asarray(cycles), *(jnp.asarray(a) for a in batch))  # (W, k, P)
+        ds = _forward_terms(
+            scan,
+            statistic,
+            base_params,
+            names,
+            jnp.asarray(theta0),
+            jnp.asarray(cycles),
+            *(jnp.asarray(a) for a in batch),
+        )  # (W, k, P)
         return np.einsum("...k,wkp->w...p", jac_finalize, np.asarray(ds))
 
 
@@ -250,21 +297,31 @@ class PathwiseReverse(AbstractPathwise):
 
     @property
     def description(self):
-        return (f"pathwise, reverse mode with checkpoints every {self.checkpoint_every} samples "
-                f"({self.window_cycles:g}-cycle windows, labels held fixed)")
+        return (
+            f"pathwise, reverse mode with checkpoints every {self.checkpoint_every} samples "
+            f"({self.window_cycles:g}-cycle windows, labels held fixed)"
+        )
 
     @property
     def checkpoint_samples(self):
         return self.checkpoint_every
 
-    def _window_terms(self, scan_of, statistic, base_params, names, theta0, batch, jac_finalize,
-                      cycles):
+    def _window_terms(
+        self, scan_of, statistic, base_params, names, theta0, batch, jac_finalize, cycles
+    ):
         scan = scan_of(batch[5].shape[1])
         out_shape = jac_finalize.shape[:-1]
         cotangents = jac_finalize.reshape(-1, jac_finalize.shape[-1])  # (O, k)
-        grads = _reverse_terms(scan, statistic, base_params, names, jnp.asarray(theta0),
-                               jnp.asarray(cycles), jnp.asarray(cotangents),
-                               *(jnp.asarray(a) for a in batch))  # (W, O, P)
+        grads = _reverse_terms(
+            scan,
+            statistic,
+            base_params,
+            names,
+            jnp.asarray(theta0),
+            jnp.asarray(cycles),
+            jnp.asarray(cotangents),
+            *(jnp.asarray(a) for a in batch),
+        )  # (W, O, P)
         grads = np.asarray(grads)
         return grads.reshape((grads.shape[0],) + out_shape + (grads.shape[-1],))
 
@@ -278,8 +335,20 @@ def _one_window(scan, statistic, base_params, names, cycles):
 
 
 @eqx.filter_jit
-def _forward_terms(scan, statistic, base_params, names, theta0, cycles, depths, base, frac,
-                   starts, labels, complete):
+def _forward_terms(
+    scan,
+    statistic,
+    base_params,
+    names,
+    theta0,
+    cycles,
+    depths,
+    base,
+    frac,
+    starts,
+    labels,
+    complete,
+):
     summaries = _one_window(scan, statistic, base_params, names, cycles)
 
     def one(depth, b, fr, y0, lab, comp):
@@ -289,8 +358,21 @@ def _forward_terms(scan, statistic, base_params, names, theta0, cycles, depths, 
 
 
 @eqx.filter_jit
-def _reverse_terms(scan, statistic, base_params, names, theta0, cycles, cotangents, depths, base,
-                   frac, starts, labels, complete):
+def _reverse_terms(
+    scan,
+    statistic,
+    base_params,
+    names,
+    theta0,
+    cycles,
+    cotangents,
+    depths,
+    base,
+    frac,
+    starts,
+    labels,
+    complete,
+):
     summaries = _one_window(scan, statistic, base_params, names, cycles)
 
     def one(depth, b, fr, y0, lab, comp):

@@ -64,12 +64,14 @@ def _leave_one_out_slopes(y: np.ndarray, eps: np.ndarray) -> np.ndarray:
         step = (eps @ inverse) / (1.0 - leverage)[:, None]  # (M, P): (E^T E)^{-1} e_m / (1-h_m)
     ones = (1,) * (y.ndim - 2)
     with np.errstate(invalid="ignore"):
-        return beta[:, None] - residual[..., None] * step.reshape((1,) + step.shape[:1] + ones
-                                                                  + step.shape[1:])
+        return beta[:, None] - residual[..., None] * step.reshape(
+            (1,) + step.shape[:1] + ones + step.shape[1:]
+        )
 
 
-def smoothed_gradient(half_differences: np.ndarray, directions: np.ndarray,
-                      control_variate: bool) -> np.ndarray:
+def smoothed_gradient(
+    half_differences: np.ndarray, directions: np.ndarray, control_variate: bool
+) -> np.ndarray:
     """Gradient in units of sigma from the half differences and the directions.
 
     **Arguments:** `half_differences`: y of shape (batch, M, *out); `directions`: eps (M, P);
@@ -84,8 +86,11 @@ def smoothed_gradient(half_differences: np.ndarray, directions: np.ndarray,
     g = y[..., None] * eps.reshape((1, n_dir) + ones + (n_par,))  # G_m: (batch, M, *out, P)
     if not control_variate or n_dir < 2:
         return g.mean(axis=1)
-    others = _leave_one_out_slopes(y, eps) if n_dir - 1 >= n_par else (
-        (g.sum(axis=1, keepdims=True) - g) / (n_dir - 1))  # G_{-m}: the other directions'
+    others = (
+        _leave_one_out_slopes(y, eps)
+        if n_dir - 1 >= n_par
+        else ((g.sum(axis=1, keepdims=True) - g) / (n_dir - 1))
+    )  # G_{-m}: the other directions'
     outer = eps[:, :, None] * eps[:, None, :] - np.eye(n_par)  # eps eps^T - I: (M, P, P)
     outer = outer.reshape((1, n_dir) + ones + (n_par, n_par))
     correction = np.einsum("...q,...pq->...p", others, outer)
@@ -123,8 +128,10 @@ class Smoothed(AbstractGradientEstimator):
 
     def __check_init__(self):
         if not 0 < self.scale < 0.3:
-            raise ValueError(f"scale={self.scale} must lie in (0, 0.3) (relative smoothing); "
-                             "larger scales put perturbed parameters near zero")
+            raise ValueError(
+                f"scale={self.scale} must lie in (0, 0.3) (relative smoothing); "
+                "larger scales put perturbed parameters near zero"
+            )
         if not (isinstance(self.n_directions, int) and self.n_directions >= 2):
             raise ValueError(f"n_directions={self.n_directions!r} must be an integer >= 2")
         if self.n_bootstrap < 2:
@@ -133,11 +140,21 @@ class Smoothed(AbstractGradientEstimator):
     @property
     def description(self):
         cv = ", control variate" if self.control_variate else ""
-        return (f"Gaussian smoothing (scale {100 * self.scale:g}% of theta, "
-                f"{self.n_directions} antithetic pairs{cv}, common random numbers)")
+        return (
+            f"Gaussian smoothing (scale {100 * self.scale:g}% of theta, "
+            f"{self.n_directions} antithetic pairs{cv}, common random numbers)"
+        )
 
-    def estimate(self, statistic: AbstractStatistic, ensemble: Ensemble,
-                 names=("s1", "s2", "k", "gamma"), theta=None, *, seed=0, progress=False):
+    def estimate(
+        self,
+        statistic: AbstractStatistic,
+        ensemble: Ensemble,
+        names=("s1", "s2", "k", "gamma"),
+        theta=None,
+        *,
+        seed=0,
+        progress=False,
+    ):
         start = time.perf_counter()
         names = check_names(names)
         theta0 = resolve_theta(ensemble, names, theta)
@@ -171,10 +188,12 @@ class Smoothed(AbstractGradientEstimator):
         per_realization = statistic.finalize_many(summaries)  # (S, R, *out)
         correlation = None
         if per_realization.ndim == 2:
-            pairs = np.array([paired_correlations(per_realization, 1 + i, [1 + m + i])[0]
-                              for i in range(m)])
-            correlation = float(np.median(pairs[np.isfinite(pairs)])) if np.isfinite(
-                pairs).any() else None
+            pairs = np.array(
+                [paired_correlations(per_realization, 1 + i, [1 + m + i])[0] for i in range(m)]
+            )
+            correlation = (
+                float(np.median(pairs[np.isfinite(pairs)])) if np.isfinite(pairs).any() else None
+            )
         with np.errstate(invalid="ignore"):
             half_differences = 0.5 * (values[plus] - values[minus])
         diagnostics = {
@@ -188,8 +207,17 @@ class Smoothed(AbstractGradientEstimator):
         }
         member_steps = run.n_param_sets * run.realizations * (run.relax_steps + run.steps)
         return GradientEstimate(
-            names=names, theta=theta0, value=values[0], value_stderr=nan_std(boot_values[:, 0]),
-            gradient=gradient, stderr=stderr, estimator=self.description, diagnostics=diagnostics,
-            n_events=count_events(run, 0), member_steps=member_steps,
-            wall_time=time.perf_counter() - start, snapshot=run.snapshot_of(0), run=run,
+            names=names,
+            theta=theta0,
+            value=values[0],
+            value_stderr=nan_std(boot_values[:, 0]),
+            gradient=gradient,
+            stderr=stderr,
+            estimator=self.description,
+            diagnostics=diagnostics,
+            n_events=count_events(run, 0),
+            member_steps=member_steps,
+            wall_time=time.perf_counter() - start,
+            snapshot=run.snapshot_of(0),
+            run=run,
         )

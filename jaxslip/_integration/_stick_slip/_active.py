@@ -56,8 +56,12 @@ def _neighbours(index, n_blocks: int, periodic: bool):
     if periodic:
         no = jnp.zeros(index.shape, bool)
         return (index - 1) % n_blocks, (index + 1) % n_blocks, no, no
-    return (jnp.maximum(index - 1, 0), jnp.minimum(index + 1, n_blocks - 1), index == 0,
-            index == n_blocks - 1)
+    return (
+        jnp.maximum(index - 1, 0),
+        jnp.minimum(index + 1, n_blocks - 1),
+        index == 0,
+        index == n_blocks - 1,
+    )
 
 
 class ActiveField(eqx.Module):
@@ -86,14 +90,13 @@ class ActiveField(eqx.Module):
 
     def _differences(self, x, left_outside, right_outside):
         left = jnp.where(self.left_slot >= 0, x[jnp.maximum(self.left_slot, 0)], left_outside)
-        right = jnp.where(self.right_slot >= 0, x[jnp.maximum(self.right_slot, 0)],
-                          right_outside)
-        return (jnp.where(self.left_end, 0.0, left - x),
-                jnp.where(self.right_end, 0.0, right - x))
+        right = jnp.where(self.right_slot >= 0, x[jnp.maximum(self.right_slot, 0)], right_outside)
+        return (jnp.where(self.left_end, 0.0, left - x), jnp.where(self.right_end, 0.0, right - x))
 
     def force(self, u, plate, params):
-        f = self.base.coupled_force(*self._differences(u, self.left_u, self.right_u), u, plate,
-                                    params)
+        f = self.base.coupled_force(
+            *self._differences(u, self.left_u, self.right_u), u, plate, params
+        )
         return jnp.where(self.used, f, 0.0)
 
     def friction(self, v, mode, params):
@@ -130,21 +133,29 @@ def active_field(base, ac: ActiveCarry) -> ActiveField:
     used = ac.index < n
     index = jnp.minimum(ac.index, n - 1)
     left, right, left_end, right_end = _neighbours(index, n, base.periodic)
-    return ActiveField(base=base, used=used,
-                       left_slot=jnp.where(used & ~left_end, ac.slot[left], -1),
-                       right_slot=jnp.where(used & ~right_end, ac.slot[right], -1),
-                       left_u=ac.u[left], right_u=ac.u[right], left_end=left_end,
-                       right_end=right_end)
+    return ActiveField(
+        base=base,
+        used=used,
+        left_slot=jnp.where(used & ~left_end, ac.slot[left], -1),
+        right_slot=jnp.where(used & ~right_end, ac.slot[right], -1),
+        left_u=ac.u[left],
+        right_u=ac.u[right],
+        left_end=left_end,
+        right_end=right_end,
+    )
 
 
 def _map_blocks(carry: StickSlipCarry, fn) -> StickSlipCarry:
     """`carry` with `fn(name, array)` applied to each of its per-block arrays."""
-    state = dataclasses.replace(carry.state, **{k: fn(k, getattr(carry.state, k))
-                                                for k in _STATE_BLOCKS})
-    bracket = dataclasses.replace(carry.bracket, **{k: fn(k, getattr(carry.bracket, k))
-                                                    for k in _BRACKET_BLOCKS})
-    return dataclasses.replace(carry, state=state, bracket=bracket,
-                               **{k: fn(k, getattr(carry, k)) for k in _CARRY_BLOCKS})
+    state = dataclasses.replace(
+        carry.state, **{k: fn(k, getattr(carry.state, k)) for k in _STATE_BLOCKS}
+    )
+    bracket = dataclasses.replace(
+        carry.bracket, **{k: fn(k, getattr(carry.bracket, k)) for k in _BRACKET_BLOCKS}
+    )
+    return dataclasses.replace(
+        carry, state=state, bracket=bracket, **{k: fn(k, getattr(carry, k)) for k in _CARRY_BLOCKS}
+    )
 
 
 def _ready(field, params, carry: StickSlipCarry):
@@ -164,8 +175,9 @@ def activate(base, params, carry: StickSlipCarry, capacity: int) -> ActiveCarry:
     member = ready | (ready[left] & ~left_end) | (ready[right] & ~right_end)
     overflow = jnp.sum(member) > capacity
     index = jnp.nonzero(member, size=capacity, fill_value=n)[0].astype(jnp.int32)
-    slot = jnp.full(n, -1, jnp.int32).at[index].set(jnp.arange(capacity, dtype=jnp.int32),
-                                                    mode="drop")
+    slot = (
+        jnp.full(n, -1, jnp.int32).at[index].set(jnp.arange(capacity, dtype=jnp.int32), mode="drop")
+    )
     used = index < n
     take = jnp.minimum(index, n - 1)
 
@@ -175,8 +187,14 @@ def activate(base, params, carry: StickSlipCarry, capacity: int) -> ActiveCarry:
         return jnp.where(used, x[take], jnp.zeros((), x.dtype))
 
     slots = _map_blocks(carry, gather)
-    return ActiveCarry(carry=slots, index=index, slot=slot, u=carry.state.u,
-                       collect_u=carry.collect_u, overflow=overflow)
+    return ActiveCarry(
+        carry=slots,
+        index=index,
+        slot=slot,
+        u=carry.state.u,
+        collect_u=carry.collect_u,
+        overflow=overflow,
+    )
 
 
 def deactivate(ac: ActiveCarry) -> StickSlipCarry:
@@ -203,34 +221,53 @@ def active_quiet(base, params, dt, ac: ActiveCarry, targets, capacity: int):
     those that start; everything else of the slots passes through it."""
     st, n = ac.carry.state, ac.u.shape[0]
     u = ac.u.at[ac.index].set(st.u, mode="drop")
-    whole = dataclasses.replace(ac.carry, collect_u=ac.collect_u, state=dataclasses.replace(
-        st, u=u, mode=jnp.zeros(n, st.mode.dtype), fresh=jnp.zeros(n, bool)))
+    whole = dataclasses.replace(
+        ac.carry,
+        collect_u=ac.collect_u,
+        state=dataclasses.replace(
+            st, u=u, mode=jnp.zeros(n, st.mode.dtype), fresh=jnp.zeros(n, bool)
+        ),
+    )
     after, emission = quiet_stage(base, params, True, dt, whole, targets, jnp.ones((), bool))
     started = after.state.mode != 0
     left, right, left_end, right_end = _neighbours(jnp.arange(n), n, base.periodic)
     member = started | (started[left] & ~left_end) | (started[right] & ~right_end)
     index = jnp.nonzero(member, size=capacity, fill_value=n)[0].astype(jnp.int32)
     used, take = index < n, jnp.minimum(index, n - 1)
-    slot = jnp.full(n, -1, jnp.int32).at[index].set(jnp.arange(capacity, dtype=jnp.int32),
-                                                    mode="drop")
+    slot = (
+        jnp.full(n, -1, jnp.int32).at[index].set(jnp.arange(capacity, dtype=jnp.int32), mode="drop")
+    )
     u_slots = jnp.where(used, u[take], 0.0)
     state = dataclasses.replace(
-        after.state, u=u_slots, v=jnp.zeros(capacity),
+        after.state,
+        u=u_slots,
+        v=jnp.zeros(capacity),
         mode=jnp.where(used, after.state.mode[take], 0).astype(st.mode.dtype),
-        fresh=jnp.where(used, after.state.fresh[take], False))
-    slots = dataclasses.replace(after, state=state, in_row=jnp.zeros(capacity, bool),
-                                u_row=u_slots, sums=jnp.zeros(capacity),
-                                collect_u=jnp.zeros(capacity))
-    return ActiveCarry(carry=slots, index=index, slot=slot, u=u, collect_u=after.collect_u,
-                       overflow=ac.overflow | (jnp.sum(member) > capacity)), emission
+        fresh=jnp.where(used, after.state.fresh[take], False),
+    )
+    slots = dataclasses.replace(
+        after,
+        state=state,
+        in_row=jnp.zeros(capacity, bool),
+        u_row=u_slots,
+        sums=jnp.zeros(capacity),
+        collect_u=jnp.zeros(capacity),
+    )
+    return ActiveCarry(
+        carry=slots,
+        index=index,
+        slot=slot,
+        u=u,
+        collect_u=after.collect_u,
+        overflow=ac.overflow | (jnp.sum(member) > capacity),
+    ), emission
 
 
 def _candidates(base, params, n_valid, ac: ActiveCarry, ended):
     """`(field, active?, ready, need_left, need_right, shrink?)` of a chain before a trial."""
     c = ac.carry
     field = active_field(base, ac)
-    active = ((c.phase != DONE) & (c.row < n_valid) & ~ended & ~c.bracket.active
-              & ~ac.overflow)
+    active = (c.phase != DONE) & (c.row < n_valid) & ~ended & ~c.bracket.active & ~ac.overflow
     ready = field.used & _ready(field, params, c)
     need_right = active & ready & ~field.right_end & (field.right_slot < 0)
     need_left = active & ready & ~field.left_end & (field.left_slot < 0)
@@ -253,8 +290,9 @@ def rebalance(base, params, n_valid, ac: ActiveCarry, ended) -> ActiveCarry:
     c = ac.carry
     st = c.state
     n, capacity = ac.u.shape[0], ac.index.shape[0]
-    field, active, ready, need_left, need_right, shrink = _candidates(base, params, n_valid, ac,
-                                                                      ended)
+    field, active, ready, need_left, need_right, shrink = _candidates(
+        base, params, n_valid, ac, ended
+    )
     used = field.used
     left_ready = (field.left_slot >= 0) & ready[jnp.maximum(field.left_slot, 0)]
     right_ready = (field.right_slot >= 0) & ready[jnp.maximum(field.right_slot, 0)]
@@ -272,29 +310,38 @@ def rebalance(base, params, n_valid, ac: ActiveCarry, ended) -> ActiveCarry:
     left_of_wanted = _neighbours(left, n, base.periodic)[0]
     asker = slot[left_of_wanted]
     twice = (asker >= 0) & need_right[jnp.maximum(asker, 0)] & (left_of_wanted != index_ok)
-    requests = jnp.concatenate([jnp.where(need_right, right, n),
-                                jnp.where(need_left & ~twice, left, n)])
+    requests = jnp.concatenate(
+        [jnp.where(need_right, right, n), jnp.where(need_left & ~twice, left, n)]
+    )
     wanted = requests < n
     rank = jnp.cumsum(wanted) - 1
     empty = index >= n
     free = jnp.nonzero(empty, size=capacity, fill_value=capacity)[0]
     n_free = jnp.sum(empty)
     overflow = ac.overflow | (jnp.sum(wanted) > n_free)
-    target = jnp.where(wanted & (rank < n_free), free[jnp.clip(rank, 0, capacity - 1)],
-                       capacity)
+    target = jnp.where(wanted & (rank < n_free), free[jnp.clip(rank, 0, capacity - 1)], capacity)
     index = index.at[target].set(requests.astype(index.dtype), mode="drop")
     slot = slot.at[jnp.where(target < capacity, requests, n)].set(
-        target.astype(slot.dtype), mode="drop")
+        target.astype(slot.dtype), mode="drop"
+    )
 
     new = (index < n) & ~(used & ~drop)
     reset = new | drop
     u_new = u_outside[jnp.minimum(index, n - 1)]
     state = dataclasses.replace(
-        st, u=jnp.where(new, u_new, st.u), v=jnp.where(reset, 0.0, st.v),
-        mode=jnp.where(reset, 0, st.mode), fresh=jnp.where(reset, False, st.fresh))
-    c = dataclasses.replace(c, state=state, in_row=jnp.where(reset, False, c.in_row),
-                            u_row=jnp.where(new, u_new, c.u_row),
-                            sums=jnp.where(reset, 0.0, c.sums))
-    return ActiveCarry(carry=c, index=index, slot=slot, u=u_outside, collect_u=ac.collect_u,
-                       overflow=overflow)
-
+        st,
+        u=jnp.where(new, u_new, st.u),
+        v=jnp.where(reset, 0.0, st.v),
+        mode=jnp.where(reset, 0, st.mode),
+        fresh=jnp.where(reset, False, st.fresh),
+    )
+    c = dataclasses.replace(
+        c,
+        state=state,
+        in_row=jnp.where(reset, False, c.in_row),
+        u_row=jnp.where(new, u_new, c.u_row),
+        sums=jnp.where(reset, 0.0, c.sums),
+    )
+    return ActiveCarry(
+        carry=c, index=index, slot=slot, u=u_outside, collect_u=ac.collect_u, overflow=overflow
+    )

@@ -22,8 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._active import (active_field, active_quiet, activate, deactivate, rebalance,
-                      rebalance_needed)
+from ._active import active_field, active_quiet, activate, deactivate, rebalance, rebalance_needed
 from ._chunk import ITERATIONS_PER_ROW, StickSlipChunk, advance_stick_slip
 from ._iteration import commit_located, locate, quiet_needed, trial_stage
 from ._state import DONE
@@ -48,8 +47,12 @@ def _write(buffers, emission, quiet, index, n_rows):
     out_index, out_cells, out_sums, out_plate = buffers
     row = jnp.where(row < 0, n_rows, row)
     quiet_row = jnp.where(quiet_row < 0, n_rows, quiet_row)
-    return (out_index.at[row].set(index), out_cells.at[row].set(cells),
-            out_sums.at[row].set(sums), out_plate.at[quiet_row].set(quiet_plate).at[row].set(plate))
+    return (
+        out_index.at[row].set(index),
+        out_cells.at[row].set(cells),
+        out_sums.at[row].set(sums),
+        out_plate.at[quiet_row].set(quiet_plate).at[row].set(plate),
+    )
 
 
 def _words(out_index, out_cells, n_blocks: int):
@@ -65,8 +68,11 @@ def _words(out_index, out_cells, n_blocks: int):
     block = jnp.where(out_index < n_blocks, out_index, n_blocks)
     word = jnp.where(out_cells & (block < n_blocks), block // 64, n_words)
     bit = jnp.left_shift(jnp.uint64(1), (block % 64).astype(jnp.uint64))
-    return jnp.zeros((n_chains, n_rows, n_words), jnp.uint64).at[chain, row, word].add(
-        bit, mode="drop")
+    return (
+        jnp.zeros((n_chains, n_rows, n_words), jnp.uint64)
+        .at[chain, row, word]
+        .add(bit, mode="drop")
+    )
 
 
 def _take(tree, who):
@@ -78,8 +84,7 @@ def _put(tree, who, part):
 
 
 @eqx.filter_jit
-def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int,
-                   n_valid=None):
+def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int, n_valid=None):
     """`(chunk, overflow)`: `advance_stick_slip` with a frozen plate, on active sets of
     `capacity` slots (static; see the module docstring). `overflow` (chains): chains that
     stopped for want of a slot; where any did, the chunk must be run again.
@@ -90,17 +95,23 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
     n_valid = jnp.asarray(n_rows if n_valid is None else n_valid, jnp.int32)
     n_chains, n_blocks = carry.state.u.shape
     n_quiet = min(n_chains, QUIET_CHAINS)
-    carry = dataclasses.replace(carry, row=jnp.zeros_like(carry.row),
-                                sums=jnp.zeros_like(carry.sums))
+    carry = dataclasses.replace(
+        carry, row=jnp.zeros_like(carry.row), sums=jnp.zeros_like(carry.sums)
+    )
     ac = jax.vmap(lambda p, c: activate(field, p, c, capacity))(params, carry)
-    buffers = (jnp.full((n_chains, n_rows + 1, capacity), n_blocks, jnp.int32),
-               jnp.zeros((n_chains, n_rows + 1, capacity), bool),
-               jnp.zeros((n_chains, n_rows + 1, capacity)),
-               jnp.zeros((n_chains, n_rows + 1)))
+    buffers = (
+        jnp.full((n_chains, n_rows + 1, capacity), n_blocks, jnp.int32),
+        jnp.zeros((n_chains, n_rows + 1, capacity), bool),
+        jnp.zeros((n_chains, n_rows + 1, capacity)),
+        jnp.zeros((n_chains, n_rows + 1)),
+    )
     limit = ITERATIONS_PER_ROW * n_valid + 16
     no_row = -jnp.ones(n_chains, jnp.int32)
-    empty = (jnp.zeros((n_chains, capacity), bool), jnp.zeros((n_chains, capacity)),
-             jnp.zeros(n_chains))
+    empty = (
+        jnp.zeros((n_chains, capacity), bool),
+        jnp.zeros((n_chains, capacity)),
+        jnp.zeros(n_chains),
+    )
 
     def pending(ac):
         c = ac.carry
@@ -109,9 +120,9 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
     def loadings(ac, quiet):
         who = jnp.nonzero(quiet, size=n_quiet, fill_value=n_chains)[0]
         take = jnp.minimum(who, n_chains - 1)
-        part, (row, plate) = jax.vmap(
-            lambda p, a, t: active_quiet(field, p, dt, a, t, capacity))(
-            _take(params, take), _take(ac, take), _take(targets, take))
+        part, (row, plate) = jax.vmap(lambda p, a, t: active_quiet(field, p, dt, a, t, capacity))(
+            _take(params, take), _take(ac, take), _take(targets, take)
+        )
         ac = _put(ac, who, part)
         served = jnp.zeros(n_chains, bool).at[who].set(True, mode="drop")
         rows = no_row.at[who].set(row, mode="drop")
@@ -126,54 +137,75 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
         c, ended, emission_a = jax.lax.cond(
             jnp.any(commit),
             lambda c: jax.vmap(lambda f, c, p, k, e: commit_located(f, p, True, dt, c, k, e))(
-                fields, c, params, commit, failed),
-            lambda c: (c, jnp.zeros_like(commit), (no_row,) + empty), c)
+                fields, c, params, commit, failed
+            ),
+            lambda c: (c, jnp.zeros_like(commit), (no_row,) + empty),
+            c,
+        )
         ac = dataclasses.replace(ac, carry=c)
         quiet = jax.vmap(lambda c, e: quiet_needed(n_valid, c, e))(c, ended) & ~ac.overflow
         ac, emission_q, served = jax.lax.cond(
-            jnp.any(quiet), loadings,
-            lambda ac, q: (ac, (no_row, ac.carry.state.plate), jnp.zeros_like(q)), ac, quiet)
+            jnp.any(quiet),
+            loadings,
+            lambda ac, q: (ac, (no_row, ac.carry.state.plate), jnp.zeros_like(q)),
+            ac,
+            quiet,
+        )
         skip = ended | ac.overflow | (quiet & ~served)  # no trial in this iteration
-        need = jax.vmap(lambda p, a, e: rebalance_needed(field, p, n_valid, a, e))(
-            params, ac, skip)
+        need = jax.vmap(lambda p, a, e: rebalance_needed(field, p, n_valid, a, e))(params, ac, skip)
         ac = jax.lax.cond(
             jnp.any(need),
             lambda ac: jax.vmap(lambda p, a, e: rebalance(field, p, n_valid, a, e))(
-                params, ac, skip | ~need),
-            lambda ac: ac, ac)
+                params, ac, skip | ~need
+            ),
+            lambda ac: ac,
+            ac,
+        )
         fields = jax.vmap(lambda a: active_field(field, a))(ac)
-        c, emission_f = jax.vmap(lambda f, c, p, e, a: trial_stage(f, p, True, dt, n_valid, c,
-                                                                   e, a))(
-            fields, ac.carry, params, skip, aim)
+        c, emission_f = jax.vmap(
+            lambda f, c, p, e, a: trial_stage(f, p, True, dt, n_valid, c, e, a)
+        )(fields, ac.carry, params, skip, aim)
         ac = dataclasses.replace(ac, carry=c)
-        emission = jax.tree.map(lambda a, f: jnp.where(
-            (ended if a.ndim == 1 else ended[:, None]), a, f), emission_a, emission_f)
+        emission = jax.tree.map(
+            lambda a, f: jnp.where((ended if a.ndim == 1 else ended[:, None]), a, f),
+            emission_a,
+            emission_f,
+        )
         buffers = jax.vmap(lambda b, e, q, i: _write(b, e, q, i, n_rows))(
-            buffers, emission, emission_q, ac.index)
+            buffers, emission, emission_q, ac.index
+        )
         return count + 1, ac, buffers
 
     loop = (jnp.zeros((), jnp.int32), ac, buffers)
     loop = jax.lax.while_loop(
-        lambda loop: jnp.any(pending(loop[1])) & (loop[0] < limit), body, loop)
+        lambda loop: jnp.any(pending(loop[1])) & (loop[0] < limit), body, loop
+    )
     count, ac, (index, cells, sums, plate) = loop
     words = _words(index[:, :n_rows], cells[:, :n_rows], n_blocks)
     whole = jax.vmap(deactivate)(ac)
-    chunk = StickSlipChunk(carry=whole, slip_words=words, run_sums=sums[:, :n_rows],
-                           sum_blocks=index[:, :n_rows],
-                           plate=plate[:, :n_rows], iterations=count,
-                           stalled=pending(ac).astype(jnp.int32))
+    chunk = StickSlipChunk(
+        carry=whole,
+        slip_words=words,
+        run_sums=sums[:, :n_rows],
+        sum_blocks=index[:, :n_rows],
+        plate=plate[:, :n_rows],
+        iterations=count,
+        stalled=pending(ac).astype(jnp.int32),
+    )
     return chunk, ac.overflow
 
 
-def advance_active_growing(field, dt, carry, params, targets, n_rows: int, capacity: int,
-                           n_valid=None):
+def advance_active_growing(
+    field, dt, carry, params, targets, n_rows: int, capacity: int, n_valid=None
+):
     """`(chunk, capacity)`: the chunk on the active set, run again with twice the capacity
     while a chain overflowed, and on the dense stepping once the capacity would reach half the
     chain (the capacity then returned is the chain's size)."""
     n_blocks = carry.state.u.shape[-1]
     while 2 * capacity <= n_blocks:
-        chunk, overflow = advance_active(field, dt, carry, params, targets, n_rows, capacity,
-                                         n_valid)
+        chunk, overflow = advance_active(
+            field, dt, carry, params, targets, n_rows, capacity, n_valid
+        )
         if not np.any(np.asarray(overflow)):
             return chunk, capacity
         capacity *= 2

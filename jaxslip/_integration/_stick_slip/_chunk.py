@@ -62,8 +62,11 @@ class StickSlipChunk(eqx.Module):
 def _empty_row(c):
     """The (cells, sums, plate) of no row, for every chain."""
     n_chains, n_blocks = c.state.u.shape
-    return (jnp.zeros((n_chains, n_blocks), bool), jnp.zeros((n_chains, n_blocks)),
-            jnp.zeros(n_chains))
+    return (
+        jnp.zeros((n_chains, n_blocks), bool),
+        jnp.zeros((n_chains, n_blocks)),
+        jnp.zeros(n_chains),
+    )
 
 
 def _write(buffers, emission, n_rows):
@@ -73,14 +76,21 @@ def _write(buffers, emission, n_rows):
     row = jnp.where(row < 0, n_rows, row)
     quiet_row = jnp.where(quiet_row < 0, n_rows, quiet_row)
     out_plate = out_plate.at[quiet_row].set(quiet_plate)
-    return (out_words.at[row].set(words), out_sums.at[row].set(sums),
-            out_plate.at[row].set(plate))
+    return (out_words.at[row].set(words), out_sums.at[row].set(sums), out_plate.at[row].set(plate))
 
 
 @eqx.filter_jit
-def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
-                       targets: Targets, n_rows: int, n_valid=None,
-                       transitions: int = 0) -> StickSlipChunk:
+def advance_stick_slip(
+    field,
+    frozen: bool,
+    dt,
+    carry: StickSlipCarry,
+    params,
+    targets: Targets,
+    n_rows: int,
+    n_valid=None,
+    transitions: int = 0,
+) -> StickSlipChunk:
     """Run `n_valid` (default `n_rows`) rows of every chain (leading axis of `carry`, `params`,
     `targets`); `frozen`, `n_rows` and `transitions` (the capacity of the transitions' buffer per
     chain; 0: none recorded) are static (see the module docstring). Pass `dt` as an array:
@@ -89,11 +99,14 @@ def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
     n_valid = jnp.asarray(n_rows if n_valid is None else n_valid, jnp.int32)
     n_chains, n_blocks = carry.state.u.shape
     n_words = -(-n_blocks // 64)
-    carry = dataclasses.replace(carry, row=jnp.zeros_like(carry.row),
-                                sums=jnp.zeros_like(carry.sums))
-    buffers = (jnp.zeros((n_chains, n_rows + 1, n_words), jnp.uint64),
-               jnp.zeros((n_chains, n_rows + 1, n_blocks)),
-               jnp.zeros((n_chains, n_rows + 1)))
+    carry = dataclasses.replace(
+        carry, row=jnp.zeros_like(carry.row), sums=jnp.zeros_like(carry.sums)
+    )
+    buffers = (
+        jnp.zeros((n_chains, n_rows + 1, n_words), jnp.uint64),
+        jnp.zeros((n_chains, n_rows + 1, n_blocks)),
+        jnp.zeros((n_chains, n_rows + 1)),
+    )
     limit = ITERATIONS_PER_ROW * n_valid + 16
 
     def pending(c):
@@ -117,34 +130,64 @@ def advance_stick_slip(field, frozen: bool, dt, carry: StickSlipCarry, params,
         skipped_a = (c, jnp.zeros_like(commit), (no_row,) + _empty_row(c))
         c, ended, emission_a = jax.lax.cond(
             jnp.any(commit),
-            lambda c: lanes(lambda c, p, k, f: commit_located(field, p, frozen, dt, c, k, f),
-                            c, params, commit, failed),
-            lambda c: skipped_a, c)
+            lambda c: lanes(
+                lambda c, p, k, f: commit_located(field, p, frozen, dt, c, k, f),
+                c,
+                params,
+                commit,
+                failed,
+            ),
+            lambda c: skipped_a,
+            c,
+        )
         c_quiet = c
         quiet = lanes(lambda c, e: quiet_needed(n_valid, c, e), c, ended)
         c, emission_q = jax.lax.cond(
             jnp.any(quiet),
-            lambda c: lanes(lambda c, p, t, q: quiet_stage(field, p, frozen, dt, c, t, q),
-                            c, params, targets, quiet),
-            lambda c: (c, (no_row, c.state.plate)), c)
+            lambda c: lanes(
+                lambda c, p, t, q: quiet_stage(field, p, frozen, dt, c, t, q),
+                c,
+                params,
+                targets,
+                quiet,
+            ),
+            lambda c: (c, (no_row, c.state.plate)),
+            c,
+        )
         c_trial = c
-        c, emission_f = lanes(lambda c, p, e, a: trial_stage(field, p, frozen, dt, n_valid, c,
-                                                             e, a), c, params, ended, aim)
-        emission = jax.tree.map(lambda a, f: jnp.where(
-            (ended if a.ndim == 1 else ended[:, None]), a, f), emission_a, emission_f)
-        buffers = jax.vmap(lambda b, e, q: _write(b, (e, q), n_rows))(buffers, emission,
-                                                                     emission_q)
+        c, emission_f = lanes(
+            lambda c, p, e, a: trial_stage(field, p, frozen, dt, n_valid, c, e, a),
+            c,
+            params,
+            ended,
+            aim,
+        )
+        emission = jax.tree.map(
+            lambda a, f: jnp.where((ended if a.ndim == 1 else ended[:, None]), a, f),
+            emission_a,
+            emission_f,
+        )
+        buffers = jax.vmap(lambda b, e, q: _write(b, (e, q), n_rows))(buffers, emission, emission_q)
         if not transitions:
             return count + 1, c, buffers
-        return count + 1, c, buffers, record_iteration(loop[3], (c_commit, c_quiet, c_trial, c),
-                                                       field.periodic)
+        return (
+            count + 1,
+            c,
+            buffers,
+            record_iteration(loop[3], (c_commit, c_quiet, c_trial, c), field.periodic),
+        )
 
     loop = (jnp.zeros((), jnp.int32), carry, buffers)
     if transitions:
         loop += (Transitions.empty(n_chains, transitions),)
     loop = jax.lax.while_loop(cond, body, loop)
     count, carry, (words, sums, plate) = loop[:3]
-    return StickSlipChunk(carry=carry, slip_words=words[:, :n_rows], run_sums=sums[:, :n_rows],
-                          plate=plate[:, :n_rows], iterations=count,
-                          stalled=pending(carry).astype(jnp.int32),
-                          transitions=loop[3] if transitions else None)
+    return StickSlipChunk(
+        carry=carry,
+        slip_words=words[:, :n_rows],
+        run_sums=sums[:, :n_rows],
+        plate=plate[:, :n_rows],
+        iterations=count,
+        stalled=pending(carry).astype(jnp.int32),
+        transitions=loop[3] if transitions else None,
+    )

@@ -66,8 +66,7 @@ def plate_at(params, state, s, dt, frozen: bool):
     return params.nu * (state.time_rows.astype(s.dtype) * dt + s)
 
 
-def _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, h, located,
-            f=None):
+def _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, h, located, f=None):
     """The carry with the sub-step `[s, s + span]` committed and its transitions applied (`f`:
     the spring force there, if known; it only matters for the blocks that switch)."""
     st, law = c.state, field.law
@@ -87,15 +86,29 @@ def _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, h
     counts = _add(c.counts, "onsets", jnp.sum(onset), collecting)
     counts = _add(counts, "stops", jnp.sum(stop & (rest == 0)), collecting)
     counts = _add(counts, "restarts", jnp.sum(stop & (rest == st.mode)), collecting)
-    counts = _add(counts, "reversals", jnp.sum(stop & (rest != 0) & (rest != st.mode)),
-                  collecting)
-    state = type(st)(u=u1, v=jnp.where(onset | stop, 0.0, v1), mode=mode, fresh=new_fresh,
-                     plate=plate, time_rows=st.time_rows)
+    counts = _add(counts, "reversals", jnp.sum(stop & (rest != 0) & (rest != st.mode)), collecting)
+    state = type(st)(
+        u=u1,
+        v=jnp.where(onset | stop, 0.0, v1),
+        mode=mode,
+        fresh=new_fresh,
+        plate=plate,
+        time_rows=st.time_rows,
+    )
     bracket = _with(c.bracket, {"active": jnp.zeros((), bool)})
-    return _with(c, {"state": state, "s": s, "in_row": c.in_row | (onset & (s < dt)),
-                      "substeps": c.substeps + 1, "bracket": bracket, "counts": counts,
-                      "work": c.work + jnp.where(collecting, work, 0.0),
-                      "dissipation": c.dissipation + jnp.where(collecting, dissipation, 0.0)})
+    return _with(
+        c,
+        {
+            "state": state,
+            "s": s,
+            "in_row": c.in_row | (onset & (s < dt)),
+            "substeps": c.substeps + 1,
+            "bracket": bracket,
+            "counts": counts,
+            "work": c.work + jnp.where(collecting, work, 0.0),
+            "dissipation": c.dissipation + jnp.where(collecting, dissipation, 0.0),
+        },
+    )
 
 
 def _end_row(params, frozen, dt, c):
@@ -110,11 +123,21 @@ def _end_row(params, frozen, dt, c):
     counts = _add(c.counts, "rows", 1, collecting)
     counts = _add(counts, "cells", jnp.sum(cells), collecting)
     counts = counts.at[count_index("max_substeps")].max(
-        jnp.where(collecting, c.substeps, 0).astype(counts.dtype))
+        jnp.where(collecting, c.substeps, 0).astype(counts.dtype)
+    )
     state = _with(st, {"plate": plate, "time_rows": n})
-    new = _with(c, {"state": state, "row": c.row + 1, "s": jnp.zeros_like(c.s),
-                     "sums": sums, "substeps": jnp.zeros_like(c.substeps),
-                     "phase_rows": c.phase_rows + 1, "counts": counts})
+    new = _with(
+        c,
+        {
+            "state": state,
+            "row": c.row + 1,
+            "s": jnp.zeros_like(c.s),
+            "sums": sums,
+            "substeps": jnp.zeros_like(c.substeps),
+            "phase_rows": c.phase_rows + 1,
+            "counts": counts,
+        },
+    )
     return new, emission
 
 
@@ -124,17 +147,32 @@ def _phase_change(c, targets):
     st = c.state
     travel = st.plate - c.phase_plate
     # a target of 0 is no target (a loading may move the plate back by a rounding error)
-    start = ((c.phase == BURN) & ((travel >= targets.burn_travel) | (targets.burn_travel <= 0))
-             & (c.phase_rows >= targets.burn_rows))
-    finish = ((c.phase == COLLECT)
-              & ((travel >= targets.collect_travel) | (targets.collect_travel <= 0))
-              & (c.phase_rows >= targets.collect_rows))
+    start = (
+        (c.phase == BURN)
+        & ((travel >= targets.burn_travel) | (targets.burn_travel <= 0))
+        & (c.phase_rows >= targets.burn_rows)
+    )
+    finish = (
+        (c.phase == COLLECT)
+        & ((travel >= targets.collect_travel) | (targets.collect_travel <= 0))
+        & (c.phase_rows >= targets.collect_rows)
+    )
     zero = jnp.zeros_like(c.work)
-    started = _with(c, {"phase": jnp.full_like(c.phase, COLLECT), "collect_row": c.row,
-                         "phase_rows": jnp.zeros_like(c.phase_rows), "phase_plate": st.plate,
-                         "collect_u": st.u, "collect_plate": st.plate, "work": zero,
-                         "dissipation": zero, "counts": jnp.zeros_like(c.counts),
-                         "sums": jnp.zeros_like(c.sums)})
+    started = _with(
+        c,
+        {
+            "phase": jnp.full_like(c.phase, COLLECT),
+            "collect_row": c.row,
+            "phase_rows": jnp.zeros_like(c.phase_rows),
+            "phase_plate": st.plate,
+            "collect_u": st.u,
+            "collect_plate": st.plate,
+            "work": zero,
+            "dissipation": zero,
+            "counts": jnp.zeros_like(c.counts),
+            "sums": jnp.zeros_like(c.sums),
+        },
+    )
     c = _select(start, started, c)
     return _with(c, {"phase": jnp.where(finish, DONE, c.phase)})
 
@@ -149,8 +187,15 @@ def _quiet(field, params, frozen, dt, c, targets):
         collecting = c.phase == COLLECT
         counts = _add(c.counts, "rows", 1, collecting)
         counts = _add(counts, "quiet_rows", 1, collecting)
-        return _with(c, {"row": c.row + 1, "phase_rows": c.phase_rows + 1,
-                          "sums": jnp.zeros_like(c.sums), "counts": counts})
+        return _with(
+            c,
+            {
+                "row": c.row + 1,
+                "phase_rows": c.phase_rows + 1,
+                "sums": jnp.zeros_like(c.sums),
+                "counts": counts,
+            },
+        )
 
     if frozen:
         c = _phase_change(quiet_row(c), targets)
@@ -163,11 +208,19 @@ def _quiet(field, params, frozen, dt, c, targets):
         f2 = field.force(st.u, plate, params)
         starts = loaded & ((jnp.arange(n_blocks) == top) | (field.law.gap(f2) <= 0))
         mode = jnp.where(starts, field.law.start_direction(f2).astype(st.mode.dtype), st.mode)
-        state = _with(st, {"mode": mode, "fresh": st.fresh | starts,
-                            "plate": jnp.where(loaded, plate, st.plate)})
+        state = _with(
+            st,
+            {"mode": mode, "fresh": st.fresh | starts, "plate": jnp.where(loaded, plate, st.plate)},
+        )
         counts = _add(c.counts, "onsets", jnp.sum(starts), collecting)
-        c = _with(c, {"state": state, "counts": counts,
-                       "work": c.work + jnp.where(loaded & collecting, work, 0.0)})
+        c = _with(
+            c,
+            {
+                "state": state,
+                "counts": counts,
+                "work": c.work + jnp.where(loaded & collecting, work, 0.0),
+            },
+        )
         return c, jnp.ones((), bool)
     # nu > 0: skip the whole rows before the next onset
     nu = params.nu
@@ -176,12 +229,15 @@ def _quiet(field, params, frozen, dt, c, targets):
     n = st.time_rows + jnp.where(skip, rows, 0).astype(st.time_rows.dtype)
     plate = nu * (n.astype(dt.dtype) * dt)
     collecting = c.phase == COLLECT
-    work = ((plate - st.plate) * jnp.sum(st.plate - st.u)
-            + 0.5 * n_blocks * (plate - st.plate) ** 2)
+    work = (plate - st.plate) * jnp.sum(st.plate - st.u) + 0.5 * n_blocks * (plate - st.plate) ** 2
     skipped = quiet_row(c)
-    skipped = _with(skipped, {"state": _with(st, {"plate": plate,
-                                                                "time_rows": n}),
-                         "work": c.work + jnp.where(collecting, work, 0.0)})
+    skipped = _with(
+        skipped,
+        {
+            "state": _with(st, {"plate": plate, "time_rows": n}),
+            "work": c.work + jnp.where(collecting, work, 0.0),
+        },
+    )
     c = _select(skip, skipped, c)
     return _phase_change(c, targets), skip
 
@@ -200,10 +256,24 @@ def commit_located(field, params, frozen: bool, dt, c, commit, failed):
     """Stage 1b: `(carry, ended?, emission)`: a converged transition committed (and the row
     emitted if that ended it)."""
     br = c.bracket
-    done = _commit(field, params, frozen, dt, c, br.ub, br.vb, br.dissipation_b, br.work_b,
-                   br.gb, br.b, br.h, True)
-    done = _with(done, {"counts": _add(done.counts, "locate_failures", 1,
-                                       failed & (c.phase == COLLECT))})
+    done = _commit(
+        field,
+        params,
+        frozen,
+        dt,
+        c,
+        br.ub,
+        br.vb,
+        br.dissipation_b,
+        br.work_b,
+        br.gb,
+        br.b,
+        br.h,
+        True,
+    )
+    done = _with(
+        done, {"counts": _add(done.counts, "locate_failures", 1, failed & (c.phase == COLLECT))}
+    )
     ended = commit & (done.s == dt)
     finished, emission = _end_row(params, frozen, dt, done)
     row = jnp.where(ended, emission[0], -1)
@@ -213,8 +283,7 @@ def commit_located(field, params, frozen: bool, dt, c, commit, failed):
 def quiet_needed(n_valid, c, ended):
     """Stage 2a: whether a chain has every block stuck at the start of a row."""
     active = (c.phase != DONE) & (c.row < n_valid)
-    return (active & ~ended & ~c.bracket.active & (c.s == 0)
-            & jnp.all(c.state.mode == 0))
+    return active & ~ended & ~c.bracket.active & (c.s == 0) & jnp.all(c.state.mode == 0)
 
 
 def quiet_stage(field, params, frozen: bool, dt, c, targets, quiet):
@@ -235,35 +304,66 @@ def trial_stage(field, params, frozen: bool, dt, n_valid, c, ended, aim):
     f0 = field.force(st.u, plate0, params)
     starts = trial & ~locating & (st.mode == 0) & (law.gap(f0) <= 0)
     mode = jnp.where(starts, law.start_direction(f0).astype(st.mode.dtype), st.mode)
-    st = _with(st, {"mode": mode, "fresh": st.fresh | starts,
-                    "v": jnp.where(starts, 0.0, st.v)})
+    st = _with(st, {"mode": mode, "fresh": st.fresh | starts, "v": jnp.where(starts, 0.0, st.v)})
     row_start = trial & ~locating & (c.s == 0)
     in_row = jnp.where(row_start, mode != 0, c.in_row | starts)
     counts = _add(c.counts, "onsets", jnp.sum(starts), c.phase == COLLECT)
     counts = _add(counts, "trials", 1, trial & (c.phase == COLLECT))
-    c = _with(c, {"state": st, "in_row": in_row, "counts": counts,
-                  "u_row": jnp.where(row_start, st.u, c.u_row)})
+    c = _with(
+        c,
+        {
+            "state": st,
+            "in_row": in_row,
+            "counts": counts,
+            "u_row": jnp.where(row_start, st.u, c.u_row),
+        },
+    )
     fresh = st.fresh & (st.mode != 0)
     g0, gp0 = event_functions(field, params, st.u, st.v, st.mode, plate0, f0)
     span = jnp.where(locating, aim, dt - c.s)
-    u1, v1, dissipation, work = rk4_trial(field, params, st.u, st.v, st.mode, plate0, span,
-                                          frozen)
+    u1, v1, dissipation, work = rk4_trial(field, params, st.u, st.v, st.mode, plate0, span, frozen)
     f1 = field.force(u1, plate0 + params.nu * span, params)
     g1, gp1 = event_functions(field, params, u1, v1, st.mode, plate0 + params.nu * span, f1)
     hit = jnp.any(crossed(g1, fresh))
 
     br = c.bracket
     one = jnp.ones((), bool)
-    to_b = Bracket(active=one, a=br.a, b=span, h=br.h, ga=br.ga, gpa=br.gpa, gb=g1, gpb=gp1,
-                   ub=u1, vb=v1, dissipation_b=dissipation, work_b=work, aims=br.aims + 1)
+    to_b = Bracket(
+        active=one,
+        a=br.a,
+        b=span,
+        h=br.h,
+        ga=br.ga,
+        gpa=br.gpa,
+        gb=g1,
+        gpb=gp1,
+        ub=u1,
+        vb=v1,
+        dissipation_b=dissipation,
+        work_b=work,
+        aims=br.aims + 1,
+    )
     to_a = _with(br, {"a": span, "ga": g1, "gpa": gp1, "aims": br.aims + 1})
-    opened = Bracket(active=one, a=jnp.zeros_like(span), b=span, h=span, ga=g0, gpa=gp0,
-                     gb=g1, gpb=gp1, ub=u1, vb=v1, dissipation_b=dissipation, work_b=work,
-                     aims=jnp.zeros_like(br.aims))
+    opened = Bracket(
+        active=one,
+        a=jnp.zeros_like(span),
+        b=span,
+        h=span,
+        ga=g0,
+        gpa=gp0,
+        gb=g1,
+        gpb=gp1,
+        ub=u1,
+        vb=v1,
+        dissipation_b=dissipation,
+        work_b=work,
+        aims=jnp.zeros_like(br.aims),
+    )
     bracket = _select(locating, _select(hit, to_b, to_a), opened)
     # committed whole, nothing crossed: no block switches, whatever the force at the end
-    whole = _commit(field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, span,
-                    False, f1)
+    whole = _commit(
+        field, params, frozen, dt, c, u1, v1, dissipation, work, g1, span, span, False, f1
+    )
     finished, emission = _end_row(params, frozen, dt, whole)
     stepped = _select(~locating & ~hit, finished, _with(c, {"bracket": bracket}))
     row = jnp.where(trial & ~locating & ~hit, emission[0], -1)

@@ -33,8 +33,12 @@ def hermite_root(a, b, fa, fpa, fb, fpb):
         t = 0.5 * (lo + hi)
         t2 = t * t
         t3 = t2 * t
-        p = (fa * (2 * t3 - 3 * t2 + 1) + span * fpa * (t3 - 2 * t2 + t)
-             + fb * (-2 * t3 + 3 * t2) + span * fpb * (t3 - t2))
+        p = (
+            fa * (2 * t3 - 3 * t2 + 1)
+            + span * fpa * (t3 - 2 * t2 + t)
+            + fb * (-2 * t3 + 3 * t2)
+            + span * fpb * (t3 - t2)
+        )
         lo, hi = jnp.where(p > 0, t, lo), jnp.where(p > 0, hi, t)
     return a + span * hi
 
@@ -53,8 +57,9 @@ def earliest_root(bracket, fresh):
         secant = jnp.where(blocks == k, jnp.inf, secant)  # not a scatter, which vmap copies
     index = jnp.stack([k for k, _ in picks])
     valid = jnp.stack([ok for _, ok in picks])
-    roots = hermite_root(a, b, bracket.ga[index], bracket.gpa[index], bracket.gb[index],
-                         bracket.gpb[index])
+    roots = hermite_root(
+        a, b, bracket.ga[index], bracket.gpa[index], bracket.gb[index], bracket.gpb[index]
+    )
     return jnp.min(jnp.where(valid, roots, jnp.inf))
 
 

@@ -11,8 +11,18 @@ from jaxtyping import Array, Bool, Float, Int
 # Phases of a chain: burn-in, collection, done (collection complete; the chain rests).
 BURN, COLLECT, DONE = 0, 1, 2
 # Integer counters of the collection (`StickSlipCarry.counts`), in this order.
-COUNT_NAMES = ("rows", "quiet_rows", "cells", "trials", "onsets", "stops", "restarts",
-               "reversals", "locate_failures", "max_substeps")
+COUNT_NAMES = (
+    "rows",
+    "quiet_rows",
+    "cells",
+    "trials",
+    "onsets",
+    "stops",
+    "restarts",
+    "reversals",
+    "locate_failures",
+    "max_substeps",
+)
 _COUNT = {name: i for i, name in enumerate(COUNT_NAMES)}
 
 
@@ -44,9 +54,14 @@ class StickSlipState(eqx.Module):
     def at_rest(cls, u) -> StickSlipState:
         """Every block stuck at `u`, plate at 0 (batched over leading axes of `u`)."""
         u = jnp.asarray(u, jnp.float64)
-        return cls(u=u, v=jnp.zeros_like(u), mode=jnp.zeros(u.shape, jnp.int32),
-                   fresh=jnp.zeros(u.shape, bool), plate=jnp.zeros(u.shape[:-1]),
-                   time_rows=jnp.zeros(u.shape[:-1], jnp.int64))
+        return cls(
+            u=u,
+            v=jnp.zeros_like(u),
+            mode=jnp.zeros(u.shape, jnp.int32),
+            fresh=jnp.zeros(u.shape, bool),
+            plate=jnp.zeros(u.shape[:-1]),
+            time_rows=jnp.zeros(u.shape[:-1], jnp.int64),
+        )
 
 
 class Bracket(eqx.Module):
@@ -110,15 +125,40 @@ class StickSlipCarry(eqx.Module):
         n = state.u.shape[-1]
         zeros, zero = jnp.zeros(n), jnp.zeros(())
         small = jnp.zeros((), jnp.int32)
-        bracket = Bracket(active=jnp.zeros((), bool), a=zero, b=zero, h=zero, ga=zeros,
-                          gpa=zeros, gb=zeros, gpb=zeros, ub=zeros, vb=zeros,
-                          dissipation_b=zero, work_b=zero, aims=small)
-        return cls(state=state, row=small, s=zero, in_row=jnp.zeros(n, bool), u_row=state.u,
-                   sums=zeros, substeps=small, bracket=bracket,
-                   phase=jnp.asarray(BURN, jnp.int32), collect_row=small,
-                   phase_rows=jnp.zeros((), jnp.int64), phase_plate=state.plate,
-                   collect_u=state.u, collect_plate=state.plate, work=zero, dissipation=zero,
-                   counts=jnp.zeros(len(COUNT_NAMES), jnp.int64))
+        bracket = Bracket(
+            active=jnp.zeros((), bool),
+            a=zero,
+            b=zero,
+            h=zero,
+            ga=zeros,
+            gpa=zeros,
+            gb=zeros,
+            gpb=zeros,
+            ub=zeros,
+            vb=zeros,
+            dissipation_b=zero,
+            work_b=zero,
+            aims=small,
+        )
+        return cls(
+            state=state,
+            row=small,
+            s=zero,
+            in_row=jnp.zeros(n, bool),
+            u_row=state.u,
+            sums=zeros,
+            substeps=small,
+            bracket=bracket,
+            phase=jnp.asarray(BURN, jnp.int32),
+            collect_row=small,
+            phase_rows=jnp.zeros((), jnp.int64),
+            phase_plate=state.plate,
+            collect_u=state.u,
+            collect_plate=state.plate,
+            work=zero,
+            dissipation=zero,
+            counts=jnp.zeros(len(COUNT_NAMES), jnp.int64),
+        )
 
 
 class Targets(eqx.Module):
@@ -134,5 +174,10 @@ class Targets(eqx.Module):
     def of(cls, burn_travel, burn_rows, collect_travel, collect_rows, size: int) -> Targets:
         def full(x, dtype):
             return np.full(size, x, dtype)
-        return cls(full(burn_travel, np.float64), full(burn_rows, np.int64),
-                   full(collect_travel, np.float64), full(collect_rows, np.int64))
+
+        return cls(
+            full(burn_travel, np.float64),
+            full(burn_rows, np.int64),
+            full(collect_travel, np.float64),
+            full(collect_rows, np.int64),
+        )

@@ -48,9 +48,13 @@ class Transitions(eqx.Module):
     @classmethod
     def empty(cls, n_chains: int, capacity: int) -> Transitions:
         zeros = jnp.zeros((n_chains, capacity), jnp.int32)
-        return cls(row=zeros, block=zeros, u=jnp.zeros((n_chains, capacity)),
-                   kind=jnp.zeros((n_chains, capacity), jnp.int8),
-                   count=jnp.zeros(n_chains, jnp.int32))
+        return cls(
+            row=zeros,
+            block=zeros,
+            u=jnp.zeros((n_chains, capacity)),
+            kind=jnp.zeros((n_chains, capacity), jnp.int8),
+            count=jnp.zeros(n_chains, jnp.int32),
+        )
 
 
 def _neighbours_slip(slips, periodic: bool):
@@ -70,34 +74,45 @@ def _append(buffer, mode0, mode1, u0, u1, row, on, periodic: bool):
     left, right = _neighbours_slip(before | after, periodic)
     kind = jnp.where(onset, ONSET + LEFT_SLIPS * left + RIGHT_SLIPS * right, STOP)
     n_onsets = jnp.sum(onset, dtype=jnp.int32)
-    position = jnp.where(onset, count + jnp.cumsum(onset, dtype=jnp.int32) - 1,
-                         count + n_onsets + jnp.cumsum(stop, dtype=jnp.int32) - 1)
+    position = jnp.where(
+        onset,
+        count + jnp.cumsum(onset, dtype=jnp.int32) - 1,
+        count + n_onsets + jnp.cumsum(stop, dtype=jnp.int32) - 1,
+    )
     position = jnp.where(onset | stop, position, capacity)  # out of range: dropped
     index = jnp.arange(mode0.shape[0], dtype=jnp.int32)
-    return (rows.at[position].set(row.astype(jnp.int32), mode="drop"),
-            blocks.at[position].set(index, mode="drop"),
-            us.at[position].set(jnp.where(onset, u0, u1), mode="drop"),
-            kinds.at[position].set(kind.astype(jnp.int8), mode="drop"),
-            count + n_onsets + jnp.sum(stop, dtype=jnp.int32))
+    return (
+        rows.at[position].set(row.astype(jnp.int32), mode="drop"),
+        blocks.at[position].set(index, mode="drop"),
+        us.at[position].set(jnp.where(onset, u0, u1), mode="drop"),
+        kinds.at[position].set(kind.astype(jnp.int8), mode="drop"),
+        count + n_onsets + jnp.sum(stop, dtype=jnp.int32),
+    )
 
 
-def record(transitions: Transitions, before, after, row, collecting,
-           periodic: bool) -> Transitions:
+def record(transitions: Transitions, before, after, row, collecting, periodic: bool) -> Transitions:
     """`transitions` with those of one stage appended, for every chain: `before`/`after` the
     carries around the stage, `row` (chains) the row it happened in, `collecting` (chains) where
     to record. Skipped (a real branch: the loop is not vmapped) when no block of any chain
     switched."""
     mode0, mode1 = before.state.mode, after.state.mode
     u0 = before.state.u
-    fields = (transitions.row, transitions.block, transitions.u, transitions.kind,
-              transitions.count)
+    fields = (
+        transitions.row,
+        transitions.block,
+        transitions.u,
+        transitions.kind,
+        transitions.count,
+    )
 
     def append(fields):
         return jax.vmap(lambda b, m0, m1, a, z, r, on: _append(b, m0, m1, a, z, r, on, periodic))(
-            fields, mode0, mode1, u0, after.state.u, row, collecting)
+            fields, mode0, mode1, u0, after.state.u, row, collecting
+        )
 
-    fields = jax.lax.cond(jnp.any((mode0 != mode1) & collecting[:, None]), append,
-                          lambda fields: fields, fields)
+    fields = jax.lax.cond(
+        jnp.any((mode0 != mode1) & collecting[:, None]), append, lambda fields: fields, fields
+    )
     return Transitions(*fields)
 
 
@@ -108,7 +123,6 @@ def record_iteration(transitions: Transitions, stages, periodic: bool) -> Transi
     end there), a loading's onsets in the row after its quiet row, a trial's onsets (blocks at
     threshold at the start of its sub-step) in its row."""
     commit, quiet, trial, end = stages
-    transitions = record(transitions, commit, quiet, commit.row, commit.phase == COLLECT,
-                         periodic)
+    transitions = record(transitions, commit, quiet, commit.row, commit.phase == COLLECT, periodic)
     transitions = record(transitions, quiet, trial, trial.row, trial.phase == COLLECT, periodic)
     return record(transitions, trial, end, trial.row, trial.phase == COLLECT, periodic)

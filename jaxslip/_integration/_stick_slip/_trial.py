@@ -54,8 +54,13 @@ def rk4_trial(field, params, u, v, mode, plate0, h, frozen: bool = False):
     if frozen:
         work = jnp.zeros_like(dissipation)
     else:
-        work = h6 * nu * jnp.sum((plate0 - u) + 2.0 * (plate_mid - ust2)
-                                 + 2.0 * (plate_mid - ust3) + (plate1 - ust4))
+        work = (
+            h6
+            * nu
+            * jnp.sum(
+                (plate0 - u) + 2.0 * (plate_mid - ust2) + 2.0 * (plate_mid - ust3) + (plate1 - ust4)
+            )
+        )
     return u1, v1, dissipation, work
 
 
@@ -67,8 +72,11 @@ def event_functions(field, params, u, v, mode, plate, f=None):
     d = mode.astype(v.dtype)
     slipping = mode != 0
     g = jnp.where(slipping, d * v, law.gap(f))
-    gp = jnp.where(slipping, d * f - field.friction(v, mode, params),
-                   law.gap_sign(f) * field.force_rate(v, params))
+    gp = jnp.where(
+        slipping,
+        d * f - field.friction(v, mode, params),
+        law.gap_sign(f) * field.force_rate(v, params),
+    )
     return g, gp
 
 

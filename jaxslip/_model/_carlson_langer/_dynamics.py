@@ -88,5 +88,8 @@ def chain_energy(u, v, plate, l, periodic: bool) -> np.ndarray:
     bonds = np.diff(u, axis=-1)
     if periodic:
         bonds = np.concatenate([bonds, u[..., :1] - u[..., -1:]], axis=-1)
-    return (0.5 * np.sum((plate[..., None] - u) ** 2, axis=-1)
-            + 0.5 * l * l * np.sum(bonds ** 2, axis=-1) + 0.5 * np.sum(v ** 2, axis=-1))
+    return (
+        0.5 * np.sum((plate[..., None] - u) ** 2, axis=-1)
+        + 0.5 * l * l * np.sum(bonds**2, axis=-1)
+        + 0.5 * np.sum(v**2, axis=-1)
+    )

@@ -68,14 +68,18 @@ class CarlsonLangerParams(eqx.Module):
 
     def __check_init__(self):
         if not isinstance(self.law, AbstractFrictionLaw):
-            raise ValueError(f"law={self.law!r} is not a friction law; use jaxslip.Law1991() or "
-                             "jaxslip.Law1989()")
+            raise ValueError(
+                f"law={self.law!r} is not a friction law; use jaxslip.Law1991() or "
+                "jaxslip.Law1989()"
+            )
         sizes = set()
         for name in NAMES:
             value = getattr(self, name)
             if value.ndim > 1:
-                raise ValueError(f"{name} has shape {value.shape}; pass a scalar or a 1-D array "
-                                 "with one value per batch member")
+                raise ValueError(
+                    f"{name} has shape {value.shape}; pass a scalar or a 1-D array "
+                    "with one value per batch member"
+                )
             if value.ndim == 1:
                 sizes.add(value.shape[0])
             if isinstance(value, jax.core.Tracer):
@@ -84,21 +88,30 @@ class CarlsonLangerParams(eqx.Module):
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name}={arr} ({_MEANING[name]}) must be finite")
             if name == "sigma" and np.any((arr <= 0) | (arr >= 1)):
-                raise ValueError(f"sigma={arr} ({_MEANING[name]}) must be inside (0, 1); the "
-                                 "literature uses sigma=0.01")
+                raise ValueError(
+                    f"sigma={arr} ({_MEANING[name]}) must be inside (0, 1); the "
+                    "literature uses sigma=0.01"
+                )
             if name != "sigma" and np.any(arr < 0):
                 raise ValueError(f"{name}={arr} ({_MEANING[name]}) must be non-negative")
         nu = self.nu
-        if (self.law.needs_plate_speed and not isinstance(nu, jax.core.Tracer)
-                and np.any(np.asarray(nu) <= 0)):
-            raise ValueError(f"the {self.law.name} law needs a moving plate, nu > 0 (a block "
-                             "starting at f = 1 has zero acceleration); the literature uses "
-                             "nu=0.01 or 0.001")
+        if (
+            self.law.needs_plate_speed
+            and not isinstance(nu, jax.core.Tracer)
+            and np.any(np.asarray(nu) <= 0)
+        ):
+            raise ValueError(
+                f"the {self.law.name} law needs a moving plate, nu > 0 (a block "
+                "starting at f = 1 has zero acceleration); the literature uses "
+                "nu=0.01 or 0.001"
+            )
         sizes.discard(1)
         if len(sizes) > 1:
-            raise ValueError(f"batched parameters have different lengths {sorted(sizes)}; give "
-                             "every batched field the same length (or use "
-                             "jaxslip.CarlsonLangerParams.grid)")
+            raise ValueError(
+                f"batched parameters have different lengths {sorted(sizes)}; give "
+                "every batched field the same length (or use "
+                "jaxslip.CarlsonLangerParams.grid)"
+            )
 
     @property
     def batch_size(self) -> int | None:
@@ -108,13 +121,19 @@ class CarlsonLangerParams(eqx.Module):
 
     def broadcast(self, size: int) -> CarlsonLangerParams:
         """The same parameters with every array field of shape (size,)."""
-        return CarlsonLangerParams(**{n: jnp.broadcast_to(getattr(self, n), (size,))
-                                      for n in NAMES}, law=self.law)
+        return CarlsonLangerParams(
+            **{n: jnp.broadcast_to(getattr(self, n), (size,)) for n in NAMES}, law=self.law
+        )
 
     def member(self, index: int) -> CarlsonLangerParams:
         """Parameters of batch member `index` (scalars pass through)."""
-        return CarlsonLangerParams(**{n: (getattr(self, n)[index] if getattr(self, n).ndim
-                                          else getattr(self, n)) for n in NAMES}, law=self.law)
+        return CarlsonLangerParams(
+            **{
+                n: (getattr(self, n)[index] if getattr(self, n).ndim else getattr(self, n))
+                for n in NAMES
+            },
+            law=self.law,
+        )
 
     def as_dict(self) -> dict[str, float | list[float] | str]:
         """Plain Python values (the law by name), for results files."""
@@ -131,8 +150,9 @@ class CarlsonLangerParams(eqx.Module):
         mix nu = 0 with nu > 0)."""
         nu = np.asarray(self.nu)
         if np.any(nu == 0) and np.any(nu > 0):
-            raise ValueError(f"nu={nu.tolist()} mixes the limit nu -> 0 with a moving plate; "
-                             "run them separately")
+            raise ValueError(
+                f"nu={nu.tolist()} mixes the limit nu -> 0 with a moving plate; run them separately"
+            )
         return bool(np.all(nu == 0))
 
     def highest_frequency(self) -> float:
@@ -149,8 +169,9 @@ class CarlsonLangerParams(eqx.Module):
         return min(0.02, 0.35 / omega)
 
     @classmethod
-    def grid(cls, base: CarlsonLangerParams | None = None,
-             **axes: ArrayLike) -> tuple[CarlsonLangerParams, dict]:
+    def grid(
+        cls, base: CarlsonLangerParams | None = None, **axes: ArrayLike
+    ) -> tuple[CarlsonLangerParams, dict]:
         """Product grid over the named parameters (last axis fastest), flattened to one batch
         axis, as `jaxslip.Params.grid`. Returns `(params, coords)`."""
         base = cls() if base is None else base

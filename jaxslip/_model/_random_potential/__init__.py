@@ -20,4 +20,3 @@ from ._potential import wells_per_side as wells_per_side
 from ._potential import window_force as window_force
 from ._vector_field import ChainField as ChainField
 from ._vector_field import Frame as Frame
-

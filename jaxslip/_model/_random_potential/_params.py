@@ -106,8 +106,10 @@ class Params(eqx.Module):
     def member(self, index: int) -> "Params":
         """Parameters of batch member `index` (scalars pass through)."""
         return Params(
-            **{n: (getattr(self, n)[index] if getattr(self, n).ndim else getattr(self, n))
-               for n in _NAMES}
+            **{
+                n: (getattr(self, n)[index] if getattr(self, n).ndim else getattr(self, n))
+                for n in _NAMES
+            }
         )
 
     def as_dict(self) -> dict[str, float | list[float]]:

@@ -56,8 +56,9 @@ def truncation_bound(k: float, d: float, max_depth: float, wells_per_side: int) 
     return 2.0 * k * max_depth * total
 
 
-def wells_per_side(k: float, d: float, max_depth: float = 1.0,
-                   tolerance: float = DEFAULT_TOLERANCE) -> int:
+def wells_per_side(
+    k: float, d: float, max_depth: float = 1.0, tolerance: float = DEFAULT_TOLERANCE
+) -> int:
     """Smallest number of wells per side whose truncation bound is at most `tolerance`.
 
     **Example:** `wells_per_side(250.0, 50.0)` is 1 (the two nearest wells).
@@ -75,9 +76,15 @@ def wells_per_side(k: float, d: float, max_depth: float = 1.0,
     return m
 
 
-def well_force(q: Float[Array, " blocks"], base: Int[Array, " blocks"],
-               depths: Float[Array, " sites"], k, d, m: int,
-               exp=exp) -> Float[Array, " blocks"]:
+def well_force(
+    q: Float[Array, " blocks"],
+    base: Int[Array, " blocks"],
+    depths: Float[Array, " sites"],
+    k,
+    d,
+    m: int,
+    exp=exp,
+) -> Float[Array, " blocks"]:
     """Force of the 2m wells nearest to each block.
 
     The block sits at `x = base + q` with integer `base` (exact) and O(1) float `q`, so the
@@ -127,14 +134,17 @@ def _select_row(rows: Float[Array, "window ..."], index, n_rows: int):
     bit = 0
     while len(level) > 1:
         take_odd = (index >> bit) & 1 == 1
-        level = [jnp.where(take_odd, level[i + 1], level[i]) if i + 1 < len(level) else level[i]
-                 for i in range(0, len(level), 2)]
+        level = [
+            jnp.where(take_odd, level[i + 1], level[i]) if i + 1 < len(level) else level[i]
+            for i in range(0, len(level), 2)
+        ]
         bit += 1
     return level[0]
 
 
-def window_force(q: Float[Array, "blocks *batch"], window: DepthWindow, k, d,
-                 m: int, exp=exp) -> Float[Array, "blocks *batch"]:
+def window_force(
+    q: Float[Array, "blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
+) -> Float[Array, "blocks *batch"]:
     """`well_force` with the depths taken from a `DepthWindow` (the same arithmetic, term by
     term, so both give the same force bit for bit)."""
     floor_q = jnp.floor(q)
@@ -198,8 +208,9 @@ class Potential(eqx.Module):
         """
         shape = (n_sites,) if realizations is None else (realizations, n_sites)
         size = math.prod(shape)
-        flat = jax.random.uniform(key, (max(256, 1 << (size - 1).bit_length()),),
-                                  minval=0.0, maxval=1.0)
+        flat = jax.random.uniform(
+            key, (max(256, 1 << (size - 1).bit_length()),), minval=0.0, maxval=1.0
+        )
         return cls(np.asarray(flat)[:size].reshape(shape))
 
 
