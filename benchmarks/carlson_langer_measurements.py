@@ -1,4 +1,4 @@
-"""The Carlson-Langer measurements of MODELS.md (issue 17, item 4): b of the literature's sets from
+"""The Carlson-Langer measurements of docs/models.md (issue 17, item 4): b of the literature's sets from
 jaxslip's runs, with intervals over realizations, and how dt and N move it.
 
     python benchmarks/carlson_langer_measurements.py --out DIR [--only NAME ...] [--scale S]

@@ -1,4 +1,4 @@
-"""The two readings of a Carlson-Langer run's events, compared on one set (MODELS.md, "The
+"""The two readings of a Carlson-Langer run's events, compared on one set (docs/models.md, "The
 Carlson-Langer reading of events (item 3)").
 
     python benchmarks/carlson_langer_readings.py [--realizations 8] [--burn 5] [--cycles 5]

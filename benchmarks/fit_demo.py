@@ -9,8 +9,8 @@ curve, then ask which parameters give the paper's b = 1.0 and b = 0.65.
    set (one b cannot fix four parameters: the fit finds *a* point of the level set, if it is
    reachable).
 
-Writes the curve, the fits' JSON and plots into `--out-dir` (default docs/fits) and FITS.md.
-Usage: `python benchmarks/fit_demo.py [--quick] [--out-dir DIR] [--report FITS.md]`
+Writes the curve, the fits' JSON and plots into `--out-dir` (default docs/fits) and docs/fits.md.
+Usage: `python benchmarks/fit_demo.py [--quick] [--out-dir DIR] [--report docs/fits.md]`
 Full run: about 10-12 minutes of CPU; --quick: N = 16, a few steps (a smoke test).
 """
 
@@ -60,7 +60,7 @@ QUICK = {
     "scan_cycles": 0.5,
 }
 # Candidate parameter sets (s1, s2, k, gamma) for the b level sets: along k and gamma from the
-# standard set, and combinations in the directions in which b rises (GRADIENTS.md).
+# standard set, and combinations in the directions in which b rises (docs/gradients.md).
 CANDIDATES = [
     (60, 20, 250, 3),
     (60, 20, 400, 3),
@@ -197,7 +197,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out-dir", default=str(ROOT / "docs" / "fits"))
-    parser.add_argument("--report", default=str(ROOT / "FITS.md"))
+    parser.add_argument("--report", default=str(ROOT / "docs/fits.md"))
     parser.add_argument(
         "--render-only",
         action="store_true",
@@ -317,7 +317,7 @@ def rerender(out_dir: Path, report: Path) -> None:
 
 
 def write_report(path: Path, report: str) -> None:
-    """Write FITS.md, keeping the section `fit_lab.py` writes (between its markers)."""
+    """Write docs/fits.md, keeping the section `fit_lab.py` writes (between its markers)."""
     begin, end = "<!-- fit_lab.py: begin -->", "<!-- fit_lab.py: end -->"
     old = path.read_text() if path.exists() else ""
     if begin in old and end in old:
@@ -398,7 +398,7 @@ def render(settings, recovery, b_fits, scan, out_dir, wall, cpu, load, quick, ve
         "",
         (
             "b is the maximum-likelihood slope on mu in [-5.5, -1] (natural-log magnitude), as "
-            "in GRADIENTS.md, where b is about 0.24 at the standard set and 0.39 at k = 320, "
+            "in docs/gradients.md, where b is about 0.24 at the standard set and 0.39 at k = 320, "
             "gamma = 5."
         ),
         "",

@@ -16,8 +16,8 @@ what is left; then the same with two curves at two damping levels.
 
 The first fit of each part also writes its loss profile (`--profile`). Writes the curves, the
 fits' JSON and plots into `--out-dir` (default docs/fits/lab) and the section "Lab curves" of
-FITS.md (between its markers; the rest of FITS.md is fit_demo.py's).
-Usage: `python benchmarks/fit_lab.py [--quick] [--out-dir DIR] [--report FITS.md]`
+docs/fits.md (between its markers; the rest of docs/fits.md is fit_demo.py's).
+Usage: `python benchmarks/fit_lab.py [--quick] [--out-dir DIR] [--report docs/fits.md]`
 Full run: about 20-30 minutes of CPU on 2 cores; --quick: N = 16, a few steps (a smoke test).
 """
 
@@ -184,7 +184,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out-dir", default=str(ROOT / "docs" / "fits" / "lab"))
-    parser.add_argument("--report", default=str(ROOT / "FITS.md"))
+    parser.add_argument("--report", default=str(ROOT / "docs/fits.md"))
     args = parser.parse_args(argv)
     settings = QUICK if args.quick else FULL
     out = Path(args.out_dir)
@@ -430,7 +430,7 @@ def _profile_text(fit: dict, which: str) -> str:
 
 
 def write_section(path: Path, section: str) -> None:
-    """Replace (or append) the marked section of FITS.md."""
+    """Replace (or append) the marked section of docs/fits.md."""
     text = path.read_text() if path.exists() else ""
     if BEGIN in text and END in text:
         head, rest = text.split(BEGIN, 1)

@@ -19,7 +19,7 @@ error over the trials.
 
 Usage: `python benchmarks/fit_lab_kernel.py [--realizations 128] [--cycles 48] [--trials 4]
 [--out benchmarks/results/fit_lab_kernel.json]`. With `--trials 2`: 26.5 minutes on 2
-shared cores (FITS.md, "Lab curves").
+shared cores (docs/fits.md, "Lab curves").
 """
 
 from __future__ import annotations

@@ -8,9 +8,9 @@ agrees and the magnitude ratio lies in [0.5, 2] (`jaxslip._gradients._gradient_c
 also holds the diagnostics: the pathwise gradient and the state tangent against the window length,
 heavy tails of the per-window pathwise terms, and the correlation of paired runs.
 
-Writes GRADIENTS.md (and, with --json, the numbers).
+Writes docs/gradients.md (and, with --json, the numbers).
 
-Usage: `python benchmarks/validate_gradients.py [--quick] [--out GRADIENTS.md] [--json FILE]`
+Usage: `python benchmarks/validate_gradients.py [--quick] [--out docs/gradients.md] [--json FILE]`
 The full run takes about 10-15 minutes on 2 CPU cores; --quick (N = 16, small ensembles) about
 2 minutes and only checks that the pipeline works.
 """
@@ -454,7 +454,7 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="tiny ensembles (smoke test)")
-    parser.add_argument("--out", default=str(ROOT / "GRADIENTS.md"), help="report file")
+    parser.add_argument("--out", default=str(ROOT / "docs/gradients.md"), help="report file")
     parser.add_argument("--json", default=None, help="also write the numbers here")
     args = parser.parse_args(argv)
     settings = QUICK if args.quick else FULL

@@ -1,4 +1,4 @@
-"""The Carlson-Langer reading of events (`EventOptions(reading="carlson-langer")`, MODELS.md item
+"""The Carlson-Langer reading of events (`EventOptions(reading="carlson-langer")`, docs/models.md item
 3): the detector on hand-made transitions, the same events as the numba reference's `events_cl`
 (1989 law), the same events as the lattice reading of the same trajectory for nu -> 0 (1991 law),
 the moment budget in both readings, a transitions buffer that overflows, a resumed checkpoint, the

@@ -134,7 +134,7 @@ def test_hard_binned_curve_gives_the_true_offset_on_its_own_events(rng, binning)
     # the right offset reproduces every count, so the fit must return it. A kernel as wide as
     # half a bin smears a peak 0.04 above a bin edge across that edge, which the fit can undo
     # only by moving the peak away from it: the offset comes out biased, the other way when
-    # the peak lies 0.04 below an edge (FITS.md, "Lab curves").
+    # the peak lies 0.04 below an edge (docs/fits.md, "Lab curves").
     c_true = 2.0
     for peak_at, sign in ((-1.46, 1), (-1.54, -1)):  # edges at -3 + k/4, lab units
         groups = [_peaked(rng, 7500, peak_at) for _ in range(8)]

@@ -194,7 +194,7 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
         "--estimator",
         choices=ESTIMATORS,
         default="smoothed",
-        help="gradient estimator (default smoothed, the validated one; see GRADIENTS.md)",
+        help="gradient estimator (default smoothed, the validated one; see docs/gradients.md)",
     )
     opt.add_argument(
         "--directions",

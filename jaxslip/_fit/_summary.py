@@ -27,7 +27,7 @@ from ._uncertainty import (
 )
 
 _MISFIT_PROBABILITY = 1e-3
-# Below this many realizations the model's quenched noise is not trusted (FITS.md, "Lab curves":
+# Below this many realizations the model's quenched noise is not trusted (docs/fits.md, "Lab curves":
 # with 8 the offset's spread between seeds was 0.053 against 0.02-0.034 reported; with 16,
 # 0.017 against 0.03-0.045)
 _TRUSTED_REALIZATIONS = 16
@@ -165,7 +165,7 @@ def summarize_fit(
     if names and fewest < _TRUSTED_REALIZATIONS:
         notes.append(
             f"the errors count the model's noise from the scatter between the fit's {fewest} "
-            "realizations; with 8, benchmarks/fit_lab.py found that scatter too small (FITS.md, "
+            "realizations; with 8, benchmarks/fit_lab.py found that scatter too small (docs/fits.md, "
             "'Lab curves'): read the errors as lower bounds, or use more realizations"
         )
     if skipped:

@@ -143,7 +143,7 @@ class CurveTarget(AbstractTarget):
       bin edges: `"histogram"` (default: hard bins, as a lab counts them, and as
       `jaxslip.lab_curve` makes them): h = bin_width / 32; `"smoothed"` (jaxslip's own
       `jaxslip.SmoothedLogDensity`): h = bin_width / 2. A wider kernel than the curve's biases
-      the fit where the events' density is sharp on the scale of h (FITS.md, "Lab curves": 0.03
+      the fit where the events' density is sharp on the scale of h (docs/fits.md, "Lab curves": 0.03
       in the offset). The offset's slope, for its error, comes from a kernel >= bin_width / 2.
     - `bandwidth`: the kernel width h itself, overriding `binning`'s.
     - `magnitude_offset`: c in `mu_target = mu_model + c`: a number (default 0) or
@@ -160,7 +160,7 @@ class CurveTarget(AbstractTarget):
       takes one independent sigma per point. A curve of one sigma per point cannot say which is
       right. Between independent 16-realization ensembles at the same parameters, independent
       errors understated the spread of the fitted offsets by 1.3-1.5x, and the curve's own
-      correlation brought the error up to it (FITS.md, "Lab curves").
+      correlation brought the error up to it (docs/fits.md, "Lab curves").
 
     **Example:**
 

@@ -15,7 +15,7 @@ The simulations run on the host (event detection is NumPy), so `f` must be calle
 `jax.jit`. `seed` is not differentiated: pass a new one per optimizer step for fresh directions.
 `on_estimate(estimate)` is called with every `GradientEstimate` (its errors and diagnostics).
 
-The default estimator is the one that passed the validation (GRADIENTS.md): `Smoothed()`.
+The default estimator is the one that passed the validation (docs/gradients.md): `Smoothed()`.
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def differentiable_statistic(
 
     - `statistic`: e.g. `jaxslip.MaximumLikelihoodB()`.
     - `ensemble`: a `jaxslip.Ensemble` (the realizations and the snapshot every run starts from).
-    - `estimator`: default `jaxslip.Smoothed()` (see GRADIENTS.md for which estimator is valid).
+    - `estimator`: default `jaxslip.Smoothed()` (see docs/gradients.md for which estimator is valid).
     - `names`: the parameters theta holds.
     - `on_estimate`: called with each `GradientEstimate` (errors, diagnostics, final snapshot).
     - `progress`: progress bars of the runs.

@@ -1,7 +1,7 @@
 """Gradient estimators of ensemble statistics: the interface and the shared helpers (`_base.py`),
 finite differences with common random numbers (`_finite_differences.py`), the pathwise
 (autodiff) estimators over windows of a run (`_pathwise.py`) and the Gaussian-smoothed one
-(`_smoothed.py`). Which is valid where: GRADIENTS.md."""
+(`_smoothed.py`). Which is valid where: docs/gradients.md."""
 
 from ._base import (
     AbstractGradientEstimator as AbstractGradientEstimator,

@@ -104,7 +104,7 @@ class Smoothed(AbstractGradientEstimator):
     **Arguments:**
 
     - `scale`: relative smoothing scale, `sigma_p = scale * theta_p` (default 0.1, the scale of the
-      validation in GRADIENTS.md). The estimate is the gradient of S smoothed over this scale, not
+      validation in docs/gradients.md). The estimate is the gradient of S smoothed over this scale, not
       of S at a point: S_sigma's gradient differs from the local slope by O(scale^2) times the
       third derivative. b is far from linear over tens of percent of the parameters (it rises and
       falls again with k), and at scale 0.2 the smoothed gradients came out 0.3-0.6 times the

@@ -28,7 +28,7 @@ from ._iteration import commit_located, locate, quiet_needed, trial_stage
 from ._state import DONE
 
 # The first capacity, and the chain size from which the active set pays; below it, and once a
-# capacity reaches half the chain, the dense stepping runs. Measured (MODELS.md, "Speed"; 1991
+# capacity reaches half the chain, the dense stepping runs. Measured (docs/models.md, "Speed"; 1991
 # law, l = 6, 2 devices): dense / active wall time, compilation excluded, 0.94 at N = 256 (the
 # large events grow the set to 128 slots, half the chain), 1.71 at N = 512, 3.1 at
 # N = 1024, 10.6 at N = 4096. Every capacity is a program of its own, compiled once per device

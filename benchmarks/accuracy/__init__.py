@@ -1,0 +1,1 @@
+"""How accurate is a run for its cost: solvers, steps, precision, stability limits."""

@@ -1,0 +1,1 @@
+"""The second model, the Carlson-Langer chain: its references, readings and speed."""

@@ -1,0 +1,1 @@
+"""How do parameter scans use the cores of one machine and a cluster?"""
