@@ -138,6 +138,21 @@ _API: dict[str, tuple[str, ...]] = {
         "profile_fit",
         "write_target_curve",
     ),
+    # Measured catalogs: reading one, its completeness and b, its curve to fit, the model's reach.
+    "_catalogs": (
+        "AbstractCatalogKind",
+        "AbstractCompleteness",
+        "Catalog",
+        "CatalogStatistics",
+        "GoodnessOfFit",
+        "LogMoments",
+        "Magnitudes",
+        "MaximumCurvature",
+        "Moments",
+        "catalog_curve",
+        "catalog_statistics",
+        "read_catalog",
+    ),
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": (
         "CpuWorkers",

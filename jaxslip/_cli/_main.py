@@ -1,7 +1,7 @@
 """The `jaxslip` command line: the parser and `main`. A thin shell over the public API, one module
 per command: `run` (`_run.py`), `summary` (`_summary.py`), `plot` (`_plot.py`), `scan` and
 `plot-scan` (`_scan.py`), `reproduce` (`_reproduce.py`), `compare-models` (`_compare.py`), `fit`
-(`_fit.py`); what they share is `_common.py`.
+(`_fit.py`), `catalog` (`_catalog.py`); what they share is `_common.py`.
 
 Every bad input is refused with one line on stderr, `jaxslip: error: ...`, and exit status 2; a
 run that fails numerically (`jaxslip.SimulationError`) exits 1 and writes nothing.
@@ -17,6 +17,7 @@ import threading
 
 import jaxslip
 
+from ._catalog import CATALOG_COMMANDS, add_catalog_command
 from ._common import _one_line, _Parser, _UsageError
 from ._compare import COMPARE_COMMANDS, add_compare_command
 from ._fit import FIT_COMMANDS, add_fit_command
@@ -35,7 +36,8 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"jaxslip {jaxslip.__version__}")
     commands = parser.add_subparsers(
-        dest="command", metavar="{run,summary,plot,scan,plot-scan,reproduce,compare-models,fit}"
+        dest="command",
+        metavar="{run,summary,plot,scan,plot-scan,reproduce,compare-models,fit,catalog}",
     )
     add_run_command(commands)
     add_summary_command(commands)
@@ -44,6 +46,7 @@ def _build_parser() -> argparse.ArgumentParser:
     add_reproduce_command(commands)
     add_compare_command(commands)
     add_fit_command(commands)
+    add_catalog_command(commands)
     add_model_flags(commands.choices["run"])  # after fit copied run's flags: fits are for RP
     return parser
 
@@ -64,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
             **REPRODUCE_COMMANDS,
             **COMPARE_COMMANDS,
             **FIT_COMMANDS,
+            **CATALOG_COMMANDS,
         }
         return commands[args.command](args)
     except SystemExit as done:  # --help and --version

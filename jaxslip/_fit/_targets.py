@@ -440,10 +440,13 @@ def load_target_curve(
     )
 
 
-def write_target_curve(path, mu, log_density, sigma=None) -> Path:
-    """Write a target curve CSV (columns mu, lnP and, if given, sigma)."""
+def write_target_curve(path, mu, log_density, sigma=None, *, comments=()) -> Path:
+    """Write a target curve CSV (columns mu, lnP and, if given, sigma), after `comments` (one
+    `# ` line each; a line `bin_width: W` is read back by `curve_bin_width`)."""
     path = Path(path)
     with path.open("w", newline="") as handle:
+        for line in comments:
+            handle.write(f"# {line}\n")
         writer = csv.writer(handle)
         writer.writerow(["mu", "lnP"] + (["sigma"] if sigma is not None else []))
         for i, (m, lp) in enumerate(zip(np.asarray(mu, float), np.asarray(log_density, float))):
@@ -452,3 +455,17 @@ def write_target_curve(path, mu, log_density, sigma=None) -> Path:
                 + ([repr(float(np.asarray(sigma)[i]))] if sigma is not None else [])
             )
     return path
+
+
+def curve_bin_width(path) -> float | None:
+    """The bin width a curve file records in a comment line `# bin_width: W` (as `jaxslip
+    catalog` writes it), or None."""
+    try:
+        with Path(path).open() as handle:
+            for line in handle:
+                text = line.strip()
+                if text.startswith("#") and text[1:].strip().startswith("bin_width:"):
+                    return float(text[1:].strip()[len("bin_width:") :])
+    except (OSError, ValueError):
+        return None
+    return None

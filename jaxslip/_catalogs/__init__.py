@@ -1,0 +1,29 @@
+"""Measured event catalogs: from a file of magnitudes or moments to a curve to fit.
+
+- `_kinds.py`: what a column holds (`Magnitudes`, `LogMoments`, `Moments`) and its map to
+  mu = ln M;
+- `_read.py`: `read_catalog` (CSV or whitespace, columns, filters, missing values), `Catalog`;
+- `_rounding.py`: the rounding step, detected; bins of whole steps;
+- `_completeness.py`: Mc by maximum curvature (+0.2) or goodness of fit, with bootstrap errors;
+- `_b_value.py`: Aki-Utsu b with the binned-magnitude correction, Shi-Bolt error;
+- `_statistics.py`: `catalog_statistics` (`CatalogStatistics`) and `catalog_curve`.
+"""
+
+from ._completeness import (
+    AbstractCompleteness as AbstractCompleteness,
+    GoodnessOfFit as GoodnessOfFit,
+    MaximumCurvature as MaximumCurvature,
+)
+from ._kinds import (
+    KINDS as KINDS,
+    AbstractCatalogKind as AbstractCatalogKind,
+    LogMoments as LogMoments,
+    Magnitudes as Magnitudes,
+    Moments as Moments,
+)
+from ._read import Catalog as Catalog, read_catalog as read_catalog
+from ._statistics import (
+    CatalogStatistics as CatalogStatistics,
+    catalog_curve as catalog_curve,
+    catalog_statistics as catalog_statistics,
+)
