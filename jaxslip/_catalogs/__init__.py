@@ -6,7 +6,10 @@
 - `_rounding.py`: the rounding step, detected; bins of whole steps;
 - `_completeness.py`: Mc by maximum curvature (+0.2) or goodness of fit, with bootstrap errors;
 - `_b_value.py`: Aki-Utsu b with the binned-magnitude correction, Shi-Bolt error;
-- `_statistics.py`: `catalog_statistics` (`CatalogStatistics`) and `catalog_curve`.
+- `_statistics.py`: `catalog_statistics` (`CatalogStatistics`) and `catalog_curve`;
+- `_reach_scan.py`, `_reach.py`: the model's magnitudes over a box (`ModelReach`, the scan kept
+  in `data/model_reach.npz`) and the range of b a fit could see there (`ReachRange`);
+- `_fit_diagnostics.py`: `describe_fit` (where the residuals lie, parameters at a bound).
 """
 
 from ._completeness import (
@@ -21,6 +24,8 @@ from ._kinds import (
     Magnitudes as Magnitudes,
     Moments as Moments,
 )
+from ._fit_diagnostics import describe_fit as describe_fit
+from ._reach import ModelReach as ModelReach, ReachRange as ReachRange
 from ._read import Catalog as Catalog, read_catalog as read_catalog
 from ._statistics import (
     CatalogStatistics as CatalogStatistics,

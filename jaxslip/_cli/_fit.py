@@ -33,7 +33,15 @@ from ._common import (
     _potential,
     _UsageError,
 )
+from ._fit_catalog import (
+    add_catalog_fit_flags,
+    check_reach,
+    fit_carlson_langer_command,
+    plot_residuals,
+    report_diagnostics,
+)
 from ._fit_targets import BINNINGS, CORRELATIONS, NORMALIZATIONS, build_targets
+from ._run import add_model_flags
 
 # optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
 OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
@@ -96,9 +104,10 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     target.add_argument(
         "--bin-width",
         type=float,
-        default=0.25,
+        default=None,
         help="width of the bins the curves were made with, and of the model's "
-        "smoothed bins around each target mu (default 0.25)",
+        "smoothed bins around each target mu (default: the curve file's `# bin_width:` line, "
+        "as `jaxslip catalog` writes it, else 0.25)",
     )
     target.add_argument(
         "--curve-binning",
@@ -255,6 +264,8 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
         "model's own noise in the loss falls with it",
     )
     out.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_catalog_fit_flags(fit)
+    add_model_flags(fit)
     return fit
 
 
@@ -285,12 +296,12 @@ def _bounds(text: str):
 def _fit(args) -> int:
     """Run `jaxslip fit` with parsed arguments; returns the exit status."""
     # The fit machinery loads here, when the command runs (the other commands skip it).
-    from .._fit import fit, plot_fit, plot_fit_profile, prepare_ensembles, profile_fit
+    from .._fit import fit, prepare_ensembles, profile_fit
     from .._gradients import DIFFERENTIABLE, FiniteDifferences, PathwiseForward, Smoothed
-    from .._plotting import save_figure
 
     names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
-    bad = [n for n in names if n not in DIFFERENTIABLE]
+    carlson_langer = args.model == "carlson-langer"
+    bad = [n for n in names if n not in DIFFERENTIABLE and not carlson_langer]
     if not names or bad:
         raise _UsageError(f"--params {args.params!r}: choose from {', '.join(DIFFERENTIABLE)}")
     out = _output_path(args.out)
@@ -307,12 +318,20 @@ def _fit(args) -> int:
     init = {} if args.init is None else _name_values(args.init, "--init", names, float)
     bounds = None if args.bounds is None else _name_values(args.bounds, "--bounds", names, _bounds)
     targets = build_targets(args, names)  # every file and setting checked before any run
+    if carlson_langer:
+        try:
+            result = fit_carlson_langer_command(args, names, targets, bounds, init, out)
+        except jaxslip.SimulationError as error:
+            print(f"jaxslip: error: the fit's runs failed: {_one_line(error)}", file=sys.stderr)
+            return 1
+        return _write(args, out, result, None, {"model": "carlson-langer", "N": args.N})
 
     args.init = args.initial_state  # `jaxslip run`'s meaning of --init, for its helper
     params = _params(args)
     values = {n: float(getattr(params, n)) for n in ("s1", "s2", "k", "d", "v", "gamma")}
     values.update(init)
     params = jaxslip.Params(**values)
+    check_reach(args, targets, names, bounds, params)  # before any step is spent
     chain = jaxslip.Chain(
         n_blocks=args.N, boundary=boundary_from_name(args.boundary), initial=_initial(args)
     )
@@ -378,11 +397,8 @@ def _fit(args) -> int:
             file=sys.stderr,
         )
         return 1
-    payload = result.as_dict()
-    if args.optimizer != GAUSS_NEWTON:
-        payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
     first = ensembles[0]
-    payload["ensemble"] = {
+    ensemble = {
         "N": args.N,
         "realizations": first.realizations,
         "cycles_per_estimate": first.steps / first.cycle_steps,
@@ -391,8 +407,21 @@ def _fit(args) -> int:
         "base_params": params.as_dict(),
         "settings": [dict(t.settings) for t in targets],
     }
+    return _write(args, out, result, profile, ensemble)
+
+
+def _write(args, out, result, profile, ensemble) -> int:
+    """The results file, the report and the plots of a fit."""
+    from .._fit import plot_fit, plot_fit_profile
+    from .._plotting import save_figure
+
+    payload = result.as_dict()
+    if args.optimizer != GAUSS_NEWTON:
+        payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
+    payload["ensemble"] = ensemble
     if profile is not None:
         payload["profile"] = profile.as_dict()
+    payload["diagnosis"] = jaxslip.describe_fit(result)
     payload["version"] = jaxslip.__version__
     out.write_text(json.dumps(payload, indent=1))
     _report(result, profile)
@@ -400,6 +429,9 @@ def _fit(args) -> int:
     if not args.no_plot:
         plot_path = Path(args.plot) if args.plot else out.with_suffix(".png")
         print(f"wrote {save_figure(plot_fit(result), plot_path)}")
+        residuals = plot_residuals(result, plot_path.with_name(plot_path.stem + "_residuals.png"))
+        if residuals is not None:
+            print(f"wrote {residuals}")
         if profile is not None:
             profile_path = plot_path.with_name(plot_path.stem + "_profile.png")
             print(f"wrote {save_figure(plot_fit_profile(profile), profile_path)}")
@@ -444,6 +476,7 @@ def _report(result, profile) -> None:
             f"lowest loss {result.loss_history[result.best_step]:.3g} at step "
             f"{result.best_step}: {best}"
         )
+    report_diagnostics(result)
     for warning in list(result.warnings) + list(profile.warnings if profile else ()):
         print(f"warning: {warning}")
     others = [n for n in result.notes.split("; ") if n and n not in result.warnings]

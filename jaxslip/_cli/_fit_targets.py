@@ -90,6 +90,16 @@ def normalization(args):
     )
 
 
+def _bin_width(args, path) -> float:
+    """--bin-width, else the curve file's `# bin_width:` line (`jaxslip catalog`), else 0.25."""
+    if args.bin_width is not None:
+        return args.bin_width
+    from .._fit._targets import curve_bin_width
+
+    recorded = curve_bin_width(path)
+    return 0.25 if recorded is None else recorded
+
+
 def build_targets(args, fitted: tuple[str, ...]) -> list:
     """Every target of the command line, validated before any simulation runs."""
     targets = []
@@ -101,7 +111,7 @@ def build_targets(args, fitted: tuple[str, ...]) -> list:
             targets.append(
                 jaxslip.load_target_curve(
                     path,
-                    bin_width=args.bin_width,
+                    bin_width=_bin_width(args, path),
                     binning=args.curve_binning,
                     magnitude_offset=offset,
                     normalization=norm,

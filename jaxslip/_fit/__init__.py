@@ -10,7 +10,8 @@ unit, a detection limit, several settings) or made by jaxslip.
 - `_offset.py`: the best offset on fixed events; `_evaluation.py`: targets against events;
 - `_fit.py`: the fit's loop, with `_gauss_newton.py`'s steps or an optax optimizer;
   `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
-- `_profile.py`: the loss along each parameter; `_plot.py`: the plots.
+- `_profile.py`: the loss along each parameter; `_plot.py`: the plots;
+- `_carlson_langer/`: the Carlson-Langer chain's fits (black-box finite differences).
 """
 
 from ._comparison import (
@@ -18,6 +19,10 @@ from ._comparison import (
     AllEvents as AllEvents,
     FreeOffset as FreeOffset,
     ObservedEvents as ObservedEvents,
+)
+from ._carlson_langer import (
+    CARLSON_LANGER_BOUNDS as CARLSON_LANGER_BOUNDS,
+    fit_carlson_langer as fit_carlson_langer,
 )
 from ._ensembles import prepare_ensembles as prepare_ensembles
 from ._fit import fit as fit
