@@ -9,6 +9,9 @@ s2 = 20, and points drawn log-uniform over the fit's default box of (s1, s2, k, 
 magnitudes kept as a histogram of 0.05.
 
     nice -n 19 python -m benchmarks.fits.model_reach --out jaxslip/_catalogs/data/model_reach.npz
+
+Each chain end's part is kept beside the output (`OUT.free.npz`, ...) as it finishes, and a rerun
+of the same command reuses them (delete them to start afresh).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -43,34 +47,48 @@ def design(n_random: int, seed: int) -> tuple[dict, np.ndarray]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="jaxslip/_catalogs/data/model_reach.npz")
-    parser.add_argument("--random-points", type=int, default=48)
+    parser.add_argument(
+        "--random-points", type=int, default=32, help="points drawn over the box (free ends)"
+    )
+    parser.add_argument(
+        "--random-boundaries",
+        default="free",
+        help="the ends that get the random points besides the grid (default: free)",
+    )
     parser.add_argument("--realizations", type=int, default=4)
-    parser.add_argument("--cycles", type=float, default=8.0)
-    parser.add_argument("--burn-cycles", type=float, default=10.0)
+    parser.add_argument("--cycles", type=float, default=6.0)
+    parser.add_argument("--burn-cycles", type=float, default=6.0)
     parser.add_argument("--N", type=int, default=50)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--boundaries", default=",".join(BOUNDARIES))
     args = parser.parse_args(argv)
     start_wall, start_cpu = time.time(), time.process_time()
     info = machine()
-    points, kind = design(args.random_points, args.seed)
     boundaries = args.boundaries.split(",")
     every = {"counts": [], "totals": [], "status": [], "boundary": [], "kind": []}
     params = {n: [] for n in SCANNED}
     for boundary in boundaries:
-        counts, totals, status = scan_histograms(
-            points,
-            boundary,
-            n_blocks=args.N,
-            realizations=args.realizations,
-            cycles=args.cycles,
-            burn_cycles=args.burn_cycles,
-            seed=args.seed,
-            progress=lambda text: print(text, flush=True),
-        )
+        random = args.random_points if boundary in args.random_boundaries.split(",") else 0
+        points, kind = design(random, args.seed)
+        part = Path(f"{args.out}.{boundary}.npz")
+        if part.exists():  # a part kept by an earlier, interrupted run of the same command
+            with np.load(part) as done:
+                counts, totals, status = done["counts"], done["totals"], done["status"].tolist()
+        else:
+            counts, totals, status = scan_histograms(
+                points,
+                boundary,
+                n_blocks=args.N,
+                realizations=args.realizations,
+                cycles=args.cycles,
+                burn_cycles=args.burn_cycles,
+                seed=args.seed,
+                progress=lambda text: print(text, flush=True),
+            )
+            np.savez_compressed(part, counts=counts, totals=totals, status=np.array(status))
         every["counts"].append(counts)
         every["totals"].append(totals)
-        every["status"] += status
+        every["status"] += list(status)
         every["boundary"] += [boundary] * len(status)
         every["kind"] += kind.tolist()
         for n in SCANNED:
@@ -86,6 +104,8 @@ def main(argv=None) -> int:
         "burn_cycles": args.burn_cycles,
         "seed": args.seed,
         "box": BOX,
+        "random_points": args.random_points,
+        "random_boundaries": args.random_boundaries,
         "wall_s": wall,
         "cpu_s": cpu,
         "definition": "per point and realization, the magnitudes mu = ln M of the events of "

@@ -43,23 +43,21 @@ def scan_histograms(
     per point)`; a point whose run failed (unstable, left its potential) has zero counts and its
     status.
     """
-    import jaxslip  # the public API (this module sits below it; imported when a scan runs)
-
     from .._io import boundary_from_name
+    from .._model import Chain, Params
+    from .._simulation import simulate
 
     n = len(points[SCANNED[0]])
     edges = histogram_edges()
     counts = np.zeros((n, realizations, edges.size - 1), np.int64)
     totals = np.zeros((n, realizations), np.int64)
     status = ["ok"] * n
-    chain = jaxslip.Chain(n_blocks=n_blocks, boundary=boundary_from_name(boundary_name))
+    chain = Chain(n_blocks=n_blocks, boundary=boundary_from_name(boundary_name))
     start = time.perf_counter()
 
     def run(indices):
-        params = jaxslip.Params(
-            **{name: np.asarray(points[name], float)[indices] for name in SCANNED}
-        )
-        result = jaxslip.simulate(
+        params = Params(**{name: np.asarray(points[name], float)[indices] for name in SCANNED})
+        result = simulate(
             params,
             chain,
             cycles=cycles,

@@ -213,6 +213,7 @@ def catalog_curve(
     *,
     min_count: int = 10,
     min_events: int = MIN_CURVE_EVENTS,
+    upper: float | None = None,
     name: str = "",
 ):
     r"""The catalog's ln P(mu) above its completeness, as `jaxslip.lab_curve` bins it (module
@@ -225,6 +226,8 @@ def catalog_curve(
       defaults of `jaxslip.catalog_statistics`).
     - `min_count`: the fewest events of the curve's first and last bins (`lab_curve`'s).
     - `min_events`: the fewest events above Mc a curve is made of (refused below, with the count).
+    - `upper`: the largest size kept (on the column's axis; default: every event): a narrower
+      window, for a model whose power-law stretch is shorter than the catalog's.
     - `name`: the curve's name.
 
     **Returns:** a `jaxslip.CurveTarget` (`magnitude_offset=jaxslip.FreeOffset()`,
@@ -248,6 +251,19 @@ def catalog_curve(
     kind = catalog.kind
     lower = statistics.completeness - statistics.rounding_step / 2
     above = catalog.x[catalog.x >= lower]
+    if upper is not None:
+        if not upper > statistics.completeness:
+            raise ValueError(
+                f"the upper cut {upper:g} must lie above the completeness "
+                f"{statistics.completeness:.4g}"
+            )
+        above = above[above < upper + statistics.rounding_step / 2]
+        if above.size < min_events:
+            raise ValueError(
+                f"{above.size} events lie between the completeness "
+                f"{statistics.completeness:.4g} and the upper cut {upper:g}; a curve to fit "
+                f"needs at least {min_events}: raise the upper cut"
+            )
     # bins on the column's axis mapped to mu (linear): edges lower + k w, w in mu units
     mu_width = statistics.bin_width * kind.mu_per_x
     return lab_curve(

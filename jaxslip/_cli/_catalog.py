@@ -88,6 +88,14 @@ def add_catalog_command(commands) -> None:
         "rounding step, or 0.1 magnitude units for unrounded values)",
     )
     catalog.add_argument(
+        "--upper",
+        type=float,
+        default=None,
+        metavar="VALUE",
+        help="the largest size in the curve (on the column's axis; default: every event): a "
+        "narrower window for a model whose power-law stretch is shorter than the catalog's",
+    )
+    catalog.add_argument(
         "--bootstrap", type=int, default=200, help="bootstrap resamples of Mc (default 200)"
     )
     catalog.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
@@ -129,7 +137,9 @@ def _catalog(args) -> int:
         bootstrap=args.bootstrap,
         seed=args.seed,
     )
-    curve = jaxslip.catalog_curve(catalog, statistics) if out is not None else None
+    curve = (
+        jaxslip.catalog_curve(catalog, statistics, upper=args.upper) if out is not None else None
+    )
     print(catalog.describe())
     print(statistics.format())
     if stats_path is not None:

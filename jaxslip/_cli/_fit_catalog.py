@@ -63,6 +63,15 @@ def check_reach(args, targets, names, bounds, params) -> None:
         if args.N != reach.meta.get("N"):
             print(f"reach: note: the scan is at N = {reach.meta.get('N')}, the fit at N = {args.N}")
         side = found.outside(b_mu, se)
+        if side and not found.found and not args.force:
+            raise _UsageError(
+                f"{name} spans {width:.3g} in mu, wider than the model's small-event branch "
+                f"(from its most populated bin to its crossover mu_0) at every one of the "
+                f"{found.points} scanned points of the box ({found.boundary} ends, N = "
+                f"{reach.meta.get('N')}): no offset puts it on one power-law stretch of the "
+                "model; no step was spent; cut the curve to a narrower window (a higher "
+                "--completeness), try --model carlson-langer, or --force to fit anyway"
+            )
         if side and not args.force:
             raise _UsageError(
                 f"{name}'s slope b_mu = {b_mu:.3f} +/- {se:.3f} lies {side} what the model "

@@ -25,8 +25,8 @@ import time
 
 import numpy as np
 
-from ..._model import CarlsonLangerParams, Chain
-from ..._simulation import Progress
+from ..._model import CarlsonLangerParams, Chain, RandomOffsets
+from ..._simulation import Progress, simulate
 from .._comparison import OFFSET_NAME
 from .._curve_statistic import EventGroups
 from .._evaluation import check_overlap, evaluate, fit_offset, shared_offset_bounds
@@ -96,8 +96,6 @@ def fit_carlson_langer(
                                         chain=jaxslip.Chain(n_blocks=16))
     ```
     """
-    import jaxslip  # the public API: simulate and the chain's defaults
-
     start_time = time.perf_counter()
     targets = [targets] if isinstance(targets, CurveTarget) else list(targets)
     if not targets or not all(isinstance(t, CurveTarget) for t in targets):
@@ -114,7 +112,7 @@ def fit_carlson_langer(
     if not (isinstance(steps, int) and steps >= 1):
         raise ValueError(f"steps={steps!r} must be a positive integer")
     base = CarlsonLangerParams() if init is None else init
-    chain = jaxslip.Chain(initial=jaxslip.RandomOffsets(0.002)) if chain is None else chain
+    chain = Chain(initial=RandomOffsets(0.002)) if chain is None else chain
     box = {}
     for n in names:
         lo, hi = (bounds or {}).get(n, CARLSON_LANGER_BOUNDS[n])
@@ -138,7 +136,7 @@ def fit_carlson_langer(
             },
             law=base.law,
         )
-        run = jaxslip.simulate(
+        run = simulate(
             params,
             chain,
             cycles=collected,
