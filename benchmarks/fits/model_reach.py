@@ -3,7 +3,8 @@
 before it spends a step).
 
 For each chain end (free, free-literal, periodic): a (k, gamma) grid at the standard s1 = 60,
-s2 = 20, and points drawn log-uniform over the fit's default box of (s1, s2, k, gamma)
+s2 = 20 (6 x 8 values for free ends, 3 x 4 for the others), and, for free ends, points drawn
+log-uniform over the fit's default box of (s1, s2, k, gamma)
 (`jaxslip/_fit/_fit.py`'s DEFAULT_BOUNDS, clipped where the runs fail), each on the same
 `--realizations` potentials, N = 50, `--burn-cycles` then `--cycles` collected; every member's
 magnitudes kept as a histogram of 0.05.
@@ -34,8 +35,15 @@ BOX = {"s1": (1.0, 400.0), "s2": (1.0, 200.0), "k": (10.0, 2000.0), "gamma": (0.
 BOUNDARIES = ("free", "free-literal", "periodic")
 
 
-def design(n_random: int, seed: int) -> tuple[dict, np.ndarray]:
-    k, gamma = np.meshgrid(K_GRID, GAMMA_GRID, indexing="ij")
+# the coarser grid of the ends other than `--random-boundaries` (the shared machine's budget)
+K_COARSE = (100.0, 500.0, 2000.0)
+GAMMA_COARSE = (0.5, 1.0, 3.0, 10.0)
+
+
+def design(n_random: int, seed: int, coarse: bool = False) -> tuple[dict, np.ndarray]:
+    k, gamma = np.meshgrid(
+        K_COARSE if coarse else K_GRID, GAMMA_COARSE if coarse else GAMMA_GRID, indexing="ij"
+    )
     grid = {"s1": np.full(k.size, 60.0), "s2": np.full(k.size, 20.0), "k": k.ravel()}
     grid["gamma"] = gamma.ravel()
     random = box_design(n_random, seed, BOX)
@@ -68,8 +76,8 @@ def main(argv=None) -> int:
     every = {"counts": [], "totals": [], "status": [], "boundary": [], "kind": []}
     params = {n: [] for n in SCANNED}
     for boundary in boundaries:
-        random = args.random_points if boundary in args.random_boundaries.split(",") else 0
-        points, kind = design(random, args.seed)
+        full = boundary in args.random_boundaries.split(",")
+        points, kind = design(args.random_points if full else 0, args.seed, coarse=not full)
         part = Path(f"{args.out}.{boundary}.npz")
         if part.exists():  # a part kept by an earlier, interrupted run of the same command
             with np.load(part) as done:

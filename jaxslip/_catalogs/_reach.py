@@ -107,7 +107,8 @@ class ReachRange:
 
     **Fields:** `width` (the window, mu); `lowest`, `highest` (b_mu) with `lowest_stderr`,
     `highest_stderr` (bootstrap over realizations); `highest_at`, `lowest_at` (the point's
-    parameters, its ends and the window start); `points` (points used), `points_with_events`,
+    parameters, its ends and the window start); `highest_halves`: b_mu over the lower and upper
+    half of the highest window (unequal where the model's curve bends there); `points` (points used), `points_with_events`,
     `points_too_narrow` (whose small-event branch is narrower than the window); `boundary`;
     `where` (how the points were chosen, in words); `meta` (the scan's command, machine, seeds).
     """
@@ -119,6 +120,7 @@ class ReachRange:
     highest: float
     highest_stderr: float
     highest_at: dict
+    highest_halves: tuple
     points: int
     points_with_events: int
     points_too_narrow: int
@@ -155,12 +157,20 @@ class ReachRange:
             )
         else:
             at = ", ".join(f"{n} = {self.highest_at[n]:.4g}" for n in SCANNED)
+            lower, upper = self.highest_halves
+            bent = (
+                f" (b_mu {lower:.2f} over its lower half, {upper:.2f} over its upper half: the "
+                "model's curve bends there, it is not one power law)"
+                if math.isfinite(lower) and abs(upper - lower) > 0.25 * abs(self.highest)
+                else ""
+            )
             text = (
                 f"the model's b_mu over a window of width {self.width:.3g} in mu reaches "
                 f"{self.lowest:.3f} +/- {self.lowest_stderr:.3f} .. {self.highest:.3f} +/- "
                 f"{self.highest_stderr:.3f} (b = {c * self.lowest:.2f} .. {c * self.highest:.2f} "
                 f"with c = {c:g}) over {self.points_with_events} of {self.points} points "
-                f"({self.where}; {self.boundary} ends; {scan}); the highest at {at}"
+                f"({self.where}; {self.boundary} ends; {scan}); the highest at {at}, "
+                f"window mu = {self.highest_at['window_start']:.3g} + {self.width:.3g}{bent}"
             )
         if b_mu is not None:
             text += f"; the target's b_mu is {b_mu:.3f} +/- {stderr:.3f} (b = {c * b_mu:.2f})"
@@ -333,6 +343,13 @@ class ModelReach:
             }
 
         hi, lo = best["hi"], best["lo"]
+        halves = (math.nan, math.nan)
+        if hi[1] is not None:
+            pooled = self.counts[hi[1]].sum(axis=0)
+            halves = (
+                _window_b(pooled, centres, hi[2], width / 2),
+                _window_b(pooled, centres, hi[2] + width / 2, width / 2),
+            )
         return ReachRange(
             width=float(width),
             lowest=lo[0] if lo[1] is not None else math.nan,
@@ -341,6 +358,7 @@ class ModelReach:
             highest=hi[0] if hi[1] is not None else math.nan,
             highest_stderr=spread(hi[1], hi[2]),
             highest_at=at(hi[1], hi[2]),
+            highest_halves=halves,
             points=int(indices.size),
             points_with_events=with_events,
             points_too_narrow=narrow,
