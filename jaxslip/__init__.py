@@ -17,8 +17,9 @@ from ._jax_configuration import configure as _configure
 
 _configure()
 
-from importlib import import_module as _import_module  # noqa: E402
-from importlib.metadata import PackageNotFoundError, version as _version  # noqa: E402
+from importlib import import_module as _import_module
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 # Subpackage -> the public names it defines.
 _API: dict[str, tuple[str, ...]] = {
@@ -162,7 +163,7 @@ _API: dict[str, tuple[str, ...]] = {
     ),
 }
 _HOME = {name: module for module, names in _API.items() for name in names}
-__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])
+__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])  # noqa: PLE0605 (from _API)
 
 
 def __getattr__(name: str):

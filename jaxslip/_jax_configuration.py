@@ -145,7 +145,7 @@ def _backends_started() -> bool:
         from jax._src import xla_bridge
 
         return bool(xla_bridge._backends)
-    except Exception:  # private API moved: assume started, change nothing
+    except Exception:  # noqa: BLE001 (private API moved: assume started, change nothing
         return True
 
 

@@ -4,4 +4,5 @@
 console script (`main`, then an exit without the interpreter's teardown). A thin shell over the
 public API: strings become objects here, nothing else happens."""
 
-from ._main import console_main as console_main, main as main
+from ._main import console_main as console_main
+from ._main import main as main

@@ -18,7 +18,6 @@ from .._integration import solver_from_name
 from .._io import law_from_name
 from .._model import PRESETS
 
-
 _PARAMETERS = {
     "s1": "spring constant between neighbouring blocks",
     "s2": "pulling-spring constant",

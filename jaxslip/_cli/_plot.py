@@ -7,7 +7,7 @@ from pathlib import Path
 import jaxslip
 
 from .. import _plotting as plots
-from ._common import _UsageError, _integer, _select_param_set
+from ._common import _integer, _select_param_set, _UsageError
 
 
 def add_plot_command(commands) -> None:

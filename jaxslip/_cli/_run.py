@@ -13,12 +13,11 @@ from .._model import PRESETS
 from ._common import (
     _CARLSON_LANGER,
     _DEFAULT_BURN_CYCLES,
-    MODEL_NAMES,
-    _RUN_CYCLES,
-    _RUN_REALIZATIONS,
     _PARAMETERS,
     _PRECISIONS,
-    _UsageError,
+    _RUN_CYCLES,
+    _RUN_REALIZATIONS,
+    MODEL_NAMES,
     _carlson_langer_params,
     _check_counts,
     _describe,
@@ -29,6 +28,7 @@ from ._common import (
     _output_path,
     _params,
     _potential,
+    _UsageError,
 )
 
 

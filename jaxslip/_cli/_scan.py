@@ -370,7 +370,7 @@ def _point_warnings(p) -> list[str]:
         modes = [
             (float(v), float(f))
             for v, f in zip(p.mu_0_modes.values, p.mu_0_mode_shares.values)
-            if f == f
+            if not math.isnan(f)
         ]
         out.append("mu_0 modes " + " / ".join(f"{v:.2f} ({f:.0%})" for v, f in sorted(modes)))
     return out

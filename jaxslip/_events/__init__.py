@@ -8,11 +8,13 @@ Host-side NumPy: the integrator hands over displacements (or their slip summary)
 """
 
 from ._carlson_langer import CarlsonLangerDetector as CarlsonLangerDetector
-from ._detector import (
-    EnsembleEventDetector as EnsembleEventDetector,
-    EventDetector as EventDetector,
-)
-from ._events import Events as Events, by_member as by_member, split_by_member as split_by_member
-from ._options import READINGS as READINGS, EventOptions as EventOptions
+from ._detector import EnsembleEventDetector as EnsembleEventDetector
+from ._detector import EventDetector as EventDetector
+from ._events import Events as Events
+from ._events import by_member as by_member
+from ._events import split_by_member as split_by_member
+from ._options import READINGS as READINGS
+from ._options import EventOptions as EventOptions
 from ._runs import SlotSums as SlotSums
-from ._trajectory import detect_events as detect_events, label_points as label_points
+from ._trajectory import detect_events as detect_events
+from ._trajectory import label_points as label_points

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 _ALL_BITS = np.uint64(0xFFFF_FFFF_FFFF_FFFF)
 
 

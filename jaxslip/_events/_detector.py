@@ -56,10 +56,16 @@ import operator
 
 import numpy as np
 
-from ._clusters import _carry_edges, _Clusters, _components, _neighbour_edges, _run_clusters
-from ._clusters import _to_events
+from ._clusters import (
+    _carry_edges,
+    _Clusters,
+    _components,
+    _neighbour_edges,
+    _run_clusters,
+    _to_events,
+)
 from ._events import Events
-from ._runs import SlotSums, _take_flat, _time_runs, _word_runs, _Runs
+from ._runs import SlotSums, _Runs, _take_flat, _time_runs, _word_runs
 
 
 def _check_lattice(n_blocks: int, connectivity: int) -> None:

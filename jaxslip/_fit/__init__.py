@@ -13,26 +13,22 @@ unit, a detection limit, several settings) or made by jaxslip.
 - `_profile.py`: the loss along each parameter; `_plot.py`: the plots.
 """
 
-from ._comparison import (
-    AbstractNormalization as AbstractNormalization,
-    AllEvents as AllEvents,
-    FreeOffset as FreeOffset,
-    ObservedEvents as ObservedEvents,
-)
+from ._comparison import AbstractNormalization as AbstractNormalization
+from ._comparison import AllEvents as AllEvents
+from ._comparison import FreeOffset as FreeOffset
+from ._comparison import ObservedEvents as ObservedEvents
 from ._ensembles import prepare_ensembles as prepare_ensembles
 from ._fit import fit as fit
 from ._gauss_newton import GaussNewton as GaussNewton
 from ._lab_curve import lab_curve as lab_curve
-from ._plot import (
-    plot_fit as plot_fit,
-    plot_fit_profile as plot_fit_profile,
-)
-from ._profile import FitProfile as FitProfile, profile_fit as profile_fit
-from ._result import FitResult as FitResult, TargetFit as TargetFit
-from ._targets import (
-    AbstractTarget as AbstractTarget,
-    BTarget as BTarget,
-    CurveTarget as CurveTarget,
-    load_target_curve as load_target_curve,
-    write_target_curve as write_target_curve,
-)
+from ._plot import plot_fit as plot_fit
+from ._plot import plot_fit_profile as plot_fit_profile
+from ._profile import FitProfile as FitProfile
+from ._profile import profile_fit as profile_fit
+from ._result import FitResult as FitResult
+from ._result import TargetFit as TargetFit
+from ._targets import AbstractTarget as AbstractTarget
+from ._targets import BTarget as BTarget
+from ._targets import CurveTarget as CurveTarget
+from ._targets import load_target_curve as load_target_curve
+from ._targets import write_target_curve as write_target_curve

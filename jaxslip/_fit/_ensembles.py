@@ -11,6 +11,8 @@ all its targets (`StackedStatistic`: their statistics side by side).
 
 from __future__ import annotations
 
+import itertools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -44,7 +46,7 @@ class StackedStatistic(AbstractStatistic):
     def split(self, values: np.ndarray) -> list[np.ndarray]:
         """Per part, the rows of a leading axis of length sum(widths)."""
         bounds = np.cumsum((0,) + self.widths)
-        return [values[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+        return [values[a:b] for a, b in itertools.pairwise(bounds)]
 
     @property
     def label(self):

@@ -7,35 +7,29 @@ integration the pathwise ones use (`_window.py`) and their diagnostics (`_tails.
 JAX function with an estimator for its derivative (`_differentiable_statistic.py`).
 """
 
-from ._differentiable_statistic import (
-    default_estimator as default_estimator,
-    differentiable_statistic as differentiable_statistic,
-)
+from ._differentiable_statistic import default_estimator as default_estimator
+from ._differentiable_statistic import differentiable_statistic as differentiable_statistic
 from ._ensemble import Ensemble as Ensemble
-from ._ensemble_run import EnsembleRun as EnsembleRun, Snapshot as Snapshot
-from ._ensemble_statistics import (
-    AbstractStatistic as AbstractStatistic,
-    EventRate as EventRate,
-    LeastSquaresB as LeastSquaresB,
-    MaximumLikelihoodB as MaximumLikelihoodB,
-    SmoothedLogDensity as SmoothedLogDensity,
-)
-from ._estimators import (
-    AbstractGradientEstimator as AbstractGradientEstimator,
-    FiniteDifferences as FiniteDifferences,
-    GradientEstimate as GradientEstimate,
-    PathwiseForward as PathwiseForward,
-    PathwiseReverse as PathwiseReverse,
-    Smoothed as Smoothed,
-    check_names as check_names,
-    estimate_value as estimate_value,
-    parameter_sets as parameter_sets,
-    resolve_theta as resolve_theta,
-)
-from ._gradient_check import (
-    GradientCheck as GradientCheck,
-    compare_to_reference as compare_to_reference,
-)
-from ._pathwise_growth import PathwiseGrowth as PathwiseGrowth, pathwise_growth as pathwise_growth
+from ._ensemble_run import EnsembleRun as EnsembleRun
+from ._ensemble_run import Snapshot as Snapshot
+from ._ensemble_statistics import AbstractStatistic as AbstractStatistic
+from ._ensemble_statistics import EventRate as EventRate
+from ._ensemble_statistics import LeastSquaresB as LeastSquaresB
+from ._ensemble_statistics import MaximumLikelihoodB as MaximumLikelihoodB
+from ._ensemble_statistics import SmoothedLogDensity as SmoothedLogDensity
+from ._estimators import AbstractGradientEstimator as AbstractGradientEstimator
+from ._estimators import FiniteDifferences as FiniteDifferences
+from ._estimators import GradientEstimate as GradientEstimate
+from ._estimators import PathwiseForward as PathwiseForward
+from ._estimators import PathwiseReverse as PathwiseReverse
+from ._estimators import Smoothed as Smoothed
+from ._estimators import check_names as check_names
+from ._estimators import estimate_value as estimate_value
+from ._estimators import parameter_sets as parameter_sets
+from ._estimators import resolve_theta as resolve_theta
+from ._gradient_check import GradientCheck as GradientCheck
+from ._gradient_check import compare_to_reference as compare_to_reference
+from ._pathwise_growth import PathwiseGrowth as PathwiseGrowth
+from ._pathwise_growth import pathwise_growth as pathwise_growth
 from ._tails import tail_diagnostics as tail_diagnostics
 from ._window import DIFFERENTIABLE as DIFFERENTIABLE

@@ -157,7 +157,7 @@ def _kernel(
     low = jnp.floor(qlo + frame.frac - STAGE_MARGIN).astype(window.offset.dtype)
     high = jnp.floor(qhi + frame.frac + STAGE_MARGIN).astype(window.offset.dtype)
     inside = (low - (wells - 1) - window.offset >= 0) & (high + wells - window.offset <= rows - 1)
-    leading = lambda a: None if a is None else jnp.transpose(a, (2, 0, 1))  # noqa: E731
+    leading = lambda a: None if a is None else jnp.transpose(a, (2, 0, 1))
     return ChunkOutput(
         Carry(y[0].T, y[1].T),
         leading(us),

@@ -18,7 +18,7 @@ from __future__ import annotations
 import queue
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Self
 
 
 class _Lane(threading.Thread):
@@ -46,7 +46,7 @@ class _Lane(threading.Thread):
                     return
                 out, carry = self._integrate(self.index, chunk, carry)
                 self._put((True, out))
-        except BaseException as error:  # handed to the host loop, which raises it
+        except BaseException as error:  # noqa: BLE001 (handed to the host loop, which raises it
             self._put((False, error))
 
     def _put(self, item):
@@ -93,7 +93,7 @@ class Lanes:
             for lane in self._lanes:
                 lane.join()
 
-    def __enter__(self) -> Lanes:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, kind, error, traceback) -> None:

@@ -54,7 +54,9 @@ def tableau_step(tableau: diffrax.ButcherTableau, field, tau, y, args, h):
     stages = [field(tau, y, args)]
     for c, a_row in zip(tableau.c, tableau.a_lower):
         z = jax.tree.map(
-            lambda y0, *ks: y0 + h * sum(float(a) * k for a, k in zip(a_row, ks) if a != 0),
+            lambda y0, *ks, a_row=a_row: (
+                y0 + h * sum(float(a) * k for a, k in zip(a_row, ks) if a != 0)
+            ),
             y,
             *stages,
         )

@@ -59,7 +59,6 @@ class SymplecticEuler(diffrax.AbstractSolver):
 
     def init(self, terms, t0, t1, y0, args):
         del terms, t0, t1, y0, args
-        return None
 
     def step(self, terms, t0, t1, y0: Float[Array, "2 ..."], args, solver_state, made_jump):
         del solver_state, made_jump

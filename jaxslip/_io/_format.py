@@ -21,7 +21,6 @@ import dataclasses
 
 from .._events import Events
 
-
 FORMAT = "jaxslip.run"
 FORMAT_VERSION = 1
 

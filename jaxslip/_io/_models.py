@@ -17,7 +17,7 @@ import numpy as np
 
 from .._events import EventOptions
 from .._integration import Integrator
-from .._model import LAWS, CARLSON_LANGER_NAMES, CarlsonLangerParams, Chain
+from .._model import CARLSON_LANGER_NAMES, LAWS, CarlsonLangerParams, Chain
 from .._simulation import CarlsonLangerPlan
 from ._names import boundary_from_name, boundary_name, initial_from_dict, initial_to_dict
 

@@ -5,10 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._model import AbstractBoundary, AbstractInitialCondition, Free, FreeLiteral, Given
-from .._model import Periodic
-from .._model import RandomOffsets, Uniform
-
+from .._model import (
+    AbstractBoundary,
+    AbstractInitialCondition,
+    Free,
+    FreeLiteral,
+    Given,
+    Periodic,
+    RandomOffsets,
+    Uniform,
+)
 
 BOUNDARIES = {"free": Free, "free-literal": FreeLiteral, "periodic": Periodic}
 INITIAL_KINDS = ("uniform", "random", "given")

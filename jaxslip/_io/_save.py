@@ -153,10 +153,9 @@ def save_run(run: Run, path: str | os.PathLike) -> Path:
         arrays["positions"] = np.asarray(run.positions, float)
     # Written beside `path` and moved over it once complete; on a full disk a `DiskFullError`
     # says so and the file that was there stays as it was.
-    with replacing(path) as temporary:
-        with open(temporary, "xb") as file:
-            _write_npz(file, arrays)
-            file.flush()
+    with replacing(path) as temporary, open(temporary, "xb") as file:
+        _write_npz(file, arrays)
+        file.flush()
     return path
 
 

@@ -36,7 +36,7 @@ class AbstractBoundary(eqx.Module):
     end_pull: eqx.AbstractClassVar[float]
 
     @abc.abstractmethod
-    def laplacian(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "blocks *batch"]:
+    def laplacian(self, u: Float[Array, " blocks *batch"]) -> Float[Array, " blocks *batch"]:
         """The part of `x_{i+1} - 2 x_i + x_{i-1}` linear in u, with this boundary's end rule,
         along the leading axis (any trailing axes are chains of a blocks-major batch, see
         `_integration/_blocks_major.py`)."""
@@ -48,8 +48,8 @@ class AbstractBoundary(eqx.Module):
             return np.asarray(self.laplacian(jnp.eye(n_blocks)))
 
     def laplacian_offset(
-        self, u: Float[Array, "blocks *batch"]
-    ) -> Float[Array, "blocks *ones"] | None:
+        self, u: Float[Array, " blocks *batch"]
+    ) -> Float[Array, " blocks *ones"] | None:
         """The constant `c` of the coupling, shaped to broadcast against `u` (N along the leading
         axis, ones after it) and of its dtype, or None where it is zero (free and periodic ends,
         which then compile exactly as before)."""

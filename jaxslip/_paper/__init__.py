@@ -7,13 +7,12 @@ b and mu_0 (`_sensitivity.py`), the report (`_report.py`) and `reproduce`, which
 chain against the rubber-sheet experiment (`_models.py`, `compare_models`).
 """
 
-from ._jobs import Job as Job, paper_jobs as paper_jobs
+from ._jobs import Job as Job
+from ._jobs import paper_jobs as paper_jobs
 from ._models import compare_models as compare_models
-from ._plots import (
-    plot_block_displacements as plot_block_displacements,
-    plot_cumulative_displacement as plot_cumulative_displacement,
-    plot_distribution_comparison as plot_distribution_comparison,
-    plot_magnitude_time as plot_magnitude_time,
-    plot_velocity_map as plot_velocity_map,
-)
+from ._plots import plot_block_displacements as plot_block_displacements
+from ._plots import plot_cumulative_displacement as plot_cumulative_displacement
+from ._plots import plot_distribution_comparison as plot_distribution_comparison
+from ._plots import plot_magnitude_time as plot_magnitude_time
+from ._plots import plot_velocity_map as plot_velocity_map
 from ._reproduce import reproduce as reproduce

@@ -45,7 +45,6 @@ from ._verdicts import (
     same,
 )
 
-
 LITERAL = {
     "standard": "standard_literal",
     "k320_gamma5": "k320_gamma5_literal",

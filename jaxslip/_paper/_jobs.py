@@ -17,7 +17,6 @@ from .._io import boundary_from_name, load_run, save_run
 from .._model import PRESETS, Chain, Params, RandomOffsets, Uniform
 from .._simulation import simulate
 
-
 STANDARD = PRESETS["standard"]
 FIG2 = PRESETS["fig2"]
 

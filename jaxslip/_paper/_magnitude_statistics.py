@@ -12,7 +12,6 @@ import numpy as np
 from .._statistics import fit_b_least_squares, fit_b_maximum_likelihood, magnitude_distribution
 from ._curve import N_BOOTSTRAP, Curve, Value, from_stderr, shape
 
-
 WINDOW_END = -1.0  # the b window ends at the paper's mu_0
 
 

@@ -15,7 +15,6 @@ from collections.abc import Mapping
 
 from ._curve import Value
 
-
 B_TOLERANCE, MU0_TOLERANCE, RISE_TOLERANCE, PERIOD_TOLERANCE = 0.15, 0.5, 0.5, 0.1
 SAME_B, SAME_MU0 = 0.1, 0.5
 REPRODUCED, PARTLY, NOT, MISSING = "reproduced", "partly", "not", "not measured"

@@ -5,13 +5,13 @@ worker process per core: `_workers.py`), keeps every finished task in a resumabl
 `plot_scan` (`_plot.py`). Options: `_options.py`; the progress bar: `_progress.py`.
 """
 
-from ._options import (
-    ScanBatching as ScanBatching,
-    ScanRegimes as ScanRegimes,
-    ScanStatistics as ScanStatistics,
-)
 from ._executor import ScanTaskError as ScanTaskError
+from ._options import ScanBatching as ScanBatching
+from ._options import ScanRegimes as ScanRegimes
+from ._options import ScanStatistics as ScanStatistics
 from ._plot import plot_scan as plot_scan
 from ._scan import scan as scan
-from ._store import ScanConfigurationError as ScanConfigurationError, store_path as store_path
-from ._workers import CpuWorkers as CpuWorkers, WorkerLostError as WorkerLostError
+from ._store import ScanConfigurationError as ScanConfigurationError
+from ._store import store_path as store_path
+from ._workers import CpuWorkers as CpuWorkers
+from ._workers import WorkerLostError as WorkerLostError

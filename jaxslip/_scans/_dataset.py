@@ -31,20 +31,19 @@ The file is written atomically and opens with `xarray.open_dataset(path)` withou
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import json
 import math
 import os
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._atomic import remove_temporaries, replacing
 from ._options import ScanRegimes
-from ._points import ScanPoints
 from ._point_statistics import STDERR_FLAG_MEANINGS
+from ._points import ScanPoints
 from ._tasks import (
     COUNTS,
     EVENT_FIELDS,

@@ -115,7 +115,7 @@ def run_tasks(
         for task in tasks:
             try:
                 result = run_task(task)
-            except Exception as error:  # noqa: BLE001 - named and re-raised with its cause
+            except Exception as error:
                 raise _failure(task, error, name) from error
             try:
                 keep(result)

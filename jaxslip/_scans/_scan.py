@@ -7,8 +7,6 @@ written to the store (`_store.py`) -> the dataset (`_dataset.py`), written as ne
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import dataclasses
 import hashlib
 import json
@@ -18,6 +16,7 @@ import shutil
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp

@@ -118,7 +118,7 @@ def frame_at(
 def frame_constants(params, depths, dtype, threshold=None, device=None) -> Frame:
     """The parts of a chunk's `Frame` that stay the same over a run, on `device` (its `base`
     and `frac` are placeholders that `frame_at` replaces)."""
-    cast = lambda a: np.asarray(a, dtype)  # noqa: E731
+    cast = lambda a: np.asarray(a, dtype)
     frame = Frame(
         params=jax.tree.map(cast, params),
         depths=cast(depths),

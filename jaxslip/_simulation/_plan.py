@@ -67,7 +67,7 @@ def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: fl
         cycles = default_cycles if cycles is None else cycles
         if not (np.isfinite(cycles) and cycles >= 0):
             raise ValueError(f"{prefix}cycles={cycles} must be a non-negative number of cycles")
-        return int(round(cycles * cycle_steps))
+        return int(round(cycles * cycle_steps))  # noqa: RUF046 (cycles may be a NumPy float)
     if isinstance(steps, bool) or int(steps) != steps or steps < 0:
         raise ValueError(f"{prefix}steps={steps!r} must be a non-negative integer")
     return int(steps)

@@ -106,7 +106,7 @@ class RandomPotentialRun(AbstractModelRun):
         return f"member {member}" if self.plan.batch > 1 else "the run"
 
     def failure(self, out, chunk):
-        collect, first, count = chunk
+        _collect, first, count = chunk
         self.u_end = np.asarray(out.carry.u, float)
         self.w_end = np.asarray(out.carry.w, float)
         self.n_solver_steps += np.asarray(out.n_steps, np.int64)
@@ -121,7 +121,7 @@ class RandomPotentialRun(AbstractModelRun):
         )
 
     def push(self, detector, out, chunk):
-        collect, first, count = chunk
+        collect, first, _count = chunk
         if not collect:
             return None
         burn = self.layout.burn_samples

@@ -32,22 +32,18 @@ two-segment fit of many histograms at once `_hinge.py`, with Brent's bounded sea
 
 from ._b_fit import BFit as BFit
 from ._bootstrap import bootstrap_groups_from_time as bootstrap_groups_from_time
-from ._crossover import CrossoverFit as CrossoverFit, fit_crossover as fit_crossover
-from ._distribution import (
-    MagnitudeDistribution as MagnitudeDistribution,
-    magnitude_distribution as magnitude_distribution,
-)
+from ._crossover import CrossoverFit as CrossoverFit
+from ._crossover import fit_crossover as fit_crossover
+from ._distribution import MagnitudeDistribution as MagnitudeDistribution
+from ._distribution import magnitude_distribution as magnitude_distribution
 from ._least_squares import fit_b_least_squares as fit_b_least_squares
 from ._maximum_likelihood import fit_b_maximum_likelihood as fit_b_maximum_likelihood
-from ._run_statistics import bootstrap_groups as bootstrap_groups, summarize_run as summarize_run
-from ._summary import (
-    AUTOMATIC_WINDOW_END as AUTOMATIC_WINDOW_END,
-    EventSummary as EventSummary,
-    summarize as summarize,
-)
-from ._warnings import (
-    MIN_EVENTS as MIN_EVENTS,
-    MIN_GROUPS as MIN_GROUPS,
-    StatisticsWarning as StatisticsWarning,
-    format_error as format_error,
-)
+from ._run_statistics import bootstrap_groups as bootstrap_groups
+from ._run_statistics import summarize_run as summarize_run
+from ._summary import AUTOMATIC_WINDOW_END as AUTOMATIC_WINDOW_END
+from ._summary import EventSummary as EventSummary
+from ._summary import summarize as summarize
+from ._warnings import MIN_EVENTS as MIN_EVENTS
+from ._warnings import MIN_GROUPS as MIN_GROUPS
+from ._warnings import StatisticsWarning as StatisticsWarning
+from ._warnings import format_error as format_error

@@ -19,7 +19,6 @@ import math
 import numpy as np
 from jaxtyping import Float, Int
 
-
 # Without groups, each event is its own unit: its resamples are tallied from their picks, in
 # chunks of at most this many picked events (memory), instead of through a (resamples, events)
 # matrix.

@@ -6,8 +6,14 @@ import numpy as np
 
 from ._b_fit import BFit, _fit_b, _groups_with, _Line
 from ._bootstrap import _Resamples, _resamples
-from ._checks import _check_bin_width, _check_count, _check_groups, _check_interval, _check_mu
-from ._checks import _FitError
+from ._checks import (
+    _check_bin_width,
+    _check_count,
+    _check_groups,
+    _check_interval,
+    _check_mu,
+    _FitError,
+)
 from ._distribution import _EDGE_SNAP, _bins, magnitude_distribution
 
 

@@ -10,7 +10,6 @@ from ._b_fit import BFit, _fit_b, _groups_with, _Line
 from ._bootstrap import _Resamples, _resamples
 from ._checks import _check_count, _check_groups, _check_interval, _check_mu, _FitError
 
-
 # The truncated exponential on [lo, hi] depends on b only through t = b (hi - lo). With x = mu - lo
 # and L = hi - lo, the mean of x / L is h(t) = 1/t - 1/(e^t - 1) and its variance is
 # q(t) = 1/t^2 - 1/(4 sinh^2(t/2)) = -h'(t). Both have a removable singularity at t = 0 (b -> 0,

@@ -84,7 +84,7 @@ def _bounded_minimum(
         xf_new = np.where(better, x, xf)
         fx_new = np.where(better, fu, fx)
 
-        def keep(new, old):
+        def keep(new, old, active=active):
             return np.where(active, new, old)
 
         a, b = keep(a_new, a), keep(b_new, b)

@@ -3,14 +3,13 @@ finite differences with common random numbers (`_finite_differences.py`), the pa
 (autodiff) estimators over windows of a run (`_pathwise.py`) and the Gaussian-smoothed one
 (`_smoothed.py`). Which is valid where: docs/gradients.md."""
 
-from ._base import (
-    AbstractGradientEstimator as AbstractGradientEstimator,
-    GradientEstimate as GradientEstimate,
-    check_names as check_names,
-    estimate_value as estimate_value,
-    parameter_sets as parameter_sets,
-    resolve_theta as resolve_theta,
-)
+from ._base import AbstractGradientEstimator as AbstractGradientEstimator
+from ._base import GradientEstimate as GradientEstimate
+from ._base import check_names as check_names
+from ._base import estimate_value as estimate_value
+from ._base import parameter_sets as parameter_sets
+from ._base import resolve_theta as resolve_theta
 from ._finite_differences import FiniteDifferences as FiniteDifferences
-from ._pathwise import PathwiseForward as PathwiseForward, PathwiseReverse as PathwiseReverse
+from ._pathwise import PathwiseForward as PathwiseForward
+from ._pathwise import PathwiseReverse as PathwiseReverse
 from ._smoothed import Smoothed as Smoothed

@@ -8,7 +8,7 @@ is stepped on its active set (`_active.py`, `_active_chunk.py`): the same rows, 
 of the few blocks that can move."""
 
 from ._active_chunk import FIRST_CAPACITY as FIRST_CAPACITY
-from ._active_chunk import MIN_BLOCKS as ACTIVE_MIN_BLOCKS
+from ._active_chunk import MIN_BLOCKS as ACTIVE_MIN_BLOCKS  # noqa: F401 (re-exported)
 from ._active_chunk import advance_active as advance_active
 from ._active_chunk import advance_active_growing as advance_active_growing
 from ._chunk import ITERATIONS_PER_ROW as ITERATIONS_PER_ROW

@@ -38,7 +38,6 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
@@ -290,7 +289,7 @@ def rebalance(base, params, n_valid, ac: ActiveCarry, ended) -> ActiveCarry:
     c = ac.carry
     st = c.state
     n, capacity = ac.u.shape[0], ac.index.shape[0]
-    field, active, ready, need_left, need_right, shrink = _candidates(
+    field, _active, ready, need_left, need_right, shrink = _candidates(
         base, params, n_valid, ac, ended
     )
     used = field.used

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._active import active_field, active_quiet, activate, deactivate, rebalance, rebalance_needed
+from ._active import activate, active_field, active_quiet, deactivate, rebalance, rebalance_needed
 from ._chunk import ITERATIONS_PER_ROW, StickSlipChunk, advance_stick_slip
 from ._iteration import commit_located, locate, quiet_needed, trial_stage
 from ._state import DONE
@@ -120,7 +120,7 @@ def advance_active(field, dt, carry, params, targets, n_rows: int, capacity: int
     def loadings(ac, quiet):
         who = jnp.nonzero(quiet, size=n_quiet, fill_value=n_chains)[0]
         take = jnp.minimum(who, n_chains - 1)
-        part, (row, plate) = jax.vmap(lambda p, a, t: active_quiet(field, p, dt, a, t, capacity))(
+        part, (row, _plate) = jax.vmap(lambda p, a, t: active_quiet(field, p, dt, a, t, capacity))(
             _take(params, take), _take(ac, take), _take(targets, take)
         )
         ac = _put(ac, who, part)

@@ -124,7 +124,7 @@ class DepthWindow(eqx.Module):
     """
 
     depths: Float[Array, "window blocks *batch"]
-    offset: Int[Array, "blocks *batch"]
+    offset: Int[Array, " blocks *batch"]
 
 
 def _select_row(rows: Float[Array, "window ..."], index, n_rows: int):
@@ -143,8 +143,8 @@ def _select_row(rows: Float[Array, "window ..."], index, n_rows: int):
 
 
 def window_force(
-    q: Float[Array, "blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
-) -> Float[Array, "blocks *batch"]:
+    q: Float[Array, " blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
+) -> Float[Array, " blocks *batch"]:
     """`well_force` with the depths taken from a `DepthWindow` (the same arithmetic, term by
     term, so both give the same force bit for bit)."""
     floor_q = jnp.floor(q)
@@ -179,12 +179,14 @@ class Potential(eqx.Module):
             )
         if self.depths.shape[-1] < 4:
             raise ValueError(f"a potential of {self.depths.shape[-1]} sites is too short")
-        if not isinstance(self.depths, jax.core.Tracer):
-            # NumPy, not jnp: a check compiled per shape would compile for every run length.
-            if not np.isfinite(np.asarray(self.depths)).all():
-                raise ValueError(
-                    "potential depths contain NaN or inf; every R[l] must be a finite number"
-                )
+        # NumPy, not jnp: a check compiled per shape would compile for every run length.
+        if (
+            not isinstance(self.depths, jax.core.Tracer)
+            and not np.isfinite(np.asarray(self.depths)).all()
+        ):
+            raise ValueError(
+                "potential depths contain NaN or inf; every R[l] must be a finite number"
+            )
 
     @property
     def n_sites(self) -> int:
