@@ -1,8 +1,7 @@
-"""Helpers shared by the speed-against-accuracy benchmarks (work_precision, economy, peers,
-scaling).
+"""Helpers shared by the benchmarks (the machine, timing, memory, results files).
 
-Run the benchmarks as scripts (`python benchmarks/work_precision.py`): Python puts this folder on
-`sys.path`, so `import _common` works without path manipulation.
+Run a benchmark from the repository root as a module of its group, for example `python -m
+benchmarks.accuracy.work_precision`; the scripts import these helpers as `benchmarks._common`.
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent  # the repository root: the working directory of `python -m benchmarks...`
 RESULTS = HERE / "results"
 
 

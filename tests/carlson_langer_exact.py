@@ -1,4 +1,4 @@
-"""Exact solutions of small Carlson-Langer chains (benchmarks/carlson_langer_analytics.md), shared
+"""Exact solutions of small Carlson-Langer chains (benchmarks/carlson_langer/carlson_langer_analytics.md), shared
 by the tests of the numba reference (test_carlson_langer_reference.py) and of jaxslip's model
 (test_carlson_langer*.py): a chain at rest with given spring forces, the piecewise modal solution
 of an event of the linearized 1991 law (exact for alpha = 0), and RK4's slip tolerance."""
@@ -105,12 +105,17 @@ def rk4_slip_tolerance(omega, dt):
     return 2.0 * math.pi * z**5 / 144.0 + 1e-11
 
 
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "carlson_langer_reference.py"
+REFERENCE_FILE = (
+    pathlib.Path(__file__).parents[1]
+    / "benchmarks"
+    / "carlson_langer"
+    / "carlson_langer_reference.py"
+)
 
 
 @functools.cache
 def reference():
-    """The numba reference (benchmarks/carlson_langer_reference.py), loaded once per session (its
+    """The numba reference (benchmarks/carlson_langer/carlson_langer_reference.py), loaded once per session (its
     engine compiles on first use, ~20 s)."""
     spec = importlib.util.spec_from_file_location("carlson_langer_reference", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)

@@ -1,5 +1,5 @@
 """The Carlson-Langer chain in jaxslip (issue 17): single and few-block events against the closed
-forms and the exact piecewise solutions of benchmarks/carlson_langer_analytics.md, the
+forms and the exact piecewise solutions of benchmarks/carlson_langer/carlson_langer_analytics.md, the
 convergence order of event moments (transitions located inside the step), and the plate-trigger
 threshold where taking transitions at step ends would halve the moment."""
 

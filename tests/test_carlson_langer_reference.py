@@ -1,6 +1,6 @@
-"""Validation of benchmarks/carlson_langer_reference.py (issue 17): the plain event-driven numba
+"""Validation of benchmarks/carlson_langer/carlson_langer_reference.py (issue 17): the plain event-driven numba
 reference for the Carlson-Langer (Burridge-Knopoff) chain, against the closed forms and the exact
-piecewise solutions of benchmarks/carlson_langer_analytics.md, the energy and moment budgets, the
+piecewise solutions of benchmarks/carlson_langer/carlson_langer_analytics.md, the energy and moment budgets, the
 convergence order of event moments, exact rest of stuck blocks, and scipy.ndimage.label on the
 saved slip mask. One core, about a minute (most of it numba compiling the engine once)."""
 

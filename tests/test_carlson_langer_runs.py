@@ -1,5 +1,5 @@
 """Runs of the Carlson-Langer chain in jaxslip (issue 17): the same events as the independent
-numba reference (benchmarks/carlson_langer_reference.py) on short runs of both laws, the energy
+numba reference (benchmarks/carlson_langer/carlson_langer_reference.py) on short runs of both laws, the energy
 and moment budgets, stuck blocks exactly at rest, a batch equal to separate runs, and bad input
 refused with one clear line."""
 

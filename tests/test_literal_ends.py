@@ -28,7 +28,7 @@ from jaxslip._model import ChainField, Frame
 
 STANDARD = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)
 PAPER_DT = 0.0002 / 0.015
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py"
 
 
 def make_frame(params: dict, depths, n_blocks, shift=0, frac=0.0):
@@ -264,7 +264,7 @@ def test_driven_linear_chain_settles_into_the_compressed_state():
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -16,12 +16,12 @@ from jaxslip._integration import solver_from_name
 from jaxslip._simulation import make_plan
 
 PAPER_DT = 0.0002 / 0.015
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py"
 
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -2,7 +2,7 @@ r"""The Carlson-Langer reading of events (host side, plain Python): `CarlsonLang
 
 The lattice reading (`_detector.py`) makes an event of every connected cluster of slipping cells
 of the (row, block) lattice. Carlson & Langer read events off the transitions instead, and so
-does the numba reference (`benchmarks/carlson_langer_reference.py`, `events_cl`), whose rules
+does the numba reference (`benchmarks/carlson_langer/carlson_langer_reference.py`, `events_cl`), whose rules
 these are:
 
 - Each *slip segment* of a block, from its onset to the velocity zero where it sticks, belongs to

@@ -165,7 +165,7 @@ def summarize_fit(
     if names and fewest < _TRUSTED_REALIZATIONS:
         notes.append(
             f"the errors count the model's noise from the scatter between the fit's {fewest} "
-            "realizations; with 8, benchmarks/fit_lab.py found that scatter too small (docs/fits.md, "
+            "realizations; with 8, benchmarks/fits/fit_lab.py found that scatter too small (docs/fits.md, "
             "'Lab curves'): read the errors as lower bounds, or use more realizations"
         )
     if skipped:

@@ -153,7 +153,7 @@ class WindowScan(eqx.Module):
     def of(cls, plan: Plan, n_clusters: int, checkpoint_every: int | None = None) -> WindowScan:
         check_differentiable_plan(plan)
         # jnp.exp in the AD passes: jax.jacfwd through the arithmetic exponential ran 1.8x
-        # slower (benchmarks/gradient_cost.py); values differ from the primal pass's by a few
+        # slower (benchmarks/fits/gradient_cost.py); values differ from the primal pass's by a few
         # ulp, like any two compilations (labels come from the primal pass).
         return cls(
             ChainField(plan.chain.boundary, plan.wells_per_side, arithmetic_exp=False),

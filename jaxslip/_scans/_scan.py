@@ -199,7 +199,7 @@ def scan(
     - `executor`: `None` (the default: run here, sharded over the local devices), a
       `concurrent.futures.Executor` such as `jaxslip.CpuWorkers()` (one pinned worker process
       per CPU core: the fastest on idle cores for a long scan, 1.85x one core on two against
-      1.65x for two devices in one process, `benchmarks/scan_scaling.py`; not the default, since
+      1.65x for two devices in one process, `benchmarks/scans/scan_scaling.py`; not the default, since
       starting the workers costs seconds and a pinned worker waits for a busy core, see
       `docs/scans.md`), or a `distributed.Client`. A task that raises stops the scan with
       `ScanTaskError` naming its points, the finished tasks kept for the resume.

@@ -2,7 +2,7 @@
 
 **Why.** Two JAX devices in one process keep each other waiting at the end of every chunk, and
 XLA:CPU's threads compete for the cores; processes pinned to their own core share nothing.
-Measured (`benchmarks/scan_scaling.py`, 2026-12-13, loops compiled whole): two devices in one
+Measured (`benchmarks/scans/scan_scaling.py`, 2026-12-13, loops compiled whole): two devices in one
 process 1.65x one pinned core, two pinned workers 1.85x. `CpuWorkers` is that layout as a
 `concurrent.futures.Executor`, so `jaxslip.scan(..., executor=CpuWorkers())` runs one task per
 core at a time.

@@ -2,7 +2,7 @@
 
 P(mu) of this chain has a spike of single-block events (85% of the events at alpha = 3, 1991 law)
 at one magnitude mu_1, and a comb of few-block magnitudes above it; a b window that includes them
-does not measure b. The default window is the reference's (benchmarks/carlson_langer_reference.py):
+does not measure b. The default window is the reference's (benchmarks/carlson_langer/carlson_langer_reference.py):
 from mu_1 + 1.5 to mu_1 + 6.5 for the 1991 law, mu_1 + 4.5 to mu_1 + 9.5 for the 1989 law
 (`AbstractFrictionLaw.window_offsets`), mu_1 being the centre of the most populated bin. Moving an
 edge by 0.5 moves b by about 0.05: give `window=` where it matters.

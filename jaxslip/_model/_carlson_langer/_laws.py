@@ -15,7 +15,7 @@ The law is a static, typed part of `jaxslip.CarlsonLangerParams`: changing it re
 RK4 stage `phi` is evaluated at `y = 2 alpha d U'` without `|.|` and continued smoothly to small
 `y < 0` (clamped at `y >= -(1 - sigma)/2`, resp. `-1/2`, far from any root), so that a trial step
 that overshoots a velocity zero stays smooth and the zero is located to the order of the method
-(the reference `benchmarks/carlson_langer_reference.py` does the same).
+(the reference `benchmarks/carlson_langer/carlson_langer_reference.py` does the same).
 """
 
 from __future__ import annotations

@@ -164,7 +164,7 @@ class CarlsonLangerParams(eqx.Module):
     def default_dt(self) -> float:
         """0.02, or less where `omega dt` would exceed 0.35 for the single-block frequency
         `omega = sqrt(2 l^2 + 1)` (l > 12.3): the step of the literature's runs, accurate to
-        about 1e-6 in a single-block slip at l = 6 (benchmarks/carlson_langer_reference.py)."""
+        about 1e-6 in a single-block slip at l = 6 (benchmarks/carlson_langer/carlson_langer_reference.py)."""
         omega = math.sqrt(2.0 * float(np.max(np.asarray(self.l))) ** 2 + 1.0)
         return min(0.02, 0.35 / omega)
 

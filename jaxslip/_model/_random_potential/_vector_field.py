@@ -57,7 +57,7 @@ class ChainField(eqx.Module):
     matrix_laplacian: bool = eqx.field(static=True, default=False)
     # The arithmetic exponential of `_fastexp.py` (default) or `jnp.exp`. Forward-mode passes
     # (`jax.jacfwd` in `_gradients/_window.py`) ran 1.8x slower with the arithmetic one (measured by
-    # benchmarks/gradient_cost.py), so the pathwise tangent passes use `jnp.exp`.
+    # benchmarks/fits/gradient_cost.py), so the pathwise tangent passes use `jnp.exp`.
     arithmetic_exp: bool = eqx.field(static=True, default=True)
 
     def acceleration(self, tau, u, w, frame: Frame):

@@ -10,7 +10,7 @@ heavy tails of the per-window pathwise terms, and the correlation of paired runs
 
 Writes docs/gradients.md (and, with --json, the numbers).
 
-Usage: `python benchmarks/validate_gradients.py [--quick] [--out docs/gradients.md] [--json FILE]`
+Usage: `python -m benchmarks.fits.validate_gradients [--quick] [--out docs/gradients.md] [--json FILE]`
 The full run takes about 10-15 minutes on 2 CPU cores; --quick (N = 16, small ensembles) about
 2 minutes and only checks that the pipeline works.
 """
@@ -37,7 +37,7 @@ from jaxslip._gradients._estimators._smoothed import Smoothed
 from jaxslip._gradients._gradient_check import RATIO_RANGE, Z_LIMIT, compare_to_reference
 from jaxslip._gradients._pathwise_growth import pathwise_growth
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NAMES = ("s1", "s2", "k", "gamma")
 POINTS = {
     "standard set (s1=60, s2=20, k=250, gamma=3)": {
@@ -267,7 +267,7 @@ def findings(results, growth, verdicts) -> list[str]:
 def render(results, growth, reverse, settings, quick, wall, cpu, loads, version) -> str:
     lines = ["# Gradients of b: validation against finite differences", ""]
     lines += [
-        "Written by `benchmarks/validate_gradients.py`"
+        "Written by `benchmarks/fits/validate_gradients.py`"
         + (" **--quick** (a smoke test: tiny ensembles, no conclusions)" if quick else "")
         + ".",
         "",

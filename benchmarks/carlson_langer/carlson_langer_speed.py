@@ -2,7 +2,7 @@
 event-driven numba reference (`carlson_langer_reference.py`) on two cores, in the same run, and
 the peak memory of a paper-size chain.
 
-    python benchmarks/carlson_langer_speed.py [--N 256] [--chains 8] [--travel 4] [--burn 2]
+    python -m benchmarks.carlson_langer.carlson_langer_speed [--N 256] [--chains 8] [--travel 4] [--burn 2]
         [--memory-N 4000] [--repeats 2] [--compare-dense] [--active-from N] [--first-call]
         [--json FILE]
 
@@ -39,15 +39,14 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+ROOT = Path(__file__).resolve().parents[2]  # the working directory of `python -m benchmarks...`
 PHYSICS = {"l": 6.0, "alpha": 3.0, "sigma": 0.01, "dt": 0.02}
 
 
 def _numba_worker(seeds, n_blocks, burn, travel, barrier, results):
-    sys.path.insert(0, str(HERE))
     import numba
 
-    import carlson_langer_reference as ref
+    from benchmarks.carlson_langer import carlson_langer_reference as ref
 
     numba.set_num_threads(1)
     ref.simulate(16, max_events=20, burn_travel=0.5, **PHYSICS)  # JIT warm-up
@@ -209,7 +208,8 @@ def run_child(flag, spec) -> dict:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, JAXSLIP_CACHE_DIR=cache)
         result = subprocess.run(
-            [sys.executable, __file__, flag, spec],
+            [sys.executable, "-m", "benchmarks.carlson_langer.carlson_langer_speed", flag, spec],
+            cwd=ROOT,
             capture_output=True,
             text=True,
             check=True,
@@ -347,7 +347,7 @@ def main():
             flush=True,
         )
     if args.json:
-        import _common
+        from benchmarks import _common
 
         Path(args.json).write_text(
             json.dumps(

@@ -11,7 +11,7 @@ second, the peak resident memory of the process (`ru_maxrss`), and the time spen
 
 `--cycles` shortens the run (the README says when a figure was measured that way).
 
-Usage: `python benchmarks/scan_64.py [--cycles 200] [--burn-cycles 20] [--out DIR]`
+Usage: `python -m benchmarks.scans.scan_64 [--cycles 200] [--burn-cycles 20] [--out DIR]`
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ second core from being used.
 The machine is shared with other work: the script prints the load average before and after each
 measurement; read the ratio with it.
 
-Usage: `python benchmarks/scan_scaling.py [--cycles 2.0] [--repeats 3] [--side 8]
+Usage: `python -m benchmarks.scans.scan_scaling [--cycles 2.0] [--repeats 3] [--side 8]
 [--members-per-task 0] [--json FILE]`
 """
 

@@ -1,7 +1,7 @@
 """Work-precision of the Carlson-Langer chain (issue 17, item 7): the time step against the error
 of the event moments and of b.
 
-    python benchmarks/carlson_langer_work_precision.py [--N 64] [--travel 1.2]
+    python -m benchmarks.carlson_langer.carlson_langer_work_precision [--N 64] [--travel 1.2]
         [--measurements DIR/measurements.json] [--json FILE]
 
 Moments: one chain (1991 law, l = 6, alpha = 3, sigma = 0.01, nu -> 0) from the same small random

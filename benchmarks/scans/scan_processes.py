@@ -6,7 +6,7 @@ worker integrates its task on one device and detects its events on its own. Same
 (two tasks), medians of 3 after a warm-up scan that compiles in both workers. Compare the figure
 with `scan_scaling.py`'s "1 core" and "2 devices" rows, measured on the same machine.
 
-Usage: `python benchmarks/scan_processes.py [--cycles 3] [--repeats 3]`
+Usage: `python -m benchmarks.scans.scan_processes [--cycles 3] [--repeats 3]`
 """
 
 from __future__ import annotations

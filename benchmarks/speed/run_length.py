@@ -21,7 +21,7 @@ With `--processes` it then runs the paper-scale run (500,000 + 10,000,000 steps)
 processes, alternating `jaxslip run --realizations 1 ...` (the CLI: progress bar, results file)
 and the same `jaxslip.simulate` call in `python -c`, twice each.
 
-Usage: `python benchmarks/run_length.py [--rounds 3] [--short-steps 400000] [--repeats-short 5]
+Usage: `python -m benchmarks.speed.run_length [--rounds 3] [--short-steps 400000] [--repeats-short 5]
 [--processes] [--json FILE]`
 """
 

@@ -17,7 +17,7 @@ larger sizes (where fixed per-call costs no longer dominate), and over all sizes
   glibc from raising its mmap threshold after the first freed chunk outputs (with the default, the
   ~20 MB chunk arrays are then served from the heap, which fragments and creeps).
 
-Results: `benchmarks/results/scaling.json`. Usage: `python benchmarks/scaling.py [--quick]`
+Results: `benchmarks/results/scaling.json`. Usage: `python -m benchmarks.speed.scaling [--quick]`
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import sys
 
 import jax
 import numpy as np
-from _common import HERE, load_json, machine, median_time, save_json
+from benchmarks._common import ROOT, load_json, machine, median_time, save_json
 
 import jaxslip
 
@@ -73,7 +73,8 @@ def exponent(sizes, walls, tail: int | None = None) -> float:
 
 _MEMORY_SCRIPT = """
 import json, time
-import _common, jaxslip
+import jaxslip
+from benchmarks import _common
 before = _common.current_rss_mb()
 with _common.RssSampler() as rss:
     start = time.perf_counter()
@@ -93,7 +94,7 @@ def memory(steps: int, mmap_threshold: int | None = None) -> dict:
         [sys.executable, "-c", _MEMORY_SCRIPT.format(steps=steps)],
         capture_output=True,
         text=True,
-        cwd=HERE,
+        cwd=ROOT,
         env=env,
     )
     if out.returncode != 0:

@@ -25,7 +25,7 @@ slipping one (a gather of neighbours per new slot). So it too is a floor, closer
 Prints, per S, the best of `--repeats` timings of `--iterations` iterations in one
 `lax.fori_loop` (compilation excluded): microseconds per iteration and nanoseconds per slot.
 
-Usage: `python benchmarks/carlson_langer_pooled_bound.py [--variant bare|trial]
+Usage: `python -m benchmarks.carlson_langer.carlson_langer_pooled_bound [--variant bare|trial]
 [--slots 8,16,...,512] [--chains 4] [--root bisection|newton] [--iterations 2000]
 [--repeats 3] [--name NAME]` (writes `results/carlson_langer_pooled_bound.json`, or
 `..._trial_ROOT.json` with `--variant trial`, or `results/NAME.json`).
@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import _common
+from benchmarks import _common
 from jaxslip._integration._stick_slip._locate import hermite_root
 
 jax.config.update("jax_enable_x64", True)

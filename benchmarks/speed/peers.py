@@ -23,7 +23,7 @@ and their rate is scaled. Memory is what a fresh subprocess adds to its resident
 that for the two slow peers), after imports and a 10-step warm-up; for jaxslip and naive diffrax
 it includes compiling the run's own shapes.
 
-Results: `benchmarks/results/peers.json`. Usage: `python benchmarks/peers.py [--quick]`
+Results: `benchmarks/results/peers.json`. Usage: `python -m benchmarks.speed.peers [--quick]`
 """
 
 from __future__ import annotations
@@ -34,13 +34,15 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
-from _common import HERE, machine, median_time, peak_rss_mb, save_json
+from benchmarks._common import ROOT, machine, median_time, peak_rss_mb, save_json
 
 N = 50
 P = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)
 DT = 0.0002 / P["v"]
+REFERENCE = Path(__file__).resolve().parent / "reference_loop.py"
 
 
 _MODULES = {}
@@ -48,7 +50,7 @@ _MODULES = {}
 
 def _reference():
     if "reference_loop" not in _MODULES:  # load (and numba-compile) once
-        spec = importlib.util.spec_from_file_location("reference_loop", HERE / "reference_loop.py")
+        spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         _MODULES["reference_loop"] = module
@@ -204,7 +206,8 @@ PEERS = {
 
 _MEMORY_SCRIPT = """
 import json, time
-import _common, peers
+from benchmarks import _common
+from benchmarks.speed import peers
 fn, _ = peers.PEERS[{name!r}]
 fn(10)  # imports and compilation of the step (numba, XLA) before the baseline
 with _common.RssSampler() as rss:
@@ -219,7 +222,7 @@ print(json.dumps({{"before_MB": rss.before, "peak_MB": rss.peak, "added_MB": rss
 def _memory(name: str, steps: int) -> dict:
     """Resident memory a fresh process adds while running one peer for `steps` steps."""
     code = _MEMORY_SCRIPT.format(name=name, steps=steps)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=HERE)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     if out.returncode != 0:
         return {"error": out.stderr.strip().splitlines()[-1] if out.stderr else "failed"}
     return json.loads(out.stdout.strip().splitlines()[-1])

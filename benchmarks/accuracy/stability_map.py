@@ -21,8 +21,8 @@ falls; the run then stays bounded, with wrong dynamics, and nothing flags it. Ru
 above the limit of the springs alone. (The quick check at v = 1e-5, a chain left at the bottoms,
 gave the same thresholds as v = 0.015.)
 
-Results: `benchmarks/results/stability_map.json`, chart `benchmarks/stability_map.png`.
-Usage: `python benchmarks/stability_map.py [--quick]`
+Results: `benchmarks/results/stability_map.json`, chart `benchmarks/results/stability_map.png` (drawn by `notebooks/speed_vs_accuracy.ipynb`).
+Usage: `python -m benchmarks.accuracy.stability_map [--quick]`
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import time
 import diffrax
 import jax
 import numpy as np
-from _common import machine, save_json
+from benchmarks._common import machine, save_json
 
 import jaxslip
 from jaxslip._integration import SymplecticEuler, VelocityVerlet

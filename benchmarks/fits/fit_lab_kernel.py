@@ -17,7 +17,7 @@ h = w/2 (jaxslip's smoothed ln P), w/8 and w/32 (`binning="histogram"`, the defa
 counted in hard bins). Prints one row per (kind, L, h): the mean of c - 2.3 with its standard
 error over the trials.
 
-Usage: `python benchmarks/fit_lab_kernel.py [--realizations 128] [--cycles 48] [--trials 4]
+Usage: `python -m benchmarks.fits.fit_lab_kernel [--realizations 128] [--cycles 48] [--trials 4]
 [--out benchmarks/results/fit_lab_kernel.json]`. With `--trials 2`: 26.5 minutes on 2
 shared cores (docs/fits.md, "Lab curves").
 """
@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-import _common
+from benchmarks import _common
 import jaxslip
 from jaxslip._fit._curve_statistic import EventGroups
 from jaxslip._fit._evaluation import fit_offset
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TRUTH = {"k": 300.0, "gamma": 3.5}
 OFFSET, WIDTH, SAMPLE = 2.3, 0.25, 16
 LIMITS = (-2.5, -2.375)

@@ -17,7 +17,7 @@ what is left; then the same with two curves at two damping levels.
 The first fit of each part also writes its loss profile (`--profile`). Writes the curves, the
 fits' JSON and plots into `--out-dir` (default docs/fits/lab) and the section "Lab curves" of
 docs/fits.md (between its markers; the rest of docs/fits.md is fit_demo.py's).
-Usage: `python benchmarks/fit_lab.py [--quick] [--out-dir DIR] [--report docs/fits.md]`
+Usage: `python -m benchmarks.fits.fit_lab [--quick] [--out-dir DIR] [--report docs/fits.md]`
 Full run: about 20-30 minutes of CPU on 2 cores; --quick: N = 16, a few steps (a smoke test).
 """
 
@@ -36,7 +36,7 @@ import numpy as np
 import jaxslip
 from jaxslip._cli import main as cli
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TRUTH = {"k": 300.0, "gamma": 3.5}
 OFFSET = 2.3  # mu_lab = mu_model + OFFSET
 LIMIT = -2.5  # the lab's detection limit, in its units
@@ -281,7 +281,7 @@ def render(saved: dict, out: Path) -> str:
         BEGIN,
         "## Lab curves: an unknown magnitude unit, a detection limit, two settings",
         "",
-        "Written by `benchmarks/fit_lab.py`"
+        "Written by `benchmarks/fits/fit_lab.py`"
         + (" **--quick** (a smoke test, no conclusions)" if saved["quick"] else "")
         + f"; files in `{rel}/`. Wall time {saved['wall_min']:.1f} min, CPU time "
         f"{saved['cpu_min']:.1f} min (load average {saved['load']:.1f} at the start, 2 "

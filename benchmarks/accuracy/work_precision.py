@@ -24,13 +24,13 @@ Delta = 0.0002 / v (the event lattice). Every method is run through `jaxslip.sim
 A step finer than Delta samples every `m` steps (dt = Delta / m, `sample_every = m`); steps coarser
 than Delta (trajectory and energy only) sample at their own step. Results go to
 `benchmarks/results/work_precision.json` (one entry per configuration, written as it completes, so
-an interrupted run resumes) and the charts to `benchmarks/work_precision_*.png`.
+an interrupted run resumes) and its charts are `benchmarks/results/work_precision_*.png`, drawn by `notebooks/speed_vs_accuracy.ipynb`.
 
 The wall-time axis of the charts comes from `--only cost`, a separate pass that times every
 method of the ensemble in turns (round robin, 5 rounds, median), so that the load of the shared
 machine falls on all methods alike.
 
-Usage: `python benchmarks/work_precision.py [--quick] [--only trajectory,energy,statistics,cost]`
+Usage: `python -m benchmarks.accuracy.work_precision [--quick] [--only trajectory,energy,statistics,cost]`
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.stats
-from _common import load_json, machine, median_time, save_json
+from benchmarks._common import load_json, machine, median_time, save_json
 
 import jaxslip
 from jaxslip._integration import SymplecticEuler, VelocityVerlet
@@ -507,7 +507,7 @@ def statistics_errors(ms: list[Method], spec: EnsembleSpec, log, resume: dict) -
 
 
 def _mu_path(name):
-    from _common import RESULTS
+    from benchmarks._common import RESULTS
 
     RESULTS.mkdir(exist_ok=True)
     return RESULTS / f"{NAME[0]}_mu_{name}.npy"

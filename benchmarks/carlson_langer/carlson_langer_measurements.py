@@ -1,7 +1,7 @@
 """The Carlson-Langer measurements of docs/models.md (issue 17, item 4): b of the literature's sets from
 jaxslip's runs, with intervals over realizations, and how dt and N move it.
 
-    python benchmarks/carlson_langer_measurements.py --out DIR [--only NAME ...] [--scale S]
+    python -m benchmarks.carlson_langer.carlson_langer_measurements --out DIR [--only NAME ...] [--scale S]
         [--burn-scale B] [--table]
 
 Every set runs `jaxslip.simulate` with `realizations` independent initial states, writes its
@@ -12,7 +12,7 @@ both are recorded with the statistics, with the CPU time of the run. The statist
 (`fit_set`):
 
 - b by least squares on ln P(mu) (bins of 0.25, the paper's and the literature's method), over
-  the window of the reference (benchmarks/carlson_langer_reference.py): from mu_1 + lo to
+  the window of the reference (benchmarks/carlson_langer/carlson_langer_reference.py): from mu_1 + lo to
   mu_1 + hi, mu_1 the single-block magnitude (the most populated bin of the pooled events), with
   (lo, hi) = (1.5, 6.5) for the 1991 law at alpha = 3, (4.5, 9) at alpha = 1 and (4.5, 9.5) for the
   1989 law; and the maximum-likelihood b of an exponential truncated to the window beside it.
@@ -232,7 +232,7 @@ def run_set(name, out: Path, scale: float, burn_scale: float = 1.0) -> dict:
 
 
 # b of the numba reference (least squares, the same window rule, N = 1000 for the 1991 law; long
-# runs: benchmarks/carlson_langer_reference.py's docstring), for the table.
+# runs: benchmarks/carlson_langer/carlson_langer_reference.py's docstring), for the table.
 REFERENCE_B = {
     "cl91_l6_a3": "0.915",
     "cl91_l8_a3": "0.957",

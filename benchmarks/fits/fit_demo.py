@@ -10,7 +10,7 @@ curve, then ask which parameters give the paper's b = 1.0 and b = 0.65.
    reachable).
 
 Writes the curve, the fits' JSON and plots into `--out-dir` (default docs/fits) and docs/fits.md.
-Usage: `python benchmarks/fit_demo.py [--quick] [--out-dir DIR] [--report docs/fits.md]`
+Usage: `python -m benchmarks.fits.fit_demo [--quick] [--out-dir DIR] [--report docs/fits.md]`
 Full run: about 10-12 minutes of CPU; --quick: N = 16, a few steps (a smoke test).
 """
 
@@ -32,7 +32,7 @@ from jaxslip._gradients._ensemble_statistics import SmoothedLogDensity
 from jaxslip._gradients._estimators._base import estimate_value
 from jaxslip._fit._targets import write_target_curve
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TRUTH = {"k": 272.0, "gamma": 3.24}
 POINTS = np.arange(-6.25, 1.76, 0.5)
 FULL = {
@@ -337,7 +337,7 @@ def render(settings, recovery, b_fits, scan, out_dir, wall, cpu, load, quick, ve
     lines = [
         "# Fits: recovering parameters, and the paper's b values",
         "",
-        "Written by `benchmarks/fit_demo.py`"
+        "Written by `benchmarks/fits/fit_demo.py`"
         + (" **--quick** (a smoke test, no conclusions)" if quick else "")
         + f"; files in "
         f"`{rel}/`. Wall time {wall:.1f} min, CPU time {cpu:.1f} min (load average "

@@ -21,7 +21,7 @@ Targets (issue 12, warm caches): one realization at most 1.0x numba; the 16-real
 at most 0.67x numba; a new run length at most 0.5 s more than a repeated call; `import jaxslip`
 at most 0.5 s more than `import jax`.
 
-Usage: `python benchmarks/time_to_result.py [--repeats 3] [--json FILE]`
+Usage: `python -m benchmarks.speed.time_to_result [--repeats 3] [--json FILE]`
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import vector_units
+from benchmarks._common import RESULTS, vector_units
 
 HERE = Path(__file__).resolve().parent
 REFERENCE = HERE / "reference_loop.py"
@@ -265,7 +265,7 @@ def _cpu_name() -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--json", type=Path, default=HERE / "results" / "time_to_result.json")
+    parser.add_argument("--json", type=Path, default=RESULTS / "time_to_result.json")
     parser.add_argument(
         "--no-bytecode",
         action="store_true",

@@ -10,7 +10,7 @@ time and peak resident memory of a paper-scale run (5e5 burn-in + 1e7 collected 
 Targets (issue 2): one realization no slower than the reference loop on one core; ensembles of 64
 or more at least 1.5x the reference loop given both cores; the paper-scale run under 2 GB.
 
-Usage: `python benchmarks/throughput.py [--quick] [--no-paper-scale] [--json FILE]`
+Usage: `python -m benchmarks.speed.throughput [--quick] [--no-paper-scale] [--json FILE]`
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import machine, vector_units
+from benchmarks._common import machine, vector_units
 
 HERE = Path(__file__).resolve().parent
 N = 50

@@ -1,7 +1,7 @@
 """The two readings of a Carlson-Langer run's events, compared on one set (docs/models.md, "The
 Carlson-Langer reading of events (item 3)").
 
-    python benchmarks/carlson_langer_readings.py [--realizations 8] [--burn 5] [--cycles 5]
+    python -m benchmarks.carlson_langer.carlson_langer_readings [--realizations 8] [--burn 5] [--cycles 5]
 
 One 1989-law set (l = 10, alpha = 2.5, nu = 0.01, N = 100, dt = 0.02, seed 1), run twice:
 

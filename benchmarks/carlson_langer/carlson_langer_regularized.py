@@ -1,7 +1,7 @@
 """A smooth regularized friction as a cross-check of the stick-slip stepping (issue 17, item 2):
 what it costs and where it fails, on the smallest event of the 1991 law.
 
-    python benchmarks/carlson_langer_regularized.py [--json FILE]
+    python -m benchmarks.carlson_langer.carlson_langer_regularized [--json FILE]
 
 The event: a free chain of 3 blocks (l = 6, sigma = 0.01, alpha = 0 or 3), the middle one at its
 threshold f = 1, its neighbours at f = 0.9. In the stick-slip model (jaxslip) the neighbours stay

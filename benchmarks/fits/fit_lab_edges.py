@@ -13,7 +13,7 @@ fit's own search, `fit_offset`). Nothing differs between the columns but the edg
 Prints, per detection limit, the mean of c - 2.3 with its standard error over the curves, and the
 peak's place inside its bin (0: on the lower edge, 0.5: in the middle).
 
-Usage: `python benchmarks/fit_lab_edges.py [--curves 48] [--cycles 12]
+Usage: `python -m benchmarks.fits.fit_lab_edges [--curves 48] [--cycles 12]
 [--limits -2.5,-2.565,-2.625] [--out benchmarks/results/fit_lab_edges.json]`.
 """
 
@@ -27,12 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-import _common
+from benchmarks import _common
 import jaxslip
 from jaxslip._fit._curve_statistic import EventGroups
 from jaxslip._fit._evaluation import fit_offset
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TRUTH = {"k": 300.0, "gamma": 3.5}
 OFFSET, WIDTH, N_BLOCKS, BURN = 2.3, 0.25, 50, 15.0
 PEAK = (2.5, 3.0)  # model units: the system-spanning events of a 50-block chain

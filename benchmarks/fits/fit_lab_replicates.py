@@ -12,7 +12,7 @@ replicate; a rerun with the same `--out` skips the replicates already there (an 
 resumes). Prints, per parameter, the mean of the fits, the mean z with its standard error and
 sum z^2 with its chi^2 probability, and the same over all z-scores.
 
-Usage: `python benchmarks/fit_lab_replicates.py --limit -2.565 [--replicates 0:7]
+Usage: `python -m benchmarks.fits.fit_lab_replicates --limit -2.565 [--replicates 0:7]
 [--out benchmarks/results/fit_lab_replicates_L-2.565.json]`. About 4-5 minutes per replicate
 on 2 cores.
 """
@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2
 
-import _common
-import fit_lab
+from benchmarks import _common
+from benchmarks.fits import fit_lab
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def chi2_sf(x: float, dof: int) -> float:

@@ -20,7 +20,7 @@ Timings: each section times its own runs (median of 3); `--fair-costs` adds the 
 decide the defaults, taken in turns (round robin over the configurations, 5 rounds, median).
 
 Results: `benchmarks/results/economy.json`.
-Usage: `python benchmarks/economy.py [--quick] [--fair-costs]`
+Usage: `python -m benchmarks.accuracy.economy [--quick] [--fair-costs]`
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
-import work_precision as wp
-from _common import machine, median_time, save_json
+from benchmarks.accuracy import work_precision as wp
+from benchmarks._common import machine, median_time, save_json
 
 import jaxslip
 from jaxslip._integration import Carry, Stepping, advance
@@ -217,7 +217,9 @@ def main(argv=None) -> int:
     print(info, flush=True)
     saved = wp.load_json("work_precision")
     if not saved or "window" not in saved.get("statistics", {}):
-        raise SystemExit("run benchmarks/work_precision.py first (it saves the reference ensemble)")
+        raise SystemExit(
+            "run benchmarks/accuracy/work_precision.py first (it saves the reference ensemble)"
+        )
     spec = wp.EnsembleSpec(
         **{k: saved["spec"][k] for k in ("realizations", "burn_cycles", "cycles", "chunk")}
     )

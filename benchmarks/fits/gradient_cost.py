@@ -11,7 +11,7 @@ a compile run; wall time and the process's CPU time, since the machine is shared
    parameter set, the same realizations, relax and collection): `PathwiseForward`,
    `PathwiseReverse`, `Smoothed()` (21 parameter sets) and `FiniteDifferences()` (17 sets).
 
-Usage: `python benchmarks/gradient_cost.py [--quick] [--repeats 3]`
+Usage: `python -m benchmarks.fits.gradient_cost [--quick] [--repeats 3]`
 """
 
 from __future__ import annotations

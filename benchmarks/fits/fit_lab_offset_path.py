@@ -15,7 +15,7 @@ differ between the two, and this benchmark takes them one at a time, on the same
 Prints per replicate a, b, c and the joint c, and the mean of each difference with its standard
 error over the replicates.
 
-Usage: `python benchmarks/fit_lab_offset_path.py
+Usage: `python -m benchmarks.fits.fit_lab_offset_path
 [--replicates benchmarks/results/fit_lab_replicates_L-2.565.json]
 [--out benchmarks/results/fit_lab_offset_path.json]`. About 30-40 s per replicate on 2 cores.
 """
@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-import _common
+from benchmarks import _common
 import jaxslip
-from fit_lab_edges import OFFSET, TRUTH, ensemble_events
+from benchmarks.fits.fit_lab_edges import OFFSET, TRUTH, ensemble_events
 from jaxslip._fit._evaluation import fit_offset
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def main(argv=None):

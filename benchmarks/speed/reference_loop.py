@@ -67,7 +67,7 @@ import numba
 import numpy as np
 
 # numba's on-disk cache of the compiled loops, for whole-process timings with a warm cache
-# (benchmarks/time_to_result.py sets it); off by default: a module loaded from its file path, as
+# (benchmarks/speed/time_to_result.py sets it); off by default: a module loaded from its file path, as
 # the tests load this one, cannot reload its cached functions.
 _CACHE = os.environ.get("REFERENCE_LOOP_CACHE") == "1"
 
@@ -558,7 +558,7 @@ def _maximum_likelihood_b(mu, lo, hi):
 
 def run_command(argv):
     """`python reference_loop.py run ...`: the run a user wants from a plain loop, as one whole
-    process (for benchmarks/time_to_result.py): integrate, detect events streaming, print b."""
+    process (for benchmarks/speed/time_to_result.py): integrate, detect events streaming, print b."""
     import argparse
     import multiprocessing
 
