@@ -1,5 +1,9 @@
-"""`python -m jaxslip ...`: the `jaxslip` command."""
+"""`python -m jaxslip ...`: the `jaxslip` command.
+
+Guarded, so that importing this module (as a documentation builder or a package walker does)
+does not run the command line on its own arguments."""
 
 from ._cli import console_main
 
-console_main()
+if __name__ == "__main__":
+    console_main()

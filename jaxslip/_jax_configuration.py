@@ -6,7 +6,7 @@ here.
 
 Two settings are needed before any JAX computation runs:
 
-- **float64.** The default precision is float64 (DESIGN.md: float32 positions cannot resolve creep
+- **float64.** The default precision is float64 (docs/conventions.md: float32 positions cannot resolve creep
   over a long run). JAX silently downcasts to float32 unless `jax_enable_x64` is on, which would
   quietly break the slip threshold, so importing jaxslip turns it on.
 - **CPU devices.** XLA runs one computation per CPU device on one core; an ensemble uses every core

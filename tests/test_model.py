@@ -311,7 +311,7 @@ def test_truncated_force_within_bound(d, rng):
         assert error <= bound * (1 + 1e-9) + roundoff, (m, error, bound)
     assert error <= 1e-12 + roundoff  # the default tolerance, at the chosen number of wells
     if d == 50.0:
-        assert needed == 1  # the two nearest wells (DESIGN.md)
+        assert needed == 1  # the two nearest wells (docs/conventions.md)
     else:
         # A window shifted by one site (wells floor - m .. floor + m - 1) must break the bound:
         # the bound is tight enough to catch an off-by-one in the choice of wells.

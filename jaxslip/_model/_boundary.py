@@ -75,8 +75,8 @@ class Free(AbstractBoundary):
     `u_{N+1} = u_N`), so the missing spring exerts no force and a chain at rest at `x_i = i`
     feels none from its ends. The end block feels `s1 (x_2 - x_1 - 1)`.
 
-    This is DESIGN.md's reading of the paper's "free ends" with springs of rest length 1;
-    `jaxslip.FreeLiteral()` is Eq. 5 read literally.
+    This is jaxslip's reading of the paper's "free ends" with springs of rest length 1
+    (docs/conventions.md); `jaxslip.FreeLiteral()` is Eq. 5 read literally.
 
     **Example:**
 

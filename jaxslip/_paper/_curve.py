@@ -11,7 +11,7 @@ A `Curve` holds the events of one parameter set (from a stored run, or synthetic
 - per-realization statistics (fractions, maxima, periods, waiting times, velocities): the mean
   over realizations +/- t(0.975, R - 1) standard errors of the mean.
 
-Conventions (the paper leaves them open; DESIGN.md fixes them): natural-log b of `ln P = a - b mu`;
+Conventions (the paper leaves them open; docs/conventions.md says which and why): natural-log b of `ln P = a - b mu`;
 b by maximum likelihood for an exponential truncated to the window from the most populated bin
 to mu = -1 (`jaxslip.summarize`'s automatic window); mu_0 and b' from `summarize`'s continuous
 two-segment fit between the most populated bin and the large-event peak, with the rising slope

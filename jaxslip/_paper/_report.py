@@ -189,7 +189,7 @@ def _method_text(jobs: dict[str, Job]) -> str:
         "Eq. 5 read literally, x_0 = x_1, pulls each end block inward by s1 and is a convention "
         "of the sensitivity study, `free-literal` in the table of runs); RK4 with the paper's "
         "step dt = 0.0002/v (5000 steps per loading cycle 1/v, "
-        f"DESIGN.md's reading of the paper); dx_min = {base.threshold_factor:g} v dt on the "
+        f"the project's reading of the paper, docs/conventions.md); dx_min = {base.threshold_factor:g} v dt on the "
         f"lattice of single steps; {base.connectivity}-connected clusters. Each distribution "
         f"curve is {base.realizations} independent realizations of the potential (seed "
         f"{base.seed}, shared by the curves of equal length, so curves are compared on the same "

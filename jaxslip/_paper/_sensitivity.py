@@ -1,6 +1,6 @@
 """Sensitivity of b and mu_0 to the conventions the paper leaves open.
 
-Conventions: the time step (0.0002/v, DESIGN.md's reading, or 0.015, the reading of "one time unit
+Conventions: the time step (0.0002/v, the project's reading (docs/conventions.md), or 0.015, the reading of "one time unit
 in the figure is 67 time steps"), 4- or 8-connectivity of the event lattice, the sampling interval
 of the event lattice (every step, or every 10 or 67 steps), the reading of the free ends (the
 missing neighbour of an end block one spacing away, `jaxslip.Free()`, or Eq. 5 read literally,

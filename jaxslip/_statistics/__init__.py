@@ -3,7 +3,7 @@
 Host-side NumPy/SciPy: the simulator hands over one magnitude `mu = ln M` per event (paper Eq. 10)
 and everything here works on those floats.
 
-Conventions used throughout (see `../shared/DESIGN.md`, "Events"):
+Conventions used throughout (docs/conventions.md, "Events" and "b"):
 
 - **Natural-log b.** Every b here is the slope of `ln P = a - b mu` for the *natural-log* magnitude
   `mu = ln M`. Seismology's b for `log10` of the moment (moment magnitude `M_w = (2/3) log10 M + c`)

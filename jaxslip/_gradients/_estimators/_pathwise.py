@@ -14,7 +14,7 @@ over realizations gives the standard error.
 What this derivative leaves out is exactly what makes event statistics hard to differentiate:
 points crossing the slip threshold, clusters merging or splitting, events moving in or out of the
 fit window, and the change of the steady state itself (the window starts do not move). It is the
-derivative of the *smooth part* only (DESIGN.md, "chaos and gradients"); the validation report
+derivative of the *smooth part* only (docs/conventions.md, "Gradients of a chaotic system"); the validation report
 (docs/gradients.md) says where it agrees with the finite-difference reference and where it fails.
 Long windows do not help: the dynamics are chaotic, so the tangent grows exponentially with the
 window length (`pathwise_growth` measures it).

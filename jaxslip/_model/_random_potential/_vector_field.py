@@ -4,7 +4,7 @@ The state is `y = [u, w]` (one (2, N) array) in co-moving coordinates
 
 $$u_i = x_i - i - v t, \qquad w_i = u_i' = x_i' - v,$$
 
-so floats stay O(1) however far the chain has been pulled (DESIGN.md: absolute float32 positions
+so floats stay O(1) however far the chain has been pulled (docs/conventions.md: absolute float32 positions
 cannot resolve creep after a few hundred cycles). Time inside a chunk is `tau = t - t_0`, and the
 frame carries the driver's offset at the chunk start, `v t_0 = shift + frac` with integer `shift`.
 A block then sits at `x_i = (i + shift) + (u_i + frac + v tau)`: an exact integer plus an O(1)
