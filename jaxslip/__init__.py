@@ -131,6 +131,7 @@ _API: dict[str, tuple[str, ...]] = {
         "ObservedEvents",
         "TargetFit",
         "fit",
+        "fit_carlson_langer",
         "lab_curve",
         "load_target_curve",
         "plot_fit",
@@ -138,6 +139,24 @@ _API: dict[str, tuple[str, ...]] = {
         "prepare_ensembles",
         "profile_fit",
         "write_target_curve",
+    ),
+    # Measured catalogs: reading one, its completeness and b, its curve to fit, the model's reach.
+    "_catalogs": (
+        "AbstractCatalogKind",
+        "AbstractCompleteness",
+        "Catalog",
+        "CatalogStatistics",
+        "GoodnessOfFit",
+        "LogMoments",
+        "Magnitudes",
+        "MaximumCurvature",
+        "ModelReach",
+        "Moments",
+        "ReachRange",
+        "catalog_curve",
+        "catalog_statistics",
+        "describe_fit",
+        "read_catalog",
     ),
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": (

@@ -10,9 +10,12 @@ unit, a detection limit, several settings) or made by jaxslip.
 - `_offset.py`: the best offset on fixed events; `_evaluation.py`: targets against events;
 - `_fit.py`: the fit's loop, with `_gauss_newton.py`'s steps or an optax optimizer;
   `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
-- `_profile.py`: the loss along each parameter; `_plot.py`: the plots.
+- `_profile.py`: the loss along each parameter; `_plot.py`: the plots;
+- `_carlson_langer/`: the Carlson-Langer chain's fits (black-box finite differences).
 """
 
+from ._carlson_langer import CARLSON_LANGER_BOUNDS as CARLSON_LANGER_BOUNDS
+from ._carlson_langer import fit_carlson_langer as fit_carlson_langer
 from ._comparison import AbstractNormalization as AbstractNormalization
 from ._comparison import AllEvents as AllEvents
 from ._comparison import FreeOffset as FreeOffset
