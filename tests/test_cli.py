@@ -336,16 +336,76 @@ BAD_NAMES = [
 ]
 
 
+# What each refusal must say: the flag or value at fault and, where there is one, the fix. (The
+# exit status and the one line alone would pass any refusal, for the wrong reason too.)
+BAD_WORDS = {
+    "N < 2": ["--N 1", "N >= 2"],
+    "N not an integer": ["--N", "'eight' is not an integer"],
+    "dt = 0": ["dt=0.0", "positive finite time step", "0.0002/v"],
+    "dt < 0": ["dt=-0.01", "positive finite time step"],
+    "dt nan": ["dt=nan", "positive finite time step"],
+    "dt above the stability limit": ["dt=0.5", "above the stability limit", "use dt <= 0.117"],
+    "v = 0": ["v=0.0", "must be positive", "v=0.015"],
+    "v < 0": ["v=-0.015", "must be positive"],
+    "v inf": ["v=inf", "must be finite"],
+    "gamma < 0": ["gamma=-1.0", "non-negative"],
+    "k < 0": ["k=-250.0", "non-negative"],
+    "s1 < 0": ["s1=-60.0", "non-negative"],
+    "s2 < 0": ["s2=-20.0", "non-negative"],
+    "d < 0": ["d=-50.0", "must be positive"],
+    "s1 nan": ["s1=nan", "must be finite"],
+    "cycles and steps": ["--steps", "not allowed with", "--cycles"],
+    "burn cycles and steps": ["--burn-steps", "not allowed with", "--burn-cycles"],
+    "negative steps": ["--steps -5", "non-negative"],
+    "fractional steps": ["--steps", "'1.5' is not an integer"],
+    "infinite cycles": ["--cycles inf", "finite, non-negative"],
+    "unknown solver": ["--solver", "'rk5'", "'rk4'", "'tsit5'"],
+    "tolerances with rk4": ["--rtol/--atol", "adaptive solver", "add --solver tsit5"],
+    "negative tolerance": ["--atol=-1.0", "positive tolerance"],
+    "save positions of several": ["--save-positions", "--realizations is 2", "drop one"],
+    "no realizations": ["--realizations 0", "positive integer"],
+    "3-D potential": ["--potential", "cube.npy", "shape (2, 2, 30)", "1-D array"],
+    "potential with NaN": ["--potential", "nan.npy", "NaN or inf", "finite"],
+    "potential too short": ["L=10 sites", "pass at least", "depths"],
+    "potential not numbers": ["--potential", "text.npy", "real numbers"],
+    "potential missing": ["--potential", "absent.npy", "no such file"],
+    "potential rows and realizations": ["realizations=3", "holds 2 realizations", "drop one"],
+    "positions of the wrong length": ["--positions", "x3.npy", "--N 8", "8 positions"],
+    "positions missing": ["--positions", "absent.npy", "no such file"],
+    "positions and init": ["--positions", "drop --init/--delta"],
+    "delta without random init": ["--delta", "add --init random"],
+    "negative delta": ["delta=-0.1", "non-negative"],
+    "threshold factor 0": ["threshold_factor=0.0", "must be positive"],
+    "connectivity 6": ["--connectivity", "invalid choice: 6", "4, 8"],
+    "sample every 0": ["--sample-every 0", "positive integer"],
+    "unknown precision": ["--precision", "'float16'", "'float64'", "'float32'"],
+    "unknown boundary": ["--boundary", "'open'", "'free'", "'periodic'"],
+    "negative seed": ["--seed -1", "0 .. 2**63 - 1"],
+    "out in a missing folder": ["--out", "nowhere", "does not exist", "create it first"],
+    "unknown flag": ["unrecognized arguments: --speed 3", "jaxslip --help"],
+    "no command": [
+        "choose a command:",
+        *("run", "summary", "plot", "scan", "plot-scan", "reproduce", "compare-models", "fit"),
+    ],
+    "summary of a missing file": ["no results file at", "absent.npz", "jaxslip run --out"],
+    "summary of a corrupt file": ["broken.npz", "not a readable jaxslip results file"],
+    "plot of a missing file": ["no results file at", "absent.npz", "jaxslip run --out"],
+    "plot of a corrupt file": ["broken.npz", "not a readable jaxslip results file"],
+}
+
+
 @pytest.mark.parametrize("case", BAD_NAMES)
 def test_bad_input_is_one_line_and_status_2(case, bad_inputs, capsys):
     tmp, cases = bad_inputs
     assert main(cases[case]) == 2
-    one_error_line(capsys)
+    line = one_error_line(capsys)
+    for word in BAD_WORDS[case]:
+        assert word in line, (case, word, line)
     assert not (tmp / "never.npz").exists()
 
 
 def test_bad_input_cases_are_all_listed(bad_inputs):
-    assert sorted(bad_inputs[1]) == sorted(BAD_NAMES)
+    assert sorted(bad_inputs[1]) == sorted(BAD_NAMES) == sorted(BAD_WORDS)
 
 
 @pytest.mark.parametrize(

@@ -11,6 +11,7 @@ import re
 import numpy as np
 import pytest
 import scipy.optimize
+import scipy.stats
 
 import jaxslip._statistics as st
 
@@ -418,33 +419,87 @@ def test_summary_with_given_window_and_too_few_events():
 # Malformed input
 
 
+NON_FINITE = r"mu has 1 non-finite value\(s\); magnitudes .* must be finite: drop or fix"
+BIN_WIDTH = r"must be a finite number > 0 \(e\.g\. 0\.25\)"
+
+
+# Each refusal names the argument, its value and what is wanted (a bare ValueError would also
+# pass on an error raised for another reason, deeper down).
 @pytest.mark.parametrize(
-    "call",
+    "call, message",
     [
-        lambda: st.magnitude_distribution(np.array([0.0, np.nan])),
-        lambda: st.magnitude_distribution(np.zeros((2, 2))),
-        lambda: st.magnitude_distribution(np.zeros(3), bin_width=0.0),
-        lambda: st.magnitude_distribution(np.zeros(3), bin_width=-0.1),
-        lambda: st.magnitude_distribution(np.zeros(3), mu_range=(1.0, 0.0)),
-        lambda: st.fit_b_maximum_likelihood(np.array([0.0, np.inf]), (-1.0, 1.0)),
-        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (1.0, 1.0)),
-        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, np.inf)),
-        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, 1.0), groups=[0, 1]),
-        lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, 1.0), n_bootstrap=-1),
-        lambda: st.fit_b_least_squares(np.zeros(3), (-1.0, 1.0), bin_width=0.0),
-        lambda: st.fit_b_least_squares(np.zeros(3), (2.0, 1.0)),
-        lambda: st.fit_crossover(np.zeros(3), groups=np.zeros(4)),
-        lambda: st.fit_crossover(np.zeros(3), min_count=0),
-        lambda: st.summarize(np.array([np.nan])),
-        lambda: st.summarize(np.zeros(3), window=(0.0, -1.0)),
-        lambda: st.summarize(np.zeros(3), bin_width=0),
-        lambda: st.summarize(np.zeros(3), groups=np.zeros(2)),
-        lambda: st.bootstrap_groups_from_time(np.arange(3), 0),
-        lambda: st.bootstrap_groups_from_time(np.array([0.0, np.nan]), 10),
+        (lambda: st.magnitude_distribution(np.array([0.0, np.nan])), NON_FINITE),
+        (
+            lambda: st.magnitude_distribution(np.zeros((2, 2))),
+            r"mu must be a 1-D array of magnitudes, got shape \(2, 2\)",
+        ),
+        (
+            lambda: st.magnitude_distribution(np.zeros(3), bin_width=0.0),
+            "bin_width=0.0 " + BIN_WIDTH,
+        ),
+        (
+            lambda: st.magnitude_distribution(np.zeros(3), bin_width=-0.1),
+            "bin_width=-0.1 " + BIN_WIDTH,
+        ),
+        (
+            lambda: st.magnitude_distribution(np.zeros(3), mu_range=(1.0, 0.0)),
+            r"mu_range=\(1\.0, 0\.0\) needs lo < hi",
+        ),
+        (lambda: st.fit_b_maximum_likelihood(np.array([0.0, np.inf]), (-1.0, 1.0)), NON_FINITE),
+        (
+            lambda: st.fit_b_maximum_likelihood(np.zeros(3), (1.0, 1.0)),
+            r"window=\(1\.0, 1\.0\) needs lo < hi",
+        ),
+        (
+            lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, np.inf)),
+            r"window=\(-1\.0, inf\) must hold finite numbers",
+        ),
+        (
+            lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, 1.0), groups=[0, 1]),
+            r"groups must give one label per event: expected shape \(3,\), got \(2,\)",
+        ),
+        (
+            lambda: st.fit_b_maximum_likelihood(np.zeros(3), (-1.0, 1.0), n_bootstrap=-1),
+            "n_bootstrap=-1 must be an integer >= 0",
+        ),
+        (
+            lambda: st.fit_b_least_squares(np.zeros(3), (-1.0, 1.0), bin_width=0.0),
+            "bin_width=0.0 " + BIN_WIDTH,
+        ),
+        (
+            lambda: st.fit_b_least_squares(np.zeros(3), (2.0, 1.0)),
+            r"window=\(2\.0, 1\.0\) needs lo < hi",
+        ),
+        (
+            lambda: st.fit_crossover(np.zeros(3), groups=np.zeros(4)),
+            r"groups must give one label per event: expected shape \(3,\), got \(4,\)",
+        ),
+        (
+            lambda: st.fit_crossover(np.zeros(3), min_count=0),
+            "min_count=0 must be an integer >= 1",
+        ),
+        (lambda: st.summarize(np.array([np.nan])), NON_FINITE),
+        (
+            lambda: st.summarize(np.zeros(3), window=(0.0, -1.0)),
+            r"window=\(0\.0, -1\.0\) needs lo < hi",
+        ),
+        (lambda: st.summarize(np.zeros(3), bin_width=0), "bin_width=0 " + BIN_WIDTH),
+        (
+            lambda: st.summarize(np.zeros(3), groups=np.zeros(2)),
+            r"groups must give one label per event: expected shape \(3,\), got \(2,\)",
+        ),
+        (
+            lambda: st.bootstrap_groups_from_time(np.arange(3), 0),
+            r"block_steps=0 must be > 0 \(e\.g\. N loading cycles of steps\)",
+        ),
+        (
+            lambda: st.bootstrap_groups_from_time(np.array([0.0, np.nan]), 10),
+            "step_start must be a 1-D array of finite step numbers",
+        ),
     ],
 )
-def test_malformed_input_raises(call):
-    with pytest.raises(ValueError):
+def test_malformed_input_raises(call, message):
+    with pytest.raises(ValueError, match=f"^{message}"):
         call()
 
 
@@ -452,35 +507,130 @@ def test_confidence_interval_level_checked_and_normal():
     fit = st.fit_b_maximum_likelihood(np.linspace(-3, -1.2, 50), (-3.0, -1.0), n_bootstrap=0)
     low, high = fit.confidence_interval(0.95)
     assert (high - low) / 2 == pytest.approx(1.959964 * fit.stderr, rel=1e-6)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"^level=1\.0 must lie in \(0, 1\), e\.g\. 0\.95"):
         fit.confidence_interval(1.0)
 
 
 # ------------------------------------------------------------------------------------------------
-# Docstring examples run
+# Docstring examples: what they print, against numbers computed here without the module
 
 
-@pytest.mark.parametrize(
-    "function",
-    [
-        st.magnitude_distribution,
-        st.bootstrap_groups_from_time,
-        st.fit_b_least_squares,
-        st.fit_b_maximum_likelihood,
-        st.fit_crossover,
-        st.summarize,
-    ],
-)
-def test_docstring_example_runs(function, capsys):
+def run_example(function, capsys) -> tuple[dict, str]:
+    """Execute the one example of `function`'s docstring; its namespace and what it printed."""
     examples = re.findall(r"```python\n(.*?)```", inspect.getdoc(function), flags=re.DOTALL)
     assert len(examples) == 1
-    exec(examples[0], {})  # noqa: S102 (running our own docstring examples is the point)
-    assert capsys.readouterr().out.strip()
+    namespace = {}
+    exec(examples[0], namespace)  # noqa: S102 (running our own docstring examples is the point)
+    return namespace, capsys.readouterr().out
+
+
+NUMBER = r"-?\d+(?:\.\d*)?(?:e[-+]?\d+)?"
+
+
+def printed_numbers(text: str) -> list[float]:
+    return [float(x) for x in re.findall(NUMBER, text)]
+
+
+def least_squares_b(mu, lo, hi, width):
+    """The paper's b by hand: ln of the counts per unit mu over all events, in the bins of
+    width `width` on multiples of it inside [lo, hi], fitted by a straight line (numpy)."""
+    edges = np.arange(lo, hi + width / 2, width)
+    counts, _ = np.histogram(mu, bins=edges)
+    centres = edges[:-1] + width / 2
+    used = counts > 0
+    slope, _ = np.polyfit(centres[used], np.log(counts[used] / (mu.size * width)), 1)
+    return -slope
+
+
+def test_docstring_example_of_magnitude_distribution(capsys):
+    namespace, out = run_example(st.magnitude_distribution, capsys)
+    mu = namespace["mu"]
+    first, second, total = printed_numbers(out)
+    assert (first, second) == (-2.875, -2.625)  # the first bins' centres of [-3, -1] by 0.25
+    # sum P w over the range = the share of all events inside it, counted here; the comment's
+    # ~0.86 is 1 - e^-2 = 0.865 for this exponential sample.
+    assert total == pytest.approx(np.mean((mu >= -3.0) & (mu < -1.0)), rel=1e-6)
+    assert total == pytest.approx(1 - math.exp(-2.0), abs=0.03)  # 0.03: 3 binomial sd at n=1000
+
+
+def test_docstring_example_of_bootstrap_groups_from_time(capsys):
+    _, out = run_example(st.bootstrap_groups_from_time, capsys)
+    assert out.strip() == str(np.array([0, 4999, 5000, 12000]) // 5000)  # "[0 0 1 2]"
+
+
+def test_docstring_example_of_fit_b_least_squares(capsys):
+    namespace, out = run_example(st.fit_b_least_squares, capsys)
+    b, stderr = printed_numbers(out)
+    assert b == round(least_squares_b(namespace["mu"], -3.0, -1.0, 0.25), 2)
+    assert 0 < stderr < 0.1 and abs(b - 1.0) < 3 * stderr + 0.005  # b = 1 drawn; 0.005: rounding
+
+
+def test_docstring_example_of_fit_b_maximum_likelihood(capsys):
+    namespace, out = run_example(st.fit_b_maximum_likelihood, capsys)
+    b, stderr, low, high = printed_numbers(out)
+    x = namespace["mu"][(namespace["mu"] >= -3.0) & (namespace["mu"] <= -1.0)] + 3.0
+    direct = scipy.optimize.minimize_scalar(
+        negative_log_likelihood, bounds=(0.1, 5), args=(x, 2.0), method="bounded",
+        options={"xatol": 1e-10},
+    )  # fmt: skip
+    h = 1e-3
+    curvature = (
+        negative_log_likelihood(direct.x + h, x, 2.0)
+        - 2 * negative_log_likelihood(direct.x, x, 2.0)
+        + negative_log_likelihood(direct.x - h, x, 2.0)
+    ) / h**2
+    assert b == round(direct.x, 2) and stderr == round(1 / math.sqrt(curvature), 2)
+    # The 95 % interval: b +- 1.96 sigma (no groups: the analytic sigma), to the printed digits.
+    z = scipy.stats.norm.ppf(0.975)
+    assert low == pytest.approx(direct.x - z / math.sqrt(curvature), abs=1e-6)
+    assert high == pytest.approx(direct.x + z / math.sqrt(curvature), abs=1e-6)
+
+
+def test_docstring_example_of_fit_crossover(capsys):
+    namespace, out = run_example(st.fit_crossover, capsys)
+    found = re.fullmatch(rf"mu_0 = ({NUMBER}) \+/- ({NUMBER}), b' = ({NUMBER})\n", out)
+    mu_0, stderr_mu_0, b_prime = map(float, found.groups())
+    fit = namespace["fit"]
+    # The sample is drawn with mu_0 = -1 and b' = 1.5: both within 3 of their errors, and the
+    # errors informative (measured 0.47 and 0.17 here).
+    assert 0 < stderr_mu_0 < 0.7 and abs(mu_0 + 1.0) < 3 * stderr_mu_0
+    assert 0 < fit.stderr_b_prime < 0.3 and abs(b_prime - 1.5) < 3 * fit.stderr_b_prime
+
+
+def test_docstring_example_of_summarize(capsys):
+    namespace, out = run_example(st.summarize, capsys)
+    mu = namespace["mu"]
+    assert out.startswith(f"{mu.size} events; mu_max = {mu.max():.2g}")
+    lo, hi = map(float, re.search(rf"for mu in \[({NUMBER}), ({NUMBER})\]", out).groups())
+    # the automatic window: the most populated bin's centre to -1 (counted here)
+    edges = np.arange(np.floor(mu.min() / 0.25) * 0.25, mu.max() + 0.25, 0.25)
+    counts, _ = np.histogram(mu, bins=edges)
+    assert (lo, hi) == (round(edges[np.argmax(counts)] + 0.125, 2), -1.0)
+    exact_lo = edges[np.argmax(counts)] + 0.125
+    x = mu[(mu >= exact_lo) & (mu <= hi)] - exact_lo
+    direct = scipy.optimize.minimize_scalar(
+        negative_log_likelihood, bounds=(0.1, 5), args=(x, hi - exact_lo), method="bounded",
+        options={"xatol": 1e-10},
+    )  # fmt: skip
+    ml = re.search(rf"maximum likelihood  b = ({NUMBER}) \+/- ({NUMBER})  \((\d+) events\)", out)
+    assert float(ml.group(1)) == round(direct.x, 3) and int(ml.group(3)) == x.size
+    ls = re.search(rf"least squares       b = ({NUMBER}) \+/-", out)
+    assert float(ls.group(1)) == round(least_squares_b(mu, exact_lo - 0.125, -1.0, 0.25), 3)
+    assert "bootstrap over 20 groups" in out
 
 
 def test_summary_when_the_mode_is_the_large_event_peak():
-    # The most populated bin is also the positive-mu peak: nothing lies between them, so the
-    # crossover fit must fall back to the whole upper range instead of raising.
+    # The most populated bin is also the positive-mu peak: nothing lies between it and -1, so
+    # b has no window and the crossover too few bins. Each is reported, with why, and nothing
+    # raises; the plain counts are still right.
     mu = np.array([0.9] * 10 + [-3.0])
     summary = st.summarize(mu, n_bootstrap=0)
-    assert summary.n_events == 11
+    assert summary.n_events == 11 and summary.mu_max == 0.9
+    assert summary.fraction_positive == pytest.approx(10 / 11, rel=1e-15)
+    assert math.isnan(summary.maximum_likelihood.b) and math.isnan(summary.least_squares.b)
+    assert "from the most populated bin (0.875) to -1.0" in summary.notes
+    assert "pass window=(lo, hi)" in summary.notes
+    assert math.isnan(summary.crossover.mu_0)
+    assert "1 bin(s) with >= 5 events in the fit range; the crossover fit needs >= 6" in (
+        summary.notes
+    )

@@ -61,6 +61,18 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
         "--realizations the ensemble size (default 8), --burn-cycles the burn-in at "
         "the initial parameters (default 20).",
     )
+    # The run flags whose meaning or default differs in a fit: the help says what a fit uses.
+    inherited = {
+        "cycles": "loading cycles collected per gradient estimate (default "
+        f"{_FIT_DEFAULTS['cycles']:g})",
+        "burn_cycles": "burn-in cycles at the initial parameters (default "
+        f"{_FIT_DEFAULTS['burn_cycles']:g})",
+        "realizations": f"realizations of the ensemble (default {_FIT_DEFAULTS['realizations']})",
+        "delta": "width of the random initial offsets (with --initial-state random; default 0.1)",
+        "save_positions": argparse.SUPPRESS,  # refused: a fit keeps no trajectory
+    }
+    for action in fit._actions:
+        action.help = inherited.get(action.dest, action.help)
     target = fit.add_argument_group("targets (curves or b values)")
     which = target.add_mutually_exclusive_group(required=True)
     which.add_argument(

@@ -48,6 +48,12 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _commands(parser: argparse.ArgumentParser) -> dict:
+    """The subcommands' parsers by name, in the order `jaxslip --help` lists them."""
+    (commands,) = [action for action in parser._actions if action.dest == "command"]
+    return commands.choices
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `jaxslip` command; returns the exit status (0 ok, 1 run failed,
     2 bad input)."""
@@ -55,7 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
+            names = list(_commands(parser))
+            raise _UsageError(
+                f"choose a command: {', '.join(names[:-1])} or {names[-1]} (see `jaxslip --help`)"
+            )
         commands = {
             **RUN_COMMANDS,
             **SUMMARY_COMMANDS,

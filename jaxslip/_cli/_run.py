@@ -10,6 +10,7 @@ from .._events import READINGS
 from .._integration import SOLVERS
 from .._io import BOUNDARIES, boundary_from_name, run_meta
 from .._model import PRESETS
+from .._simulation import CARLSON_LANGER_BURN_CYCLES
 from ._common import (
     _CARLSON_LANGER,
     _DEFAULT_BURN_CYCLES,
@@ -30,6 +31,11 @@ from ._common import (
     _params,
     _potential,
 )
+
+
+# `jaxslip run --model carlson-langer` with no length flags: 8 realizations of 20 plate units
+# after 20 of burn-in (about a minute at N = 50 on two cores).
+_CL_REALIZATIONS, _CL_CYCLES, _CL_BURN_CYCLES = 8, 20.0, CARLSON_LANGER_BURN_CYCLES
 
 
 def add_run_command(commands) -> None:
@@ -96,7 +102,8 @@ def add_run_command(commands) -> None:
         "--cycles",
         type=float,
         default=None,
-        help=f"loading cycles collected (default {_RUN_CYCLES:g})",
+        help=f"loading cycles collected (default {_RUN_CYCLES:g}; {_CL_CYCLES:g} plate units "
+        "with --model carlson-langer)",
     )
     collect.add_argument("--steps", type=_integer, default=None, help="steps collected")
     burn = length.add_mutually_exclusive_group()
@@ -104,7 +111,8 @@ def add_run_command(commands) -> None:
         "--burn-cycles",
         type=float,
         default=None,
-        help=f"burn-in cycles discarded first (default {_DEFAULT_BURN_CYCLES:g})",
+        help=f"burn-in cycles discarded first (default {_DEFAULT_BURN_CYCLES:g}; "
+        f"{_CL_BURN_CYCLES:g} plate units with --model carlson-langer)",
     )
     burn.add_argument("--burn-steps", type=_integer, default=None, help="burn-in steps")
     length.add_argument(
@@ -118,7 +126,8 @@ def add_run_command(commands) -> None:
         type=_integer,
         default=None,
         help=f"independent potentials (default {_RUN_REALIZATIONS}; 1 with "
-        "--save-positions; the rows of --potential)",
+        f"--save-positions; the rows of --potential; {_CL_REALIZATIONS} with --model "
+        "carlson-langer)",
     )
 
     numerics = run.add_argument_group("numerics")
@@ -219,9 +228,6 @@ def add_model_flags(run) -> None:
     )
 
 
-# `jaxslip run --model carlson-langer` with no length flags: 8 realizations of 20 plate units
-# after 20 of burn-in (about a minute at N = 50 on two cores).
-_CL_REALIZATIONS, _CL_CYCLES = 8, 20.0
 # Flags of the random potential and their defaults: set with --model carlson-langer, refused.
 _RANDOM_POTENTIAL_ONLY = {
     "preset": "standard",

@@ -25,6 +25,8 @@ from .._io import BOUNDARIES, boundary_from_name
 from .._model import PRESETS
 from .._plotting import save_figure
 from .._scans import (
+    MEMBERS_PER_DEVICE,
+    MEMBERS_PER_WORKER,
     CpuWorkers,
     ScanBatching,
     ScanStatistics,
@@ -217,7 +219,9 @@ def add_scan_commands(commands) -> None:
         help="lattice (default) or carlson-langer (--model carlson-langer only: "
         "events from the onsets and stops)",
     )
-    events.add_argument("--bin-width", type=float, default=0.25, help="bin width in mu")
+    events.add_argument(
+        "--bin-width", type=float, default=0.25, help="bin width in mu (default 0.25)"
+    )
     events.add_argument(
         "--window",
         type=float,
@@ -241,8 +245,9 @@ def add_scan_commands(commands) -> None:
         "--members-per-task",
         type=base._integer,
         default=None,
-        help="chains (points x realizations) per compiled call (default 16 per CPU "
-        "device); smaller tasks spread better over cluster workers",
+        help=f"chains (points x realizations) per compiled call (default {MEMBERS_PER_DEVICE} "
+        f"per CPU device, {MEMBERS_PER_WORKER} per worker with --workers); smaller tasks spread "
+        "better over cluster workers",
     )
     cluster = where.add_mutually_exclusive_group()
     cluster.add_argument(

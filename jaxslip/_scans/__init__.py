@@ -13,5 +13,10 @@ from ._options import (
 from ._executor import ScanTaskError as ScanTaskError
 from ._plot import plot_scan as plot_scan
 from ._scan import scan as scan
+from ._tasks import MEMBERS_PER_DEVICE as MEMBERS_PER_DEVICE
 from ._store import ScanConfigurationError as ScanConfigurationError, store_path as store_path
-from ._workers import CpuWorkers as CpuWorkers, WorkerLostError as WorkerLostError
+from ._workers import (
+    MEMBERS_PER_WORKER as MEMBERS_PER_WORKER,
+    CpuWorkers as CpuWorkers,
+    WorkerLostError as WorkerLostError,
+)

@@ -174,10 +174,14 @@ def _group_key(settings: dict, integrator: Integrator) -> tuple:
     return (settings["N"], settings["v"], dt, settings["threshold_factor"], wells)
 
 
+# Chains per task per local CPU device by default (ScanBatching's docstring says why), and on GPUs.
+MEMBERS_PER_DEVICE, MEMBERS_PER_GPU_TASK = 64, 8192
+
+
 def _default_members() -> int:
     if jax.default_backend() != "cpu":
-        return 8192
-    return 64 * jax.local_device_count()
+        return MEMBERS_PER_GPU_TASK
+    return MEMBERS_PER_DEVICE * jax.local_device_count()
 
 
 def _default_memory() -> int:

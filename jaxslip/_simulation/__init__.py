@@ -7,7 +7,10 @@ model (`_chunk_loop.py`), which talks to the model through `AbstractModelRun` (`
 (`_checkpoint.py`) and may show a progress bar (`_progress.py`).
 """
 
-from ._carlson_langer_plan import CarlsonLangerPlan as CarlsonLangerPlan
+from ._carlson_langer_plan import (
+    DEFAULT_BURN_CYCLES as CARLSON_LANGER_BURN_CYCLES,
+    CarlsonLangerPlan as CarlsonLangerPlan,
+)
 from ._carlson_langer_run import CarlsonLangerRun as CarlsonLangerRun
 from ._checkpoint import CheckpointError as CheckpointError
 from ._chunk_loop import execute_plan as execute_plan, model_run as model_run
