@@ -10,6 +10,8 @@ import diffrax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.ndimage
+import scipy.optimize
 
 import jaxslip
 from jaxslip._integration import solver_from_name
@@ -69,20 +71,66 @@ def test_matches_numba_reference(reference_loop, boundary, burn_steps, rng):
     assert run.positions.shape == reference.shape
     assert np.max(np.abs(run.positions - reference)) < 1e-9
     # The events found while integrating (chunk by chunk, from the slip summary of each
-    # sample) are those of the whole saved trajectory, found afterwards by `detect_events`;
-    # and those of the independent trajectory too.
+    # sample) are the clusters of the independent trajectory's slip mask, found here by
+    # scipy.ndimage (no code of the library's event detection is shared).
     threshold = 2 * 0.015 * PAPER_DT
-    for positions in (run.positions, reference):
-        expected = jaxslip.detect_events(
-            np.diff(positions, axis=0), threshold, periodic=boundary.periodic
+    expected = scipy_clusters(np.diff(reference, axis=0), threshold, boundary.periodic)
+    assert len(expected["moment"]) > 5  # blocks slipped: the potential's force was exercised
+    # both sorted by start step, then first block, then moment (ties of the first two are rare)
+    order = np.lexsort((run.events.moment, run.events.first_block, run.events.step_start))
+    for name in ("step_start", "duration", "first_block", "last_block", "n_blocks", "n_points"):
+        np.testing.assert_array_equal(
+            getattr(run.events, name)[order], expected[name], err_msg=name
         )
-        assert len(expected) > 5  # blocks slipped: the potential's force was exercised
-        for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
-            np.testing.assert_array_equal(
-                getattr(run.events, name), getattr(expected, name), err_msg=name
-            )
-        # dx from differences of absolute positions ~10 loses ~1e-15 of each dx ~1e-4
-        np.testing.assert_allclose(run.events.moment, expected.moment, rtol=1e-9)
+    # dx from differences of absolute positions ~10 loses ~1e-15 of each dx ~1e-4
+    np.testing.assert_allclose(run.events.moment[order], expected["moment"], rtol=1e-9)
+
+
+def scipy_clusters(dx, threshold, periodic):
+    """The events of a trajectory's displacements dx (steps x blocks) by scipy.ndimage: the
+    4-connected clusters of dx > threshold (label), joined across the seam for periodic ends,
+    their moments summed by ndimage.sum; sorted by start step, first block, moment."""
+    mask = dx > threshold
+    labels, n = scipy.ndimage.label(mask)
+    if periodic:  # block N-1 touches block 0: merge the labels that meet across the seam
+        parent = np.arange(n + 1)
+
+        def root(i):
+            while parent[i] != i:
+                i = parent[i]
+            return i
+
+        for a, b in zip(labels[:, -1], labels[:, 0]):
+            if a and b:
+                parent[root(a)] = root(b)
+        labels = np.vectorize(root)(labels) * (labels > 0)
+    index = np.unique(labels[labels > 0])
+    rows, blocks = np.indices(mask.shape)
+    first_row = scipy.ndimage.minimum(rows, labels, index).astype(int)
+    n_blocks = mask.shape[1]
+    out = {
+        "moment": scipy.ndimage.sum(dx, labels, index),
+        "step_start": first_row,
+        "duration": scipy.ndimage.maximum(rows, labels, index).astype(int) - first_row + 1,
+        "n_points": scipy.ndimage.sum(mask, labels, index).astype(int),
+    }
+    first, last, count = [], [], []
+    for label in index:
+        present = np.any(labels == label, axis=0)
+        count.append(int(present.sum()))
+        columns = np.flatnonzero(present)
+        if not periodic or present.all():
+            first.append(columns[0] if not present.all() else 0)
+            last.append(columns[-1] if not present.all() else n_blocks - 1)
+            continue
+        # the arc that leaves out the largest circular gap of absent blocks
+        gaps = np.diff(np.append(columns, columns[0] + n_blocks))
+        widest = int(np.argmax(gaps))
+        first.append(columns[(widest + 1) % columns.size])
+        last.append(columns[widest])
+    out.update(first_block=np.array(first), last_block=np.array(last), n_blocks=np.array(count))
+    order = np.lexsort((out["moment"], out["first_block"], out["step_start"]))
+    return {name: np.asarray(value)[order] for name, value in out.items()}
 
 
 def test_float32_stays_close_to_float64(rng):
@@ -293,15 +341,30 @@ def ring_with_alternating_offsets(amplitude, n_blocks=4):
     return jaxslip.Chain(n_blocks, jaxslip.Periodic(), jaxslip.Given(x0))
 
 
+def rk4_limit(omega_squared, gamma):
+    """The largest stable step of classical RK4 on x'' = -w^2 x - gamma x', by numpy's
+    polynomial and scipy's brentq: |R(h lambda)| - 1 changes sign there, R(z) = sum z^k / k!."""
+    lam = complex(-gamma / 2, math.sqrt(omega_squared - gamma**2 / 4))
+
+    def growth(h):
+        return abs(np.polyval([1 / 24, 1 / 6, 1 / 2, 1, 1], h * lam)) - 1
+
+    grid = np.linspace(1e-6, 4 / math.sqrt(omega_squared), 4001)
+    first = np.argmax([growth(h) > 0 for h in grid])  # the first unstable point of the grid
+    return scipy.optimize.brentq(growth, grid[first - 1], grid[first], xtol=1e-15, rtol=1e-14)
+
+
 @pytest.mark.parametrize("factor", [0.999, 1.001])
 def test_run_blows_up_just_above_the_predicted_limit(factor):
     params = jaxslip.Params(k=0.0)
     amplitude = 1e-3
     chain = ring_with_alternating_offsets(amplitude)
     plan = make_plan(params, chain, steps=10, burn_steps=0)
-    assert plan.stable_dt == pytest.approx(
-        jaxslip.predict_stable_dt(jaxslip.RK4(), math.sqrt(4 * 60.0 + 20.0), 3.0)
-    )
+    # The plan's limit against the classical RK4 polynomial solved here: the first step h at
+    # which |R(h lambda)| = 1 for the ring's top mode, lambda = -gamma/2 + i sqrt(w^2 - gamma^2/4)
+    # with w^2 = 4 s1 + s2 (rel 1e-6: the prediction accepts |R| <= 1 + 1e-9, which moves the
+    # limit by ~1e-9 relative; a wrong frequency or damping term moves it by 1e-3 or more).
+    assert plan.stable_dt == pytest.approx(rk4_limit(4 * 60.0 + 20.0, 3.0), rel=1e-6)
     run = jaxslip.simulate(
         params,
         chain,
