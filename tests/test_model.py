@@ -16,6 +16,7 @@ from scipy.integrate import cumulative_simpson
 from scipy.linalg import expm
 
 import jaxslip
+from reference_clusters import scipy_clusters
 from jaxslip._model import well_force
 from jaxslip._integration import tableau_step
 from jaxslip._model import ChainField, Frame
@@ -339,13 +340,61 @@ def test_no_wells_outside_the_realization(rng):
     np.testing.assert_allclose(force, exact, rtol=0, atol=1e-12 + 1e-13 * k)
 
 
+def full_sum_rk4(x0, depths, params, dt, n_steps):
+    """Positions at every step of paper Eq. 5 by classical RK4 in NumPy, absolute coordinates,
+    free ends, the well sum over every site 0..L-1 of the realization (no truncation; sites
+    outside it carry no well)."""
+    s1, s2, k, d, v, gamma = (params[n] for n in ("s1", "s2", "k", "d", "v", "gamma"))
+    rest = np.arange(1, x0.size + 1, dtype=float)
+
+    def acceleration(t, x, w):
+        u = x - rest
+        left, right = np.r_[u[0], u[:-1]], np.r_[u[1:], u[-1]]  # free ends: u_0 = u_1
+        return (
+            s1 * (left - 2 * u + right)
+            + s2 * (v * t - u)
+            + brute_force(x, depths, k, d)
+            - (gamma * w)
+        )
+
+    x, w = np.array(x0, float), np.zeros(x0.size)
+    out = [x.copy()]
+    for n in range(n_steps):
+        t = n * dt
+        k1x, k1w = w, acceleration(t, x, w)
+        k2x, k2w = w + dt / 2 * k1w, acceleration(t + dt / 2, x + dt / 2 * k1x, w + dt / 2 * k1w)
+        k3x, k3w = w + dt / 2 * k2w, acceleration(t + dt / 2, x + dt / 2 * k2x, w + dt / 2 * k2w)
+        k4x, k4w = w + dt * k3w, acceleration(t + dt, x + dt * k3x, w + dt * k3w)
+        x = x + dt / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        w = w + dt / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
+        out.append(x.copy())
+    return np.asarray(out)
+
+
 @pytest.mark.parametrize("d", [8.0, 12.0])
 def test_small_d_runs_from_site_zero(d):
     # Several wells per side: the first block's lower wells lie below site 0 from the start (a
-    # run used to stop there with "left_potential"); now it runs, and its events are real.
+    # run used to stop there with "left_potential"); now it runs, and its trajectory and events
+    # are those of the full well sum over the realization's sites, stepped in NumPy here.
     run = jaxslip.simulate(
-        jaxslip.Params(d=d), chain=jaxslip.Chain(20), steps=6000, burn_steps=2000, seed=3
+        jaxslip.Params(d=d),
+        chain=jaxslip.Chain(8, initial=jaxslip.RandomOffsets(0.1)),
+        steps=3000,
+        burn_steps=0,
+        seed=3,
+        save_positions=True,
     )
-    assert run.plan.wells_per_side >= 2
-    assert run.status == "ok" and len(run.events) > 0
-    assert np.all(np.isfinite(run.final_positions))
+    assert run.plan.wells_per_side >= 2 and run.status == "ok"
+    x0 = np.arange(1, 9) + run.plan.initial_offsets[0]
+    reference = full_sum_rk4(x0, run.plan.depths[0], {**STANDARD, "d": d}, run.plan.dt, 3000)
+    # Same method and step; the library truncates the well sum at 1e-12 of the force and works
+    # in co-moving coordinates, so only rounding separates the two: measured 5.3e-15 at both d.
+    # Keeping the two nearest wells only (d = 50's truncation) is off by 1.4e-3 (d = 8) and
+    # 2.4e-5 (d = 12) over these 3000 steps, so 1e-9 fails on a wrong number of wells.
+    assert np.max(np.abs(run.positions - reference)) < 1e-9
+    expected = scipy_clusters(np.diff(reference, axis=0), 2 * 0.015 * run.plan.dt, False)
+    assert len(expected["moment"]) > 3  # the chain slipped: the wells were exercised
+    order = np.lexsort((run.events.moment, run.events.first_block, run.events.step_start))
+    for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
+        np.testing.assert_array_equal(getattr(run.events, name)[order], expected[name], name)
+    np.testing.assert_allclose(run.events.moment[order], expected["moment"], rtol=1e-9)
