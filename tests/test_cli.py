@@ -1,18 +1,24 @@
 """The `jaxslip` command line, in-process through `main(argv)` and once as the console script."""
 
+import importlib.util
 import json
+import math
 import os
+import pathlib
 import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+import scipy.optimize
 from conftest import one_error_line
+from reference_clusters import scipy_clusters
 
 import jaxslip
 from jaxslip._cli import main
 
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
 TINY = ["--N", "8", "--steps", "2000", "--burn-steps", "0", "--quiet"]
 ARRAYS = {
     "moment",
@@ -42,9 +48,20 @@ def read(path):
 
 @pytest.fixture(scope="module")
 def tiny_file(tmp_path_factory):
+    # 4 cycles of one chain of 8 (about 50 events): enough for b on a given window
     out = tmp_path_factory.mktemp("cli") / "tiny.npz"
-    assert main(["run", *TINY, "--seed", "4", "--save-positions", "--out", str(out)]) == 0
+    argv = ["run", "--N", "8", "--steps", "20000", "--burn-steps", "0", "--quiet"]
+    assert main([*argv, "--seed", "4", "--save-positions", "--out", str(out)]) == 0
     return out
+
+
+@pytest.fixture(scope="module")
+def reference_loop():
+    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_run_writes_the_documented_file(tmp_path, capsys):
@@ -66,24 +83,89 @@ def test_run_writes_the_documented_file(tmp_path, capsys):
     assert f"wrote {out}" in printed
 
 
-def test_saved_positions(tiny_file):
+def test_saved_positions(tiny_file, reference_loop):
     arrays, meta = read(tiny_file)
-    assert arrays["positions"].shape == (2001, 8) and meta["saved_positions"]
+    assert arrays["positions"].shape == (20001, 8) and meta["saved_positions"]
+    # The saved x_i at every step are the numba RK4 loop's from the file's depths and start
+    # (co-moving coordinates there, absolute here: rounding only, ~1e-12 after 20000 steps).
+    p = meta["params"]
+    expected = reference_loop.rk4_trajectory(
+        np.arange(1, 9) + arrays["initial_offsets"][0],
+        np.zeros(8),
+        arrays["depths"][0],
+        *(p[name] for name in ("s1", "s2", "k", "d", "v", "gamma")),
+        meta["dt"],
+        20000,
+        0.0,
+        False,
+    )
+    np.testing.assert_allclose(arrays["positions"], expected, rtol=0, atol=1e-9)
+    # ... and the events in the file are the clusters of those positions (scipy.ndimage)
+    clusters = scipy_clusters(np.diff(expected, axis=0), 2 * p["v"] * meta["dt"], False)
+    order = np.lexsort((arrays["moment"], arrays["first_block"], arrays["step_start"]))
+    assert len(order) == len(clusters["moment"]) > 20
+    for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
+        np.testing.assert_array_equal(arrays[name][order], clusters[name], err_msg=name)
+    np.testing.assert_allclose(arrays["moment"][order], clusters["moment"], rtol=1e-9)
+
+
+def minus_log_likelihood(b, x, length):
+    """-sum ln f, f(x) = b e^{-b x} / (1 - e^{-b L}) on [0, L] (any sign of b)."""
+    return -np.sum(np.log(abs(b)) - b * x - np.log(abs(-np.expm1(-b * length))))
 
 
 def test_summary_command(tiny_file, capsys):
+    # The numbers `summary` prints, against the raw arrays of the file (numpy, scipy)
+    mu = read(tiny_file)[0]["mu"]
     assert main(["summary", str(tiny_file)]) == 0
     out = capsys.readouterr().out
-    n_events = len(jaxslip.load_run(tiny_file).events)
-    assert f"{n_events} events" in out
-    assert "natural-log magnitude" in out
-    assert "maximum likelihood" in out and "least squares" in out and "mu_0" in out
+    assert f"{mu.size} events; mu_max = {mu.max():.3g}; " in out
+    assert f"fraction with mu > 0 = {np.mean(mu > 0):.3g}" in out
+    # This chain's most populated bin lies less than one unit below -1: no automatic window,
+    # and the summary says why.
+    counts, edges = np.histogram(
+        mu, bins=np.arange(np.floor(mu.min() * 4) / 4, mu.max() + 0.25, 0.25)
+    )
+    mode = edges[np.argmax(counts)] + 0.125
+    assert -2.0 < mode and f"from the most populated bin ({mode:.3g}) to -1.0" in out
+    assert "maximum likelihood  b = nan +/- n/a" in out
     assert main(["summary", str(tiny_file), "--window", "-6", "-2", "--bin-width", "0.5"]) == 0
     out = capsys.readouterr().out
     assert "[-6, -2] (given)" in out and "bins of 0.5" in out
+    x = mu[(mu >= -6) & (mu <= -2)] + 6
+    direct = scipy.optimize.minimize_scalar(
+        minus_log_likelihood, bounds=(-5, 5), args=(x, 4.0), method="bounded",
+        options={"xatol": 1e-10},
+    )  # fmt: skip
+    h = 1e-4
+    curvature = (
+        minus_log_likelihood(direct.x + h, x, 4.0)
+        - 2 * minus_log_likelihood(direct.x, x, 4.0)
+        + minus_log_likelihood(direct.x - h, x, 4.0)
+    ) / h**2
+    # one realization, no groups: the error printed is the analytic one (the file says so)
+    expected = f"b = {direct.x:.3f} +/- {1 / math.sqrt(curvature):.3f}  ({x.size} events)"
+    assert f"maximum likelihood  {expected}" in out, out
+    counts, edges = np.histogram(mu, bins=np.arange(-6.0, -1.9, 0.5))
+    used = counts > 0
+    slope = np.polyfit(edges[:-1][used] + 0.25, np.log(counts[used] / (mu.size * 0.5)), 1)[0]
+    assert (
+        f"least squares       b = {-slope:.3f} +/-" in out and f"({used.sum()} bins of 0.5)" in out
+    )
+    # ... and the summary says these numbers mean little
+    assert f"only {x.size} events in the b window [-6, -2]" in out and "1 independent group" in out
 
 
-def test_plot_command(tiny_file, tmp_path, capsys):
+def test_plot_command(tiny_file, tmp_path, capsys, monkeypatch):
+    import jaxslip._plotting as plots
+
+    drawn, real = [], plots.save_figure
+
+    def keep(figure, path, **kwargs):
+        drawn.append(figure.axes[0].lines[0].get_xydata())
+        return real(figure, path, **kwargs)
+
+    monkeypatch.setattr(plots, "save_figure", keep)
     out_dir = tmp_path / "figures"
     assert main(["plot", str(tiny_file), "--out-dir", str(out_dir)]) == 0
     printed = capsys.readouterr().out.split()
@@ -91,6 +173,18 @@ def test_plot_command(tiny_file, tmp_path, capsys):
     assert printed == [str(p) for p in expected]
     for path in expected:
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # What was drawn, against the file's raw arrays: ln P of the non-empty bins of 0.25 on
+    # multiples of 0.25, P per unit mu over all events; then mu against start time in cycles.
+    arrays, meta = read(tiny_file)
+    mu = arrays["mu"]
+    edges = np.arange(np.floor(mu.min() * 4) / 4, mu.max() + 0.25, 0.25)
+    counts, _ = np.histogram(mu, bins=edges)
+    used = counts > 0
+    np.testing.assert_allclose(drawn[0][:, 0], edges[:-1][used] + 0.125, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(drawn[0][:, 1], np.log(counts[used] / (mu.size * 0.25)), rtol=1e-12)
+    cycle = 1 / (meta["params"]["v"] * meta["dt"])
+    np.testing.assert_allclose(drawn[1][:, 0], arrays["step_start"] / cycle, rtol=1e-12)
+    np.testing.assert_allclose(drawn[1][:, 1], mu, rtol=1e-12)
 
 
 def test_explicit_potential_and_positions_are_used(tmp_path):
