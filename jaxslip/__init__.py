@@ -18,8 +18,7 @@ from ._jax_configuration import configure as _configure
 _configure()
 
 from importlib import import_module as _import_module
-from importlib.metadata import PackageNotFoundError
-from importlib.metadata import version as _version
+from importlib.metadata import PackageNotFoundError, version as _version
 
 # Subpackage -> the public names it defines.
 _API: dict[str, tuple[str, ...]] = {

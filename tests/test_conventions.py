@@ -18,7 +18,9 @@ import pytest
 import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCHEMA = json.loads((ROOT / "tests" / "data" / "citation-file-format-1.2.0.schema.json").read_text())
+SCHEMA = json.loads(
+    (ROOT / "tests" / "data" / "citation-file-format-1.2.0.schema.json").read_text()
+)
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ from ._completeness import (
     GoodnessOfFit as GoodnessOfFit,
     MaximumCurvature as MaximumCurvature,
 )
+from ._fit_diagnostics import describe_fit as describe_fit
 from ._kinds import (
     KINDS as KINDS,
     AbstractCatalogKind as AbstractCatalogKind,
@@ -24,7 +25,6 @@ from ._kinds import (
     Magnitudes as Magnitudes,
     Moments as Moments,
 )
-from ._fit_diagnostics import describe_fit as describe_fit
 from ._reach import ModelReach as ModelReach, ReachRange as ReachRange
 from ._read import Catalog as Catalog, read_catalog as read_catalog
 from ._statistics import (

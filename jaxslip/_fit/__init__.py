@@ -14,24 +14,27 @@ unit, a detection limit, several settings) or made by jaxslip.
 - `_carlson_langer/`: the Carlson-Langer chain's fits (black-box finite differences).
 """
 
-from ._carlson_langer import CARLSON_LANGER_BOUNDS as CARLSON_LANGER_BOUNDS
-from ._carlson_langer import fit_carlson_langer as fit_carlson_langer
-from ._comparison import AbstractNormalization as AbstractNormalization
-from ._comparison import AllEvents as AllEvents
-from ._comparison import FreeOffset as FreeOffset
-from ._comparison import ObservedEvents as ObservedEvents
+from ._carlson_langer import (
+    CARLSON_LANGER_BOUNDS as CARLSON_LANGER_BOUNDS,
+    fit_carlson_langer as fit_carlson_langer,
+)
+from ._comparison import (
+    AbstractNormalization as AbstractNormalization,
+    AllEvents as AllEvents,
+    FreeOffset as FreeOffset,
+    ObservedEvents as ObservedEvents,
+)
 from ._ensembles import prepare_ensembles as prepare_ensembles
 from ._fit import fit as fit
 from ._gauss_newton import GaussNewton as GaussNewton
 from ._lab_curve import lab_curve as lab_curve
-from ._plot import plot_fit as plot_fit
-from ._plot import plot_fit_profile as plot_fit_profile
-from ._profile import FitProfile as FitProfile
-from ._profile import profile_fit as profile_fit
-from ._result import FitResult as FitResult
-from ._result import TargetFit as TargetFit
-from ._targets import AbstractTarget as AbstractTarget
-from ._targets import BTarget as BTarget
-from ._targets import CurveTarget as CurveTarget
-from ._targets import load_target_curve as load_target_curve
-from ._targets import write_target_curve as write_target_curve
+from ._plot import plot_fit as plot_fit, plot_fit_profile as plot_fit_profile
+from ._profile import FitProfile as FitProfile, profile_fit as profile_fit
+from ._result import FitResult as FitResult, TargetFit as TargetFit
+from ._targets import (
+    AbstractTarget as AbstractTarget,
+    BTarget as BTarget,
+    CurveTarget as CurveTarget,
+    load_target_curve as load_target_curve,
+    write_target_curve as write_target_curve,
+)

@@ -149,7 +149,7 @@ def fit_carlson_langer(
         return _groups(run, len(zs), realizations, collected)
 
     history, iterates, jacobians, losses, offsets = [], [], [], [], []
-    offset, start, start_offset = None, None, None
+    offset, start = None, None
     bar = Progress(total=steps, enabled=progress, unit="step")
     for step in range(steps):
         shifts = np.zeros((1 + 2 * p, p))
@@ -161,7 +161,7 @@ def fit_carlson_langer(
         centre = [evaluate(t, groups[0], offset) for t in targets]
         if start is None:
             check_overlap(targets, [groups[0]] * len(targets), offset, centre)
-            start, start_offset = centre, offset
+            start = centre
         residual = np.concatenate(
             [e.value - np.asarray(t.log_density, float) for e, t in zip(centre, targets)]
         )
