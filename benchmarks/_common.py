@@ -30,20 +30,90 @@ def load_average() -> str:
         return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def vector_units() -> dict:
-    """The CPU's widest vector instructions, and any cap put on them (XLA's `xla_cpu_max_isa`
-    in `XLA_FLAGS`, numba's `NUMBA_CPU_NAME`). jaxslip's batched kernels vectorize over chains
-    and gain from AVX-512 where the numba loop barely does, so the ratios depend on it
-    (benchmarks/README.md, 2026-12-24). Imports nothing heavy (`time_to_result.py` times
-    imports)."""
-    flags = set()
+# The vector widths a benchmark can be held to: (XLA's `xla_cpu_max_isa`, numba's
+# `NUMBA_CPU_NAME`). "sse4.2" is 128-bit vectors without FMA (what XLA emits for an SSE4.2 CPU;
+# numba's LLVM target x86-64-v2 is the same level), "avx2" 256-bit with FMA (x86-64-v3), "native"
+# whatever the CPU has. A cap on a CPU without the capped level changes nothing.
+ISA_CAPS = {
+    "native": (None, None),
+    "avx2": ("AVX2", "x86-64-v3"),
+    "sse4.2": ("SSE4_2", "x86-64-v2"),
+}
+
+# /proc/cpuinfo flags worth recording beside a timing: the vector units and FMA.
+_VECTOR_FLAGS = (
+    "sse2",
+    "sse4_1",
+    "sse4_2",
+    "avx",
+    "avx2",
+    "fma",
+    "avx512f",
+    "avx512dq",
+    "avx512vl",
+    "avx512ifma",
+    "avx512vbmi",
+)
+
+
+def capped_environment(isa: str, env: dict | None = None) -> dict:
+    """A copy of `env` (default `os.environ`) in which XLA and numba are held to the vector width
+    `isa` (a key of `ISA_CAPS`): `--xla_cpu_max_isa` in `XLA_FLAGS` (any earlier one replaced,
+    other flags kept) and `NUMBA_CPU_NAME`. Both take effect only in a process that has not yet
+    started JAX's backends or compiled a numba function: set them before either."""
+    if isa not in ISA_CAPS:
+        raise SystemExit(f"--isa {isa!r}: choose one of {', '.join(ISA_CAPS)}")
+    env = dict(os.environ if env is None else env)
+    xla, numba_cpu = ISA_CAPS[isa]
+    flags = re.sub(r"\s*--xla_cpu_max_isa=\S+", "", env.get("XLA_FLAGS", "")).strip()
+    if xla is not None:
+        flags = f"{flags} --xla_cpu_max_isa={xla}".strip()
+    if flags:
+        env["XLA_FLAGS"] = flags
+    else:
+        env.pop("XLA_FLAGS", None)
+    if numba_cpu is not None:
+        env["NUMBA_CPU_NAME"] = numba_cpu
+    else:
+        env.pop("NUMBA_CPU_NAME", None)
+    return env
+
+
+def apply_isa_cap(isa: str) -> None:
+    """Hold this process to `isa` (`capped_environment` on `os.environ`); call it before JAX or
+    numba are imported."""
+    capped = capped_environment(isa)
+    for name in ("XLA_FLAGS", "NUMBA_CPU_NAME"):
+        if name in capped:
+            os.environ[name] = capped[name]
+        else:
+            os.environ.pop(name, None)
+
+
+def _cpuinfo() -> dict:
+    """Model name, family, model and flags of the first CPU in /proc/cpuinfo (empty if none)."""
+    info = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("flags"):
-                flags = set(line.split(":", 1)[1].split())
-                break
+            if ":" not in line:
+                if info:
+                    break
+                continue
+            key, value = (part.strip() for part in line.split(":", 1))
+            info.setdefault(key, value)
     except OSError:
         pass
+    return info
+
+
+def vector_units() -> dict:
+    """The CPU's widest vector instructions, and any cap put on them (XLA's `xla_cpu_max_isa`
+    in `XLA_FLAGS`, numba's `NUMBA_CPU_NAME`), with the CPU's model, family and vector flags.
+    jaxslip's batched kernels vectorize over chains and gain from wide vectors where the numba
+    loop barely does, so the ratios depend on it (benchmarks/README.md, 2026-12-24; issue 31).
+    Imports nothing heavy (`time_to_result.py` times imports)."""
+    info = _cpuinfo()
+    flags = set(info.get("flags", "").split())
     widest = (
         "AVX-512"
         if "avx512f" in flags
@@ -58,7 +128,25 @@ def vector_units() -> dict:
         "vector_isa": widest,
         "xla_max_isa": capped.group(1) if capped else None,
         "numba_cpu_name": os.environ.get("NUMBA_CPU_NAME"),
+        "cpu_model": info.get("model name"),
+        "cpu_family": info.get("cpu family"),
+        "cpu_model_number": info.get("model"),
+        "vector_flags": [flag for flag in _VECTOR_FLAGS if flag in flags],
     }
+
+
+def describe_units(units: dict) -> str:
+    """One line for a run's log: the CPU, its vector flags and the caps in effect."""
+    caps = []
+    if units["xla_max_isa"]:
+        caps.append(f"XLA capped at {units['xla_max_isa']}")
+    if units["numba_cpu_name"]:
+        caps.append(f"numba built for {units['numba_cpu_name']}")
+    return (
+        f"{units['cpu_model']} (family {units['cpu_family']}, model {units['cpu_model_number']}), "
+        f"{units['vector_isa']} [{' '.join(units['vector_flags'])}]"
+        + (f"; {', '.join(caps)}" if caps else "; no cap")
+    )
 
 
 def machine() -> dict:

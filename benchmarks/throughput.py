@@ -10,7 +10,13 @@ time and peak resident memory of a paper-scale run (5e5 burn-in + 1e7 collected 
 Targets (issue 2): one realization no slower than the reference loop on one core; ensembles of 64
 or more at least 1.5x the reference loop given both cores; the paper-scale run under 2 GB.
 
-Usage: `python benchmarks/throughput.py [--quick] [--no-paper-scale] [--json FILE]`
+Vector widths (issue 31): `--isa sse4.2` holds both contenders to 128-bit vectors without FMA
+(XLA `--xla_cpu_max_isa=SSE4_2`, numba `NUMBA_CPU_NAME=x86-64-v2`), `--isa avx2` to 256-bit;
+the default `native` leaves both to the CPU (`_common.ISA_CAPS`). The cap is set in this
+process before JAX or numba start, and recorded with the CPU's vector flags.
+
+Usage: `python benchmarks/throughput.py [--quick] [--no-paper-scale] [--isa ISA] [--batches
+1,16,64,256] [--pairs 10] [--json FILE]`
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import machine, vector_units
+from _common import ISA_CAPS, apply_isa_cap, describe_units, machine, vector_units
 
 HERE = Path(__file__).resolve().parent
 N = 50
@@ -211,7 +217,19 @@ def main(argv=None) -> int:
         default=10,
         help="alternating pairs for the ratios of 1 and 16 chains (0: none)",
     )
+    parser.add_argument(
+        "--isa",
+        choices=list(ISA_CAPS),
+        default="native",
+        help="hold XLA and numba to this vector width (see the module docstring)",
+    )
+    parser.add_argument(
+        "--batches",
+        default="1,16,64,256",
+        help="comma-separated batch sizes of the best-of table (empty: none)",
+    )
     args = parser.parse_args(argv)
+    apply_isa_cap(args.isa)  # before JAX and numba start (both are imported below)
     repeats = 1 if args.quick else 5
     budget = 2_000_000 if args.quick else 20_000_000  # block-steps... per batch size
     import jax
@@ -222,14 +240,10 @@ def main(argv=None) -> int:
         f"jaxslip {jaxslip.__version__}, jax {jax.__version__}, {jax.local_device_count()} CPU "
         f"device(s), {os.cpu_count()} cores, {platform.processor() or platform.machine()}"
     )
-    units = vector_units()
-    print(
-        f"vector instructions: {units['vector_isa']}"
-        + (f", XLA capped at {units['xla_max_isa']}" if units["xla_max_isa"] else "")
-        + (f", numba built for {units['numba_cpu_name']}" if units["numba_cpu_name"] else "")
-    )
+    print(f"machine: {describe_units(vector_units())}", flush=True)
     rows = []
-    for batch in (1, 16, 64, 256):
+    batches = [int(b) for b in args.batches.split(",") if b.strip()]
+    for batch in batches:
         steps = max(2000, budget // (batch * N))
         jax_rate = jaxslip_rate(batch, steps, repeats)
         chunk = simulate_chunk(batch, steps)
@@ -254,16 +268,17 @@ def main(argv=None) -> int:
         )
     # The reference integrates and nothing else; jaxslip end to end also records every
     # displacement and detects the events. Both readings are judged.
-    single = rows[0]
+    single = next((row for row in rows if row["batch"] == 1), None)
     verdicts = []
     for what, key in (("end to end", "jaxslip"), ("integration alone", "jaxslip integration only")):
-        verdicts.append(
-            (
-                f"one realization >= reference on one core ({what}: "
-                f"{single[key] / single['reference 1 core']:.2f}x)",
-                single[key] >= single["reference 1 core"],
+        if single is not None:
+            verdicts.append(
+                (
+                    f"one realization >= reference on one core ({what}: "
+                    f"{single[key] / single['reference 1 core']:.2f}x)",
+                    single[key] >= single["reference 1 core"],
+                )
             )
-        )
         for row in rows:
             if row["batch"] >= 64:
                 ratio = row[key] / row["reference 2 cores"]
@@ -273,7 +288,11 @@ def main(argv=None) -> int:
                         ratio >= 1.5,
                     )
                 )
-    result = {"rows": rows, "machine": machine()}
+    result = {
+        "rows": rows,
+        "machine": machine(),
+        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+    }
     if args.pairs:
         result["paired"] = []
         for batch, target in ((1, 1.3), (16, 1.5)):

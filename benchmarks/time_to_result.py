@@ -21,7 +21,13 @@ Targets (issue 12, warm caches): one realization at most 1.0x numba; the 16-real
 at most 0.67x numba; a new run length at most 0.5 s more than a repeated call; `import jaxslip`
 at most 0.5 s more than `import jax`.
 
-Usage: `python benchmarks/time_to_result.py [--repeats 3] [--json FILE]`
+Vector widths (issue 31): `--isa sse4.2` holds both contenders to 128-bit vectors without FMA
+(XLA `--xla_cpu_max_isa=SSE4_2`, numba `NUMBA_CPU_NAME=x86-64-v2`), `--isa avx2` to 256-bit
+(`AVX2`, `x86-64-v3`); the default `native` leaves both to the CPU. The CPU's model, vector
+flags and the caps are recorded in the results file (`_common.vector_units`).
+
+Usage: `python benchmarks/time_to_result.py [--repeats 3] [--isa native|avx2|sse4.2]
+[--cases 0,1,2] [--no-session] [--json FILE]`
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import vector_units
+from _common import ISA_CAPS, apply_isa_cap, describe_units, vector_units
 
 HERE = Path(__file__).resolve().parent
 REFERENCE = HERE / "reference_loop.py"
@@ -141,9 +147,11 @@ def _environments(root: Path) -> tuple[dict, dict]:
     return jax_env, numba_env
 
 
-def whole_processes(repeats: int, out_dir: Path) -> dict:
+def whole_processes(repeats: int, out_dir: Path, cases: list[int] | None = None) -> dict:
     results = {}
-    for label, (jax_flags, numba_flags) in CASES.items():
+    for index, (label, (jax_flags, numba_flags)) in enumerate(CASES.items()):
+        if cases is not None and index not in cases:
+            continue
         jax_cmd = [
             sys.executable,
             "-m",
@@ -272,7 +280,27 @@ def main() -> None:
         help="keep PYTHONDONTWRITEBYTECODE from this environment for both "
         "contenders (every process compiles jaxslip's sources again)",
     )
+    parser.add_argument(
+        "--isa",
+        choices=list(ISA_CAPS),
+        default="native",
+        help="hold both contenders to this vector width (see the module docstring)",
+    )
+    parser.add_argument(
+        "--cases",
+        help="comma-separated indices of the whole-process cases to run (default all: "
+        + "; ".join(f"{i} {label}" for i, label in enumerate(CASES))
+        + ")",
+    )
+    parser.add_argument(
+        "--no-session",
+        action="store_true",
+        help="skip the in-session and import timings",
+    )
     args = parser.parse_args()
+    apply_isa_cap(args.isa)  # before any contender starts: they inherit this environment
+    print(f"machine: {describe_units(vector_units())}", flush=True)
+    cases = None if args.cases is None else [int(c) for c in args.cases.split(",")]
     global KEEP_NO_BYTECODE
     KEEP_NO_BYTECODE = args.no_bytecode
     bytecode = (
@@ -288,9 +316,11 @@ def main() -> None:
     started = time.strftime("%Y-%m-%d %H:%M:%S")
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as out_dir:
-        results = {"whole_process": whole_processes(args.repeats, Path(out_dir))}
-    results["session"] = in_session()
-    results["import"] = import_times(max(args.repeats, 5))
+        results = {"whole_process": whole_processes(args.repeats, Path(out_dir), cases)}
+    if not args.no_session:
+        results["session"] = in_session()
+        results["import"] = import_times(max(args.repeats, 5))
+    results["command"] = " ".join([Path(sys.executable).name, *sys.argv])
     results["machine"] = {
         "cores": os.cpu_count(),
         "started": started,
