@@ -8,8 +8,9 @@ unit, a detection limit, several settings) or made by jaxslip.
   binned from magnitudes as a lab bins it (its unit, its detection limit);
 - `_ensembles.py`: one ensemble per fixed setting (`prepare_ensembles`);
 - `_offset.py`: the best offset on fixed events; `_evaluation.py`: targets against events;
-- `_fit.py`: the fit's loop, with `_gauss_newton.py`'s steps or an optax optimizer;
-  `_uncertainty.py`, `_summary.py`, `_result.py`: its errors and result;
+- `_fit.py`: the fit, its stages in order (`_stages/`: prepare, start, the optimizer loop with
+  `_gauss_newton.py`'s steps or an optax optimizer, the final run, the errors, the report);
+  `_uncertainty.py`, `_result.py`: its errors and result;
 - `_profile.py`: the loss along each parameter; `_plot.py`: the plots.
 """
 

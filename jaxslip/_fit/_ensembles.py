@@ -6,7 +6,8 @@ share the fitted parameters: each setting has its own `Ensemble`, burnt in at th
 potentials (the lab measured both on one surface): common random numbers across the settings as
 well as within each, so what differs between two curves' models is the settings, not the draw.
 Targets with equal settings share one ensemble, and the fit runs each ensemble once per step for
-all its targets (`StackedStatistic`: their statistics side by side).
+all its targets (`StackedStatistic`: their statistics side by side; `FitEnsembles`: the distinct
+ensembles of a fit, each warm-started from its last run).
 """
 
 from __future__ import annotations
@@ -16,10 +17,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._events import EventOptions
-from .._gradients import AbstractStatistic, Ensemble
+from .._gradients import AbstractStatistic, Ensemble, parameter_sets
 from .._integration import Integrator
 from .._model import Chain, Params, Potential
-from ._targets import AbstractTarget, describe_settings, settings_of
+from ._curve_statistic import EventGroups
+from ._targets import AbstractTarget, CurveTarget, describe_settings, settings_of
 
 
 class StackedStatistic(AbstractStatistic):
@@ -164,3 +166,56 @@ def match_ensembles(targets, ensembles, names) -> tuple[Ensemble, ...]:
         if ensemble.realizations != first.realizations:
             raise ValueError("every ensemble of a fit must hold the same number of realizations")
     return ensembles
+
+
+class FitEnsembles:
+    """The distinct ensembles of a fit, each with the targets it serves (`members[g]`: the indices
+    of ensemble g's targets), each warm-started from the end of its last run."""
+
+    def __init__(self, targets, ensembles):
+        self.targets = targets
+        self.ensembles, self.members = [], []
+        for i, ensemble in enumerate(ensembles):
+            for g, known in enumerate(self.ensembles):
+                if known is ensemble:
+                    self.members[g].append(i)
+                    break
+            else:
+                self.ensembles.append(ensemble)
+                self.members.append([i])
+
+    def statistic(self, g: int, offset) -> StackedStatistic:
+        """Ensemble g's targets' statistics side by side (free offsets at `offset`)."""
+        parts = []
+        for i in self.members[g]:
+            target = self.targets[i]
+            parts.append(
+                target.statistic_at(offset if target.free_offset else target.magnitude_offset)
+                if isinstance(target, CurveTarget)
+                else target.statistic
+            )
+        return stack(parts)
+
+    def warm_start(self, g: int, snapshot) -> None:
+        """Ensemble g starts its next run from `snapshot`."""
+        self.ensembles[g] = self.ensembles[g].with_snapshot(snapshot)
+
+    def run(self, names, theta, cycles: float | None = None) -> list[EventGroups]:
+        """One run per ensemble at theta (warm-starting each from its end; `cycles` collected,
+        default the ensemble's); the events of each target."""
+        groups_of = [None] * len(self.targets)
+        for g, ensemble in enumerate(self.ensembles):
+            sized = ensemble if cycles is None else ensemble.with_lengths(cycles=cycles)
+            run = sized.run(parameter_sets(ensemble, names, np.asarray(theta)[None]))
+            self.warm_start(g, run.snapshot_of(0))
+            events = EventGroups.of_run(run, ensemble)
+            for i in self.members[g]:
+                groups_of[i] = events
+        return groups_of
+
+    def per_target(self) -> tuple[Ensemble, ...]:
+        """The ensembles as they stand now, one per target."""
+        return tuple(self.ensembles[self.group_of(i)] for i in range(len(self.targets)))
+
+    def group_of(self, i: int) -> int:
+        return next(g for g, members in enumerate(self.members) if i in members)

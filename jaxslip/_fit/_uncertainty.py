@@ -11,7 +11,7 @@ $$F = \sum_i J_i^T W_i J_i, \qquad \mathrm{Cov}(p) = F^{-1}$$
 (`Delta chi^2 = 1` at one standard deviation), widened where the model's errors are correlated
 between points (`with_correlated_noise`: a sandwich with the realizations' covariance). The
 theta columns of J are the validated gradient
-estimator's: the elementwise median of the last steps' estimates (`_summary.robust_mean`: the
+estimator's: the elementwise median of the last steps' estimates (`_stages._errors.robust_mean`: the
 estimator's errors are heavy-tailed, and a mean follows its outliers); the offset's column is
 exact (`_curve_statistic.py`).
 
