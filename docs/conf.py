@@ -80,5 +80,6 @@ html_theme = "furo"
 html_title = f"jaxslip {release}"
 html_static_path = ["_static"]
 html_css_files = ["jaxslip.css"]
+html_favicon = "_static/favicon.svg"
 mathjax_path = "mathjax/tex-chtml.js"
 html_show_sourcelink = True

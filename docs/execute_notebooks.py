@@ -1,12 +1,13 @@
 """Execute every notebook in `notebooks/` and store its outputs, so that the site (and GitHub)
 show their figures.
 
-    python docs/execute_notebooks.py [--quick] [--only NAME ...] [--timeout SECONDS]
+    python docs/execute_notebooks.py [--quick [NAME ...]] [--only NAME ...] [--timeout SECONDS]
 
 Each notebook runs top to bottom in `notebooks/` (its own folder, so that its relative paths
 such as `../benchmarks/results` hold) with the inline matplotlib backend, and is written back in
-place with its outputs. Full settings by default; `--quick` sets `JAXSLIP_NOTEBOOK_QUICK=1`, the
-tests' quick mode, and is for checking the script, not for the committed outputs. A notebook
+place with its outputs. Full settings by default; `--quick` sets `JAXSLIP_NOTEBOOK_QUICK=1` (the
+tests' quick mode) for every notebook, `--quick NAME ...` for those named only (the committed
+outputs of the two fitting notebooks are quick mode: docs/examples.md says why). A notebook
 that raises is reported and left unchanged; the exit status is then 1. New notebooks are picked
 up with no edit (every `notebooks/*.ipynb`). Run it under `nice -n 19` on a shared machine.
 """
@@ -56,23 +57,34 @@ def execute(path: Path, *, quick: bool, timeout: int) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="the tests' quick mode")
+    parser.add_argument(
+        "--quick",
+        nargs="*",
+        metavar="NAME",
+        help="the tests' quick mode: for every notebook, or for those named",
+    )
     parser.add_argument("--only", nargs="+", metavar="NAME", help="notebook names, e.g. quickstart")
     parser.add_argument("--timeout", type=int, default=1800, help="seconds per cell (default 1800)")
     args = parser.parse_args(argv)
     paths = sorted(NOTEBOOKS.glob("*.ipynb"))
-    if args.only:
-        wanted = {name.removesuffix(".ipynb") for name in args.only}
+
+    def names(given: list[str]) -> set[str]:
+        wanted = {name.removesuffix(".ipynb") for name in given}
         unknown = wanted - {p.stem for p in paths}
         if unknown:
             parser.error(f"no notebook named {', '.join(sorted(unknown))} in {NOTEBOOKS}")
-        paths = [p for p in paths if p.stem in wanted]
+        return wanted
+
+    if args.only:
+        paths = [p for p in paths if p.stem in names(args.only)]
+    quick = set() if args.quick is None else names(args.quick) or {p.stem for p in paths}
     failed = []
     total = 0.0
     for path in paths:
-        print(f"{path.name}: running ...", flush=True)
+        mode = "quick" if path.stem in quick else "full"
+        print(f"{path.name}: running ({mode} settings) ...", flush=True)
         try:
-            seconds = execute(path, quick=args.quick, timeout=args.timeout)
+            seconds = execute(path, quick=path.stem in quick, timeout=args.timeout)
         except Exception as error:  # noqa: BLE001 (a cell raised or timed out: report, go on)
             failed.append(path.name)
             print(f"{path.name}: FAILED: {type(error).__name__}: {error}", flush=True)
