@@ -27,11 +27,17 @@ from ._solvers import (
     tableau_step as tableau_step,
     uses_constant_step as uses_constant_step,
 )
+from ._stability import (
+    OnUnstableDt as OnUnstableDt,
+    UnstableStepWarning as UnstableStepWarning,
+    apply_policy as apply_policy,
+    classify_blow_up as classify_blow_up,
+)
 from ._stick_slip import (
     ACTIVE_MIN_BLOCKS as ACTIVE_MIN_BLOCKS,
     COUNT_NAMES as COUNT_NAMES,
-    FIRST_CAPACITY as FIRST_CAPACITY,
     DONE as DONE,
+    FIRST_CAPACITY as FIRST_CAPACITY,
     LEFT_SLIPS as LEFT_SLIPS,
     ONSET as ONSET,
     RIGHT_SLIPS as RIGHT_SLIPS,
@@ -43,12 +49,6 @@ from ._stick_slip import (
     Transitions as Transitions,
     advance_active_growing as advance_active_growing,
     advance_stick_slip as advance_stick_slip,
-)
-from ._stability import (
-    OnUnstableDt as OnUnstableDt,
-    UnstableStepWarning as UnstableStepWarning,
-    apply_policy as apply_policy,
-    classify_blow_up as classify_blow_up,
 )
 from ._types import Carry as Carry, ChunkOutput as ChunkOutput, Stepping as Stepping
 from ._verlet import SymplecticEuler as SymplecticEuler, VelocityVerlet as VelocityVerlet
