@@ -13,6 +13,7 @@ import pytest
 
 import jaxslip
 from jaxslip import _jax_configuration, _io
+from reference_statistics import automatic_window, least_squares_b, maximum_likelihood_b
 
 EVENT_FIELDS = (
     "moment",
@@ -174,8 +175,19 @@ def test_replay_two_realizations(ensemble_run, tmp_path):
     assert again.plan.realizations == 2
     assert_same_events(again, ensemble_run)
     np.testing.assert_array_equal(again.final_positions, ensemble_run.final_positions)
-    # The saved run's statistics are the run's (same bootstrap groups: the realizations).
-    assert str(saved.summary(n_bootstrap=20)) == str(ensemble_run.summary(n_bootstrap=20))
+    # The saved run's statistics are the run's (same bootstrap groups: the realizations) ...
+    summary = saved.summary(n_bootstrap=20)
+    assert str(summary) == str(ensemble_run.summary(n_bootstrap=20))
+    # ... and they are those of the file's raw magnitudes, computed here (numpy, scipy).
+    with np.load(path) as raw:
+        mu, realization = raw["mu"], raw["realization"]
+    lo, hi = automatic_window(mu)
+    assert summary.window == pytest.approx((lo, hi), abs=1e-12)
+    b, _, used = maximum_likelihood_b(mu, lo, hi)
+    ml = summary.maximum_likelihood
+    assert ml.b == pytest.approx(b, abs=1e-7) and ml.n_used == used
+    assert summary.least_squares.b == pytest.approx(least_squares_b(mu, lo, hi)[0], rel=1e-9)
+    assert summary.n_events == mu.size and summary.n_groups == np.unique(realization).size == 2
 
 
 def test_plan_roundtrip_of_every_option(tmp_path):

@@ -11,6 +11,7 @@ import pytest
 
 import jaxslip
 from jaxslip._cli import main
+from reference_statistics import automatic_window, least_squares_b, maximum_likelihood_b
 from jaxslip._scans._options import ScanRegimes, ScanStatistics
 
 
@@ -42,11 +43,20 @@ def test_summary_and_plot_select_the_parameter_set(two_sets, capsys, monkeypatch
     assert "holds 2 parameter sets; choose one with --param-set 0..1" in capsys.readouterr().err
     assert main(["summary", str(path), "--param-set", "2"]) == 2
     assert "--param-set 2 is out of range" in capsys.readouterr().err
+    with np.load(path) as raw:
+        mu, param_index = raw["mu"], raw["param_index"]
     for index in (0, 1):
         assert main(["summary", str(path), "--param-set", str(index)]) == 0
         printed = capsys.readouterr().out
-        assert str(run.summary(param_index=index)) in printed
-    assert str(run.summary(param_index=0)) != str(run.summary(param_index=1))
+        # The selected set's numbers, from the file's raw arrays (numpy, scipy): a summary of
+        # the other set, or of both, has other counts and another b.
+        mine = mu[param_index == index]
+        assert printed.splitlines()[1].startswith(f"{mine.size} events; mu_max = {mine.max():.3g}")
+        lo, hi = automatic_window(mine)
+        b, _, used = maximum_likelihood_b(mine, lo, hi)
+        assert f"maximum likelihood  b = {b:.3f} +/- " in printed and f"({used} events)" in printed
+        assert f"least squares       b = {least_squares_b(mine, lo, hi)[0]:.3f} +/- " in printed
+    assert np.sum(param_index == 0) != np.sum(param_index == 1)  # so the counts tell them apart
     # plot draws the selected set's events, titled with its parameters
     import jaxslip._plotting as plots
 
