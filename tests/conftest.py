@@ -1,23 +1,73 @@
 """Test configuration: float64 and strict dtype promotion, once for the whole suite; two CPU
 devices whatever the machine's core count (the device split and the padding of batches are
 then tested everywhere, and tests that count devices or chains per device do not depend on the
-machine), unless JAXSLIP_CPU_DEVICES says otherwise."""
+machine), unless JAXSLIP_CPU_DEVICES says otherwise.
 
+**The compilation cache.** The suite never writes the user's compilation cache
+(`~/.cache/jaxslip/xla`, or the folder their shell's `JAXSLIP_CACHE_DIR` names): the session
+gets a temporary folder of its own, empty at the start (as a newcomer's), shared by the xdist
+workers (they inherit it from the controller, which loads this file first) and removed at the
+end. `JAXSLIP_TEST_CACHE_DIR=FOLDER` keeps one between sessions instead (faster reruns), and
+`JAXSLIP_TEST_CACHE_DIR=off` runs without.
+
+**Hypothesis.** The property tests (`tests/test_properties_*.py`) run under the profile
+`HYPOTHESIS_PROFILE` names: `ci` (the default) is derandomized (the same examples on every
+run, so a failure reproduces with the same command) with no example database (nothing written
+into the working tree) and the example counts each test sets for the suite's time budget;
+`thorough` draws fresh random examples, `THOROUGH_FACTOR` times as many (Hypothesis prints the
+failing example and `@reproduce_failure` blob). No deadline in either: the first example of a
+test compiles JAX programs.
+"""
+
+import atexit
 import dataclasses
 import json
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 os.environ.setdefault("JAXSLIP_CPU_DEVICES", "2")  # before jaxslip starts JAX's backends
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
 
-import jaxslip  # noqa: E402, F401  (configures float64 and the CPU devices before JAX starts)
+def _test_cache_dir() -> str:
+    """The compilation cache of this test session (see the module docstring)."""
+    kept = os.environ.get("JAXSLIP_TEST_CACHE_DIR")
+    if kept is not None:
+        return kept
+    if "_JAXSLIP_TEST_CACHE" not in os.environ:  # the controller, or a lone process
+        folder = tempfile.mkdtemp(prefix="jaxslip-test-xla-")
+        os.environ["_JAXSLIP_TEST_CACHE"] = folder
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return os.environ["_JAXSLIP_TEST_CACHE"]
+
+
+os.environ["JAXSLIP_CACHE_DIR"] = _test_cache_dir()  # before jaxslip configures JAX's cache
+
+import hypothesis
+import jax
+import numpy as np
+import pytest
+
+import jaxslip  # noqa: F401  (configures float64 and the CPU devices before JAX starts)
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "standard")
+
+THOROUGH_FACTOR = 10
+hypothesis.settings.register_profile(
+    "ci", deadline=None, derandomize=True, database=None, print_blob=True
+)
+hypothesis.settings.register_profile(
+    "thorough", deadline=None, derandomize=False, database=None, print_blob=True
+)
+hypothesis.settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def examples(n: int) -> int:
+    """A property test's example count: `n` (what the suite's time budget allows, said beside
+    each test) under the `ci` profile, `THOROUGH_FACTOR` times more under `thorough`."""
+    return n * (THOROUGH_FACTOR if os.environ.get("HYPOTHESIS_PROFILE") == "thorough" else 1)
 
 
 def pytest_xdist_auto_num_workers(config):

@@ -67,8 +67,10 @@ def test_buckets():
 
 
 def test_run_lengths_do_not_compile_again():
-    # N = 11 is used by no other test: the first calls compile the collecting and the burn-in
+    # With the process's jit caches cleared (whatever other tests ran before in this process),
+    # the first calls compile (or load from the persistent cache) the collecting and the burn-in
     # chunk programs, then no run length does.
+    jax.clear_caches()
     chain = jaxslip.Chain(11, jaxslip.Free(), jaxslip.RandomOffsets(0.1))
     with CompileCounter() as first:
         jaxslip.simulate(chain=chain, steps=1500, burn_steps=700, seed=1)
@@ -242,3 +244,19 @@ def test_a_whole_run_and_its_summary_load_no_scipy(tmp_path):
         _clean_env(),
     )
     assert done.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_suite_does_not_use_the_users_compilation_cache():
+    # tests/conftest.py gives the session a temporary cache of its own (or the one
+    # JAXSLIP_TEST_CACHE_DIR names): never ~/.cache/jaxslip/xla nor the shell's JAXSLIP_CACHE_DIR.
+    import jaxslip._jax_configuration as configuration
+
+    kept = os.environ.get("JAXSLIP_TEST_CACHE_DIR")
+    folder = configuration.cache_dir()
+    if kept is None:
+        assert folder == os.environ["_JAXSLIP_TEST_CACHE"]
+        assert os.path.basename(folder).startswith("jaxslip-test-xla-")
+    elif kept.strip().lower() not in ("off", "0", "none", "false", "no", ""):
+        assert folder == os.path.abspath(os.path.expanduser(kept.strip()))
+    home_cache = os.path.join(os.path.expanduser("~"), ".cache", "jaxslip", "xla")
+    assert folder is None or os.path.abspath(folder) != os.path.abspath(home_cache)

@@ -296,10 +296,11 @@ def test_wide_batch_on_blocks_major_kernel_equals_loop(monkeypatch):
 def test_second_call_does_not_retrace(monkeypatch, kernel):
     # `advance` traces its kernel once per compilation (a single chain runs on the blocks-major
     # kernel; an adaptive-ready solver path, forced here by ruling the kernel out, on the vmapped
-    # one). N = 7 is used by no other test, so the first call must trace; a second call with new
-    # data (seed, dt: the step is an array leaf) or a new run length (a runtime count of
-    # samples in a chunk of fixed length) must not; a new chunk length (static) must, which
-    # shows the counter sees a retrace.
+    # one). The process's jit caches are cleared first, so the first call must trace whatever
+    # other tests ran before in this process; a second call with new data (seed, dt: the step is
+    # an array leaf) or a new run length (a runtime count of samples in a chunk of fixed length)
+    # must not; a new chunk length (static) must, which shows the counter sees a retrace.
+    jax.clear_caches()
     if kernel == "vmapped":
         monkeypatch.setattr(jaxslip._integration._blocks_major, "applies", lambda *args: False)
         module, name = jaxslip._integration._chunk, "_advance_one"
