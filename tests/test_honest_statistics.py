@@ -60,12 +60,15 @@ def assert_no_zero_error(text: str):
 
 def reference_bootstrap(statistic, mu, groups, n_bootstrap, seed):
     """Replicates of `statistic` over resamples of whole groups (single events without groups),
-    each resample an array of its events; the draws of `numpy.random.default_rng(seed)`."""
+    each resample an array of its events; the draws of `numpy.random.default_rng(seed)`, the
+    groups taken in the order of their contents (size, then sorted magnitudes: the library's
+    canonical order, which relabelling leaves as it is)."""
     rng = np.random.default_rng(seed)
     if groups is None:
         members = [np.array([value]) for value in mu]
     else:
-        members = [mu[groups == label] for label in np.unique(groups)]
+        members = [np.sort(mu[groups == label]) for label in np.unique(groups)]
+        members.sort(key=lambda m: (m.size, tuple(m)))
     replicates = []
     for _ in range(n_bootstrap):
         pick = rng.integers(0, len(members), size=len(members))

@@ -9,6 +9,12 @@ resamples are one matrix product `W @ S` (`_Resamples.tally`) instead of one con
 refit per resample. The draws are the ones of a plain loop over resamples
 (`rng.integers(0, G, size=G)` each, from `numpy.random.default_rng(seed)`), so the resamples are
 those the loop would make.
+
+**The groups' order.** Draw `g` of a resample picks the `g`-th group in a canonical order that
+depends on the groups' contents only (`_canonical_codes`: by their number of events, then by their
+sorted magnitudes relative to the smallest), not on their labels. So relabelling the realizations (or numbering the time
+blocks differently, or listing the events in another order) leaves every bootstrap error as it
+was, for the same seed; ordered by label, the same data would give another draw of the errors.
 """
 
 from __future__ import annotations
@@ -89,8 +95,43 @@ class _Resamples:
         return histograms, sums
 
 
-def _resamples(groups: np.ndarray | None, n_events: int, n_bootstrap: int, seed: int) -> _Resamples:
-    """The resamples of a bootstrap over whole groups (or over single events without groups)."""
+def _canonical_codes(groups: np.ndarray, values: np.ndarray | None) -> np.ndarray:
+    """Group index 0 .. G - 1 of each event, the groups ordered by their contents: their number
+    of events, then their sorted `values` less the smallest value of all, compared as numbers
+    (any fixed total order would serve; groups of equal contents are interchangeable; magnitudes shifted by a
+    constant, a change of the moment's unit, keep their order where the shift is exact). Without
+    `values`, the order of the sorted labels."""
+    _, codes = np.unique(groups, return_inverse=True)
+    codes = codes.reshape(-1).astype(np.int64)
+    if values is None or codes.size == 0:
+        return codes
+    values = np.asarray(values, np.float64)
+    values = values - values.min()  # the same order for magnitudes shifted by a constant
+    by_group = np.lexsort((values, codes))
+    bounds = np.searchsorted(codes[by_group], np.arange(int(codes.max()) + 2))
+    sorted_values = values[by_group]
+    # Big-endian bytes of non-negative floats sort as the numbers do: the key is the sorted
+    # magnitudes, compared as numbers, at the cost of a byte comparison.
+    sorted_values = sorted_values.astype(">f8")
+    keys = [
+        (int(b - a), sorted_values[a:b].tobytes())
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+    ]
+    rank = np.empty(len(keys), np.int64)
+    rank[sorted(range(len(keys)), key=keys.__getitem__)] = np.arange(len(keys))
+    return rank[codes]
+
+
+def _resamples(
+    groups: np.ndarray | None,
+    n_events: int,
+    n_bootstrap: int,
+    seed: int,
+    values: np.ndarray | None = None,
+) -> _Resamples:
+    """The resamples of a bootstrap over whole groups (or over single events without groups).
+    `values` (the magnitudes) put the groups in their canonical order (module docstring); the
+    public statistics always pass them."""
     if groups is None:
         return _Resamples(
             n_events,
@@ -106,8 +147,7 @@ def _resamples(groups: np.ndarray | None, n_events: int, n_bootstrap: int, seed:
             if n_bootstrap
             else "bootstrap switched off (n_bootstrap=0)",
         )
-    _, codes = np.unique(groups, return_inverse=True)
-    codes = codes.reshape(-1).astype(np.int64)
+    codes = _canonical_codes(groups, values)
     n_groups = int(codes.max()) + 1 if codes.size else 0
     if n_groups < 2:
         return _Resamples(

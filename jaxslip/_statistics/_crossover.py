@@ -394,5 +394,5 @@ def fit_crossover(
         else _check_interval(fit_range, "fit_range", finite=False)
     )
     return _fit_crossover(
-        mu, bin_width, min_count, fit_range, _resamples(groups, mu.size, n_bootstrap, seed)
+        mu, bin_width, min_count, fit_range, _resamples(groups, mu.size, n_bootstrap, seed, mu)
     )

@@ -130,5 +130,5 @@ def fit_b_least_squares(
     groups = _check_groups(groups, mu.size)
     n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
     return _fit_b_least_squares(
-        mu, window, bin_width, _resamples(groups, mu.size, n_bootstrap, seed)
+        mu, window, bin_width, _resamples(groups, mu.size, n_bootstrap, seed, mu)
     )

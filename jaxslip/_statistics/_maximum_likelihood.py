@@ -189,4 +189,4 @@ def fit_b_maximum_likelihood(
     window = _check_interval(window, "window")
     groups = _check_groups(groups, mu.size)
     n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
-    return _fit_b_maximum_likelihood(mu, window, _resamples(groups, mu.size, n_bootstrap, seed))
+    return _fit_b_maximum_likelihood(mu, window, _resamples(groups, mu.size, n_bootstrap, seed, mu))

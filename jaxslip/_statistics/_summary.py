@@ -194,7 +194,7 @@ def summarize(
     n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
     if window is not None:
         window = _check_interval(window, "window")
-    resamples = _resamples(groups, mu.size, n_bootstrap, seed)
+    resamples = _resamples(groups, mu.size, n_bootstrap, seed, mu)
     n_groups = resamples.n_groups
     notes = []
 
