@@ -3,8 +3,9 @@ numbers, `_ensemble.py`, `_ensemble_run.py`), the statistics an ensemble is diff
 through (`_ensemble_statistics.py`, built on the smooth versions of P(mu) and b in
 `_smooth_statistics.py`), the estimators (`_estimators/`), with the differentiable window
 integration the pathwise ones use (`_window.py`) and their diagnostics (`_tails.py`,
-`_pathwise_growth.py`, `_gradient_check.py`), and `differentiable_statistic`, a statistic as a
-JAX function with an estimator for its derivative (`_differentiable_statistic.py`).
+`_pathwise_growth.py`, `_gradient_check.py`, the Lyapunov exponents of the chain in
+`_lyapunov.py`), and `differentiable_statistic`, a statistic as a JAX function with an estimator
+for its derivative (`_differentiable_statistic.py`).
 """
 
 from ._differentiable_statistic import (
@@ -35,6 +36,10 @@ from ._estimators import (
 from ._gradient_check import (
     GradientCheck as GradientCheck,
     compare_to_reference as compare_to_reference,
+)
+from ._lyapunov import (
+    LyapunovExponents as LyapunovExponents,
+    lyapunov_exponents as lyapunov_exponents,
 )
 from ._pathwise_growth import PathwiseGrowth as PathwiseGrowth, pathwise_growth as pathwise_growth
 from ._tails import tail_diagnostics as tail_diagnostics
