@@ -1894,14 +1894,17 @@ def simulate_batch(
     max_rows=10**12,
     periodic=False,
     ftol=1e-12,
+    dtype=np.float64,
 ):
     """`simulate` for several seeds at once, numba.prange over the batch (honours
     numba.set_num_threads). Returns a list of `Run` (record None), equal to separate
-    `simulate` calls bit for bit."""
+    `simulate` calls bit for bit. `dtype=np.float32` stores the positions U in float32 (the
+    arithmetic stays float64, as numba promotes): what absolute float32 positions do
+    (benchmarks/accuracy/float32.py)."""
     _check(law, nu, dt)
     seeds = list(seeds)
     B, N = len(seeds), int(n_blocks)
-    U0s = np.stack([initial_state(N, s, u_scale) for s in seeds])
+    U0s = np.stack([initial_state(N, s, u_scale) for s in seeds]).astype(dtype)
     cap = int(max_events) + 4 * N + 16
     evM, clM = np.zeros((B, cap)), np.zeros((B, cap))
     evI, clI = np.zeros((B, cap, 5), np.int64), np.zeros((B, cap, 5), np.int64)

@@ -12,6 +12,12 @@ from ._chunk import WINDOW_RERUNS as WINDOW_RERUNS, advance as advance
 from ._devices import device_mesh as device_mesh, over_devices as over_devices
 from ._integrator import Integrator as Integrator
 from ._lanes import Lanes as Lanes
+from ._precision import (
+    FLOAT32_MAX_RESOLUTION as FLOAT32_MAX_RESOLUTION,
+    check_float32 as check_float32,
+    co_moving_scale as co_moving_scale,
+    float32_resolution as float32_resolution,
+)
 from ._recording import slip_summary as slip_summary
 from ._registry import (
     SOLVERS as SOLVERS,

@@ -13,6 +13,8 @@ from .._events import EventOptions
 from .._integration import (
     Integrator,
     apply_policy,
+    check_float32,
+    co_moving_scale,
     predict_stable_dt,
     solver_name,
     uses_constant_step,
@@ -173,6 +175,12 @@ def make_plan(
     keys = jax.random.split(key_initial, 1 << (realizations - 1).bit_length())
     offsets = np.asarray(jax.vmap(lambda k: chain.initial.offsets(chain.n_blocks, k))(keys))
     offsets = np.broadcast_to(offsets, (keys.shape[0], chain.n_blocks))[:realizations].copy()
+
+    if np.dtype(integrator.dtype) == np.float32:
+        s2_min = float(np.min(np.asarray(params.s2)))
+        scale = co_moving_scale(float(np.abs(offsets).max()), k_max, d_min, s2_min, max_depth)
+        v_min = float(np.min(v_all))
+        check_float32(scale, events.threshold_factor * v_min * dt * integrator.sample_every)
 
     stable_dt = math.inf
     if uses_constant_step(integrator.stepsize_controller):
