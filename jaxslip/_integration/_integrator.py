@@ -27,7 +27,10 @@ class Integrator(eqx.Module):
     - `sample_every`: integration steps per sampling interval of the event lattice (default 1, as in
       the paper; the slip threshold is `c v (sample_every dt)`).
     - `dtype`: `jnp.float64` (default) or `jnp.float32`. Positions are co-moving, so float32 stays
-      O(1) and still resolves the threshold; see benchmarks/README.md for what it changes.
+      O(1) and still resolves the slip threshold: at the paper's sets a float32 run gives the
+      same events as float64 (docs/precision.md). `jaxslip.make_plan` refuses float32 where its
+      spacing at the co-moving scale exceeds 1e-2 of dx_min (a tiny threshold or step, a weak
+      driver spring, large initial offsets), and for the Carlson-Langer chain.
     - `potential_tolerance`: bound on the force neglected by truncating the sum over wells.
     - `chunk_samples`: sampling intervals per compiled chunk (default: sized to keep each chunk's
       output near 32 MB).
