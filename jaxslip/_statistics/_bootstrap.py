@@ -20,6 +20,7 @@ was, for the same seed; ordered by label, the same data would give another draw 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -112,10 +113,7 @@ def _canonical_codes(groups: np.ndarray, values: np.ndarray | None) -> np.ndarra
     # Big-endian bytes of non-negative floats sort as the numbers do: the key is the sorted
     # magnitudes, compared as numbers, at the cost of a byte comparison.
     sorted_values = sorted_values.astype(">f8")
-    keys = [
-        (int(b - a), sorted_values[a:b].tobytes())
-        for a, b in zip(bounds[:-1], bounds[1:], strict=True)
-    ]
+    keys = [(int(b - a), sorted_values[a:b].tobytes()) for a, b in itertools.pairwise(bounds)]
     rank = np.empty(len(keys), np.int64)
     rank[sorted(range(len(keys)), key=keys.__getitem__)] = np.arange(len(keys))
     return rank[codes]
