@@ -17,8 +17,8 @@ from ._jax_configuration import configure as _configure
 
 _configure()
 
-from importlib import import_module as _import_module  # noqa: E402
-from importlib.metadata import PackageNotFoundError, version as _version  # noqa: E402
+from importlib import import_module as _import_module
+from importlib.metadata import PackageNotFoundError, version as _version
 
 # Subpackage -> the public names it defines.
 _API: dict[str, tuple[str, ...]] = {
@@ -101,6 +101,7 @@ _API: dict[str, tuple[str, ...]] = {
         "GradientCheck",
         "GradientEstimate",
         "LeastSquaresB",
+        "LyapunovExponents",
         "MaximumLikelihoodB",
         "PathwiseForward",
         "PathwiseGrowth",
@@ -112,6 +113,7 @@ _API: dict[str, tuple[str, ...]] = {
         "default_estimator",
         "differentiable_statistic",
         "estimate_value",
+        "lyapunov_exponents",
         "pathwise_growth",
         "tail_diagnostics",
     ),
@@ -181,7 +183,7 @@ _API: dict[str, tuple[str, ...]] = {
     ),
 }
 _HOME = {name: module for module, names in _API.items() for name in names}
-__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])
+__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])  # noqa: PLE0605 (from _API)
 
 
 def __getattr__(name: str):

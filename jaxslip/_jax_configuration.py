@@ -6,7 +6,7 @@ here.
 
 Two settings are needed before any JAX computation runs:
 
-- **float64.** The default precision is float64 (DESIGN.md: float32 positions cannot resolve creep
+- **float64.** The default precision is float64 (docs/conventions.md: float32 positions cannot resolve creep
   over a long run). JAX silently downcasts to float32 unless `jax_enable_x64` is on, which would
   quietly break the slip threshold, so importing jaxslip turns it on.
 - **CPU devices.** XLA runs one computation per CPU device on one core; an ensemble uses every core
@@ -145,7 +145,7 @@ def _backends_started() -> bool:
         from jax._src import xla_bridge
 
         return bool(xla_bridge._backends)
-    except Exception:  # private API moved: assume started, change nothing
+    except Exception:  # noqa: BLE001 (private API moved: assume started, change nothing
         return True
 
 

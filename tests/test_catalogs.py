@@ -18,8 +18,8 @@ from jaxslip._catalogs._b_value import aki_utsu_beta
 from jaxslip._catalogs._rounding import rounding_step
 
 seismostats = pytest.importorskip("seismostats")
-from seismostats.analysis import estimate_b, estimate_mc_maxc  # noqa: E402
-from seismostats.analysis.bvalue import (  # noqa: E402
+from seismostats.analysis import estimate_b, estimate_mc_maxc
+from seismostats.analysis.bvalue import (
     ClassicBValueEstimator,
     UtsuBValueEstimator,
     shi_bolt_confidence,

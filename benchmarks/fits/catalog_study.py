@@ -40,7 +40,7 @@ def jaxslip(args: list[str], log: Path) -> int:
     """Run `jaxslip ARGS`, keep its output in `log` (the command first)."""
     command = [sys.executable, "-m", "jaxslip", *args]
     start = time.time()
-    done = subprocess.run(command, capture_output=True, text=True)
+    done = subprocess.run(command, check=False, capture_output=True, text=True)
     shown = " ".join(["jaxslip", *[a if "site-packages" not in a else Path(a).name for a in args]])
     text = f"{done.stdout}{done.stderr}"
     for path in (QUAKES, SED):  # the packages' files by name, not by this machine's path

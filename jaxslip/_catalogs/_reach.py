@@ -297,7 +297,10 @@ class ModelReach:
         by `select` (module docstring)."""
         indices, where = self.select(boundary, box, fixed)
         centres = 0.5 * (self.edges[1:] + self.edges[:-1])
-        best = {"hi": (-math.inf, None, None), "lo": (math.inf, None, None)}
+        best: dict[str, tuple[float, int | None, float]] = {
+            "hi": (-math.inf, None, math.nan),
+            "lo": (math.inf, None, math.nan),
+        }
         with_events = narrow = 0
         for i in indices:
             counts = self.counts[i]
@@ -310,9 +313,9 @@ class ModelReach:
                 continue
             j, k = int(np.argmax(b)), int(np.argmin(b))
             if b[j] > best["hi"][0]:
-                best["hi"] = (float(b[j]), i, float(starts[j]))
+                best["hi"] = (float(b[j]), int(i), float(starts[j]))
             if b[k] < best["lo"][0]:
-                best["lo"] = (float(b[k]), i, float(starts[k]))
+                best["lo"] = (float(b[k]), int(i), float(starts[k]))
         rng = np.random.default_rng(seed)
 
         def spread(i, start):

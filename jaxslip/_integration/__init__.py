@@ -12,6 +12,12 @@ from ._chunk import WINDOW_RERUNS as WINDOW_RERUNS, advance as advance
 from ._devices import device_mesh as device_mesh, over_devices as over_devices
 from ._integrator import Integrator as Integrator
 from ._lanes import Lanes as Lanes
+from ._precision import (
+    FLOAT32_MAX_RESOLUTION as FLOAT32_MAX_RESOLUTION,
+    check_float32 as check_float32,
+    co_moving_scale as co_moving_scale,
+    float32_resolution as float32_resolution,
+)
 from ._recording import slip_summary as slip_summary
 from ._registry import (
     SOLVERS as SOLVERS,
@@ -27,11 +33,17 @@ from ._solvers import (
     tableau_step as tableau_step,
     uses_constant_step as uses_constant_step,
 )
+from ._stability import (
+    OnUnstableDt as OnUnstableDt,
+    UnstableStepWarning as UnstableStepWarning,
+    apply_policy as apply_policy,
+    classify_blow_up as classify_blow_up,
+)
 from ._stick_slip import (
     ACTIVE_MIN_BLOCKS as ACTIVE_MIN_BLOCKS,
     COUNT_NAMES as COUNT_NAMES,
-    FIRST_CAPACITY as FIRST_CAPACITY,
     DONE as DONE,
+    FIRST_CAPACITY as FIRST_CAPACITY,
     LEFT_SLIPS as LEFT_SLIPS,
     ONSET as ONSET,
     RIGHT_SLIPS as RIGHT_SLIPS,
@@ -43,12 +55,6 @@ from ._stick_slip import (
     Transitions as Transitions,
     advance_active_growing as advance_active_growing,
     advance_stick_slip as advance_stick_slip,
-)
-from ._stability import (
-    OnUnstableDt as OnUnstableDt,
-    UnstableStepWarning as UnstableStepWarning,
-    apply_policy as apply_policy,
-    classify_blow_up as classify_blow_up,
 )
 from ._types import Carry as Carry, ChunkOutput as ChunkOutput, Stepping as Stepping
 from ._verlet import SymplecticEuler as SymplecticEuler, VelocityVerlet as VelocityVerlet

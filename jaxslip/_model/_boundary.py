@@ -36,7 +36,7 @@ class AbstractBoundary(eqx.Module):
     end_pull: eqx.AbstractClassVar[float]
 
     @abc.abstractmethod
-    def laplacian(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "blocks *batch"]:
+    def laplacian(self, u: Float[Array, " blocks *batch"]) -> Float[Array, " blocks *batch"]:
         """The part of `x_{i+1} - 2 x_i + x_{i-1}` linear in u, with this boundary's end rule,
         along the leading axis (any trailing axes are chains of a blocks-major batch, see
         `_integration/_blocks_major.py`)."""
@@ -48,8 +48,8 @@ class AbstractBoundary(eqx.Module):
             return np.asarray(self.laplacian(jnp.eye(n_blocks)))
 
     def laplacian_offset(
-        self, u: Float[Array, "blocks *batch"]
-    ) -> Float[Array, "blocks *ones"] | None:
+        self, u: Float[Array, " blocks *batch"]
+    ) -> Float[Array, " blocks *ones"] | None:
         """The constant `c` of the coupling, shaped to broadcast against `u` (N along the leading
         axis, ones after it) and of its dtype, or None where it is zero (free and periodic ends,
         which then compile exactly as before)."""
@@ -75,8 +75,8 @@ class Free(AbstractBoundary):
     `u_{N+1} = u_N`), so the missing spring exerts no force and a chain at rest at `x_i = i`
     feels none from its ends. The end block feels `s1 (x_2 - x_1 - 1)`.
 
-    This is DESIGN.md's reading of the paper's "free ends" with springs of rest length 1;
-    `jaxslip.FreeLiteral()` is Eq. 5 read literally.
+    This is jaxslip's reading of the paper's "free ends" with springs of rest length 1
+    (docs/conventions.md); `jaxslip.FreeLiteral()` is Eq. 5 read literally.
 
     **Example:**
 

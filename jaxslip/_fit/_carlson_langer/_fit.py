@@ -147,7 +147,7 @@ def fit_carlson_langer(
         return _groups(run, len(zs), realizations, collected)
 
     history, iterates, jacobians, losses, offsets = [], [], [], [], []
-    offset, start, start_offset = None, None, None
+    offset, start = None, None
     bar = Progress(total=steps, enabled=progress, unit="step")
     for step in range(steps):
         shifts = np.zeros((1 + 2 * p, p))
@@ -159,7 +159,7 @@ def fit_carlson_langer(
         centre = [evaluate(t, groups[0], offset) for t in targets]
         if start is None:
             check_overlap(targets, [groups[0]] * len(targets), offset, centre)
-            start, start_offset = centre, offset
+            start = centre
         residual = np.concatenate(
             [e.value - np.asarray(t.log_density, float) for e, t in zip(centre, targets)]
         )
@@ -232,7 +232,7 @@ def fit_carlson_langer(
         n: float(np.std(spread[:, i], ddof=1) / math.sqrt(n_avg)) if n_avg > 1 else math.nan
         for i, n in enumerate(names)
     }
-    if free:
+    if free and offset is not None:
         params[OFFSET_NAME] = float(offset)
         stderr[OFFSET_NAME] = float(se[p])
         iterate_sd[OFFSET_NAME] = (
@@ -269,7 +269,7 @@ def fit_carlson_langer(
             n_points=len(t.mu),
             points_inside=e.points_inside,
         )
-        for t, e, s in zip(targets, evaluations, start)
+        for t, e, s in zip(targets, evaluations, start or evaluations)
     )
     best = int(np.argmin(losses))
     return FitResult(

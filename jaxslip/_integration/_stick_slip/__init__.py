@@ -7,26 +7,33 @@ events, the onsets and stops themselves (`_transitions.py`). A long chain with a
 is stepped on its active set (`_active.py`, `_active_chunk.py`): the same rows, at a cost per trial
 of the few blocks that can move."""
 
-from ._active_chunk import FIRST_CAPACITY as FIRST_CAPACITY
-from ._active_chunk import MIN_BLOCKS as ACTIVE_MIN_BLOCKS
-from ._active_chunk import advance_active as advance_active
-from ._active_chunk import advance_active_growing as advance_active_growing
-from ._chunk import ITERATIONS_PER_ROW as ITERATIONS_PER_ROW
-from ._chunk import StickSlipChunk as StickSlipChunk
-from ._chunk import advance_stick_slip as advance_stick_slip
+from ._active_chunk import (
+    FIRST_CAPACITY as FIRST_CAPACITY,
+    MIN_BLOCKS as ACTIVE_MIN_BLOCKS,  # noqa: F401 (re-exported)
+    advance_active as advance_active,
+    advance_active_growing as advance_active_growing,
+)
+from ._chunk import (
+    ITERATIONS_PER_ROW as ITERATIONS_PER_ROW,
+    StickSlipChunk as StickSlipChunk,
+    advance_stick_slip as advance_stick_slip,
+)
 from ._iteration import TOLERANCE as TOLERANCE
-from ._state import BURN as BURN
-from ._state import COLLECT as COLLECT
-from ._state import COUNT_NAMES as COUNT_NAMES
-from ._state import DONE as DONE
-from ._state import Bracket as Bracket
-from ._state import StickSlipCarry as StickSlipCarry
-from ._state import StickSlipState as StickSlipState
-from ._state import Targets as Targets
-from ._transitions import LEFT_SLIPS as LEFT_SLIPS
-from ._transitions import ONSET as ONSET
-from ._transitions import RIGHT_SLIPS as RIGHT_SLIPS
-from ._transitions import STOP as STOP
-from ._transitions import Transitions as Transitions
-from ._trial import event_functions as event_functions
-from ._trial import rk4_trial as rk4_trial
+from ._state import (
+    BURN as BURN,
+    COLLECT as COLLECT,
+    COUNT_NAMES as COUNT_NAMES,
+    DONE as DONE,
+    Bracket as Bracket,
+    StickSlipCarry as StickSlipCarry,
+    StickSlipState as StickSlipState,
+    Targets as Targets,
+)
+from ._transitions import (
+    LEFT_SLIPS as LEFT_SLIPS,
+    ONSET as ONSET,
+    RIGHT_SLIPS as RIGHT_SLIPS,
+    STOP as STOP,
+    Transitions as Transitions,
+)
+from ._trial import event_functions as event_functions, rk4_trial as rk4_trial
