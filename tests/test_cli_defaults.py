@@ -28,7 +28,12 @@ import jaxslip._fit
 import jaxslip._paper
 import jaxslip._plotting
 import jaxslip._statistics as st
-from jaxslip._cli import _fit as fit_command, _run as run_command, _scan as scan_command
+from jaxslip._cli import (
+    _catalog as catalog_command,
+    _fit as fit_command,
+    _run as run_command,
+    _scan as scan_command,
+)
 from jaxslip._cli._main import _build_parser, main
 from jaxslip._fit import GaussNewton
 from jaxslip._gradients import Smoothed
@@ -68,6 +73,24 @@ FIT_SPIES = [
     (fit_command, "_output_path", "out", False, Path("fit.json")),
 ]
 FIT_ARGV = ["fit", "--params", "k", "--profile"]
+# `jaxslip catalog` (issue 28): a catalog and its statistics stand in for the file's
+CATALOG_STAND_IN = jaxslip.Catalog.from_values([1.0, 1.1, 1.0, 1.2, 1.5, 1.0, 1.1, 1.3])
+CATALOG_SPIES = [
+    (jaxslip, "read_catalog", "read_catalog", False, CATALOG_STAND_IN),
+    (
+        jaxslip,
+        "catalog_statistics",
+        "catalog_statistics",
+        False,
+        jaxslip.catalog_statistics(CATALOG_STAND_IN, completeness=1.0),
+    ),
+    (jaxslip, "catalog_curve", "catalog_curve", True, None),
+    (catalog_command, "_output_path", "out", False, Path("curve.csv")),
+]
+CL_FIT_SPIES = [
+    (jaxslip, "fit_carlson_langer", "fit_carlson_langer", True, None),
+    (fit_command, "_output_path", "out", False, Path("fit.json")),
+]
 DRAWING = [
     (jaxslip._plotting, "plot_magnitude_distribution", "draw", False, None),
     (jaxslip._plotting, "save_figure", "save_figure", True, None),
@@ -112,6 +135,12 @@ def _invocations(tmp: Path):
         ),
         ("fit", [*FIT_ARGV, "--target", curve], FIT_SPIES),
         ("fit b", [*FIT_ARGV, "--target-b", "0.5"], FIT_SPIES),
+        (
+            "fit cl",
+            ["fit", "--params", "alpha", "--target", curve, "--model", "carlson-langer"],
+            CL_FIT_SPIES,
+        ),
+        ("catalog", ["catalog", "stand-in.csv", "--out", "curve.csv"], CATALOG_SPIES),
         ("fit random", [*FIT_ARGV, "--target-b", "0.5", "--initial-state", "random"], FIT_SPIES),
         (
             "fit atol",
@@ -434,7 +463,37 @@ FIT = {
         lambda r: fit_view(r).events.connectivity,
     ),
     "window": (r"\(default ([-\d. ]+)\)", "fit b", lambda r: _target(r).window),
-    "bin_width": (r"\(default ([\d.]+)\)", "fit", lambda r: _target(r).bin_width),
+    # the curve file's `# bin_width:` line, else 0.25: this curve has none
+    "bin_width": (r"else ([\d.]+)\)", "fit", lambda r: _target(r).bin_width),
+    # the reach check (issue 28) reads its scan before the spies' calls; tests/
+    # test_catalog_reach.py checks that the kept scan refuses a curve out of reach
+    "reach_scan": (r"\(default: (the one kept with jaxslip)", None, None),
+    "cl_step": (
+        r"\(default ([\d.]+)\)",
+        "fit cl",
+        lambda r: _call(r, "fit_carlson_langer").kwargs["relative_step"],
+    ),
+    "model": (
+        r"^([\w-]+) \(paper Eq\. 5, default\)",
+        "fit",
+        lambda r: "random-potential" if isinstance(fit_view(r).params, jaxslip.Params) else "",
+    ),
+    "law": (
+        r"(\d+) \(stuck while f < 1, default\)",
+        "fit cl",
+        lambda r: _law(_call(r, "fit_carlson_langer").args[2]),
+    ),
+    **{
+        name: (
+            r"\(default ([\d.]+)\)",
+            "fit cl",
+            lambda r, n=name: float(getattr(_call(r, "fit_carlson_langer").args[2], n)),
+        )
+        for name in ("l", "alpha", "sigma", "nu")
+    },
+    # the Carlson-Langer fit reads its events on the lattice (fit_carlson_langer's runs);
+    # another reading is refused (tests/test_fit_carlson_langer.py)
+    "event_reading": (r"(\w+) \(connected clusters of slipping cells, default\)", None, None),
     "curve_binning": (
         r"^how the curves were binned: (\w+) \(default:",
         "fit",
@@ -602,7 +661,53 @@ REPRODUCE = {
     ),
 }
 
+CATALOG = {
+    "kind": (r"default (\w+)$", "catalog", lambda r: _call(r, "read_catalog").kwargs["kind"].name),
+    "magnitude_scale": (
+        r"\(default ([\d.]+)\)",
+        "catalog",
+        lambda r: _call(r, "read_catalog").kwargs["kind"].scale,
+    ),
+    "bin_width": (
+        r"\(default: (the rounding step),",
+        "catalog",
+        # None is handed on: catalog_statistics then bins by the rounding step (its docstring)
+        lambda r: (
+            "the rounding step"
+            if _call(r, "catalog_statistics").kwargs["bin_width"] is None
+            else ""
+        ),
+    ),
+    "upper": (
+        r"default: (every event)\)",
+        "catalog",
+        lambda r: "every event" if _call(r, "catalog_curve").kwargs["upper"] is None else "",
+    ),
+    "bootstrap": (
+        r"\(default (\d+)\)",
+        "catalog",
+        lambda r: _call(r, "catalog_statistics").kwargs["bootstrap"],
+    ),
+    "seed": (
+        r"\(default (\d+)\)",
+        "catalog",
+        lambda r: _call(r, "catalog_statistics").kwargs["seed"],
+    ),
+    "completeness": (
+        r"^Mc: (auto) \(default\)",
+        "catalog",
+        lambda r: (
+            "auto"
+            if isinstance(
+                _call(r, "catalog_statistics").kwargs["completeness"], jaxslip.MaximumCurvature
+            )
+            else ""
+        ),
+    ),
+}
+
 ENTRIES = {
+    "catalog": CATALOG,
     "run": RUN,
     "scan": SCAN,
     "fit": FIT,

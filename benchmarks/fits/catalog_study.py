@@ -112,10 +112,96 @@ def plot_b_against_mc(record: dict, path: Path) -> None:
     fig.savefig(path, dpi=80)
 
 
+def reach_maps(names: list[str], out: Path) -> dict:
+    """Per catalog: its curve's slope, the reach over the fit's (k, gamma) box at the standard
+    s1, s2 and over the whole scanned box, per chain end; and a map of the highest and lowest b
+    over windows of the curve's width at each (k, gamma) of the free ends' grid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import jaxslip as api
+    from jaxslip._catalogs._reach import curve_slope, window_slopes
+
+    reach = api.ModelReach.load()
+    centres = 0.5 * (reach.edges[1:] + reach.edges[:-1])
+    result = {"scan": reach.meta}
+    fig, axes = plt.subplots(1, len(names), figsize=(5.5 * len(names), 4.2), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        curve = api.load_target_curve(out / f"{name}_curve.csv")
+        b_mu, se, width = curve_slope(curve.mu, curve.log_density, curve.sigma)
+        entry = {"b_mu": b_mu, "b_mu_stderr": se, "width": width, "ranges": {}}
+        for boundary in sorted(set(reach.boundary.tolist())):
+            for label, box, fixed in (
+                (
+                    "k, gamma at s1 = 60, s2 = 20",
+                    {"k": (10, 2000), "gamma": (0.2, 20)},
+                    {"s1": 60.0, "s2": 20.0},
+                ),
+                ("the whole box", {}, {}),
+            ):
+                found = reach.b_range(width, boundary, box, fixed)
+                entry["ranges"][f"{boundary}: {label}"] = {
+                    "lowest": found.lowest,
+                    "lowest_stderr": found.lowest_stderr,
+                    "highest": found.highest,
+                    "highest_stderr": found.highest_stderr,
+                    "highest_at": found.highest_at,
+                    "highest_halves": found.highest_halves,
+                    "points": found.points,
+                    "with_events": found.points_with_events,
+                    "too_narrow": found.points_too_narrow,
+                    "outside": found.outside(b_mu, se),
+                    "text": found.format(b_mu, se),
+                }
+        grid = np.flatnonzero(
+            (reach.boundary == "free")
+            & np.isclose(reach.params["s1"], 60.0)
+            & np.isclose(reach.params["s2"], 20.0)
+        )
+        ks, gammas = np.unique(reach.params["k"][grid]), np.unique(reach.params["gamma"][grid])
+        top = np.full((gammas.size, ks.size), np.nan)
+        for i in grid:
+            _, b, _ = window_slopes(reach.counts[i], centres, width)
+            if b.size:
+                top[
+                    np.searchsorted(gammas, reach.params["gamma"][i]),
+                    np.searchsorted(ks, reach.params["k"][i]),
+                ] = b.max()
+        image = ax.imshow(top, origin="lower", cmap="viridis", aspect="auto")
+        ax.set_xticks(range(ks.size), [f"{k:g}" for k in ks])
+        ax.set_yticks(range(gammas.size), [f"{g:g}" for g in gammas])
+        ax.set_xlabel("k")
+        ax.set_ylabel("gamma")
+        for (gi, ki), value in np.ndenumerate(top):
+            ax.text(
+                ki,
+                gi,
+                "-" if np.isnan(value) else f"{value:.2f}",
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="w" if np.isnan(value) or value < 0.8 else "k",
+            )
+        ax.set_title(
+            f"{name}: the model's highest b_mu over windows of {width:.2f}\n"
+            f"(free ends, s1 = 60, s2 = 20; catalog {b_mu:.2f} +/- {se:.2f}; "
+            "- : no window fits)",
+            fontsize=8,
+        )
+        fig.colorbar(image, ax=ax)
+        entry["map"] = {"k": ks.tolist(), "gamma": gammas.tolist(), "highest_b_mu": top.tolist()}
+        result[name] = entry
+    fig.tight_layout()
+    fig.savefig(out / "reach_maps.png", dpi=80)
+    return result
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs/catalogs")
-    parser.add_argument("--only", choices=["stats", "rp", "cl"], default=None)
+    parser.add_argument("--only", choices=["stats", "reach", "rp", "cl"], default=None)
     parser.add_argument("--catalogs", default="sed,quakes")
     parser.add_argument("--rp-N", default="50")
     parser.add_argument("--rp-realizations", default="4")
@@ -151,6 +237,11 @@ def main(argv=None) -> int:
     plot_b_against_mc(record, out / "b_against_mc.png")
     if args.only == "stats":
         return 0
+    if args.only in (None, "reach"):
+        record["reach"] = reach_maps(names, out)
+        (out / "study_reach.json").write_text(json.dumps(record["reach"], indent=1, default=str))
+        if args.only == "reach":
+            return 0
     for name in names:
         curve = out / f"{name}_curve.csv"
         common = [

@@ -76,7 +76,8 @@ def add_catalog_command(commands) -> None:
         "--completeness",
         default="auto",
         metavar="auto|maxc|gft90|gft95|VALUE",
-        help="Mc: auto = maxc (maximum curvature + 0.2, Woessner and Wiemer 2005), gft90/gft95 "
+        help="Mc: auto (default) = maxc (maximum curvature + 0.2, Woessner and Wiemer 2005), "
+        "gft90/gft95 "
         "(goodness of fit, Wiemer and Wyss 2000), or a value on the column's axis",
     )
     catalog.add_argument(

@@ -115,6 +115,10 @@ def fit_carlson_langer_command(args, names, targets, bounds, init, out):
         boundary=jaxslip.Periodic() if args.boundary == "periodic" else jaxslip.Free(),
         initial=jaxslip.RandomOffsets(0.002),
     )
+    if getattr(args, "event_reading", None) not in (None, "lattice"):
+        raise _UsageError(
+            "--event-reading: a Carlson-Langer fit reads its events on the lattice; drop the flag"
+        )
     if args.boundary == "free-literal":
         raise _UsageError("--boundary free-literal belongs to the random potential")
     return jaxslip.fit_carlson_langer(
