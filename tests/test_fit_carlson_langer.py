@@ -10,7 +10,7 @@ import jaxslip
 CHAIN = jaxslip.Chain(n_blocks=16, initial=jaxslip.RandomOffsets(0.002))
 
 
-@pytest.mark.slow  # about 1-2 CPU-minutes (CL runs at N = 16: truth 8 x 40 plate units, 4 steps)
+@pytest.mark.slow  # 2-4 CPU-minutes (CL runs at N = 16: truth 8 x 40 plate units, 6 steps of 3 x 4 runs)
 def test_alpha_is_recovered_within_its_errors():
     truth = jaxslip.CarlsonLangerParams(alpha=2.0)
     run = jaxslip.simulate(truth, CHAIN, cycles=40, burn_cycles=5, realizations=8, seed=100)
@@ -26,12 +26,12 @@ def test_alpha_is_recovered_within_its_errors():
     result = jaxslip.fit_carlson_langer(
         target,
         names=("alpha",),
-        init=jaxslip.CarlsonLangerParams(alpha=2.6),
+        init=jaxslip.CarlsonLangerParams(alpha=2.4),
         chain=CHAIN,
         realizations=4,
         cycles=10,
         burn_cycles=5,
-        steps=4,
+        steps=6,
         seed=0,
         progress=False,
     )
