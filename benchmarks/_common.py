@@ -110,7 +110,7 @@ def vector_units() -> dict:
     """The CPU's widest vector instructions, and any cap put on them (XLA's `xla_cpu_max_isa`
     in `XLA_FLAGS`, numba's `NUMBA_CPU_NAME`), with the CPU's model, family and vector flags.
     jaxslip's batched kernels vectorize over chains and gain from wide vectors where the numba
-    loop barely does, so the ratios depend on it (benchmarks/README.md, 2026-12-24; issue 31).
+    loop barely does, so the ratios depend on it (benchmarks/HISTORY.md, 2026-12-24; issue 31).
     Imports nothing heavy (`time_to_result.py` times imports)."""
     info = _cpuinfo()
     flags = set(info.get("flags", "").split())

@@ -163,7 +163,10 @@ def check_search(browser, base: str, shots: Path) -> list[str]:
     except Exception:  # noqa: BLE001 (Playwright's timeout: report it as a finding)
         page.screenshot(path=str(shots / "search.png"))
         return [f"search for {SEARCH!r} found nothing"]
-    page.wait_for_timeout(500)  # the result list fills in one go after the first entry
+    try:  # Sphinx's searchtools writes its summary when the list is complete
+        page.locator("#search-results .search-summary").wait_for(timeout=30_000)
+    except Exception:  # noqa: BLE001 (Playwright's timeout: report it as a finding)
+        return [f"search for {SEARCH!r} did not finish"]
     page.screenshot(path=str(shots / "search.png"))
     found = [results.nth(i).locator("a").first.inner_text() for i in range(results.count())]
     print(f"search {SEARCH!r}: {len(found)} pages, first: {found[:5]}", flush=True)

@@ -6,8 +6,8 @@ show their figures.
 Each notebook runs top to bottom in `notebooks/` (its own folder, so that its relative paths
 such as `../benchmarks/results` hold) with the inline matplotlib backend, and is written back in
 place with its outputs. Full settings by default; `--quick` sets `JAXSLIP_NOTEBOOK_QUICK=1` (the
-tests' quick mode) for every notebook, `--quick NAME ...` for those named only (the committed
-outputs of the two fitting notebooks are quick mode: docs/examples.md says why). A notebook
+tests' quick mode) for every notebook, `--quick NAME ...` for those named only (four notebooks
+are committed from their quick mode: docs/examples.md says which and why). A notebook
 that raises is reported and left unchanged; the exit status is then 1. New notebooks are picked
 up with no edit (every `notebooks/*.ipynb`). Run it under `nice -n 19` on a shared machine.
 """

@@ -7,7 +7,7 @@ statistics P(mu), b and mu_0.
 The public API, grouped by concept; each group comes from one subpackage (the folder tree is the
 design, see docs/architecture.md). A name is imported from its subpackage when it is first used
 (`jaxslip.scan` loads the scans, and what they need, on first access): `import jaxslip` itself
-costs little more than `import jax` (benchmarks/README.md, "Time to a result").
+costs little more than `import jax` (benchmarks/HISTORY.md, "Time to a result").
 """
 
 # The global JAX configuration done at import (float64, CPU devices, whole compiled loops, the

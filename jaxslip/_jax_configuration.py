@@ -21,14 +21,14 @@ step. XLA's small-while-loop hoisting compiles a loop whose body touches fewer b
 threshold into one function instead (`SmallWhileLoopHoistingPass`, a backend option). Importing
 jaxslip raises that threshold (`xla_cpu_small_while_loop_byte_threshold`, through `XLA_FLAGS`)
 so that its integration loops are compiled whole: measured 2x faster for one chain and 1.2-1.4x
-for wide batches on two devices (benchmarks/README.md, "Whole compiled loops and lanes"). It
+for wide batches on two devices (benchmarks/HISTORY.md, "Whole compiled loops and lanes"). It
 applies to every XLA:CPU computation of the process, and, through the environment, of the
 processes it starts. `JAXSLIP_WHOLE_LOOPS=0` leaves XLA's default; a
 threshold the user already set in `XLA_FLAGS` is kept. `whole_loops()` says which is in effect.
 
 And one for the time to a first result: **a persistent compilation cache.** Building a compiled
 chunk takes 1-2 s; JAX's own persistent cache keeps it on disk, so that a second process (a second
-`jaxslip run`, a scan worker, a restarted notebook) loads it instead (benchmarks/README.md,
+`jaxslip run`, a scan worker, a restarted notebook) loads it instead (benchmarks/HISTORY.md,
 "Time to a result"). jaxslip points JAX's cache at a per-user folder, `$XDG_CACHE_HOME/jaxslip/xla`
 (`~/.cache/jaxslip/xla` by default; never the working directory), caches every compilation (JAX's
 default skips those under a second, most of ours) and caps the folder at `CACHE_BYTES` (JAX then

@@ -18,7 +18,7 @@ from reference_clusters import scipy_clusters
 import jaxslip
 from jaxslip._cli import main
 
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py"
 TINY = ["--N", "8", "--steps", "2000", "--burn-steps", "0", "--quiet"]
 ARRAYS = {
     "moment",
@@ -57,7 +57,7 @@ def tiny_file(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

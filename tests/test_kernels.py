@@ -1,6 +1,6 @@
 """The fast paths of the integrator: the arithmetic exponential and the blocks-major kernel.
 
-Both exist only for speed (benchmarks/README.md, "Throughput"); these tests hold them to the
+Both exist only for speed (benchmarks/HISTORY.md, "Throughput"); these tests hold them to the
 plain versions they replace: `jnp.exp`/NumPy for the exponential, the vmapped one-chain
 integration for the kernel (including the rerun of a chunk in which a block left its window).
 """

@@ -26,7 +26,7 @@ class Option:
 @dataclasses.dataclass(frozen=True)
 class Command:
     name: str  # "jaxslip run"
-    usage: str
+    usage: str  # as --help prints it, wrapped
     description: str
     groups: tuple[tuple[str, tuple[Option, ...]], ...]  # (group title, its options)
 
@@ -64,7 +64,7 @@ def command_reference(parser: argparse.ArgumentParser) -> list[Command]:
             )
             if options:
                 groups.append((group.title or "options", options))
-        usage = " ".join(sub.format_usage().removeprefix("usage:").split())
+        usage = sub.format_usage().removeprefix("usage: ").rstrip()  # argparse's wrapping
         full = name if sub is parser else f"{parser.prog} {name}"
         out.append(Command(full, usage, sub.description or "", tuple(groups)))
     return out

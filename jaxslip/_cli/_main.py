@@ -98,7 +98,7 @@ def console_main() -> None:
 
     Python's teardown after a run (freeing the thousands of modules and objects of JAX, XLA and
     the run) took 0.7-0.9 s of every `jaxslip` process, on top of 0.35 s for `import jax` alone
-    (2-core VM, 2026-12-17; benchmarks/README.md, "Time to a result"). Once `main` has returned,
+    (2-core VM, 2026-12-17; benchmarks/HISTORY.md, "Time to a result"). Once `main` has returned,
     every results file is written and closed, so the process flushes its streams, runs the
     `atexit` handlers (JAX's, multiprocessing's, logging's) and leaves with `os._exit`. Where a
     non-daemon thread is still running, it exits the ordinary way, which waits for it.

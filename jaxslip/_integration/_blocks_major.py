@@ -15,7 +15,7 @@ a test checks it. After the chunk the kernel checks that no block left its windo
 site to spare for the Runge-Kutta stages between steps); `advance` reruns a chunk that failed the
 check on the vmapped path, so the window only ever changes the speed.
 
-Used only where it pays (measured, `benchmarks/README.md`): a constant step of an explicit tableau
+Used only where it pays (measured, `benchmarks/HISTORY.md`): a constant step of an explicit tableau
 (`tableau_step`) and at least `min_chains_per_device()` chains per device (with fewer, the inner
 loop is too short to vectorize and the vmapped layout is faster), or exactly one chain per
 device. How few depends on how XLA compiles the loop (`_jax_configuration.whole_loops`):

@@ -27,7 +27,7 @@ class Integrator(eqx.Module):
     - `sample_every`: integration steps per sampling interval of the event lattice (default 1, as in
       the paper; the slip threshold is `c v (sample_every dt)`).
     - `dtype`: `jnp.float64` (default) or `jnp.float32`. Positions are co-moving, so float32 stays
-      O(1) and still resolves the threshold; see benchmarks/README.md for what it changes.
+      O(1) and still resolves the threshold; see docs/solvers.md for what it changes.
     - `potential_tolerance`: bound on the force neglected by truncating the sum over wells.
     - `chunk_samples`: sampling intervals per compiled chunk (default: sized to keep each chunk's
       output near 32 MB).

@@ -5,7 +5,7 @@ Any diffrax solver can be used. With a constant step an explicit Runge-Kutta sol
 `diffrax.AbstractERK`: Heun, Midpoint, Ralston, Bosh3, Tsit5, Dopri5, Dopri8, `jaxslip.RK4`) is
 stepped by `tableau_step`, which unrolls the solver's own tableau: the same arithmetic as
 `solver.step`, without the stage loop, error estimate and dense output that a constant step does not
-use (measured 1.5-2x faster, benchmarks/README.md). Every other solver (Euler, implicit Kvaerno,
+use (measured 1.5-2x faster, benchmarks/HISTORY.md). Every other solver (Euler, implicit Kvaerno,
 ...) is stepped through `solver.step` itself.
 """
 

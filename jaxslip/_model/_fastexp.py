@@ -2,7 +2,7 @@ r"""An exponential made of plain arithmetic, so that XLA:CPU vectorizes it with 
 
 XLA:CPU lowers `jnp.exp` inside the fused kernel of one Runge-Kutta stage to code that runs at
 3-8 ns per element here (the stage kernel's other ~40 operations together cost ~3 ns), and the
-well force needs two exponentials per block and stage: measured in `benchmarks/README.md`
+well force needs two exponentials per block and stage: measured in `benchmarks/HISTORY.md`
 ("Throughput"), `jnp.exp` was three quarters of the step time. `exp` below is the textbook
 construction out of multiplies, adds, a floor and an integer shift, all of which XLA vectorizes
 inside the same fusion:

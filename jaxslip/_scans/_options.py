@@ -92,7 +92,7 @@ class ScanBatching:
 
     - `members_per_task`: chains per task; default 64 per local CPU device (the blocks-major
       kernel's throughput per core grows up to about 64 chains: 20 M block-steps/s at 16, 37 M at
-      64, benchmarks/README.md; a grid of a few hundred points still leaves several tasks for
+      64, benchmarks/HISTORY.md; a grid of a few hundred points still leaves several tasks for
       progress, resuming and distributed workers), 8192 on GPUs.
     - `memory_bytes`: memory one task may use for its chunk buffers and state; default a quarter
       of the physical memory, at most 8 GiB (on GPUs: a half of the device memory).

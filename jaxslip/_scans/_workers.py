@@ -39,7 +39,7 @@ import time
 from concurrent.futures.process import BrokenProcessPool
 
 # Chains per task on a worker: the blocks-major kernel's throughput per core grows up to about
-# 64 chains (benchmarks/README.md, "Parameter scans").
+# 64 chains (benchmarks/HISTORY.md, "Parameter scans").
 MEMBERS_PER_WORKER = 64
 _WATCH_SECONDS = 0.2  # how often a worker checks that its parent is alive
 

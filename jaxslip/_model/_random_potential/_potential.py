@@ -94,7 +94,7 @@ def well_force(
     Written as a sum of 2m elementwise terms with the arithmetic exponential of `_fastexp.py`, so
     that XLA fuses the whole force (site lookup included) into the kernel of one Runge-Kutta
     stage: with `jnp.exp`, or with the wells stacked into one (2m, N) array and reduced, the stage
-    split into several kernels and ran 1.5x slower at batch 64 (benchmarks/README.md).
+    split into several kernels and ran 1.5x slower at batch 64 (benchmarks/HISTORY.md).
     Sites outside 0..L-1 carry no well (R = 0, as in the reference loop of `benchmarks/`): the
     realization starts at site 0, so the first block's lower wells may fall below it when d is
     small (several wells per side). A block that runs past the last site is detected after the
