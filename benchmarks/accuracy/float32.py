@@ -21,7 +21,7 @@ Sections (each writes `benchmarks/results/float32_<section>.json`):
   inside one compiled chunk (v tau, added to u in the well force): a long `chunk_samples`.
 - `carlson-langer`: the Carlson-Langer chain (jaxslip refuses float32 for it: its kernel keeps
   absolute positions U, which grow with the plate's travel). Measured with the independent numba
-  reference `benchmarks/carlson_langer_reference.py` run with U stored in float32 (its arithmetic
+  reference `benchmarks/carlson_langer/carlson_langer_reference.py` run with U stored in float32 (its arithmetic
   stays float64: numba promotes), against float64, same initial states, short and long plate
   travels: what absolute float32 positions do to the statistics.
 - `speed`: float32 against float64 with `jaxslip.simulate` in fresh processes, batches 1, 16
