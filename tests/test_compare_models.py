@@ -10,10 +10,14 @@ import pytest
 
 matplotlib.use("Agg")
 
-import jaxslip  # noqa: E402
 from jaxslip._cli import main  # noqa: E402
 from jaxslip._paper._curve import Value  # noqa: E402
 from jaxslip._paper._models import ModelPoint, _trend, comparison_jobs  # noqa: E402
+from reference_statistics import (  # noqa: E402
+    automatic_window,
+    least_squares_b,
+    maximum_likelihood_b,
+)
 
 
 def _point(dissipation, b, half):
@@ -71,29 +75,27 @@ def test_report_numbers_are_fits_of_the_stored_runs(quick_comparison):
     report = (out / "MODEL_COMPARISON.md").read_text()
     assert (out / "figures" / "model_comparison.png").stat().st_size > 10_000
     rp_job, cl_job = comparison_jobs(quick=True)
-    # the random potential: ML b from the small-event mode to mu = -1, computed here
-    saved = jaxslip.load_run(out / "data" / f"{rp_job.name}.npz")
+    # the random potential: ML b from the small-event mode to mu = -1, computed here from the
+    # file's raw magnitudes with numpy and scipy (the report prints 2 decimals: 0.006)
+    with np.load(out / "data" / f"{rp_job.name}.npz") as raw:
+        mu_all, param_index = raw["mu"], raw["param_index"]
     rows = _table_rows(report, "## Random potential")
     for j, p in enumerate(rp_job.param_sets):
-        mu = saved.events.mu[saved.param_index == j]
-        dist = jaxslip.magnitude_distribution(mu, bin_width=0.25)
-        mode = dist.centers[np.argmax(dist.counts)]
-        b = jaxslip.fit_b_maximum_likelihood(mu, (mode, -1.0), n_bootstrap=0).b
+        mu = mu_all[param_index == j]
+        b, _, _ = maximum_likelihood_b(mu, *automatic_window(mu))
         assert _numbers(rows[p["gamma"]].split("|")[3])[0] == pytest.approx(b, abs=0.006)
         assert int(rows[p["gamma"]].split("|")[2]) == mu.size
-    # the Carlson-Langer chain: least-squares b above the single-block spike
-    saved = jaxslip.load_run(out / "data" / f"{cl_job.name}.npz")
+    # the Carlson-Langer chain: least-squares b above the single-block spike mu_1 (the most
+    # populated bin), from mu_1 + 1.5 to mu_1 + 6.5
+    with np.load(out / "data" / f"{cl_job.name}.npz") as raw:
+        mu_all, param_index = raw["mu"], raw["param_index"]
     rows = _table_rows(report, "## Carlson-Langer chain")
     b_of = {}
     for j, alpha in enumerate(cl_job.alphas):
-        mu = saved.events.mu[saved.param_index == j]
-        counts, edges = np.histogram(
-            mu, bins=np.arange(np.floor(mu.min() * 4) / 4, mu.max() + 0.5, 0.25)
-        )
-        mu_1 = 0.5 * (edges[np.argmax(counts)] + edges[np.argmax(counts) + 1])
-        b = jaxslip.fit_b_least_squares(mu, (mu_1 + 1.5, mu_1 + 6.5), n_bootstrap=0).b
-        b_of[alpha] = b
-        assert _numbers(rows[alpha].split("|")[3])[0] == pytest.approx(b, abs=0.006)
+        mu = mu_all[param_index == j]
+        mu_1, _ = automatic_window(mu)
+        b_of[alpha], _ = least_squares_b(mu, mu_1 + 1.5, mu_1 + 6.5)
+        assert _numbers(rows[alpha].split("|")[3])[0] == pytest.approx(b_of[alpha], abs=0.006)
     # the verdict's change of b is the difference of the table's ends
     verdict = report.split("## Verdict", 1)[1]
     change = re.search(r"Carlson-Langer chain .*?b changes by (-?\d+\.\d+)", verdict)

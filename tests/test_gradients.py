@@ -2,7 +2,9 @@
 and the fit, on small systems (N = 8-16, a few thousand steps)."""
 
 import decimal
+import importlib.util
 import math
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -333,6 +335,17 @@ def test_tail_diagnostics_flag_heavy_tails():
 
 
 @pytest.fixture(scope="module")
+def reference_loop():
+    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    spec = importlib.util.spec_from_file_location(
+        "reference_loop", pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
 def small_ensembles():
     options = {
         "realizations": 8,
@@ -505,7 +518,7 @@ def test_target_curve_round_trip(tmp_path):
         load_target_curve(tmp_path / "bad.csv")
 
 
-def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles):
+def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles, reference_loop):
     ensemble = small_ensembles[1].with_lengths(cycles=0.5)
     names = ("k", "gamma")
     growth = jaxslip.pathwise_growth(
@@ -519,10 +532,46 @@ def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles
         g, s = est.relative()
         np.testing.assert_allclose(growth.gradient[i], np.ravel(g), rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(growth.stderr[i], np.ravel(s), rtol=1e-12, atol=1e-15)
-    # The state tangent starts at zero at each window start and is driven away from it: the
-    # first sample's norm is a small fraction of the largest along the window; the max over
-    # windows bounds the median; the time axis is in loading cycles up to the longest window.
-    assert np.all(growth.tangent_max >= growth.tangent_median)
-    assert growth.tangent_median[0] < 0.05 * growth.tangent_median.max()
+    # The state tangent |d(x, x')/d ln theta| along the first windows, against central finite
+    # differences (ln theta +- 1e-6) of the numba RK4 loop of benchmarks/ integrated from the same
+    # window starts in absolute coordinates (x = i + u + v t): measured relative differences
+    # below 3e-7 (the differences' own error: 1e-12 truncation, ~1e-9 rounding); 1e-5.
+    run = ensemble.run(window_steps=ensemble.steps)
+    starts = run.window_starts[0, :3, 0]
+    t0 = (run.start_step + run.relax_steps) * ensemble.plan.dt
+    p = {n: float(v) for n, v in jaxslip.Params().as_dict().items()}
+    blocks = np.arange(1, 9)
+
+    def state(r, name, factor, n_steps):
+        q = {**p, name: p[name] * factor}
+        x, velocity = reference_loop.rk4_run(
+            blocks + starts[r, 0] + q["v"] * t0,
+            starts[r, 1] + q["v"],
+            np.asarray(ensemble.plan.depths[r], float),
+            *(q[n] for n in ("s1", "s2", "k", "d", "v", "gamma")),
+            ensemble.plan.dt,
+            n_steps,
+            t0,
+        )
+        return np.concatenate([x, velocity])
+
+    h = 1e-6
+    for j in range(0, growth.tangent_time.size, growth.tangent_time.size // 5):
+        n_steps = int(round(growth.tangent_time[j] * ensemble.cycle_steps))
+        norms = [
+            math.sqrt(
+                sum(
+                    np.sum(((state(r, n, math.exp(h), n_steps) - state(r, n, math.exp(-h), n_steps))
+                            / (2 * h)) ** 2)
+                    for n in names
+                )
+            )
+            for r in range(3)
+        ]  # fmt: skip
+        assert growth.tangent_median[j] == pytest.approx(np.median(norms), rel=1e-5), j
+        assert growth.tangent_max[j] == pytest.approx(np.max(norms), rel=1e-5), j
     assert 0 < growth.tangent_time[0] < growth.tangent_time[-1] <= 0.5 + 1e-12
-    assert math.isfinite(growth.growth_rate)
+    # The rate is the slope of the log median over the window: against numpy's line through the
+    # returned curve, which keeps one sample in 12 (measured 1 % apart: -2.18 and -2.20).
+    slope = np.polyfit(growth.tangent_time, np.log(growth.tangent_median), 1)[0]
+    assert growth.growth_rate == pytest.approx(slope, rel=0.03)

@@ -336,12 +336,17 @@ def test_crossover_recovered_on_two_regime_sample(b_prime):
     hi = 3.0 if b_prime > 0 else 0.5  # a rising tail stays short, as up to the paper's peak
     mu = two_regime(rng, 20000, mu_0=-1.0, b=1.0, b_prime=b_prime, hi=hi)
     fit = st.fit_crossover(mu, n_bootstrap=100, seed=1)
-    for value, stderr, truth, bound in [
-        (fit.mu_0, fit.stderr_mu_0, -1.0, 0.4),
-        (fit.b, fit.stderr_b, 1.0, 0.1),
-        (fit.b_prime, fit.stderr_b_prime, b_prime, 0.4),
-    ]:
-        assert 0 < stderr < bound  # errors that are informative
+    # The errors must be informative, or 3 of them would pass anything: bounds at about twice
+    # the measured bootstrap errors (mu_0, b, b': 0.20, 0.013, 0.067 for b' = 1.5; 0.021,
+    # 0.011, 0.039 for b' = -1.5), so that b' = 0.4 instead of 1.5 fails (and mu_0 = 0 for -1.5).
+    bounds = {1.5: (0.4, 0.03, 0.15), -1.5: (0.05, 0.03, 0.1)}[b_prime]
+    for value, stderr, truth, bound in zip(
+        (fit.mu_0, fit.b, fit.b_prime),
+        (fit.stderr_mu_0, fit.stderr_b, fit.stderr_b_prime),
+        (-1.0, 1.0, b_prime),
+        bounds,
+    ):
+        assert 0 < stderr < bound
         assert abs(value - truth) < 3 * stderr
     assert fit.n_bins_small >= 3 and fit.n_bins_large >= 3
     assert fit.n_bootstrap_failed == 0
