@@ -493,8 +493,11 @@ def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
         for c, _, shift_std, shift_diss in _sensitivity.convention_shifts(result)
     }
     shift_std, shift_diss = rows[_sensitivity.LITERAL_ENDS]
-    assert shift_std.value == pytest.approx(0.30, abs=0.05)
-    assert shift_diss.value == pytest.approx(0.05, abs=0.05)
+    # A shift is a difference of two such b: error ~0.007 * sqrt(2) = 0.01, so 0.033 is 3.3 of
+    # them (a correct code fails about once in a thousand seeds), and no shift at all (0.0 for
+    # the dissipative set's 0.05) fails.
+    assert shift_std.value == pytest.approx(0.30, abs=0.033)
+    assert shift_diss.value == pytest.approx(0.05, abs=0.033)
     text = _sensitivity.render(result)
     assert f"| {_sensitivity.LITERAL_ENDS} | {literal.b_standard.format()} |" in text
     assert "lower at k=320, gamma=5, as in the paper" in _sensitivity.literal_ends_text(result)
