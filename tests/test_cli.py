@@ -265,6 +265,8 @@ def _bad_inputs(tmp):
         "connectivity 6": run + ["--connectivity", "6"],
         "sample every 0": run + ["--sample-every", "0"],
         "unknown precision": run + ["--precision", "float16"],
+        "float32 below its resolution": run
+        + ["--precision", "float32", "--threshold-factor", "0.005"],
         "unknown boundary": run + ["--boundary", "open"],
         "negative seed": run + ["--seed", "-1"],
         "out in a missing folder": ["run", "--quiet", "--out", str(tmp / "nowhere" / "x.npz")],
@@ -324,6 +326,7 @@ BAD_NAMES = [
     "connectivity 6",
     "sample every 0",
     "unknown precision",
+    "float32 below its resolution",
     "unknown boundary",
     "negative seed",
     "out in a missing folder",

@@ -34,6 +34,31 @@ def test_float32_statistics_match_float64():
     assert abs(double.mu.mean() - single.mu.mean()) < 0.05
     # Co-moving coordinates keep float32 near O(1): the chains end where float64 puts them.
     np.testing.assert_allclose(single.final_positions, double.final_positions, atol=1e-3)
+    # More than the same distribution: the same events (start, blocks, duration), and their
+    # magnitudes within float32's rounding. Measured here: 502 of 502 events matched, max
+    # |delta mu| 7.1e-5 (benchmarks/accuracy/float32.py: all events of 8 chains of 50 blocks
+    # over 60 cycles). Each dx carries at most float32's spacing near |u| < 2, 2.4e-7, against
+    # dx >= dx_min = 4e-4, so |delta mu| <= 6e-4 even if every point's rounding added up; 1e-3
+    # holds that, and a lost or split event fails the count. Independent realizations share
+    # none (0 of 502).
+    matched, deltas = _same_events(single, double)
+    assert matched >= 0.99 * len(double.events)
+    assert max(deltas) < 1e-3
+    assert _same_events(other, double)[0] < 0.1 * len(double.events)
+
+
+def _same_events(run_a, run_b):
+    """Events of run_a that run_b has too (same member, start, blocks, duration), and the
+    magnitude differences of those."""
+
+    def keyed(run):
+        e = run.events
+        keys = zip(run.member, e.step_start, e.first_block, e.last_block, e.duration)
+        return {tuple(int(x) for x in key): mu for key, mu in zip(keys, run.mu)}
+
+    a, b = keyed(run_a), keyed(run_b)
+    common = a.keys() & b.keys()
+    return len(common), [abs(a[k] - b[k]) for k in common] or [np.inf]
 
 
 @pytest.mark.parametrize("d", [0.5, 2.0, 5.0, 50.0])
