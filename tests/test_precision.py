@@ -33,15 +33,15 @@ def _refusals():
     n = 50
     return {
         # dx_min = 0.005 v dt = 1e-6: float32's spacing near 1.76 (1.2e-7) is 0.12 of it.
-        "small threshold": dict(events=jaxslip.EventOptions(threshold_factor=0.005)),
+        "small threshold": {"events": jaxslip.EventOptions(threshold_factor=0.005)},
         # dt = Delta / 64: dx_min = 6.25e-6, rho = 0.019.
-        "small step": dict(integrator_dt=0.0002 / 0.015 / 64, params=standard),
+        "small step": {"integrator_dt": 0.0002 / 0.015 / 64, "params": standard},
         # s2 = 0.02: the chain lags by up to k / (s2 sqrt(2 e d)) = 758 sites, spacing 6.1e-5.
-        "weak driver spring": dict(params=jaxslip.Params(s2=0.02)),
+        "weak driver spring": {"params": jaxslip.Params(s2=0.02)},
         # A chain started 3000 sites ahead (a saved state's absolute positions as offsets).
-        "large offsets": dict(
-            chain=jaxslip.Chain(n, initial=jaxslip.Given(np.arange(1, n + 1) + 3000.0))
-        ),
+        "large offsets": {
+            "chain": jaxslip.Chain(n, initial=jaxslip.Given(np.arange(1, n + 1) + 3000.0))
+        },
     }
 
 
