@@ -11,14 +11,16 @@ Sections (each writes `benchmarks/results/float32_<section>.json`):
   Anderson-Darling statistics with realization-level sign-flip permutation p-values; the
   per-realization KS distance against the null pair's (Wilcoxon signed-rank); b by maximum
   likelihood and least squares and mu_0, each difference against the statistics' bootstrap errors
-  and against its paired bootstrap error. `--long` runs the paper's lengths (100 + 2000 cycles)
-  instead of 20 + 40, and compares the first and second halves of the collection apart (a drift
+  and against its paired bootstrap error. `--long` runs 100 + 1000 cycles (two realizations, no
+  null pair; the paper's 2000 did not fit the shared machine) instead of 20 + 40, and compares the first and second halves of the collection apart (a drift
   with run length would show as a difference that grows).
-- `breakdown`: where float32 could lose resolution. The co-moving state u = x - i - v t is O(1)
-  only while the driver spring s2 holds the chain near the driver: |u| grows like F / s2 (F up
-  to k max(R) / sqrt(2 e d), 0.76 at the standard set), so a sweep over s2 (20 down to 0.2)
-  measures float32 against float64 where |u| is 1 to 100 times larger; and the driver's travel
-  inside one compiled chunk (v tau, added to u in the well force): a long `chunk_samples`.
+- `breakdown`: where float32 loses the slip threshold. jaxslip's check (`_integration/
+  _precision.py`) predicts rho = spacing32(U) / dx_min from the co-moving scale U; here float32
+  runs against float64 where rho is 40x and 400x the paper's: a threshold factor c = 0.02 and
+  0.005 (dx_min = c v dt, rho 0.03 and 0.12; the same dynamics, the threshold resolved ever more
+  coarsely; the check is lifted in this process). `--more` adds a weak driver spring (s2 = 2:
+  |u| about 10x larger) and a chunk 5x longer than the default (the driver's travel v tau inside
+  a chunk enters the well force in float32).
 - `carlson-langer`: the Carlson-Langer chain (jaxslip refuses float32 for it: its kernel keeps
   absolute positions U, which grow with the plate's travel). Measured with the independent numba
   reference `benchmarks/carlson_langer_reference.py` run with U stored in float32 (its arithmetic
@@ -29,7 +31,7 @@ Sections (each writes `benchmarks/results/float32_<section>.json`):
   (`XLA_FLAGS=--xla_cpu_max_isa=SSE4_2`, 128-bit vectors), configurations alternated in rounds.
 
 Usage (from the repository root): `python -m benchmarks.accuracy.float32 SECTION [--quick]
-[--long]`. The machine and the command are recorded in each results file.
+[--long] [--sets standard fig2] [--seeds 1 2 3] [--more]`. The machine and the command are recorded in each results file.
 """
 
 from __future__ import annotations
@@ -233,20 +235,22 @@ def breakdown(args) -> dict:
     from jaxslip._simulation import _plan
 
     _plan.check_float32 = lambda scale, threshold: None
-    cycles, realizations, seed = (4.0, 2, 1) if args.quick else (15.0, 4, 1)
-    burn = 2.0 if args.quick else 5.0
+    # Sized for a shared 2-core machine (2026-12-25: about 1% of a core per job): 2 realizations,
+    # 2 cycles of burn-in, 5 collected.
+    cycles, realizations, seed = (4.0, 2, 1) if args.quick else (5.0, 2, 1)
+    burn = 2.0
     out = {"cycles": cycles, "burn_cycles": burn, "realizations": realizations, "seed": seed}
     out["threshold_factor"], out["s2"], out["chunk"] = {}, {}, {}
     # c = 2, s2 = 20, the default chunk: the `statistics` section.
-    cases = [("threshold_factor", c, {"threshold_factor": c}) for c in (0.02, 0.005)]
-    cases += [("s2", s2, {"s2": s2}) for s2 in (2.0,)]
-    if not args.quick:
+    cases = [("threshold_factor", c, {"threshold_factor": c}) for c in (0.005, 0.02)]
+    if args.more:
+        cases += [("s2", s2, {"s2": s2}) for s2 in (2.0,)]
         cases.append(("chunk", 100_000, {"chunk_samples": 100_000}))
     for kind, value, change in cases:
         params = _params("standard", **({"s2": change["s2"]} if "s2" in change else {}))
         c_factor = change.get("threshold_factor", 2.0)
         integ = {"chunk_samples": change["chunk_samples"]} if "chunk_samples" in change else {}
-        burn_here = 30.0 if kind == "s2" and not args.quick else burn
+        burn_here = 30.0 if kind == "s2" else burn
         double, single, null, info = _triple(
             params, seed, realizations, cycles, burn_here, threshold_factor=c_factor, **integ
         )
@@ -463,6 +467,7 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--dtype", default="float64")
     parser.add_argument("--seeds", type=int, nargs="+", help="statistics: these seeds only")
+    parser.add_argument("--more", action="store_true", help="breakdown: s2 = 2 and a long chunk")
     parser.add_argument("--sets", nargs="+", choices=list(SETS), help="statistics: these sets")
     args = parser.parse_args(argv)
     if args.section == "speed-worker":

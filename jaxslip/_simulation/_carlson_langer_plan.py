@@ -127,8 +127,10 @@ def make_carlson_langer_plan(
         )
     if np.dtype(integrator.dtype) != np.float64:
         raise ValueError(
-            "the Carlson-Langer chain runs in float64 (its positions grow with the "
-            "plate's travel); drop dtype=float32"
+            "the Carlson-Langer chain runs in float64 only: its kernel keeps absolute "
+            "positions, which grow with the plate's travel (near U = 1000 float32's spacing "
+            "is 6e-5, a fifth of one block's slip 2 sigma / (2 l^2 + 1) = 2.7e-4 at the "
+            "standard set); drop dtype=float32"
         )
     if integrator.sample_every != 1:
         raise ValueError(
