@@ -10,18 +10,20 @@ import diffrax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.optimize
 
 import jaxslip
 from jaxslip._integration import solver_from_name
 from jaxslip._simulation import make_plan
+from reference_clusters import scipy_clusters
 
 PAPER_DT = 0.0002 / 0.015
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py"
 
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -69,20 +71,19 @@ def test_matches_numba_reference(reference_loop, boundary, burn_steps, rng):
     assert run.positions.shape == reference.shape
     assert np.max(np.abs(run.positions - reference)) < 1e-9
     # The events found while integrating (chunk by chunk, from the slip summary of each
-    # sample) are those of the whole saved trajectory, found afterwards by `detect_events`;
-    # and those of the independent trajectory too.
+    # sample) are the clusters of the independent trajectory's slip mask, found here by
+    # scipy.ndimage (no code of the library's event detection is shared).
     threshold = 2 * 0.015 * PAPER_DT
-    for positions in (run.positions, reference):
-        expected = jaxslip.detect_events(
-            np.diff(positions, axis=0), threshold, periodic=boundary.periodic
+    expected = scipy_clusters(np.diff(reference, axis=0), threshold, boundary.periodic)
+    assert len(expected["moment"]) > 5  # blocks slipped: the potential's force was exercised
+    # both sorted by start step, then first block, then moment (ties of the first two are rare)
+    order = np.lexsort((run.events.moment, run.events.first_block, run.events.step_start))
+    for name in ("step_start", "duration", "first_block", "last_block", "n_blocks", "n_points"):
+        np.testing.assert_array_equal(
+            getattr(run.events, name)[order], expected[name], err_msg=name
         )
-        assert len(expected) > 5  # blocks slipped: the potential's force was exercised
-        for name in ("step_start", "duration", "first_block", "last_block", "n_points"):
-            np.testing.assert_array_equal(
-                getattr(run.events, name), getattr(expected, name), err_msg=name
-            )
-        # dx from differences of absolute positions ~10 loses ~1e-15 of each dx ~1e-4
-        np.testing.assert_allclose(run.events.moment, expected.moment, rtol=1e-9)
+    # dx from differences of absolute positions ~10 loses ~1e-15 of each dx ~1e-4
+    np.testing.assert_allclose(run.events.moment[order], expected["moment"], rtol=1e-9)
 
 
 def test_float32_stays_close_to_float64(rng):
@@ -293,15 +294,30 @@ def ring_with_alternating_offsets(amplitude, n_blocks=4):
     return jaxslip.Chain(n_blocks, jaxslip.Periodic(), jaxslip.Given(x0))
 
 
+def rk4_limit(omega_squared, gamma):
+    """The largest stable step of classical RK4 on x'' = -w^2 x - gamma x', by numpy's
+    polynomial and scipy's brentq: |R(h lambda)| - 1 changes sign there, R(z) = sum z^k / k!."""
+    lam = complex(-gamma / 2, math.sqrt(omega_squared - gamma**2 / 4))
+
+    def growth(h):
+        return abs(np.polyval([1 / 24, 1 / 6, 1 / 2, 1, 1], h * lam)) - 1
+
+    grid = np.linspace(1e-6, 4 / math.sqrt(omega_squared), 4001)
+    first = np.argmax([growth(h) > 0 for h in grid])  # the first unstable point of the grid
+    return scipy.optimize.brentq(growth, grid[first - 1], grid[first], xtol=1e-15, rtol=1e-14)
+
+
 @pytest.mark.parametrize("factor", [0.999, 1.001])
 def test_run_blows_up_just_above_the_predicted_limit(factor):
     params = jaxslip.Params(k=0.0)
     amplitude = 1e-3
     chain = ring_with_alternating_offsets(amplitude)
     plan = make_plan(params, chain, steps=10, burn_steps=0)
-    assert plan.stable_dt == pytest.approx(
-        jaxslip.predict_stable_dt(jaxslip.RK4(), math.sqrt(4 * 60.0 + 20.0), 3.0)
-    )
+    # The plan's limit against the classical RK4 polynomial solved here: the first step h at
+    # which |R(h lambda)| = 1 for the ring's top mode, lambda = -gamma/2 + i sqrt(w^2 - gamma^2/4)
+    # with w^2 = 4 s1 + s2 (rel 1e-6: the prediction accepts |R| <= 1 + 1e-9, which moves the
+    # limit by ~1e-9 relative; a wrong frequency or damping term moves it by 1e-3 or more).
+    assert plan.stable_dt == pytest.approx(rk4_limit(4 * 60.0 + 20.0, 3.0), rel=1e-6)
     run = jaxslip.simulate(
         params,
         chain,

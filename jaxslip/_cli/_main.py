@@ -1,7 +1,7 @@
 """The `jaxslip` command line: the parser and `main`. A thin shell over the public API, one module
 per command: `run` (`_run.py`), `summary` (`_summary.py`), `plot` (`_plot.py`), `scan` and
 `plot-scan` (`_scan.py`), `reproduce` (`_reproduce.py`), `compare-models` (`_compare.py`), `fit`
-(`_fit.py`); what they share is `_common.py`.
+(`_fit.py`), `catalog` (`_catalog.py`); what they share is `_common.py`.
 
 Every bad input is refused with one line on stderr, `jaxslip: error: ...`, and exit status 2; a
 run that fails numerically (`jaxslip.SimulationError`) exits 1 and writes nothing.
@@ -17,6 +17,7 @@ import threading
 
 import jaxslip
 
+from ._catalog import CATALOG_COMMANDS, add_catalog_command
 from ._common import _one_line, _Parser, _UsageError
 from ._compare import COMPARE_COMMANDS, add_compare_command
 from ._fit import FIT_COMMANDS, add_fit_command
@@ -35,7 +36,8 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"jaxslip {jaxslip.__version__}")
     commands = parser.add_subparsers(
-        dest="command", metavar="{run,summary,plot,scan,plot-scan,reproduce,compare-models,fit}"
+        dest="command",
+        metavar="{run,summary,plot,scan,plot-scan,reproduce,compare-models,fit,catalog}",
     )
     add_run_command(commands)
     add_summary_command(commands)
@@ -44,8 +46,15 @@ def _build_parser() -> argparse.ArgumentParser:
     add_reproduce_command(commands)
     add_compare_command(commands)
     add_fit_command(commands)
+    add_catalog_command(commands)
     add_model_flags(commands.choices["run"])  # after fit copied run's flags: fits are for RP
     return parser
+
+
+def _commands(parser: argparse.ArgumentParser) -> dict:
+    """The subcommands' parsers by name, in the order `jaxslip --help` lists them."""
+    (commands,) = [action for action in parser._actions if action.dest == "command"]
+    return commands.choices
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,7 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            raise _UsageError("choose a command: run, summary or plot (see `jaxslip --help`)")
+            names = list(_commands(parser))
+            raise _UsageError(
+                f"choose a command: {', '.join(names[:-1])} or {names[-1]} (see `jaxslip --help`)"
+            )
         commands = {
             **RUN_COMMANDS,
             **SUMMARY_COMMANDS,
@@ -64,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             **REPRODUCE_COMMANDS,
             **COMPARE_COMMANDS,
             **FIT_COMMANDS,
+            **CATALOG_COMMANDS,
         }
         return commands[args.command](args)
     except SystemExit as done:  # --help and --version
