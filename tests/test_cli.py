@@ -18,7 +18,7 @@ from reference_clusters import scipy_clusters
 import jaxslip
 from jaxslip._cli import main
 
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py"
 TINY = ["--N", "8", "--steps", "2000", "--burn-steps", "0", "--quiet"]
 ARRAYS = {
     "moment",
@@ -57,7 +57,7 @@ def tiny_file(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -359,6 +359,8 @@ def _bad_inputs(tmp):
         "connectivity 6": run + ["--connectivity", "6"],
         "sample every 0": run + ["--sample-every", "0"],
         "unknown precision": run + ["--precision", "float16"],
+        "float32 below its resolution": run
+        + ["--precision", "float32", "--threshold-factor", "0.005"],
         "unknown boundary": run + ["--boundary", "open"],
         "negative seed": run + ["--seed", "-1"],
         "out in a missing folder": ["run", "--quiet", "--out", str(tmp / "nowhere" / "x.npz")],
@@ -418,6 +420,7 @@ BAD_NAMES = [
     "connectivity 6",
     "sample every 0",
     "unknown precision",
+    "float32 below its resolution",
     "unknown boundary",
     "negative seed",
     "out in a missing folder",
