@@ -31,7 +31,7 @@ from .._comparison import OFFSET_NAME
 from .._curve_statistic import EventGroups
 from .._evaluation import check_overlap, evaluate, fit_offset, shared_offset_bounds
 from .._result import FitResult, TargetFit
-from .._targets import CurveTarget
+from .._targets import AbstractTarget, CurveTarget
 
 CARLSON_LANGER_BOUNDS = {
     "alpha": (0.3, 6.0),
@@ -97,7 +97,7 @@ def fit_carlson_langer(
     ```
     """
     start_time = time.perf_counter()
-    targets = [targets] if isinstance(targets, CurveTarget) else list(targets)
+    targets = [targets] if isinstance(targets, AbstractTarget) else list(targets)
     if not targets or not all(isinstance(t, CurveTarget) for t in targets):
         raise TypeError("fit_carlson_langer fits curves: pass jaxslip.CurveTarget(s)")
     names = tuple(names)
