@@ -97,9 +97,10 @@ def fit_carlson_langer(
     ```
     """
     start_time = time.perf_counter()
-    targets = [targets] if isinstance(targets, AbstractTarget) else list(targets)
-    if not targets or not all(isinstance(t, CurveTarget) for t in targets):
+    given = [targets] if isinstance(targets, AbstractTarget) else list(targets)
+    if not given or not all(isinstance(t, CurveTarget) for t in given):
         raise TypeError("fit_carlson_langer fits curves: pass jaxslip.CurveTarget(s)")
+    targets: list[CurveTarget] = [t for t in given if isinstance(t, CurveTarget)]
     names = tuple(names)
     unknown = [n for n in names if n not in CARLSON_LANGER_BOUNDS]
     if not names or unknown:
