@@ -100,7 +100,7 @@ def fit_carlson_langer(
     given = [targets] if isinstance(targets, AbstractTarget) else list(targets)
     if not given or not all(isinstance(t, CurveTarget) for t in given):
         raise TypeError("fit_carlson_langer fits curves: pass jaxslip.CurveTarget(s)")
-    targets: list[CurveTarget] = [t for t in given if isinstance(t, CurveTarget)]
+    targets = [t for t in given if isinstance(t, CurveTarget)]
     names = tuple(names)
     unknown = [n for n in names if n not in CARLSON_LANGER_BOUNDS]
     if not names or unknown:
