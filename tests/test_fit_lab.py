@@ -38,6 +38,15 @@ from jaxslip._fit._uncertainty import (
 )
 
 N_SMALL = 16
+# Bounds of the Monte Carlo checks below, set from their measured distributions over many seeds
+# so that a correct code fails less than once in a thousand runs
+# (`python -m benchmarks.accuracy.monte_carlo_rates`, benchmarks/results/monte_carlo_rates.json).
+RATES = {
+    "delta_method": (0.85, 1.25),
+    "offset_spread": (0.8, 1.2),
+    "correlated_offset_spread": (0.82, 1.18),
+    "independent_understates": 1.3,
+}
 
 
 def _groups(rng, n_groups=30, per_group=150, center=-3.0, width=1.2):
@@ -154,7 +163,8 @@ def test_hard_binned_curve_gives_the_true_offset_on_its_own_events(rng, binning)
             assert abs(c - c_true) < 0.004, (peak_at, c)
 
 
-def test_delta_method_variance_matches_the_bootstrap(rng):
+def delta_method_to_bootstrap_ratio(rng) -> np.ndarray:
+    """Per point: the delta method's variance of the curve over a 3000-resample bootstrap's."""
     groups = _groups(rng, n_groups=40, per_group=100)
     events = EventGroups.of_groups(groups)
     statistic = CurveStatistic(
@@ -165,9 +175,14 @@ def test_delta_method_variance_matches_the_bootstrap(rng):
     picks = rng.integers(0, len(groups), (3000, len(groups)))
     counts = np.stack([np.bincount(p, minlength=len(groups)) for p in picks])
     boot = statistic.finalize_many(counts.astype(float) @ per_group)
-    ratio = variance[0] / np.var(boot, axis=0, ddof=1)
-    # The delta method has the factor R/(R-1) the plain bootstrap lacks: ratio ~ 1.03.
-    assert np.all((ratio > 0.85) & (ratio < 1.25)), ratio
+    return variance[0] / np.var(boot, axis=0, ddof=1)
+
+
+def test_delta_method_variance_matches_the_bootstrap(rng):
+    ratio = delta_method_to_bootstrap_ratio(rng)
+    # The delta method has the factor R/(R-1) the plain bootstrap lacks: ratio ~ 1.03. Bounds
+    # from RATES["delta_method"]: a correct code fails less than once in a thousand seeds.
+    assert np.all((ratio > RATES["delta_method"][0]) & (ratio < RATES["delta_method"][1])), ratio
 
 
 def test_stacked_statistic_concatenates_its_parts(rng):
@@ -184,10 +199,8 @@ def test_stacked_statistic_concatenates_its_parts(rng):
 # The offset's error: a case with a known answer
 
 
-def test_offset_error_matches_the_spread_of_fits_to_noisy_curves(rng):
-    # The events are fixed; each noisy curve is the model's own curve at c_true plus Gaussian
-    # noise of known sigma. The spread of the fitted offsets must match the error the fit
-    # reports (the Gauss-Newton error of `summarize_fit`, built from the same pieces).
+def offset_fits_to_noisy_curves(rng, n_fits=120) -> tuple[np.ndarray, float]:
+    """The offsets fitted to `n_fits` noisy copies of one curve, and the median error reported."""
     events = EventGroups.of_groups(_groups(rng, n_groups=30, per_group=150))
     c_true, sigma, bounds = 2.0, 0.3, (1.0, 3.0)
     points = np.arange(-2.75, 0.8, 0.25)  # the model's -4.75 .. -1.25: mu ~ N(-3, 1.2^2)
@@ -198,7 +211,7 @@ def test_offset_error_matches_the_spread_of_fits_to_noisy_curves(rng):
     assert np.max(model_variance) < 0.1 * sigma**2  # the noise is the curve's, as assumed
     weights = [1.0 / (sigma**2 + model_variance[0])]
     fitted, errors = [], []
-    for _ in range(120):
+    for _ in range(n_fits):
         noisy = truth[0] + sigma * rng.standard_normal(points.size)
         target = jaxslip.CurveTarget(
             mu=points,
@@ -218,20 +231,26 @@ def test_offset_error_matches_the_spread_of_fits_to_noisy_curves(rng):
         )
         fitted.append(c)
         errors.append(float(curvature.stderr[0]))
-    fitted, error = np.asarray(fitted), float(np.median(errors))
+    return np.asarray(fitted), float(np.median(errors))
+
+
+def test_offset_error_matches_the_spread_of_fits_to_noisy_curves(rng):
+    # The events are fixed; each noisy curve is the model's own curve at c_true = 2 plus Gaussian
+    # noise of known sigma. The spread of the fitted offsets must match the error the fit
+    # reports (the Gauss-Newton error of `summarize_fit`, built from the same pieces). The sample
+    # sd of 120 fits scatters by 6.5 % about the true one (chi^2 with 119 degrees of freedom);
+    # the bounds are RATES' (0.05 % and 99.95 % points about the measured centre).
+    fitted, error = offset_fits_to_noisy_curves(rng)
     spread = float(np.std(fitted, ddof=1))
-    # 120 fits: the sample sd is within about 6.5 % (1 sd) of the true one; the reported error
-    # includes the model's small variance (a few % larger).
-    assert 0.8 < spread / error < 1.2, (spread, error)
-    assert abs(fitted.mean() - c_true) < 4 * error / math.sqrt(fitted.size), fitted.mean()
+    lo, hi = RATES["offset_spread"]
+    assert lo < spread / error < hi, (spread, error)
+    # the mean of 120 fits: within 3.3 of its errors
+    assert abs(fitted.mean() - 2.0) < 3.3 * error / math.sqrt(fitted.size), fitted.mean()
 
 
-def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
-    # Each group (realization) has its own centre, so the model's curve errors are correlated
-    # between points, and the noisy curves share that correlation (a curve made from other
-    # realizations of the same system). The model's events are fixed here (no model noise), so
-    # the weights are the curve's alone: with correlation="as-model" the sandwich must give the
-    # spread of the fitted offsets; one independent sigma per point understates it.
+def offset_fits_with_correlated_noise(rng, n_fits=150):
+    """Offsets fitted to `n_fits` curves with correlated noise; the errors reported with
+    correlation="as-model" and with independent points."""
     centres = -3.0 + 0.5 * rng.standard_normal(40)
     events = EventGroups.of_groups([rng.normal(c, 1.2, rng.poisson(100)) for c in centres])
     c_true, sigma, bounds = 2.0, 0.1, (1.0, 3.0)
@@ -248,7 +267,7 @@ def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
     factor = np.linalg.cholesky(rho * sigma**2 + 1e-12 * np.eye(points.size))
     weights = [np.full(points.size, sigma**-2)]
     fitted, as_model, independent = [], [], []
-    for _ in range(150):
+    for _ in range(n_fits):
         noisy = truth[0] + factor @ rng.standard_normal(points.size)
         target = jaxslip.CurveTarget(
             mu=points,
@@ -270,10 +289,24 @@ def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
         as_model.append(float(with_correlated_noise(base, jac, weights, [own]).stderr[0]))
         independent.append(float(base.stderr[0]))
         fitted.append(c)
+    return np.asarray(fitted), np.asarray(as_model), np.asarray(independent)
+
+
+def test_offset_error_with_correlated_target_noise_matches_the_spread(rng):
+    # Each group (realization) has its own centre, so the model's curve errors are correlated
+    # between points, and the noisy curves share that correlation (a curve made from other
+    # realizations of the same system). The model's events are fixed here (no model noise), so
+    # the weights are the curve's alone: with correlation="as-model" the sandwich must give the
+    # spread of the fitted offsets; one independent sigma per point understates it. 150 fits:
+    # the sample sd scatters by 5.8 % about the true one; bounds as above (RATES).
+    fitted, as_model, independent = offset_fits_with_correlated_noise(rng)
     spread = float(np.std(fitted, ddof=1))
-    # 150 fits: the sample sd is within about 6 % (1 sd) of the true one.
-    assert 0.82 < spread / np.median(as_model) < 1.18, (spread, np.median(as_model))
-    assert spread / np.median(independent) > 1.3, (spread, np.median(independent))
+    lo, hi = RATES["correlated_offset_spread"]
+    assert lo < spread / np.median(as_model) < hi, (spread, np.median(as_model))
+    assert spread / np.median(independent) > RATES["independent_understates"], (
+        spread,
+        np.median(independent),
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -413,7 +446,10 @@ def test_lab_curve_bins_and_normalizes_like_a_lab(rng):
         + math.log(math.sinh(b * 0.125) / (b * 0.125))
     )  # the bin average of an exponential
     z = (np.asarray(target.log_density) - expected) / np.asarray(target.sigma)
-    assert abs(np.mean(z)) < 4 / math.sqrt(z.size) and 0.6 < np.std(z) < 1.5, z
+    # Over 300 seeds the sd of z (27 bins) ran 0.57..1.39 (0.1 % and 99.9 % points 0.60, 1.37):
+    # bounds that a correct code fails about once in a thousand seeds. The sd of 27 numbers is
+    # too noisy to see sigma 25 % off; the next two checks are not.
+    assert abs(np.mean(z)) < 4 / math.sqrt(z.size) and 0.5 < np.std(z) < 1.6, z
     counts = (
         np.exp(np.asarray(target.log_density))
         * 0.25
@@ -421,6 +457,30 @@ def test_lab_curve_bins_and_normalizes_like_a_lab(rng):
     )
     poisson = np.asarray(target.sigma) ** 2 * counts  # a/n + tau^2 with a ~ 1, tau ~ 0
     assert np.all((poisson > 0.6) & (poisson < 1.6)), poisson
+    # The median of sigma^2 n_j: 0.81..1.15 over 300 seeds (median 0.96); sigma 25 % off gives
+    # 0.56 or 1.56.
+    assert 0.72 < np.median(poisson) < 1.3, np.median(poisson)
+    # ... and sigma is the scatter of ln P over repeated experiments: 100 curves of the same
+    # construction, the sd of each bin's ln P over them against the median sigma reported. The
+    # mean over bins of that ratio, in 30 sets of 100 curves: 1.006 +- 0.013 (sd), so 0.95..1.07
+    # is 4 sd either side (benchmarks/accuracy/monte_carlo_rates.py); sigma 10 % off fails.
+    values = {}
+    for _ in range(100):
+        repeat = jaxslip.lab_curve(
+            [rng.exponential(1 / b, rng.poisson(2000)) - 4.5 for _ in range(20)],
+            shift=shift,
+            detection_limit=limit,
+            bin_width=0.25,
+            min_count=30,
+        )
+        for m, value, sigma in zip(repeat.mu, repeat.log_density, repeat.sigma):
+            values.setdefault(round(m, 9), []).append((value, sigma))
+    ratios = [
+        np.std(np.asarray(v)[:, 0], ddof=1) / np.median(np.asarray(v)[:, 1])
+        for v in values.values()
+        if len(v) == 100
+    ]
+    assert len(ratios) > 20 and 0.95 < np.mean(ratios) < 1.07, ratios
 
 
 def test_split_spec():

@@ -1,6 +1,7 @@
 """Gradients of event statistics: the AD plumbing, the differentiable statistics, the estimators
 and the fit, on small systems (N = 8-16, a few thousand steps)."""
 
+import dataclasses
 import decimal
 import importlib.util
 import math
@@ -398,18 +399,26 @@ def test_default_estimator_agrees_with_the_reference(small_ensembles):
     reference = FiniteDifferences(n_points=5, span=0.2).estimate(rate, reference_ensemble, names)
     estimate = Smoothed(scale=0.15, n_directions=8).estimate(rate, estimator_ensemble, names)
     checks = compare_to_reference(estimate, reference)
+    # The rate's gradient is well determined (measured d rate / d ln k = 19.0 +- 4.1 against the
+    # reference's 18.0 +- 3.3, d / d ln gamma -17.3 +- 6.2 against -20.6 +- 3.5): "pass" needs
+    # |z| < 3, the reference's sign and a ratio in [0.5, 2], so a sign-flipped estimate (z near
+    # 7) fails, as does one half or twice as large.
     assert [c.verdict for c in checks] == ["pass", "pass"], checks
-    # b itself is too noisy at this size for sign and ratio, but must agree within the noise.
+    assert all(abs(c.reference) > 4 * c.reference_stderr for c in checks), checks
+    flipped = dataclasses.replace(estimate, gradient=-np.asarray(estimate.gradient))
+    assert all(c.verdict == "fail" for c in compare_to_reference(flipped, reference))
+    # b's gradient is indistinguishable from 0 at this size (reference -0.02 +- 0.14 for k,
+    # -0.08 +- 0.19 for gamma), so its sign cannot be checked, only the estimator's error: it
+    # must agree within the noise, and the noise must stay bounded (measured combined errors
+    # 0.28 and 0.38 in d b / d ln theta: under 0.5, so |z| < 3 rules out errors above ~1.5,
+    # and a noisier estimator -- fewer directions, a broken error estimate -- fails).
     b = MaximumLikelihoodB()
     checks = compare_to_reference(
         Smoothed(scale=0.15, n_directions=8).estimate(b, estimator_ensemble, names),
         FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names),
     )
     assert all(abs(c.z) < 3 for c in checks), checks
-    # ... which says something only while the noise is bounded: measured combined errors 0.28
-    # (k) and 0.38 (gamma) in d b / d ln theta, so |z| < 3 rules out errors above ~1; a noisier
-    # estimator (fewer directions, a broken error estimate) fails here instead of passing.
-    assert all(math.hypot(c.stderr, c.reference_stderr) < 0.6 for c in checks), checks
+    assert all(math.hypot(c.stderr, c.reference_stderr) < 0.5 for c in checks), checks
     assert all(c.stderr > 0 and c.reference_stderr > 0 for c in checks), checks
 
 

@@ -273,7 +273,11 @@ def test_a_well_determined_mu_0_keeps_its_error():
     mu = two_regime(rng, 30000)
     fit = st.fit_crossover(mu, groups=rng.integers(0, 20, mu.size), n_bootstrap=100)
     assert not fit.at_edge and not fit.bimodal and fit.mu_0_error == "bootstrap"
-    assert 0 < fit.stderr_mu_0 < 0.4 and abs(fit.mu_0 + 1.0) < 3 * fit.stderr_mu_0
+    # Over 200 seeds of this construction the bootstrap error ran 0.042..0.29 (median 0.13; here
+    # 0.085) and (mu_0 + 1) / error had sd 0.96, beyond 3 in 0.5 % of the seeds: 3.3 errors
+    # (about 0.06 % for that sd) and an error below 0.35 keep a correct code failing less than
+    # once in a thousand seeds, and an error bar grown useless (or mu_0 = 0 here) fails.
+    assert 0 < fit.stderr_mu_0 < 0.35 and abs(fit.mu_0 + 1.0) < 3.3 * fit.stderr_mu_0
     assert fit.search_range[0] < fit.mu_0 < fit.search_range[1]
 
 

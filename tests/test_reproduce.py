@@ -142,15 +142,28 @@ def _synthetic_curve(rng, b, label="standard", realizations=6, cycles=40, per_cy
     )
 
 
+# Measured over 1000 seeds (benchmarks/accuracy/monte_carlo_rates.py): the bootstrap over 6
+# realizations understates b's error (12.5 % of the 95 % intervals miss b = 1, and 2.9 % are more
+# than 3.3 of their own errors off), so b is checked against its measured spread over seeds,
+# B_TOLERANCE, and the interval only for being informative (widths up to 0.19 over the seeds).
+B_TOLERANCE = 0.15
+WIDTH_BOUND = 0.25
+
+
 def test_b_and_shape_recover_synthetic_values(rng):
     curve = _synthetic_curve(rng, b=1.0)
     value = b_value(curve)
-    assert value.lo < 1.0 < value.hi and value.hi - value.lo < 0.2
+    assert abs(value.value - 1.0) < B_TOLERANCE and 0 < value.hi - value.lo < WIDTH_BOUND
     s = shape(curve.mu)
-    assert s.peak == pytest.approx(2.5, abs=0.3) and -1.0 < s.mu_0 < 2.5
+    # The peak: the bin of the large events' N(2.5, 0.15) (2.375 or 2.625, half a bin off 2.5);
+    # mu_0: inside the construction's empty gap between the small events' cut at -0.5 and the
+    # peak's lower end (2.5 - 3 x 0.15): measured -0.125 in every one of 1000 seeds.
+    assert s.peak == pytest.approx(2.5, abs=0.13) and -0.5 < s.mu_0 < 2.05
     gap, after = quiet_after_big(curve)
-    assert gap.value == pytest.approx(0.5, abs=0.05)  # half a cycle between big event and next
-    assert after.value >= 1 - 1.5 / 40  # the last cycle has no event after its big one
+    # Each cycle's longest gap runs from the end of its big event (step 2605 of 5000) to the
+    # next cycle's first small event: at least 0.479 cycles, 0.483..0.486 over 1000 seeds.
+    assert 0.479 <= gap.value < 0.49
+    assert after.value == pytest.approx(39 / 40)  # the last cycle has no event after its big one
 
 
 def test_report_rows_follow_the_runs(rng):
