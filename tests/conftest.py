@@ -100,10 +100,18 @@ class ExecutedNotebook:
 
 
 def execute_notebook(
-    name: str, folder, monkeypatch, *, quick: bool = True, inline: bool = True, timeout: int = 600
+    name: str,
+    folder,
+    monkeypatch,
+    *,
+    quick: bool = True,
+    inline: bool = True,
+    timeout: int = 600,
+    extra: str | None = None,
 ) -> ExecutedNotebook:
     """Run `notebooks/<name>` top to bottom in `folder` (its working directory), in quick mode,
-    and check that no cell raised."""
+    and check that no cell raised. `extra`: code run after the last cell (not in the returned
+    outputs), e.g. to save the data a test checks the printed numbers against."""
     import nbformat
     from nbclient import NotebookClient
 
@@ -113,14 +121,21 @@ def execute_notebook(
         "MPLBACKEND", "module://matplotlib_inline.backend_inline" if inline else "Agg"
     )
     nb = nbformat.read(NOTEBOOKS / name, as_version=4)
+    n_cells = len(nb.cells)
+    if extra is not None:
+        nb.cells.append(nbformat.v4.new_code_cell(extra))
     NotebookClient(
         nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(folder)}}
     ).execute()
+    every = [
+        out for cell in nb.cells if cell.cell_type == "code" for out in cell.get("outputs", [])
+    ]
+    errors = [out for out in every if out.get("output_type") == "error"]
+    assert not errors, "\n".join(f"{e.get('ename')}: {e.get('evalue')}" for e in errors)
+    nb.cells = nb.cells[:n_cells]
     outputs = [
         out for cell in nb.cells if cell.cell_type == "code" for out in cell.get("outputs", [])
     ]
-    errors = [out for out in outputs if out.get("output_type") == "error"]
-    assert not errors, "\n".join(f"{e.get('ename')}: {e.get('evalue')}" for e in errors)
     text = "\n".join(out.get("text", "") for out in outputs if out.get("output_type") == "stream")
     return ExecutedNotebook(nb, outputs, text)
 

@@ -4,6 +4,7 @@ fitted values under "params" with their errors and the loss history beside them)
 import json
 import math
 
+import numpy as np
 import pytest
 
 from jaxslip._cli import main
@@ -50,7 +51,17 @@ def test_fit_missing_target_file(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
 
 
-def test_tiny_fit_writes_json_and_plot(tmp_path):
+def test_tiny_fit_writes_json_and_plot(tmp_path, monkeypatch):
+    import jaxslip._plotting as plots
+
+    drawn, real = [], plots.save_figure
+
+    def keep(figure, path, **kwargs):
+        ax = figure.axes[0]
+        drawn.append((ax.containers[0].lines[0].get_xydata(), [l.get_xydata() for l in ax.lines]))
+        return real(figure, path, **kwargs)
+
+    monkeypatch.setattr(plots, "save_figure", keep)
     curve = write_target_curve(
         tmp_path / "curve.csv", [-5.0, -4.0, -3.0], [-1.6, -1.8, -2.1], sigma=[0.2, 0.2, 0.3]
     )
@@ -95,3 +106,15 @@ def test_tiny_fit_writes_json_and_plot(tmp_path):
     assert history[-1]["theta"] != history[0]["theta"]  # the optimizer moved
     assert len(payload["fitted_value"]) == 3 and all(map(math.isfinite, payload["fitted_value"]))
     assert (tmp_path / "fit.png").stat().st_size > 10_000
+    # Each step's loss is its chi^2: sum_j (value_j - lnP_j)^2 / (sigma_j^2 + the model's own
+    # variance), so at most the sum with the curve's sigma alone, and positive.
+    y, sigma = np.array([-1.6, -1.8, -2.1]), np.array([0.2, 0.2, 0.3])
+    for h in history:
+        bound = float(np.sum(((np.ravel(h["values"]) - y) / sigma) ** 2))
+        assert 0 < h["loss"] <= bound * (1 + 1e-9), (h["loss"], bound)
+    # The plot draws the curve as given (the file's numbers) and the model at the fit.
+    (points, lines), _ = drawn[0], None
+    np.testing.assert_allclose(points, np.column_stack([[-5.0, -4.0, -3.0], y]), rtol=1e-12)
+    assert any(np.allclose(line[:, 1], payload["fitted_value"], rtol=1e-12) for line in lines), (
+        "the model at the fit is not drawn"
+    )

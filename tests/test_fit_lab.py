@@ -689,6 +689,15 @@ def test_cli_fits_two_lab_curves_with_a_free_offset(tmp_path, capsys):
     assert "magnitude_offset = " in printed and "chi2 = " in printed
     assert (tmp_path / "fit.png").stat().st_size > 10_000
     assert (tmp_path / "fit_profile.png").stat().st_size > 10_000
+    # The curves were made at k = 270 in the lab's unit mu + 2: the fit finds both back within
+    # 3.3 of their errors (curvature and iterate spread together), and the errors say something
+    # (measured TOTALS; bounds at about twice them).
+    k, c = payload["params"]["k"], payload["params"]["magnitude_offset"]
+    k_error = payload["total_stderr"]["k"]
+    c_error = payload["total_stderr"]["magnitude_offset"]
+    print("k", k, k_error, "c", c, c_error)
+    assert 0 < k_error < 60 and abs(k - 270.0) < 3.3 * k_error, (k, k_error)
+    assert 0 < c_error < 0.5 and abs(c - 2.0) < 3.3 * c_error, (c, c_error)
 
 
 @pytest.mark.parametrize(

@@ -142,11 +142,13 @@ def _synthetic_curve(rng, b, label="standard", realizations=6, cycles=40, per_cy
     )
 
 
-# Measured over 1000 seeds (benchmarks/accuracy/monte_carlo_rates.py): the bootstrap over 6
-# realizations understates b's error (12.5 % of the 95 % intervals miss b = 1, and 2.9 % are more
-# than 3.3 of their own errors off), so b is checked against its measured spread over seeds,
-# B_TOLERANCE, and the interval only for being informative (widths up to 0.19 over the seeds).
-B_TOLERANCE = 0.15
+# Measured over 1000 seeds (python -m benchmarks.accuracy.monte_carlo_rates --only synthetic_b):
+# the bootstrap over 6 realizations understates b's error (12.5 % of the 95 % intervals miss
+# b = 1, and some intervals are 7 of their own errors off), so b is checked against its measured
+# spread over seeds instead: sd 0.023, all 1000 within 0.077 of 1, so 0.08 (3.5 sd: about 5e-4
+# of the seeds fail), and b = 0.9 fails; the interval only for being informative (widths up to
+# 0.19 over the seeds).
+B_TOLERANCE = 0.08
 WIDTH_BOUND = 0.25
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import jaxslip
 
-from .._io import boundary_from_name
+from .._io import boundary_from_name, initial_to_dict
 from ._common import (
     _initial,
     _integrator,
@@ -400,9 +400,11 @@ def _fit(args) -> int:
         "cycles_per_estimate": first.steps / first.cycle_steps,
         "relax_cycles": first.relax_steps / first.cycle_steps,
         "seed": args.seed,
+        "initial": initial_to_dict(chain.initial),
         "base_params": params.as_dict(),
         "settings": [dict(t.settings) for t in targets],
     }
+    payload["fit_seed"] = args.fit_seed
     if profile is not None:
         payload["profile"] = profile.as_dict()
     payload["version"] = jaxslip.__version__
