@@ -15,7 +15,8 @@ end. `JAXSLIP_TEST_CACHE_DIR=FOLDER` keeps one between sessions instead (faster 
 run, so a failure reproduces with the same command) with no example database (nothing written
 into the working tree) and the example counts each test sets for the suite's time budget;
 `thorough` draws fresh random examples, `THOROUGH_FACTOR` times as many (Hypothesis prints the
-failing example and `@reproduce_failure` blob). No deadline in either: the first example of a
+failing example and `@reproduce_failure` blob); `unshrunk` is `ci` without shrinking (a failure
+shown at once, for debugging). No deadline in any: the first example of a
 test compiles JAX programs.
 """
 
@@ -60,6 +61,13 @@ hypothesis.settings.register_profile(
 )
 hypothesis.settings.register_profile(
     "thorough", deadline=None, derandomize=False, database=None, print_blob=True
+)
+hypothesis.settings.register_profile(  # a failure at once, without shrinking it (debugging)
+    "unshrunk",
+    deadline=None,
+    derandomize=True,
+    database=None,
+    phases=[hypothesis.Phase.explicit, hypothesis.Phase.generate],
 )
 hypothesis.settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import tempfile
 from pathlib import Path
 
 import diffrax
@@ -216,13 +218,31 @@ def _integrator(args) -> jaxslip.Integrator:
     )
 
 
-def _output_path(text: str) -> Path:
+def _output_path(text: str, flag: str = "--out") -> Path:
+    """The output file of a command, checked before any work: not a folder, in a folder that
+    exists and that a file can be written into (tried: a probe file is created and removed, so
+    a read-only folder or file system is refused now, not after a long run)."""
     out = Path(text)
     if out.is_dir():
-        raise _UsageError(f"--out {text} is a folder; name a file such as {out / 'run.npz'}")
+        raise _UsageError(f"{flag} {text} is a folder; name a file such as {out / 'run.npz'}")
     if not out.parent.is_dir():
-        raise _UsageError(f"--out {text}: the folder {out.parent} does not exist; create it first")
+        raise _UsageError(f"{flag} {text}: the folder {out.parent} does not exist; create it first")
+    _check_writable(out.parent, flag, text)
     return out
+
+
+def _check_writable(folder: Path, flag: str, text: str) -> None:
+    """Refuse a folder in which no file can be created (results are written beside their final
+    name and moved over it, so the folder must take new files)."""
+    try:
+        handle, probe = tempfile.mkstemp(dir=folder, prefix=".jaxslip-write-check-")
+    except OSError as error:
+        raise _UsageError(
+            f"{flag} {text}: cannot write in the folder {folder} ({error.strerror or error}); "
+            "choose a folder you can write to"
+        ) from None
+    os.close(handle)
+    os.remove(probe)
 
 
 def _describe(meta: dict) -> str:
@@ -245,16 +265,27 @@ def _describe(meta: dict) -> str:
 
 
 def _check_counts(args) -> None:
-    """Refuse bad run lengths with the flag's name (the API would name its argument)."""
-    for flag, value in (("--steps", args.steps), ("--burn-steps", args.burn_steps)):
-        if value is not None and value < 0:
-            raise _UsageError(f"{flag} {value} must be a non-negative number of steps")
-    for flag, value in (("--cycles", args.cycles), ("--burn-cycles", args.burn_cycles)):
-        if value is not None and not (math.isfinite(value) and value >= 0):
-            raise _UsageError(
-                f"{flag} {value} must be a finite, non-negative number of loading "
-                "cycles (a cycle is 1/v)"
-            )
+    """Refuse bad run lengths with the flag's name (the API would name its argument): the
+    collection must collect something (> 0), the burn-in may be empty."""
+    if args.steps is not None and args.steps <= 0:
+        raise _UsageError(
+            f"--steps {args.steps} must be a positive number of steps to collect (a run of "
+            "none has no events)"
+        )
+    if args.burn_steps is not None and args.burn_steps < 0:
+        raise _UsageError(f"--burn-steps {args.burn_steps} must be a non-negative number of steps")
+    if args.cycles is not None and not (math.isfinite(args.cycles) and args.cycles > 0):
+        raise _UsageError(
+            f"--cycles {args.cycles} must be a finite, positive number of loading cycles to "
+            "collect (a cycle is 1/v; a run of none has no events)"
+        )
+    if args.burn_cycles is not None and not (
+        math.isfinite(args.burn_cycles) and args.burn_cycles >= 0
+    ):
+        raise _UsageError(
+            f"--burn-cycles {args.burn_cycles} must be a finite, non-negative number of "
+            "loading cycles (a cycle is 1/v)"
+        )
     for flag, value in (
         ("--realizations", args.realizations),
         ("--sample-every", args.sample_every),

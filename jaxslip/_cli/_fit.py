@@ -29,6 +29,7 @@ from ._common import (
     _integrator,
     _one_line,
     _output_path,
+    _check_counts,
     _params,
     _potential,
     _UsageError,
@@ -293,6 +294,18 @@ def _fit(args) -> int:
     bad = [n for n in names if n not in DIFFERENTIABLE]
     if not names or bad:
         raise _UsageError(f"--params {args.params!r}: choose from {', '.join(DIFFERENTIABLE)}")
+    _check_counts(args)
+    if args.target_sigma is not None and not (
+        math.isfinite(args.target_sigma) and args.target_sigma > 0
+    ):
+        raise _UsageError(
+            f"--target-sigma {args.target_sigma} must be a positive, finite uncertainty of "
+            "--target-b (e.g. 0.05)"
+        )
+    if args.N < 2:
+        raise _UsageError(
+            f"--N {args.N} blocks is too few; a chain needs N >= 2 (the paper uses 50)"
+        )
     out = _output_path(args.out)
     if not (args.iterations >= 1 and math.isfinite(args.learning_rate) and args.learning_rate > 0):
         raise _UsageError("--iterations must be >= 1 and --learning-rate positive")

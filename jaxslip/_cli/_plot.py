@@ -43,8 +43,13 @@ def _plot(args) -> int:
     out_dir = saved.path.parent if args.out_dir is None else Path(args.out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise _UsageError(f"--out-dir {out_dir} is a file, not a folder")
-    summary = saved.summary(param_index=index, bin_width=args.bin_width)
     events = saved.events if index is None else saved.events.select(saved.param_index == index)
+    if len(events) == 0:
+        raise _UsageError(
+            f"{saved.path} holds no events{'' if index is None else f' of --param-set {index}'}: "
+            "nothing to plot; collect longer (--cycles) or lower --threshold-factor"
+        )
+    summary = saved.summary(param_index=index, bin_width=args.bin_width)
     meta = saved.meta
     params = meta["param_sets"][0 if index is None else index]
     title = (

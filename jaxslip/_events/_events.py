@@ -26,7 +26,10 @@ class Events:
     n_points: np.ndarray  # int64, lattice points
 
     def __post_init__(self) -> None:
-        length = len(np.asarray(self.moment))
+        moment = np.asarray(self.moment)
+        if moment.ndim != 1:
+            raise ValueError(f"Events.moment: shape {moment.shape}, expected one value per event")
+        length = len(moment)
         for field in dataclasses.fields(self):
             dtype = np.float64 if field.name == "moment" else np.int64
             value = np.asarray(getattr(self, field.name), dtype=dtype)

@@ -43,13 +43,17 @@ def apply_policy(
     solver_label: str,
     omega_max: float,
     gamma: float,
+    frequency_from: str = "",
 ) -> None:
-    """Raise or warn, following `policy`, if `dt` exceeds `stable_dt`."""
+    """Raise or warn, following `policy`, if `dt` exceeds `stable_dt`. `frequency_from` names
+    the parameters that set `omega_max` (e.g. "s1=60, s2=20, k=250"), so that the message
+    says which one to change."""
     if not dt > stable_dt:
         return
+    source = f" from {frequency_from}" if frequency_from else ""
     what = (
         f"dt={dt:.4g} is above the stability limit {stable_dt:.4g} of {solver_label} for "
-        f"these parameters (highest frequency {omega_max:.3g}, gamma={gamma:g})"
+        f"these parameters (highest frequency {omega_max:.3g}{source}, gamma={gamma:g})"
     )
     if policy is OnUnstableDt.WARN:
         warnings.warn(

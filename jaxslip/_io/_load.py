@@ -19,6 +19,7 @@ from .._integration import Integrator, controller_from_dict, solver_from_name
 from .._model import Chain, Params
 from .._simulation import CarlsonLangerPlan, Plan, Run, execute_plan
 from ._format import _EVENT_FIELDS, _REQUIRED, FORMAT, FORMAT_VERSION
+from ._meta import meta_problem
 from ._models import carlson_langer_plan, diagnostics_of, model_of
 from ._names import boundary_from_name, initial_from_dict
 
@@ -225,6 +226,13 @@ def load_run(path: str | os.PathLike) -> SavedRun:
     missing = [name for name in _REQUIRED if name not in arrays]
     if missing:
         raise _corrupt(path, f"missing arrays {', '.join(missing)}")
+    not_numbers = [
+        f"{name} ({array.dtype})"
+        for name, array in arrays.items()
+        if name != "meta" and array.dtype.kind not in "biuf"
+    ]
+    if not_numbers:
+        raise _corrupt(path, f"arrays of no numbers: {', '.join(not_numbers)}")
     try:
         meta = json.loads(str(arrays.pop("meta")))
     except (json.JSONDecodeError, TypeError) as error:
@@ -240,6 +248,13 @@ def load_run(path: str | os.PathLike) -> SavedRun:
             f"({meta.get('versions', {}).get('jaxslip', '?')} wrote it; this one reads up to "
             f"version {FORMAT_VERSION}); upgrade jaxslip to read it"
         )
+    try:
+        model = model_of(meta)
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
+    problem = meta_problem(meta, model)
+    if problem is not None:
+        raise _corrupt(path, problem)
     for array in arrays.values():
         array.setflags(write=False)
     try:
@@ -263,6 +278,15 @@ def load_run(path: str | os.PathLike) -> SavedRun:
         if len(got) != 2 or any(want is not None and g != want for g, want in zip(got, shape)):
             raise _corrupt(path, f"{name} has shape {got}, expected {shape}")
     n_solver_steps = arrays.get("n_solver_steps", np.zeros(batch, np.int64))
+    if n_solver_steps.shape != (batch,):
+        raise _corrupt(
+            path, f"n_solver_steps has shape {n_solver_steps.shape}, expected ({batch},)"
+        )
+    positions = arrays.get("positions")
+    if positions is not None and (positions.ndim != 2 or positions.shape[1] != n_blocks):
+        raise _corrupt(
+            path, f"positions has shape {positions.shape}, expected (samples, {n_blocks})"
+        )
     return SavedRun(
         path=path,
         meta=meta,
@@ -276,7 +300,7 @@ def load_run(path: str | os.PathLike) -> SavedRun:
         final_positions=arrays["final_positions"],
         final_velocities=arrays["final_velocities"],
         n_solver_steps=n_solver_steps,
-        positions=arrays.get("positions"),
+        positions=positions,
         diagnostics=diagnostics_of(arrays),
     )
 

@@ -20,7 +20,7 @@ from ._carlson_langer_plan import CarlsonLangerPlan
 from ._carlson_langer_run import CarlsonLangerRun
 from ._checkpoint import Checkpoint, LoopState
 from ._model_run import AbstractModelRun
-from ._plan import Plan
+from ._plan import Plan, check_positions_fit
 from ._progress import Progress
 from ._random_potential_run import RandomPotentialRun
 from ._run import Run, SimulationError
@@ -50,6 +50,8 @@ def execute_plan(
 ) -> Run:
     """Run a resolved plan (see `simulate`; `checkpoint`: `_checkpoint.py`)."""
     start_time = time.perf_counter()
+    if save_positions and isinstance(plan, Plan):
+        check_positions_fit(plan)
     model = model_run(plan, save_positions)
     detector = model.make_detector()
     found: list[tuple[Events, object]] = []  # (events, member) per chunk

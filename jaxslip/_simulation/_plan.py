@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import jax
 import numpy as np
@@ -67,7 +68,13 @@ def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: fl
         cycles = default_cycles if cycles is None else cycles
         if not (np.isfinite(cycles) and cycles >= 0):
             raise ValueError(f"{prefix}cycles={cycles} must be a non-negative number of cycles")
-        return int(round(cycles * cycle_steps))
+        steps = cycles * cycle_steps
+        if not np.isfinite(steps):
+            raise ValueError(
+                f"{prefix}cycles={cycles} is {steps} integration steps at this dt; give a "
+                "run length that is a finite number of steps"
+            )
+        return int(round(steps))
     if isinstance(steps, bool) or int(steps) != steps or steps < 0:
         raise ValueError(f"{prefix}steps={steps!r} must be a non-negative integer")
     return int(steps)
@@ -163,6 +170,7 @@ def make_plan(
     key_potential, key_initial = jax.random.split(key)
     if potential is None:
         n_sites = sites_needed(chain.n_blocks, total_drive, wells)
+        check_potential_fits(n_sites, realizations, total_drive)
         depths = np.asarray(Potential.draw(key_potential, n_sites, realizations).depths)
     else:
         check_sites(potential.depths, chain.n_blocks, total_drive, wells)
@@ -187,6 +195,10 @@ def make_plan(
                 solver_name(integrator.solver),
                 omega_max,
                 gamma_min,
+                ", ".join(
+                    f"{n}={float(np.max(np.asarray(getattr(params, n)))):.4g}"
+                    for n in ("s1", "s2", "k")
+                ),
             )
     return Plan(
         params=params,
@@ -202,4 +214,69 @@ def make_plan(
         seed=seed,
         n_param_sets=n_param_sets,
         stable_dt=stable_dt,
+    )
+
+
+def available_memory() -> int | None:
+    """Bytes of memory the system can still give (Linux: `MemAvailable` of /proc/meminfo, else
+    free physical pages); None when the system does not say."""
+    try:
+        with open("/proc/meminfo") as file:
+            for line in file:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_positions_fit(plan: Plan, available: int | None = None) -> None:
+    """Refuse, before any work, a run whose saved positions would not fit in memory.
+
+    The positions of every collected sample, `ceil(steps / sample_every) + 1` rows of N float64,
+    are kept chunk by chunk and joined once at the end (a second copy): about
+    `2 x 8 x rows x N` bytes. A ValueError gives the estimate, the memory available
+    (`available`, default `available_memory()`) and what to do instead.
+    """
+    available = available_memory() if available is None else available
+    rows = -(-plan.steps // plan.integrator.sample_every) + 1
+    n_blocks = plan.chain.n_blocks
+    needed = 2 * 8 * rows * n_blocks
+    if available is None or needed <= available:
+        return
+    raise ValueError(
+        f"save_positions would keep {rows:,} samples x {n_blocks} blocks, about "
+        f"{needed / 1e9:.3g} GB with the copy made at the end, more than the "
+        f"{available / 1e9:.3g} GB of memory available; collect fewer steps (steps, --steps), "
+        "sample less often (sample_every, --sample-every), or drop save_positions (--save-positions): the "
+        "events are detected chunk by chunk without them"
+    )
+
+
+def check_potential_fits(
+    n_sites: int, realizations: int, total_drive: float, available: int | None = None
+) -> None:
+    """Refuse, before it is drawn, a potential that would not fit in memory.
+
+    A run draws one well depth per site the chain passes (`sites_needed`: the driver's travel
+    `v t` plus the chain and a margin) for each realization, as float64, at a bucketed size
+    (`site_bucket`, at most twice the sites) and holds about three copies while it draws, cuts
+    and lays it out: about `3 x 8 x 2 x sites x realizations` bytes. A ValueError gives the
+    estimate, the memory available (`available`, default `available_memory()`) and what to do
+    instead.
+    """
+    available = available_memory() if available is None else available
+    needed = 3 * 8 * 2 * n_sites * realizations
+    if available is None or needed <= available:
+        return
+    raise ValueError(
+        f"the random potential of this run needs {n_sites:,} sites per realization (the driver "
+        f"travels {total_drive:.3g} sites), about {needed / 1e9:.3g} GB for {realizations} "
+        f"realization(s), more than the {available / 1e9:.3g} GB of memory available; collect "
+        "fewer cycles or steps per run (cycles, --cycles; steps, --steps; burn_cycles, "
+        "--burn-cycles; burn_steps, --burn-steps) and repeat it with other seeds, or use fewer "
+        "realizations per run"
     )
