@@ -7,7 +7,7 @@ statistics P(mu), b and mu_0.
 The public API, grouped by concept; each group comes from one subpackage (the folder tree is the
 design, see docs/architecture.md). A name is imported from its subpackage when it is first used
 (`jaxslip.scan` loads the scans, and what they need, on first access): `import jaxslip` itself
-costs little more than `import jax` (benchmarks/README.md, "Time to a result").
+costs little more than `import jax` (benchmarks/HISTORY.md, "Time to a result").
 """
 
 # The global JAX configuration done at import (float64, CPU devices, whole compiled loops, the
@@ -17,8 +17,8 @@ from ._jax_configuration import configure as _configure
 
 _configure()
 
-from importlib import import_module as _import_module  # noqa: E402
-from importlib.metadata import PackageNotFoundError, version as _version  # noqa: E402
+from importlib import import_module as _import_module
+from importlib.metadata import PackageNotFoundError, version as _version
 
 # Subpackage -> the public names it defines.
 _API: dict[str, tuple[str, ...]] = {
@@ -101,6 +101,7 @@ _API: dict[str, tuple[str, ...]] = {
         "GradientCheck",
         "GradientEstimate",
         "LeastSquaresB",
+        "LyapunovExponents",
         "MaximumLikelihoodB",
         "PathwiseForward",
         "PathwiseGrowth",
@@ -112,6 +113,7 @@ _API: dict[str, tuple[str, ...]] = {
         "default_estimator",
         "differentiable_statistic",
         "estimate_value",
+        "lyapunov_exponents",
         "pathwise_growth",
         "tail_diagnostics",
     ),
@@ -130,6 +132,7 @@ _API: dict[str, tuple[str, ...]] = {
         "ObservedEvents",
         "TargetFit",
         "fit",
+        "fit_carlson_langer",
         "lab_curve",
         "load_target_curve",
         "plot_fit",
@@ -137,6 +140,24 @@ _API: dict[str, tuple[str, ...]] = {
         "prepare_ensembles",
         "profile_fit",
         "write_target_curve",
+    ),
+    # Measured catalogs: reading one, its completeness and b, its curve to fit, the model's reach.
+    "_catalogs": (
+        "AbstractCatalogKind",
+        "AbstractCompleteness",
+        "Catalog",
+        "CatalogStatistics",
+        "GoodnessOfFit",
+        "LogMoments",
+        "Magnitudes",
+        "MaximumCurvature",
+        "ModelReach",
+        "Moments",
+        "ReachRange",
+        "catalog_curve",
+        "catalog_statistics",
+        "describe_fit",
+        "read_catalog",
     ),
     # Parameter scans: the scan, its options, its workers and its phase diagram.
     "_scans": (
@@ -162,7 +183,7 @@ _API: dict[str, tuple[str, ...]] = {
     ),
 }
 _HOME = {name: module for module, names in _API.items() for name in names}
-__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])
+__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])  # noqa: PLE0605 (from _API)
 
 
 def __getattr__(name: str):

@@ -4,7 +4,7 @@ The state is `y = [u, w]` (one (2, N) array) in co-moving coordinates
 
 $$u_i = x_i - i - v t, \qquad w_i = u_i' = x_i' - v,$$
 
-so floats stay O(1) however far the chain has been pulled (DESIGN.md: absolute float32 positions
+so floats stay O(1) however far the chain has been pulled (docs/conventions.md: absolute float32 positions
 cannot resolve creep after a few hundred cycles). Time inside a chunk is `tau = t - t_0`, and the
 frame carries the driver's offset at the chunk start, `v t_0 = shift + frac` with integer `shift`.
 A block then sits at `x_i = (i + shift) + (u_i + frac + v tau)`: an exact integer plus an O(1)
@@ -57,7 +57,7 @@ class ChainField(eqx.Module):
     matrix_laplacian: bool = eqx.field(static=True, default=False)
     # The arithmetic exponential of `_fastexp.py` (default) or `jnp.exp`. Forward-mode passes
     # (`jax.jacfwd` in `_gradients/_window.py`) ran 1.8x slower with the arithmetic one (measured by
-    # benchmarks/gradient_cost.py), so the pathwise tangent passes use `jnp.exp`.
+    # benchmarks/fits/gradient_cost.py), so the pathwise tangent passes use `jnp.exp`.
     arithmetic_exp: bool = eqx.field(static=True, default=True)
 
     def acceleration(self, tau, u, w, frame: Frame):
