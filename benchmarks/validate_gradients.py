@@ -451,6 +451,27 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
     return "\n".join(lines) + "\n"
 
 
+# Sections of the report written by other benchmarks (docs/gradients.md's Lyapunov section, from
+# benchmarks/fits/lyapunov.py), kept between their markers when the report is written again.
+KEPT_SECTIONS = (("<!-- lyapunov:begin -->", "<!-- lyapunov:end -->"),)
+KEPT_BEFORE = "## Reverse mode"
+
+
+def keep_sections(report: str, previous: str) -> str:
+    """`report` with the kept sections of `previous` (the file it replaces) put back before the
+    `KEPT_BEFORE` heading (at the end if there is none)."""
+    kept = []
+    for begin, end in KEPT_SECTIONS:
+        a, b = previous.find(begin), previous.find(end)
+        if a >= 0 and b > a:
+            kept.append(previous[a : b + len(end)] + "\n\n")
+    if not kept:
+        return report
+    at = report.find(KEPT_BEFORE)
+    at = len(report) if at < 0 else at
+    return report[:at] + "".join(kept) + report[at:]
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="tiny ensembles (smoke test)")
@@ -494,7 +515,8 @@ def main(argv=None):
         (load_start, os.getloadavg()[0]),
         version,
     )
-    Path(args.out).write_text(report)
+    out = Path(args.out)
+    out.write_text(keep_sections(report, out.read_text() if out.exists() else ""))
     log(f"wrote {args.out} ({wall / 60:.1f} min)")
     if args.json:
         payload = {

@@ -4,7 +4,9 @@ In a chaotic system the tangent of the state grows like `exp(lambda t)`. `pathwi
 `PathwiseForward` at several window lengths over the same stretch of an ensemble's run, and follows
 the state tangent `|| dy / d ln theta ||` along the longest windows; the fitted rate lambda (per
 loading cycle) says how long a window can be before the derivative of the smooth part is swamped
-by the exponential growth. (The other two diagnostics live with the estimators:
+by an exponential growth. (This chain is not chaotic: its Lyapunov exponents, which
+`jaxslip.lyapunov_exponents` computes, are all negative, and the parameter tangent followed here
+comes in bursts during the slips, docs/gradients.md.) (The other two diagnostics live with the estimators:
 `_tails.tail_diagnostics` for heavy tails of per-window terms, and each estimator's
 `diagnostics["paired_correlation"]`, the correlation over realizations of the per-realization
 statistic at two parameter sets sharing a potential and a start: `1 / (1 - rho)` is the variance

@@ -225,7 +225,8 @@ def state_tangent_norms(
     r"""`|| d y(t_n) / d ln theta ||` along each window (y = (u, w), tangents of the named
     parameters in relative units, zero at the window start), shape (windows, n_samples).
 
-    Chaos shows as exponential growth of this norm with the window length."""
+    Chaos would show as exponential growth of this norm with the window length (for the
+    exponents themselves see `jaxslip.lyapunov_exponents`)."""
     check_differentiable_plan(plan)
     dtype = jnp.dtype(plan.integrator.dtype)
     base, frac = window_geometry(plan, float(np.asarray(params.v)), steps0)

@@ -16,8 +16,11 @@ points crossing the slip threshold, clusters merging or splitting, events moving
 fit window, and the change of the steady state itself (the window starts do not move). It is the
 derivative of the *smooth part* only (DESIGN.md, "chaos and gradients"); the validation report
 (docs/gradients.md) says where it agrees with the finite-difference reference and where it fails.
-Long windows do not help: the dynamics are chaotic, so the tangent grows exponentially with the
-window length (`pathwise_growth` measures it).
+Long windows do not help either, and not because of chaos: every Lyapunov exponent of the
+chain is negative (at the standard set the largest is -1.3 per unit time, -89 per loading cycle;
+`jaxslip.lyapunov_exponents`), so the tangent forgets a window's start within a fraction of a
+cycle, and the derivative of the trajectory is already the derivative of any smooth function of it
+(docs/gradients.md, "Why the pathwise gradient fails").
 
 Two final classes share the pipeline: `PathwiseForward` (one tangent per parameter with
 `jax.jacfwd`, memory of the state only) and `PathwiseReverse` (`jax.grad` per output, with
@@ -244,7 +247,8 @@ class PathwiseForward(AbstractPathwise):
     **Arguments:**
 
     - `window_cycles`: window length in loading cycles (default 0.25). Longer windows cut fewer
-      events but the tangent grows exponentially with the length (chaos).
+      events at their edges; the tangent does not grow with the length (every Lyapunov exponent
+      is negative), so a window edge in the quiet part of the cycle changes nothing.
     - `windows_per_realization`: use only this many (evenly spaced) windows of each realization's
       collected part (default: all).
     - `batch_windows`: windows integrated together (memory).
