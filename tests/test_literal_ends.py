@@ -28,7 +28,7 @@ from jaxslip._model import ChainField, Frame
 
 STANDARD = dict(s1=60.0, s2=20.0, k=250.0, d=50.0, v=0.015, gamma=3.0)
 PAPER_DT = 0.0002 / 0.015
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py"
 
 
 def make_frame(params: dict, depths, n_blocks, shift=0, frac=0.0):
@@ -264,7 +264,7 @@ def test_driven_linear_chain_settles_into_the_compressed_state():
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -493,8 +493,11 @@ def test_sensitivity_and_claims_report_the_literal_ends(rng, monkeypatch):
         for c, _, shift_std, shift_diss in _sensitivity.convention_shifts(result)
     }
     shift_std, shift_diss = rows[_sensitivity.LITERAL_ENDS]
-    assert shift_std.value == pytest.approx(0.30, abs=0.05)
-    assert shift_diss.value == pytest.approx(0.05, abs=0.05)
+    # A shift is a difference of two such b: error ~0.007 * sqrt(2) = 0.01, so 0.033 is 3.3 of
+    # them (a correct code fails about once in a thousand seeds), and no shift at all (0.0 for
+    # the dissipative set's 0.05) fails.
+    assert shift_std.value == pytest.approx(0.30, abs=0.033)
+    assert shift_diss.value == pytest.approx(0.05, abs=0.033)
     text = _sensitivity.render(result)
     assert f"| {_sensitivity.LITERAL_ENDS} | {literal.b_standard.format()} |" in text
     assert "lower at k=320, gamma=5, as in the paper" in _sensitivity.literal_ends_text(result)

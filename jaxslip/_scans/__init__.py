@@ -5,13 +5,18 @@ worker process per core: `_workers.py`), keeps every finished task in a resumabl
 `plot_scan` (`_plot.py`). Options: `_options.py`; the progress bar: `_progress.py`.
 """
 
+from ._executor import ScanTaskError as ScanTaskError
 from ._options import (
     ScanBatching as ScanBatching,
     ScanRegimes as ScanRegimes,
     ScanStatistics as ScanStatistics,
 )
-from ._executor import ScanTaskError as ScanTaskError
 from ._plot import plot_scan as plot_scan
 from ._scan import scan as scan
 from ._store import ScanConfigurationError as ScanConfigurationError, store_path as store_path
-from ._workers import CpuWorkers as CpuWorkers, WorkerLostError as WorkerLostError
+from ._tasks import MEMBERS_PER_DEVICE as MEMBERS_PER_DEVICE
+from ._workers import (
+    MEMBERS_PER_WORKER as MEMBERS_PER_WORKER,
+    CpuWorkers as CpuWorkers,
+    WorkerLostError as WorkerLostError,
+)

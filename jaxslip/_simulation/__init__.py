@@ -7,11 +7,13 @@ model (`_chunk_loop.py`), which talks to the model through `AbstractModelRun` (`
 (`_checkpoint.py`) and may show a progress bar (`_progress.py`).
 """
 
-from ._carlson_langer_plan import CarlsonLangerPlan as CarlsonLangerPlan
+from ._carlson_langer_plan import (
+    DEFAULT_BURN_CYCLES as CARLSON_LANGER_BURN_CYCLES,  # noqa: F401 (re-exported)
+    CarlsonLangerPlan as CarlsonLangerPlan,
+)
 from ._carlson_langer_run import CarlsonLangerRun as CarlsonLangerRun
 from ._checkpoint import CheckpointError as CheckpointError
 from ._chunk_loop import execute_plan as execute_plan, model_run as model_run
-from ._model_run import AbstractModelRun as AbstractModelRun
 from ._layout import (
     CHUNK_BYTES as CHUNK_BYTES,
     ChunkLayout as ChunkLayout,
@@ -23,6 +25,7 @@ from ._layout import (
     site_bucket as site_bucket,
     site_range as site_range,
 )
+from ._model_run import AbstractModelRun as AbstractModelRun
 from ._plan import Plan as Plan, make_plan as make_plan
 from ._progress import Progress as Progress
 from ._random_potential_run import RandomPotentialRun as RandomPotentialRun
