@@ -179,7 +179,7 @@ def part_spectrum(settings, ensemble) -> dict:
     quiet = speed < 2 * v  # every block at most twice the drive's speed: stuck or creeping
     large = speed > 1.0
     running = result.running
-    thin = max(1, running.shape[1] // 400)
+    thin = max(1, running.shape[1] // 100)
     log(
         f"spectrum: lambda_1 = {result.mean[0]:.4f} +/- {result.stderr[0]:.4f} per unit time "
         f"({result.mean[0] * result.cycle_time:.1f} per cycle), {wall:.0f} s"
@@ -195,7 +195,7 @@ def part_spectrum(settings, ensemble) -> dict:
         "per_cycle_mean": result.mean * result.cycle_time,
         "cycle_time": result.cycle_time,
         "time_cycles": result.time[::thin],
-        "running": running[:, ::thin],
+        "running": np.round(running[:, ::thin], 5),
         "quiet_fraction": float(quiet.mean()),
         "quiet_rate_mean": rates[quiet].mean(axis=0),
         "large_slip_fraction": float(large.mean()),
