@@ -23,7 +23,7 @@ Sections (each writes `benchmarks/results/float32_<section>.json`):
   a chunk enters the well force in float32).
 - `carlson-langer`: the Carlson-Langer chain (jaxslip refuses float32 for it: its kernel keeps
   absolute positions U, which grow with the plate's travel). Measured with the independent numba
-  reference `benchmarks/carlson_langer_reference.py` run with U stored in float32 (its arithmetic
+  reference `benchmarks/carlson_langer/carlson_langer_reference.py` run with U stored in float32 (its arithmetic
   stays float64: numba promotes), against float64, same initial states, short and long plate
   travels: what absolute float32 positions do to the statistics.
 - `speed`: float32 against float64 with `jaxslip.simulate` in fresh processes, batches 1, 16
@@ -290,7 +290,7 @@ def _mean_offset(run) -> float:
 
 def carlson_langer(args) -> dict:
     """The numba reference with U stored in float32 against float64 (module docstring)."""
-    from benchmarks import carlson_langer_reference as ref
+    from benchmarks.carlson_langer import carlson_langer_reference as ref
 
     n_blocks = 64 if args.quick else 128
     seeds = list(range(1, 5 if args.quick else 7))
