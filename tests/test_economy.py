@@ -36,8 +36,8 @@ def test_float32_statistics_match_float64():
     np.testing.assert_allclose(single.final_positions, double.final_positions, atol=1e-3)
     # More than the same distribution: the same events (start, blocks, duration), and their
     # magnitudes within float32's rounding. Measured here: 502 of 502 events matched, max
-    # |delta mu| 7.1e-5 (benchmarks/accuracy/float32.py: all events of 8 chains of 50 blocks
-    # over 60 cycles). Each dx carries at most float32's spacing near |u| < 2, 2.4e-7, against
+    # |delta mu| 7.1e-5 (benchmarks/accuracy/float32.py: 99.97% and 99.94% of the events of 8
+    # chains of 50 blocks over 60 cycles, standard and Fig. 2 sets). Each dx carries at most float32's spacing near |u| < 2, 2.4e-7, against
     # dx >= dx_min = 4e-4, so |delta mu| <= 6e-4 even if every point's rounding added up; 1e-3
     # holds that, and a lost or split event fails the count. Independent realizations share
     # none (0 of 502).
