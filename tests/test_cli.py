@@ -476,6 +476,7 @@ BAD_WORDS = {
     "connectivity 6": ["--connectivity", "invalid choice: 6", "4, 8"],
     "sample every 0": ["--sample-every 0", "positive integer"],
     "unknown precision": ["--precision", "'float16'", "'float64'", "'float32'"],
+    "float32 below its resolution": ["float32 cannot resolve", "dx_min", "float64"],
     "unknown boundary": ["--boundary", "'open'", "'free'", "'periodic'"],
     "negative seed": ["--seed -1", "0 .. 2**63 - 1"],
     "out in a missing folder": ["--out", "nowhere", "does not exist", "create it first"],
