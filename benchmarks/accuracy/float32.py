@@ -354,8 +354,11 @@ def carlson_langer(args) -> dict:
         c["same_events"] = matching(keys(runs["float32"]), a, keys(runs["float64"]), b)
         c["same_events_null"] = matching(keys(null), z, keys(runs["float64"]), b)
         c["plate_travel"] = [burn, collect]
-        c["final_U_max"] = float(max(np.abs(r.U).max() for r in runs["float64"]))
-        c["float32_spacing_at_final_U"] = float(np.spacing(np.float32(c["final_U_max"])))
+        # U grows like the plate's travel (the batch runs keep no final U): its scale at the
+        # end is the burn-in plus the collected travel.
+        travel = burn + max(r.diagnostics.get("plate_travel", collect) for r in runs["float64"])
+        c["plate_travel_end"] = float(travel)
+        c["float32_spacing_at_end"] = float(np.spacing(np.float32(travel)))
         out["travels"][label] = c
         _print_comparison(f"CL {label} (travel {burn} + {collect})", c)
     return out
