@@ -18,7 +18,7 @@ Sections (each writes `benchmarks/results/float32_<section>.json`):
   _precision.py`) predicts rho = spacing32(U) / dx_min from the co-moving scale U; here float32
   runs against float64 where rho is 40x and 400x the paper's: a threshold factor c = 0.02 and
   0.005 (dx_min = c v dt, rho 0.03 and 0.12; the same dynamics, the threshold resolved ever more
-  coarsely; the check is lifted in this process). `--more` adds a weak driver spring (s2 = 2:
+  coarsely; the check is lifted in this process). `--more` runs instead a weak driver spring (s2 = 2:
   |u| about 10x larger) and a chunk 5x longer than the default (the driver's travel v tau inside
   a chunk enters the well force in float32).
 - `carlson-langer`: the Carlson-Langer chain (jaxslip refuses float32 for it: its kernel keeps
@@ -243,8 +243,8 @@ def breakdown(args) -> dict:
     out["threshold_factor"], out["s2"], out["chunk"] = {}, {}, {}
     # c = 2, s2 = 20, the default chunk: the `statistics` section.
     cases = [("threshold_factor", c, {"threshold_factor": c}) for c in (0.005, 0.02)]
-    if args.more:
-        cases += [("s2", s2, {"s2": s2}) for s2 in (2.0,)]
+    if args.more:  # instead of the threshold cases
+        cases = [("s2", s2, {"s2": s2}) for s2 in (2.0,)]
         cases.append(("chunk", 100_000, {"chunk_samples": 100_000}))
     for kind, value, change in cases:
         params = _params("standard", **({"s2": change["s2"]} if "s2" in change else {}))
@@ -470,7 +470,9 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=int, default=20_000)
     parser.add_argument("--dtype", default="float64")
     parser.add_argument("--seeds", type=int, nargs="+", help="statistics: these seeds only")
-    parser.add_argument("--more", action="store_true", help="breakdown: s2 = 2 and a long chunk")
+    parser.add_argument(
+        "--more", action="store_true", help="breakdown: s2 = 2 and a long chunk instead"
+    )
     parser.add_argument("--sets", nargs="+", choices=list(SETS), help="statistics: these sets")
     args = parser.parse_args(argv)
     if args.section == "speed-worker":
@@ -481,7 +483,8 @@ def main(argv=None) -> None:
     result["wall_s"] = time.perf_counter() - start
     result["command"] = "python -m benchmarks.accuracy.float32 " + " ".join(sys.argv[1:])
     result["machine"] = machine()
-    suffix = ("_long" if args.long else "") + ("_quick" if args.quick else "")
+    suffix = ("_long" if args.long else "") + ("_more" if args.more else "")
+    suffix += "_quick" if args.quick else ""
     name = f"float32_{args.section.replace('-', '_')}{suffix}"
     print(f"wrote {save_json(name, result)}")
 
