@@ -25,11 +25,11 @@ import jaxslip
 
 from .._io import boundary_from_name, initial_to_dict
 from ._common import (
+    _check_counts,
     _initial,
     _integrator,
     _one_line,
     _output_path,
-    _check_counts,
     _params,
     _potential,
     _UsageError,
