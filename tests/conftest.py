@@ -15,7 +15,8 @@ end. `JAXSLIP_TEST_CACHE_DIR=FOLDER` keeps one between sessions instead (faster 
 run, so a failure reproduces with the same command) with no example database (nothing written
 into the working tree) and the example counts each test sets for the suite's time budget;
 `thorough` draws fresh random examples, `THOROUGH_FACTOR` times as many (Hypothesis prints the
-failing example and `@reproduce_failure` blob). No deadline in either: the first example of a
+failing example and `@reproduce_failure` blob); `unshrunk` is `ci` without shrinking (a failure
+shown at once, for debugging). No deadline in any: the first example of a
 test compiles JAX programs.
 """
 
@@ -60,6 +61,13 @@ hypothesis.settings.register_profile(
 )
 hypothesis.settings.register_profile(
     "thorough", deadline=None, derandomize=False, database=None, print_blob=True
+)
+hypothesis.settings.register_profile(  # a failure at once, without shrinking it (debugging)
+    "unshrunk",
+    deadline=None,
+    derandomize=True,
+    database=None,
+    phases=[hypothesis.Phase.explicit, hypothesis.Phase.generate],
 )
 hypothesis.settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
@@ -150,10 +158,18 @@ class ExecutedNotebook:
 
 
 def execute_notebook(
-    name: str, folder, monkeypatch, *, quick: bool = True, inline: bool = True, timeout: int = 600
+    name: str,
+    folder,
+    monkeypatch,
+    *,
+    quick: bool = True,
+    inline: bool = True,
+    timeout: int = 600,
+    extra: str | None = None,
 ) -> ExecutedNotebook:
     """Run `notebooks/<name>` top to bottom in `folder` (its working directory), in quick mode,
-    and check that no cell raised."""
+    and check that no cell raised. `extra`: code run after the last cell (not in the returned
+    outputs), e.g. to save the data a test checks the printed numbers against."""
     import nbformat
     from nbclient import NotebookClient
 
@@ -163,14 +179,21 @@ def execute_notebook(
         "MPLBACKEND", "module://matplotlib_inline.backend_inline" if inline else "Agg"
     )
     nb = nbformat.read(NOTEBOOKS / name, as_version=4)
+    n_cells = len(nb.cells)
+    if extra is not None:
+        nb.cells.append(nbformat.v4.new_code_cell(extra))
     NotebookClient(
         nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(folder)}}
     ).execute()
+    every = [
+        out for cell in nb.cells if cell.cell_type == "code" for out in cell.get("outputs", [])
+    ]
+    errors = [out for out in every if out.get("output_type") == "error"]
+    assert not errors, "\n".join(f"{e.get('ename')}: {e.get('evalue')}" for e in errors)
+    nb.cells = nb.cells[:n_cells]
     outputs = [
         out for cell in nb.cells if cell.cell_type == "code" for out in cell.get("outputs", [])
     ]
-    errors = [out for out in outputs if out.get("output_type") == "error"]
-    assert not errors, "\n".join(f"{e.get('ename')}: {e.get('evalue')}" for e in errors)
     text = "\n".join(out.get("text", "") for out in outputs if out.get("output_type") == "stream")
     return ExecutedNotebook(nb, outputs, text)
 

@@ -23,8 +23,9 @@ from pathlib import Path
 
 import jaxslip
 
-from .._io import boundary_from_name
+from .._io import boundary_from_name, initial_to_dict
 from ._common import (
+    _check_counts,
     _initial,
     _integrator,
     _one_line,
@@ -316,6 +317,18 @@ def _fit(args) -> int:
     bad = [n for n in names if n not in DIFFERENTIABLE and not carlson_langer]
     if not names or bad:
         raise _UsageError(f"--params {args.params!r}: choose from {', '.join(DIFFERENTIABLE)}")
+    _check_counts(args)
+    if args.target_sigma is not None and not (
+        math.isfinite(args.target_sigma) and args.target_sigma > 0
+    ):
+        raise _UsageError(
+            f"--target-sigma {args.target_sigma} must be a positive, finite uncertainty of "
+            "--target-b (e.g. 0.05)"
+        )
+    if args.N < 2:
+        raise _UsageError(
+            f"--N {args.N} blocks is too few; a chain needs N >= 2 (the paper uses 50)"
+        )
     out = _output_path(args.out)
     if not (args.iterations >= 1 and math.isfinite(args.learning_rate) and args.learning_rate > 0):
         raise _UsageError("--iterations must be >= 1 and --learning-rate positive")
@@ -416,6 +429,7 @@ def _fit(args) -> int:
         "cycles_per_estimate": first.steps / first.cycle_steps,
         "relax_cycles": first.relax_steps / first.cycle_steps,
         "seed": args.seed,
+        "initial": initial_to_dict(chain.initial),
         "base_params": params.as_dict(),
         "settings": [dict(t.settings) for t in targets],
     }
@@ -431,6 +445,7 @@ def _write(args, out, result, profile, ensemble) -> int:
     if args.optimizer != GAUSS_NEWTON:
         payload["optimizer"] = f"{args.optimizer}(learning_rate={args.learning_rate:g})"
     payload["ensemble"] = ensemble
+    payload["fit_seed"] = args.fit_seed
     if profile is not None:
         payload["profile"] = profile.as_dict()
     payload["diagnosis"] = jaxslip.describe_fit(result)
