@@ -42,7 +42,9 @@ N_SMALL = 16
 # so that a correct code fails less than once in a thousand runs
 # (`python -m benchmarks.accuracy.monte_carlo_rates`, benchmarks/results/monte_carlo_rates.json).
 RATES = {
-    "delta_method": (0.85, 1.25),
+    # 100 seeds: the smallest ratio 0.981 +- 0.017 (lowest 0.921), the largest 1.060 +- 0.017
+    # (highest 1.101): 4.8 and 6 sd inside; a variance 25 % off fails
+    "delta_method": (0.9, 1.16),
     "offset_spread": (0.8, 1.2),
     "correlated_offset_spread": (0.82, 1.18),
     "independent_understates": 1.3,

@@ -192,9 +192,12 @@ def test_replay_two_realizations(ensemble_run, tmp_path):
 
 def test_plan_roundtrip_of_every_option(tmp_path):
     """Options the small runs above leave at their defaults: rebuilt from the file, not executed."""
-    params, _ = jaxslip.Params.grid(k=[250.0, 300.0], gamma=[3.0, 4.5])
+    base, _ = jaxslip.Params.grid(k=[250.0, 300.0], gamma=[3.0, 4.5])
+    params = jaxslip.Params(
+        **{**base.as_dict(), "s1": 55.0, "s2": 21.0, "d": 12.0, "v": 0.02}
+    )  # every parameter off the standard set (d = 12: two wells per side)
     x0 = np.arange(1, 7) + np.array([0.01, -0.02, 0.0, 0.03, 0.0, -0.01])
-    chain = jaxslip.Chain(n_blocks=6, initial=jaxslip.Given(x0))
+    chain = jaxslip.Chain(n_blocks=6, boundary=jaxslip.Periodic(), initial=jaxslip.Given(x0))
     integrator = jaxslip.Integrator(
         solver=diffrax.Tsit5(),
         stepsize_controller=diffrax.PIDController(rtol=1e-5, atol=1e-8),
@@ -203,6 +206,8 @@ def test_plan_roundtrip_of_every_option(tmp_path):
         dtype=jnp.float32,
         potential_tolerance=1e-10,
         chunk_samples=300,
+        check_stability=False,
+        on_unstable_dt=jaxslip.OnUnstableDt.WARN,
         max_steps=5000,
     )
     events = jaxslip.EventOptions(threshold_factor=1.5, connectivity=8)
@@ -234,7 +239,7 @@ def test_plan_roundtrip_of_every_option(tmp_path):
     rebuilt = saved.plan()
     for name in ("s1", "s2", "k", "d", "v", "gamma"):
         np.testing.assert_array_equal(getattr(rebuilt.params, name), getattr(plan.params, name))
-    assert rebuilt.chain.n_blocks == 6 and isinstance(rebuilt.chain.boundary, jaxslip.Free)
+    assert rebuilt.chain.n_blocks == 6 and isinstance(rebuilt.chain.boundary, jaxslip.Periodic)
     np.testing.assert_array_equal(rebuilt.chain.initial.positions, x0)
     got, want = rebuilt.integrator, plan.integrator
     assert type(got.solver) is diffrax.Tsit5
@@ -266,6 +271,51 @@ def test_plan_roundtrip_of_every_option(tmp_path):
         assert getattr(rebuilt, name) == getattr(plan, name), name
     np.testing.assert_array_equal(rebuilt.depths, plan.depths)
     np.testing.assert_array_equal(rebuilt.initial_offsets, plan.initial_offsets)
+    # The lists whole: every field of the plan, of its integrator, event options and chain is
+    # away from its default here (so a field the file dropped could not pass as the default
+    # rebuilt), and comes back from the file.
+    default = jaxslip.make_plan(steps=1000, burn_steps=0)
+    exempt = {
+        # the random potential has one reading (the Carlson-Langer chain's is tested with it)
+        ("event_options", "reading"),
+    }
+    for owner, got_of, want_of, default_of in (
+        ("plan", rebuilt, plan, default),
+        ("integrator", rebuilt.integrator, plan.integrator, default.integrator),
+        ("event_options", rebuilt.event_options, plan.event_options, default.event_options),
+        ("chain", rebuilt.chain, plan.chain, default.chain),
+    ):
+        for field in dataclasses.fields(want_of):
+            if (owner, field.name) in exempt or field.name in ("integrator", "event_options"):
+                continue
+            want = getattr(want_of, field.name)
+            assert not _same(want, getattr(default_of, field.name)), (owner, field.name)
+            assert _same(getattr(got_of, field.name), want), (owner, field.name)
+
+
+def _same(a, b) -> bool:
+    """Equal settings: arrays element-wise, parameters by value, dtypes as dtypes, chains,
+    solvers and controllers field by field."""
+    if isinstance(a, jaxslip.Params) or isinstance(b, jaxslip.Params):
+        return type(a) is type(b) and a.as_dict() == b.as_dict()
+    if isinstance(a, jaxslip.Chain) or isinstance(b, jaxslip.Chain):
+        return type(a) is type(b) and all(
+            _same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a)
+        )
+    if isinstance(a, jaxslip.Given) or isinstance(b, jaxslip.Given):
+        return type(a) is type(b) and np.array_equal(a.positions, b.positions)
+    if isinstance(a, (np.ndarray, jax.Array)) or isinstance(b, (np.ndarray, jax.Array)):
+        return np.shape(a) == np.shape(b) and np.array_equal(a, b)
+    if isinstance(a, type) or isinstance(b, type):
+        return jnp.dtype(a) == jnp.dtype(b)
+    if type(a).__module__.startswith("diffrax") or type(b).__module__.startswith("diffrax"):
+        return type(a) is type(b) and all(
+            _same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a)
+        )
+    numbers = (int, float, np.integer, np.floating)
+    if isinstance(a, numbers) and isinstance(b, numbers) and not isinstance(a, bool):
+        return not isinstance(b, bool) and a == b  # 0 and 0.0 (diffrax's own defaults) alike
+    return type(a) is type(b) and a == b
 
 
 def test_missing_truncated_and_corrupt_files(single_run, tmp_path):

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._events import EventOptions, Events
-from .._integration import Integrator, controller_from_dict, solver_from_name
+from .._integration import Integrator, OnUnstableDt, controller_from_dict, solver_from_name
 from .._model import Chain, Params
 from .._simulation import CarlsonLangerPlan, Plan, Run, execute_plan
 from ._format import _EVENT_FIELDS, _REQUIRED, FORMAT, FORMAT_VERSION
@@ -120,6 +120,8 @@ class SavedRun:
                 potential_tolerance=float(meta["potential_tolerance"]),
                 chunk_samples=meta["chunk_samples"],
                 check_stability=bool(meta["check_stability"]),
+                # files before it was recorded ran with the default policy
+                on_unstable_dt=OnUnstableDt(meta.get("on_unstable_dt", "refuse")),
                 max_steps=int(meta["max_steps"]),
             )
             events = EventOptions(

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .._events import EventOptions
-from .._integration import Integrator
+from .._integration import Integrator, OnUnstableDt
 from .._model import LAWS, CARLSON_LANGER_NAMES, CarlsonLangerParams, Chain
 from .._simulation import CarlsonLangerPlan
 from ._names import boundary_from_name, boundary_name, initial_from_dict, initial_to_dict
@@ -75,6 +75,7 @@ def carlson_langer_meta(run) -> dict:
         "dt": float(plan.dt),
         "chunk_samples": integ.chunk_samples,
         "check_stability": bool(integ.check_stability),
+        "on_unstable_dt": integ.on_unstable_dt.value,
         "connectivity": plan.event_options.connectivity,
         "event_reading": plan.event_options.reading,
         "threshold_factor": float(plan.event_options.threshold_factor),
@@ -115,6 +116,7 @@ def carlson_langer_plan(meta: dict, initial_offsets: np.ndarray) -> CarlsonLange
         dt=float(meta["dt"]),
         chunk_samples=meta["chunk_samples"],
         check_stability=bool(meta["check_stability"]),
+        on_unstable_dt=OnUnstableDt(meta.get("on_unstable_dt", "refuse")),
     )
     # (files written before the Carlson-Langer reading hold the lattice reading)
     events = EventOptions(

@@ -91,6 +91,7 @@ def run_meta(run: Run) -> dict:
         "potential_tolerance": float(integ.potential_tolerance),
         "chunk_samples": integ.chunk_samples,
         "check_stability": bool(integ.check_stability),
+        "on_unstable_dt": integ.on_unstable_dt.value,
         "max_steps": integ.max_steps,
         "wells_per_side": plan.wells_per_side,
         "threshold_factor": float(plan.event_options.threshold_factor),
