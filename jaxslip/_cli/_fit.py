@@ -25,11 +25,11 @@ import jaxslip
 
 from .._io import boundary_from_name
 from ._common import (
+    _check_counts,
     _initial,
     _integrator,
     _one_line,
     _output_path,
-    _check_counts,
     _params,
     _potential,
     _UsageError,
@@ -318,6 +318,15 @@ def _fit(args) -> int:
     if not names or bad:
         raise _UsageError(f"--params {args.params!r}: choose from {', '.join(DIFFERENTIABLE)}")
     _check_counts(args)
+    if args.bin_width is not None and not (math.isfinite(args.bin_width) and args.bin_width > 0):
+        raise _UsageError(
+            f"--bin-width {args.bin_width} must be a positive bin width in mu (e.g. 0.25)"
+        )
+    lo, hi = args.window
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise _UsageError(
+            f"--window {lo} {hi} must be two finite magnitudes LO < HI (e.g. -5.5 -1)"
+        )
     if args.target_sigma is not None and not (
         math.isfinite(args.target_sigma) and args.target_sigma > 0
     ):
