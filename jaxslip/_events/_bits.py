@@ -39,11 +39,8 @@ def _unpack(bits: np.ndarray, n_blocks: int) -> np.ndarray:
 
 
 def _popcount(words: np.ndarray) -> np.ndarray:
-    """Number of set bits of each uint64 word."""
-    if hasattr(np, "bitwise_count"):  # NumPy >= 2.0
-        return np.bitwise_count(words).astype(np.int64)
-    as_bytes = np.ascontiguousarray(words[..., None], dtype="<u8").view(np.uint8)
-    return np.unpackbits(as_bytes, axis=-1).sum(axis=-1, dtype=np.int64)
+    """Number of set bits of each uint64 word (`np.bitwise_count`: jaxslip needs NumPy >= 2.0)."""
+    return np.bitwise_count(words).astype(np.int64)
 
 
 def _block_span(
