@@ -4,7 +4,7 @@ the peak memory of a paper-size chain.
 
     python benchmarks/carlson_langer_speed.py [--N 256] [--chains 8] [--travel 4] [--burn 2]
         [--memory-N 4000] [--repeats 2] [--compare-dense] [--active-from N] [--first-call]
-        [--json FILE]
+        [--isa native|avx2|sse4.2] [--json FILE]
 
 The work: `--chains` chains of the 1991 law (l = 6, alpha = 3, sigma = 0.01, nu -> 0, dt = 0.02),
 each from small random displacements, `--burn` plate units of burn-in and `--travel` collected.
@@ -253,9 +253,19 @@ def main():
         "empty cache, 0.5 + 1 plate units) with the default and the dense "
         "stepping",
     )
+    parser.add_argument(
+        "--isa",
+        default="native",
+        help="hold XLA and numba to a vector width, native, avx2 or sse4.2 "
+        "(`_common.ISA_CAPS`, issue 31); set before either starts, inherited by the "
+        "numba processes and jaxslip's subprocesses, and recorded",
+    )
     parser.add_argument("--memory-child", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--first-call-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    import _common
+
+    _common.apply_isa_cap(args.isa)  # before JAX or numba start, here or in a child
     if args.memory_child is not None:
         return _memory_child(args.memory_child)
     if args.first_call_child is not None:

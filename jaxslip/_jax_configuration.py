@@ -26,6 +26,9 @@ applies to every XLA:CPU computation of the process, and, through the environmen
 processes it starts. `JAXSLIP_WHOLE_LOOPS=0` leaves XLA's default; a
 threshold the user already set in `XLA_FLAGS` is kept. `whole_loops()` says which is in effect.
 
+`vector_bits()` says how wide the vectors are that XLA compiles for (a cap in `XLA_FLAGS`, or
+the CPU's): the blocks-major kernel picks its form by it (issue 31).
+
 And one for the time to a first result: **a persistent compilation cache.** Building a compiled
 chunk takes 1-2 s; JAX's own persistent cache keeps it on disk, so that a second process (a second
 `jaxslip run`, a scan worker, a restarted notebook) loads it instead (benchmarks/README.md,
@@ -40,9 +43,12 @@ use. The folder can be deleted at any time.
 
 from __future__ import annotations
 
+import functools
 import os
+import platform
 import re
 import warnings
+from pathlib import Path
 
 import jax
 
@@ -97,6 +103,39 @@ def whole_loops() -> bool:
     (`_integration/_blocks_major.py`)."""
     match = re.search(LOOP_OPTION + r"=(\d+)", os.environ.get("XLA_FLAGS", ""))
     return match is not None and int(match.group(1)) >= LOOP_BYTES
+
+
+# XLA's `xla_cpu_max_isa` values and the vector width each allows (bits).
+_ISA_BITS = {"SSE4_2": 128, "AVX": 256, "AVX2": 256}
+
+
+def vector_bits() -> int:
+    """The width of the vectors XLA:CPU compiles for in this process, in bits: 128 (SSE4.2, or
+    an ARM CPU's NEON), 256 (AVX, AVX2) or 512 (AVX-512), from the cap `--xla_cpu_max_isa`
+    in `XLA_FLAGS` if one is set, else from the CPU (`/proc/cpuinfo`; 256 where it cannot be
+    read on x86). The blocks-major kernel picks its form by it (measured per width, issue 31:
+    `_integration/_blocks_major.py`)."""
+    return _vector_bits(os.environ.get("XLA_FLAGS", ""))
+
+
+@functools.lru_cache(maxsize=4)
+def _vector_bits(xla_flags: str) -> int:
+    cap = re.search(r"xla_cpu_max_isa=(\S+)", xla_flags)
+    if cap is not None:
+        name = cap.group(1).upper()
+        return _ISA_BITS.get(name, 512 if name.startswith(("AVX512", "AMX")) else 256)
+    machine = platform.machine().lower()
+    if machine.startswith(("arm", "aarch64")):
+        return 128
+    try:
+        flags = next(
+            line.split(":", 1)[1].split()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("flags")
+        )
+    except (OSError, StopIteration):
+        return 256
+    return 512 if "avx512f" in flags else 256 if "avx" in flags else 128
 
 
 CACHE_BYTES = 2**30  # 1 GiB; one compiled chunk program is 50-500 kB on disk

@@ -127,6 +127,7 @@ def test_roundtrip_every_array_and_meta(single_run, tmp_path):
     assert meta["execution"] == {
         "cpu_devices": jax.local_device_count(),
         "whole_loops": _jax_configuration.whole_loops(),
+        "vector_bits": _jax_configuration.vector_bits(),
     }
     # The raw file holds the documented arrays under their names.
     with np.load(path) as raw:

@@ -5,10 +5,12 @@ plain versions they replace: `jnp.exp`/NumPy for the exponential, the vmapped on
 integration for the kernel (including the rerun of a chunk in which a block left its window).
 """
 
+import dataclasses
 import json
 import os
 import subprocess
 import sys
+from typing import ClassVar
 
 import diffrax
 import jax
@@ -20,7 +22,11 @@ import jaxslip
 from jaxslip import _jax_configuration
 from jaxslip._integration import _blocks_major, _chunk
 from jaxslip._model import Free, FreeLiteral, Periodic
+from jaxslip._model import _fastexp
 from jaxslip._model._fastexp import exp as fast_exp
+from jaxslip._model._random_potential import _potential
+from jaxslip._model._random_potential._potential import DepthWindow, well_force, window_force
+from jaxslip._integration._solvers import is_sequential, sequential_step, tableau_step
 from jaxslip._integration import Carry, Stepping, advance
 from jaxslip._integration._chunk import _advance_vmapped
 from jaxslip._model import wells_per_side
@@ -58,6 +64,125 @@ def test_fast_exp_derivative_is_exp(rng):
     np.testing.assert_allclose(grad, np.exp(np.asarray(x)), rtol=4 * 2.0**-52, atol=0)
     _, tangent = jax.jvp(fast_exp, (x,), (jnp.ones_like(x),))
     np.testing.assert_array_equal(tangent, fast_exp(x))
+
+
+@pytest.mark.parametrize(
+    "dtype, lowest, highest", [(np.float64, -1022, 1023), (np.float32, -126, 127)]
+)
+def test_fast_exp_scale_is_two_to_the_n_exactly(dtype, lowest, highest):
+    # 2^n is built from the bits of n + 1.5 2^p + bias, with no float-to-integer conversion;
+    # it must be exactly 2^n (np.ldexp) over the whole normal range the exponential reaches.
+    n = np.arange(lowest, highest + 1).astype(dtype)
+    got = np.asarray(jax.jit(_fastexp._two_to_the)(jnp.asarray(n)))
+    assert got.dtype == dtype
+    np.testing.assert_array_equal(got, np.ldexp(np.ones_like(n), n.astype(int)))
+
+
+@pytest.mark.parametrize("rows, d", [(8, 50.0), (12, 50.0), (16, 50.0), (16, 8.0)])
+def test_window_force_looks_up_the_depths_well_force_gathers(rows, d, rng):
+    # The window's binary search of compares must pick, for every well of every block at every
+    # row it may sit in, the depth `well_force` gathers from the whole realization (d = 8: two
+    # wells per side).
+    k, m = 250.0, wells_per_side(250.0, d)
+    n_blocks, batch = 40, 3
+    depths = rng.random(64)
+    base = rng.integers(m + 4, 30, (n_blocks, batch))
+    offset = rng.integers(-m - 1, 1, (n_blocks, batch))  # window row 0 is site base + offset
+    # Positions over every row whose wells all lie inside the window: floor(q) - offset in
+    # m - 1 .. rows - 1 - m.
+    row = rng.integers(m - 1, rows - m, (n_blocks, batch))
+    assert len(np.unique(row)) == rows - 2 * m + 1
+    q = (offset + row) + rng.random((n_blocks, batch))
+    sites = (base + offset)[None] + np.arange(rows)[:, None, None]
+    window = DepthWindow(depths=jnp.asarray(depths[sites]), offset=jnp.asarray(offset, jnp.int32))
+    wells = range(-(m - 1), m + 1)
+    lists = [[window.depths[min(max(i + j, 0), rows - 1)] for i in range(rows)] for j in wells]
+    picked = _potential._select_rows(lists, jnp.asarray(np.floor(q) - offset), 0, rows)
+    for j, depth in zip(wells, picked):  # a selection: exact, no arithmetic
+        np.testing.assert_array_equal(depth, depths[base + np.floor(q).astype(int) + j])
+    got = jax.jit(lambda q, w: window_force(q, w, k, d, m))(jnp.asarray(q), window)
+    want = jax.vmap(
+        lambda q, b: well_force(q, b, jnp.asarray(depths), k, d, m), in_axes=1, out_axes=1
+    )(jnp.asarray(q), jnp.asarray(base, jnp.int32))
+    # The same terms; two compiled programs may fuse different multiply-adds (measured: up to
+    # 2.5 ulp of the force). A wrong depth would be off by O(1) of a term.
+    scale = float(np.max(np.abs(want)))
+    np.testing.assert_allclose(got, want, rtol=0, atol=8 * 2.0**-52 * scale)
+
+
+class _NextNearest(jaxslip.AbstractBoundary):
+    """A boundary of another form (free ends plus a next-nearest-neighbour coupling), which
+    ghost rows cannot express: the kernel must see that and step the stacked state."""
+
+    periodic: ClassVar[bool] = False
+    end_pull: ClassVar[float] = 0.0
+
+    def laplacian(self, u):
+        return Free().laplacian(u) + 0.25 * (jnp.roll(u, 2, axis=0) - u)
+
+
+@pytest.mark.parametrize("boundary", [Free(), FreeLiteral(), Periodic()])
+@pytest.mark.parametrize("n_blocks", [1, 2, 5, 12])
+def test_ghost_rows_give_the_boundary_laplacian(boundary, n_blocks, rng):
+    assert boundary.ghost_rows_apply(n_blocks)
+    u = jnp.asarray(rng.normal(size=(n_blocks, 3)))
+    ghosts = boundary.with_ghost_rows(u)
+    assert ghosts.shape == (n_blocks + 2, 3)
+    np.testing.assert_array_equal((ghosts[:-2] + ghosts[2:]) - 2 * u, boundary.laplacian(u))
+
+
+def test_ghost_rows_refuse_a_laplacian_of_another_form():
+    assert not _NextNearest().ghost_rows_apply(12)
+
+
+@pytest.mark.parametrize(
+    "flags, bits",
+    [
+        ("--xla_cpu_max_isa=SSE4_2", 128),
+        ("--foo=1 --xla_cpu_max_isa=AVX2", 256),
+        ("--xla_cpu_max_isa=AVX", 256),
+        ("--xla_cpu_max_isa=AVX512", 512),
+    ],
+)
+def test_vector_bits_follow_xla_cap(flags, bits, monkeypatch):
+    monkeypatch.setenv("XLA_FLAGS", flags)
+    assert _jax_configuration.vector_bits() == bits
+
+
+def test_vector_bits_without_a_cap_are_the_cpus(monkeypatch):
+    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_extra_options=x")
+    flags = set()
+    if os.path.exists("/proc/cpuinfo"):
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+                break
+    if not flags:
+        pytest.skip("no /proc/cpuinfo flags to compare with")
+    want = 512 if "avx512f" in flags else 256 if "avx" in flags else 128
+    assert _jax_configuration.vector_bits() == want
+
+
+@pytest.mark.parametrize(
+    "solver, sequential",
+    [(RK4(), True), (diffrax.Midpoint(), True), (diffrax.Heun(), True), (diffrax.Tsit5(), False)],
+)
+def test_sequential_step_is_tableau_step_to_rounding(solver, sequential, rng):
+    # One step of u and w apart, the stages in a loop, against the stacked tableau step: the
+    # same terms in the same order, so only fused multiply-adds may differ (last bits of one
+    # step: a relative 1e-14 of the state's scale fails on any wrong coefficient or order).
+    assert is_sequential(solver.tableau) == sequential
+    if not sequential:
+        return
+    field, _, carry, frame = _chunk_inputs(rng, 1, 12, Free())
+    frame = jax.tree.map(lambda a: a[0], frame)
+    u, w = carry.u[0], carry.w[0]
+    h = 0.0002 / 0.015
+    got = jax.jit(lambda u, w: sequential_step(solver.tableau, field, 0.3, u, w, frame, h))(u, w)
+    want = tableau_step(solver.tableau, field, 0.3, jnp.stack([u, w]), frame, h)
+    for a, b in zip(got, want):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * float(jnp.max(jnp.abs(b))))
+    assert not np.allclose(np.asarray(want[0]), np.asarray(u), rtol=0, atol=1e-6)
 
 
 def _end_compression(boundary, n_blocks, s1, s2):
@@ -111,18 +236,32 @@ def _assert_outputs_close(a, b, atol):
 
 
 @pytest.mark.parametrize(
-    "boundary, d, every",
+    "boundary, d, every, solver",
     [
-        (Free(), 50.0, 1),
-        (Periodic(), 50.0, 1),
-        (FreeLiteral(), 50.0, 1),
-        (Free(), 8.0, 1),
-        (Free(), 50.0, 3),
+        (Free(), 50.0, 1, RK4()),
+        (Periodic(), 50.0, 1, RK4()),
+        (FreeLiteral(), 50.0, 1, RK4()),
+        (Free(), 8.0, 1, RK4()),
+        (Free(), 50.0, 3, RK4()),
+        # The kernel's other forms: a sequential tableau other than RK4; a tableau whose stages
+        # use several earlier ones, and a boundary without ghost rows (both stacked).
+        (Periodic(), 50.0, 1, diffrax.Midpoint()),
+        (Free(), 50.0, 1, diffrax.Tsit5()),
+        (_NextNearest(), 50.0, 1, RK4()),
     ],
 )
-def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
-    # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device).
+@pytest.mark.parametrize("bits", [128, 256])
+def test_blocks_major_kernel_equals_vmapped_path(
+    boundary, d, every, solver, bits, rng, monkeypatch
+):
+    # 32 chains on one device: the blocks-major kernel applies (>= 16 chains per device). At
+    # 128 bits it steps sequentially where it can (`steps_sequentially`), else stacked.
+    monkeypatch.setattr(_jax_configuration, "vector_bits", lambda: bits)
     field, stepping, carry, frame = _chunk_inputs(rng, 32, 12, boundary, d, every)
+    stepping = dataclasses.replace(stepping, solver=solver)
+    sequential = bits == 128 and is_sequential(solver.tableau)
+    sequential = sequential and not isinstance(boundary, _NextNearest)
+    assert _blocks_major.steps_sequentially(field, stepping, 12) == sequential
     assert _blocks_major.applies(stepping, 32, 1, 12)
     n_before = len(_chunk.WINDOW_RERUNS)
     fast = advance(field, stepping, carry, frame, 600 // every, True, 1)
@@ -137,14 +276,17 @@ def test_blocks_major_kernel_equals_vmapped_path(boundary, d, every, rng):
 
 
 @pytest.mark.parametrize("boundary", [Free(), Periodic(), FreeLiteral()])
-@pytest.mark.parametrize("whole", [True, False])
-def test_single_chain_kernel_equals_vmapped_path(boundary, whole, rng, monkeypatch):
+@pytest.mark.parametrize("whole, bits", [(True, 256), (True, 128), (False, 128)])
+def test_single_chain_kernel_equals_vmapped_path(boundary, whole, bits, rng, monkeypatch):
     # One chain on one device: blocks-major, with shifted slices when the loop is compiled whole
     # and the Laplacian as a matrix product otherwise (plus the constant end pull of the literal
     # free ends, which no matrix holds).
     monkeypatch.setattr(_jax_configuration, "whole_loops", lambda: whole)
+    monkeypatch.setattr(_jax_configuration, "vector_bits", lambda: bits)
     field, stepping, carry, frame = _chunk_inputs(rng, 1, 20, boundary)
     assert _blocks_major.kernel_field(field, 1, 1).matrix_laplacian == (not whole)
+    kernel = _blocks_major.kernel_field(field, 1, 1)
+    assert _blocks_major.steps_sequentially(kernel, stepping, 20) == (whole and bits == 128)
     assert _blocks_major.applies(stepping, 1, 1, 20)
     np.testing.assert_array_equal(
         boundary.laplacian_matrix(20) @ np.arange(20.0) ** 2,

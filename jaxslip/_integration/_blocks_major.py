@@ -41,7 +41,13 @@ from .. import _jax_configuration
 from .._model import ChainField, DepthWindow, Frame
 from ._devices import over_devices
 from ._recording import initial_sums, only_valid, record_sample, steps_taken
-from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
+from ._solvers import (
+    has_tableau_fast_path,
+    is_sequential,
+    sequential_step,
+    tableau_step,
+    uses_constant_step,
+)
 from ._types import Carry, ChunkOutput
 
 MIN_CHAINS_PER_DEVICE = 16  # with XLA's default loop compilation (a sequence of kernels)
@@ -100,6 +106,7 @@ def _kernel(
     n_samples: int,
     collect: bool,
     rows: int,
+    sequential: bool,
     n_valid=None,
 ):
     """One device's share: leading-batch arrays in and out, blocks-major inside."""
@@ -127,7 +134,11 @@ def _kernel(
         # whose blocks never left their windows: 1-4 reruns of a 16 x 40-cycle run, each on the
         # slower vmapped path and the first also tracing it, 1.2-1.4 s; issue 12).
         y, qlo, qhi = c
-        y = tableau_step(tableau, field, s.astype(dtype) * h, y, tframe, h)
+        tau = s.astype(dtype) * h
+        if sequential:  # y = (u, w)
+            y = sequential_step(tableau, field, tau, *y, tframe, h)
+        else:  # y = [u, w], stacked
+            y = tableau_step(tableau, field, tau, y, tframe, h)
         q = y[0] + v * ((s + 1).astype(dtype) * h)
         return y, jnp.minimum(qlo, q), jnp.maximum(qhi, q)
 
@@ -147,7 +158,7 @@ def _kernel(
         return (y, qlo, qhi, lo, hi, sums), recorded
 
     u0 = carry.u.T
-    y0 = jnp.stack([u0, carry.w.T])
+    y0 = (u0, carry.w.T) if sequential else jnp.stack([u0, carry.w.T])
     init = (y0, u0, u0, u0, u0, initial_sums(collect, u0))
     (y, qlo, qhi, lo, hi, _), (us, dx, words, sums) = jax.lax.scan(
         only_valid(sample, n_valid), init, jnp.arange(n_samples)
@@ -172,6 +183,28 @@ def _kernel(
     )
 
 
+def steps_sequentially(field: ChainField, stepping, n_blocks: int) -> bool:
+    """Whether the kernel steps u and w apart, the stages in a loop, u with its ghost rows
+    (`_solvers.sequential_step`), rather than the stacked state (`tableau_step`).
+
+    Measured per width (issue 31, `docs/performance.md`, `benchmarks/speed/kernel_ab.py`) on an
+    AMD Zen 3: at 128 bits (SSE4.2) the stacked form compiled to stage loops LLVM left scalar
+    (their branches at the chain's ends and on the stack index need masked loads, which SSE
+    lacks), and the sequential form ran 1.6x faster, 1 and 16 chains; at 256 bits (AVX2) both
+    were vectorized and the stacked form was as fast for one chain and 10 % faster for 16.
+    So: sequential where vectors are 128 bits wide (`_jax_configuration.vector_bits`), for
+    tableaus whose stages use only the previous one, boundaries with ghost rows, and loops
+    compiled whole (else the loop over the stages is a sequence of kernels). Decided outside
+    the compiled function: it is part of the compilation's key."""
+    return (
+        _jax_configuration.vector_bits() <= 128
+        and _jax_configuration.whole_loops()
+        and is_sequential(stepping.solver.tableau)
+        and not field.matrix_laplacian
+        and field.boundary.ghost_rows_apply(n_blocks)
+    )
+
+
 def kernel_field(field: ChainField, n_chains: int, n_devices: int) -> ChainField:
     """The vector field as the kernel uses it: one chain per device compiled as a sequence of
     kernels has no row of chains to vectorize over, so its Laplacian is an (N, N) product (see
@@ -191,12 +224,14 @@ def advance_blocks_major(
     collect: bool,
     n_devices: int,
     rows: int,
+    sequential: bool,
     n_valid=None,
 ):
-    """`advance` on the blocks-major kernel (same arguments, plus the static window `rows`)."""
+    """`advance` on the blocks-major kernel (same arguments, plus the static window `rows` and
+    the kernel's form, `steps_sequentially`)."""
 
     def batch_fn(carry, frame, n_valid):
-        return _kernel(field, stepping, carry, frame, n_samples, collect, rows, n_valid)
+        return _kernel(field, stepping, carry, frame, n_samples, collect, rows, sequential, n_valid)
 
     return over_devices(batch_fn, n_devices)(carry, frame, n_valid)
 

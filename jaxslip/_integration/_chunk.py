@@ -68,8 +68,18 @@ def advance(
         rows = _blocks_major.rows_for(field, stepping, frame, n_samples)
         if rows is not None:
             kernel_field = _blocks_major.kernel_field(field, carry.u.shape[0], n_devices)
+            sequential = _blocks_major.steps_sequentially(kernel_field, stepping, carry.u.shape[1])
             out = _blocks_major.advance_blocks_major(
-                kernel_field, stepping, carry, frame, n_samples, collect, n_devices, rows, n_valid
+                kernel_field,
+                stepping,
+                carry,
+                frame,
+                n_samples,
+                collect,
+                n_devices,
+                rows,
+                sequential,
+                n_valid,
             )
             if bool(np.all(np.asarray(out.window_ok))):
                 return out

@@ -66,6 +66,73 @@ def tableau_step(tableau: diffrax.ButcherTableau, field, tau, y, args, h):
     )
 
 
+def is_sequential(tableau: diffrax.ButcherTableau) -> bool:
+    """Whether every stage of an explicit tableau uses only the previous stage's derivative
+    (`a_ij = 0` but for `j = i - 1`: the classical RK4, the midpoint rule, Heun, Ralston), so
+    that `sequential_step` can step it with one derivative in flight."""
+    return all(
+        np.all(np.asarray(row)[:-1] == 0) and np.asarray(row)[-1] != 0 for row in tableau.a_lower
+    )
+
+
+def sequential_step(tableau: diffrax.ButcherTableau, field, tau, u, w, args, h):
+    """`tableau_step` for a chain's second-order system `u' = w, w' = a(tau, u, w)` with `u`
+    and `w` kept apart, u at every stage point with its ghost rows, and the stages in a loop
+    (`is_sequential` tableaus, and boundaries whose `ghost_rows_apply`).
+
+    The arithmetic is `tableau_step`'s on the stacked state `[u, w]`, term by term: stage i is
+    evaluated at `z_i = y + h (a_i k_{i-1})` (the u-part of a stage's derivative is the w of
+    its stage point), and the step is `y + h (((b_1 k_1 + b_2 k_2) + ...) + b_s k_s)`, summed
+    in the same order; only where XLA fuses a multiply with an add may differ (the last bits:
+    measured in `docs/performance.md`). Returns `(u, w)` one step later.
+
+    Why this form (issue 31, `docs/performance.md`). XLA:CPU compiles each stage into one
+    loop over blocks and chains, and LLVM vectorizes it over chains, or leaves it scalar where
+    its cost model says so. It did at 128 bits (SSE, no masked loads) wherever the loop
+    branches: on the stack index of the stacked state's derivative (w, or the acceleration),
+    and at the chain's ends in the Laplacian's shifted slices, whose loads at the end rows
+    are conditional. Here a stage reads u as a loop-carried array with its ghost rows
+    (`AbstractBoundary.with_ghost_rows`, built by a small loop of its own), so its Laplacian is
+    three unconditional slices, and each loop iteration evaluates one acceleration from the
+    carried stage point. (With u and w apart but the stages unrolled, XLA fused every later
+    stage into both outputs of the step, 9 accelerations per step instead of 4: a stage's
+    acceleration has several consumers and no operation that XLA counts as expensive.)
+    """
+    dtype = u.dtype
+    stages = tableau.num_stages
+    # Row i: (a_i, b_{i-1}, c_i, b_i, a_{i+1}): stage i's point is z_w,i = w + h (a_i k_w,i-1)
+    # and z_u,i = u + h (a_i z_w,i-1), its time tau + c_i h, the weights of the previous
+    # stage's acceleration and of this stage's u-derivative z_w,i, and the coefficient of the
+    # next point (a_0 = c_0 = 0 and b_{-1} = 0: the first stage is at y itself; a_s = 0).
+    a = np.zeros(stages + 1)
+    a[1:stages] = [float(np.asarray(row)[-1]) for row in tableau.a_lower]
+    b = np.zeros(stages + 1)
+    b[1 : stages + 1] = [float(x) for x in tableau.b_sol]  # b[i + 1] = b_i
+    c = np.zeros(stages)
+    c[1:] = [float(x) for x in tableau.c]
+    rows = np.stack([a[:stages], b[:stages], c, b[1:], a[1:]], axis=1)
+    table = jnp.asarray(np.concatenate([rows, np.zeros((1, 5))]), dtype)
+    ghosts = field.boundary.with_ghost_rows
+
+    def stage(i, carry):
+        # What a stage computes from the carry, so that its acceleration has one consumer,
+        # the carry (a second one in the same iteration gets the whole acceleration fused
+        # into it: computed twice). The coefficients travel in the carry as scalars.
+        z_u, k_w, sum_u, sum_w, (a_i, b_before, c_i, b_i, a_next) = carry
+        z_w = w + h * (a_i * k_w)
+        sum_w = sum_w + b_before * k_w
+        sum_u = sum_u + b_i * z_w  # k_u,i = z_w,i
+        k_w = field.acceleration_with_ghost_rows(tau + c_i * h, z_u, z_w, args)
+        return ghosts(u + h * (a_next * z_w)), k_w, sum_u, sum_w, tuple(table[i + 1])
+
+    zero_u, zero_w = jnp.zeros_like(u), jnp.zeros_like(w)
+    _, k_w, sum_u, sum_w, _ = jax.lax.fori_loop(
+        0, stages, stage, (ghosts(u), zero_w, zero_u, zero_w, tuple(table[0]))
+    )
+    sum_w = sum_w + float(tableau.b_sol[-1]) * k_w
+    return u + h * sum_u, w + h * sum_w
+
+
 def uses_constant_step(controller) -> bool:
     return isinstance(controller, diffrax.ConstantStepSize)
 

@@ -52,10 +52,12 @@ def _shared_meta(run: Run) -> dict:
         "versions": _versions(),
         # What sets the exact trajectory but not the statistics: the device count fixes how the
         # members are split and so each run's chunk length; compiling loops whole lets XLA
-        # contract multiply-adds differently (last bits of positions; the same events, tested).
+        # contract multiply-adds differently (last bits of positions; the same events, tested),
+        # and so does the vector width, by which the blocks-major kernel picks its form.
         "execution": {
             "cpu_devices": jax.local_device_count(),
             "whole_loops": _jax_configuration.whole_loops(),
+            "vector_bits": _jax_configuration.vector_bits(),
         },
     }
 

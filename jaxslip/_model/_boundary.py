@@ -47,6 +47,28 @@ class AbstractBoundary(eqx.Module):
         with jax.ensure_compile_time_eval():  # a constant, also when called under a trace
             return np.asarray(self.laplacian(jnp.eye(n_blocks)))
 
+    def ghost_rows_apply(self, n_blocks: int) -> bool:
+        """Whether `with_ghost_rows` holds for this boundary and N: its Laplacian is the
+        nearest-neighbour one, `laplacian(u) = (g[:-2] + g[2:]) - 2 u` with `g =
+        with_ghost_rows(u)` (checked on `laplacian_matrix`, so a boundary of another form is
+        told apart and stepped without ghost rows)."""
+        key = (self, n_blocks)
+        if key not in _GHOST_ROWS_APPLY:
+            eye = np.eye(n_blocks)
+            ghosts = np.concatenate(_ghosts(self.periodic, eye))
+            matrix = (ghosts[:-2] + ghosts[2:]) - 2 * eye
+            _GHOST_ROWS_APPLY[key] = bool(np.array_equal(self.laplacian_matrix(n_blocks), matrix))
+        return _GHOST_ROWS_APPLY[key]
+
+    def with_ghost_rows(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "rows *batch"]:
+        """u with one ghost row before the first block and one after the last: the missing
+        neighbours the end rule puts there (free ends: each end block itself, `u_0 = u_1`;
+        periodic: the other end), so that the Laplacian is three slices of one array with no
+        end case (`ghost_rows_apply`). The blocks-major kernel keeps a stage point in this form
+        (`_integration/_solvers.sequential_step`): a Laplacian of shifted slices compiles to a
+        loop that branches at the ends, which LLVM left scalar at 128 bits (issue 31)."""
+        return jnp.concatenate(_ghosts(self.periodic, u))
+
     def laplacian_offset(
         self, u: Float[Array, "blocks *batch"]
     ) -> Float[Array, "blocks *ones"] | None:
@@ -59,6 +81,17 @@ class AbstractBoundary(eqx.Module):
         c[0] += self.end_pull  # added, not set: with N = 1 both ends pull on one block
         c[-1] -= self.end_pull
         return jnp.asarray(c, u.dtype)
+
+
+# `ghost_rows_apply` per (boundary, N): its check builds the Laplacian's matrix, once.
+_GHOST_ROWS_APPLY: dict = {}
+
+
+def _ghosts(periodic: bool, u):
+    """(row before, u, row after) of `with_ghost_rows`."""
+    if periodic:
+        return u[-1:], u, u[:1]
+    return u[:1], u, u[-1:]
 
 
 def _free_laplacian(u):

@@ -15,6 +15,17 @@ polynomial (degree 12 in float64, truncation below 1.7e-16 relative; degree 7 in
 5.3e-9) evaluated by Estrin's scheme (depth 4 instead of Horner's 12: the stage kernel is
 latency-bound at small batches), and `2^n` written directly into the exponent bits.
 
+`2^n` is built without converting `n` to an integer: `n + (1.5 \cdot 2^{52} + 1023)` is exact
+(an integer below `2^53`), and the low bits of its mantissa are `1023 + n`, so shifting its bit
+pattern left by 52 leaves exactly the biased exponent `(1023 + n) << 52`, the same bits as
+`(int(n) + 1023) << 52` (float32: `1.5 \cdot 2^{23} + 127`, shifted by 23). A float-to-int64
+conversion has no vector instruction below AVX-512: XLA:CPU emitted it as one scalar conversion
+per element and lane (8 per block and stage on AVX2), with saturation checks; the shift is one
+vector instruction on SSE2 and AVX2 alike (issue 31). The clamp is written as two selects (an
+argument outside the range is replaced by the bound), which XLA lowers to a compare and a
+blend each; `jnp.clip`'s NaN-propagating maximum and minimum cost a third instruction each. Both
+give the same values as before, bit for bit (NaN stays NaN).
+
 Accuracy (tested in `tests/test_fastexp.py` against NumPy over the whole range the force uses):
 a few units in the last place. Arguments below the smallest normal number's logarithm are
 clamped (the result is then ~1e-308 rather than 0, resp. ~1e-38 in float32: harmless in a force
@@ -64,13 +75,27 @@ def exp(x: jax.Array) -> jax.Array:
     if dtype not in _FORMATS:
         return jnp.exp(x)
     lowest, highest, ln2_hi, ln2_lo, bias, mantissa, degree = _FORMATS[dtype]
-    x = jnp.clip(x, lowest, highest)
+    x = jnp.where(x < lowest, lowest, x)
+    x = jnp.where(x > highest, highest, x)
     n = jnp.floor(x * (1 / math.log(2)) + 0.5)
     r = (x - n * ln2_hi) - n * ln2_lo
     poly = _estrin(r, [1 / math.factorial(j) for j in range(degree + 1)])
+    return poly * _two_to_the(n)
+
+
+def _two_to_the(n: jax.Array) -> jax.Array:
+    """`2^n` for floats `n` holding integers of the normal range (float64: -1022..1023), with
+    no float-to-integer conversion: `n + (1.5 2^p + bias)` is exact (p the mantissa bits), its
+    low mantissa bits are `bias + n`, and shifting its bit pattern left by p leaves exactly the
+    biased exponent `(bias + n) << p` (module docstring)."""
+    dtype = jnp.dtype(n.dtype)
+    _, _, _, _, bias, mantissa, _ = _FORMATS[dtype]
     integer = _INT[dtype]
-    bits = jax.lax.shift_left(n.astype(integer) + bias, jnp.asarray(mantissa, integer))
-    return poly * jax.lax.bitcast_convert_type(bits, dtype)
+    shifted = n + (1.5 * 2.0**mantissa + bias)
+    bits = jax.lax.shift_left(
+        jax.lax.bitcast_convert_type(shifted, integer), jnp.asarray(mantissa, integer)
+    )
+    return jax.lax.bitcast_convert_type(bits, dtype)
 
 
 @exp.defjvp

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import equinox as eqx
 import jax
 import numpy as np
 
@@ -71,6 +72,18 @@ def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: fl
     if isinstance(steps, bool) or int(steps) != steps or steps < 0:
         raise ValueError(f"{prefix}steps={steps!r} must be a non-negative integer")
     return int(steps)
+
+
+@eqx.filter_jit
+def _draws(seed, n_flat: int, n_keys: int, initial, n_blocks: int):
+    """The random numbers of a plan in one compiled program (the potential's flat draw of
+    `Potential.draw`, the initial offsets of `n_keys` realizations): drawn by separate JAX
+    calls, each was traced and lowered on every `make_plan` of a new process to look it up in
+    the compilation cache, 0.6-0.8 s of CPU time in all (issue 31); the values are the same."""
+    key_potential, key_initial = jax.random.split(jax.random.key(seed))
+    flat = Potential.draw_flat(key_potential, n_flat) if n_flat else None
+    keys = jax.random.split(key_initial, n_keys)
+    return flat, jax.vmap(lambda k: initial.offsets(n_blocks, k))(keys)
 
 
 def make_plan(
@@ -159,20 +172,25 @@ def make_plan(
     wells = wells_per_side(k_max, d_min, max_depth, integrator.potential_tolerance)
     total_drive = float(np.max(v_all)) * (burn + collect) * dt
 
-    key = jax.random.key(0 if seed is None else seed)
-    key_potential, key_initial = jax.random.split(key)
+    # A power-of-two number of keys (the first keys of a split do not depend on its length) and
+    # one vmapped draw, cut on the host: one compiled draw serves every realization count.
+    n_keys = 1 << (realizations - 1).bit_length()
+    n_sites = sites_needed(chain.n_blocks, total_drive, wells)
+    flat, offsets = _draws(
+        np.asarray(0 if seed is None else seed),
+        Potential.flat_size(n_sites, realizations) if potential is None else 0,
+        n_keys,
+        chain.initial,
+        chain.n_blocks,
+    )
     if potential is None:
-        n_sites = sites_needed(chain.n_blocks, total_drive, wells)
-        depths = np.asarray(Potential.draw(key_potential, n_sites, realizations).depths)
+        depths = Potential.from_flat(np.asarray(flat), n_sites, realizations).depths
+        depths = np.asarray(depths)
     else:
         check_sites(potential.depths, chain.n_blocks, total_drive, wells)
         depths = np.asarray(potential.depths, float).reshape(-1, potential.n_sites)
         depths = np.broadcast_to(depths, (realizations, potential.n_sites)).copy()
-    # A power-of-two number of keys (the first keys of a split do not depend on its length) and
-    # one vmapped draw, cut on the host: one compiled draw serves every realization count.
-    keys = jax.random.split(key_initial, 1 << (realizations - 1).bit_length())
-    offsets = np.asarray(jax.vmap(lambda k: chain.initial.offsets(chain.n_blocks, k))(keys))
-    offsets = np.broadcast_to(offsets, (keys.shape[0], chain.n_blocks))[:realizations].copy()
+    offsets = np.broadcast_to(np.asarray(offsets), (n_keys, chain.n_blocks))[:realizations].copy()
 
     stable_dt = math.inf
     if uses_constant_step(integrator.stepsize_controller):

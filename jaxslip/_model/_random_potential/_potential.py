@@ -127,33 +127,44 @@ class DepthWindow(eqx.Module):
     offset: Int[Array, "blocks *batch"]
 
 
-def _select_row(rows: Float[Array, "window ..."], index, n_rows: int):
-    """`rows[index]` elementwise by a binary tree of selects on the bits of `index` (the window
-    has at most a few rows; indices outside 0..n_rows-1 give some row, see `DepthWindow`)."""
-    level = [rows[i] for i in range(n_rows)]
-    bit = 0
-    while len(level) > 1:
-        take_odd = (index >> bit) & 1 == 1
-        level = [
-            jnp.where(take_odd, level[i + 1], level[i]) if i + 1 < len(level) else level[i]
-            for i in range(0, len(level), 2)
-        ]
-        bit += 1
-    return level[0]
+def _select_rows(lists, index, low: int, high: int):
+    """`[rows[index] for rows in lists]` elementwise, for `low <= index < high`: a binary search
+    of selects whose comparisons of `index` (a float holding an integer) with the split points
+    are shared by every list (the rows of each well; an index outside the range gives some
+    row, see `DepthWindow`)."""
+    if high - low == 1:
+        return [rows[low] for rows in lists]
+    middle = (low + high) // 2
+    upper = index >= middle
+    above = _select_rows(lists, index, middle, high)
+    below = _select_rows(lists, index, low, middle)
+    return [jnp.where(upper, a, b) for a, b in zip(above, below)]
 
 
 def window_force(
     q: Float[Array, "blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
 ) -> Float[Array, "blocks *batch"]:
-    """`well_force` with the depths taken from a `DepthWindow` (the same arithmetic, term by
-    term, so both give the same force bit for bit)."""
+    """`well_force` with the depths taken from a `DepthWindow`: the same depths (a selection,
+    exact) and the same arithmetic, term by term (two compiled programs may differ in the last
+    bit where XLA fuses a multiply with an add: measured up to 2.5 ulp of the force).
+
+    The 2m depths of a block are looked up together: the window row of site `floor(x)` is kept
+    as a float (exact: a small integer), and one binary search of compares against it selects
+    the row of every well at once (well j reads the window shifted by j). XLA:CPU vectorizes
+    compares of doubles with the selects they feed, where an int32 row index needed a
+    float-to-int conversion with saturation checks and masks widened from 32 to 64 bits, and
+    2m searches of their own (issue 31: 7 compares and 14 selects per block and stage for the
+    two wells of d = 50, against 2 x (7 selects + 9 integer operations) before)."""
     floor_q = jnp.floor(q)
     r = q - floor_q
-    index = floor_q.astype(window.offset.dtype) - window.offset  # window row of site floor(x)
+    index = floor_q - window.offset.astype(q.dtype)  # window row of site floor(x)
     n_rows = window.depths.shape[0]
+    wells = range(-(m - 1), m + 1)
+    rows = [window.depths[i] for i in range(n_rows)]
+    shifted = [[rows[min(max(i + j, 0), n_rows - 1)] for i in range(n_rows)] for j in wells]
+    depths = _select_rows(shifted, index, 0, n_rows)
     total = jnp.zeros_like(q)
-    for j in range(-(m - 1), m + 1):
-        depth = _select_row(window.depths, index + j, n_rows)
+    for j, depth in zip(wells, depths):
         z = r - j
         total = total + depth * z * exp(-d * z * z)
     return -k * total
@@ -206,12 +217,25 @@ class Potential(eqx.Module):
         ("partitionable") threefry gives element j of a flat draw whatever its length, so the
         compiled draw is shared by every run length and realization count (tested).
         """
+        flat = cls.draw_flat(key, cls.flat_size(n_sites, realizations))
+        return cls.from_flat(np.asarray(flat), n_sites, realizations)
+
+    @staticmethod
+    def flat_size(n_sites: int, realizations: int | None = None) -> int:
+        """Length of the flat draw of `draw`: a power of two, at least 256."""
+        size = n_sites * (1 if realizations is None else realizations)
+        return max(256, 1 << (size - 1).bit_length())
+
+    @staticmethod
+    def draw_flat(key: PRNGKeyArray, size: int) -> Float[Array, " size"]:
+        """The flat draw of `draw` (`size` from `flat_size`)."""
+        return jax.random.uniform(key, (size,), minval=0.0, maxval=1.0)
+
+    @classmethod
+    def from_flat(cls, flat: np.ndarray, n_sites: int, realizations: int | None = None):
+        """The potential `draw` cuts from its flat draw."""
         shape = (n_sites,) if realizations is None else (realizations, n_sites)
-        size = math.prod(shape)
-        flat = jax.random.uniform(
-            key, (max(256, 1 << (size - 1).bit_length()),), minval=0.0, maxval=1.0
-        )
-        return cls(np.asarray(flat)[:size].reshape(shape))
+        return cls(flat[: math.prod(shape)].reshape(shape))
 
 
 def sites_needed(n_blocks: int, total_drive: float, wells: int) -> int:

@@ -61,6 +61,21 @@ class ChainField(eqx.Module):
     arithmetic_exp: bool = eqx.field(static=True, default=True)
 
     def acceleration(self, tau, u, w, frame: Frame):
+        if self.matrix_laplacian:
+            matrix = jnp.asarray(self.boundary.laplacian_matrix(u.shape[0]), u.dtype)
+            coupling = matrix @ u
+        else:
+            coupling = self.boundary.laplacian(u)
+        return self._acceleration(tau, u, w, coupling, frame)
+
+    def acceleration_with_ghost_rows(self, tau, ghosts, w, frame: Frame):
+        """`acceleration` from u with its ghost rows (`AbstractBoundary.with_ghost_rows`: the
+        same Laplacian, term by term, where `boundary.ghost_rows_apply(N)`)."""
+        u = ghosts[1:-1]
+        coupling = ghosts[:-2] + ghosts[2:] - 2 * u
+        return self._acceleration(tau, u, w, coupling, frame)
+
+    def _acceleration(self, tau, u, w, coupling, frame: Frame):
         p = frame.params
         q = u + frame.frac + p.v * tau
         exp = fast_exp if self.arithmetic_exp else jnp.exp
@@ -68,11 +83,6 @@ class ChainField(eqx.Module):
             force = well_force(q, frame.base, frame.depths, p.k, p.d, self.wells_per_side, exp)
         else:
             force = window_force(q, frame.window, p.k, p.d, self.wells_per_side, exp)
-        if self.matrix_laplacian:
-            matrix = jnp.asarray(self.boundary.laplacian_matrix(u.shape[0]), u.dtype)
-            coupling = matrix @ u
-        else:
-            coupling = self.boundary.laplacian(u)
         offset = self.boundary.laplacian_offset(u)  # None but for literal free ends
         if offset is not None:
             coupling = coupling + offset
