@@ -60,7 +60,7 @@ class AbstractBoundary(eqx.Module):
             _GHOST_ROWS_APPLY[key] = bool(np.array_equal(self.laplacian_matrix(n_blocks), matrix))
         return _GHOST_ROWS_APPLY[key]
 
-    def with_ghost_rows(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "rows *batch"]:
+    def with_ghost_rows(self, u: Float[Array, " blocks *batch"]) -> Float[Array, " rows *batch"]:
         """u with one ghost row before the first block and one after the last: the missing
         neighbours the end rule puts there (free ends: each end block itself, `u_0 = u_1`;
         periodic: the other end), so that the Laplacian is three slices of one array with no

@@ -74,7 +74,7 @@ def exp(x: jax.Array) -> jax.Array:
     dtype = jnp.dtype(x.dtype)
     if dtype not in _FORMATS:
         return jnp.exp(x)
-    lowest, highest, ln2_hi, ln2_lo, bias, mantissa, degree = _FORMATS[dtype]
+    lowest, highest, ln2_hi, ln2_lo, _bias, _mantissa, degree = _FORMATS[dtype]
     x = jnp.where(x < lowest, lowest, x)
     x = jnp.where(x > highest, highest, x)
     n = jnp.floor(x * (1 / math.log(2)) + 0.5)
