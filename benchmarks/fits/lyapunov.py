@@ -26,7 +26,7 @@ docs/gradients/. Usage, from the repository root:
 
     python -m benchmarks.fits.lyapunov [--quick] [--only PART ...]
 
-The full run takes about 40 minutes on 2 shared cores (`--quick`: N = 16, small ensembles, a
+The full run takes about 45 minutes on 2 shared cores (`--quick`: N = 16, small ensembles, a
 smoke test of the pipeline). `--only` reruns some parts and keeps the others' results.
 """
 
