@@ -18,7 +18,7 @@ from reference_clusters import scipy_clusters
 import jaxslip
 from jaxslip._cli import main
 
-REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+REFERENCE_FILE = pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py"
 TINY = ["--N", "8", "--steps", "2000", "--burn-steps", "0", "--quiet"]
 ARRAYS = {
     "moment",
@@ -57,7 +57,7 @@ def tiny_file(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location("reference_loop", REFERENCE_FILE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -359,6 +359,8 @@ def _bad_inputs(tmp):
         "connectivity 6": run + ["--connectivity", "6"],
         "sample every 0": run + ["--sample-every", "0"],
         "unknown precision": run + ["--precision", "float16"],
+        "float32 below its resolution": run
+        + ["--precision", "float32", "--threshold-factor", "0.005"],
         "unknown boundary": run + ["--boundary", "open"],
         "negative seed": run + ["--seed", "-1"],
         "out in a missing folder": ["run", "--quiet", "--out", str(tmp / "nowhere" / "x.npz")],
@@ -418,6 +420,7 @@ BAD_NAMES = [
     "connectivity 6",
     "sample every 0",
     "unknown precision",
+    "float32 below its resolution",
     "unknown boundary",
     "negative seed",
     "out in a missing folder",
@@ -450,9 +453,9 @@ BAD_WORDS = {
     "s1 nan": ["s1=nan", "must be finite"],
     "cycles and steps": ["--steps", "not allowed with", "--cycles"],
     "burn cycles and steps": ["--burn-steps", "not allowed with", "--burn-cycles"],
-    "negative steps": ["--steps -5", "non-negative"],
+    "negative steps": ["--steps -5", "must be a positive number of steps"],
     "fractional steps": ["--steps", "'1.5' is not an integer"],
-    "infinite cycles": ["--cycles inf", "finite, non-negative"],
+    "infinite cycles": ["--cycles inf", "finite, positive number of loading cycles"],
     "unknown solver": ["--solver", "'rk5'", "'rk4'", "'tsit5'"],
     "tolerances with rk4": ["--rtol/--atol", "adaptive solver", "add --solver tsit5"],
     "negative tolerance": ["--atol=-1.0", "positive tolerance"],
@@ -473,6 +476,7 @@ BAD_WORDS = {
     "connectivity 6": ["--connectivity", "invalid choice: 6", "4, 8"],
     "sample every 0": ["--sample-every 0", "positive integer"],
     "unknown precision": ["--precision", "'float16'", "'float64'", "'float32'"],
+    "float32 below its resolution": ["float32 cannot resolve", "dx_min", "float64"],
     "unknown boundary": ["--boundary", "'open'", "'free'", "'periodic'"],
     "negative seed": ["--seed -1", "0 .. 2**63 - 1"],
     "out in a missing folder": ["--out", "nowhere", "does not exist", "create it first"],

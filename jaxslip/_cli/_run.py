@@ -14,12 +14,11 @@ from .._simulation import CARLSON_LANGER_BURN_CYCLES
 from ._common import (
     _CARLSON_LANGER,
     _DEFAULT_BURN_CYCLES,
-    MODEL_NAMES,
-    _RUN_CYCLES,
-    _RUN_REALIZATIONS,
     _PARAMETERS,
     _PRECISIONS,
-    _UsageError,
+    _RUN_CYCLES,
+    _RUN_REALIZATIONS,
+    MODEL_NAMES,
     _carlson_langer_params,
     _check_counts,
     _describe,
@@ -30,8 +29,8 @@ from ._common import (
     _output_path,
     _params,
     _potential,
+    _UsageError,
 )
-
 
 # `jaxslip run --model carlson-langer` with no length flags: 8 realizations of 20 plate units
 # after 20 of burn-in (about a minute at N = 50 on two cores).

@@ -153,7 +153,7 @@ class WindowScan(eqx.Module):
     def of(cls, plan: Plan, n_clusters: int, checkpoint_every: int | None = None) -> WindowScan:
         check_differentiable_plan(plan)
         # jnp.exp in the AD passes: jax.jacfwd through the arithmetic exponential ran 1.8x
-        # slower (benchmarks/gradient_cost.py); values differ from the primal pass's by a few
+        # slower (benchmarks/fits/gradient_cost.py); values differ from the primal pass's by a few
         # ulp, like any two compilations (labels come from the primal pass).
         return cls(
             ChainField(plan.chain.boundary, plan.wells_per_side, arithmetic_exp=False),
@@ -225,7 +225,8 @@ def state_tangent_norms(
     r"""`|| d y(t_n) / d ln theta ||` along each window (y = (u, w), tangents of the named
     parameters in relative units, zero at the window start), shape (windows, n_samples).
 
-    Chaos shows as exponential growth of this norm with the window length."""
+    Chaos would show as exponential growth of this norm with the window length (for the
+    exponents themselves see `jaxslip.lyapunov_exponents`)."""
     check_differentiable_plan(plan)
     dtype = jnp.dtype(plan.integrator.dtype)
     base, frac = window_geometry(plan, float(np.asarray(params.v)), steps0)

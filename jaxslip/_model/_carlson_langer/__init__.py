@@ -5,11 +5,14 @@ shared with the random-potential model (`jaxslip/_model/`); the stick-slip stepp
 `jaxslip/_integration/_stick_slip/`.
 """
 
-from ._dynamics import CarlsonLangerField as CarlsonLangerField
-from ._dynamics import chain_energy as chain_energy
-from ._laws import LAWS as LAWS
-from ._laws import AbstractFrictionLaw as AbstractFrictionLaw
-from ._laws import Law1989 as Law1989
-from ._laws import Law1991 as Law1991
-from ._params import CARLSON_LANGER_NAMES as CARLSON_LANGER_NAMES
-from ._params import CarlsonLangerParams as CarlsonLangerParams
+from ._dynamics import CarlsonLangerField as CarlsonLangerField, chain_energy as chain_energy
+from ._laws import (
+    LAWS as LAWS,
+    AbstractFrictionLaw as AbstractFrictionLaw,
+    Law1989 as Law1989,
+    Law1991 as Law1991,
+)
+from ._params import (
+    CARLSON_LANGER_NAMES as CARLSON_LANGER_NAMES,
+    CarlsonLangerParams as CarlsonLangerParams,
+)
