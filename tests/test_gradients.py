@@ -337,9 +337,10 @@ def test_tail_diagnostics_flag_heavy_tails():
 
 @pytest.fixture(scope="module")
 def reference_loop():
-    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    """benchmarks/speed/reference_loop.py: plain numba RK4 in absolute coordinates."""
     spec = importlib.util.spec_from_file_location(
-        "reference_loop", pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+        "reference_loop",
+        pathlib.Path(__file__).parents[1] / "benchmarks" / "speed" / "reference_loop.py",
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
