@@ -71,6 +71,8 @@ FIT_SPIES = [
     (jaxslip._fit, "fit", "fit", False, None),
     (jaxslip._fit, "profile_fit", "profile_fit", True, None),
     (fit_command, "_output_path", "out", False, Path("fit.json")),
+    # the reach check of a free offset reads a scan kept with jaxslip: not what is tested here
+    (fit_command, "check_reach", "check_reach", False, None),
 ]
 FIT_ARGV = ["fit", "--params", "k", "--profile"]
 # `jaxslip catalog` (issue 28): a catalog and its statistics stand in for the file's
@@ -90,6 +92,8 @@ CATALOG_SPIES = [
 CL_FIT_SPIES = [
     (jaxslip, "fit_carlson_langer", "fit_carlson_langer", True, None),
     (fit_command, "_output_path", "out", False, Path("fit.json")),
+    # the reach check of a free offset reads a scan kept with jaxslip: not what is tested here
+    (fit_command, "check_reach", "check_reach", False, None),
 ]
 DRAWING = [
     (jaxslip._plotting, "plot_magnitude_distribution", "draw", False, None),
@@ -101,7 +105,9 @@ class _SavedStandIn:
     """A results file for `summary` and `plot`, which call its `summary` (recorded) first."""
 
     def __init__(self, path: Path, record: list):
-        self.path, self.record, self.events, self.cycle_steps = path, record, None, 5000
+        self.path, self.record, self.cycle_steps = path, record, 5000
+        one = {name: [1] for name in ("moment", "duration", "n_blocks", "n_points")}
+        self.events = jaxslip.Events(**one, step_start=[0], first_block=[0], last_block=[0])
         self.meta = {"n_param_sets": 1, "N": 8, "param_sets": [{}], "realizations": 1, "cycles": 1}
 
     def summary(self, **kwargs):
