@@ -162,7 +162,7 @@ def test_cycles_zero_negative_or_nan_are_refused(tmp_path, capsys, no_work, comm
         "fit": ["fit", "--target-b", "1", "--params", "gamma", "--out", str(tmp_path / "x.json")],
     }[command]
     line = refused(capsys, [*argv, "--cycles", value], "--cycles", value)
-    assert "positive" in line
+    assert "positive" in line or (value == "nan" and "not a number" in line)
 
 
 def test_zero_steps_are_refused(tmp_path, capsys, no_work):

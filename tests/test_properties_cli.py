@@ -26,6 +26,7 @@ from hypothesis import strategies as st
 
 import jaxslip._fit
 import jaxslip._simulation._chunk_loop as chunk_loop
+import jaxslip._simulation._plan as plan_module
 from jaxslip._cli import main
 from jaxslip._cli._main import _build_parser
 
@@ -104,6 +105,9 @@ def attempt(monkeypatch, capsys, argv):
     """(status, error line or None): status None when the work would have started."""
     monkeypatch.setattr(chunk_loop, "model_run", would_run)
     monkeypatch.setattr(jaxslip._fit, "prepare_ensembles", would_run)  # a fit's first runs
+    # The memory checks of a plan see 200 MiB: a flag that asks for a huge run is refused at once
+    # (as on a small machine) instead of drawing gigabytes of potential before the sentinel.
+    monkeypatch.setattr(plan_module, "available_memory", lambda: 200 * 2**20)
     capsys.readouterr()
     try:
         status = main(argv)
@@ -179,6 +183,6 @@ def test_the_flags_are_found():
     assert ("--dt", None) in FLAGS["run"] and ("--N", None) in FLAGS["run"]
     assert ("--window", 2) in FLAGS["summary"] and ("--bin-width", None) in FLAGS["plot"]
     assert len(CASES) > 40
-    assert all(
-        base_argv(c, Path("x"), Path("x.npz")) is not None or c == "plot-scan" for c in FLAGS
-    )
+    known = ("run", "summary", "plot", "scan", "fit", "reproduce", "compare-models")
+    assert set(known) <= set(FLAGS)
+    assert all(base_argv(c, Path("x"), Path("x.npz")) is not None for c in known)

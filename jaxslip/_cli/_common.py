@@ -312,3 +312,16 @@ def _select_param_set(saved, param_set):
 
 def _one_line(error: BaseException) -> str:
     return " ".join(str(error).split())
+
+
+def _refuse_nan(args: argparse.Namespace) -> None:
+    """Refuse NaN in any numeric flag of a command, before any work (no flag means anything by
+    it: a NaN would run silently and give NaN statistics). `fit` calls it first: many of its
+    flags reach the model only inside the fit."""
+    for name, value in vars(args).items():
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if any(isinstance(v, float) and math.isnan(v) for v in values):
+            raise _UsageError(
+                f"--{name.replace('_', '-')} nan is not a number; give a finite value (see "
+                "`jaxslip --help`)"
+            )

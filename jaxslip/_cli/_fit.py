@@ -32,6 +32,7 @@ from ._common import (
     _output_path,
     _params,
     _potential,
+    _refuse_nan,
     _UsageError,
 )
 from ._fit_catalog import (
@@ -317,6 +318,7 @@ def _fit(args) -> int:
     bad = [n for n in names if n not in DIFFERENTIABLE and not carlson_langer]
     if not names or bad:
         raise _UsageError(f"--params {args.params!r}: choose from {', '.join(DIFFERENTIABLE)}")
+    _refuse_nan(args)
     _check_counts(args)
     if args.bin_width is not None and not (math.isfinite(args.bin_width) and args.bin_width > 0):
         raise _UsageError(

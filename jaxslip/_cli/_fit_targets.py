@@ -120,10 +120,18 @@ def build_targets(args, fitted: tuple[str, ...]) -> list:
                 )
             )
     else:
-        if str(args.magnitude_offset).strip() not in ("0", "0.0") or args.offset_bounds:
-            raise _UsageError("--magnitude-offset applies to curves (--target), not to b")
-        if args.normalized_over != "all" or args.observed_range is not None:
-            raise _UsageError("--normalized-over applies to curves (--target), not to b")
+        given = [
+            flag
+            for flag, used in (
+                ("--magnitude-offset", str(args.magnitude_offset).strip() not in ("0", "0.0")),
+                ("--offset-bounds", args.offset_bounds is not None),
+                ("--normalized-over", args.normalized_over != "all"),
+                ("--observed-range", args.observed_range is not None),
+            )
+            if used
+        ]
+        if given:
+            raise _UsageError(f"{', '.join(given)} appl(ies) to curves (--target), not to b")
         for spec in args.target_b:
             text, settings = split_spec(spec, "--target-b")
             try:
