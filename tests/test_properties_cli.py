@@ -138,13 +138,15 @@ def number(text: str) -> float | None:
 
 
 @settings(
-    max_examples=examples(200),  # ~0.15 s each (a parse, the checks, sometimes a plan)
+    max_examples=examples(100),  # a parse and the checks, sometimes a plan: 0.1-2 s each
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
-@given(st.sampled_from(CASES), VALUES, st.data())
+@given(st.sampled_from([c for c in CASES if c[0] != "plot"]), VALUES, st.data())
 def test_a_numeric_flag_is_refused_in_one_line_naming_it_or_reaches_the_work(
     workdir, monkeypatch, capsys, case, value, data
 ):
+    # (`plot` is left to the nan test below: a tiny bin width accepted there draws a million
+    # bars, a legitimate but slow plot.)
     command, flag, nargs = case
     folder, results = workdir
     base = base_argv(command, folder, results)
