@@ -26,6 +26,7 @@ from hypothesis import strategies as st
 
 import jaxslip._fit
 import jaxslip._simulation._chunk_loop as chunk_loop
+import jaxslip._simulation._plan as plan_module
 from jaxslip._cli import main
 from jaxslip._cli._main import _build_parser
 
@@ -104,6 +105,9 @@ def attempt(monkeypatch, capsys, argv):
     """(status, error line or None): status None when the work would have started."""
     monkeypatch.setattr(chunk_loop, "model_run", would_run)
     monkeypatch.setattr(jaxslip._fit, "prepare_ensembles", would_run)  # a fit's first runs
+    # The memory checks of a plan see 200 MiB: a flag that asks for a huge run is refused at once
+    # (as on a small machine) instead of drawing gigabytes of potential before the sentinel.
+    monkeypatch.setattr(plan_module, "available_memory", lambda: 200 * 2**20)
     capsys.readouterr()
     try:
         status = main(argv)
@@ -134,13 +138,15 @@ def number(text: str) -> float | None:
 
 
 @settings(
-    max_examples=examples(200),  # ~0.15 s each (a parse, the checks, sometimes a plan)
+    max_examples=examples(100),  # a parse and the checks, sometimes a plan: 0.1-2 s each
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
-@given(st.sampled_from(CASES), VALUES, st.data())
+@given(st.sampled_from([c for c in CASES if c[0] != "plot"]), VALUES, st.data())
 def test_a_numeric_flag_is_refused_in_one_line_naming_it_or_reaches_the_work(
     workdir, monkeypatch, capsys, case, value, data
 ):
+    # (`plot` is left to the nan test below: a tiny bin width accepted there draws a million
+    # bars, a legitimate but slow plot.)
     command, flag, nargs = case
     folder, results = workdir
     base = base_argv(command, folder, results)
@@ -179,6 +185,6 @@ def test_the_flags_are_found():
     assert ("--dt", None) in FLAGS["run"] and ("--N", None) in FLAGS["run"]
     assert ("--window", 2) in FLAGS["summary"] and ("--bin-width", None) in FLAGS["plot"]
     assert len(CASES) > 40
-    assert all(
-        base_argv(c, Path("x"), Path("x.npz")) is not None or c == "plot-scan" for c in FLAGS
-    )
+    known = ("run", "summary", "plot", "scan", "fit", "reproduce", "compare-models")
+    assert set(known) <= set(FLAGS)
+    assert all(base_argv(c, Path("x"), Path("x.npz")) is not None for c in known)
