@@ -1,8 +1,11 @@
 """Gradients of event statistics: the AD plumbing, the differentiable statistics, the estimators
 and the fit, on small systems (N = 8-16, a few thousand steps)."""
 
+import dataclasses
 import decimal
+import importlib.util
 import math
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -333,6 +336,17 @@ def test_tail_diagnostics_flag_heavy_tails():
 
 
 @pytest.fixture(scope="module")
+def reference_loop():
+    """benchmarks/reference_loop.py: plain numba RK4 in absolute coordinates."""
+    spec = importlib.util.spec_from_file_location(
+        "reference_loop", pathlib.Path(__file__).parents[1] / "benchmarks" / "reference_loop.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
 def small_ensembles():
     options = {
         "realizations": 8,
@@ -385,18 +399,26 @@ def test_default_estimator_agrees_with_the_reference(small_ensembles):
     reference = FiniteDifferences(n_points=5, span=0.2).estimate(rate, reference_ensemble, names)
     estimate = Smoothed(scale=0.15, n_directions=8).estimate(rate, estimator_ensemble, names)
     checks = compare_to_reference(estimate, reference)
+    # The rate's gradient is well determined (measured d rate / d ln k = 19.0 +- 4.1 against the
+    # reference's 18.0 +- 3.3, d / d ln gamma -17.3 +- 6.2 against -20.6 +- 3.5): "pass" needs
+    # |z| < 3, the reference's sign and a ratio in [0.5, 2], so a sign-flipped estimate (z near
+    # 7) fails, as does one half or twice as large.
     assert [c.verdict for c in checks] == ["pass", "pass"], checks
-    # b itself is too noisy at this size for sign and ratio, but must agree within the noise.
+    assert all(abs(c.reference) > 4 * c.reference_stderr for c in checks), checks
+    flipped = dataclasses.replace(estimate, gradient=-np.asarray(estimate.gradient))
+    assert all(c.verdict == "fail" for c in compare_to_reference(flipped, reference))
+    # b's gradient is indistinguishable from 0 at this size (reference -0.02 +- 0.14 for k,
+    # -0.08 +- 0.19 for gamma), so its sign cannot be checked, only the estimator's error: it
+    # must agree within the noise, and the noise must stay bounded (measured combined errors
+    # 0.28 and 0.38 in d b / d ln theta: under 0.5, so |z| < 3 rules out errors above ~1.5,
+    # and a noisier estimator -- fewer directions, a broken error estimate -- fails).
     b = MaximumLikelihoodB()
     checks = compare_to_reference(
         Smoothed(scale=0.15, n_directions=8).estimate(b, estimator_ensemble, names),
         FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names),
     )
     assert all(abs(c.z) < 3 for c in checks), checks
-    # ... which says something only while the noise is bounded: measured combined errors 0.28
-    # (k) and 0.38 (gamma) in d b / d ln theta, so |z| < 3 rules out errors above ~1; a noisier
-    # estimator (fewer directions, a broken error estimate) fails here instead of passing.
-    assert all(math.hypot(c.stderr, c.reference_stderr) < 0.6 for c in checks), checks
+    assert all(math.hypot(c.stderr, c.reference_stderr) < 0.5 for c in checks), checks
     assert all(c.stderr > 0 and c.reference_stderr > 0 for c in checks), checks
 
 
@@ -505,7 +527,7 @@ def test_target_curve_round_trip(tmp_path):
         load_target_curve(tmp_path / "bad.csv")
 
 
-def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles):
+def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles, reference_loop):
     ensemble = small_ensembles[1].with_lengths(cycles=0.5)
     names = ("k", "gamma")
     growth = jaxslip.pathwise_growth(
@@ -519,10 +541,46 @@ def test_pathwise_growth_is_the_pathwise_gradient_at_each_length(small_ensembles
         g, s = est.relative()
         np.testing.assert_allclose(growth.gradient[i], np.ravel(g), rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(growth.stderr[i], np.ravel(s), rtol=1e-12, atol=1e-15)
-    # The state tangent starts at zero at each window start and is driven away from it: the
-    # first sample's norm is a small fraction of the largest along the window; the max over
-    # windows bounds the median; the time axis is in loading cycles up to the longest window.
-    assert np.all(growth.tangent_max >= growth.tangent_median)
-    assert growth.tangent_median[0] < 0.05 * growth.tangent_median.max()
+    # The state tangent |d(x, x')/d ln theta| along the first windows, against central finite
+    # differences (ln theta +- 1e-6) of the numba RK4 loop of benchmarks/ integrated from the same
+    # window starts in absolute coordinates (x = i + u + v t): measured relative differences
+    # below 3e-7 (the differences' own error: 1e-12 truncation, ~1e-9 rounding); 1e-5.
+    run = ensemble.run(window_steps=ensemble.steps)
+    starts = run.window_starts[0, :3, 0]
+    t0 = (run.start_step + run.relax_steps) * ensemble.plan.dt
+    p = {n: float(v) for n, v in jaxslip.Params().as_dict().items()}
+    blocks = np.arange(1, 9)
+
+    def state(r, name, factor, n_steps):
+        q = {**p, name: p[name] * factor}
+        x, velocity = reference_loop.rk4_run(
+            blocks + starts[r, 0] + q["v"] * t0,
+            starts[r, 1] + q["v"],
+            np.asarray(ensemble.plan.depths[r], float),
+            *(q[n] for n in ("s1", "s2", "k", "d", "v", "gamma")),
+            ensemble.plan.dt,
+            n_steps,
+            t0,
+        )
+        return np.concatenate([x, velocity])
+
+    h = 1e-6
+    for j in range(0, growth.tangent_time.size, growth.tangent_time.size // 5):
+        n_steps = int(round(growth.tangent_time[j] * ensemble.cycle_steps))
+        norms = [
+            math.sqrt(
+                sum(
+                    np.sum(((state(r, n, math.exp(h), n_steps) - state(r, n, math.exp(-h), n_steps))
+                            / (2 * h)) ** 2)
+                    for n in names
+                )
+            )
+            for r in range(3)
+        ]  # fmt: skip
+        assert growth.tangent_median[j] == pytest.approx(np.median(norms), rel=1e-5), j
+        assert growth.tangent_max[j] == pytest.approx(np.max(norms), rel=1e-5), j
     assert 0 < growth.tangent_time[0] < growth.tangent_time[-1] <= 0.5 + 1e-12
-    assert math.isfinite(growth.growth_rate)
+    # The rate is the slope of the log median over the window: against numpy's line through the
+    # returned curve, which keeps one sample in 12 (measured 1 % apart: -2.18 and -2.20).
+    slope = np.polyfit(growth.tangent_time, np.log(growth.tangent_median), 1)[0]
+    assert growth.growth_rate == pytest.approx(slope, rel=0.03)

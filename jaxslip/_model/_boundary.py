@@ -36,7 +36,7 @@ class AbstractBoundary(eqx.Module):
     end_pull: eqx.AbstractClassVar[float]
 
     @abc.abstractmethod
-    def laplacian(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "blocks *batch"]:
+    def laplacian(self, u: Float[Array, " blocks *batch"]) -> Float[Array, " blocks *batch"]:
         """The part of `x_{i+1} - 2 x_i + x_{i-1}` linear in u, with this boundary's end rule,
         along the leading axis (any trailing axes are chains of a blocks-major batch, see
         `_integration/_blocks_major.py`)."""
@@ -60,7 +60,7 @@ class AbstractBoundary(eqx.Module):
             _GHOST_ROWS_APPLY[key] = bool(np.array_equal(self.laplacian_matrix(n_blocks), matrix))
         return _GHOST_ROWS_APPLY[key]
 
-    def with_ghost_rows(self, u: Float[Array, "blocks *batch"]) -> Float[Array, "rows *batch"]:
+    def with_ghost_rows(self, u: Float[Array, " blocks *batch"]) -> Float[Array, " rows *batch"]:
         """u with one ghost row before the first block and one after the last: the missing
         neighbours the end rule puts there (free ends: each end block itself, `u_0 = u_1`;
         periodic: the other end), so that the Laplacian is three slices of one array with no
@@ -70,8 +70,8 @@ class AbstractBoundary(eqx.Module):
         return jnp.concatenate(_ghosts(self.periodic, u))
 
     def laplacian_offset(
-        self, u: Float[Array, "blocks *batch"]
-    ) -> Float[Array, "blocks *ones"] | None:
+        self, u: Float[Array, " blocks *batch"]
+    ) -> Float[Array, " blocks *ones"] | None:
         """The constant `c` of the coupling, shaped to broadcast against `u` (N along the leading
         axis, ones after it) and of its dtype, or None where it is zero (free and periodic ends,
         which then compile exactly as before)."""
@@ -108,8 +108,8 @@ class Free(AbstractBoundary):
     `u_{N+1} = u_N`), so the missing spring exerts no force and a chain at rest at `x_i = i`
     feels none from its ends. The end block feels `s1 (x_2 - x_1 - 1)`.
 
-    This is DESIGN.md's reading of the paper's "free ends" with springs of rest length 1;
-    `jaxslip.FreeLiteral()` is Eq. 5 read literally.
+    This is jaxslip's reading of the paper's "free ends" with springs of rest length 1
+    (docs/conventions.md); `jaxslip.FreeLiteral()` is Eq. 5 read literally.
 
     **Example:**
 

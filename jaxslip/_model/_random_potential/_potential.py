@@ -94,7 +94,7 @@ def well_force(
     Written as a sum of 2m elementwise terms with the arithmetic exponential of `_fastexp.py`, so
     that XLA fuses the whole force (site lookup included) into the kernel of one Runge-Kutta
     stage: with `jnp.exp`, or with the wells stacked into one (2m, N) array and reduced, the stage
-    split into several kernels and ran 1.5x slower at batch 64 (benchmarks/README.md).
+    split into several kernels and ran 1.5x slower at batch 64 (benchmarks/HISTORY.md).
     Sites outside 0..L-1 carry no well (R = 0, as in the reference loop of `benchmarks/`): the
     realization starts at site 0, so the first block's lower wells may fall below it when d is
     small (several wells per side). A block that runs past the last site is detected after the
@@ -124,7 +124,7 @@ class DepthWindow(eqx.Module):
     """
 
     depths: Float[Array, "window blocks *batch"]
-    offset: Int[Array, "blocks *batch"]
+    offset: Int[Array, " blocks *batch"]
 
 
 def _select_rows(lists, index, low: int, high: int):
@@ -142,8 +142,8 @@ def _select_rows(lists, index, low: int, high: int):
 
 
 def window_force(
-    q: Float[Array, "blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
-) -> Float[Array, "blocks *batch"]:
+    q: Float[Array, " blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
+) -> Float[Array, " blocks *batch"]:
     """`well_force` with the depths taken from a `DepthWindow`: the same depths (a selection,
     exact) and the same arithmetic, term by term (two compiled programs may differ in the last
     bit where XLA fuses a multiply with an add: measured up to 2.5 ulp of the force).
@@ -190,12 +190,14 @@ class Potential(eqx.Module):
             )
         if self.depths.shape[-1] < 4:
             raise ValueError(f"a potential of {self.depths.shape[-1]} sites is too short")
-        if not isinstance(self.depths, jax.core.Tracer):
-            # NumPy, not jnp: a check compiled per shape would compile for every run length.
-            if not np.isfinite(np.asarray(self.depths)).all():
-                raise ValueError(
-                    "potential depths contain NaN or inf; every R[l] must be a finite number"
-                )
+        # NumPy, not jnp: a check compiled per shape would compile for every run length.
+        if (
+            not isinstance(self.depths, jax.core.Tracer)
+            and not np.isfinite(np.asarray(self.depths)).all()
+        ):
+            raise ValueError(
+                "potential depths contain NaN or inf; every R[l] must be a finite number"
+            )
 
     @property
     def n_sites(self) -> int:
