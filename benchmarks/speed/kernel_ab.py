@@ -211,7 +211,10 @@ def main(argv=None) -> int:
                 )
     if args.name:
         head = subprocess.run(
-            ["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True
+            ["git", "-C", str(ROOT), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=False,
         ).stdout.strip()
         path = save_json(
             args.name,
@@ -225,6 +228,7 @@ def main(argv=None) -> int:
                         ["git", "-C", str(ROOT), "status", "--porcelain", "jaxslip"],
                         capture_output=True,
                         text=True,
+                        check=False,
                     ).stdout.strip()
                 ),
                 "machine": {"cores": os.cpu_count(), **units},

@@ -86,12 +86,10 @@ def operations_per_block_step() -> dict:
     import diffrax  # noqa: F401
     import jax
     import jax.numpy as jnp
-    import numpy as np
 
     import jaxslip
     from jaxslip._integration import _recording, _solvers
-    from jaxslip._model import ChainField, DepthWindow, Frame
-    from jaxslip._model import _fastexp
+    from jaxslip._model import ChainField, DepthWindow, Frame, _fastexp
     from jaxslip._model._random_potential import _potential
 
     n, rows, m = 64, 8, 1
@@ -220,7 +218,12 @@ print(json.dumps({"ghz": 3 * 200_000_000 / best / 1e9}))
 
 def _run(code: str, args: list[str], env: dict) -> dict:
     done = subprocess.run(
-        [sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, cwd=ROOT
+        [sys.executable, "-c", code, *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=False,
     )
     if done.returncode != 0:
         raise RuntimeError(done.stderr[-3000:])
@@ -237,7 +240,10 @@ def compiled_loops(isa: str, batch: int, steps: int) -> list[dict]:
         objects = glob.glob(f"{dump}/*advance_blocks_major*.o")
         largest = max(objects, key=os.path.getsize)
         text = subprocess.run(
-            ["objdump", "-d", "--no-show-raw-insn", largest], capture_output=True, text=True
+            ["objdump", "-d", "--no-show-raw-insn", largest],
+            capture_output=True,
+            text=True,
+            check=True,
         ).stdout
     instructions = []
     for line in text.splitlines():
@@ -324,22 +330,32 @@ def main(argv=None) -> int:
                 "times": timing["times"],
             }
             rows.append(row)
-            vector = sum(1 for lp in loops if lp["lanes"] > 1)
+            # The stage loops: an acceleration per element (the depth search's blends and the
+            # exponentials' arithmetic), told from the loops of the recording, the window and
+            # the step's bookkeeping by their size and blends; the time loop (the largest) holds
+            # them all.
+            stage = [lp for lp in loops if lp["selects"] >= 6 and 150 <= lp["instructions"] < 700]
+            vector = [lp for lp in stage if lp["lanes"] > 1]
+            scalar = [lp for lp in stage if lp["lanes"] == 1]
+            row["stage_loops"] = {
+                "vector": len(vector),
+                "scalar": len(scalar),
+                "vector_instructions_per_element": [lp["per_element"] for lp in vector],
+                "scalar_instructions_per_element": [lp["per_element"] for lp in scalar],
+            }
             print(
                 f"{isa:7s} batch {batch:2d}: {rate / 1e6:6.2f} M block-steps/s "
                 f"({row['cycles_per_block_step_and_core']:.0f} cycles per block-step and core), "
                 f"{achieved / 1e9:5.2f} GFLOP/s of {peak / 1e9:5.1f} peak on {cores} core(s): "
-                f"{100 * row['roofline_fraction']:.1f} %; loops {vector} vector / "
-                f"{len(loops) - vector} scalar",
+                f"{100 * row['roofline_fraction']:.1f} %",
                 flush=True,
             )
-            for lp in loops:
-                print(
-                    f"    loop at {lp['start']:>7s}: {lp['instructions']:4d} instructions "
-                    f"({lp['packed']} packed, {lp['scalar']} scalar, {lp['fma']} FMA, "
-                    f"{lp['selects']} blends), {lp['lanes']} lane(s): "
-                    f"{lp['per_element']:.0f} per element"
-                )
+            print(
+                f"    stage loops (an acceleration per element): {len(vector)} vectorized "
+                f"({', '.join(f'{lp:.0f}' for lp in row['stage_loops']['vector_instructions_per_element'])}"
+                f" instructions per element), {len(scalar)} scalar ("
+                f"{', '.join(f'{lp:.0f}' for lp in row['stage_loops']['scalar_instructions_per_element'])})"
+            )
     if args.name:
         path = save_json(
             args.name,
