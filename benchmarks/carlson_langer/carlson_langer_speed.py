@@ -263,7 +263,7 @@ def main():
     parser.add_argument("--memory-child", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--first-call-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    import _common
+    from benchmarks import _common
 
     _common.apply_isa_cap(args.isa)  # before JAX or numba start, here or in a child
     if args.memory_child is not None:

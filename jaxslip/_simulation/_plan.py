@@ -186,7 +186,7 @@ def make_plan(
     n_keys = 1 << (realizations - 1).bit_length()
     n_sites = sites_needed(chain.n_blocks, total_drive, wells)
     if potential is None:
-        check_potential_fits(n_sites, realizations, total_drive)
+        check_potential_fits(n_sites, realizations, total_drive)  # before it is drawn
     flat, offsets = _draws(
         np.asarray(0 if seed is None else seed),
         Potential.flat_size(n_sites, realizations) if potential is None else 0,
