@@ -3,11 +3,13 @@ the value the command hands on to the library.
 
 Each command runs with its defaults (and a few runs with one flag that makes another flag's default
 matter, such as `--init random` for `--delta`), with the library call it makes replaced by a spy
-that records its arguments and stops: nothing is integrated. For every flag whose help names a
+that records its arguments and stops: nothing is integrated but the one real results file that
+`summary` and `plot` read (a chain of 8, 3000 steps, written by `jaxslip.save_run`). For every flag whose help names a
 default, a pattern captures the printed default from the help text and a getter reads what the
 spy received, in the CLI's words (a boundary's name, a solver's name); the two must agree. The list
 is whole: a flag whose help says "default" without an entry here fails, and so does an entry
-whose pattern does not match its help. Cost: about 3 s (no compilation).
+whose pattern does not match its help. Cost: about 3 s, and the results file's run (5-10 s
+with its compilation on a quiet machine).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from jaxslip._cli._main import _build_parser, main
 from jaxslip._fit import GaussNewton
 from jaxslip._gradients import Smoothed
 from jaxslip._integration import solver_name
-from jaxslip._io import boundary_name, initial_to_dict
+from jaxslip._io import SavedRun, boundary_name, initial_to_dict
 from jaxslip._io._models import LAWS
 from jaxslip._model import PRESETS
 from jaxslip._scans._tasks import _default_members
@@ -54,12 +56,16 @@ class Call:
     kwargs: dict
 
 
-def _spy(record: list, name: str, stop: bool, returns):
+class Through:
+    """A spy's value that is the replaced function's own: the spy records the call and makes it."""
+
+
+def _spy(record: list, name: str, stop: bool, returns, original=None):
     def spy(*args, **kwargs):
         record.append((name, Call(args, kwargs)))
         if stop:
             raise Stop
-        return returns
+        return original(*args, **kwargs) if returns is Through else returns
 
     return spy
 
@@ -97,26 +103,27 @@ DRAWING = [
 ]
 
 
-class _SavedStandIn:
-    """A results file for `summary` and `plot`, which call its `summary` (recorded) first."""
-
-    def __init__(self, path: Path, record: list):
-        self.path, self.record, self.events, self.cycle_steps = path, record, None, 5000
-        self.meta = {"n_param_sets": 1, "N": 8, "param_sets": [{}], "realizations": 1, "cycles": 1}
-
-    def summary(self, **kwargs):
-        self.record.append(("summary", Call((), kwargs)))
-        raise Stop
+def _results_file(tmp: Path) -> Path:
+    """A real results file for `summary` and `plot`: one chain of 8, 3000 steps after 200 (the
+    shapes of test_io.py's run), written by `jaxslip.save_run`."""
+    run = jaxslip.simulate(
+        jaxslip.Params(), jaxslip.Chain(n_blocks=8), steps=3000, burn_steps=200, seed=3
+    )
+    assert len(run.events) > 0  # `plot` refuses a file without events
+    return jaxslip.save_run(run, tmp / "results.npz")
 
 
-class _DrawnStandIn(_SavedStandIn):
-    def summary(self, **kwargs):
-        self.record.append(("summary", Call((), kwargs)))
+# `summary` and `plot` load the file for real (the call recorded) and call its `summary`
+# (recorded; `summary` stops there, `plot` goes on to draw)
+LOADING = [(jaxslip, "load_run", "load_run", False, Through)]
+SUMMARY_SPIES = [*LOADING, (SavedRun, "summary", "summary", True, None)]
+PLOT_SPIES = [*LOADING, (SavedRun, "summary", "summary", False, Through), *DRAWING]
 
 
 def _invocations(tmp: Path):
-    """(key, argv, spies, stand-in results file or None) of every recorded invocation."""
+    """(key, argv, spies) of every recorded invocation."""
     curve = str(jaxslip.write_target_curve(tmp / "curve.csv", [-4.0, -3.0], [-1.0, -2.0]))
+    results = str(_results_file(tmp))
     scan_file = tmp / "grid.nc"
     xr.Dataset({"n_events": ("point", [1])}, attrs={"format": "jaxslip.scan"}).to_netcdf(
         scan_file, engine="h5netcdf"
@@ -163,8 +170,8 @@ def _invocations(tmp: Path):
             [*FIT_ARGV, "--target-b", "0.5", "--optimizer", "adam"],
             FIT_SPIES + [(optax, "adam", "adam", False, optax.sgd(0.1))],
         ),
-        ("summary", ["summary", "stand-in.npz"], [], _SavedStandIn),
-        ("plot", ["plot", "stand-in.npz"], DRAWING, _DrawnStandIn),
+        ("summary", ["summary", results], SUMMARY_SPIES),
+        ("plot", ["plot", results], PLOT_SPIES),
         (
             "plot-scan",
             ["plot-scan", str(scan_file), "--x", "k", "--y", "gamma"],
@@ -189,15 +196,12 @@ def handed_on(tmp_path_factory):
     patch = pytest.MonkeyPatch()
     records = {}
     try:
-        for key, argv, spies, *stand_in in _invocations(tmp):
+        for key, argv, spies in _invocations(tmp):
             patch.chdir(tmp)  # `--out`'s defaults name files here; nothing is written
             records[key] = record = []
             for module, attribute, name, stop, returns in spies:
-                patch.setattr(module, attribute, _spy(record, name, stop, returns))
-            if stand_in:
-                saved = stand_in[0](tmp / "stand-in.npz", record)
-                patch.setattr(jaxslip, "load_run", lambda path, saved=saved: saved)
-                record.append(("load_run", Call((saved.path,), {})))
+                original = getattr(module, attribute)
+                patch.setattr(module, attribute, _spy(record, name, stop, returns, original))
             with pytest.raises(Stop):
                 main(argv)
             patch.undo()
@@ -617,7 +621,8 @@ PLOT = {
         "plot",
         lambda r: (
             "the results file's folder"
-            if Path(_call(r, "save_figure").args[1]).parent == _call(r, "load_run").args[0].parent
+            if Path(_call(r, "save_figure").args[1]).parent
+            == Path(_call(r, "load_run").args[0]).parent
             else _call(r, "save_figure").args[1]
         ),
     ),
