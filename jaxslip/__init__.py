@@ -183,7 +183,8 @@ _API: dict[str, tuple[str, ...]] = {
     ),
 }
 _HOME = {name: module for module, names in _API.items() for name in names}
-__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])  # noqa: PLE0605 (from _API)
+# (computed from _API, which pyright cannot follow: tests/test_architecture.py checks the list)
+__all__ = sorted([*_HOME, "PackageNotFoundError", "__version__"])  # noqa: PLE0605  # pyright: ignore[reportUnsupportedDunderAll]
 
 
 def __getattr__(name: str):

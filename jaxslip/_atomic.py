@@ -107,7 +107,7 @@ def replacing(path: str | os.PathLike):
             temporary.unlink()
 
 
-def write_atomically(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> Path:
+def write_atomically(path: str | os.PathLike, write: Callable[[BinaryIO], object]) -> Path:
     """Call `write(file)` on a temporary file, then move it to `path` in one step."""
     with replacing(path) as temporary, open(temporary, "xb") as file:
         write(file)

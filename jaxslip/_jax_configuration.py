@@ -115,11 +115,13 @@ def _requested_cache_dir() -> str | None:
 
 def cache_dir() -> str | None:
     """The folder of JAX's persistent compilation cache in this process (None: no cache)."""
-    return jax.config.jax_compilation_cache_dir
+    # jax.config declares its options at run time, unseen by pyright (equinox and diffrax read
+    # them the same way)
+    return jax.config.jax_compilation_cache_dir  # pyright: ignore[reportAttributeAccessIssue]
 
 
 def _configure_cache() -> None:
-    if jax.config.jax_compilation_cache_dir is not None:
+    if jax.config.jax_compilation_cache_dir is not None:  # pyright: ignore[reportAttributeAccessIssue]
         return  # the user configured JAX's cache: theirs to run
     path = _requested_cache_dir()
     if path is None:

@@ -53,7 +53,11 @@ def _build_parser() -> argparse.ArgumentParser:
 
 def _commands(parser: argparse.ArgumentParser) -> dict:
     """The subcommands' parsers by name, in the order `jaxslip --help` lists them."""
-    (commands,) = [action for action in parser._actions if action.dest == "command"]
+    (commands,) = [
+        action
+        for action in parser._actions
+        if isinstance(action, argparse._SubParsersAction) and action.dest == "command"
+    ]
     return commands.choices
 
 

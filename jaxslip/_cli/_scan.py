@@ -490,8 +490,10 @@ def _scan(args) -> int:
         print(f"jaxslip: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 1
     finally:
-        if client is not None:
-            client.close() if hasattr(client, "close") else client.shutdown()
+        if isinstance(client, CpuWorkers):
+            client.shutdown()
+        elif client is not None:  # a distributed.Client
+            client.close()
     n_points = int(ds.n_events.size)
     shape = " x ".join(f"{d} ({ds.sizes[d]})" for d in ds.n_events.dims)
     if not args.quiet:

@@ -135,7 +135,7 @@ class CarlsonLangerDetector:
                 left[b, :n],
                 right[b, :n],
             )
-            self._member_transitions(b, *(c.tolist() for c in columns), closed)
+            self._member_transitions(b, *(c.tolist() for c in columns), closed=closed)
         return self._events(closed)
 
     def finish(self) -> tuple[Events, np.ndarray]:

@@ -111,6 +111,7 @@ class EnsembleEventDetector:
         self.periodic = bool(periodic)
         self._n_words = (self.n_blocks + 63) // 64
         self._rows = 0  # rows pushed so far
+        self._open = _Clusters.empty(self._n_words)
         self._close_all()
 
     @property
@@ -120,7 +121,7 @@ class EnsembleEventDetector:
 
     def _close_all(self) -> _Clusters:
         """Forget the open events and return them."""
-        closed = getattr(self, "_open", None)
+        closed = self._open
         self._open = _Clusters.empty(self._n_words)
         # Per member and block: the open event its point in the last row pushed belongs to, or -1.
         self._carry = np.full((self.n_members, self.n_blocks), -1, np.int64)

@@ -41,6 +41,14 @@ def _plain_floats(values) -> tuple[float, ...]:
     return tuple(float(x) for x in values)
 
 
+def _plain_range(bounds) -> tuple[float, float] | None:
+    """An observed range `(lo, hi)` as Python floats, or None."""
+    if bounds is None:
+        return None
+    lo, hi = _plain_floats(bounds)
+    return lo, hi
+
+
 class CurveStatistic(AbstractStatistic):
     r"""Kernel-smoothed ln P at a curve's magnitudes for model events shifted by `offset` (module
     docstring); an `AbstractStatistic`, so every gradient estimator differentiates it in the
@@ -59,7 +67,7 @@ class CurveStatistic(AbstractStatistic):
     bandwidth: float | None = eqx.field(static=True, default=None)
     pseudo_count: float = eqx.field(static=True, default=0.5)
     observed: tuple[float, float] | None = eqx.field(
-        static=True, default=None, converter=lambda r: None if r is None else _plain_floats(r)
+        static=True, default=None, converter=_plain_range
     )
     offset: Array = eqx.field(default=0.0, converter=lambda c: jnp.asarray(c, float))
 

@@ -22,6 +22,7 @@ from .._events import EventOptions
 from .._gradients import AbstractStatistic, Ensemble, parameter_sets
 from .._integration import Integrator
 from .._model import Chain, Params, Potential
+from ._comparison import FreeOffset
 from ._curve_statistic import EventGroups
 from ._targets import AbstractTarget, CurveTarget, describe_settings, settings_of
 
@@ -191,11 +192,11 @@ class FitEnsembles:
         parts = []
         for i in self.members[g]:
             target = self.targets[i]
-            parts.append(
-                target.statistic_at(offset if target.free_offset else target.magnitude_offset)
-                if isinstance(target, CurveTarget)
-                else target.statistic
-            )
+            if isinstance(target, CurveTarget):
+                c = target.magnitude_offset
+                parts.append(target.statistic_at(offset if isinstance(c, FreeOffset) else c))
+            else:
+                parts.append(target.statistic)
         return stack(parts)
 
     def warm_start(self, g: int, snapshot) -> None:
@@ -205,7 +206,7 @@ class FitEnsembles:
     def run(self, names, theta, cycles: float | None = None) -> list[EventGroups]:
         """One run per ensemble at theta (warm-starting each from its end; `cycles` collected,
         default the ensemble's); the events of each target."""
-        groups_of = [None] * len(self.targets)
+        groups_of: dict[int, EventGroups] = {}  # target index -> its events
         for g, ensemble in enumerate(self.ensembles):
             sized = ensemble if cycles is None else ensemble.with_lengths(cycles=cycles)
             run = sized.run(parameter_sets(ensemble, names, np.asarray(theta)[None]))
@@ -213,7 +214,7 @@ class FitEnsembles:
             events = EventGroups.of_run(run, ensemble)
             for i in self.members[g]:
                 groups_of[i] = events
-        return groups_of
+        return [groups_of[i] for i in range(len(self.targets))]
 
     def per_target(self) -> tuple[Ensemble, ...]:
         """The ensembles as they stand now, one per target."""

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._comparison import FreeOffset
 from ._curve_statistic import EventGroups, curve_value_and_slope, value_and_variance
 from ._offset import OffsetCurve, best_offset, describe_overlap, points_inside
 from ._targets import AbstractTarget, BTarget, CurveTarget, target_chi2
@@ -73,7 +74,10 @@ def _chi2(target, shape, value, variance):
 def evaluate(target: AbstractTarget, groups: EventGroups, offset: float | None) -> Evaluation:
     """`target` against `groups`; a curve with a free offset is compared at `offset`."""
     if isinstance(target, CurveTarget):
-        c = offset if target.free_offset else target.magnitude_offset
+        c = target.magnitude_offset
+        if isinstance(c, FreeOffset):
+            assert offset is not None  # fit_offset gives a number when a curve's offset is free
+            c = offset
         value, variance, slope = curve_value_and_slope(target.statistic_at(c), groups)
         if not target.free_offset:
             slope = np.zeros_like(slope)
@@ -89,9 +93,10 @@ def shared_offset_bounds(targets) -> tuple[float, float] | None:
     """The intersection of the bounds of every free offset (None: unbounded)."""
     lo, hi, bounded = -math.inf, math.inf, False
     for t in targets:
-        if isinstance(t, CurveTarget) and t.free_offset and t.magnitude_offset.bounds:
+        c = t.magnitude_offset if isinstance(t, CurveTarget) else None
+        if isinstance(c, FreeOffset) and c.bounds:
             bounded = True
-            lo, hi = max(lo, t.magnitude_offset.bounds[0]), min(hi, t.magnitude_offset.bounds[1])
+            lo, hi = max(lo, c.bounds[0]), min(hi, c.bounds[1])
     if bounded and not lo < hi:
         raise ValueError(
             "the bounds of the free magnitude offsets do not overlap; one lab unit "
@@ -152,8 +157,8 @@ def covariance_weights(targets, evaluations, n_parameters: int) -> list[np.ndarr
     total = sum(e.value.size for e in evaluations)
     out = []
     for target, e in zip(targets, evaluations):
-        if isinstance(target, CurveTarget) and target.sigma is not None:
-            out.append(1.0 / (target.sigmas**2 + e.variance))
+        if isinstance(target, CurveTarget) and (sigmas := target.sigmas) is not None:
+            out.append(1.0 / (sigmas**2 + e.variance))
         elif isinstance(target, CurveTarget):
             residual = e.value - np.asarray(target.log_density)
             dof = max(e.value.size - n_parameters * e.value.size / total, 1.0)

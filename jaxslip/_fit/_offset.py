@@ -120,7 +120,8 @@ class _Loss:
         self.curves, self.weights = curves, weights
 
     def on(self, grid: np.ndarray) -> np.ndarray:
-        return sum(c.chi2(_padded(grid), w) for c, w in zip(self.curves, self.weights))[: grid.size]
+        total = sum(c.chi2(_padded(grid), w) for c, w in zip(self.curves, self.weights))
+        return np.asarray(total)[: grid.size]  # (an array: there is at least one curve)
 
     def refine(self, lo: float, hi: float) -> tuple[float, float]:
         """The best offset in [lo, hi]: a fine grid, two zooms around its best point (16

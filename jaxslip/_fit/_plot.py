@@ -18,6 +18,7 @@ Delta chi^2 = 1 (one standard deviation).
 from __future__ import annotations
 
 import math
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -27,6 +28,13 @@ from ._comparison import OFFSET_NAME
 from ._profile import FitProfile
 from ._result import FitResult, TargetFit
 from ._targets import CurveTarget, describe_settings
+
+
+@runtime_checkable
+class _WithB(Protocol):
+    """A target with a b (`jaxslip.BTarget`, or any other with the attribute)."""
+
+    b: float
 
 
 def _describe(result: FitResult) -> str:
@@ -44,6 +52,7 @@ def _describe(result: FitResult) -> str:
 
 def _draw_curve(ax, fit: TargetFit, result: FitResult, init_label: str):
     target = fit.target
+    assert isinstance(target, CurveTarget)  # plot_fit draws the curve targets here
     mu = np.asarray(target.mu)
     offset = fit.offset or 0.0
     ax.errorbar(
@@ -90,6 +99,7 @@ def _draw_curve(ax, fit: TargetFit, result: FitResult, init_label: str):
 
 def _draw_b(ax, fit: TargetFit, index: int, result: FitResult):
     target = fit.target
+    assert isinstance(target, _WithB)  # plot_fit draws the targets with a b here
     steps = np.arange(len(result.history))
     values = np.array([np.ravel(h["values"][index])[0] for h in result.history], float)
     errors = np.array([np.ravel(h["value_stderr"][index])[0] for h in result.history], float)

@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from .._gradients import parameter_sets
-from ._comparison import OFFSET_NAME
+from ._comparison import OFFSET_NAME, FreeOffset
 from ._curve_statistic import EventGroups
 from ._evaluation import covariance_weights, evaluate, fit_offset, shared_offset_bounds
 from ._result import FitResult
@@ -217,7 +217,7 @@ def profile_fit(
             ensembles.append(ensemble)
             members.append([i])
     thetas = np.exp(np.asarray(sets)) if model else np.zeros((len(sets), 0))
-    groups_of = [[None] * len(targets) for _ in sets]
+    found: list[dict[int, EventGroups]] = [{} for _ in sets]  # target index -> its events
     for ensemble, indices in zip(ensembles, members):
         if cycles is not None:
             ensemble = ensemble.with_lengths(cycles=cycles)
@@ -225,7 +225,8 @@ def profile_fit(
         for s in range(len(sets)):
             groups = EventGroups.of_run(run, ensemble, s)
             for i in indices:
-                groups_of[s][i] = groups
+                found[s][i] = groups
+    groups_of = [[events[i] for i in range(len(targets))] for events in found]
 
     bounds = shared_offset_bounds(targets)
     at_fit = [evaluate(t, groups_of[0][i], c_hat) for i, t in enumerate(targets)]
@@ -245,11 +246,14 @@ def profile_fit(
             if not isinstance(t, (CurveTarget, BTarget)):
                 total += evaluate(t, groups, offset).chi2(t)
                 continue
-            statistic = (
-                t.statistic_at(offset if t.free_offset else t.magnitude_offset)
-                if isinstance(t, CurveTarget)
-                else t.statistic
-            )
+            if isinstance(t, CurveTarget):
+                c = t.magnitude_offset
+                if isinstance(c, FreeOffset):
+                    assert offset is not None  # given, or fitted above (a free offset: `free`)
+                    c = offset
+                statistic = t.statistic_at(c)
+            else:
+                statistic = t.statistic
             rows = [groups.mu[r, groups.weights[r] > 0] for r in range(realizations)]
             summaries = statistic.group_summaries(rows, groups.cycles)
             y = np.asarray(t.log_density) if isinstance(t, CurveTarget) else t.b
@@ -271,6 +275,7 @@ def profile_fit(
     profiles, warnings = [], []
     for p, (name, t, slice_sets, ridge_sets) in enumerate(plan):
         if name == OFFSET_NAME:
+            assert c_centre is not None and c_hat is not None  # the offset is fitted: `free`
             grid = c_centre + t
             sliced = relative([chi2(0, c) for c in grid])
             ridge = (

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -229,7 +230,8 @@ def _plain(value):
     return value
 
 
-def _finite_or_none(value):
+def _finite_or_none(value: Any) -> Any:
+    """`value` with its non-finite floats as None (JSON's values: a dict stays a dict)."""
     if isinstance(value, dict):
         return {k: _finite_or_none(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

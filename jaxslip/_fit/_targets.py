@@ -280,7 +280,8 @@ class CurveTarget(AbstractTarget):
 
     @property
     def statistic(self):
-        return self.statistic_at(0.0 if self.free_offset else self.magnitude_offset)
+        c = self.magnitude_offset
+        return self.statistic_at(0.0 if isinstance(c, FreeOffset) else c)
 
     def loss(self, value):
         return self.chi2(value, 0.0)

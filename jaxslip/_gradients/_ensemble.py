@@ -146,6 +146,7 @@ class Ensemble:
             integrator=integrator,
             events=events,
         )
+        assert isinstance(plan, Plan)  # the plan of a jaxslip.Params
         cycle = 1.0 / (float(np.asarray(params.v)) * plan.dt)
         v = float(np.asarray(params.v))
         start = Snapshot(
@@ -399,6 +400,7 @@ class Ensemble:
         collected = 0  # samples collected so far
         try:
             for index, (collect_chunk, count) in enumerate(chunks):
+                assert pending is not None  # submitted for every chunk, the first before the loop
                 out, device_carry = pending.result()
                 pending = (
                     worker.submit(integrate, index + 1, device_carry)

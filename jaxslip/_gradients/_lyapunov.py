@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._integration import tableau_step
+from .._integration import explicit_tableau, tableau_step
 from .._model import ChainField, Frame, Params, flung_below
 from .._simulation import Plan, SimulationError, site_range
 from ._ensemble import Ensemble
@@ -229,7 +229,9 @@ def tangent_run(
     steps = step0 + every * np.arange(n_intervals)
     base, frac = window_geometry(plan, v, steps)
     field = ChainField(plan.chain.boundary, plan.wells_per_side, arithmetic_exp=False)
-    stepper = _Stepper(field, plan.integrator.solver.tableau, plan.dt, every, states)
+    tableau = explicit_tableau(plan.integrator.solver)
+    assert tableau is not None  # check_differentiable_plan
+    stepper = _Stepper(field, tableau, plan.dt, every, states)
     growth, speed, ends, u_lo, u_hi = _tangent_run(
         stepper,
         params,

@@ -327,8 +327,8 @@ def event_moments(
     ```
     """
     dx = jnp.asarray(dx, float)
-    labels = jnp.asarray(np.asarray(labels), jnp.int32)
-    sums = jax.ops.segment_sum(dx.ravel(), labels.ravel(), num_segments=n_clusters + 1)
+    segments = jnp.asarray(np.asarray(labels), jnp.int32)
+    sums = jax.ops.segment_sum(dx.ravel(), segments.ravel(), num_segments=n_clusters + 1)
     return sums[1:]
 
 

@@ -37,6 +37,7 @@ from .._integration import (
     Stepping,
     advance,
     device_mesh,
+    explicit_tableau,
     has_tableau_fast_path,
     tableau_step,
     uses_constant_step,
@@ -152,12 +153,14 @@ class WindowScan(eqx.Module):
     @classmethod
     def of(cls, plan: Plan, n_clusters: int, checkpoint_every: int | None = None) -> WindowScan:
         check_differentiable_plan(plan)
+        tableau = explicit_tableau(plan.integrator.solver)
+        assert tableau is not None  # check_differentiable_plan
         # jnp.exp in the AD passes: jax.jacfwd through the arithmetic exponential ran 1.8x
         # slower (benchmarks/fits/gradient_cost.py); values differ from the primal pass's by a few
         # ulp, like any two compilations (labels come from the primal pass).
         return cls(
             ChainField(plan.chain.boundary, plan.wells_per_side, arithmetic_exp=False),
-            plan.integrator.solver.tableau,
+            tableau,
             plan.dt,
             plan.integrator.sample_every,
             n_clusters,

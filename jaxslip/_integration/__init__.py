@@ -28,6 +28,7 @@ from ._registry import (
 )
 from ._solvers import (
     RK4 as RK4,
+    explicit_tableau as explicit_tableau,
     has_tableau_fast_path as has_tableau_fast_path,
     predict_stable_dt as predict_stable_dt,
     tableau_step as tableau_step,

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 
 from .._model import ChainField, Frame
 from ._recording import displacement, slip_summary
-from ._types import Carry, ChunkOutput, Stepping
+from ._types import Carry, ChunkOutput, Collect, Stepping
 
 
 def adaptive_steps(
@@ -17,7 +17,7 @@ def adaptive_steps(
     carry: Carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     n_valid=None,
 ) -> ChunkOutput:
     dtype = carry.u.dtype
@@ -40,6 +40,7 @@ def adaptive_steps(
         max_steps=stepping.max_steps,
         throw=False,
     )
+    assert sol.ys is not None  # saved at ts
     us, ws = sol.ys[:, 0], sol.ys[:, 1]
     ok = sol.result == diffrax.RESULTS.successful
     lo = jnp.minimum(carry.u, jnp.min(us, axis=0))
@@ -51,6 +52,7 @@ def adaptive_steps(
         dx = jnp.where((jnp.arange(n_samples) < n_valid)[:, None], dx, 0.0)
     words = sums = None
     if collect == "runs":
+        assert dx is not None  # (collected)
         (words, sums), dx = slip_summary(dx, frame.threshold), None
     return ChunkOutput(
         Carry(us[-1], ws[-1]),

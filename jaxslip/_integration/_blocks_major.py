@@ -42,7 +42,7 @@ from .._model import ChainField, DepthWindow, Frame
 from ._devices import over_devices
 from ._recording import initial_sums, only_valid, record_sample, steps_taken
 from ._solvers import has_tableau_fast_path, tableau_step, uses_constant_step
-from ._types import Carry, ChunkOutput
+from ._types import Carry, ChunkOutput, Collect
 
 MIN_CHAINS_PER_DEVICE = 16  # with XLA's default loop compilation (a sequence of kernels)
 MIN_CHAINS_WHOLE_LOOPS = 4  # with loops compiled whole (`_jax_configuration.whole_loops`)
@@ -98,7 +98,7 @@ def _kernel(
     carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     rows: int,
     n_valid=None,
 ):
@@ -188,7 +188,7 @@ def advance_blocks_major(
     carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     n_devices: int,
     rows: int,
     n_valid=None,

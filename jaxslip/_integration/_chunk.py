@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax
+import jax.core
 import numpy as np
 
 from .._model import ChainField, Frame
@@ -23,7 +24,7 @@ from ._adaptive_steps import adaptive_steps
 from ._constant_steps import constant_steps
 from ._devices import over_devices
 from ._solvers import uses_constant_step
-from ._types import Carry, ChunkOutput, Stepping
+from ._types import Carry, ChunkOutput, Collect, Stepping
 
 
 def _advance_one(field, stepping, carry, frame, n_samples, collect, n_valid=None):
@@ -38,7 +39,7 @@ def advance(
     carry: Carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     n_devices: int,
     n_valid: int | None = None,
 ) -> ChunkOutput:
@@ -60,8 +61,7 @@ def advance(
     keep their `n_samples` rows, the later ones zero (positions: the last state). Runs of any
     length then share one compiled chunk, the last one shorter.
     """
-    if n_valid is not None:
-        n_valid = np.asarray(n_valid, np.int32)
+    valid = None if n_valid is None else np.asarray(n_valid, np.int32)
     leaves = jax.tree.leaves((carry, frame, stepping.dt))
     concrete = not any(isinstance(leaf, jax.core.Tracer) for leaf in leaves)
     if concrete and _blocks_major.applies(stepping, carry.u.shape[0], n_devices, carry.u.shape[1]):
@@ -69,12 +69,12 @@ def advance(
         if rows is not None:
             kernel_field = _blocks_major.kernel_field(field, carry.u.shape[0], n_devices)
             out = _blocks_major.advance_blocks_major(
-                kernel_field, stepping, carry, frame, n_samples, collect, n_devices, rows, n_valid
+                kernel_field, stepping, carry, frame, n_samples, collect, n_devices, rows, valid
             )
             if bool(np.all(np.asarray(out.window_ok))):
                 return out
             WINDOW_RERUNS.append(int(np.sum(np.asarray(out.window_ok) == 0)))
-    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices, n_valid)
+    return _advance_vmapped(field, stepping, carry, frame, n_samples, collect, n_devices, valid)
 
 
 # Chunks rerun on the vmapped path because a block left its depth window (number of chains
@@ -89,7 +89,7 @@ def _advance_vmapped(
     carry: Carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     n_devices: int,
     n_valid=None,
 ) -> ChunkOutput:

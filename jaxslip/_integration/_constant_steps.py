@@ -9,8 +9,8 @@ import jax.numpy as jnp
 
 from .._model import ChainField, Frame
 from ._recording import initial_sums, only_valid, record_sample, steps_taken
-from ._solvers import has_tableau_fast_path, tableau_step
-from ._types import Carry, ChunkOutput, Stepping
+from ._solvers import explicit_tableau, tableau_step
+from ._types import Carry, ChunkOutput, Collect, Stepping
 
 
 def constant_steps(
@@ -19,13 +19,14 @@ def constant_steps(
     carry: Carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     n_valid=None,
 ) -> ChunkOutput:
     h = jnp.asarray(stepping.dt, carry.u.dtype)
     m = stepping.sample_every
     solver = stepping.solver
-    fast = has_tableau_fast_path(solver)
+    tableau = explicit_tableau(solver)
+    fast = tableau is not None
     term = diffrax.ODETerm(field)
     y0 = jnp.stack([carry.u, carry.w])
     state0 = None if fast else solver.init(term, jnp.zeros((), h.dtype), h, y0, frame)
@@ -33,8 +34,8 @@ def constant_steps(
 
     def one_step(s, y, state, ok):
         tau = s.astype(h.dtype) * h
-        if fast:
-            return tableau_step(solver.tableau, field, tau, y, frame, h), state, ok
+        if tableau is not None:
+            return tableau_step(tableau, field, tau, y, frame, h), state, ok
         y1, _, _, state1, result = solver.step(term, tau, tau + h, y, frame, state, False)
         return y1, state1, ok & (result == diffrax.RESULTS.successful)
 

@@ -44,9 +44,18 @@ class RK4(diffrax.AbstractERK):
         return 4
 
 
+def explicit_tableau(solver) -> diffrax.ButcherTableau | None:
+    """The explicit tableau of this solver that a constant-step run can unroll, or None."""
+    if isinstance(solver, diffrax.AbstractERK):
+        tableau = solver.tableau
+        if isinstance(tableau, diffrax.ButcherTableau) and not tableau.implicit:
+            return tableau
+    return None
+
+
 def has_tableau_fast_path(solver) -> bool:
     """Whether a constant-step run can unroll this solver's explicit tableau."""
-    return isinstance(solver, diffrax.AbstractERK) and not solver.tableau.implicit
+    return explicit_tableau(solver) is not None
 
 
 def tableau_step(tableau: diffrax.ButcherTableau, field, tau, y, args, h):

@@ -3,9 +3,15 @@ chunk's output. Shared by both kernels (`_chunk.py`'s vmapped path, `_blocks_maj
 
 from __future__ import annotations
 
+from typing import Literal
+
 import diffrax
 import equinox as eqx
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array, ArrayLike, Float, Int
+
+# What a chunk records besides its final state (`advance`): nothing (False), the displacements
+# ("dx"), their slip summary ("runs"), or the displacements and positions (True).
+Collect = bool | Literal["dx", "runs"]
 
 
 class Carry(eqx.Module):
@@ -41,6 +47,6 @@ class Stepping(eqx.Module):
     controller: diffrax.AbstractStepSizeController
     # The step is an array leaf, not static: a run at a new dt reuses the compiled chunk (a
     # work-precision scan or a stability bisection would otherwise compile once per dt).
-    dt: Float[Array, ""]
+    dt: Float[ArrayLike, ""]
     sample_every: int = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)

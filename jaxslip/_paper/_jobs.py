@@ -236,7 +236,8 @@ def run_jobs(
     walls = {}
     for index, job in enumerate(jobs, 1):
         if not rerun and is_stored(data, job):
-            walls[job.name] = float(_stored_spec(data, job).get("wall_time", float("nan")))
+            stored = _stored_spec(data, job) or {}  # ({}: removed since is_stored looked)
+            walls[job.name] = float(stored.get("wall_time", float("nan")))
             log(f"[{index}/{len(jobs)}] {job.name}: stored ({walls[job.name]:.0f} s when run)")
             continue
         log(

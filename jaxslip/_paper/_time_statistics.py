@@ -119,7 +119,7 @@ def event_velocities(positions, *, dt: float, v: float, threshold_factor: float 
     return np.log(moment), np.asarray(peak) / (v * dt)
 
 
-def velocity_claims(trajectories) -> dict[str, Value]:
+def velocity_claims(trajectories) -> dict[str, Value | int]:
     """Over realizations: median peak velocity of small events (mu < -1), largest velocity of big
     events (mu > 1) and largest velocity of any block, in units of v.
 

@@ -36,7 +36,7 @@ import math
 import os
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -194,7 +194,7 @@ def build_dataset(
     data["status"] = _per_point(results, n, "status", object, "missing").astype(str)
     data["message"] = _per_point(results, n, "message", object, "").astype(str)
     data["warnings"] = _per_point(results, n, "warnings", object, "").astype(str)
-    variables = {
+    variables: dict[str, tuple[Any, np.ndarray, dict[str, Any]]] = {
         name: (dims, value.reshape(points.shape), {"long_name": _DESCRIPTIONS[name]})
         for name, value in data.items()
     }
@@ -275,7 +275,9 @@ def _event_variables(points: ScanPoints, results: dict[int, dict]) -> dict:
         keep = np.argsort(event_point, kind="stable")
         event_point = event_point[keep]
         columns = {name: value[keep] for name, value in columns.items()}
-    variables = {f"event_{name}": ("event", value) for name, value in columns.items()}
+    variables: dict[str, tuple] = {
+        f"event_{name}": ("event", value) for name, value in columns.items()
+    }
     with np.errstate(divide="ignore"):
         variables["event_mu"] = (
             "event",

@@ -31,7 +31,9 @@ def as_executor(executor) -> concurrent.futures.Executor | None:
     """`None` (run here), a `concurrent.futures.Executor`, or a `distributed.Client` (adapted)."""
     if executor is None or isinstance(executor, concurrent.futures.Executor):
         return executor
-    get_executor = getattr(executor, "get_executor", None)  # distributed.Client, duck-typed
+    get_executor: Callable[..., concurrent.futures.Executor] | None = getattr(
+        executor, "get_executor", None
+    )  # distributed.Client, duck-typed
     if callable(get_executor):
         return get_executor(pure=False)
     raise ValueError(
@@ -171,7 +173,8 @@ def run_tasks(
     finally:
         for future in futures:
             future.cancel()
-        if not complete and hasattr(pool, "terminate"):
-            pool.terminate()
+        terminate = getattr(pool, "terminate", None)  # CpuWorkers: kill the running calls
+        if not complete and terminate is not None:
+            terminate()
     if failure is not None:
         raise _failure(*failure, name) from failure[1]

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -92,7 +93,7 @@ def point_statistics(summary, mu: np.ndarray) -> dict:
     """The dataset's per-point values of one `EventSummary` of the events `mu`."""
     ls, ml, cross = summary.least_squares, summary.maximum_likelihood, summary.crossover
     determined = math.isfinite(cross.mu_0) and cross.mu_0_error not in ("at_edge", "bimodal")
-    out = dict(
+    out: dict[str, Any] = dict(
         n_small=int(np.sum(mu < (cross.mu_0 if determined else PAPER_MU_0))),
         n_groups=-1 if summary.n_groups is None else int(summary.n_groups),
         fraction_positive=summary.fraction_positive,
@@ -134,7 +135,7 @@ def point_statistics(summary, mu: np.ndarray) -> dict:
 
 def unavailable_statistics() -> dict:
     """The per-point values where no statistics could be computed (nan, flagged not fitted)."""
-    out = {name: math.nan for name in STATISTICS}
+    out: dict[str, Any] = {name: math.nan for name in STATISTICS}
     out.update({name: _flag("not_fitted") for name in STDERR_FLAGS})
     out.update({name: False for name in WARNING_FLAGS})
     out.update(

@@ -378,5 +378,6 @@ def scan(
                 error.errno,
                 f"{error.strerror}; {kept()} once there is space (only the file is left to write)",
             ) from error
+        assert store is not None  # made with out, above
         store.remove()
     return ds

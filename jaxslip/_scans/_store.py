@@ -190,7 +190,8 @@ class ScanStore:
         """Store one finished task's result, atomically."""
         arrays = encode_result({**result, "config_hash": self.config_hash})
         buffer = io.BytesIO()
-        np.savez(buffer, **arrays)
+        # named, so that no key of `arrays` can be taken for it; `finished` reads no pickles
+        np.savez(buffer, allow_pickle=False, **arrays)
         return write_atomically(
             _task_file(self.folder, int(result["index"])),
             lambda file: file.write(buffer.getvalue()),

@@ -37,7 +37,7 @@ from .._model import (
     sites_needed,
     wells_per_side,
 )
-from .._simulation import CHUNK_BYTES, make_plan, simulate
+from .._simulation import CHUNK_BYTES, CarlsonLangerPlan, Plan, make_plan, simulate
 from ._options import ScanBatching, ScanStatistics
 from ._point_statistics import (
     N_MODES,
@@ -422,11 +422,13 @@ def run_task(task: ScanTask) -> dict:
     results = [_point_result(r, j, task) for r, j in runs]
     plan = run.plan
     if task.law is None:
+        assert isinstance(plan, Plan)  # the random-potential model's
         steps, burn_steps = plan.steps, plan.burn_steps
         block_steps = (
             len(task.points) * task.realizations * task.n_blocks * (plan.steps + plan.burn_steps)
         )
     else:  # rows of the Carlson-Langer chain's lattice: the collected ones are counted
+        assert isinstance(plan, CarlsonLangerPlan) and run.diagnostics is not None
         steps, burn_steps = plan.collect_rows, plan.burn_rows
         block_steps = task.n_blocks * int(np.sum(run.diagnostics["rows"]))
     out = {

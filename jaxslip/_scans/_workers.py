@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
+import ctypes
 import dataclasses
 import itertools
 import multiprocessing
@@ -44,7 +45,8 @@ MEMBERS_PER_WORKER = 64
 _WATCH_SECONDS = 0.2  # how often a worker checks that its parent is alive
 
 _slot = -1  # in a worker: its index in the shared arrays below
-_running = None  # in a worker: shared array, the id of the call each worker runs (-1: none)
+# In a worker: the shared array of the id of the call each worker runs (-1: none).
+_running: ctypes.Array | None = None
 
 
 class WorkerLostError(RuntimeError):
@@ -90,11 +92,13 @@ def _start_worker(slots, running, pids, parent: int) -> None:
 
 def _run_call(call_id: int, fn, args, kwargs):
     """What a worker runs: the call, with its id posted where the parent can see it."""
-    _running[_slot] = call_id
+    running = _running
+    assert running is not None  # set by _start_worker, the initializer of every worker
+    running[_slot] = call_id
     try:
         return fn(*args, **kwargs)
     finally:
-        _running[_slot] = -1
+        running[_slot] = -1
 
 
 def _how_it_ended(exitcode: int | None) -> str:
@@ -119,6 +123,7 @@ class _CallFuture(concurrent.futures.Future):
     notified: bool = False
 
     def cancel(self) -> bool:
+        assert self.lock is not None  # set by CpuWorkers.submit before the future is handed out
         with self.lock:
             if self.notified:
                 return True
@@ -144,8 +149,8 @@ class _Generation:
     """One process pool; replaced by a new one when a worker dies."""
 
     pool: concurrent.futures.ProcessPoolExecutor
-    running: object
-    pids: object
+    running: ctypes.Array  # shared with the workers (`_start_worker`)
+    pids: ctypes.Array
     terminated: bool = False
     completed: int = 0  # calls that returned
     lost: dict | None = None  # call id -> exit code of its dead worker, once the pool broke

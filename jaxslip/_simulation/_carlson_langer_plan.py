@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Literal, overload
 
 import jax
 import numpy as np
@@ -66,7 +67,11 @@ class CarlsonLangerPlan:
         return self.params.frozen_plate
 
 
-def _length(value, name: str, integer: bool):
+@overload
+def _length(value, name: str, integer: Literal[True]) -> int: ...
+@overload
+def _length(value, name: str, integer: Literal[False]) -> float: ...
+def _length(value, name: str, integer: bool) -> int | float:
     if value is None:
         return 0 if integer else 0.0
     if integer:

@@ -27,6 +27,7 @@ lattice reading of the same trajectory is kept beside them in `Run.diagnostics["
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import jax
 import numpy as np
@@ -187,12 +188,14 @@ class CarlsonLangerRun(AbstractModelRun):
     def integrate(self, lane, chunk, carry):
         capacity = self.lane_capacity[lane]
         out = self._advance(lane, carry, capacity)
-        host = {"capacity": capacity}
+        host: dict[str, Any] = {"capacity": capacity}
         if capacity:
+            assert out.transitions is not None  # (kept: a capacity for them)
             needed = int(np.max(out.transitions.count))
             while needed > capacity:  # overflowed: the same chunk again with room for all
                 capacity = transition_capacity(self.rows, self.n_blocks, needed)
                 out = self._advance(lane, carry, capacity)
+                assert out.transitions is not None
                 needed = int(np.max(out.transitions.count))
             self.lane_capacity[lane] = host["capacity"] = capacity
             host["transitions"] = {

@@ -14,6 +14,8 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
+
 from .._events import Events, by_member
 from .._integration import Lanes
 from ._carlson_langer_plan import CarlsonLangerPlan
@@ -52,11 +54,11 @@ def execute_plan(
     start_time = time.perf_counter()
     model = model_run(plan, save_positions)
     detector = model.make_detector()
-    found: list[tuple[Events, object]] = []  # (events, member) per chunk
+    found: list[tuple[Events, np.ndarray]] = []  # (events, member) per chunk
     n_found = 0
     status, message = "ok", ""
     bar = Progress(total=model.progress_total, enabled=progress, unit=model.progress_unit)
-    saver, start = None, 0
+    saver, start, progressed = None, 0, 0.0
     if checkpoint is not None:  # resume from the loop state saved by an earlier, killed call
         saver = Checkpoint(checkpoint, model.fingerprint(), checkpoint_every)
         state = saver.load()
@@ -65,7 +67,7 @@ def execute_plan(
             model.restore(state.model)
             n_found = sum(len(e) for e, _ in found)
             bar.update(state.progress)
-    progressed = 0.0 if saver is None or start == 0 else state.progress
+            progressed = state.progress
 
     # One lane per device (`_integration/_lanes.py`): a contiguous slice of members, integrated
     # on its own thread and device; XLA releases the GIL, so the host loop below detects the

@@ -119,14 +119,17 @@ def frame_constants(params, depths, dtype, threshold=None, device=None) -> Frame
     """The parts of a chunk's `Frame` that stay the same over a run, on `device` (its `base`
     and `frac` are placeholders that `frame_at` replaces)."""
     cast = lambda a: np.asarray(a, dtype)
-    frame = Frame(
-        params=jax.tree.map(cast, params),
-        depths=cast(depths),
-        base=np.zeros(1, np.int32),
-        frac=np.zeros((), dtype),
-        threshold=None if threshold is None else np.asarray(threshold, np.float64),
+    params, depths, base, frac, threshold = jax.device_put(  # in one transfer
+        (
+            jax.tree.map(cast, params),
+            cast(depths),
+            np.zeros(1, np.int32),
+            np.zeros((), dtype),
+            None if threshold is None else np.asarray(threshold, np.float64),
+        ),
+        device,
     )
-    return jax.device_put(frame, device)
+    return Frame(params=params, depths=depths, base=base, frac=frac, threshold=threshold)
 
 
 def site_range(plan, params, u_lo, u_hi, step0, n_steps):

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .._events import EnsembleEventDetector
+from ._run import Run
 
 
 class AbstractModelRun(abc.ABC):
@@ -103,5 +104,7 @@ class AbstractModelRun(abc.ABC):
         """Strings and arrays that identify the run (and its chunk layout) for checkpoints."""
 
     @abc.abstractmethod
-    def make_run(self, events, member: np.ndarray, status: str, message: str, wall_time: float):
+    def make_run(
+        self, events, member: np.ndarray, status: str, message: str, wall_time: float
+    ) -> Run:
         """The `Run` of the finished loop."""

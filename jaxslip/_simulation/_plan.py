@@ -76,7 +76,7 @@ def _steps_from(steps, cycles, cycle_steps: float, name: str, default_cycles: fl
 
 
 def make_plan(
-    params: Params | None = None,
+    params: Params | CarlsonLangerParams | None = None,
     chain: Chain | None = None,
     *,
     steps: int | None = None,

@@ -8,7 +8,7 @@ import time
 class Progress:
     """Steps done, events found, and tqdm's time remaining."""
 
-    def __init__(self, total: int, enabled: bool, unit: str = "step"):
+    def __init__(self, total: float, enabled: bool, unit: str = "step"):
         from tqdm import tqdm  # here: not loaded by `import jaxslip`
 
         self._bar = tqdm(
@@ -21,7 +21,7 @@ class Progress:
         )
         self._start = time.perf_counter()
 
-    def update(self, n: int, **postfix):
+    def update(self, n: float, **postfix):
         self._bar.update(n)
         if postfix:
             self._bar.set_postfix(postfix, refresh=False)

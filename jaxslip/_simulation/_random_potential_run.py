@@ -233,7 +233,7 @@ def _chunk_failure(
     u_min, u_max = np.asarray(out.u_min, float), np.asarray(out.u_max, float)
     # A NaN or inf anywhere in the chunk reaches the sampled extremes (min and max propagate
     # NaN), so the samples themselves need no second pass.
-    finite = (
+    finite = np.asarray(  # (an array: the states are (members, blocks))
         np.isfinite(u_end).all(axis=1)
         & np.isfinite(w_end).all(axis=1)
         & np.isfinite(u_min).all(axis=1)

@@ -61,16 +61,14 @@ class _Resamples:
         labels = np.asarray(labels, np.int64)
         values = np.zeros((self.n_events, 0)) if values is None else np.asarray(values, float)
         if self.counts is not None:
-            groups = self.n_groups
-            per_group = np.bincount(
-                self.codes * n_labels + labels, minlength=groups * n_labels
-            ).reshape(groups, n_labels)
+            groups, codes = self.n_groups, self.codes
+            assert groups is not None and codes is not None  # set with the counts (_resamples)
+            per_group = np.bincount(codes * n_labels + labels, minlength=groups * n_labels).reshape(
+                groups, n_labels
+            )
             sums = (
                 np.stack(
-                    [
-                        np.bincount(self.codes, weights=column, minlength=groups)
-                        for column in values.T
-                    ],
+                    [np.bincount(codes, weights=column, minlength=groups) for column in values.T],
                     axis=1,
                 )
                 if values.shape[1]
@@ -105,11 +103,11 @@ def _canonical_codes(groups: np.ndarray, values: np.ndarray | None) -> np.ndarra
     codes = codes.reshape(-1).astype(np.int64)
     if values is None or codes.size == 0:
         return codes
-    values = np.asarray(values, np.float64)
-    values = values - values.min()  # the same order for magnitudes shifted by a constant
-    by_group = np.lexsort((values, codes))
+    shifted = np.asarray(values, np.float64)
+    shifted = shifted - shifted.min()  # the same order for magnitudes shifted by a constant
+    by_group = np.lexsort((shifted, codes))
     bounds = np.searchsorted(codes[by_group], np.arange(int(codes.max()) + 2))
-    sorted_values = values[by_group]
+    sorted_values = shifted[by_group]
     # Big-endian bytes of non-negative floats sort as the numbers do: the key is the sorted
     # magnitudes, compared as numbers, at the cost of a byte comparison.
     sorted_values = sorted_values.astype(">f8")
@@ -214,7 +212,7 @@ def _spread(
         return _Spread(
             nothing, np.zeros(n_statistics, bool), np.zeros(0, bool), 0, 0, resamples.notes
         )
-    ok = np.isfinite(replicates).all(axis=1)
+    ok = np.asarray(np.isfinite(replicates).all(axis=1))  # (an array: one per resample)
     n_ok = int(ok.sum())
     n_failed = resamples.n_bootstrap - n_ok
     notes = (

@@ -12,6 +12,7 @@ import numpy as np
 from .._comparison import OFFSET_NAME
 from .._curve_statistic import model_covariance
 from .._evaluation import covariance_weights, has_uncertainty
+from .._gauss_newton import GaussNewton
 from .._targets import BTarget, CurveTarget
 from .._uncertainty import (
     Curvature,
@@ -76,7 +77,8 @@ def fit_errors(problem: FitProblem, path: FitPath, final: FinalRun) -> FitErrors
     # the error of the iterates' mean: consecutive iterates that share `correlated_steps` steps'
     # events (Gauss-Newton's pooled residuals) count as one independent iterate per that many
     n_avg = len(final.averaged)
-    correlated_steps = problem.optimizer.window if problem.newton else 1
+    optimizer = problem.optimizer
+    correlated_steps = optimizer.window if isinstance(optimizer, GaussNewton) else 1
     independent = max(1.0, n_avg / correlated_steps)
     iterates = [path.iterates[i] for i in final.averaged]
     z_sd = (

@@ -49,6 +49,7 @@ def final_run(problem: FitProblem, ensembles: FitEnsembles, path: FitPath) -> Fi
         offset = fit_offset(problem.targets, groups_of, problem.offset_bounds, offset)
     else:
         z, groups_of = path.z, path.start.groups_of
+        assert groups_of is not None  # the loop's first step settles the start
     evaluations = [evaluate(t, groups_of[i], offset) for i, t in enumerate(problem.targets)]
     notes = check_overlap(problem.targets, groups_of, offset, evaluations)
     return FinalRun(z, averaged, groups_of, offset, evaluations, notes)

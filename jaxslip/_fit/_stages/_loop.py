@@ -84,7 +84,8 @@ def optimize(
     history, iterates, offsets, jacobians, jacobian_vars, losses = [], [], [], [], [], []
     recent = []  # Gauss-Newton: (z, events of each target) of the finite steps
     skipped = 0
-    state = problem.optimizer.init(z) if names and not problem.newton else None
+    optimizer = problem.optimizer
+    state = optimizer.init(z) if names and not isinstance(optimizer, GaussNewton) else None
     bar = Progress(total=problem.steps, enabled=progress and bool(names), unit="step")
     for step in range(problem.steps):
         theta = np.exp(z)
@@ -164,7 +165,8 @@ def _measure(problem: FitProblem, ensembles: FitEnsembles, theta, offset, seed) 
     at `offset`); each ensemble is warm-started from its run's end at theta."""
     n_targets, n_names = len(problem.targets), len(problem.names)
     estimates = []
-    groups_of, jac_of, jac_var_of = [None] * n_targets, [None] * n_targets, [None] * n_targets
+    groups_of: list[EventGroups | None] = [None] * n_targets  # each set by its ensemble below
+    jac_of, jac_var_of = [None] * n_targets, [None] * n_targets
     for g, ensemble in enumerate(ensembles.ensembles):
         statistic = ensembles.statistic(g, offset)
         estimate = problem.estimator.estimate(statistic, ensemble, problem.names, theta, seed=seed)
@@ -172,6 +174,7 @@ def _measure(problem: FitProblem, ensembles: FitEnsembles, theta, offset, seed) 
         ensembles.warm_start(g, estimate.snapshot)
         rows = statistic.split(np.asarray(estimate.gradient).reshape(-1, n_names))
         rows_se = statistic.split(np.asarray(estimate.stderr).reshape(-1, n_names))
+        assert estimate.run is not None  # an estimate at theta runs the ensemble there
         events = EventGroups.of_run(estimate.run, ensemble)
         for k, i in enumerate(ensembles.members[g]):
             groups_of[i] = events
@@ -182,7 +185,8 @@ def _measure(problem: FitProblem, ensembles: FitEnsembles, theta, offset, seed) 
 
 def _newton_step(problem: FitProblem, recent, jacobian_history, z, offset) -> np.ndarray:
     """A Gauss-Newton step from the events of the `recent` steps pooled (`_gauss_newton.py`)."""
-    optimizer: GaussNewton = problem.optimizer
+    optimizer = problem.optimizer
+    assert isinstance(optimizer, GaussNewton)  # called when problem.newton
     targets = problem.targets
     recent = recent[-optimizer.window :]
     pooled = [EventGroups.pool([groups[i] for _, groups in recent]) for i in range(len(targets))]
@@ -201,5 +205,7 @@ def _optax_step(problem: FitProblem, z, grad, state):
     """An optax update of z, projected onto the box."""
     import optax  # here: importing optax costs about a second, and `import jaxslip` skips it
 
-    updates, state = problem.optimizer.update(np.asarray(grad), state, z)
+    optimizer = problem.optimizer
+    assert not isinstance(optimizer, GaussNewton)  # called when not problem.newton
+    updates, state = optimizer.update(np.asarray(grad), state, z)
     return problem.clip(np.asarray(optax.apply_updates(z, updates))), state

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,6 +16,9 @@ from .._ensembles import as_targets, match_ensembles
 from .._evaluation import shared_offset_bounds
 from .._gauss_newton import GaussNewton
 from .._targets import BTarget, CurveTarget
+
+if TYPE_CHECKING:
+    import optax
 
 DEFAULT_BOUNDS = {
     "s1": (1.0, 400.0),
@@ -41,7 +45,7 @@ class FitProblem:
     targets: tuple
     ensembles: tuple
     names: tuple[str, ...]
-    optimizer: object
+    optimizer: GaussNewton | optax.GradientTransformation
     estimator: AbstractGradientEstimator
     steps: int
     box: dict

@@ -10,6 +10,7 @@ import numpy as np
 from .._comparison import OFFSET_NAME
 from .._ensembles import FitEnsembles
 from .._evaluation import has_uncertainty
+from .._gauss_newton import GaussNewton
 from .._result import FitResult, TargetFit, target_settings
 from .._uncertainty import determinacy_warnings
 from ._errors import FitErrors
@@ -36,11 +37,13 @@ def report(
 ) -> FitResult:
     """The `FitResult` of a fit (`wall_time`: seconds from the call to the end)."""
     names, start = problem.names, path.start
+    assert start.evaluations is not None  # the loop's first step settles the start
     free = final.offset is not None
     params = dict(zip(names, np.exp(final.z).tolist()))
     init = dict(zip(names, np.asarray(problem.theta0, float).tolist()))
     bounds = dict(problem.box)
-    if free:
+    if final.offset is not None:  # free
+        assert start.offset is not None  # a free offset's first value came with the start
         params[OFFSET_NAME] = float(final.offset)
         init[OFFSET_NAME] = float(start.offset)
         bounds[OFFSET_NAME] = problem.offset_bounds or (-math.inf, math.inf)
@@ -134,6 +137,7 @@ def _notes(
 
 
 def _target_fits(problem: FitProblem, start: Start, final: FinalRun, errors: FitErrors):
+    assert start.evaluations is not None  # settled (`report`)
     return tuple(
         TargetFit(
             target=t,
@@ -153,6 +157,6 @@ def _target_fits(problem: FitProblem, start: Start, final: FinalRun, errors: Fit
 
 def _optimizer_name(problem: FitProblem) -> str:
     optimizer = problem.optimizer
-    if problem.newton:
+    if isinstance(optimizer, GaussNewton):
         return optimizer.description
     return getattr(optimizer, "__name__", None) or type(optimizer).__name__

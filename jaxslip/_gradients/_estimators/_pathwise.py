@@ -142,6 +142,7 @@ class AbstractPathwise(AbstractGradientEstimator):
             )
         r_of = np.repeat(np.arange(ensemble.realizations), use.size)
         j_of = np.tile(use, ensemble.realizations)
+        assert run.window_starts is not None  # the run was given window_steps
         starts = run.window_starts[0][r_of, j_of]  # (W, 2, N)
         steps0 = run.start_step + run.relax_steps + j_of * window
         depths = plan.depths[r_of]

@@ -41,6 +41,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
+from ..._model import AbstractStickSlipField
 from ._iteration import quiet_stage
 from ._state import DONE, StickSlipCarry
 
@@ -70,7 +71,7 @@ class ActiveField(eqx.Module):
     `left_u` / `right_u` is the neighbour's fixed displacement), and whether it has none (a free
     end)."""
 
-    base: eqx.Module
+    base: AbstractStickSlipField
     used: Bool[Array, " slots"]
     left_slot: Int[Array, " slots"]
     right_slot: Int[Array, " slots"]

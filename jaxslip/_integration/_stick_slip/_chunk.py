@@ -177,7 +177,7 @@ def advance_stick_slip(
             record_iteration(loop[3], (c_commit, c_quiet, c_trial, c), field.periodic),
         )
 
-    loop = (jnp.zeros((), jnp.int32), carry, buffers)
+    loop: tuple = (jnp.zeros((), jnp.int32), carry, buffers)  # (+ the transitions, if kept)
     if transitions:
         loop += (Transitions.empty(n_chains, transitions),)
     loop = jax.lax.while_loop(cond, body, loop)

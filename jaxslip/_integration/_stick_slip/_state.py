@@ -165,10 +165,11 @@ class Targets(eqx.Module):
     """When a chain's burn-in and collection end (runtime values, one per chain): at the first
     moment with every block stuck once both its plate travel and its rows reach these."""
 
-    burn_travel: Float[Array, ""]
-    burn_rows: Int[Array, ""]
-    collect_travel: Float[Array, ""]
-    collect_rows: Int[Array, ""]
+    # (NumPy arrays as made by `of`, one entry per chain; JAX arrays inside the compiled chunk)
+    burn_travel: Float[Array | np.ndarray, ""]
+    burn_rows: Int[Array | np.ndarray, ""]
+    collect_travel: Float[Array | np.ndarray, ""]
+    collect_rows: Int[Array | np.ndarray, ""]
 
     @classmethod
     def of(cls, burn_travel, burn_rows, collect_travel, collect_rows, size: int) -> Targets:

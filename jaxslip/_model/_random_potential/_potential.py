@@ -21,9 +21,11 @@ one well per side (the two nearest) leaves an error below `2 k e^{-50}` (about 1
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
+import jax.core
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int, PRNGKeyArray
@@ -83,7 +85,7 @@ def well_force(
     k,
     d,
     m: int,
-    exp=exp,
+    exp: Callable[[Array], Array] = exp,
 ) -> Float[Array, " blocks"]:
     """Force of the 2m wells nearest to each block.
 
@@ -143,7 +145,12 @@ def _select_row(rows: Float[Array, "window ..."], index, n_rows: int):
 
 
 def window_force(
-    q: Float[Array, " blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
+    q: Float[Array, " blocks *batch"],
+    window: DepthWindow,
+    k,
+    d,
+    m: int,
+    exp: Callable[[Array], Array] = exp,
 ) -> Float[Array, " blocks *batch"]:
     """`well_force` with the depths taken from a `DepthWindow` (the same arithmetic, term by
     term, so both give the same force bit for bit)."""
