@@ -48,7 +48,7 @@ from ._solvers import (
     tableau_step,
     uses_constant_step,
 )
-from ._types import Carry, ChunkOutput
+from ._types import Carry, ChunkOutput, Collect
 
 MIN_CHAINS_PER_DEVICE = 16  # with XLA's default loop compilation (a sequence of kernels)
 MIN_CHAINS_WHOLE_LOOPS = 4  # with loops compiled whole (`_jax_configuration.whole_loops`)
@@ -104,7 +104,7 @@ def _kernel(
     carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     rows: int,
     sequential: bool,
     n_valid=None,
@@ -221,7 +221,7 @@ def advance_blocks_major(
     carry,
     frame: Frame,
     n_samples: int,
-    collect: bool,
+    collect: Collect,
     n_devices: int,
     rows: int,
     sequential: bool,

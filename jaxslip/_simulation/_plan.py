@@ -96,7 +96,7 @@ def _draws(seed, n_flat: int, n_keys: int, initial, n_blocks: int):
 
 
 def make_plan(
-    params: Params | None = None,
+    params: Params | CarlsonLangerParams | None = None,
     chain: Chain | None = None,
     *,
     steps: int | None = None,

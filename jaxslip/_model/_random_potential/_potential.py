@@ -21,9 +21,11 @@ one well per side (the two nearest) leaves an error below `2 k e^{-50}` (about 1
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
+import jax.core
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int, PRNGKeyArray
@@ -83,7 +85,7 @@ def well_force(
     k,
     d,
     m: int,
-    exp=exp,
+    exp: Callable[[Array], Array] = exp,
 ) -> Float[Array, " blocks"]:
     """Force of the 2m wells nearest to each block.
 
@@ -142,7 +144,12 @@ def _select_rows(lists, index, low: int, high: int):
 
 
 def window_force(
-    q: Float[Array, " blocks *batch"], window: DepthWindow, k, d, m: int, exp=exp
+    q: Float[Array, " blocks *batch"],
+    window: DepthWindow,
+    k,
+    d,
+    m: int,
+    exp: Callable[[Array], Array] = exp,
 ) -> Float[Array, " blocks *batch"]:
     """`well_force` with the depths taken from a `DepthWindow`: the same depths (a selection,
     exact) and the same arithmetic, term by term (two compiled programs may differ in the last
