@@ -45,8 +45,13 @@ RATES = {
     # 100 seeds: the smallest ratio 0.981 +- 0.017 (lowest 0.921), the largest 1.060 +- 0.017
     # (highest 1.101): 4.8 and 6 sd inside; a variance 25 % off fails
     "delta_method": (0.9, 1.16),
-    "offset_spread": (0.8, 1.2),
-    "correlated_offset_spread": (0.82, 1.18),
+    # The sample sd of n Gaussian fits over the reported error: chi^2(n - 1) about a centre
+    # measured over 6 seeds (1.016 +- 0.036 for 120 fits, 1.000 +- 0.030 for 150): these bounds
+    # fail 2.5e-4 and 2.0e-4 of the seeds there (at most 1.4e-3 and 8.8e-4 with the centre one
+    # error off). The old (0.8, 1.2) and (0.82, 1.18) failed 0.33 % and 0.19 %. With 120 fits a
+    # reported error must be about 30 % off to fail reliably: the noise of 120 fits allows no more.
+    "offset_spread": (0.78, 1.26),
+    "correlated_offset_spread": (0.79, 1.22),
     "independent_understates": 1.3,
 }
 

@@ -7,7 +7,10 @@ import numpy as np
 from conftest import NOTEBOOKS, execute_notebook
 from reference_statistics import maximum_likelihood_b
 
-SAVE = 'np.save("check.npy", np.asarray(run.events.mu[run.member // run.realizations == 0]))'
+SAVE = (
+    "import numpy as np\n"
+    'np.save("check.npy", np.asarray(run.events.mu[run.member // run.realizations == 0]))'
+)
 
 
 def test_fit_notebook_executes(monkeypatch, tmp_path):

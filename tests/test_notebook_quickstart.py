@@ -8,7 +8,10 @@ import pytest
 from conftest import execute_notebook
 from reference_statistics import automatic_window, maximum_likelihood_b
 
-SAVE = 'np.savez("check.npz", mu=run.mu, batch_mu=batch.mu, batch_param=batch.param_index)'
+SAVE = (
+    "import numpy as np\n"
+    'np.savez("check.npz", mu=run.mu, batch_mu=batch.mu, batch_param=batch.param_index)'
+)
 
 
 @pytest.mark.slow
