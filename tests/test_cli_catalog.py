@@ -157,3 +157,12 @@ def test_whitespace_file_with_moments(tmp_path, capsys):
     assert data["rounding_step"] == 0.0 and data["n_events"] == 2000
     # b of the moment magnitude is 1 (the law drawn): within 3 Shi-Bolt errors
     assert abs(data["b"] - 1.0) < 3 * data["b_stderr"]
+
+
+def test_the_parsers_kind_names_are_the_catalogs_kinds():
+    # `jaxslip catalog --kind` lists the names itself, so that building the parser imports no
+    # catalog code (`jaxslip run` starts without it): they must be KINDS's, all of them.
+    from jaxslip._catalogs import KINDS
+    from jaxslip._cli._catalog import KIND_NAMES
+
+    assert KIND_NAMES == tuple(KINDS)

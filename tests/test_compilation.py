@@ -211,12 +211,14 @@ def test_import_does_not_load_heavy_modules(module):
 
 def test_command_line_start_loads_no_scipy_or_plotting():
     # What `jaxslip run` imports before its first step: no SciPy (the run path does not use it
-    # at all, next test), matplotlib and xarray load when first used.
+    # at all, next test), matplotlib and xarray load when first used; nor the catalogs, fits
+    # and gradients that other commands use (0.2 s of CPU on a 2-core Zen 3, issue 31).
     done = _python(
         """
         import sys
         import jaxslip._cli._main
-        print(sorted(m for m in ("scipy", "matplotlib", "xarray", "h5netcdf")
+        print(sorted(m for m in ("scipy", "matplotlib", "xarray", "h5netcdf",
+                                 "jaxslip._catalogs", "jaxslip._fit", "jaxslip._gradients")
                      if m in sys.modules))
     """,
         _clean_env(),

@@ -16,8 +16,13 @@ import math
 
 import jaxslip
 
-from .._catalogs import KINDS
 from ._common import _output_path, _UsageError
+
+# The names of `jaxslip._catalogs.KINDS` (tests/test_catalogs.py checks they are the same),
+# written here so that building the parser imports no catalog code: importing
+# `jaxslip._catalogs` loads the fits and the gradients with it, about a second of every
+# `jaxslip` command's start on a 2-core laptop (issue 31, the main job's time).
+KIND_NAMES = ("magnitude", "log-moment", "moment")
 
 COMPLETENESS = {
     "auto": lambda: jaxslip.MaximumCurvature(),
@@ -44,7 +49,7 @@ def add_catalog_command(commands) -> None:
     )
     catalog.add_argument(
         "--kind",
-        choices=tuple(KINDS),
+        choices=KIND_NAMES,
         default="magnitude",
         help="what the column holds: magnitude (mu = ln 10 (c m + 9.1)), moment (mu = ln M) "
         "or log-moment (log10 M; mu = ln 10 x value); default magnitude",
@@ -127,6 +132,8 @@ def _catalog(args) -> int:
     completeness = _completeness(args.completeness)
     out = None if args.out is None else _output_path(args.out)
     stats_path = None if args.json is None else _output_path(args.json)
+    from .._catalogs import KINDS
+
     kind = KINDS[args.kind](scale=args.magnitude_scale)
     catalog = jaxslip.read_catalog(
         args.file, column=args.column, kind=kind, where=args.where, missing=tuple(args.missing)
