@@ -13,6 +13,7 @@ from __future__ import annotations
 import abc
 
 import equinox as eqx
+from jaxtyping import Array
 
 
 class AbstractStickSlipField(eqx.Module):
@@ -26,19 +27,19 @@ class AbstractStickSlipField(eqx.Module):
     law: eqx.AbstractVar[object]
 
     @abc.abstractmethod
-    def force(self, u, plate, params):
+    def force(self, u, plate, params) -> Array:
         """The force `f_j` of the springs and the plate on every block (before friction)."""
 
     @abc.abstractmethod
-    def friction(self, v, mode, params):
+    def friction(self, v, mode, params) -> Array:
         """The slipping friction magnitude `phi` of every block (any value where stuck)."""
 
     @abc.abstractmethod
-    def acceleration(self, u, v, plate, mode, params):
+    def acceleration(self, u, v, plate, mode, params) -> tuple[Array, Array]:
         """`(U'', friction power)` of every block, both exactly zero where stuck."""
 
     @abc.abstractmethod
-    def force_rate(self, v, params):
+    def force_rate(self, v, params) -> Array:
         """`df_j/dt` of the stuck blocks, from the velocities (zero on stuck blocks)."""
 
     # The nearest-neighbour form, which the active-set stepping (`_integration/_stick_slip/
@@ -47,13 +48,13 @@ class AbstractStickSlipField(eqx.Module):
     # beyond a free end), computed by the caller.
 
     @abc.abstractmethod
-    def coupled_force(self, left, right, u, plate, params):
+    def coupled_force(self, left, right, u, plate, params) -> Array:
         """`force` from the neighbour differences of the displacements."""
 
     @abc.abstractmethod
-    def acceleration_at(self, f, v, mode, params):
+    def acceleration_at(self, f, v, mode, params) -> tuple[Array, Array]:
         """`acceleration` given the force `f`."""
 
     @abc.abstractmethod
-    def coupled_force_rate(self, left, right, params):
+    def coupled_force_rate(self, left, right, params) -> Array:
         """`force_rate` from the neighbour differences of the velocities."""
