@@ -271,6 +271,6 @@ def catalog_curve(
         detection_limit=float(kind.mu(lower)),
         bin_width=float(mu_width),
         min_count=min_count,
-        magnitude_offset=FreeOffset(),  # pyright: ignore[reportArgumentType]  (lab_curve takes one)
+        magnitude_offset=FreeOffset(),
         name=name,
     )

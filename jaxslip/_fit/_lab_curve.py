@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from ._comparison import AllEvents, ObservedEvents
+from ._comparison import AllEvents, FreeOffset, ObservedEvents
 from ._targets import CurveTarget
 
 
@@ -35,7 +35,7 @@ def lab_curve(
     detection_limit: float | None = None,
     bin_width: float = 0.25,
     min_count: int = 10,
-    magnitude_offset=0.0,
+    magnitude_offset: float | FreeOffset = 0.0,
     settings: dict | None = None,
     name: str = "",
 ) -> CurveTarget:

@@ -136,7 +136,8 @@ def _kernel(
         y, qlo, qhi = c
         tau = s.astype(dtype) * h
         if sequential:  # y = (u, w)
-            y = sequential_step(tableau, field, tau, *y, tframe, h)
+            u, w = y
+            y = sequential_step(tableau, field, tau, u, w, tframe, h)
         else:  # y = [u, w], stacked
             y = tableau_step(tableau, field, tau, y, tframe, h)
         q = y[0] + v * ((s + 1).astype(dtype) * h)
