@@ -178,3 +178,32 @@ def test_fit_refuses_a_curve_out_of_reach_before_any_step(tmp_path, capsys):
     assert err.startswith("jaxslip: error:") and "lies above what the model reaches" in err
     assert "no step was spent" in err and "--force" in err and err.count("\n") == 1
     assert not (tmp_path / "fit.json").exists()
+
+
+def test_fit_at_another_chain_length_shows_the_reach_without_refusing(
+    tmp_path, capsys, monkeypatch
+):
+    # The same curve, far above the reach of the shipped scan (N = 50), fitted at N = 8: the
+    # reach of one length does not bound another's, so it is printed with a note and the fit
+    # goes on to its first runs (stopped there: nothing is simulated here).
+    import jaxslip._fit
+
+    class FirstRuns(Exception):
+        pass
+
+    def first_runs(*args, **kwargs):
+        raise FirstRuns
+
+    monkeypatch.setattr(jaxslip._fit, "prepare_ensembles", first_runs)
+    mu = 30.0 + 0.345 * np.arange(10)
+    path = jaxslip.write_target_curve(
+        tmp_path / "steep.csv", mu, -3.0 * (mu - 30.0), np.full(10, 0.05),
+        comments=["bin_width: 0.345"],
+    )  # fmt: skip
+    argv = ["fit", "--target", str(path), "--magnitude-offset", "free", "--normalized-over",
+            "observed", "--params", "k,gamma", "--N", "8", "--out", str(tmp_path / "fit.json")]  # fmt: skip
+    with pytest.raises(FirstRuns):
+        main(argv)
+    out = capsys.readouterr().out
+    assert "the scan is at N = 50, the fit at N = 8" in out and "not checked" in out
+    assert "the target's b would lie above it" in out

@@ -3,7 +3,7 @@
 - The API pages (`docs/api/*.md`) document every name of `jaxslip.__all__`, each once, and no
   other: the names are read from the pages' `{jaxslip-api}` blocks, the list the site is built
   from.
-- The command-line reference (`docs/_ext/jaxslip_cli.py`, the data the CLI page is made of)
+- The command-line reference (`docs/_ext/jaxslip_cli_data.py`, the data the CLI page is made of)
   covers every subcommand and every option string that `jaxslip --help` and `jaxslip COMMAND
   --help` print: argparse's own help formatter, not the page's walk over the parsers.
 - Importing `jaxslip.__main__` (as a documentation builder or a package walker does) runs no
@@ -59,7 +59,7 @@ def test_every_api_page_is_in_the_api_table_of_contents():
 
 def _cli_reference():
     spec = importlib.util.spec_from_file_location(
-        "jaxslip_cli", ROOT / "docs" / "_ext" / "jaxslip_cli.py"
+        "jaxslip_cli_data", ROOT / "docs" / "_ext" / "jaxslip_cli_data.py"
     )
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # its dataclasses look their module up there

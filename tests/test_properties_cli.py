@@ -16,13 +16,12 @@ for the file (one parse and check per example; the fixture's tiny run about 3 s)
 
 import argparse
 import math
+import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 from conftest import examples
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 import jaxslip._fit
 import jaxslip._simulation._chunk_loop as chunk_loop
@@ -113,6 +112,12 @@ def attempt(monkeypatch, capsys, argv):
         status = main(argv)
     except WouldRun:
         status = None
+    finally:
+        # A scan stopped at its first task leaves its partial folder (as an interrupted scan
+        # does, to be resumed): each example starts a new scan, not the last one's remains.
+        if "--out" in argv:
+            out = Path(argv[argv.index("--out") + 1])
+            shutil.rmtree(out.with_name(out.name + ".partial"), ignore_errors=True)
     captured = capsys.readouterr()
     assert "Traceback" not in captured.out + captured.err, captured.err
     lines = captured.err.strip().splitlines()

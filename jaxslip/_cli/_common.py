@@ -57,19 +57,28 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{message} (see `{self.prog} --help`)")
 
 
+# The largest count a flag takes: every integer up to it is exact in float64 (the memory and
+# cost estimates multiply counts in floating point); a count beyond it is a typo, not a run.
+LARGEST_COUNT = 2**53
+
+
 def _integer(text: str) -> int:
-    """An integer, also written as `2e4` or `20_000`."""
+    """An integer, also written as `2e4` or `20_000`, of magnitude at most `LARGEST_COUNT`."""
     try:
-        return int(text)
+        value = int(text)
     except ValueError:
-        pass
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not math.isfinite(value) or value != int(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer")
-    return int(value)
+        try:
+            number = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not math.isfinite(number) or number != int(number):
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer")
+        value = int(number)
+    if abs(value) > LARGEST_COUNT:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is too large: at most 2**53 = {LARGEST_COUNT:.3g}"
+        )
+    return value
 
 
 def _load_array(path: str, flag: str) -> np.ndarray:

@@ -60,9 +60,20 @@ def check_reach(args, targets, names, bounds, params) -> None:
         found = reach.b_range(width, args.boundary, box, fixed)
         name = curve.name or "the curve"
         print(f"reach: {name}: " + found.format(b_mu, se))
-        if args.N != reach.meta.get("N"):
-            print(f"reach: note: the scan is at N = {reach.meta.get('N')}, the fit at N = {args.N}")
         side = found.outside(b_mu, se)
+        if args.N != reach.meta.get("N"):
+            # The reach of one chain length says little about another's (the event sizes and
+            # the crossover scale with N): shown for orientation, never a reason to refuse.
+            print(
+                f"reach: note: the scan is at N = {reach.meta.get('N')}, the fit at N = {args.N}: "
+                "the reach above is not checked (make a scan at this N with "
+                "benchmarks/fits/model_reach.py and pass it with --reach-scan)"
+            )
+            if side:
+                print(
+                    f"reach: note: at N = {reach.meta.get('N')} the target's b would lie {side} it"
+                )
+            continue
         if side and not found.found and not args.force:
             raise _UsageError(
                 f"{name} spans {width:.3g} in mu, wider than the model's small-event branch "
