@@ -33,6 +33,9 @@ import math
 
 import numpy as np
 
+from ._curve_statistic import EventGroups
+from ._evaluation import evaluate, fit_offset
+
 
 @dataclasses.dataclass(frozen=True)
 class GaussNewton:
@@ -112,3 +115,27 @@ class GaussNewton:
         if largest > self.max_step:
             delta = delta * (self.max_step / largest)
         return delta
+
+    def pooled_step(
+        self, targets, offset_bounds, recent, jacobian_history, z, offset
+    ) -> np.ndarray:
+        """The step from the events of the last `window` steps pooled (the module docstring).
+
+        **Arguments:** `targets`; `offset_bounds` (the free offsets' shared bounds, or None);
+        `recent`: per finite step, the newest last, `(z, events)` with `events[i]` the
+        `EventGroups` target i was compared with; `jacobian_history` (as `step`'s); `z`, the
+        current ln theta; `offset`, the current free offset (None: no offset is free).
+        """
+        recent = recent[-self.window :]
+        pooled = [
+            EventGroups.pool([groups[i] for _, groups in recent]) for i in range(len(targets))
+        ]
+        if offset is not None:
+            offset = fit_offset(targets, pooled, offset_bounds, offset)
+        evaluations = [evaluate(t, pooled[i], offset) for i, t in enumerate(targets)]
+        squares = [e.least_squares(t) for e, t in zip(evaluations, targets)]
+        slopes = [e.offset_slope for e in evaluations] if offset is not None else None
+        shift = z - np.mean([past for past, _ in recent], axis=0)
+        return self.step(
+            [r for r, _ in squares], [w for _, w in squares], jacobian_history, slopes, shift
+        )

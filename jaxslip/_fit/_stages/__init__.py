@@ -10,9 +10,9 @@ before it and hands on one object:
 - `_report.py`: the warnings, notes and the `FitResult`.
 """
 
-from ._errors import FitErrors as FitErrors, fit_errors as fit_errors
+from ._errors import FitErrors as FitErrors, fit_errors as fit_errors, path_errors as path_errors
 from ._final import FinalRun as FinalRun, final_run as final_run
 from ._loop import FitPath as FitPath, optimize as optimize
 from ._prepare import DEFAULT_BOUNDS as DEFAULT_BOUNDS, FitProblem as FitProblem, prepare as prepare
-from ._report import report as report
+from ._report import fit_warnings as fit_warnings, report as report, target_fits as target_fits
 from ._start import Start as Start, check_start as check_start, start as start

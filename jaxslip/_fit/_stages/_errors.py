@@ -54,7 +54,17 @@ class FitErrors:
 
 def fit_errors(problem: FitProblem, path: FitPath, final: FinalRun) -> FitErrors:
     """The errors of the fit at `final` from the averaged steps of `path`."""
-    targets, names = problem.targets, problem.names
+    # the error of the iterates' mean: consecutive iterates that share `correlated_steps` steps'
+    # events (Gauss-Newton's pooled residuals) count as one independent iterate per that many
+    optimizer = problem.optimizer
+    correlated_steps = optimizer.window if isinstance(optimizer, GaussNewton) else 1
+    return path_errors(problem.targets, problem.names, correlated_steps, path, final)
+
+
+def path_errors(targets, names, correlated_steps: int, path: FitPath, final: FinalRun) -> FitErrors:
+    """The errors of a fit of `names` to `targets` at `final` from the averaged steps of `path`
+    (`fit_errors`; the Carlson-Langer fit's too): consecutive iterates count as one independent
+    iterate per `correlated_steps`."""
     free = final.offset is not None
     all_names = tuple(names) + ((OFFSET_NAME,) if free else ())
     evaluations = final.evaluations
@@ -74,11 +84,7 @@ def fit_errors(problem: FitProblem, path: FitPath, final: FinalRun) -> FitErrors
         gauss_newton(all_names, jac, weights, jac_var), jac, weights, covariances
     )
     se = curvature.stderr
-    # the error of the iterates' mean: consecutive iterates that share `correlated_steps` steps'
-    # events (Gauss-Newton's pooled residuals) count as one independent iterate per that many
     n_avg = len(final.averaged)
-    optimizer = problem.optimizer
-    correlated_steps = optimizer.window if isinstance(optimizer, GaussNewton) else 1
     independent = max(1.0, n_avg / correlated_steps)
     iterates = [path.iterates[i] for i in final.averaged]
     z_sd = (

@@ -187,17 +187,8 @@ def _newton_step(problem: FitProblem, recent, jacobian_history, z, offset) -> np
     """A Gauss-Newton step from the events of the `recent` steps pooled (`_gauss_newton.py`)."""
     optimizer = problem.optimizer
     assert isinstance(optimizer, GaussNewton)  # called when problem.newton
-    targets = problem.targets
-    recent = recent[-optimizer.window :]
-    pooled = [EventGroups.pool([groups[i] for _, groups in recent]) for i in range(len(targets))]
-    if offset is not None:
-        offset = fit_offset(targets, pooled, problem.offset_bounds, offset)
-    evaluations = [evaluate(t, pooled[i], offset) for i, t in enumerate(targets)]
-    squares = [e.least_squares(t) for e, t in zip(evaluations, targets)]
-    slopes = [e.offset_slope for e in evaluations] if offset is not None else None
-    shift = z - np.mean([past for past, _ in recent], axis=0)
-    return optimizer.step(
-        [r for r, _ in squares], [w for _, w in squares], jacobian_history, slopes, shift
+    return optimizer.pooled_step(
+        problem.targets, problem.offset_bounds, recent, jacobian_history, z, offset
     )
 
 

@@ -1,5 +1,6 @@
 """The fit's report: the warnings and notes in plain words, one `TargetFit` per target, and the
-`FitResult`. Every line a user reads beside the numbers is written in `_warnings` and `_notes`."""
+`FitResult`. Every line a user reads beside the numbers is written in `fit_warnings` and
+`_notes`."""
 
 from __future__ import annotations
 
@@ -47,7 +48,7 @@ def report(
         params[OFFSET_NAME] = float(final.offset)
         init[OFFSET_NAME] = float(start.offset)
         bounds[OFFSET_NAME] = problem.offset_bounds or (-math.inf, math.inf)
-    warnings = _warnings(errors, params)
+    warnings = fit_warnings(errors, params)
     notes = _notes(problem, ensembles, path, final, errors)
     finite = path.finite
     best = min(finite, key=lambda i: path.losses[i]) if finite else 0
@@ -69,7 +70,7 @@ def report(
         bounds=bounds,
         loss_history=loss_history,
         history=path.history,
-        targets=_target_fits(problem, start, final, errors),
+        targets=target_fits(problem.targets, start, final, errors),
         chi2=errors.chi2,
         dof=errors.dof,
         chi2_probability=errors.probability,
@@ -86,8 +87,9 @@ def report(
     )
 
 
-def _warnings(errors: FitErrors, params: dict) -> list[str]:
-    """What makes the errors unreliable: undetermined parameters, a model that misses the data."""
+def fit_warnings(errors: FitErrors, params: dict) -> list[str]:
+    """What makes the errors unreliable: undetermined parameters, a model that misses the data
+    (the Carlson-Langer fit's too)."""
     warnings = determinacy_warnings(errors.curvature, params)
     chi2, dof, probability = errors.chi2, errors.dof, errors.probability
     if errors.with_errors and math.isfinite(probability) and probability < _MISFIT_PROBABILITY:
@@ -136,7 +138,8 @@ def _notes(
     return notes
 
 
-def _target_fits(problem: FitProblem, start: Start, final: FinalRun, errors: FitErrors):
+def target_fits(targets, start: Start, final: FinalRun, errors: FitErrors):
+    """One `TargetFit` per target: at the start, at the fit, its chi^2 term."""
     assert start.evaluations is not None  # settled (`report`)
     return tuple(
         TargetFit(
@@ -151,7 +154,7 @@ def _target_fits(problem: FitProblem, start: Start, final: FinalRun, errors: Fit
             n_points=int(e.value.size),
             points_inside=e.points_inside,
         )
-        for i, (t, e) in enumerate(zip(problem.targets, final.evaluations))
+        for i, (t, e) in enumerate(zip(targets, final.evaluations))
     )
 
 
