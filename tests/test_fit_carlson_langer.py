@@ -2,15 +2,15 @@
 initial states, a magnitude offset and a detection limit as a lab would have them); and what it
 refuses.
 
-Measured (2026-12-25, the shared 2-core VM): from alpha = 2.6, 4 steps went 2.60, 2.53, 2.40,
-2.23 (result 2.31 +/- 0.10); from 2.4, 6 steps gave 2.29 +/- 0.088 (z = 3.3). The fit moves to
-the truth, but slowly, and its error does not cover the distance left after 6 steps: the finite
-differences' noise inflates the Jacobian, which shortens the Gauss-Newton steps (an attenuation
-bias), and the error ignores how far the iterates still are from converged. So the test asserts
-what holds (the fit moves most of the way towards the truth and the offset is recovered), not the
-coverage, which is not met yet (docs/catalog-study.md)."""
+The first version of the fit ran every step on the same initial states and stopped short: from
+alpha = 2.4 it gave 2.29 +/- 0.088 (3.3 errors from the truth 2.0). On one set of initial states
+the loss is a rugged function of alpha (the chaotic chain decorrelates between alphas a tenth
+apart: chi^2 16 at 2.4 between 25 at 2.3 and 135 at 2.6 on the fit's 4 x 10 ensemble), so the
+fit sat in a local minimum of one sample of the loss. The fit now draws new initial states at
+every step and pools the last 4 steps' events (`benchmarks/fits/carlson_langer_recovery.py`,
+docs/catalog-study.md).
+"""
 
-import numpy as np
 import pytest
 
 import jaxslip
@@ -18,7 +18,9 @@ import jaxslip
 CHAIN = jaxslip.Chain(n_blocks=16, initial=jaxslip.RandomOffsets(0.002))
 
 
-@pytest.mark.slow  # 2-4 CPU-minutes (CL runs at N = 16: truth 8 x 40 plate units, 6 steps of 3 x 4 runs)
+# 3.4 CPU-minutes (205 s of CPU on the shared 2-core Zen 3 VM: the truth 8 x 40 plate units at
+# N = 16, 8 steps of 3 x 4 runs of 10 plate units, a final run of 16 x 10)
+@pytest.mark.slow
 def test_alpha_is_recovered_within_its_errors():
     truth = jaxslip.CarlsonLangerParams(alpha=2.0)
     run = jaxslip.simulate(truth, CHAIN, cycles=40, burn_cycles=5, realizations=8, seed=100)
@@ -39,23 +41,23 @@ def test_alpha_is_recovered_within_its_errors():
         realizations=4,
         cycles=10,
         burn_cycles=5,
-        steps=6,
+        steps=8,
         seed=0,
         progress=False,
     )
     alpha, error = result.params["alpha"], result.total_stderr["alpha"]
-    # towards the truth: at least an eighth of the way from 2.4 (measured: 2.29), never past it by
-    # more than the start was away, and with an informative error
-    assert 2.0 - 0.4 < alpha < 2.4 - 0.05, (alpha, error)
-    assert error < 0.5
-    steps = [h["theta"][0] for h in result.history]
-    assert steps[-1] < steps[0]  # it moved down, towards 2.0
-    offset, offset_error = (
-        result.params["magnitude_offset"],
-        result.total_stderr["magnitude_offset"],
-    )
-    assert abs(offset - 1.0) < 3 * offset_error + 0.05  # + half a tenth of a bin of 0.5
-    assert result.dof == len(target.mu) - 2 and np.isfinite(result.chi2)
+    # Within 2 of its reported errors (a right fit fails this 5 % of the time; measured here:
+    # 2.029 +/- 0.095, z = 0.30), and the error small enough that the start, 0.4 away, would fail
+    # the same check: a fit that stays put or reports a huge error cannot pass.
+    assert abs(alpha - 2.0) < 2 * error, (alpha, error)
+    assert error < 0.2, error
+    offset = result.params["magnitude_offset"]
+    offset_error = result.total_stderr["magnitude_offset"]
+    # the lab's offset, 1.0 (measured: 1.014 +/- 0.040)
+    assert abs(offset - 1.0) < 2 * offset_error, (offset, offset_error)
+    # the chain at its fitted alpha describes its own curve (measured: chi^2 20.0 for 16, p 0.22)
+    assert result.dof == len(target.mu) - 2
+    assert result.chi2_probability > 0.001, (result.chi2, result.dof)
 
 
 def test_bad_requests_are_refused():

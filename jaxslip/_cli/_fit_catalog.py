@@ -6,6 +6,7 @@ and `jaxslip/_fit/_carlson_langer/`."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -35,8 +36,8 @@ def add_catalog_fit_flags(fit) -> None:
     group.add_argument(
         "--cl-step",
         type=float,
-        default=0.1,
-        help="Carlson-Langer fits: h of the central differences in ln theta (default 0.1)",
+        default=0.2,
+        help="Carlson-Langer fits: h of the central differences in ln theta (default 0.2)",
     )
 
 
@@ -111,6 +112,8 @@ def plot_residuals(result, path: Path) -> Path | None:
 
 def fit_carlson_langer_command(args, names, targets, bounds, init, out):
     """`jaxslip fit --model carlson-langer`: the chain's parameters fitted to curves."""
+    from .._fit._carlson_langer import CARLSON_LANGER_OPTIMIZER
+
     bad = [n for n in names if n not in ("alpha", "sigma", "l")]
     if bad:
         raise _UsageError(
@@ -143,7 +146,8 @@ def fit_carlson_langer_command(args, names, targets, bounds, init, out):
         steps=args.iterations,
         bounds=bounds,
         relative_step=args.cl_step,
-        max_step=args.max_step,
+        # the Carlson-Langer fit's optimizer (window 4) with the command's --max-step
+        optimizer=dataclasses.replace(CARLSON_LANGER_OPTIMIZER, max_step=args.max_step),
         seed=args.seed,
         progress=not args.quiet,
     )
