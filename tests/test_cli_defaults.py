@@ -565,9 +565,14 @@ FIT = {
     ),
     "learning_rate": (r"\(default ([\d.]+):", "fit adam", lambda r: _call(r, "adam").args[0]),
     "max_step": (
-        r"\(default ([\d.]+)\)",
+        r"\(default ([\d.]+);",
         "fit",
         lambda r: _fit_call(r).kwargs["optimizer"].max_step,
+    ),
+    "max_step (carlson-langer)": (
+        r"--model carlson-langer ([\d.]+)\)",
+        "fit cl",
+        lambda r: _call(r, "fit_carlson_langer").kwargs["optimizer"].max_step,
     ),
     "estimator": (
         r"\(default (\w+),",

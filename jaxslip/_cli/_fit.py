@@ -210,8 +210,9 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     opt.add_argument(
         "--max-step",
         type=float,
-        default=0.15,
-        help="gauss-newton: the largest change of ln(theta) in one step (default 0.15)",
+        default=None,
+        help="gauss-newton: the largest change of ln(theta) in one step (default 0.15; with "
+        "--model carlson-langer 0.3)",
     )
     opt.add_argument(
         "--estimator",
@@ -343,7 +344,7 @@ def _fit(args) -> int:
     out = _output_path(args.out)
     if not (args.iterations >= 1 and math.isfinite(args.learning_rate) and args.learning_rate > 0):
         raise _UsageError("--iterations must be >= 1 and --learning-rate positive")
-    if not (math.isfinite(args.max_step) and args.max_step > 0):
+    if args.max_step is not None and not (math.isfinite(args.max_step) and args.max_step > 0):
         raise _UsageError(f"--max-step {args.max_step:g} must be a positive change of ln(theta)")
     if args.profile and not (args.profile_points >= 3 and args.profile_points % 2 == 1):
         raise _UsageError("--profile-points must be an odd number >= 3")
@@ -404,7 +405,7 @@ def _fit(args) -> int:
     if args.optimizer == GAUSS_NEWTON:
         from .._fit import GaussNewton
 
-        optimizer = GaussNewton(max_step=args.max_step)
+        optimizer = GaussNewton(max_step=0.15 if args.max_step is None else args.max_step)
     else:
         import optax
 

@@ -146,8 +146,10 @@ def fit_carlson_langer_command(args, names, targets, bounds, init, out):
         steps=args.iterations,
         bounds=bounds,
         relative_step=args.cl_step,
-        # the Carlson-Langer fit's optimizer (window 4) with the command's --max-step
-        optimizer=dataclasses.replace(CARLSON_LANGER_OPTIMIZER, max_step=args.max_step),
+        # the Carlson-Langer fit's optimizer (max step 0.3, window 4), or with --max-step
+        optimizer=CARLSON_LANGER_OPTIMIZER
+        if args.max_step is None
+        else dataclasses.replace(CARLSON_LANGER_OPTIMIZER, max_step=args.max_step),
         seed=args.seed,
         progress=not args.quiet,
     )
