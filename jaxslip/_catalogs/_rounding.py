@@ -44,7 +44,7 @@ def check_bin_width(width: float, step: float, unit: str = "") -> int:
     if step <= 0:
         return 0
     ratio = width / step
-    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+    if not np.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
         raise ValueError(
             f"bin width {width:g}{unit} is not a whole number of the catalog's rounding step "
             f"{step:g}: its bins would hold unequal numbers of rounded values; use "

@@ -266,6 +266,13 @@ def catalog_curve(
             )
     # bins on the column's axis mapped to mu (linear): edges lower + k w, w in mu units
     mu_width = statistics.bin_width * kind.mu_per_x
+    span = float(above.max() - lower) if above.size else 0.0
+    if span < 2 * statistics.bin_width:
+        raise ValueError(
+            f"bins of bin_width = {statistics.bin_width:g} leave fewer than two bins between the "
+            f"completeness {statistics.completeness:.4g} and the largest event (a span of "
+            f"{span:.4g} on the column's axis): use narrower bins"
+        )
     return lab_curve(
         kind.mu(above),
         detection_limit=float(kind.mu(lower)),

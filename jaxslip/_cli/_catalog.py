@@ -16,7 +16,7 @@ import math
 
 import jaxslip
 
-from ._common import _output_path, _UsageError
+from ._common import _output_path, _refuse_nan, _UsageError
 
 # The names of `jaxslip._catalogs.KINDS` (tests/test_catalogs.py checks they are the same),
 # written here so that building the parser imports no catalog code: importing
@@ -125,6 +125,12 @@ def _completeness(text: str):
 
 
 def _catalog(args) -> int:
+    _refuse_nan(args)  # --missing nan too: NaN cells are missing already, a NaN flag is a slip
+    if args.bin_width is not None and not (math.isfinite(args.bin_width) and args.bin_width > 0):
+        raise _UsageError(
+            f"--bin-width {args.bin_width:g} must be a positive width on the column's axis "
+            "(a whole number of the catalog's rounding steps)"
+        )
     if not (math.isfinite(args.magnitude_scale) and args.magnitude_scale > 0):
         raise _UsageError(f"--magnitude-scale {args.magnitude_scale:g} must be positive")
     if args.bootstrap < 2:
