@@ -78,6 +78,38 @@ def examples(n: int) -> int:
     return n * (THOROUGH_FACTOR if os.environ.get("HYPOTHESIS_PROFILE") == "thorough" else 1)
 
 
+# The test files that take longest, longest first (worker-seconds of the whole suite, measured
+# with `python -m pytest --durations=0` on the 2-core Zen 3 VM on 2026-12-25; each is at least
+# 1.5 % of the suite). `--dist loadfile` hands whole files to the workers in collection order,
+# so a long file collected last runs alone at the end while the other core idles (about 3
+# minutes of the suite's 20 there): longest first, the rest in their usual order, leaves the
+# short files for the end (longest processing time first).
+LONGEST_FILES = (
+    "test_carlson_langer_reading.py",
+    "test_fit_lab.py",
+    "test_gradients.py",
+    "test_carlson_langer_active.py",
+    "test_scan.py",
+    "test_kernels.py",
+    "test_carlson_langer_runs.py",
+    "test_reproduce.py",
+    "test_fit_carlson_langer.py",
+    "test_public_surface.py",
+    "test_carlson_langer_reference.py",
+    "test_integration.py",
+    "test_compilation.py",
+    "test_model.py",
+    "test_literal_ends.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Run the longest test files first (`LONGEST_FILES`); within a file, the tests keep their
+    order (the sort is stable)."""
+    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 def pytest_xdist_auto_num_workers(config):
     """`-n auto` (pyproject.toml's addopts): one worker per core, at most 4. Each worker is a JAX
     process with two CPU devices and its own compiled programs; much of the suite's work is
