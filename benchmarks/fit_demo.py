@@ -42,8 +42,11 @@ FULL = {
     "realizations": 8,
     "cycles": 2.0,
     "burn": 15.0,
-    "recovery_iterations": 40,
-    "b_iterations": 20,
+    # issue 30: 16 Gauss-Newton steps with central differences (5 parameter sets each) for the
+    # recovery, 8 Adam steps with central differences (9 sets) for b; they were 40 Adam steps with
+    # Smoothed (4 pairs: 9 sets) and 20 with Smoothed (5 pairs: 11 sets)
+    "recovery_iterations": 16,
+    "b_iterations": 8,
     "scan_realizations": 8,
     "scan_cycles": 3.0,
 }
@@ -224,14 +227,8 @@ def main(argv=None):
             "k,gamma",
             "--init",
             "k=250,gamma=3",
-            "--directions",
-            "4",
-            "--scale",
-            "0.1",
             "--seed",
             "1",
-            "--optimizer",
-            "adam",
             "--out",
             str(out_dir / "recovery.json"),
             *common_flags(settings, settings["recovery_iterations"]),
@@ -247,10 +244,6 @@ def main(argv=None):
                 str(b),
                 "--params",
                 "s1,s2,k,gamma",
-                "--directions",
-                "5",
-                "--scale",
-                "0.1",
                 "--seed",
                 "2",
                 "--optimizer",
@@ -317,18 +310,12 @@ def rerender(out_dir: Path, report: Path) -> None:
 
 
 def write_report(path: Path, report: str) -> None:
-    """Write docs/fits.md, keeping the section `fit_lab.py` writes (between its markers)."""
-    begin, end = "<!-- fit_lab.py: begin -->", "<!-- fit_lab.py: end -->"
+    """Write docs/fits.md: this script's part, then everything of the old file from the section
+    `fit_lab.py` writes (between its markers) on, which other scripts and hands keep."""
+    begin = "<!-- fit_lab.py: begin -->"
     old = path.read_text() if path.exists() else ""
-    if begin in old and end in old:
-        report = (
-            report.rstrip("\n")
-            + "\n\n"
-            + begin
-            + old.split(begin, 1)[1].split(end, 1)[0]
-            + end
-            + "\n"
-        )
+    if begin in old:
+        report = report.rstrip("\n") + "\n\n" + begin + old.split(begin, 1)[1]
     path.write_text(report)
 
 
@@ -347,10 +334,11 @@ def render(settings, recovery, b_fits, scan, out_dir, wall, cpu, load, quick, ve
             f"Every fit: N = {settings['N']}, {settings['realizations']} realizations "
             f"(potentials other than the target's), burn-in {settings['burn']:g} cycles at the "
             f"initial parameters, then per step 1 relaxation cycle and {settings['cycles']:g} "
-            "collected "
-            "cycles from the previous step's state; `Smoothed` gradients (relative scale 0.1, "
-            "4-5 antithetic pairs), Adam on ln theta (learning rate 0.05 for the curve, 0.1 for "
-            "b), the last half of the iterates averaged."
+            "collected cycles from the previous step's state; gradients: "
+            f"{recovery['estimator']}; the curve: {recovery['optimizer']} on ln theta, "
+            f"{recovery['steps']} steps; b: {next(iter(b_fits.values()))['optimizer']} "
+            f"(learning rate 0.1), {next(iter(b_fits.values()))['steps']} steps; the last half "
+            "of the iterates averaged."
         ),
         "",
         "## Recovery from a synthetic curve",

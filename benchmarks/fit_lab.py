@@ -51,8 +51,10 @@ FULL = {
     "realizations": 16,
     "cycles": 2.0,
     "relax": 1.0,
-    "directions": 6,
-    "iterations": 24,
+    # issue 30: central differences (5 parameter sets per step for k, gamma) and 16 steps, where
+    # the replicates of issue 14 ran `--estimator smoothed --directions 6` (13 sets) for 24
+    "estimator": "central-differences",
+    "iterations": 16,
     "replicates": 5,
     "profile_cycles": 4.0,
     "profile_points": 5,
@@ -66,7 +68,7 @@ QUICK = {
     "realizations": 4,
     "cycles": 2.0,
     "relax": 0.5,
-    "directions": 3,
+    "estimator": "central-differences",
     "iterations": 2,
     "replicates": 1,
     "profile_cycles": 0.5,
@@ -140,8 +142,9 @@ def fit_flags(settings, seed: int, fit_seed: int) -> list[str]:
         str(settings["burn"]),
         "--relax-cycles",
         str(settings["relax"]),
-        "--directions",
-        str(settings["directions"]),
+        "--estimator",
+        settings["estimator"],
+        *(["--directions", str(settings["directions"])] if "directions" in settings else []),
         "--iterations",
         str(settings["iterations"]),
         "--seed",
@@ -302,7 +305,7 @@ def render(saved: dict, out: Path) -> str:
             f"observed`): N = {s['N']}, {s['realizations']} realizations on other potentials, "
             f"burn-in {s['burn']:g} cycles at k = {INIT['k']:g}, gamma = {INIT['gamma']:g}, "
             f"then per step {s['relax']:g} relaxation and {s['cycles']:g} collected cycles; "
-            f"`Smoothed` gradients ({s['directions']} antithetic pairs, scale 0.1), "
+            f"gradients: {saved['single'][0]['fit'].get('estimator', s['estimator'])}; "
             f"`{saved['single'][0]['fit']['optimizer']}` on ln theta (damped Gauss-Newton "
             "steps, `jaxslip.GaussNewton`: the residuals of the last 6 steps' events pooled, "
             "the median of their Jacobians), "

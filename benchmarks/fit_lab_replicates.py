@@ -13,8 +13,11 @@ resumes). Prints, per parameter, the mean of the fits, the mean z with its stand
 sum z^2 with its chi^2 probability, and the same over all z-scores.
 
 Usage: `python benchmarks/fit_lab_replicates.py --limit -2.565 [--replicates 0:7]
-[--out benchmarks/results/fit_lab_replicates_L-2.565.json]`. About 4-5 minutes per replicate
-on 2 cores.
+[--out benchmarks/results/fit_lab_replicates_L-2.565_central-differences.json]`. The default file
+is named after the detection limit and the fit's estimator (`fit_lab.FULL`); a file whose
+settings differ from today's is not resumed. About 2 minutes per replicate on 2 idle cores with
+central differences and 16 steps (issue 30), 6 with `Smoothed` (6 pairs) and 24 steps (issue 14:
+`fit_lab_replicates_L-2.565.json`).
 """
 
 from __future__ import annotations
@@ -75,14 +78,22 @@ def main(argv=None):
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     first, last = (int(x) for x in args.replicates.split(":"))
+    settings = fit_lab.FULL
     out = Path(
-        args.out or ROOT / "benchmarks" / "results" / f"fit_lab_replicates_L{args.limit:g}.json"
+        args.out
+        or ROOT
+        / "benchmarks"
+        / "results"
+        / f"fit_lab_replicates_L{args.limit:g}_{settings['estimator']}.json"
     )
     saved = json.loads(out.read_text()) if out.exists() else {}
     if saved and saved["limit"] != args.limit:
         raise SystemExit(f"{out} holds replicates at L = {saved['limit']}, not {args.limit}")
+    if saved and saved["settings"] != settings:
+        raise SystemExit(
+            f"{out} holds replicates with other settings ({saved['settings']}); give another --out"
+        )
     done = {r["replicate"]: r for r in saved.get("replicates", [])}
-    settings = fit_lab.FULL
     truth = {**fit_lab.TRUTH, "magnitude_offset": fit_lab.OFFSET}
     machine = _common.machine()
     with tempfile.TemporaryDirectory(dir=ROOT / "benchmarks" / "results") as scratch:

@@ -9,26 +9,37 @@ a compile run; wall time and the process's CPU time, since the machine is shared
    (`jax.vjp` with `jax.checkpoint` every 250 samples, one output).
 2. **Whole estimates** of db/d(s1, s2, k, gamma) against a forward run of the same ensemble (one
    parameter set, the same realizations, relax and collection): `PathwiseForward`,
-   `PathwiseReverse`, `Smoothed()` (21 parameter sets) and `FiniteDifferences()` (17 sets).
+   `PathwiseReverse`, `Smoothed()` (41 parameter sets), `Smoothed(n_directions=4)` (9 sets, the
+   cost of central differences), `CentralDifferences()` (9 sets: the centre and a pair per
+   parameter) and `FiniteDifferences()` (17 sets), with their member-steps against the forward
+   run's.
 
-Usage: `python benchmarks/gradient_cost.py [--quick] [--repeats 3]`
+Usage: `python -m benchmarks.gradient_cost [--quick] [--repeats 3] [--estimates-only
+[--realizations 12 --relax-cycles 1.5 --cycles 4]] [--json FILE]` (from the repository root).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 
 import jaxslip
+from benchmarks import _common  # run as `python -m benchmarks.gradient_cost`
 from jaxslip._gradients._ensemble import Ensemble
 from jaxslip._gradients._ensemble_statistics import MaximumLikelihoodB
 from jaxslip._gradients._estimators._base import parameter_sets
-from jaxslip._gradients._estimators._finite_differences import FiniteDifferences
+from jaxslip._gradients._estimators._finite_differences import (
+    CentralDifferences,
+    FiniteDifferences,
+)
 from jaxslip._gradients._estimators._pathwise import (
     PathwiseForward,
     PathwiseReverse,
@@ -123,28 +134,45 @@ def ad_passes(ensemble, statistic, window_cycles, repeats):
     return results
 
 
-def whole_estimates(ensemble, statistic, repeats):
+def whole_estimates(ensemble, statistic, repeats, pathwise=True):
     theta0 = np.array([float(getattr(ensemble.params, n)) for n in NAMES])
     one_set = parameter_sets(ensemble, NAMES, theta0[None])
     out = {"forward run (1 set)": measure(lambda: ensemble.run(one_set), repeats)}
-    for name, estimator in (
+    members = {"forward run (1 set)": 1.0}
+    estimators = [
         ("PathwiseForward", PathwiseForward(window_cycles=0.25)),
         ("PathwiseReverse", PathwiseReverse(window_cycles=0.25)),
+    ]
+    estimators = estimators if pathwise else []
+    estimators += [
         ("Smoothed()", Smoothed()),
+        ("Smoothed(n_directions=4)", Smoothed(n_directions=4)),
+        ("CentralDifferences()", CentralDifferences()),
         ("FiniteDifferences()", FiniteDifferences()),
-    ):
+    ]
+    forward = ensemble.realizations * (ensemble.relax_steps + ensemble.steps)
+    for name, estimator in estimators:
         out[name] = measure(lambda e=estimator: e.estimate(statistic, ensemble, NAMES), repeats)
-    return out
+        estimate = estimator.estimate(statistic, ensemble, NAMES)
+        members[name] = estimate.member_steps / forward
+    return out, members
 
 
-def table(rows, baseline):
+def table(rows, baseline, members=None):
     wall0, cpu0 = rows[baseline]
-    lines = ["| computation | wall s | CPU s | wall ratio | CPU ratio |", "|---|---|---|---|---|"]
+    extra = " member-steps ratio |" if members else ""
+    lines = [
+        "| computation | wall s | CPU s | wall ratio | CPU ratio |" + extra,
+        "|---|---|---|---|---|" + ("---|" if members else ""),
+    ]
     for name, value in rows.items():
         if not isinstance(value, tuple):
             continue
         wall, cpu = value
-        lines.append(f"| {name} | {wall:.2f} | {cpu:.2f} | {wall / wall0:.2f} | {cpu / cpu0:.2f} |")
+        tail = f" {members[name]:.0f} |" if members else ""
+        lines.append(
+            f"| {name} | {wall:.2f} | {cpu:.2f} | {wall / wall0:.2f} | {cpu / cpu0:.2f} |" + tail
+        )
     return "\n".join(lines)
 
 
@@ -152,11 +180,22 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="N = 16, tiny ensemble")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--estimates-only",
+        action="store_true",
+        help="only the whole estimates (no pathwise), on an ensemble of the sizes below",
+    )
+    parser.add_argument("--realizations", type=int, default=12)
+    parser.add_argument("--relax-cycles", type=float, default=1.5)
+    parser.add_argument("--cycles", type=float, default=4.0)
+    parser.add_argument("--json", default=None, help="also write the figures here")
     args = parser.parse_args(argv)
     n_blocks = 16 if args.quick else 50
     realizations = 4 if args.quick else 16
     statistic = MaximumLikelihoodB()
     load = os.getloadavg()[0]
+    if args.estimates_only:
+        return estimates_only(args, n_blocks, statistic, load)
     ensemble = Ensemble.prepare(
         jaxslip.Params(),
         jaxslip.Chain(n_blocks=n_blocks),
@@ -187,13 +226,47 @@ def main(argv=None):
             horizon_cycles=400.0,
         )
     )
-    estimates = whole_estimates(small, statistic, max(1, args.repeats - 2))
+    estimates, members = whole_estimates(small, statistic, max(1, args.repeats - 2))
     print(
         f"## Whole estimates, {small.realizations} realizations x "
         f"{(small.relax_steps + small.steps) / small.cycle_steps:g} cycles, N = {n_blocks} "
         f"(load average {os.getloadavg()[0]:.1f})\n"
     )
-    print(table(estimates, "forward run (1 set)"))
+    print(table(estimates, "forward run (1 set)", members))
+
+
+def estimates_only(args, n_blocks, statistic, load):
+    machine = _common.machine()
+    ensemble = Ensemble.prepare(
+        jaxslip.Params(),
+        jaxslip.Chain(n_blocks=n_blocks),
+        realizations=args.realizations,
+        burn_cycles=2.0 if args.quick else 10.0,
+        relax_cycles=args.relax_cycles,
+        cycles=args.cycles,
+        seed=1,
+        horizon_cycles=400.0,
+    )
+    estimates, members = whole_estimates(ensemble, statistic, args.repeats, pathwise=False)
+    print(
+        f"## Whole estimates, {ensemble.realizations} realizations x "
+        f"{(ensemble.relax_steps + ensemble.steps) / ensemble.cycle_steps:g} cycles, N = "
+        f"{n_blocks} (load average {load:.1f} / {os.getloadavg()[0]:.1f})\n"
+    )
+    print(table(estimates, "forward run (1 set)", members))
+    if args.json:
+        Path(args.json).write_text(
+            json.dumps(
+                {
+                    "command": "python -m benchmarks.gradient_cost " + " ".join(sys.argv[1:]),
+                    "machine": machine,
+                    "load_end": os.getloadavg()[0],
+                    "wall_cpu_s": {k: list(v) for k, v in estimates.items()},
+                    "member_steps_ratio": members,
+                },
+                indent=1,
+            )
+        )
 
 
 if __name__ == "__main__":

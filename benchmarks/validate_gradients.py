@@ -4,37 +4,59 @@ For db/ds1, db/ds2, db/dk and db/dgamma (b: maximum likelihood on the small-even
 paper's standard set and at k = 320, gamma = 5, every estimator is compared with the reference --
 regression finite differences over 5 points per parameter, common random numbers, paired bootstrap
 over realizations -- run on an *independent* ensemble. An estimator passes where |z| < 3, the sign
-agrees and the magnitude ratio lies in [0.5, 2] (`jaxslip._gradients._gradient_check`). The report
-also holds the diagnostics: the pathwise gradient and the state tangent against the window length,
-heavy tails of the per-window pathwise terms, and the correlation of paired runs.
+agrees and the magnitude ratio lies in [0.5, 2] (`jaxslip._gradients._gradient_check`).
+
+The estimators that run several parameter sets (smoothed, central differences) are run on
+`seeds` independent ensembles (other potentials, other directions): their z-scores pooled over the
+seeds, the points and the parameters are checked two-sided (`calibration`: a chi^2 test and the
+fractions inside +/-1 and +/-2), and the spread of their estimates between the seeds is held
+against their reported errors (a check that does not lean on the reference). Their cost is
+counted in member-steps and in wall time against a forward run of the same ensemble.
+
+The report also holds the diagnostics: the pathwise gradient and the state tangent against the
+window length, heavy tails of the per-window pathwise terms, and the correlation of paired runs.
 
 Writes docs/gradients.md (and, with --json, the numbers).
 
-Usage: `python benchmarks/validate_gradients.py [--quick] [--out docs/gradients.md] [--json FILE]`
-The full run takes about 10-15 minutes on 2 CPU cores; --quick (N = 16, small ensembles) about
-2 minutes and only checks that the pipeline works.
+Usage: `python -m benchmarks.validate_gradients [--quick] [--seeds 5] [--out docs/gradients.md]
+[--json FILE]` from the repository root. The full run takes about an hour on 2 CPU cores; --quick
+(N = 16, small ensembles, 2 seeds) a few minutes and only checks that the pipeline works.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
+import pickle
 import platform
 import resource
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 import jaxslip
+from benchmarks import _common  # run as `python -m benchmarks.validate_gradients`
 from jaxslip._gradients._ensemble import Ensemble
 from jaxslip._gradients._ensemble_statistics import MaximumLikelihoodB
-from jaxslip._gradients._estimators._finite_differences import FiniteDifferences
+from jaxslip._gradients._estimators._base import parameter_sets
+from jaxslip._gradients._estimators._finite_differences import (
+    CentralDifferences,
+    FiniteDifferences,
+)
 from jaxslip._gradients._estimators._pathwise import PathwiseForward, PathwiseReverse
 from jaxslip._gradients._estimators._smoothed import Smoothed
-from jaxslip._gradients._gradient_check import RATIO_RANGE, Z_LIMIT, compare_to_reference
+from jaxslip._gradients._gradient_check import (
+    RATIO_RANGE,
+    SIGNIFICANT,
+    Z_LIMIT,
+    calibration,
+    compare_to_reference,
+)
 from jaxslip._gradients._pathwise_growth import pathwise_growth
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,6 +86,9 @@ FULL = {
     "fd_span": 0.2,
     "smoothing_scale": 0.1,
     "smoothing_directions": 20,
+    "smoothing_directions_small": 4,
+    "central_spans": (0.05, 0.1, 0.2),
+    "seeds": 5,
     "window_cycles": 0.25,
     "growth_realizations": 4,
     "growth_windows": (0.05, 0.1, 0.25, 0.5, 1.0),
@@ -80,6 +105,9 @@ QUICK = {
     "fd_span": 0.2,
     "smoothing_scale": 0.1,
     "smoothing_directions": 4,
+    "smoothing_directions_small": 2,
+    "central_spans": (0.1, 0.2),
+    "seeds": 2,
     "window_cycles": 0.25,
     "growth_realizations": 2,
     "growth_windows": (0.1, 0.25, 0.5),
@@ -107,6 +135,78 @@ def log(message: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {message}", flush=True)
 
 
+PATHWISE = "pathwise (forward)"
+SMOOTHED = "smoothed"
+
+
+def seeded_estimators(settings) -> dict:
+    """The estimators run on every seed's ensemble, by the name the report gives them."""
+    out = {
+        SMOOTHED: Smoothed(
+            scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions"]
+        ),
+        f"smoothed ({settings['smoothing_directions_small']} pairs)": Smoothed(
+            scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions_small"]
+        ),
+    }
+    for span in settings["central_spans"]:
+        out[central_name(span)] = CentralDifferences(span=span)
+    return out
+
+
+def former(name: str) -> str:
+    return f"{name}, former bootstrap"
+
+
+def with_former_bootstrap(estimate, estimator, statistic, ensemble, seed):
+    """The same estimate with the errors of the bootstrap `Smoothed` had until issue 30: the
+    realizations *and* the directions resampled together (its code, kept here for the record)."""
+    from jaxslip._gradients._estimators._base import (
+        bootstrap_picks,
+        nan_std,
+        resampled_totals,
+        set_summaries,
+    )
+    from jaxslip._gradients._estimators._smoothed import smoothed_gradient
+
+    m = estimator.n_directions
+    eps, sigma = estimate.diagnostics["directions"], estimate.diagnostics["sigma"]
+    summaries = set_summaries(statistic, estimate.run, ensemble.cycle_steps)
+    rng = np.random.default_rng(10_000 + seed)
+    picks = bootstrap_picks(rng, estimator.n_bootstrap, ensemble.realizations)
+    boot_values = statistic.finalize_many(resampled_totals(summaries, picks))  # (B, S)
+    boot = []
+    for b in range(estimator.n_bootstrap):
+        d = rng.integers(0, m, size=m)
+        values = boot_values[b, np.concatenate([[0], 1 + d, 1 + m + d])]
+        with np.errstate(invalid="ignore"):
+            half = 0.5 * (values[1 : 1 + m] - values[1 + m :])
+        boot.append(smoothed_gradient(half[None], eps[d], estimator.control_variate)[0] / sigma)
+    return dataclasses.replace(
+        estimate,
+        stderr=nan_std(np.asarray(boot)),
+        estimator=estimate.estimator + " (former bootstrap: realizations and directions)",
+    )
+
+
+def central_name(span: float) -> str:
+    return f"central (h = {span:g})"
+
+
+def forward_time(ensemble, names, repeats: int = 2) -> float:
+    """Wall seconds of a forward run of the ensemble at its base parameters (one parameter set),
+    the least of `repeats` after a compile run."""
+    theta = np.array([float(getattr(ensemble.params, n)) for n in names])
+    params = parameter_sets(ensemble, names, theta[None])
+    ensemble.run(params)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        ensemble.run(params)
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
 def run_point(label, values, settings, statistic, index):
     chain = jaxslip.Chain(n_blocks=settings["n_blocks"])
     params = jaxslip.Params(**values)
@@ -121,36 +221,59 @@ def run_point(label, values, settings, statistic, index):
     reference_ensemble = Ensemble.prepare(
         params, chain, realizations=settings["realizations_reference"], seed=1000 + index, **common
     )
-    estimator_ensemble = Ensemble.prepare(
-        params, chain, realizations=settings["realizations_estimators"], seed=2000 + index, **common
-    )
-    timings["burn-in (both ensembles)"] = time.perf_counter() - start
-    log(f"{label}: burnt in ({timings['burn-in (both ensembles)']:.0f} s)")
+    timings["burn-in (reference)"] = time.perf_counter() - start
+    log(f"{label}: burnt in ({timings['burn-in (reference)']:.0f} s)")
     reference = FiniteDifferences(
         n_points=settings["fd_points"], span=settings["fd_span"]
     ).estimate(statistic, reference_ensemble, NAMES, seed=index)
     timings["reference"] = reference.wall_time
     log(f"{label}: reference done ({reference.wall_time:.0f} s), b = {float(reference.value):.3f}")
-    estimators = {
-        "smoothed": Smoothed(
-            scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions"]
-        ),
-        "pathwise (forward)": PathwiseForward(window_cycles=settings["window_cycles"]),
-    }
-    estimates = {}
-    for name, estimator in estimators.items():
-        estimates[name] = estimator.estimate(statistic, estimator_ensemble, NAMES, seed=index)
-        timings[name] = estimates[name].wall_time
-        log(f"{label}: {name} done ({estimates[name].wall_time:.0f} s)")
-    checks = {name: compare_to_reference(e, reference) for name, e in estimates.items()}
+    seeds = []
+    for s in range(settings["seeds"]):
+        # seed 0 is the single estimator ensemble of the earlier validations (2000 + index)
+        ensemble = Ensemble.prepare(
+            params,
+            chain,
+            realizations=settings["realizations_estimators"],
+            seed=2000 + index + 10 * s,
+            **common,
+        )
+        estimators = seeded_estimators(settings)
+        if s == 0 and settings["pathwise"]:
+            estimators[PATHWISE] = PathwiseForward(window_cycles=settings["window_cycles"])
+        forward = forward_time(ensemble, NAMES)
+        estimates = {}
+        for name, estimator in estimators.items():
+            estimates[name] = estimator.estimate(statistic, ensemble, NAMES, seed=index + 10 * s)
+            if isinstance(estimator, Smoothed):
+                estimates[former(name)] = with_former_bootstrap(
+                    estimates[name], estimator, statistic, ensemble, seed=index + 10 * s
+                )
+        log(
+            f"{label}: seed {s} done (forward run {forward:.1f} s; "
+            + ", ".join(f"{n} {e.wall_time:.0f} s" for n, e in estimates.items())
+            + ")"
+        )
+        seeds.append(
+            {
+                "estimates": estimates,
+                "checks": {n: compare_to_reference(e, reference) for n, e in estimates.items()},
+                "forward_time": forward,
+                "forward_member_steps": ensemble.realizations
+                * (ensemble.relax_steps + ensemble.steps),
+                "ensemble": ensemble,
+            }
+        )
     return {
         "label": label,
         "values": values,
+        "settings": settings,
         "reference": reference,
-        "estimates": estimates,
-        "checks": checks,
+        "estimates": seeds[0]["estimates"],
+        "checks": seeds[0]["checks"],
+        "seeds": seeds,
         "timings": timings,
-        "estimator_ensemble": estimator_ensemble,
+        "estimator_ensemble": seeds[0]["ensemble"],
     }
 
 
@@ -174,16 +297,122 @@ def reverse_mode_check(ensemble, statistic, settings):
     }
 
 
+def seeded_names(results) -> list[str]:
+    """The estimators run on every seed (in the report's order)."""
+    return [n for n in results[0]["seeds"][-1]["estimates"] if n != PATHWISE]
+
+
+def seed_summary(results, name) -> dict:
+    """One estimator over every seed and point: its cost against a forward run, its passes, the
+    calibration of its z-scores against the reference, and the spread of its estimates between
+    the seeds against its reported errors."""
+    z, passes, decidable, se_ratio, members, walls, sets, spread, spread_dof = (
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+        [],
+        0,
+    )
+    bias_z, error = [], []
+    for res in results:
+        g_all, se_all = [], []
+        for seed in res["seeds"]:
+            estimate, checks = seed["estimates"][name], seed["checks"][name]
+            z += [c.z for c in checks]
+            judged = [c for c in checks if abs(c.reference) >= SIGNIFICANT * c.reference_stderr]
+            passes.append(sum(c.verdict == "pass" for c in judged))
+            decidable.append(len(judged))
+            se_ratio += [c.stderr / c.reference_stderr for c in checks]
+            error += [c.estimate - c.reference for c in checks]
+            members.append(estimate.member_steps / seed["forward_member_steps"])
+            walls.append(estimate.wall_time / seed["forward_time"])
+            sets.append(estimate.diagnostics["n_sets"])
+            g, se = estimate.relative()
+            g_all.append(g)
+            se_all.append(se)
+        g_all, se_all = np.asarray(g_all), np.asarray(se_all)  # (seeds, P)
+        weight = 1.0 / se_all**2
+        mean = np.sum(weight * g_all, axis=0) / np.sum(weight, axis=0)
+        spread += ((g_all - mean) / se_all).reshape(-1).tolist()
+        spread_dof += (len(g_all) - 1) * g_all.shape[1]
+        # the seeds' mean against the reference: what is left of it is bias
+        ref, ref_se = res["reference"].relative()
+        bias_z += ((mean - ref) / np.sqrt(1.0 / np.sum(weight, axis=0) + ref_se**2)).tolist()
+    return {
+        "sets": int(np.median(sets)),
+        "member_ratio": float(np.median(members)),
+        "wall_ratio": float(np.median(walls)),
+        "passes": passes,
+        "decidable": decidable,
+        "calibration": calibration(z),
+        "spread": calibration(spread, dof=spread_dof),
+        "bias": calibration(bias_z),
+        "se_ratio": float(np.median(se_ratio)),
+        "rms_error": float(np.sqrt(np.mean(np.square(error)))),
+        "seeds": len(results[0]["seeds"]),
+    }
+
+
+def calibration_section(results, settings) -> list[str]:
+    names = seeded_names(results)
+    summaries = {n: seed_summary(results, n) for n in names}
+    n_seeds = summaries[names[0]]["seeds"]
+    lines = [
+        f"## Calibration and cost over {n_seeds} seeds",
+        "",
+        (
+            f"Every estimator below ran on {n_seeds} independent ensembles per point (other "
+            f"potentials; seed 0 is the ensemble of the tables above; other directions), "
+            f"{settings['realizations_estimators']} realizations each. *z against the reference*: "
+            f"the {len(NAMES)} x {len(results)} x {n_seeds} z-scores pooled, two-sided chi^2 "
+            "test (a small p says the errors are too small *or* too wide; rms z below 1: too "
+            "wide), fractions inside +/-1 and +/-2 (0.683 and 0.954 for N(0, 1)); the one "
+            "reference per point is shared by the seeds, so its error correlates their z. "
+            "*Spread between seeds*: the estimates' scatter about their weighted mean, per "
+            "derivative, in units of their own reported errors (chi^2 on "
+            f"{len(NAMES) * len(results)} x ({n_seeds} - 1) degrees of freedom): the same "
+            "question without the reference. *Bias*: the seeds' weighted mean against the "
+            "reference, pooled over the derivatives (chi^2 on "
+            f"{len(NAMES) * len(results)}). Cost: parameter sets per estimate, member-steps and "
+            "wall time against a forward run of the same ensemble (one set, the same relax and "
+            "collection; medians over seeds and points)."
+        ),
+        "",
+        (
+            "| estimator | sets | member-steps / forward | wall / forward | decidable passes | "
+            "z vs reference: rms, p, inside +/-1, +/-2 | spread: rms, p | bias: chi^2 / n, p | "
+            "median se / reference se | rms (estimate - reference) |"
+        ),
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for n, sm in summaries.items():
+        c, sp, b = sm["calibration"], sm["spread"], sm["bias"]
+        lines.append(
+            f"| {n} | {sm['sets']} | {sm['member_ratio']:.1f} | {sm['wall_ratio']:.1f} | "
+            f"{sum(sm['passes'])} of {sum(sm['decidable'])} "
+            f"({', '.join(f'{p}/{d}' for p, d in zip(sm['passes'], sm['decidable']))}) | "
+            f"{c.rms:.2f}, {c.probability:.2g}, {c.inside_1:.2f}, {c.inside_2:.2f} | "
+            f"{sp.rms:.2f}, {sp.probability:.2g} | {b.chi2 / max(b.n, 1):.2f}, "
+            f"{b.probability:.2g} | {sm['se_ratio']:.2f} | {sm['rms_error']:.3f} |"
+        )
+    lines.append("")
+    return lines
+
+
 def fmt(x, digits=3):
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "n/a"
     return f"{x:.{digits}g}"
 
 
-def findings(results, growth, verdicts) -> list[str]:
-    """Plain statements read off the numbers (no claim the numbers do not carry)."""
+def pathwise_findings(results, growth) -> list[str]:
+    """Plain statements about the pathwise gradient read off the numbers."""
     out = []
-    pathwise = [c for r in results for c in r["checks"]["pathwise (forward)"]]
+    pathwise = [c for r in results for c in r["checks"][PATHWISE]]
     significant = [c for c in pathwise if abs(c.reference) >= 2 * c.reference_stderr]
     flipped = [c for c in significant if not c.sign_agrees]
     zs = [abs(c.z) for c in pathwise]
@@ -220,25 +449,50 @@ def findings(results, growth, verdicts) -> list[str]:
         f"{growth.window_cycles[-1]:g} cycles. Longer windows do not repair it: the missing "
         "terms are discontinuities, not an exploding tangent."
     )
-    smoothed = [c for r in results for c in r["checks"]["smoothed"]]
-    ratio_se = np.median([c.stderr / c.reference_stderr for c in smoothed])
-    bad = [c for c in smoothed if c.verdict == "fail"]
-    n_pass = sum(c.verdict == "pass" for c in smoothed)
-    out.append(
-        f"- **Smoothed: {n_pass} pass, {len(bad)} fail.** Its standard "
-        f"error is a median {ratio_se:.1f} times the reference's, for "
-        f"{results[0]['estimates']['smoothed'].diagnostics['n_sets']} instead of "
-        f"{results[0]['reference'].diagnostics['n_sets']} parameter sets. "
-        + (
-            f"Its failures ({'; '.join(f'{c.name}: {c.reason}' for c in bad)}) have |z| < 3: "
-            "the difference from the reference is within the noise of the two, and the ratio "
-            "test fails on precision."
-            if bad and all(abs(c.z) < Z_LIMIT for c in bad)
-            else (f"Failures: {'; '.join(f'{c.name}: {c.reason}' for c in bad)}." if bad else "")
-        )
+    return out
+
+
+# An estimator is called valid here when it passes every decidable derivative of seed 0 (the
+# criterion of the first validation), at least this share of them over all seeds, and its
+# z-scores pass the two-sided calibration test at this level.
+_VALID_SHARE = 0.9
+_CALIBRATION_LEVEL = 0.01
+
+
+def valid(summary: dict, first: list) -> bool:
+    judged = [c for c in first if abs(c.reference) >= SIGNIFICANT * c.reference_stderr]
+    return (
+        all(c.verdict == "pass" for c in judged)
+        and sum(summary["passes"]) >= _VALID_SHARE * sum(summary["decidable"])
+        and summary["calibration"].probability >= _CALIBRATION_LEVEL
     )
+
+
+def findings(results, growth) -> list[str]:
+    """Plain statements read off the numbers (no claim the numbers do not carry)."""
+    out = pathwise_findings(results, growth) if growth is not None else []
+    names = seeded_names(results)
+    summaries = {n: seed_summary(results, n) for n in names}
+    ok = {}
+    for name in names:
+        first = [c for r in results for c in r["checks"][name]]
+        sm = summaries[name]
+        bad = [c for c in first if c.verdict == "fail"]
+        ok[name] = valid(sm, first)
+        c = sm["calibration"]
+        out.append(
+            f"- **{name}: {sum(x.verdict == 'pass' for x in first)} pass, {len(bad)} fail at "
+            f"seed 0; {sum(sm['passes'])} of {sum(sm['decidable'])} decidable over "
+            f"{sm['seeds']} seeds.** {sm['sets']} parameter sets ({sm['member_ratio']:.1f}x a "
+            f"forward run in member-steps, {sm['wall_ratio']:.1f}x in wall time); standard error "
+            f"a median {sm['se_ratio']:.2f} times the reference's; rms z {c.rms:.2f} "
+            f"(two-sided p = {c.probability:.2g}), spread between seeds rms "
+            f"{sm['spread'].rms:.2f} (p = {sm['spread'].probability:.2g})"
+            + (f"; failures: {'; '.join(f'{x.name}: {x.reason}' for x in bad)}" if bad else "")
+            + (". Valid by the rule below." if ok[name] else ". Not valid by the rule below.")
+        )
     inconclusive = sorted(
-        {c.name for r in results for c in r["checks"]["smoothed"] if c.verdict == "inconclusive"}
+        {c.name for r in results for c in r["checks"][names[0]] if c.verdict == "inconclusive"}
     )
     if inconclusive:
         out.append(
@@ -246,22 +500,27 @@ def findings(results, growth, verdicts) -> list[str]:
             "within 2 standard errors of 0 at this budget, so there is no sign or ratio "
             "to check."
         )
-    v = verdicts
-    good = v["smoothed"].count("pass") > v["pathwise (forward)"].count("pass") and all(
-        abs(c.z) < Z_LIMIT for c in smoothed
-    )
     out.append(
-        "- **Library default:** "
-        + (
-            "`jaxslip.Smoothed()` (the settings above), the estimator "
-            "that passes; `PathwiseForward` / `PathwiseReverse` remain "
-            "available for the smooth part and for diagnostics."
-            if good
-            else "no estimator passed cleanly at this budget; "
-            "see the tables before trusting any gradient."
-        )
+        f"- **Rule.** Valid: every decidable derivative passes at seed 0, at least "
+        f"{100 * _VALID_SHARE:.0f}% of them over all seeds, and the pooled z pass the two-sided "
+        f"calibration test at p >= {_CALIBRATION_LEVEL:g}."
     )
+    default = jaxslip.default_estimator()
+    chosen = [
+        n
+        for n, e in seeded_estimators(settings_of(results)).items()
+        if e.description == default.description
+    ]
+    if chosen:
+        out.append(
+            f"- **Library default:** `{type(default).__name__}` ({chosen[0]}), "
+            + ("valid by the rule above." if ok[chosen[0]] else "**not** valid by the rule above.")
+        )
     return out
+
+
+def settings_of(results) -> dict:
+    return results[0]["settings"]
 
 
 def render(results, growth, reverse, settings, quick, wall, cpu, loads, version) -> str:
@@ -295,11 +554,22 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
         (
             f"- *smoothed*: antithetic Gaussian smoothing, sigma = {settings['smoothing_scale']:g} "
             f"theta, {settings['smoothing_directions']} direction pairs with a leave-one-out control "
-            "variate, common random numbers (unbiased for the gradient of the smoothed b);"
+            "variate, common random numbers (unbiased for the gradient of the smoothed b), errors "
+            "from a bootstrap over realizations with the directions held fixed; *smoothed "
+            f"({settings['smoothing_directions_small']} pairs)*: the same at the cost of central "
+            "differences;"
+        ),
+        (
+            "- *central (h = ...)*: central differences with common random numbers, "
+            "(b(theta_p (1 + h)) - b(theta_p (1 - h))) / (2 h theta_p) for each parameter, on "
+            "2 P + 1 sets (the centre, which a fit runs anyway, and one pair per parameter), "
+            f"at h = {', '.join(f'{h:g}' for h in settings['central_spans'])};"
         ),
         (
             f"- *pathwise (forward)*: jax.jacfwd through {settings['window_cycles']:g}-cycle windows "
             "started from the recorded steady-state states, cluster labels held fixed."
+            if growth is not None
+            else "- the pathwise estimators were not run (--no-pathwise)."
         ),
         "",
         (
@@ -318,7 +588,7 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
         ),
         (
             f"- Reference ensemble: {settings['realizations_reference']} realizations; estimator "
-            f"ensemble: {settings['realizations_estimators']}; each burnt in for "
+            f"ensembles: {settings['seeds']} of {settings['realizations_estimators']}; each burnt in for "
             f"{settings['burn_cycles']:g} cycles at the point, then every parameter set relaxes "
             f"{settings['relax_cycles']:g} cycles and collects {settings['cycles']:g} cycles."
         ),
@@ -367,8 +637,8 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
         q = ref.diagnostics["quadratic"] * (ref.theta * settings["fd_span"]) ** 2
         qse = ref.diagnostics["quadratic_stderr"] * (ref.theta * settings["fd_span"]) ** 2
         corr = ref.diagnostics["paired_correlation"]
-        sm = res["estimates"]["smoothed"].diagnostics
-        pw = res["estimates"]["pathwise (forward)"].diagnostics
+        sm = res["estimates"][SMOOTHED].diagnostics
+        central = [n for n in res["estimates"] if n.startswith("central")]
         lines += [
             "",
             "Reference diagnostics: curvature over the span, c (span theta)^2 = "
@@ -382,6 +652,23 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
             + f"; paired correlation of the +/- runs (median over pairs) = "
             f"{fmt(sm['paired_correlation'], 2)}.",
             "",
+            "Central-difference diagnostics: paired correlation of per-realization b at theta_p "
+            "(1 +/- h) with the centre (median of the two) = "
+            + "; ".join(
+                f"{n}: "
+                + ", ".join(
+                    f"{p} {fmt(r, 2)}"
+                    for p, r in zip(NAMES, res["estimates"][n].diagnostics["paired_correlation"])
+                )
+                for n in central
+            )
+            + ".",
+            "",
+        ]
+        if PATHWISE not in res["estimates"]:
+            continue
+        pw = res["estimates"][PATHWISE].diagnostics
+        lines += [
             f"Pathwise diagnostics: {pw['n_windows']} windows of {pw['window_steps']} steps; "
             f"{100 * pw['cut_fraction']:.0f}% of the windows' events cross a window edge and are "
             f"dropped; b of the windows' complete events = {float(pw['window_value']):.3f}; "
@@ -395,7 +682,23 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
             + ".",
             "",
         ]
-    lines += [
+    lines += calibration_section(results, settings)
+    lines += central_span_section(results)
+    if growth is not None:
+        lines += pathwise_sections(growth, reverse)
+    lines += ["## What this shows", ""]
+    lines += findings(results, growth)
+    lines += ["", "## Conclusion", ""]
+    for est_name, v in verdicts.items():
+        lines.append(
+            f"- {est_name} (seed 0): {v.count('pass')} pass, {v.count('fail')} fail, "
+            f"{v.count('inconclusive')} inconclusive of {len(v)}."
+        )
+    return "\n".join(lines) + "\n"
+
+
+def pathwise_sections(growth, reverse) -> list[str]:
+    lines = [
         "## Pathwise gradient against the window length (standard set)",
         "",
         "| window (cycles) | "
@@ -440,32 +743,67 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
         ),
         "",
     ]
-    lines += ["## What this shows", ""]
-    lines += findings(results, growth, verdicts)
-    lines += ["", "## Conclusion", ""]
-    for est_name, v in verdicts.items():
-        lines.append(
-            f"- {est_name}: {v.count('pass')} pass, {v.count('fail')} fail, "
-            f"{v.count('inconclusive')} inconclusive of {len(v)}."
-        )
-    return "\n".join(lines) + "\n"
+    return lines
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="tiny ensembles (smoke test)")
-    parser.add_argument("--out", default=str(ROOT / "docs/gradients.md"), help="report file")
-    parser.add_argument("--json", default=None, help="also write the numbers here")
-    args = parser.parse_args(argv)
-    settings = QUICK if args.quick else FULL
-    statistic = MaximumLikelihoodB(window=settings["window"])
-    start = time.perf_counter()
-    load_start = os.getloadavg()[0]
-    version = source_version()
-    results = [
-        run_point(label, values, settings, statistic, i)
-        for i, (label, values) in enumerate(POINTS.items())
+def central_span_section(results) -> list[str]:
+    """Central differences against their span h: noise against bias."""
+    names = [n for n in seeded_names(results) if n.startswith("central")]
+    if not names:
+        return []
+    lines = [
+        "## Central differences: the span",
+        "",
+        (
+            "Per span h, over every seed, point and parameter: the median standard error "
+            "(relative units), the rms of estimate - reference (the reference's own noise "
+            "included), the bias test (the seeds' weighted mean against the reference, chi^2 / n "
+            "and its two-sided p) and the rms z. A small h is noisy (the statistic is "
+            "discontinuous realization by realization: the noise grows as 1 / h); a large h "
+            "is biased by the curvature of b (O(h^2))."
+        ),
+        "",
+        "| span h | median se | rms (estimate - reference) | bias: chi^2 / n, p | rms z |",
+        "|---|---|---|---|---|",
     ]
+    for n in names:
+        sm = seed_summary(results, n)
+        se = np.median(
+            [c.stderr for r in results for seed in r["seeds"] for c in seed["checks"][n]]
+        )
+        b = sm["bias"]
+        lines.append(
+            f"| {n.split('= ')[1].rstrip(')')} | {se:.3f} | {sm['rms_error']:.3f} | "
+            f"{b.chi2 / max(b.n, 1):.2f}, {b.probability:.2g} | {sm['calibration'].rms:.2f} |"
+        )
+    lines.append("")
+    return lines
+
+
+def stripped(result: dict) -> dict:
+    """A point's results without the runs, snapshots and ensembles (small enough to pickle)."""
+
+    def light(estimate):
+        return dataclasses.replace(estimate, run=None, snapshot=None)
+
+    out = dict(result)
+    out["reference"] = light(result["reference"])
+    out["estimator_ensemble"] = None
+    out["seeds"] = [
+        {
+            **{k: v for k, v in seed.items() if k != "ensemble"},
+            "estimates": {n: light(e) for n, e in seed["estimates"].items()},
+        }
+        for seed in result["seeds"]
+    ]
+    out["estimates"] = out["seeds"][0]["estimates"]
+    out["checks"] = out["seeds"][0]["checks"]
+    return out
+
+
+def pathwise_diagnostics(statistic, settings):
+    """The pathwise gradient against the window length, and reverse mode against forward mode,
+    on a small ensemble at the standard set."""
     small = Ensemble.prepare(
         jaxslip.Params(**POINTS[next(iter(POINTS))]),
         jaxslip.Chain(n_blocks=settings["n_blocks"]),
@@ -480,9 +818,74 @@ def main(argv=None):
     log(f"growth diagnostics done, lambda = {growth.growth_rate:.3g} per cycle")
     reverse = reverse_mode_check(small, statistic, settings)
     log(f"reverse mode check: {reverse['max_relative_difference']:.1e}")
-    wall = time.perf_counter() - start
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    cpu = usage.ru_utime + usage.ru_stime
+    return growth, reverse
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="tiny ensembles (smoke test)")
+    parser.add_argument("--out", default=str(ROOT / "docs/gradients.md"), help="report file")
+    parser.add_argument("--json", default=None, help="also write the numbers here")
+    parser.add_argument("--seeds", type=int, default=None, help="estimator ensembles per point")
+    parser.add_argument(
+        "--raw", default=None, help="pickle the measurements here before the report is written"
+    )
+    parser.add_argument(
+        "--from-raw", default=None, help="write the report from such a pickle (no simulation)"
+    )
+    parser.add_argument(
+        "--no-pathwise",
+        action="store_true",
+        help="skip the pathwise estimators and their diagnostics (their sections are left out)",
+    )
+    args = parser.parse_args(argv)
+    settings = dict(QUICK if args.quick else FULL)
+    if args.seeds is not None:
+        settings["seeds"] = args.seeds
+    settings["pathwise"] = not args.no_pathwise
+    statistic = MaximumLikelihoodB(window=settings["window"])
+    start = time.perf_counter()
+    load_start = os.getloadavg()[0]
+    version = source_version()
+    if args.from_raw:
+        with open(args.from_raw, "rb") as f:
+            raw = pickle.load(f)
+        results, growth, reverse, settings = (
+            raw["results"],
+            raw["growth"],
+            raw["reverse"],
+            raw["settings"],
+        )
+        wall, cpu, load_start, version = raw["wall"], raw["cpu"], raw["load_start"], raw["version"]
+        load_end = raw["load_end"]
+    else:
+        results = [
+            run_point(label, values, settings, statistic, i)
+            for i, (label, values) in enumerate(POINTS.items())
+        ]
+        growth = reverse = None
+        if settings["pathwise"]:
+            growth, reverse = pathwise_diagnostics(statistic, settings)
+        wall = time.perf_counter() - start
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        cpu = usage.ru_utime + usage.ru_stime
+        load_end = os.getloadavg()[0]
+        if args.raw:
+            with open(args.raw, "wb") as f:
+                pickle.dump(
+                    {
+                        "results": [stripped(r) for r in results],
+                        "growth": growth,
+                        "reverse": reverse,
+                        "settings": settings,
+                        "wall": wall,
+                        "cpu": cpu,
+                        "load_start": load_start,
+                        "load_end": load_end,
+                        "version": version,
+                    },
+                    f,
+                )
     report = render(
         results,
         growth,
@@ -491,27 +894,49 @@ def main(argv=None):
         args.quick,
         wall,
         cpu,
-        (load_start, os.getloadavg()[0]),
+        (load_start, load_end),
         version,
     )
     Path(args.out).write_text(report)
     log(f"wrote {args.out} ({wall / 60:.1f} min)")
     if args.json:
         payload = {
+            "command": "python -m benchmarks.validate_gradients " + " ".join(argv or sys.argv[1:]),
+            "machine": _common.machine(),
+            "version": version,
             "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in settings.items()},
             "wall_time": wall,
+            "cpu_time": cpu,
             "points": [
                 {
                     "label": r["label"],
                     "values": r["values"],
                     "reference": r["reference"].as_dict(),
-                    "estimates": {n: e.as_dict() for n, e in r["estimates"].items()},
-                    "checks": {n: [c.__dict__ for c in cs] for n, cs in r["checks"].items()},
+                    "seeds": [
+                        {
+                            "forward_time": seed["forward_time"],
+                            "forward_member_steps": seed["forward_member_steps"],
+                            "estimates": {n: e.as_dict() for n, e in seed["estimates"].items()},
+                            "checks": {
+                                n: [c.__dict__ for c in cs] for n, cs in seed["checks"].items()
+                            },
+                        }
+                        for seed in r["seeds"]
+                    ],
                     "timings": r["timings"],
                 }
                 for r in results
             ],
-            "growth": {
+            "summary": {
+                n: {
+                    k: (v.__dict__ if hasattr(v, "__dict__") else v)
+                    for k, v in seed_summary(results, n).items()
+                }
+                for n in seeded_names(results)
+            },
+            "growth": None
+            if growth is None
+            else {
                 "window_cycles": growth.window_cycles.tolist(),
                 "gradient": growth.gradient.tolist(),
                 "stderr": growth.stderr.tolist(),

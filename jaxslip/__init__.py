@@ -94,6 +94,7 @@ _API: dict[str, tuple[str, ...]] = {
     "_gradients": (
         "AbstractGradientEstimator",
         "AbstractStatistic",
+        "CentralDifferences",
         "Ensemble",
         "EnsembleRun",
         "EventRate",

@@ -25,7 +25,7 @@ import jaxslip
 # curves) added AbstractNormalization, AllEvents, FitProfile, FreeOffset, ObservedEvents,
 # TargetFit, lab_curve, plot_fit_profile, prepare_ensembles and profile_fit. The Carlson-Langer
 # chain (issue 17) added AbstractFrictionLaw, CarlsonLangerParams, CarlsonLangerPlan, Law1989,
-# Law1991 and compare_models.
+# Law1991 and compare_models. Issue 30 added CentralDifferences (the fit's default estimator).
 PUBLIC_API = [
     "AbstractBoundary",
     "AbstractFrictionLaw",
@@ -39,6 +39,7 @@ PUBLIC_API = [
     "BTarget",
     "CarlsonLangerParams",
     "CarlsonLangerPlan",
+    "CentralDifferences",
     "Chain",
     "CheckpointError",
     "CpuWorkers",

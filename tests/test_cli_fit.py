@@ -21,8 +21,6 @@ TINY = [
     "0.5",
     "--relax-cycles",
     "0.25",
-    "--directions",
-    "3",
     "--quiet",
 ]
 
@@ -37,6 +35,28 @@ TINY = [
             "not among the fitted --params",
         ),
         (["fit", "--params", "k"], "one of the arguments --target --target-b is required"),
+        (
+            ["fit", "--target-b", "0.5", "--params", "k", "--directions", "4"],
+            "--directions applies to --estimator smoothed, not central-differences",
+        ),
+        (
+            [
+                "fit",
+                "--target-b",
+                "0.5",
+                "--params",
+                "k",
+                "--estimator",
+                "smoothed",
+                "--span",
+                "0.1",
+            ],
+            "--span applies to --estimator central-differences, not smoothed",
+        ),
+        (
+            ["fit", "--target-b", "0.5", "--params", "k", "--span", "1.5"],
+            "--estimator central-differences: span=1.5 must lie in (0, 1)",
+        ),
     ],
 )
 def test_fit_refuses_bad_input(argv, message, capsys):

@@ -400,6 +400,29 @@ def test_default_estimator_agrees_with_the_reference(small_ensembles):
     assert all(c.stderr > 0 and c.reference_stderr > 0 for c in checks), checks
 
 
+def test_the_default_central_differences_agree_with_the_reference(small_ensembles):
+    reference_ensemble, estimator_ensemble = small_ensembles
+    names = ("k", "gamma")
+    default = jaxslip.default_estimator()
+    assert isinstance(default, jaxslip.CentralDifferences)
+    rate = EventRate()
+    reference = FiniteDifferences(n_points=5, span=0.2).estimate(rate, reference_ensemble, names)
+    checks = compare_to_reference(default.estimate(rate, estimator_ensemble, names), reference)
+    assert [c.verdict for c in checks] == ["pass", "pass"], checks
+    b = MaximumLikelihoodB()
+    checks = compare_to_reference(
+        default.estimate(b, estimator_ensemble, names),
+        FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names),
+    )
+    assert all(abs(c.z) < 3 for c in checks), checks
+    # bounded noise, as for Smoothed above: measured combined errors 0.26 (k) and 0.26 (gamma)
+    # in d b / d ln theta (CentralDifferences(span=0.1): 0.27 and 0.45; its k slope of the rate
+    # failed, z = -1.5 at ratio 0.44: the noise of a narrow span), so |z| < 3 rules out errors
+    # above ~0.8
+    assert all(math.hypot(c.stderr, c.reference_stderr) < 0.6 for c in checks), checks
+    assert all(c.stderr > 0 and c.reference_stderr > 0 for c in checks), checks
+
+
 def test_windows_continue_the_recorded_run(small_ensembles):
     # A window integrated from its recorded start must land on the next window's recorded start:
     # the same potential, frame and step as the ensemble's run.

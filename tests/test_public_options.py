@@ -243,8 +243,6 @@ def test_fit_to_a_b_stays_inside_its_bounds(tmp_path):
                 "0.5",
                 "--relax-cycles",
                 "0.25",
-                "--directions",
-                "3",
                 "--quiet",
                 "--out",
                 str(out),

@@ -38,7 +38,7 @@ from ._fit_targets import BINNINGS, CORRELATIONS, NORMALIZATIONS, build_targets
 # optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
 OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
 GAUSS_NEWTON = "gauss-newton"  # jaxslip.GaussNewton
-ESTIMATORS = ("smoothed", "finite-differences", "pathwise")
+ESTIMATORS = ("central-differences", "smoothed", "finite-differences", "pathwise")
 _FIT_DEFAULTS = {"realizations": 8, "cycles": 3.0, "burn_cycles": 20.0}
 
 
@@ -193,20 +193,27 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     opt.add_argument(
         "--estimator",
         choices=ESTIMATORS,
-        default="smoothed",
-        help="gradient estimator (default smoothed, the validated one; see docs/gradients.md)",
+        default="central-differences",
+        help="gradient estimator (default central-differences: 2P+1 parameter sets per step; "
+        "see docs/gradients.md)",
+    )
+    opt.add_argument(
+        "--span",
+        type=float,
+        default=None,
+        help="central-differences: relative half-width h of each pair (default 0.2)",
     )
     opt.add_argument(
         "--directions",
         type=int,
-        default=6,
-        help="antithetic direction pairs of the smoothed estimator (default 6)",
+        default=None,
+        help="smoothed: antithetic direction pairs (default 6)",
     )
     opt.add_argument(
         "--scale",
         type=float,
-        default=0.1,
-        help="relative smoothing scale of the smoothed estimator (default 0.1)",
+        default=None,
+        help="smoothed: relative smoothing scale (default 0.1)",
     )
     opt.add_argument(
         "--relax-cycles",
@@ -277,6 +284,39 @@ def _name_values(text: str, flag: str, names, parse):
     return values
 
 
+# the estimators' own flags, and their defaults in the command line
+_ESTIMATOR_FLAGS = {
+    "central-differences": {"span": 0.2},
+    "smoothed": {"directions": 6, "scale": 0.1},
+    "finite-differences": {},
+    "pathwise": {},
+}
+
+
+def _estimator(args):
+    """The gradient estimator of --estimator and its flags (a flag of another estimator is
+    refused, not ignored)."""
+    from .._gradients import CentralDifferences, FiniteDifferences, PathwiseForward, Smoothed
+
+    own = _ESTIMATOR_FLAGS[args.estimator]
+    for name in ("span", "directions", "scale"):
+        if getattr(args, name) is not None and name not in own:
+            users = [e for e, flags in _ESTIMATOR_FLAGS.items() if name in flags]
+            raise _UsageError(
+                f"--{name} applies to --estimator {users[0]}, not {args.estimator}; drop it or "
+                f"add --estimator {users[0]}"
+            )
+    value = {n: own[n] if getattr(args, n) is None else getattr(args, n) for n in own}
+    try:
+        if args.estimator == "central-differences":
+            return CentralDifferences(span=value["span"])
+        if args.estimator == "smoothed":
+            return Smoothed(scale=value["scale"], n_directions=value["directions"])
+    except ValueError as error:
+        raise _UsageError(f"--estimator {args.estimator}: {error}") from None
+    return FiniteDifferences() if args.estimator == "finite-differences" else PathwiseForward()
+
+
 def _bounds(text: str):
     lo, hi = (float(x) for x in text.split(":"))
     return lo, hi
@@ -286,7 +326,7 @@ def _fit(args) -> int:
     """Run `jaxslip fit` with parsed arguments; returns the exit status."""
     # The fit machinery loads here, when the command runs (the other commands skip it).
     from .._fit import fit, plot_fit, plot_fit_profile, prepare_ensembles, profile_fit
-    from .._gradients import DIFFERENTIABLE, FiniteDifferences, PathwiseForward, Smoothed
+    from .._gradients import DIFFERENTIABLE
     from .._plotting import save_figure
 
     names = tuple(filter(None, (n.strip() for n in args.params.split(","))))
@@ -307,6 +347,7 @@ def _fit(args) -> int:
     init = {} if args.init is None else _name_values(args.init, "--init", names, float)
     bounds = None if args.bounds is None else _name_values(args.bounds, "--bounds", names, _bounds)
     targets = build_targets(args, names)  # every file and setting checked before any run
+    estimator = _estimator(args)
 
     args.init = args.initial_state  # `jaxslip run`'s meaning of --init, for its helper
     params = _params(args)
@@ -341,11 +382,6 @@ def _fit(args) -> int:
         horizon_cycles=args.iterations * 20.0 + 200.0,
         progress=not args.quiet,
     )
-    estimator = {
-        "smoothed": lambda: Smoothed(scale=args.scale, n_directions=args.directions),
-        "finite-differences": FiniteDifferences,
-        "pathwise": PathwiseForward,
-    }[args.estimator]()
     if args.optimizer == GAUSS_NEWTON:
         from .._fit import GaussNewton
 

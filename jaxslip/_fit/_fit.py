@@ -63,7 +63,9 @@ def fit(
     - `optimizer`: `jaxslip.GaussNewton()` (the default: damped Gauss-Newton steps on a median
       of the recent Jacobians, `_gauss_newton.py`), or any optax optimizer acting on
       z = ln theta (`optax.adam(0.05)`: steps of about 5 % of theta whatever the gradient).
-    - `estimator`: the gradient estimator (default: the validated one, `jaxslip.Smoothed()`).
+    - `estimator`: the gradient estimator (default `jaxslip.CentralDifferences()`: 2 P + 1
+      parameter sets per step, the centre being the step's own run; `jaxslip.Smoothed()` and
+      the others stay available, docs/gradients.md).
     - `steps`: optimizer steps (each one gradient estimate per ensemble).
     - `bounds`: `{name: (lo, hi)}` (default `DEFAULT_BOUNDS`: physical and RK4-stable).
     - `average_last`: fraction of the last steps whose iterates are averaged into the result.

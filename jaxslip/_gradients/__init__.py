@@ -22,6 +22,7 @@ from ._ensemble_statistics import (
 )
 from ._estimators import (
     AbstractGradientEstimator as AbstractGradientEstimator,
+    CentralDifferences as CentralDifferences,
     FiniteDifferences as FiniteDifferences,
     GradientEstimate as GradientEstimate,
     PathwiseForward as PathwiseForward,

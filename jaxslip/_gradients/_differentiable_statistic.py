@@ -15,7 +15,8 @@ The simulations run on the host (event detection is NumPy), so `f` must be calle
 `jax.jit`. `seed` is not differentiated: pass a new one per optimizer step for fresh directions.
 `on_estimate(estimate)` is called with every `GradientEstimate` (its errors and diagnostics).
 
-The default estimator is the one that passed the validation (docs/gradients.md): `Smoothed()`.
+The default estimator is the one that passed the validation (docs/gradients.md):
+`CentralDifferences()`.
 """
 
 from __future__ import annotations
@@ -36,12 +37,13 @@ from ._estimators._base import (
     check_names,
     estimate_value,
 )
-from ._estimators._smoothed import Smoothed
+from ._estimators._finite_differences import CentralDifferences
 
 
 def default_estimator() -> AbstractGradientEstimator:
-    """The library's default gradient estimator: the one that passes the validation."""
-    return Smoothed()
+    """The library's default gradient estimator: `CentralDifferences()` (2 P + 1 parameter sets
+    per estimate; validated in docs/gradients.md)."""
+    return CentralDifferences()
 
 
 def _concrete(theta, names) -> np.ndarray:
@@ -86,7 +88,7 @@ def differentiable_statistic(
 
     - `statistic`: e.g. `jaxslip.MaximumLikelihoodB()`.
     - `ensemble`: a `jaxslip.Ensemble` (the realizations and the snapshot every run starts from).
-    - `estimator`: default `jaxslip.Smoothed()` (see docs/gradients.md for which estimator is valid).
+    - `estimator`: default `jaxslip.CentralDifferences()` (docs/gradients.md: which is valid where).
     - `names`: the parameters theta holds.
     - `on_estimate`: called with each `GradientEstimate` (errors, diagnostics, final snapshot).
     - `progress`: progress bars of the runs.
@@ -108,7 +110,7 @@ def differentiable_statistic(
     estimator = default_estimator() if estimator is None else estimator
     if not isinstance(estimator, AbstractGradientEstimator):
         raise TypeError(
-            f"estimator must be a jaxslip gradient estimator (Smoothed(), "
+            f"estimator must be a jaxslip gradient estimator (CentralDifferences(), "
             f"FiniteDifferences(), PathwiseForward(), ...), got {estimator!r}"
         )
     if not isinstance(statistic, AbstractStatistic):

@@ -5,6 +5,9 @@ An estimate *passes* for a parameter when it agrees with the reference within th
 ensembles), has the reference's sign, and has a magnitude ratio `g / g_ref` within [0.5, 2].
 Sign and ratio are only defined where the reference is distinguishable from zero: when
 `|g_ref| < 2 se_ref` the check is *inconclusive* (reported, never counted as a pass).
+
+Over several independent estimates, `calibration` checks the z-scores two-sided: errors that are
+too wide give too few large z (a small sum of z^2), errors that are too small too many.
 """
 
 from __future__ import annotations
@@ -105,3 +108,51 @@ def compare_to_reference(
             )
         )
     return checks
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """Whether reported standard errors match the scatter they describe, from z-scores that
+    should be N(0, 1) if they do.
+
+    **Fields:** `n` (finite z-scores); `rms` (root mean square z: 1 when the errors are right,
+    below when they are too wide, above when too small); `chi2` (sum z^2) and `probability` (its
+    two-sided probability under chi^2 with n degrees of freedom: small when the errors are too
+    wide *or* too small); `inside_1`, `inside_2` (fractions with |z| < 1 and < 2, against 0.683
+    and 0.954 for N(0, 1)).
+    """
+
+    n: int
+    rms: float
+    chi2: float
+    probability: float
+    inside_1: float
+    inside_2: float
+
+
+def calibration(z, dof: int | None = None) -> Calibration:
+    """The two-sided calibration check of z-scores (see `Calibration`).
+
+    $$\\chi^2 = \\sum_i z_i^2, \\qquad p = 2 \\min\\big(F_\\nu(\\chi^2),\\, 1 - F_\\nu(\\chi^2)\\big)$$
+
+    with F_nu the chi^2 distribution function with nu degrees of freedom: `dof`, default the
+    number of finite z (residuals from a fitted mean have fewer; `rms` is then sqrt(chi^2 / nu)).
+    """
+    from scipy.stats import chi2 as chi2_distribution
+
+    z = np.asarray(z, float).reshape(-1)
+    z = z[np.isfinite(z)]
+    n = int(z.size)
+    if n == 0:
+        return Calibration(0, math.nan, math.nan, math.nan, math.nan, math.nan)
+    total = float(np.sum(z**2))
+    nu = n if dof is None else int(dof)
+    lower, upper = float(chi2_distribution.cdf(total, nu)), float(chi2_distribution.sf(total, nu))
+    return Calibration(
+        n=n,
+        rms=math.sqrt(total / nu),
+        chi2=total,
+        probability=min(1.0, 2.0 * min(lower, upper)),
+        inside_1=float(np.mean(np.abs(z) < 1.0)),
+        inside_2=float(np.mean(np.abs(z) < 2.0)),
+    )

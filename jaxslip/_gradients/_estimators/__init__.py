@@ -1,7 +1,8 @@
 """Gradient estimators of ensemble statistics: the interface and the shared helpers (`_base.py`),
-finite differences with common random numbers (`_finite_differences.py`), the pathwise
-(autodiff) estimators over windows of a run (`_pathwise.py`) and the Gaussian-smoothed one
-(`_smoothed.py`). Which is valid where: docs/gradients.md."""
+finite differences with common random numbers (`_finite_differences.py`: the reference, and
+`CentralDifferences`, its three-point case), the pathwise (autodiff) estimators over windows of a
+run (`_pathwise.py`) and the Gaussian-smoothed one (`_smoothed.py`). Which is valid where:
+docs/gradients.md."""
 
 from ._base import (
     AbstractGradientEstimator as AbstractGradientEstimator,
@@ -11,6 +12,9 @@ from ._base import (
     parameter_sets as parameter_sets,
     resolve_theta as resolve_theta,
 )
-from ._finite_differences import FiniteDifferences as FiniteDifferences
+from ._finite_differences import (
+    CentralDifferences as CentralDifferences,
+    FiniteDifferences as FiniteDifferences,
+)
 from ._pathwise import PathwiseForward as PathwiseForward, PathwiseReverse as PathwiseReverse
 from ._smoothed import Smoothed as Smoothed

@@ -24,7 +24,11 @@ half differences on their eps (needs M - 1 >= the number of parameters; else the
 The correction has mean zero because eps_m is independent of G_{-m}, so the estimator stays
 unbiased for grad S_sigma; for a linear S without noise it is exact.
 
-Errors: a bootstrap that resamples realizations (paired over all sets) and directions together.
+Errors: a bootstrap over realizations, paired over all sets, with the directions held fixed. The
+directions are not resampled too: every half difference already holds the realizations' noise,
+so resampling both counted that noise twice (docs/gradients.md, "Calibration": with both, the
+errors came out too wide), while the spread that the directions add on their own, the
+`(eps eps^T - I) grad S` term, is what the control variate removes (exactly, for a linear S).
 """
 
 from __future__ import annotations
@@ -113,7 +117,7 @@ class Smoothed(AbstractGradientEstimator):
       common random numbers the spread over the directions, not the realizations, dominates the
       error, so more directions on fewer realizations are the better buy.
     - `control_variate`: apply the leave-one-out correction (module docstring).
-    - `n_bootstrap`: bootstrap resamples (realizations and directions).
+    - `n_bootstrap`: bootstrap resamples of the realizations (the directions held fixed).
 
     **Diagnostics:** `scale`, `sigma` (absolute smoothing scale per parameter), `directions`,
     `half_differences`, `paired_correlation` (median over pairs of the correlation across
@@ -179,12 +183,7 @@ class Smoothed(AbstractGradientEstimator):
         gradient = gradient_of(values[None], eps)[0]
         picks = bootstrap_picks(rng, self.n_bootstrap, ensemble.realizations)
         boot_values = statistic.finalize_many(resampled_totals(summaries, picks))  # (B, S, *out)
-        boot = []
-        for b in range(self.n_bootstrap):
-            d = rng.integers(0, m, size=m)
-            chosen = np.concatenate([[0], 1 + d, 1 + m + d])
-            boot.append(gradient_of(boot_values[b, chosen][None], eps[d])[0])
-        stderr = nan_std(np.asarray(boot))
+        stderr = nan_std(gradient_of(boot_values, eps))
         per_realization = statistic.finalize_many(summaries)  # (S, R, *out)
         correlation = None
         if per_realization.ndim == 2:
