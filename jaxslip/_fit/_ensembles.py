@@ -12,6 +12,8 @@ ensembles of a fit, each warm-started from its last run).
 
 from __future__ import annotations
 
+import itertools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -46,7 +48,7 @@ class StackedStatistic(AbstractStatistic):
     def split(self, values: np.ndarray) -> list[np.ndarray]:
         """Per part, the rows of a leading axis of length sum(widths)."""
         bounds = np.cumsum((0,) + self.widths)
-        return [values[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+        return [values[a:b] for a, b in itertools.pairwise(bounds)]
 
     @property
     def label(self):

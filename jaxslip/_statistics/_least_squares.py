@@ -6,8 +6,14 @@ import numpy as np
 
 from ._b_fit import BFit, _fit_b, _groups_with, _Line
 from ._bootstrap import _Resamples, _resamples
-from ._checks import _check_bin_width, _check_count, _check_groups, _check_interval, _check_mu
-from ._checks import _FitError
+from ._checks import (
+    _check_bin_width,
+    _check_count,
+    _check_groups,
+    _check_interval,
+    _check_mu,
+    _FitError,
+)
 from ._distribution import _EDGE_SNAP, _bins, magnitude_distribution
 
 
@@ -130,5 +136,5 @@ def fit_b_least_squares(
     groups = _check_groups(groups, mu.size)
     n_bootstrap = _check_count(n_bootstrap, "n_bootstrap", 0)
     return _fit_b_least_squares(
-        mu, window, bin_width, _resamples(groups, mu.size, n_bootstrap, seed)
+        mu, window, bin_width, _resamples(groups, mu.size, n_bootstrap, seed, mu)
     )
