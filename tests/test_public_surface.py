@@ -11,6 +11,7 @@ import pickle
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.optimize
 import xarray as xr
 
 import jaxslip
@@ -27,14 +28,17 @@ from reference_statistics import least_squares_b, maximum_likelihood_b
 
 @pytest.fixture(scope="module")
 def b_fit():
-    """gamma fitted to b = 0.6 +- 0.05 on [-6, -1], with the default estimator (2 steps)."""
+    """gamma fitted to b = 0.6 +- 0.05 on [-6, -1], with the default estimator (2 steps). One
+    collected cycle: with half a cycle (about 30 events per set) the default's Jacobian is lost in
+    its own noise, the fit says gamma is undetermined and has no covariance, so there would be no
+    profile (only the slice) to check."""
     ensemble = jaxslip.Ensemble.prepare(
         jaxslip.Params(),
         jaxslip.Chain(n_blocks=8),
         realizations=4,
         burn_cycles=0.5,
         relax_cycles=0.1,
-        cycles=0.5,
+        cycles=1.0,
         seed=7,
         horizon_cycles=20.0,
     )
@@ -46,6 +50,23 @@ def b_fit():
 def _set_mu(run, s):
     """The magnitudes of parameter set s of an EnsembleRun, all realizations pooled."""
     return run.events.mu[run.member // run.realizations == s]
+
+
+def _score_root_b(mu, lo, hi) -> float:
+    """b of the exponential truncated to [lo, hi] as the root of its score equation,
+    mean(mu - lo) = 1 / b - L / (e^{b L} - 1), by scipy's brentq: precise to ~1e-15, where a
+    minimization of the likelihood (reference_statistics) finds b only to ~sqrt(eps) of its
+    scale (measured: 6e-9 to 1.6e-8 off at b = 0.02-0.44 from 17-42 events)."""
+    x = np.asarray(mu)[(mu >= lo) & (mu <= hi)] - lo
+    length, mean = hi - lo, float(np.mean(x))
+
+    def score(b):
+        t = b * length
+        if abs(t) < 1e-6:  # 1/b - L/(e^t - 1) -> L/2 - b L^2/12 near b = 0
+            return length / 2 - b * length**2 / 12 - mean
+        return 1.0 / b - length / math.expm1(t) - mean
+
+    return scipy.optimize.brentq(score, -50.0, 49.9, xtol=1e-15, rtol=1e-15)
 
 
 def test_b_target_loss_and_the_default_estimator(b_fit):
@@ -61,7 +82,9 @@ def test_b_target_loss_and_the_default_estimator(b_fit):
 def test_profile_is_the_loss_computed_here_at_its_points(b_fit):
     # Cost: the fit (module fixture) and two runs of 7 parameter sets, about 30 s here.
     target, result = b_fit
-    profile = jaxslip.profile_fit(result, points=3, n_bootstrap=20)
+    # +/- 1 standard error (here 43 % of gamma): at the default 3 the grid reaches a factor e, where
+    # a set has no event in the window and b is undefined.
+    profile = jaxslip.profile_fit(result, points=3, span=1.0, n_bootstrap=20)
     (gamma,) = profile.profiles
     assert gamma.name == "gamma" and gamma.grid.size == 3
     assert gamma.grid[1] == pytest.approx(result.params["gamma"], rel=1e-12)
@@ -70,14 +93,16 @@ def test_profile_is_the_loss_computed_here_at_its_points(b_fit):
     ensemble = result.ensembles[0]
     values = np.r_[result.params["gamma"], gamma.grid, gamma.grid]
     run = ensemble.run(jaxslip.Params(**{**ensemble.params.as_dict(), "gamma": values}))
-    # ... and b of each set by scipy's maximum likelihood on its pooled events.
-    b = np.array([maximum_likelihood_b(_set_mu(run, s), -6.0, -1.0)[0] for s in range(7)])
+    # ... and b of each set by scipy's root of the maximum-likelihood equation on its pooled events.
+    b = np.array([_score_root_b(_set_mu(run, s), -6.0, -1.0) for s in range(7)])
     np.testing.assert_allclose(b[1:4], b[4:7], rtol=1e-12)  # the slice and the profile agree
     # Delta chi^2 = w ((b_j - 0.6)^2 - (b_0 - 0.6)^2), the weight w = 1 / (sigma^2 + the model's
     # variance of b at the fit) held fixed: one w fits all three points, and 1/w >= sigma^2.
     delta = (b[1:4] - 0.6) ** 2 - (b[0] - 0.6) ** 2
     w = float(np.dot(gamma.slice, delta) / np.dot(delta, delta))
-    np.testing.assert_allclose(gamma.slice, w * delta, rtol=1e-6, atol=1e-9)
+    # b to ~1e-15 on both sides: a weight that differs between the points, or a b of other
+    # events, is off by far more than 1e-9.
+    np.testing.assert_allclose(gamma.slice, w * delta, rtol=1e-9, atol=1e-9)
     assert gamma.slice[1] == pytest.approx(0.0, abs=1e-9) and 1 / w >= 0.05**2 * (1 - 1e-9)
     np.testing.assert_allclose(gamma.profile, gamma.slice, rtol=1e-9, atol=1e-12)
     # plot_fit_profile draws those points; plot_fit each step's b, the target and the losses
