@@ -78,11 +78,13 @@ def timed(command: list[str], source: Path, scratch: Path) -> float:
     return time.perf_counter() - start
 
 
-def imported_from(source: Path) -> str:
-    """Which jaxslip a process with `source` first on the path imports (a check of the set-up)."""
+def imported_from(source: Path, scratch: Path) -> str:
+    """Which jaxslip a process with `source` first on the path imports, from where the timed
+    commands run (a check of the set-up: `python -c` puts its working folder first)."""
     env = dict(os.environ, PYTHONPATH=str(source))
     return subprocess.run(
         [sys.executable, "-c", "import jaxslip; print(jaxslip.__file__)"],
+        cwd=scratch,
         env=env,
         capture_output=True,
         text=True,
@@ -115,7 +117,7 @@ def main(argv=None):
             )
             sources["before"] = before
         try:
-            where = {name: imported_from(src) for name, src in sources.items()}
+            where = {name: imported_from(src, scratch) for name, src in sources.items()}
             commands = {}
             for name, flags in configurations.items():
                 for steps in (4, 8):

@@ -19,9 +19,12 @@ window length, heavy tails of the per-window pathwise terms, and the correlation
 Writes docs/gradients.md (and, with --json, the numbers).
 
 Usage: `python -m benchmarks.fits.validate_gradients [--quick] [--seeds 5] [--no-pathwise]
+[--smoothing-directions 20] [--central-spans 0.05,0.1,0.2] [--forward-repeats 2]
 [--out docs/gradients.md] [--json FILE] [--raw FILE | --from-raw FILE]` from the repository
-root. The full run takes one to several hours on 2 shared CPU cores; --quick (N = 16, small
-ensembles, 2 seeds) a few minutes and only checks that the pipeline works.
+root. The full run takes one to several hours on 2 shared CPU cores (most of it `Smoothed()`'s
+41 sets on every seed; `--smoothing-directions 0 --central-spans 0.2` keeps the two estimators
+of 9 sets, about a third of it); --quick (N = 16, small ensembles, 2 seeds) a few minutes and
+only checks that the pipeline works.
 """
 
 from __future__ import annotations
@@ -90,6 +93,7 @@ FULL = {
     "smoothing_directions_small": 4,
     "central_spans": (0.05, 0.1, 0.2),
     "seeds": 5,
+    "forward_repeats": 2,
     "window_cycles": 0.25,
     "growth_realizations": 4,
     "growth_windows": (0.05, 0.1, 0.25, 0.5, 1.0),
@@ -109,6 +113,7 @@ QUICK = {
     "smoothing_directions_small": 2,
     "central_spans": (0.1, 0.2),
     "seeds": 2,
+    "forward_repeats": 1,
     "window_cycles": 0.25,
     "growth_realizations": 2,
     "growth_windows": (0.1, 0.25, 0.5),
@@ -142,14 +147,14 @@ SMOOTHED = "smoothed"
 
 def seeded_estimators(settings) -> dict:
     """The estimators run on every seed's ensemble, by the name the report gives them."""
-    out = {
-        SMOOTHED: Smoothed(
+    out = {}
+    if settings["smoothing_directions"]:  # 0: Smoothed() at its full size is left out
+        out[SMOOTHED] = Smoothed(
             scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions"]
-        ),
-        f"smoothed ({settings['smoothing_directions_small']} pairs)": Smoothed(
-            scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions_small"]
-        ),
-    }
+        )
+    out[f"smoothed ({settings['smoothing_directions_small']} pairs)"] = Smoothed(
+        scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions_small"]
+    )
     for span in settings["central_spans"]:
         out[central_name(span)] = CentralDifferences(span=span)
     return out
@@ -194,12 +199,18 @@ def central_name(span: float) -> str:
     return f"central (h = {span:g})"
 
 
+_COMPILED: set = set()  # the ensemble shapes whose forward run has been compiled
+
+
 def forward_time(ensemble, names, repeats: int = 2) -> float:
     """Wall seconds of a forward run of the ensemble at its base parameters (one parameter set),
-    the least of `repeats` after a compile run."""
+    the least of `repeats`, after a compile run the first time a shape is met."""
     theta = np.array([float(getattr(ensemble.params, n)) for n in names])
     params = parameter_sets(ensemble, names, theta[None])
-    ensemble.run(params)
+    shape = (ensemble.realizations, ensemble.relax_steps, ensemble.steps)
+    if shape not in _COMPILED:
+        ensemble.run(params)
+        _COMPILED.add(shape)
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -242,7 +253,7 @@ def run_point(label, values, settings, statistic, index):
         estimators = seeded_estimators(settings)
         if s == 0 and settings["pathwise"]:
             estimators[PATHWISE] = PathwiseForward(window_cycles=settings["window_cycles"])
-        forward = forward_time(ensemble, NAMES)
+        forward = forward_time(ensemble, NAMES, repeats=settings["forward_repeats"])
         estimates = {}
         for name, estimator in estimators.items():
             estimates[name] = estimator.estimate(statistic, ensemble, NAMES, seed=index + 10 * s)
@@ -559,6 +570,13 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
             "from a bootstrap over realizations with the directions held fixed; *smoothed "
             f"({settings['smoothing_directions_small']} pairs)*: the same at the cost of central "
             "differences;"
+            if settings["smoothing_directions"]
+            else f"- *smoothed ({settings['smoothing_directions_small']} pairs)*: antithetic "
+            f"Gaussian smoothing, sigma = {settings['smoothing_scale']:g} theta, "
+            f"{settings['smoothing_directions_small']} direction pairs with a leave-one-out "
+            "control variate, common random numbers, errors from a bootstrap over realizations "
+            "with the directions held fixed, at the cost of central differences (`Smoothed()`'s "
+            "own 20 pairs were not run: --smoothing-directions 0);"
         ),
         (
             "- *central (h = ...)*: central differences with common random numbers, "
@@ -638,7 +656,8 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
         q = ref.diagnostics["quadratic"] * (ref.theta * settings["fd_span"]) ** 2
         qse = ref.diagnostics["quadratic_stderr"] * (ref.theta * settings["fd_span"]) ** 2
         corr = ref.diagnostics["paired_correlation"]
-        sm = res["estimates"][SMOOTHED].diagnostics
+        smoothed = [n for n in res["estimates"] if n.startswith(SMOOTHED)]
+        sm = res["estimates"][smoothed[0]].diagnostics
         central = [n for n in res["estimates"] if n.startswith("central")]
         lines += [
             "",
@@ -648,7 +667,7 @@ def render(results, growth, reverse, settings, quick, wall, cpu, loads, version)
             + ", ".join(f"{n} {fmt(corr[i], 2)}" for i, n in enumerate(NAMES))
             + ".",
             "",
-            "Smoothed diagnostics: sigma = "
+            f"Smoothed diagnostics ({smoothed[0]}): sigma = "
             + ", ".join(f"{n} {s:.3g}" for n, s in zip(NAMES, sm["sigma"]))
             + f"; paired correlation of the +/- runs (median over pairs) = "
             f"{fmt(sm['paired_correlation'], 2)}.",
@@ -856,6 +875,18 @@ def main(argv=None):
         "--from-raw", default=None, help="write the report from such a pickle (no simulation)"
     )
     parser.add_argument(
+        "--smoothing-directions",
+        type=int,
+        default=None,
+        help="direction pairs of the full Smoothed (default 20; 0: leave it out, the small one stays)",
+    )
+    parser.add_argument(
+        "--central-spans", default=None, help="spans h of central differences, e.g. 0.1,0.2"
+    )
+    parser.add_argument(
+        "--forward-repeats", type=int, default=None, help="timed forward runs per seed (default 2)"
+    )
+    parser.add_argument(
         "--no-pathwise",
         action="store_true",
         help="skip the pathwise estimators and their diagnostics (their sections are left out)",
@@ -864,6 +895,12 @@ def main(argv=None):
     settings = dict(QUICK if args.quick else FULL)
     if args.seeds is not None:
         settings["seeds"] = args.seeds
+    if args.smoothing_directions is not None:
+        settings["smoothing_directions"] = args.smoothing_directions
+    if args.central_spans is not None:
+        settings["central_spans"] = tuple(float(h) for h in args.central_spans.split(","))
+    if args.forward_repeats is not None:
+        settings["forward_repeats"] = args.forward_repeats
     settings["pathwise"] = not args.no_pathwise
     statistic = MaximumLikelihoodB(window=settings["window"])
     start = time.perf_counter()
