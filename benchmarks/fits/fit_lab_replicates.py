@@ -13,11 +13,13 @@ resumes). Prints, per parameter, the mean of the fits, the mean z with its stand
 sum z^2 with its chi^2 probability, and the same over all z-scores.
 
 Usage: `python -m benchmarks.fits.fit_lab_replicates --limit -2.565 [--replicates 0:7]
-[--out benchmarks/results/fit_lab_replicates_L-2.565_central-differences.json]`. The default file
-is named after the detection limit and the fit's estimator (`fit_lab.FULL`); a file whose
-settings differ from today's is not resumed. About 2 minutes per replicate on 2 idle cores with
-central differences and 16 steps (issue 30), 6 with `Smoothed` (6 pairs) and 24 steps (issue 14:
-`fit_lab_replicates_L-2.565.json`).
+[--settings issue14] [--out benchmarks/results/fit_lab_replicates_L-2.565_central-differences.json]`.
+The default file is named after the detection limit and the fit's estimator (`fit_lab.FULL`:
+central differences, 16 steps, since issue 30); `--settings issue14` runs the fit of issue 14
+instead (`Smoothed`, 6 pairs, 24 steps: its replicates are `fit_lab_replicates_L-2.565.json`,
+about 5.5 minutes each on 2 idle cores on 2026-12-24), the "before" of issue 30 with today's
+code. A file whose settings differ from the run's is not resumed. Wall times: `wall_s` of each
+replicate in the file.
 """
 
 from __future__ import annotations
@@ -36,6 +38,13 @@ from benchmarks import _common
 from benchmarks.fits import fit_lab
 
 ROOT = Path(__file__).resolve().parents[2]
+# The fit of issue 14's replicates (fit_lab_replicates_L-2.565.json), the "before" of issue 30
+ISSUE14 = {
+    **{k: v for k, v in fit_lab.FULL.items() if k not in ("estimator", "iterations")},
+    "estimator": "smoothed",
+    "directions": 6,
+    "iterations": 24,
+}
 
 
 def chi2_sf(x: float, dof: int) -> float:
@@ -76,9 +85,15 @@ def main(argv=None):
     )
     parser.add_argument("--replicates", default="0:7", help="a range first:last+1")
     parser.add_argument("--out", default=None)
+    parser.add_argument(
+        "--settings",
+        choices=("today", "issue14"),
+        default="today",
+        help="the fit: today's (fit_lab.FULL) or issue 14's (Smoothed, 6 pairs, 24 steps)",
+    )
     args = parser.parse_args(argv)
     first, last = (int(x) for x in args.replicates.split(":"))
-    settings = fit_lab.FULL
+    settings = fit_lab.FULL if args.settings == "today" else ISSUE14
     out = Path(
         args.out
         or ROOT

@@ -5,13 +5,19 @@ The command is `jaxslip fit --target-b 0.3 --params k,gamma --realizations 8 --c
 3 collected). Measured from whole processes, so everything a step does is counted (the
 estimator's runs, the event detection, the bootstrap, the offset and the optimizer):
 
-    step = ((T_fit(8 steps) - T_fit(4 steps)) - c * 6) / 4,    c = (T_run(40) - T_run(10)) / 30
+    step = ((T_fit(n2) - T_fit(n1)) - c * 1.5 (n2 - n1)) / (n2 - n1),
+    c = (T_run(m2) - T_run(m1)) / (m2 - m1)
 
 where T_fit(n) is the wall time of the fit of n steps (the final run at the averaged iterates
-collects 3 cycles per averaged step: 12 cycles after 8 steps, 6 after 4, hence the 6 cycles of
-forward run taken off), and c the wall time of one cycle of `jaxslip run --realizations 8` (the
-same chain, the same 8 realizations), from runs of 10 and 40 cycles. The step's cost is reported
-as step / (4 c): forward runs of the same ensemble over the same 4 cycles.
+collects 3 cycles per averaged step, n / 2 of them: 12 cycles after 8 steps, 6 after 4, hence
+1.5 cycles of forward run taken off per step), and c the wall time of one cycle of `jaxslip run
+--realizations 8` (the same chain, the same 8 realizations), from runs of m1 and m2 cycles
+(`--steps n1,n2`, default 4,8, the issue's; `--cycles m1,m2`, default 10,40). The step's cost is
+reported as step / (4 c): forward runs of the same ensemble over the same 4 cycles. A cycle of
+this chain (N = 50, 8 realizations) took 0.085 s on the shared 2-core Zen 3 at load 4-7
+(2026-12-25), and whole processes scatter by seconds there: runs of 10 and 40 cycles came out
+9.5 and 9.0 s, so the runs must differ by hundreds of cycles (`--cycles 10,610`) and the fits by
+more than 4 steps (`--steps 4,16`) for the differences to stand above that noise.
 
 Each configuration is measured in the same invocation, alternating, `--repeats` times (medians),
 after one untimed short call of each (a fit of 1 step, a run of 1 cycle: the compilation cache
@@ -22,7 +28,8 @@ with a warm cache waits for). The configurations:
 - `smoothed`: today's code with `--estimator smoothed --directions 6` (the former default);
 - `central`: today's default (central differences).
 
-Usage: `python -m benchmarks.fits.step_cost [--before COMMIT] [--repeats 2] [--out FILE]`
+Usage: `python -m benchmarks.fits.step_cost [--before COMMIT] [--repeats 2] [--steps 4,16]
+[--cycles 10,610] [--configurations smoothed,central] [--out FILE]`
 (from the repository root; take the timing lock on a shared machine). Writes
 `benchmarks/results/fit_step_cost.json` with the machine and the command.
 """
@@ -98,7 +105,13 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--out", default="fit_step_cost", help="results name")
     parser.add_argument("--configurations", default="before,central")
+    parser.add_argument("--steps", default="4,8", help="the two fits' steps, n1,n2")
+    parser.add_argument("--cycles", default="10,40", help="the two forward runs' cycles, m1,m2")
     args = parser.parse_args(argv)
+    n1, n2 = (int(x) for x in args.steps.split(","))
+    m1, m2 = (int(x) for x in args.cycles.split(","))
+    if not (0 < n1 < n2 and n1 % 2 == 0 and n2 % 2 == 0 and 0 < m1 < m2):
+        raise SystemExit("--steps n1,n2: even, 0 < n1 < n2; --cycles m1,m2: 0 < m1 < m2")
     machine = _common.machine()
     chosen = args.configurations.split(",")
     if args.before is None and "before" in chosen:
@@ -120,13 +133,13 @@ def main(argv=None):
             where = {name: imported_from(src, scratch) for name, src in sources.items()}
             commands = {}
             for name, flags in configurations.items():
-                for steps in (4, 8):
+                for steps in (n1, n2):
                     out = str(scratch / f"{name}_{steps}.json")
                     commands[(name, f"fit {steps}")] = (
                         [*FIT, *flags, "--iterations", str(steps), "--out", out],
                         sources[name],
                     )
-            for cycles in (10, 40):
+            for cycles in (m1, m2):
                 out = str(scratch / f"run_{cycles}.npz")
                 commands[("forward", f"run {cycles}")] = (
                     [*RUN, "--cycles", str(cycles), "--out", out],
@@ -150,22 +163,27 @@ def main(argv=None):
                     ["git", "worktree", "remove", "--force", str(before)], cwd=ROOT, check=False
                 )
     median = {key: statistics.median(t) for key, t in times.items()}
-    cycle = (median[("forward", "run 40")] - median[("forward", "run 10")]) / 30
+    cycle = (median[("forward", f"run {m2}")] - median[("forward", f"run {m1}")]) / (m2 - m1)
     results = {}
     for name in configurations:
-        step = (median[(name, "fit 8")] - median[(name, "fit 4")] - 6 * cycle) / 4
+        fits = median[(name, f"fit {n2}")] - median[(name, f"fit {n1}")]
+        step = (fits - 1.5 * (n2 - n1) * cycle) / (n2 - n1)
         results[name] = {
             "step_s": step,
             "forward_runs_per_step": step / (4 * cycle),
-            "fit_4_s": times[(name, "fit 4")],
-            "fit_8_s": times[(name, "fit 8")],
+            f"fit_{n1}_s": times[(name, f"fit {n1}")],
+            f"fit_{n2}_s": times[(name, f"fit {n2}")],
             "jaxslip": where[name],
         }
         print(
-            f"{name}: one step {step:.1f} s = {step / (4 * cycle):.1f} forward runs of 4 cycles "
-            f"(fits of 4 / 8 steps: {median[(name, 'fit 4')]:.1f} / {median[(name, 'fit 8')]:.1f} s)"
+            f"{name}: one step {step:.2f} s = {step / (4 * cycle):.1f} forward runs of 4 cycles "
+            f"(fits of {n1} / {n2} steps: {median[(name, f'fit {n1}')]:.1f} / "
+            f"{median[(name, f'fit {n2}')]:.1f} s)"
         )
-    print(f"forward: {cycle:.2f} s per cycle of 8 realizations (runs of 10 / 40 cycles)")
+    print(
+        f"forward: {cycle:.4f} s per cycle of 8 realizations (runs of {m1} / {m2} cycles: "
+        f"{median[('forward', f'run {m1}')]:.1f} / {median[('forward', f'run {m2}')]:.1f} s)"
+    )
     path = _common.save_json(
         args.out,
         {
@@ -173,8 +191,11 @@ def main(argv=None):
             "fit_command": "jaxslip " + " ".join(FIT),
             "machine": machine,
             "forward_cycle_s": cycle,
-            "forward_10_s": times[("forward", "run 10")],
-            "forward_40_s": times[("forward", "run 40")],
+            "steps": [n1, n2],
+            "cycles": [m1, m2],
+            f"forward_{m1}_s": times[("forward", f"run {m1}")],
+            f"forward_{m2}_s": times[("forward", f"run {m2}")],
+            "load_end": os.getloadavg(),
             "configurations": {n: " ".join(f) or "(defaults)" for n, f in configurations.items()},
             "before": args.before,
             "results": results,

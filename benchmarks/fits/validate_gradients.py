@@ -152,9 +152,10 @@ def seeded_estimators(settings) -> dict:
         out[SMOOTHED] = Smoothed(
             scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions"]
         )
-    out[f"smoothed ({settings['smoothing_directions_small']} pairs)"] = Smoothed(
-        scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions_small"]
-    )
+    if settings["smoothing_directions_small"]:  # 0: left out
+        out[f"smoothed ({settings['smoothing_directions_small']} pairs)"] = Smoothed(
+            scale=settings["smoothing_scale"], n_directions=settings["smoothing_directions_small"]
+        )
     for span in settings["central_spans"]:
         out[central_name(span)] = CentralDifferences(span=span)
     return out
@@ -881,7 +882,16 @@ def main(argv=None):
         help="direction pairs of the full Smoothed (default 20; 0: leave it out, the small one stays)",
     )
     parser.add_argument(
-        "--central-spans", default=None, help="spans h of central differences, e.g. 0.1,0.2"
+        "--smoothing-directions-small",
+        type=int,
+        default=None,
+        help="direction pairs of the small Smoothed (default 4, the cost of central differences; "
+        "0: leave it out)",
+    )
+    parser.add_argument(
+        "--central-spans",
+        default=None,
+        help="spans h of central differences, e.g. 0.1,0.2 ('' leaves them out)",
     )
     parser.add_argument(
         "--forward-repeats", type=int, default=None, help="timed forward runs per seed (default 2)"
@@ -897,8 +907,12 @@ def main(argv=None):
         settings["seeds"] = args.seeds
     if args.smoothing_directions is not None:
         settings["smoothing_directions"] = args.smoothing_directions
+    if args.smoothing_directions_small is not None:
+        settings["smoothing_directions_small"] = args.smoothing_directions_small
     if args.central_spans is not None:
-        settings["central_spans"] = tuple(float(h) for h in args.central_spans.split(","))
+        settings["central_spans"] = tuple(
+            float(h) for h in args.central_spans.split(",") if h.strip()
+        )
     if args.forward_repeats is not None:
         settings["forward_repeats"] = args.forward_repeats
     settings["pathwise"] = not args.no_pathwise
