@@ -36,7 +36,7 @@ from jaxslip._cli import (
 )
 from jaxslip._cli._main import _build_parser, main
 from jaxslip._fit import GaussNewton
-from jaxslip._gradients import CentralDifferences
+from jaxslip._gradients import Smoothed
 from jaxslip._integration import solver_name
 from jaxslip._io import boundary_name, initial_to_dict
 from jaxslip._io._models import LAWS
@@ -169,7 +169,11 @@ def _invocations(tmp: Path):
             [*FIT_ARGV, "--target-b", "0.5", "--optimizer", "adam"],
             FIT_SPIES + [(optax, "adam", "adam", False, optax.sgd(0.1))],
         ),
-        ("fit smoothed", [*FIT_ARGV, "--target-b", "0.5", "--estimator", "smoothed"], FIT_SPIES),
+        (
+            "fit central",
+            [*FIT_ARGV, "--target-b", "0.5", "--estimator", "central-differences"],
+            FIT_SPIES,
+        ),
         ("summary", ["summary", "stand-in.npz"], [], _SavedStandIn),
         ("plot", ["plot", "stand-in.npz"], DRAWING, _DrawnStandIn),
         (
@@ -571,26 +575,22 @@ FIT = {
         lambda r: _fit_call(r).kwargs["optimizer"].max_step,
     ),
     "estimator": (
-        r"\(default ([\w-]+):",
+        r"\(default (\w+),",
         "fit",
-        lambda r: (
-            "central-differences"
-            if isinstance(_fit_call(r).kwargs["estimator"], CentralDifferences)
-            else ""
-        ),
+        lambda r: "smoothed" if isinstance(_fit_call(r).kwargs["estimator"], Smoothed) else "",
     ),
-    "span": (r"\(default ([\d.]+)\)", "fit", lambda r: _fit_call(r).kwargs["estimator"].span),
-    # the smoothed estimator's own flags, their defaults where it is chosen
+    # central differences' own flag, its default where they are chosen
+    "span": (
+        r"\(default ([\d.]+)\)",
+        "fit central",
+        lambda r: _fit_call(r).kwargs["estimator"].span,
+    ),
     "directions": (
         r"\(default (\d+)\)",
-        "fit smoothed",
+        "fit",
         lambda r: _fit_call(r).kwargs["estimator"].n_directions,
     ),
-    "scale": (
-        r"\(default ([\d.]+)\)",
-        "fit smoothed",
-        lambda r: _fit_call(r).kwargs["estimator"].scale,
-    ),
+    "scale": (r"\(default ([\d.]+)\)", "fit", lambda r: _fit_call(r).kwargs["estimator"].scale),
     "relax_cycles": (r"\(default ([\d.]+)\)", "fit", lambda r: fit_view(r).kwargs["relax_cycles"]),
     "initial_state": (r"; default (\w+)\)", "fit", _initial_kind(fit_view)),
     "fit_seed": (r"\(default (\d+)\)", "fit", lambda r: _fit_call(r).kwargs["seed"]),

@@ -37,8 +37,9 @@ TINY = [
         ),
         (["fit", "--params", "k"], "one of the arguments --target --target-b is required"),
         (
-            ["fit", "--target-b", "0.5", "--params", "k", "--directions", "4"],
-            "--directions applies to --estimator smoothed, not central-differences",
+            ["fit", "--target-b", "0.5", "--params", "k", "--estimator", "pathwise"]
+            + ["--directions", "4"],
+            "--directions applies to --estimator smoothed, not pathwise",
         ),
         (
             [
@@ -55,8 +56,13 @@ TINY = [
             "--span applies to --estimator central-differences, not smoothed",
         ),
         (
-            ["fit", "--target-b", "0.5", "--params", "k", "--span", "1.5"],
+            ["fit", "--target-b", "0.5", "--params", "k", "--estimator", "central-differences"]
+            + ["--span", "1.5"],
             "--estimator central-differences: span=1.5 must lie in (0, 1)",
+        ),
+        (
+            ["fit", "--target-b", "0.5", "--params", "k", "--span", "0.1"],
+            "--span applies to --estimator central-differences, not smoothed",
         ),
     ],
 )

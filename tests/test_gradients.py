@@ -423,18 +423,17 @@ def test_default_estimator_agrees_with_the_reference(small_ensembles):
     assert all(c.stderr > 0 and c.reference_stderr > 0 for c in checks), checks
 
 
-def test_the_default_central_differences_agree_with_the_reference(small_ensembles):
+def test_central_differences_agree_with_the_reference(small_ensembles):
     reference_ensemble, estimator_ensemble = small_ensembles
     names = ("k", "gamma")
-    default = jaxslip.default_estimator()
-    assert isinstance(default, jaxslip.CentralDifferences)
+    central = jaxslip.CentralDifferences()
     rate = EventRate()
     reference = FiniteDifferences(n_points=5, span=0.2).estimate(rate, reference_ensemble, names)
-    checks = compare_to_reference(default.estimate(rate, estimator_ensemble, names), reference)
+    checks = compare_to_reference(central.estimate(rate, estimator_ensemble, names), reference)
     assert [c.verdict for c in checks] == ["pass", "pass"], checks
     b = MaximumLikelihoodB()
     checks = compare_to_reference(
-        default.estimate(b, estimator_ensemble, names),
+        central.estimate(b, estimator_ensemble, names),
         FiniteDifferences(n_points=5, span=0.2).estimate(b, reference_ensemble, names),
     )
     assert all(abs(c.z) < 3 for c in checks), checks

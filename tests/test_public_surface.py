@@ -29,9 +29,9 @@ from reference_statistics import least_squares_b, maximum_likelihood_b
 @pytest.fixture(scope="module")
 def b_fit():
     """gamma fitted to b = 0.6 +- 0.05 on [-6, -1], with the default estimator (2 steps). One
-    collected cycle: with half a cycle (about 30 events per set) the default's Jacobian is lost in
-    its own noise, the fit says gamma is undetermined and has no covariance, so there would be no
-    profile (only the slice) to check."""
+    collected cycle: with half a cycle (about 30 events per set) the Jacobian of central
+    differences is lost in its own noise, the fit says gamma is undetermined and has no
+    covariance, so there would be no profile (only the slice) to check with that estimator."""
     ensemble = jaxslip.Ensemble.prepare(
         jaxslip.Params(),
         jaxslip.Chain(n_blocks=8),
@@ -73,9 +73,9 @@ def test_b_target_loss_and_the_default_estimator(b_fit):
     target, result = b_fit
     # BTarget's loss is ((b - target) / sigma)^2 of the b it is handed
     assert float(target.loss(0.7)) == pytest.approx(((0.7 - 0.6) / 0.05) ** 2, rel=1e-12)
-    # The fit used the default estimator (none was given): central differences (issue 30),
-    # whose description the result records
-    assert isinstance(jaxslip.default_estimator(), jaxslip.CentralDifferences)
+    # The fit used the default estimator (none was given): the smoothed one, whose description
+    # the result records
+    assert isinstance(jaxslip.default_estimator(), jaxslip.Smoothed)
     assert result.estimator == jaxslip.default_estimator().description
 
 

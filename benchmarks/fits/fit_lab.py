@@ -51,10 +51,8 @@ FULL = {
     "realizations": 16,
     "cycles": 2.0,
     "relax": 1.0,
-    # issue 30: central differences (5 parameter sets per step for k, gamma) and 16 steps, where
-    # the replicates of issue 14 ran `--estimator smoothed --directions 6` (13 sets) for 24
-    "estimator": "central-differences",
-    "iterations": 16,
+    "directions": 6,
+    "iterations": 24,
     "replicates": 5,
     "profile_cycles": 4.0,
     "profile_points": 5,
@@ -68,7 +66,7 @@ QUICK = {
     "realizations": 4,
     "cycles": 2.0,
     "relax": 0.5,
-    "estimator": "central-differences",
+    "directions": 3,
     "iterations": 2,
     "replicates": 1,
     "profile_cycles": 0.5,
@@ -142,8 +140,8 @@ def fit_flags(settings, seed: int, fit_seed: int) -> list[str]:
         str(settings["burn"]),
         "--relax-cycles",
         str(settings["relax"]),
-        "--estimator",
-        settings["estimator"],
+        # the estimator of the settings (none named: the default, smoothed) and its flag
+        *(["--estimator", settings["estimator"]] if "estimator" in settings else []),
         *(["--directions", str(settings["directions"])] if "directions" in settings else []),
         "--iterations",
         str(settings["iterations"]),
@@ -305,7 +303,7 @@ def render(saved: dict, out: Path) -> str:
             f"observed`): N = {s['N']}, {s['realizations']} realizations on other potentials, "
             f"burn-in {s['burn']:g} cycles at k = {INIT['k']:g}, gamma = {INIT['gamma']:g}, "
             f"then per step {s['relax']:g} relaxation and {s['cycles']:g} collected cycles; "
-            f"gradients: {saved['single'][0]['fit'].get('estimator', s['estimator'])}; "
+            f"gradients: {saved['single'][0]['fit'].get('estimator', s.get('estimator'))}; "
             f"`{saved['single'][0]['fit']['optimizer']}` on ln theta (damped Gauss-Newton "
             "steps, `jaxslip.GaussNewton`: the residuals of the last 6 steps' events pooled, "
             "the median of their Jacobians), "

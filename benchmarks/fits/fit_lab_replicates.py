@@ -13,13 +13,12 @@ resumes). Prints, per parameter, the mean of the fits, the mean z with its stand
 sum z^2 with its chi^2 probability, and the same over all z-scores.
 
 Usage: `python -m benchmarks.fits.fit_lab_replicates --limit -2.565 [--replicates 0:7]
-[--settings issue14] [--out benchmarks/results/fit_lab_replicates_L-2.565_central-differences.json]`.
-The default file is named after the detection limit and the fit's estimator (`fit_lab.FULL`:
-central differences, 16 steps, since issue 30); `--settings issue14` runs the fit of issue 14
-instead (`Smoothed`, 6 pairs, 24 steps: its replicates are `fit_lab_replicates_L-2.565.json`,
-about 5.5 minutes each on 2 idle cores on 2026-12-24), the "before" of issue 30 with today's
-code. A file whose settings differ from the run's is not resumed. Wall times: `wall_s` of each
-replicate in the file.
+[--settings central] [--out benchmarks/results/fit_lab_replicates_L-2.565.json]`. The default
+file is named after the detection limit, and after the estimator where `--settings central` runs
+issue 30's candidate (central differences, 16 steps) instead of `fit_lab.FULL` (`Smoothed`, 6
+pairs, 24 steps: `fit_lab_replicates_L-2.565.json`, about 5.5 minutes per replicate on 2 idle
+cores on 2026-12-24). A file whose settings differ from the run's is not resumed. Wall times:
+`wall_s` of each replicate in the file.
 """
 
 from __future__ import annotations
@@ -38,12 +37,12 @@ from benchmarks import _common
 from benchmarks.fits import fit_lab
 
 ROOT = Path(__file__).resolve().parents[2]
-# The fit of issue 14's replicates (fit_lab_replicates_L-2.565.json), the "before" of issue 30
-ISSUE14 = {
-    **{k: v for k, v in fit_lab.FULL.items() if k not in ("estimator", "iterations")},
-    "estimator": "smoothed",
-    "directions": 6,
-    "iterations": 24,
+# Issue 30's candidate: central differences (5 parameter sets per step for k, gamma, where
+# fit_lab.FULL's Smoothed with 6 pairs runs 13) and 16 steps instead of 24
+CENTRAL = {
+    **{k: v for k, v in fit_lab.FULL.items() if k not in ("directions", "iterations")},
+    "estimator": "central-differences",
+    "iterations": 16,
 }
 
 
@@ -87,19 +86,18 @@ def main(argv=None):
     parser.add_argument("--out", default=None)
     parser.add_argument(
         "--settings",
-        choices=("today", "issue14"),
-        default="today",
-        help="the fit: today's (fit_lab.FULL) or issue 14's (Smoothed, 6 pairs, 24 steps)",
+        choices=("full", "central"),
+        default="full",
+        help="the fit: fit_lab.FULL's (Smoothed, 6 pairs, 24 steps) or central differences "
+        "with 16 steps (issue 30)",
     )
     args = parser.parse_args(argv)
     first, last = (int(x) for x in args.replicates.split(":"))
-    settings = fit_lab.FULL if args.settings == "today" else ISSUE14
+    settings = fit_lab.FULL if args.settings == "full" else CENTRAL
+    suffix = f"_{settings['estimator']}" if "estimator" in settings else ""
     out = Path(
         args.out
-        or ROOT
-        / "benchmarks"
-        / "results"
-        / f"fit_lab_replicates_L{args.limit:g}_{settings['estimator']}.json"
+        or ROOT / "benchmarks" / "results" / f"fit_lab_replicates_L{args.limit:g}{suffix}.json"
     )
     saved = json.loads(out.read_text()) if out.exists() else {}
     if saved and saved["limit"] != args.limit:

@@ -767,9 +767,13 @@ def pathwise_sections(growth, reverse) -> list[str]:
     return lines
 
 
-# Sections of the report written by other benchmarks (docs/gradients.md's Lyapunov section, from
-# benchmarks/fits/lyapunov.py), kept between their markers when the report is written again.
-KEPT_SECTIONS = (("<!-- lyapunov:begin -->", "<!-- lyapunov:end -->"),)
+# Sections of the report written by other benchmarks or by hand (docs/gradients.md's Lyapunov
+# section, from benchmarks/fits/lyapunov.py; the five-seed record of issue 30), kept between their
+# markers when the report is written again.
+KEPT_SECTIONS = (
+    ("<!-- lyapunov:begin -->", "<!-- lyapunov:end -->"),
+    ("<!-- seeds-issue30:begin -->", "<!-- seeds-issue30:end -->"),
+)
 KEPT_BEFORE = "## Reverse mode"
 
 

@@ -48,7 +48,7 @@ from ._run import add_model_flags
 # optax's optimizers by name (looked up when the command runs: `jaxslip run` must not import optax)
 OPTIMIZERS = ("adam", "sgd", "adamw", "rmsprop", "adabelief")
 GAUSS_NEWTON = "gauss-newton"  # jaxslip.GaussNewton
-ESTIMATORS = ("central-differences", "smoothed", "finite-differences", "pathwise")
+ESTIMATORS = ("smoothed", "central-differences", "finite-differences", "pathwise")
 _FIT_DEFAULTS = {"realizations": 8, "cycles": 3.0, "burn_cycles": 20.0}
 
 
@@ -216,9 +216,9 @@ def add_fit_command(commands) -> argparse.ArgumentParser:
     opt.add_argument(
         "--estimator",
         choices=ESTIMATORS,
-        default="central-differences",
-        help="gradient estimator (default central-differences: 2P+1 parameter sets per step; "
-        "see docs/gradients.md)",
+        default="smoothed",
+        help="gradient estimator (default smoothed, the validated one; central-differences: "
+        "2P+1 parameter sets per step; see docs/gradients.md)",
     )
     opt.add_argument(
         "--span",

@@ -63,9 +63,9 @@ def fit(
     - `optimizer`: `jaxslip.GaussNewton()` (the default: damped Gauss-Newton steps on a median
       of the recent Jacobians, `_gauss_newton.py`), or any optax optimizer acting on
       z = ln theta (`optax.adam(0.05)`: steps of about 5 % of theta whatever the gradient).
-    - `estimator`: the gradient estimator (default `jaxslip.CentralDifferences()`: 2 P + 1
-      parameter sets per step, the centre being the step's own run; `jaxslip.Smoothed()` and
-      the others stay available, docs/gradients.md).
+    - `estimator`: the gradient estimator (default: the validated one, `jaxslip.Smoothed()`;
+      `jaxslip.CentralDifferences()` runs 2 P + 1 parameter sets per step instead, the centre
+      being the step's own run: docs/gradients.md, "Over five seeds").
     - `steps`: optimizer steps (each one gradient estimate per ensemble).
     - `bounds`: `{name: (lo, hi)}` (default `DEFAULT_BOUNDS`: physical and RK4-stable).
     - `average_last`: fraction of the last steps whose iterates are averaged into the result.

@@ -15,8 +15,9 @@ The simulations run on the host (event detection is NumPy), so `f` must be calle
 `jax.jit`. `seed` is not differentiated: pass a new one per optimizer step for fresh directions.
 `on_estimate(estimate)` is called with every `GradientEstimate` (its errors and diagnostics).
 
-The default estimator is the one that passed the validation (docs/gradients.md):
-`CentralDifferences()`.
+The default estimator is the one that passed the validation (docs/gradients.md): `Smoothed()`.
+`CentralDifferences()` gives the same record over five seeds at 2 P + 1 parameter sets instead
+of 41 (docs/gradients.md, "Over five seeds").
 """
 
 from __future__ import annotations
@@ -38,13 +39,14 @@ from ._estimators._base import (
     check_names,
     estimate_value,
 )
-from ._estimators._finite_differences import CentralDifferences
+from ._estimators._smoothed import Smoothed
 
 
 def default_estimator() -> AbstractGradientEstimator:
-    """The library's default gradient estimator: `CentralDifferences()` (2 P + 1 parameter sets
-    per estimate; validated in docs/gradients.md)."""
-    return CentralDifferences()
+    """The library's default gradient estimator: `Smoothed()`, the one that passes the
+    validation (docs/gradients.md; `CentralDifferences()` passes it over five seeds as often, at
+    2 P + 1 parameter sets instead of 41, but missed one derivative of six on the first seed)."""
+    return Smoothed()
 
 
 def _concrete(theta, names) -> np.ndarray:
@@ -89,7 +91,8 @@ def differentiable_statistic(
 
     - `statistic`: e.g. `jaxslip.MaximumLikelihoodB()`.
     - `ensemble`: a `jaxslip.Ensemble` (the realizations and the snapshot every run starts from).
-    - `estimator`: default `jaxslip.CentralDifferences()` (docs/gradients.md: which is valid where).
+    - `estimator`: default `jaxslip.Smoothed()`; `jaxslip.CentralDifferences()` costs 2 P + 1
+      parameter sets (docs/gradients.md: which is valid where).
     - `names`: the parameters theta holds.
     - `on_estimate`: called with each `GradientEstimate` (errors, diagnostics, final snapshot).
     - `progress`: progress bars of the runs.
@@ -111,7 +114,7 @@ def differentiable_statistic(
     estimator = default_estimator() if estimator is None else estimator
     if not isinstance(estimator, AbstractGradientEstimator):
         raise TypeError(
-            f"estimator must be a jaxslip gradient estimator (CentralDifferences(), "
+            f"estimator must be a jaxslip gradient estimator (Smoothed(), CentralDifferences(), "
             f"FiniteDifferences(), PathwiseForward(), ...), got {estimator!r}"
         )
     if not isinstance(statistic, AbstractStatistic):

@@ -14,7 +14,7 @@ realizations paired across all sets (`_base.py`).
 
 This costs `1 + len(names) (n_points - 1)` parameter sets and measures the derivative of the
 *ensemble mean* directly; it is what every other estimator is validated against.
-`CentralDifferences` is its three-point case (`2 P + 1` sets), the fit's default.
+`CentralDifferences` is its three-point case (`2 P + 1` sets).
 """
 
 from __future__ import annotations
@@ -117,7 +117,7 @@ class FiniteDifferences(AbstractGradientEstimator):
 
 
 class CentralDifferences(AbstractGradientEstimator):
-    r"""Central differences with common random numbers: the fit's default gradient estimator.
+    r"""Central differences with common random numbers: 2 P + 1 parameter sets per gradient.
 
     For each parameter p the statistic is measured at `theta_p (1 -/+ span)`, every set run from
     the same snapshot with the same realizations as the centre, and
@@ -133,10 +133,11 @@ class CentralDifferences(AbstractGradientEstimator):
 
     **Arguments:**
 
-    - `span`: relative half-width h (default 0.2; docs/gradients.md, "Central differences: the
-      span", measures 0.05, 0.1 and 0.2: b is discontinuous realization by realization, so its
+    - `span`: relative half-width h (default 0.2, the reference's span, at which docs/gradients.md
+      "Over five seeds" validates it: b is discontinuous realization by realization, so its
       noise grows as 1 / h, and the curvature bias, (h theta)^2 / 6 times the third derivative,
-      is that of Gaussian smoothing at a relative scale h / sqrt(3), 0.115 for h = 0.2).
+      is that of Gaussian smoothing at a relative scale h / sqrt(3), 0.115 for h = 0.2; other
+      spans were not compared there).
     - `n_bootstrap`: bootstrap resamples of the realizations.
 
     **Diagnostics:** as `FiniteDifferences` (`values`, `quadratic`, `paired_correlation`, ...).

@@ -26,9 +26,12 @@ unbiased for grad S_sigma; for a linear S without noise it is exact.
 
 Errors: a bootstrap over realizations, paired over all sets, with the directions held fixed. The
 directions are not resampled too: every half difference already holds the realizations' noise,
-so resampling both counted that noise twice (docs/gradients.md, "Calibration": with both, the
-errors came out too wide), while the spread that the directions add on their own, the
-`(eps eps^T - I) grad S` term, is what the control variate removes (exactly, for a linear S).
+so resampling both counted that noise twice (docs/gradients.md, "Over five seeds": at 20 pairs
+the errors came out about 1.4x too wide with both, calibrated with the realizations alone),
+while the spread that the directions add on their own, the `(eps eps^T - I) grad S` term, is
+what the control variate removes (exactly, for a linear S). With few pairs per parameter it
+removes too little: at 4 pairs for 4 parameters these errors are about 2x too small (the same
+record), so use many pairs, or `CentralDifferences` at that cost.
 """
 
 from __future__ import annotations
