@@ -28,7 +28,8 @@ import jaxslip
 # Law1991 and compare_models. Measured catalogs (issue 28) added AbstractCatalogKind,
 # AbstractCompleteness, Catalog, CatalogStatistics, GoodnessOfFit, LogMoments, Magnitudes,
 # MaximumCurvature, ModelReach, Moments, ReachRange, catalog_curve, catalog_statistics,
-# describe_fit, fit_carlson_langer and read_catalog.
+# describe_fit, fit_carlson_langer and read_catalog. Issue 30 added CentralDifferences (the fit's
+# default estimator).
 PUBLIC_API = [
     "AbstractBoundary",
     "AbstractCatalogKind",
@@ -46,6 +47,7 @@ PUBLIC_API = [
     "CarlsonLangerPlan",
     "Catalog",
     "CatalogStatistics",
+    "CentralDifferences",
     "Chain",
     "CheckpointError",
     "CpuWorkers",

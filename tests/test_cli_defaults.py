@@ -169,6 +169,11 @@ def _invocations(tmp: Path):
             [*FIT_ARGV, "--target-b", "0.5", "--optimizer", "adam"],
             FIT_SPIES + [(optax, "adam", "adam", False, optax.sgd(0.1))],
         ),
+        (
+            "fit central",
+            [*FIT_ARGV, "--target-b", "0.5", "--estimator", "central-differences"],
+            FIT_SPIES,
+        ),
         ("summary", ["summary", "stand-in.npz"], [], _SavedStandIn),
         ("plot", ["plot", "stand-in.npz"], DRAWING, _DrawnStandIn),
         (
@@ -578,6 +583,12 @@ FIT = {
         r"\(default (\w+),",
         "fit",
         lambda r: "smoothed" if isinstance(_fit_call(r).kwargs["estimator"], Smoothed) else "",
+    ),
+    # central differences' own flag, its default where they are chosen
+    "span": (
+        r"\(default ([\d.]+)\)",
+        "fit central",
+        lambda r: _fit_call(r).kwargs["estimator"].span,
     ),
     "directions": (
         r"\(default (\d+)\)",

@@ -281,6 +281,8 @@ def main(argv=None) -> int:
                     args.rp_cycles,
                     "--iterations",
                     args.rp_iterations,
+                    "--estimator",  # as run for the study (issue 30 made central differences
+                    "smoothed",  # the default; --directions is smoothed's flag)
                     "--directions",
                     "3",
                     "--out",

@@ -140,8 +140,9 @@ def fit_flags(settings, seed: int, fit_seed: int) -> list[str]:
         str(settings["burn"]),
         "--relax-cycles",
         str(settings["relax"]),
-        "--directions",
-        str(settings["directions"]),
+        # the estimator of the settings (none named: the default, smoothed) and its flag
+        *(["--estimator", settings["estimator"]] if "estimator" in settings else []),
+        *(["--directions", str(settings["directions"])] if "directions" in settings else []),
         "--iterations",
         str(settings["iterations"]),
         "--seed",
@@ -302,7 +303,7 @@ def render(saved: dict, out: Path) -> str:
             f"observed`): N = {s['N']}, {s['realizations']} realizations on other potentials, "
             f"burn-in {s['burn']:g} cycles at k = {INIT['k']:g}, gamma = {INIT['gamma']:g}, "
             f"then per step {s['relax']:g} relaxation and {s['cycles']:g} collected cycles; "
-            f"`Smoothed` gradients ({s['directions']} antithetic pairs, scale 0.1), "
+            f"gradients: {saved['single'][0]['fit'].get('estimator', s.get('estimator'))}; "
             f"`{saved['single'][0]['fit']['optimizer']}` on ln theta (damped Gauss-Newton "
             "steps, `jaxslip.GaussNewton`: the residuals of the last 6 steps' events pooled, "
             "the median of their Jacobians), "

@@ -16,6 +16,8 @@ The simulations run on the host (event detection is NumPy), so `f` must be calle
 `on_estimate(estimate)` is called with every `GradientEstimate` (its errors and diagnostics).
 
 The default estimator is the one that passed the validation (docs/gradients.md): `Smoothed()`.
+`CentralDifferences()` gives the same record over five seeds at 2 P + 1 parameter sets instead
+of 41 (docs/gradients.md, "Over five seeds").
 """
 
 from __future__ import annotations
@@ -41,7 +43,9 @@ from ._estimators._smoothed import Smoothed
 
 
 def default_estimator() -> AbstractGradientEstimator:
-    """The library's default gradient estimator: the one that passes the validation."""
+    """The library's default gradient estimator: `Smoothed()`, the one that passes the
+    validation (docs/gradients.md; `CentralDifferences()` passes it over five seeds as often, at
+    2 P + 1 parameter sets instead of 41, but missed one derivative of six on the first seed)."""
     return Smoothed()
 
 
@@ -87,7 +91,8 @@ def differentiable_statistic(
 
     - `statistic`: e.g. `jaxslip.MaximumLikelihoodB()`.
     - `ensemble`: a `jaxslip.Ensemble` (the realizations and the snapshot every run starts from).
-    - `estimator`: default `jaxslip.Smoothed()` (see docs/gradients.md for which estimator is valid).
+    - `estimator`: default `jaxslip.Smoothed()`; `jaxslip.CentralDifferences()` costs 2 P + 1
+      parameter sets (docs/gradients.md: which is valid where).
     - `names`: the parameters theta holds.
     - `on_estimate`: called with each `GradientEstimate` (errors, diagnostics, final snapshot).
     - `progress`: progress bars of the runs.
@@ -109,7 +114,7 @@ def differentiable_statistic(
     estimator = default_estimator() if estimator is None else estimator
     if not isinstance(estimator, AbstractGradientEstimator):
         raise TypeError(
-            f"estimator must be a jaxslip gradient estimator (Smoothed(), "
+            f"estimator must be a jaxslip gradient estimator (Smoothed(), CentralDifferences(), "
             f"FiniteDifferences(), PathwiseForward(), ...), got {estimator!r}"
         )
     if not isinstance(statistic, AbstractStatistic):
