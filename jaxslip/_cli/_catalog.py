@@ -133,6 +133,8 @@ def _catalog(args) -> int:
         )
     if not (math.isfinite(args.magnitude_scale) and args.magnitude_scale > 0):
         raise _UsageError(f"--magnitude-scale {args.magnitude_scale:g} must be positive")
+    if args.seed < 0:
+        raise _UsageError(f"--seed {args.seed} must be a non-negative integer")
     if args.bootstrap < 2:
         raise _UsageError(f"--bootstrap {args.bootstrap} must be at least 2")
     completeness = _completeness(args.completeness)

@@ -212,8 +212,22 @@ def _stability_function(tableau: diffrax.ButcherTableau) -> Callable[[np.ndarray
 
 
 def _eigenvalues(omegas: np.ndarray, gamma: float) -> np.ndarray:
-    disc = np.sqrt((gamma / 2) ** 2 - omegas.astype(complex) ** 2)
-    return np.concatenate([-gamma / 2 + disc, -gamma / 2 - disc])
+    """The eigenvalues of x'' + gamma x' + omega^2 x = 0 for each omega (both roots)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        half = np.float64(gamma) / 2
+        disc = np.sqrt(half**2 - omegas.astype(complex) ** 2)
+        roots = np.concatenate([-half + disc, -half - disc])
+    if np.all(np.isfinite(roots)):
+        return roots
+    # (gamma / 2)^2 or omega^2 overflowed (a damping or stiffness near 1e154): the same roots
+    # from the equation scaled by s = max(gamma / 2, omega), the small root from the product of
+    # the two (omega^2), which the difference -gamma/2 + disc would lose to cancellation
+    scale = max(abs(float(half)), float(np.max(omegas)))
+    h, w = float(half) / scale, omegas.astype(complex) / scale
+    disc = np.sqrt(h**2 - w**2)
+    big = -h - disc
+    small = np.where(big != 0, w**2 / np.where(big != 0, big, 1.0), -h + disc)
+    return scale * np.concatenate([small, big])
 
 
 def _generic_radius(solver) -> Callable[[float, np.ndarray, float], float]:
@@ -296,7 +310,8 @@ def predict_stable_dt(solver, omega_max: float, gamma: float, *, n_modes: int = 
     tol = 1e-9
 
     def stable(h):
-        return radius(h, omegas, gamma) <= 1 + tol
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is an instability
+            return radius(h, omegas, gamma) <= 1 + tol
 
     lo, hi = 0.0, 0.01 / omega_max
     while stable(hi):

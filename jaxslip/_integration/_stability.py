@@ -62,8 +62,15 @@ def apply_policy(
             stacklevel=4,
         )
         return
+    # a limit that is not a usable step (0, or below double precision's resolution of the run's
+    # time): the parameters, not the step, are what to change
+    smaller = (
+        f"use dt <= {0.9 * stable_dt:.3g}"
+        if stable_dt > 1e-12
+        else f"no step is stable at gamma={gamma:g}: give a smaller gamma or a lower frequency"
+    )
     raise ValueError(
-        f"{what}; use dt <= {0.9 * stable_dt:.3g}, another solver, "
+        f"{what}; {smaller}, another solver, "
         "Integrator(on_unstable_dt=jaxslip.OnUnstableDt.WARN) to run with a warning, or "
         "Integrator(check_stability=False) to skip the check"
     )

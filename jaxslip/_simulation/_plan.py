@@ -304,6 +304,6 @@ def check_potential_fits(
         f"travels {total_drive:.3g} sites), about {needed / 1e9:.3g} GB for {realizations} "
         f"realization(s), more than the {available / 1e9:.3g} GB of memory available; collect "
         "fewer cycles or steps per run (cycles, --cycles; steps, --steps; burn_cycles, "
-        "--burn-cycles; burn_steps, --burn-steps) and repeat it with other seeds, or use fewer "
-        "realizations per run"
+        "--burn-cycles; burn_steps, --burn-steps) and repeat it with other seeds, use fewer "
+        "realizations per run, or a shorter chain (n_blocks, --N: each block is a site)"
     )
